@@ -1,1 +1,14 @@
-//! (being built)
+//! Tandem's robot planner: a pure library (data in, data out).
+//!
+//! Pipeline: [`placement`] of relative groups (sequential convex programming with Clarabel) →
+//! [`order`] (precedence-aware TSP over groups, joint-space order inside a group) →
+//! [`motion`] (UR5 kinematics, RRT-Connect with parry3d collision checks, shortcutting, time
+//! parameterisation). [`plan::try_plan`] runs all of it on a [`problem::PlanningProblem`].
+
+pub mod kinematics;
+pub mod pose;
+pub mod robot;
+
+pub use kinematics::{IkError, Kinematics};
+pub use pose::Pose;
+pub use robot::{Joints, RobotError, RobotModel, DOF};
