@@ -261,6 +261,7 @@ pub fn affine_error(a: &DAffine3, b: &DAffine3) -> f64 {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

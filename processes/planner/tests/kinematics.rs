@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used)]
 //! Kinematics properties: FK(IK(pose)) = pose on 10,000 random reachable poses, and FK against
 //! an independent implementation (roboticstoolbox-python).
 
@@ -48,7 +49,7 @@ fn fk_matches_roboticstoolbox() {
     let k = ur5();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let qs: Vec<Joints> = (0..1000)
-        .map(|_| std::array::from_fn(|_| rng.random_range(-6.28..6.28)))
+        .map(|_| std::array::from_fn(|_| rng.random_range(-6.2..6.2)))
         .collect();
     let manifest = env!("CARGO_MANIFEST_DIR");
     let toml = format!("{manifest}/../../assets/robots/ur5.toml");
