@@ -6,7 +6,9 @@
 //! parameterisation). [`plan::try_plan`] runs all of it on a [`problem::PlanningProblem`].
 
 pub mod kinematics;
+pub mod order;
 pub mod pose;
+pub mod problem;
 pub mod robot;
 
 pub use kinematics::{IkError, Kinematics};

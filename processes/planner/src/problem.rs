@@ -1,0 +1,496 @@
+//! The planner's input: an assembly spec as data (objects, groups, table, obstacles, robot
+//! base), independent of the journal. World frame: z-up, origin at the robot base on the table
+//! plane (the table top is z = 0), SI units.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use glam::{DVec2, DVec3};
+use serde::{Deserialize, Serialize};
+
+use crate::pose::Pose;
+
+/// A simple collision shape, centred on its part frame; cylinders and capsules run along z.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Shape {
+    /// A box with the given half extents.
+    Box {
+        /// Half extents (metres).
+        half_extents_m: DVec3,
+    },
+    /// A cylinder along z.
+    Cylinder {
+        /// Radius (metres).
+        radius_m: f64,
+        /// Half of the height (metres).
+        half_height_m: f64,
+    },
+    /// A sphere.
+    Sphere {
+        /// Radius (metres).
+        radius_m: f64,
+    },
+    /// A capsule along z: a segment of length `2 * half_height_m` swept by `radius_m`.
+    Capsule {
+        /// Radius (metres).
+        radius_m: f64,
+        /// Half of the segment length (metres).
+        half_height_m: f64,
+    },
+}
+
+impl Shape {
+    fn dims(&self) -> Vec<f64> {
+        match *self {
+            Shape::Box { half_extents_m } => half_extents_m.to_array().to_vec(),
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            }
+            | Shape::Capsule {
+                radius_m,
+                half_height_m,
+            } => vec![radius_m, half_height_m],
+            Shape::Sphere { radius_m } => vec![radius_m],
+        }
+    }
+
+    /// Half extents of the axis-aligned box of the shape in its own frame.
+    pub fn local_half_extents_m(&self) -> DVec3 {
+        match *self {
+            Shape::Box { half_extents_m } => half_extents_m,
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => DVec3::new(radius_m, radius_m, half_height_m),
+            Shape::Sphere { radius_m } => DVec3::splat(radius_m),
+            Shape::Capsule {
+                radius_m,
+                half_height_m,
+            } => DVec3::new(radius_m, radius_m, half_height_m + radius_m),
+        }
+    }
+}
+
+/// A shape placed in an object's (or obstacle's) frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ShapePart {
+    /// The shape.
+    pub shape: Shape,
+    /// Its pose in the owner's frame.
+    #[serde(default)]
+    pub pose: Pose,
+}
+
+/// An object to be moved from its start pose to its final pose.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectInput {
+    /// Unique name.
+    pub name: String,
+    /// Collision geometry in the object frame.
+    pub parts: Vec<ShapePart>,
+    /// Where the physical part lies now (world frame).
+    pub start_pose: Pose,
+    /// Where the user put the replica (world frame).
+    pub authored_pose: Pose,
+    /// TCP pose in the object frame for grasping; default: from above, at the top of the
+    /// object's bounding box, fingers along the object's y axis.
+    #[serde(default)]
+    pub grasp: Option<Pose>,
+}
+
+/// A group's relation to its parent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GroupMode {
+    /// The planner chooses the pose in the parent's frame.
+    Relative,
+    /// The authored pose in the parent's frame is kept.
+    Absolute,
+}
+
+/// A constraint group.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroupInput {
+    /// Unique id.
+    pub id: String,
+    /// Relative or absolute, in relation to the parent (the world for a root group).
+    pub mode: GroupMode,
+    /// Parent group id, `None` for a root group.
+    #[serde(default)]
+    pub parent: Option<String>,
+    /// Names of the member objects.
+    #[serde(default)]
+    pub objects: Vec<String>,
+    /// Ids of the child groups.
+    #[serde(default)]
+    pub children: Vec<String>,
+}
+
+/// The table: its top is the plane z = 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Table {
+    /// Centre of the top in the world xy plane (metres).
+    pub center_m: DVec2,
+    /// Half extents of the top (metres).
+    pub half_extents_m: DVec2,
+    /// Thickness below z = 0 (metres).
+    pub thickness_m: f64,
+}
+
+impl Default for Table {
+    fn default() -> Self {
+        Self {
+            center_m: DVec2::new(0.3, 0.0),
+            half_extents_m: DVec2::new(0.8, 0.9),
+            thickness_m: 0.05,
+        }
+    }
+}
+
+/// A fixed obstacle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObstacleInput {
+    /// Name.
+    pub name: String,
+    /// Geometry in the obstacle frame.
+    pub parts: Vec<ShapePart>,
+    /// Pose in the world.
+    pub pose: Pose,
+}
+
+/// Everything the planner needs: the assembly spec that export produces.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanningProblem {
+    /// All objects (grouped or not; ungrouped objects stay where they are).
+    pub objects: Vec<ObjectInput>,
+    /// The group forest.
+    pub groups: Vec<GroupInput>,
+    /// The table.
+    #[serde(default)]
+    pub table: Table,
+    /// Fixed obstacles.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleInput>,
+    /// The robot base frame in the world (normally the identity).
+    #[serde(default)]
+    pub robot_base: Pose,
+}
+
+/// Why a problem is malformed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ProblemError {
+    /// Two objects, groups or obstacles share a name.
+    #[error("duplicate {kind} name {name:?}")]
+    Duplicate {
+        /// "object", "group" or "obstacle".
+        kind: &'static str,
+        /// The name.
+        name: String,
+    },
+    /// A reference to something that does not exist.
+    #[error("group {group:?} refers to unknown {kind} {name:?}")]
+    Unknown {
+        /// The referring group.
+        group: String,
+        /// "object", "group" or "parent".
+        kind: &'static str,
+        /// The missing name.
+        name: String,
+    },
+    /// An object is a member of two groups.
+    #[error("object {object:?} is in groups {first:?} and {second:?}")]
+    ObjectInTwoGroups {
+        /// The object.
+        object: String,
+        /// One group.
+        first: String,
+        /// The other group.
+        second: String,
+    },
+    /// `parent` and `children` disagree.
+    #[error("group {0:?}: parent and children lists disagree")]
+    InconsistentTree(String),
+    /// The group graph has a cycle.
+    #[error("the group hierarchy has a cycle through {0:?}")]
+    Cycle(String),
+    /// A pose, dimension or extent is NaN, infinite, or not positive where it must be.
+    #[error("{0} is not finite or not positive")]
+    BadNumber(String),
+    /// An object has no geometry.
+    #[error("object {0:?} has no collision parts")]
+    NoGeometry(String),
+}
+
+/// Index of a validated problem: names resolved to positions, tree in deterministic order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProblemIndex {
+    /// Object name to index.
+    pub object_by_name: BTreeMap<String, usize>,
+    /// Group id to index.
+    pub group_by_id: BTreeMap<String, usize>,
+    /// Parent group index per group.
+    pub parent: Vec<Option<usize>>,
+    /// Child group indices per group (in input order).
+    pub children: Vec<Vec<usize>>,
+    /// Direct member object indices per group (in input order).
+    pub members: Vec<Vec<usize>>,
+    /// Owning group per object (`None`: ungrouped).
+    pub owner: Vec<Option<usize>>,
+    /// Groups sorted parents first.
+    pub topological: Vec<usize>,
+}
+
+impl ProblemIndex {
+    /// All objects in the subtree of group `g` (members and descendants' members).
+    pub fn subtree_objects(&self, g: usize) -> Vec<usize> {
+        let mut out = Vec::new();
+        let mut stack = vec![g];
+        while let Some(h) = stack.pop() {
+            out.extend(&self.members[h]);
+            stack.extend(self.children[h].iter().rev());
+        }
+        out.sort_unstable();
+        out
+    }
+
+    /// Ancestors of group `g` from the root down to `g` itself.
+    pub fn chain(&self, g: usize) -> Vec<usize> {
+        let mut v = vec![g];
+        let mut c = g;
+        while let Some(p) = self.parent[c] {
+            v.push(p);
+            c = p;
+        }
+        v.reverse();
+        v
+    }
+}
+
+fn check_pose(what: &str, p: &Pose) -> Result<(), ProblemError> {
+    if !p.is_finite() || (p.rotation.length() - 1.0).abs() > 1e-6 {
+        return Err(ProblemError::BadNumber(format!("{what} pose")));
+    }
+    Ok(())
+}
+
+fn check_parts(what: &str, parts: &[ShapePart]) -> Result<(), ProblemError> {
+    for (i, p) in parts.iter().enumerate() {
+        check_pose(&format!("{what} part {i}"), &p.pose)?;
+        if p.shape.dims().iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(ProblemError::BadNumber(format!(
+                "{what} part {i} dimension"
+            )));
+        }
+    }
+    Ok(())
+}
+
+impl PlanningProblem {
+    /// Validates names, references, the tree and all numbers; returns the resolved index.
+    pub fn try_index(&self) -> Result<ProblemIndex, ProblemError> {
+        let mut object_by_name = BTreeMap::new();
+        for (i, o) in self.objects.iter().enumerate() {
+            if object_by_name.insert(o.name.clone(), i).is_some() {
+                return Err(ProblemError::Duplicate {
+                    kind: "object",
+                    name: o.name.clone(),
+                });
+            }
+            if o.parts.is_empty() {
+                return Err(ProblemError::NoGeometry(o.name.clone()));
+            }
+            check_parts(&format!("object {:?}", o.name), &o.parts)?;
+            check_pose(&format!("object {:?} start", o.name), &o.start_pose)?;
+            check_pose(&format!("object {:?} authored", o.name), &o.authored_pose)?;
+            if let Some(g) = &o.grasp {
+                check_pose(&format!("object {:?} grasp", o.name), g)?;
+            }
+        }
+        let mut names = BTreeSet::new();
+        for o in &self.obstacles {
+            if !names.insert(o.name.clone()) {
+                return Err(ProblemError::Duplicate {
+                    kind: "obstacle",
+                    name: o.name.clone(),
+                });
+            }
+            check_parts(&format!("obstacle {:?}", o.name), &o.parts)?;
+            check_pose(&format!("obstacle {:?}", o.name), &o.pose)?;
+        }
+        check_pose("robot base", &self.robot_base)?;
+        let t = &self.table;
+        if !(t.center_m.is_finite()
+            && t.half_extents_m.min_element() > 0.0
+            && t.half_extents_m.is_finite()
+            && t.thickness_m > 0.0
+            && t.thickness_m.is_finite())
+        {
+            return Err(ProblemError::BadNumber("table".into()));
+        }
+        let mut group_by_id = BTreeMap::new();
+        for (i, g) in self.groups.iter().enumerate() {
+            if group_by_id.insert(g.id.clone(), i).is_some() {
+                return Err(ProblemError::Duplicate {
+                    kind: "group",
+                    name: g.id.clone(),
+                });
+            }
+        }
+        let n = self.groups.len();
+        let mut parent = vec![None; n];
+        let mut children = vec![Vec::new(); n];
+        let mut members = vec![Vec::new(); n];
+        let mut owner: Vec<Option<usize>> = vec![None; self.objects.len()];
+        for (gi, g) in self.groups.iter().enumerate() {
+            if let Some(p) = &g.parent {
+                let pi = *group_by_id.get(p).ok_or_else(|| ProblemError::Unknown {
+                    group: g.id.clone(),
+                    kind: "parent",
+                    name: p.clone(),
+                })?;
+                parent[gi] = Some(pi);
+            }
+            for c in &g.children {
+                let ci = *group_by_id.get(c).ok_or_else(|| ProblemError::Unknown {
+                    group: g.id.clone(),
+                    kind: "group",
+                    name: c.clone(),
+                })?;
+                children[gi].push(ci);
+            }
+            for o in &g.objects {
+                let oi = *object_by_name.get(o).ok_or_else(|| ProblemError::Unknown {
+                    group: g.id.clone(),
+                    kind: "object",
+                    name: o.clone(),
+                })?;
+                if let Some(prev) = owner[oi] {
+                    return Err(ProblemError::ObjectInTwoGroups {
+                        object: o.clone(),
+                        first: self.groups[prev].id.clone(),
+                        second: g.id.clone(),
+                    });
+                }
+                owner[oi] = Some(gi);
+                members[gi].push(oi);
+            }
+        }
+        for gi in 0..n {
+            for &ci in &children[gi] {
+                if parent[ci] != Some(gi) {
+                    return Err(ProblemError::InconsistentTree(self.groups[ci].id.clone()));
+                }
+            }
+            if let Some(p) = parent[gi] {
+                if !children[p].contains(&gi) {
+                    return Err(ProblemError::InconsistentTree(self.groups[gi].id.clone()));
+                }
+            }
+        }
+        // Cycle check and topological order (parents first), roots in input order.
+        let mut topological = Vec::with_capacity(n);
+        let mut stack: Vec<usize> = (0..n).rev().filter(|&g| parent[g].is_none()).collect();
+        while let Some(g) = stack.pop() {
+            topological.push(g);
+            stack.extend(children[g].iter().rev());
+        }
+        if topological.len() != n {
+            let seen: BTreeSet<usize> = topological.iter().copied().collect();
+            let first = (0..n).find(|g| !seen.contains(g)).unwrap_or(0);
+            return Err(ProblemError::Cycle(self.groups[first].id.clone()));
+        }
+        Ok(ProblemIndex {
+            object_by_name,
+            group_by_id,
+            parent,
+            children,
+            members,
+            owner,
+            topological,
+        })
+    }
+}
+
+/// Horizontal bounding circle and vertical extent of a set of parts at a pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Footprint {
+    /// Circle centre in the world xy plane (metres).
+    pub center_m: DVec2,
+    /// Circle radius (metres); invariant under rotation about z.
+    pub radius_m: f64,
+    /// Lowest point (metres).
+    pub z_min_m: f64,
+    /// Highest point (metres).
+    pub z_max_m: f64,
+}
+
+/// Footprint of `parts` placed at `pose`.
+pub fn footprint(parts: &[ShapePart], pose: &Pose) -> Footprint {
+    let mut circles = Vec::with_capacity(parts.len());
+    let (mut zlo, mut zhi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in parts {
+        let w = pose.mul(&p.pose);
+        let c = w.translation_m;
+        let axis = w.rotation * DVec3::Z;
+        let (r, hz) = match p.shape {
+            Shape::Box { half_extents_m: h } => {
+                let (mut rx, mut hz) = (0.0f64, 0.0f64);
+                for sx in [-1.0, 1.0] {
+                    for sy in [-1.0, 1.0] {
+                        for sz in [-1.0, 1.0] {
+                            let v = w.rotation * (h * DVec3::new(sx, sy, sz));
+                            rx = rx.max(v.truncate().length());
+                            hz = hz.max(v.z.abs());
+                        }
+                    }
+                }
+                (rx, hz)
+            }
+            Shape::Sphere { radius_m } => (radius_m, radius_m),
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => {
+                let axy = axis.truncate().length();
+                (
+                    half_height_m * axy + radius_m,
+                    half_height_m * axis.z.abs() + radius_m * axy.min(1.0),
+                )
+            }
+            Shape::Capsule {
+                radius_m,
+                half_height_m,
+            } => (
+                half_height_m * axis.truncate().length() + radius_m,
+                half_height_m * axis.z.abs() + radius_m,
+            ),
+        };
+        circles.push((c.truncate(), r));
+        zlo = zlo.min(c.z - hz);
+        zhi = zhi.max(c.z + hz);
+    }
+    let n = circles.len().max(1) as f64;
+    let center = circles.iter().map(|(c, _)| *c).sum::<DVec2>() / n;
+    let radius = circles
+        .iter()
+        .map(|(c, r)| (*c - center).length() + r)
+        .fold(0.0, f64::max);
+    Footprint {
+        center_m: center,
+        radius_m: radius,
+        z_min_m: zlo,
+        z_max_m: zhi,
+    }
+}
+
+/// The default grasp: TCP above the object's origin at the top of its bounding box, tool z
+/// pointing down (world −z when the object is upright), in the object frame.
+pub fn default_grasp(parts: &[ShapePart]) -> Pose {
+    let f = footprint(parts, &Pose::IDENTITY);
+    // Point the tool z along −z of the object: rotate π about the object's x axis.
+    Pose::new(
+        DVec3::new(f.center_m.x, f.center_m.y, f.z_max_m - 0.01),
+        glam::DQuat::from_rotation_x(std::f64::consts::PI),
+    )
+}
