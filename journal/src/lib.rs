@@ -1,1 +1,23 @@
-//! (being built)
+//! Tandem's domain core: the scene model, the hierarchy of constraint groups, edit events and
+//! the pure reducer that folds them, the state hash, and the MCAP journal that records them.
+//!
+//! The journal is the source of truth: the hierarchy is `fold(apply, State::new(scene), events)`.
+
+pub mod event;
+pub mod geometry;
+pub mod hash;
+pub mod hierarchy;
+pub mod invariants;
+pub mod pose;
+pub mod reducer;
+pub mod scene;
+
+pub use event::{Command, Edit, EditEvent};
+pub use geometry::{Geometry, TriMesh};
+pub use hierarchy::{Group, GroupId, HierarchyView, Mode, ObjectState, State};
+pub use invariants::check_invariants;
+pub use pose::Pose;
+pub use reducer::{apply, Rejection};
+pub use scene::{Scene, SceneObject};
+pub mod journal;
+pub use journal::{Journal, JournalError, JournalOptions, JournalWriter};

@@ -1,0 +1,353 @@
+//! The hierarchy: objects with their authored poses, and constraint groups that nest into a
+//! forest. This is the state the journal's events fold into.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::fmt;
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use crate::pose::Pose;
+use crate::scene::Scene;
+
+/// How many edits can be undone.
+pub const UNDO_DEPTH: usize = 64;
+
+/// A group's identifier: assigned in creation order from 1, never reused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct GroupId(pub u32);
+
+impl fmt::Display for GroupId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "group {}", self.0)
+    }
+}
+
+/// A group's relation to its parent.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// The robot chooses the group's 6DoF pose (drawn as a translucent orange hull).
+    #[default]
+    Relative,
+    /// The group's authored 6DoF pose is fixed in its parent (drawn as a blue wireframe).
+    Absolute,
+}
+
+impl Mode {
+    /// The other mode.
+    pub fn toggled(self) -> Mode {
+        match self {
+            Mode::Relative => Mode::Absolute,
+            Mode::Absolute => Mode::Relative,
+        }
+    }
+
+    /// `"relative"` or `"absolute"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Relative => "relative",
+            Mode::Absolute => "absolute",
+        }
+    }
+}
+
+/// An object's part of the state.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObjectState {
+    /// The object's name (from the scene).
+    pub name: String,
+    /// The group it belongs to, if any.
+    pub group: Option<GroupId>,
+    /// Its authored pose in the world.
+    pub pose: Pose,
+}
+
+/// A constraint group.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Group {
+    /// Its id.
+    pub id: GroupId,
+    /// Relative or absolute, in relation to its parent.
+    pub mode: Mode,
+    /// The group it is nested in.
+    pub parent: Option<GroupId>,
+    /// Member objects, as indices into the scene's objects, ascending.
+    pub objects: Vec<u32>,
+    /// Child groups, ascending.
+    pub children: Vec<GroupId>,
+    /// The group's frame in the world: moving it moves every member.
+    pub pose: Pose,
+}
+
+/// The values an edit changes, and the values to restore to undo it: applying a patch swaps
+/// its values into the state and returns the previous ones as the inverse patch.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Patch {
+    /// Objects by index, with their new states.
+    pub objects: Vec<(u32, ObjectState)>,
+    /// Groups by id; `None` removes the group.
+    pub groups: Vec<(GroupId, Option<Group>)>,
+    /// The id the next new group gets.
+    pub next_group: u32,
+    /// Whether the hierarchy has been exported.
+    pub exported: bool,
+}
+
+/// The whole hierarchy state after some number of events.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct State {
+    /// Number of events applied so far (not part of the state hash).
+    pub seq: u64,
+    pub(crate) objects: Vec<ObjectState>,
+    pub(crate) groups: BTreeMap<GroupId, Group>,
+    pub(crate) next_group: u32,
+    pub(crate) exported: bool,
+    pub(crate) undo: VecDeque<Patch>,
+    pub(crate) redo: Vec<Patch>,
+    #[serde(skip)]
+    pub(crate) names: BTreeMap<String, u32>,
+}
+
+impl State {
+    /// The initial state of a scene: every object ungrouped at its authored pose, no groups.
+    pub fn new(scene: &Scene) -> State {
+        let objects: Vec<ObjectState> = scene
+            .objects
+            .iter()
+            .map(|o| ObjectState { name: o.name.clone(), group: None, pose: o.authored_pose })
+            .collect();
+        let mut state = State {
+            seq: 0,
+            objects,
+            groups: BTreeMap::new(),
+            next_group: 1,
+            exported: false,
+            undo: VecDeque::new(),
+            redo: Vec::new(),
+            names: BTreeMap::new(),
+        };
+        state.rebuild_name_index();
+        state
+    }
+
+    /// Rebuilds the derived name index (after deserialising a snapshot).
+    pub fn rebuild_name_index(&mut self) {
+        self.names = self.objects.iter().enumerate().map(|(i, o)| (o.name.clone(), i as u32)).collect();
+    }
+
+    /// Objects in scene order.
+    pub fn objects(&self) -> &[ObjectState] {
+        &self.objects
+    }
+
+    /// Groups in id order.
+    pub fn groups(&self) -> impl Iterator<Item = &Group> {
+        self.groups.values()
+    }
+
+    /// A group by id.
+    pub fn group(&self, id: GroupId) -> Option<&Group> {
+        self.groups.get(&id)
+    }
+
+    /// An object's index by name.
+    pub fn object_index(&self, name: &str) -> Option<u32> {
+        self.names.get(name).copied()
+    }
+
+    /// An object by name.
+    pub fn object(&self, name: &str) -> Option<&ObjectState> {
+        self.object_index(name).map(|i| &self.objects[i as usize])
+    }
+
+    /// The id the next created group will get.
+    pub fn next_group_id(&self) -> GroupId {
+        GroupId(self.next_group)
+    }
+
+    /// Whether the hierarchy has been exported (editing has ended).
+    pub fn is_exported(&self) -> bool {
+        self.exported
+    }
+
+    /// How many edits can be undone and redone now.
+    pub fn undo_redo_depth(&self) -> (usize, usize) {
+        (self.undo.len(), self.redo.len())
+    }
+
+    /// Groups without a parent, ascending.
+    pub fn roots(&self) -> Vec<GroupId> {
+        self.groups.values().filter(|g| g.parent.is_none()).map(|g| g.id).collect()
+    }
+
+    /// Whether `ancestor` is `group` or one of its ancestors.
+    pub fn is_ancestor_or_self(&self, ancestor: GroupId, group: GroupId) -> bool {
+        let mut cur = Some(group);
+        let mut steps = 0usize;
+        while let Some(g) = cur {
+            if g == ancestor {
+                return true;
+            }
+            steps += 1;
+            if steps > self.groups.len() {
+                return false; // a cycle; cannot happen in a checked state
+            }
+            cur = self.groups.get(&g).and_then(|g| g.parent);
+        }
+        false
+    }
+
+    /// The group and all groups nested in it, parents before children, ascending per level.
+    pub fn subtree(&self, root: GroupId) -> Vec<GroupId> {
+        let mut out = vec![root];
+        let mut i = 0;
+        while i < out.len() {
+            if let Some(g) = self.groups.get(&out[i]) {
+                out.extend(g.children.iter().copied());
+            }
+            i += 1;
+        }
+        out
+    }
+
+    /// Every object in the group or its descendants, ascending.
+    pub fn subtree_objects(&self, root: GroupId) -> Vec<u32> {
+        let mut objs: Vec<u32> = self
+            .subtree(root)
+            .iter()
+            .filter_map(|g| self.groups.get(g))
+            .flat_map(|g| g.objects.iter().copied())
+            .collect();
+        objs.sort_unstable();
+        objs
+    }
+
+    /// Nesting depth of a group (0 for a root).
+    pub fn depth(&self, group: GroupId) -> usize {
+        let mut d = 0;
+        let mut cur = self.groups.get(&group).and_then(|g| g.parent);
+        while let Some(p) = cur {
+            d += 1;
+            if d > self.groups.len() {
+                break;
+            }
+            cur = self.groups.get(&p).and_then(|g| g.parent);
+        }
+        d
+    }
+
+    /// The centroid of a set of object positions.
+    pub(crate) fn centroid(&self, objects: &[u32], groups: &[GroupId]) -> DVec3 {
+        let mut sum = DVec3::ZERO;
+        let mut n = 0.0;
+        for &o in objects {
+            sum += self.objects[o as usize].pose.translation;
+            n += 1.0;
+        }
+        for g in groups {
+            if let Some(g) = self.groups.get(g) {
+                sum += g.pose.translation;
+                n += 1.0;
+            }
+        }
+        if n > 0.0 { sum / n } else { DVec3::ZERO }
+    }
+
+    /// Swaps the patch's values into the state and returns the previous values.
+    pub(crate) fn swap_patch(&mut self, patch: Patch) -> Patch {
+        let mut inverse = Patch {
+            objects: Vec::with_capacity(patch.objects.len()),
+            groups: Vec::with_capacity(patch.groups.len()),
+            next_group: self.next_group,
+            exported: self.exported,
+        };
+        for (i, obj) in patch.objects {
+            let old = std::mem::replace(&mut self.objects[i as usize], obj);
+            inverse.objects.push((i, old));
+        }
+        for (id, g) in patch.groups {
+            let old = match g {
+                Some(g) => self.groups.insert(id, g),
+                None => self.groups.remove(&id),
+            };
+            inverse.groups.push((id, old));
+        }
+        // restore in reverse order so that repeated entries for one key undo correctly
+        inverse.objects.reverse();
+        inverse.groups.reverse();
+        self.next_group = patch.next_group;
+        self.exported = patch.exported;
+        inverse
+    }
+
+    /// The state as a plain, readable view (what `tandem inspect --json` prints).
+    pub fn view(&self) -> HierarchyView {
+        HierarchyView {
+            seq: self.seq,
+            state_hash: self.hash_hex(),
+            exported: self.exported,
+            groups: self
+                .groups
+                .values()
+                .map(|g| GroupView {
+                    id: g.id.0,
+                    mode: g.mode,
+                    parent: g.parent.map(|p| p.0),
+                    objects: g.objects.iter().map(|&o| self.objects[o as usize].name.clone()).collect(),
+                    children: g.children.iter().map(|c| c.0).collect(),
+                    pose: g.pose,
+                })
+                .collect(),
+            objects: self
+                .objects
+                .iter()
+                .map(|o| ObjectView { name: o.name.clone(), group: o.group.map(|g| g.0), pose: o.pose })
+                .collect(),
+        }
+    }
+}
+
+/// A readable view of the hierarchy.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HierarchyView {
+    /// Events applied.
+    pub seq: u64,
+    /// The state hash (hex).
+    pub state_hash: String,
+    /// Whether it has been exported.
+    pub exported: bool,
+    /// Groups in id order.
+    pub groups: Vec<GroupView>,
+    /// Objects in scene order.
+    pub objects: Vec<ObjectView>,
+}
+
+/// A group in a [`HierarchyView`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GroupView {
+    /// Group id.
+    pub id: u32,
+    /// `relative` or `absolute`.
+    pub mode: Mode,
+    /// Parent id or null.
+    pub parent: Option<u32>,
+    /// Member object names.
+    pub objects: Vec<String>,
+    /// Child group ids.
+    pub children: Vec<u32>,
+    /// The group frame in the world.
+    pub pose: Pose,
+}
+
+/// An object in a [`HierarchyView`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObjectView {
+    /// Its name.
+    pub name: String,
+    /// Its group id or null.
+    pub group: Option<u32>,
+    /// Its authored pose.
+    pub pose: Pose,
+}

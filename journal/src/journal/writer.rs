@@ -1,0 +1,217 @@
+//! Appending to a journal: edit events are applied to the state first, written, flushed and
+//! fsync'd before the call returns (the acknowledgement); frames are buffered.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{WriteOptions, Writer};
+
+use super::format::*;
+use super::JournalError;
+use crate::event::{Command, Edit, EditEvent};
+use crate::hierarchy::{State, UNDO_DEPTH};
+use crate::scene::Scene;
+
+/// Whether an edit is on disk before it is acknowledged.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Durability {
+    /// Flush and fsync after every edit event (the default; what the hierarchy process uses).
+    Fsync,
+    /// Leave edits in the write buffer (tests and benchmarks of the buffered path only).
+    Buffered,
+}
+
+/// Settings recorded in the journal's metadata.
+#[derive(Clone, Debug)]
+pub struct JournalOptions {
+    /// A snapshot after every this many events (0: none).
+    pub snapshot_interval: u64,
+    /// Durability of edit events.
+    pub durability: Durability,
+    /// JSON schema for the frame channel (name, schema text); a generic one if `None`.
+    pub frame_schema: Option<String>,
+    /// Extra key-value settings to record (seeds, tolerances, the script's name...).
+    pub extra_metadata: BTreeMap<String, String>,
+}
+
+impl Default for JournalOptions {
+    fn default() -> Self {
+        Self {
+            snapshot_interval: 1000,
+            durability: Durability::Fsync,
+            frame_schema: None,
+            extra_metadata: BTreeMap::new(),
+        }
+    }
+}
+
+/// An open journal being written. The state it holds is the fold of what it has written.
+pub struct JournalWriter {
+    path: PathBuf,
+    writer: Option<Writer<BufWriter<File>>>,
+    sync: File,
+    state: State,
+    options: JournalOptions,
+    edit_channel: u16,
+    frame_channel: u16,
+    snapshot_channel: u16,
+    frames: u64,
+}
+
+impl std::fmt::Debug for JournalWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("JournalWriter").field("path", &self.path).field("seq", &self.state.seq).finish()
+    }
+}
+
+fn mcap_err(path: &Path) -> impl Fn(mcap::McapError) -> JournalError + '_ {
+    move |e| JournalError::Write { path: path.display().to_string(), reason: e.to_string() }
+}
+
+impl JournalWriter {
+    /// Creates a new journal for a scene, replacing any file at `path`.
+    pub fn create(path: &Path, scene: &Scene, options: JournalOptions) -> Result<JournalWriter, JournalError> {
+        let io = |e: std::io::Error| JournalError::Io { path: path.display().to_string(), source: e };
+        let file = File::create(path).map_err(io)?;
+        let sync = file.try_clone().map_err(io)?;
+        let merr = mcap_err(path);
+        let opts = WriteOptions::new()
+            .profile(PROFILE)
+            .library(format!("tandem {}", env!("CARGO_PKG_VERSION")))
+            .use_chunks(false)
+            .compression(None);
+        let mut w = opts.create(BufWriter::with_capacity(1 << 16, file)).map_err(&merr)?;
+        let scene_json = scene
+            .to_canonical_json()
+            .map_err(|e| JournalError::Write { path: path.display().to_string(), reason: e.to_string() })?;
+        let scene_hash = blake3::hash(scene_json.as_bytes()).to_hex().to_string();
+        let mut meta = options.extra_metadata.clone();
+        meta.insert("format_version".into(), FORMAT_VERSION.to_string());
+        meta.insert("tandem_version".into(), env!("CARGO_PKG_VERSION").into());
+        meta.insert("scene_name".into(), scene.name.clone());
+        meta.insert("scene_hash".into(), scene_hash);
+        meta.insert("snapshot_interval".into(), options.snapshot_interval.to_string());
+        meta.insert("undo_depth".into(), UNDO_DEPTH.to_string());
+        meta.insert("state_hash".into(), "blake3-canonical-v1".into());
+        w.write_metadata(&Metadata { name: META_TANDEM.into(), metadata: meta }).map_err(&merr)?;
+        let mut scene_meta = BTreeMap::new();
+        scene_meta.insert("json".to_string(), scene_json);
+        w.write_metadata(&Metadata { name: META_SCENE.into(), metadata: scene_meta }).map_err(&merr)?;
+        let edit_schema = w.add_schema(EDIT_SCHEMA_NAME, "jsonschema", EDIT_SCHEMA.as_bytes()).map_err(&merr)?;
+        let edit_channel = w.add_channel(edit_schema, EDIT_TOPIC, "json", &BTreeMap::new()).map_err(&merr)?;
+        let frame_text = options.frame_schema.clone().unwrap_or_else(|| GENERIC_FRAME_SCHEMA.to_string());
+        let frame_schema = w.add_schema(FRAME_SCHEMA_NAME, "jsonschema", frame_text.as_bytes()).map_err(&merr)?;
+        let frame_channel = w.add_channel(frame_schema, FRAME_TOPIC, "json", &BTreeMap::new()).map_err(&merr)?;
+        let snap_schema =
+            w.add_schema(SNAPSHOT_SCHEMA_NAME, "jsonschema", SNAPSHOT_SCHEMA.as_bytes()).map_err(&merr)?;
+        let snapshot_channel = w.add_channel(snap_schema, SNAPSHOT_TOPIC, "json", &BTreeMap::new()).map_err(&merr)?;
+        let mut jw = JournalWriter {
+            path: path.to_path_buf(),
+            writer: Some(w),
+            sync,
+            state: State::new(scene),
+            options,
+            edit_channel,
+            frame_channel,
+            snapshot_channel,
+            frames: 0,
+        };
+        jw.sync_to_disk()?;
+        Ok(jw)
+    }
+
+    /// The state after everything written so far.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// Where the journal is.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Frames written so far.
+    pub fn frame_count(&self) -> u64 {
+        self.frames
+    }
+
+    fn writer(&mut self) -> Result<&mut Writer<BufWriter<File>>, JournalError> {
+        let path = self.path.display().to_string();
+        self.writer.as_mut().ok_or(JournalError::Write { path, reason: "the journal is already finished".into() })
+    }
+
+    fn sync_to_disk(&mut self) -> Result<(), JournalError> {
+        let path = self.path.clone();
+        self.writer()?.flush().map_err(mcap_err(&path))?;
+        self.sync.sync_data().map_err(|e| JournalError::Io { path: path.display().to_string(), source: e })
+    }
+
+    fn write_message(&mut self, channel: u16, time_ns: u64, sequence: u32, data: &[u8]) -> Result<(), JournalError> {
+        let path = self.path.clone();
+        let header = MessageHeader { channel_id: channel, sequence, log_time: time_ns, publish_time: time_ns };
+        self.writer()?.write_to_known_channel(&header, data).map_err(mcap_err(&path))
+    }
+
+    /// Validates an edit against the state and, if accepted, appends it; with
+    /// [`Durability::Fsync`] it is on disk when this returns. A rejection writes nothing.
+    pub fn append_edit(&mut self, time_ns: u64, edit: &Edit) -> Result<EditEvent, JournalError> {
+        let mut next = self.state.clone();
+        next.try_apply(edit).map_err(JournalError::Rejected)?;
+        self.commit(time_ns, edit.clone(), next)
+    }
+
+    /// Decides a command (assigning ids), then appends it like [`Self::append_edit`].
+    pub fn submit(&mut self, time_ns: u64, command: &Command) -> Result<EditEvent, JournalError> {
+        let (edit, next) = self.state.try_command(command).map_err(JournalError::Rejected)?;
+        self.commit(time_ns, edit, next)
+    }
+
+    fn commit(&mut self, time_ns: u64, edit: Edit, next: State) -> Result<EditEvent, JournalError> {
+        let event = EditEvent { seq: next.seq, time_ns, edit, state_hash: next.hash_hex() };
+        let data = serde_json::to_vec(&event)
+            .map_err(|e| JournalError::Write { path: self.path.display().to_string(), reason: e.to_string() })?;
+        self.write_message(self.edit_channel, time_ns, event.seq as u32, &data)?;
+        self.state = next;
+        let k = self.options.snapshot_interval;
+        if k > 0 && self.state.seq % k == 0 {
+            self.write_snapshot(time_ns)?;
+        }
+        if self.options.durability == Durability::Fsync {
+            self.sync_to_disk()?;
+        }
+        Ok(event)
+    }
+
+    /// Writes a snapshot of the current state now.
+    pub fn write_snapshot(&mut self, time_ns: u64) -> Result<(), JournalError> {
+        let snap = super::Snapshot { seq: self.state.seq, state_hash: self.state.hash_hex(), state: self.state.clone() };
+        let data = serde_json::to_vec(&snap)
+            .map_err(|e| JournalError::Write { path: self.path.display().to_string(), reason: e.to_string() })?;
+        self.write_message(self.snapshot_channel, time_ns, self.state.seq as u32, &data)
+    }
+
+    /// Appends one raw controller frame (JSON), buffered: a crash may lose the buffered tail.
+    pub fn append_frame(&mut self, time_ns: u64, frame_json: &[u8]) -> Result<(), JournalError> {
+        self.frames += 1;
+        self.write_message(self.frame_channel, time_ns, self.frames as u32, frame_json)
+    }
+
+    /// Flushes buffered frames and fsyncs.
+    pub fn sync(&mut self) -> Result<(), JournalError> {
+        self.sync_to_disk()
+    }
+
+    /// Writes the summary and footer and syncs; the journal is then complete.
+    pub fn finish(mut self) -> Result<State, JournalError> {
+        let path = self.path.clone();
+        if let Some(mut w) = self.writer.take() {
+            w.finish().map_err(mcap_err(&path))?;
+            drop(w);
+        }
+        self.sync.sync_all().map_err(|e| JournalError::Io { path: path.display().to_string(), source: e })?;
+        Ok(self.state.clone())
+    }
+}

@@ -1,0 +1,333 @@
+//! Scenes: the objects on the table (geometry, mass, friction, start and authored poses), the
+//! table and obstacles, read from TOML files under `assets/scenes/`.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use glam::{DQuat, DVec3, EulerRot};
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::{Geometry, GeometryError, TriMesh};
+use crate::pose::Pose;
+
+/// Default padding (metres) between a member's geometry and its group's hull.
+pub const DEFAULT_HULL_PADDING_M: f64 = 0.01;
+
+/// A resolved scene: everything needed to build the initial state, with mesh files loaded.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scene {
+    /// Short name, e.g. `gear-train`.
+    pub name: String,
+    /// A sentence for people.
+    #[serde(default)]
+    pub description: String,
+    /// The work surface.
+    pub table: Table,
+    /// Static boxes the robot must avoid.
+    #[serde(default)]
+    pub obstacles: Vec<Obstacle>,
+    /// The parts, in a fixed order (the order of the file).
+    pub objects: Vec<SceneObject>,
+    /// Hull padding per nesting level.
+    pub hull_padding_m: f64,
+}
+
+/// The table: its top is the plane z = 0, a rectangle in x and y (metres).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Table {
+    /// Centre of the table top in x and y.
+    pub center_m: [f64; 2],
+    /// Size of the table top in x and y.
+    pub size_m: [f64; 2],
+}
+
+/// A static box obstacle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Obstacle {
+    /// Its name.
+    pub name: String,
+    /// Half extents along its own axes.
+    pub half_extents_m: [f64; 3],
+    /// Its pose in the world.
+    pub pose: Pose,
+}
+
+/// One part: a virtual replica of a physical object.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SceneObject {
+    /// Unique name, e.g. `gear_a`.
+    pub name: String,
+    /// Shape in the object's frame.
+    pub geometry: Geometry,
+    /// Mass in kilograms.
+    pub mass_kg: f64,
+    /// Coulomb friction coefficient.
+    pub friction: f64,
+    /// Where the physical part lies on the table.
+    pub start_pose: Pose,
+    /// Where the replica is first shown in XR (the authored pose before any edit).
+    pub authored_pose: Pose,
+}
+
+/// Why a scene file could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// The file could not be read.
+    #[error("could not read scene {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The TOML does not parse or does not match the scene format.
+    #[error("scene {path} is not a valid scene file: {reason}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// What the parser said.
+        reason: String,
+    },
+    /// An object's geometry is unusable.
+    #[error("object {object}: {source}")]
+    Geometry {
+        /// The object.
+        object: String,
+        /// The cause.
+        source: GeometryError,
+    },
+    /// Any other inconsistency.
+    #[error("scene {scene}: {reason}")]
+    Invalid {
+        /// The scene.
+        scene: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// A pose as people write it in a scene file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PoseFile {
+    position_m: [f64; 3],
+    /// Roll, pitch, yaw in degrees (rotations about x, then y, then z, extrinsic).
+    #[serde(default)]
+    rpy_deg: Option<[f64; 3]>,
+    /// A quaternion `[x, y, z, w]`, instead of `rpy_deg`.
+    #[serde(default)]
+    quat_xyzw: Option<[f64; 4]>,
+}
+
+impl PoseFile {
+    fn resolve(&self) -> Result<Pose, String> {
+        let rotation = match (self.rpy_deg, self.quat_xyzw) {
+            (Some(_), Some(_)) => return Err("give rpy_deg or quat_xyzw, not both".into()),
+            (Some([r, p, y]), None) => {
+                DQuat::from_euler(EulerRot::ZYX, y.to_radians(), p.to_radians(), r.to_radians())
+            }
+            (None, Some([x, y, z, w])) => DQuat::from_xyzw(x, y, z, w),
+            (None, None) => DQuat::IDENTITY,
+        };
+        Pose::new(DVec3::from_array(self.position_m), rotation)
+            .try_normalized()
+            .map_err(|e| e.to_string())
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    name: String,
+    #[serde(default)]
+    description: String,
+    #[serde(default)]
+    hull_padding_m: Option<f64>,
+    table: Table,
+    #[serde(default)]
+    obstacles: Vec<ObstacleFile>,
+    objects: Vec<ObjectFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObstacleFile {
+    name: String,
+    half_extents_m: [f64; 3],
+    pose: PoseFile,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObjectFile {
+    name: String,
+    geometry: toml::Value,
+    mass_kg: f64,
+    #[serde(default = "default_friction")]
+    friction: f64,
+    start: PoseFile,
+    #[serde(default)]
+    authored: Option<PoseFile>,
+}
+
+fn default_friction() -> f64 {
+    0.8
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MeshFile {
+    #[allow(dead_code)]
+    kind: String,
+    path: PathBuf,
+    #[serde(default = "one")]
+    scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+impl Scene {
+    /// Reads and validates a scene file; mesh paths are relative to the file's folder.
+    pub fn try_load(path: &Path) -> Result<Scene, SceneError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| SceneError::Io { path: path.display().to_string(), source })?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        Scene::try_from_toml(&text, dir, &path.display().to_string())
+    }
+
+    /// Parses a scene from TOML text; `base_dir` resolves mesh paths, `origin` names the text in errors.
+    pub fn try_from_toml(text: &str, base_dir: &Path, origin: &str) -> Result<Scene, SceneError> {
+        let parse = |reason: String| SceneError::Parse { path: origin.to_string(), reason };
+        let file: SceneFile = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        let invalid = |reason: String| SceneError::Invalid { scene: file.name.clone(), reason };
+        let mut objects = Vec::with_capacity(file.objects.len());
+        for o in &file.objects {
+            let kind = o.geometry.get("kind").and_then(|k| k.as_str()).unwrap_or_default();
+            let geometry = if kind == "mesh_file" {
+                let m: MeshFile = o.geometry.clone().try_into().map_err(|e: toml::de::Error| {
+                    parse(format!("object {}: geometry: {e}", o.name))
+                })?;
+                let mesh = TriMesh::try_load(&base_dir.join(&m.path), m.scale)
+                    .map_err(|source| SceneError::Geometry { object: o.name.clone(), source })?;
+                Geometry::Mesh(mesh)
+            } else {
+                o.geometry.clone().try_into().map_err(|e: toml::de::Error| {
+                    parse(format!("object {}: geometry: {e}", o.name))
+                })?
+            };
+            let start_pose =
+                o.start.resolve().map_err(|e| invalid(format!("object {}: start pose: {e}", o.name)))?;
+            let authored_pose = match &o.authored {
+                Some(p) => p.resolve().map_err(|e| invalid(format!("object {}: authored pose: {e}", o.name)))?,
+                None => start_pose,
+            };
+            objects.push(SceneObject {
+                name: o.name.clone(),
+                geometry,
+                mass_kg: o.mass_kg,
+                friction: o.friction,
+                start_pose,
+                authored_pose,
+            });
+        }
+        let mut obstacles = Vec::new();
+        for ob in &file.obstacles {
+            let pose = ob.pose.resolve().map_err(|e| invalid(format!("obstacle {}: {e}", ob.name)))?;
+            obstacles.push(Obstacle { name: ob.name.clone(), half_extents_m: ob.half_extents_m, pose });
+        }
+        let scene = Scene {
+            name: file.name.clone(),
+            description: file.description.clone(),
+            table: file.table.clone(),
+            obstacles,
+            objects,
+            hull_padding_m: file.hull_padding_m.unwrap_or(DEFAULT_HULL_PADDING_M),
+        };
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// Checks names, masses, poses and geometry.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let invalid = |reason: String| SceneError::Invalid { scene: self.name.clone(), reason };
+        if self.objects.is_empty() {
+            return Err(invalid("it has no objects".into()));
+        }
+        let mut names = BTreeSet::new();
+        for o in &self.objects {
+            if o.name.is_empty()
+                || !o.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+            {
+                return Err(invalid(format!(
+                    "object name {:?} must be non-empty letters, digits, '_' or '-'",
+                    o.name
+                )));
+            }
+            if !names.insert(o.name.as_str()) {
+                return Err(invalid(format!("two objects are named {}", o.name)));
+            }
+            if !(o.mass_kg.is_finite() && o.mass_kg > 0.0) {
+                return Err(invalid(format!("object {}: mass {} kg must be positive", o.name, o.mass_kg)));
+            }
+            if !(o.friction.is_finite() && o.friction >= 0.0) {
+                return Err(invalid(format!("object {}: friction {} must be ≥ 0", o.name, o.friction)));
+            }
+            for (what, p) in [("start", &o.start_pose), ("authored", &o.authored_pose)] {
+                p.try_normalized().map_err(|e| invalid(format!("object {}: {what} pose: {e}", o.name)))?;
+            }
+            o.geometry
+                .validate()
+                .map_err(|source| SceneError::Geometry { object: o.name.clone(), source })?;
+        }
+        let [w, h] = self.table.size_m;
+        if !(w.is_finite() && h.is_finite() && w > 0.0 && h > 0.0) || !self.table.center_m.iter().all(|c| c.is_finite())
+        {
+            return Err(invalid("table size must be positive and finite".into()));
+        }
+        if !(self.hull_padding_m.is_finite() && self.hull_padding_m >= 0.0) {
+            return Err(invalid(format!("hull_padding_m {} must be ≥ 0", self.hull_padding_m)));
+        }
+        for ob in &self.obstacles {
+            if !ob.half_extents_m.iter().all(|h| h.is_finite() && *h > 0.0) {
+                return Err(invalid(format!("obstacle {}: half extents must be positive", ob.name)));
+            }
+        }
+        Ok(())
+    }
+
+    /// The index of the object with this name.
+    pub fn object_index(&self, name: &str) -> Option<usize> {
+        self.objects.iter().position(|o| o.name == name)
+    }
+
+    /// The canonical JSON of the resolved scene (stored in journals).
+    pub fn to_canonical_json(&self) -> Result<String, serde_json::Error> {
+        serde_json::to_string(self)
+    }
+
+    /// Parses a scene from its canonical JSON and validates it.
+    pub fn try_from_json(json: &str) -> Result<Scene, SceneError> {
+        let scene: Scene = serde_json::from_str(json)
+            .map_err(|e| SceneError::Parse { path: "journal scene record".into(), reason: e.to_string() })?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// A hash of the canonical JSON (hex BLAKE3): the same scene gives the same hash everywhere.
+    pub fn hash_hex(&self) -> Result<String, serde_json::Error> {
+        Ok(blake3::hash(self.to_canonical_json()?.as_bytes()).to_hex().to_string())
+    }
+}
+
+/// The folder of bundled scenes: `assets/scenes` in the repository.
+pub fn bundled_scene_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes")
+}
+
+/// Loads a bundled scene by name (`gear-train`, `plates-and-screw`, `fixture`).
+pub fn load_bundled_scene(name: &str) -> Result<Scene, SceneError> {
+    Scene::try_load(&bundled_scene_dir().join(format!("{name}.toml")))
+}
