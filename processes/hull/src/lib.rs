@@ -1,1 +1,11 @@
-//! (being built)
+//! Tandem's hull library: exact and padded convex hulls, nested group hulls with an
+//! incremental cache, and the queries the interaction grammar needs (ray, point inside,
+//! objects inside a hull).
+
+pub mod check;
+pub mod error;
+pub mod predicates;
+pub mod quickhull;
+
+pub use error::{Degeneracy, HullError};
+pub use quickhull::{try_convex_hull, Hull, Plane};

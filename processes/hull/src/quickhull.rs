@@ -1,0 +1,823 @@
+//! Exact 3D Quickhull with conflict lists.
+//!
+//! Every visibility decision goes through the exact orientation predicate (a float filter with
+//! a proven error bound in front of Shewchuk's adaptive `orient3d`), so the result is the exact
+//! convex hull of the f64 input: its vertices are exactly the extreme points of the input (one
+//! representative for duplicates), its triangles are outward oriented and non-degenerate, and
+//! it is a closed 2-manifold. Faces seen edge-on by a new apex are replaced together with the
+//! visible ones, which keeps triangles non-degenerate on coplanar and grid-like inputs.
+
+use crate::error::{Degeneracy, HullError};
+use crate::predicates::{collinear, orient3d, side, PlaneFilter};
+use glam::DVec3;
+use std::cmp::Ordering;
+
+const NONE: u32 = u32::MAX;
+
+/// Horizons up to this many edges are linked by direct search instead of a vertex table.
+const SMALL_HORIZON: usize = 24;
+
+/// A face's outward unit normal and offset: `normal · x = offset_m` on the face's plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plane {
+    /// Outward unit normal.
+    pub normal: DVec3,
+    /// Signed distance of the plane from the origin along `normal`, in metres.
+    pub offset_m: f64,
+}
+
+impl Plane {
+    /// Signed distance of `p` from the plane (positive outside), in metres.
+    #[inline]
+    pub fn distance_m(&self, p: DVec3) -> f64 {
+        self.normal.dot(p) - self.offset_m
+    }
+}
+
+/// A closed, outward-oriented triangle mesh that bounds a convex polytope.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Hull {
+    /// Vertex coordinates, in metres.
+    pub vertices: Vec<DVec3>,
+    /// For each vertex, the index of the input point it came from (ascending).
+    pub input_index: Vec<u32>,
+    /// Triangles as indices into `vertices`, counter-clockwise seen from outside.
+    pub faces: Vec<[u32; 3]>,
+    /// One plane per face (same order as `faces`).
+    pub planes: Vec<Plane>,
+    /// Enclosed volume, in cubic metres.
+    pub volume_m3: f64,
+}
+
+impl Hull {
+    /// Builds a hull from vertices and outward faces, computing planes and volume.
+    pub(crate) fn from_parts(
+        vertices: Vec<DVec3>,
+        input_index: Vec<u32>,
+        faces: Vec<[u32; 3]>,
+    ) -> Self {
+        Self::from_parts_scaled(vertices, None, input_index, faces)
+    }
+
+    /// Like [`Hull::from_parts`]; `scaled` holds the vertices multiplied by `2^k` (exactly)
+    /// when the raw coordinates would overflow or underflow in products.
+    fn from_parts_scaled(
+        vertices: Vec<DVec3>,
+        scaled: Option<(Vec<DVec3>, i32)>,
+        input_index: Vec<u32>,
+        faces: Vec<[u32; 3]>,
+    ) -> Self {
+        let (work, k) = match &scaled {
+            Some((v, k)) => (v.as_slice(), *k),
+            None => (vertices.as_slice(), 0),
+        };
+        let unscale = 2f64.powi(-k);
+        let origin = work.first().copied().unwrap_or(DVec3::ZERO);
+        let mut volume6 = 0.0;
+        let mut planes = Vec::with_capacity(faces.len());
+        for f in &faces {
+            let a = work[f[0] as usize];
+            let b = work[f[1] as usize];
+            let c = work[f[2] as usize];
+            let n = (b - a).cross(c - a);
+            volume6 += (a - origin).dot((b - origin).cross(c - origin));
+            let normal = n.normalize_or_zero();
+            // Offset from the vertex farthest along the normal, so that every vertex of this
+            // face is on or inside the plane despite rounding.
+            let offset_m = normal.dot(a).max(normal.dot(b)).max(normal.dot(c)) * unscale;
+            planes.push(Plane { normal, offset_m });
+        }
+        Self {
+            vertices,
+            input_index,
+            faces,
+            planes,
+            volume_m3: volume6 / 6.0 * unscale * unscale * unscale,
+        }
+    }
+
+    /// Number of edges (each shared by two faces).
+    pub fn edge_count(&self) -> usize {
+        self.faces.len() * 3 / 2
+    }
+}
+
+struct Face {
+    v: [u32; 3],
+    nb: [u32; 3],
+    plane: PlaneFilter,
+    conflict: Vec<(DVec3, u32)>,
+    furthest: u32,
+    furthest_d: f64,
+    alive: bool,
+    mark: u64,
+}
+
+struct Builder<'a> {
+    pts: &'a [DVec3],
+    extent_l1: f64,
+    faces: Vec<Face>,
+    free: Vec<u32>,
+    pool: Vec<Vec<(DVec3, u32)>>,
+    stack: Vec<u32>,
+    epoch: u64,
+    visible: Vec<u32>,
+    horizon: Vec<(u32, u8)>,
+    new_faces: Vec<u32>,
+    start_of: Vec<u32>,
+}
+
+impl<'a> Builder<'a> {
+    fn new(pts: &'a [DVec3], extent_l1: f64) -> Self {
+        Self {
+            pts,
+            extent_l1,
+            faces: Vec::new(),
+            free: Vec::new(),
+            pool: Vec::new(),
+            stack: Vec::new(),
+            epoch: 0,
+            visible: Vec::new(),
+            horizon: Vec::new(),
+            new_faces: Vec::new(),
+            start_of: vec![NONE; pts.len()],
+        }
+    }
+
+    fn add_face(&mut self, v: [u32; 3]) -> u32 {
+        let a = self.pts[v[0] as usize];
+        let b = self.pts[v[1] as usize];
+        let c = self.pts[v[2] as usize];
+        let plane = PlaneFilter::new(a, b, c, self.extent_l1);
+        let conflict = self.pool.pop().unwrap_or_default();
+        let face = Face {
+            v,
+            nb: [NONE; 3],
+            plane,
+            conflict,
+            furthest: NONE,
+            furthest_d: 0.0,
+            alive: true,
+            mark: 0,
+        };
+        if let Some(i) = self.free.pop() {
+            self.faces[i as usize] = face;
+            i
+        } else {
+            self.faces.push(face);
+            (self.faces.len() - 1) as u32
+        }
+    }
+
+    #[inline]
+    fn side(&self, f: u32, p: DVec3) -> (Ordering, f64) {
+        let face = &self.faces[f as usize];
+        side(
+            &face.plane,
+            self.pts[face.v[1] as usize],
+            self.pts[face.v[2] as usize],
+            p,
+        )
+    }
+
+    /// Assigns point `q` to the first face of `candidates` that sees it strictly.
+    #[inline]
+    fn assign(&mut self, q: u32, p: DVec3, candidates_from: usize) {
+        for k in candidates_from..self.new_faces.len() {
+            let f = self.new_faces[k];
+            let (s, d) = self.side(f, p);
+            if s == Ordering::Greater {
+                let face = &mut self.faces[f as usize];
+                face.conflict.push((p, q));
+                if face.furthest == NONE || d > face.furthest_d {
+                    face.furthest = q;
+                    face.furthest_d = d;
+                }
+                return;
+            }
+        }
+    }
+
+    fn link(&mut self, f: u32, e: usize, g: u32) {
+        self.faces[f as usize].nb[e] = g;
+    }
+
+    /// Builds the initial tetrahedron `s` (already checked non-degenerate) and partitions.
+    fn init(&mut self, s: [u32; 4]) -> Result<(), HullError> {
+        let [i0, i1, i2, i3] = s;
+        let p = |i: u32| self.pts[i as usize];
+        // Orient so that i3 is below face (i0, i1, i2).
+        let (i1, i2) = match orient3d(p(i0), p(i1), p(i2), p(i3)) {
+            Ordering::Greater => (i2, i1),
+            Ordering::Less => (i1, i2),
+            Ordering::Equal => return Err(HullError::Internal("flat initial simplex")),
+        };
+        // Faces: f0 = (i0,i1,i2) and, seen from outside, f1 = (i0,i3,i1), f2 = (i1,i3,i2),
+        // f3 = (i2,i3,i0).
+        let f0 = self.add_face([i0, i1, i2]);
+        let f1 = self.add_face([i0, i3, i1]);
+        let f2 = self.add_face([i1, i3, i2]);
+        let f3 = self.add_face([i2, i3, i0]);
+        // f0 edges: (i0,i1)->f1, (i1,i2)->f2, (i2,i0)->f3.
+        self.faces[f0 as usize].nb = [f1, f2, f3];
+        // f1 edges: (i0,i3)->f3, (i3,i1)->f2, (i1,i0)->f0.
+        self.faces[f1 as usize].nb = [f3, f2, f0];
+        // f2 edges: (i1,i3)->f1, (i3,i2)->f3, (i2,i1)->f0.
+        self.faces[f2 as usize].nb = [f1, f3, f0];
+        // f3 edges: (i2,i3)->f2, (i3,i0)->f1, (i0,i2)->f0.
+        self.faces[f3 as usize].nb = [f2, f1, f0];
+        self.new_faces.clear();
+        self.new_faces.extend_from_slice(&[f0, f1, f2, f3]);
+        for q in 0..self.pts.len() as u32 {
+            if q == i0 || q == i1 || q == i2 || q == i3 {
+                continue;
+            }
+            self.assign(q, self.pts[q as usize], 0);
+        }
+        for k in 0..4 {
+            let f = self.new_faces[k];
+            if !self.faces[f as usize].conflict.is_empty() {
+                self.stack.push(f);
+            }
+        }
+        Ok(())
+    }
+
+    fn run(&mut self) -> Result<(), HullError> {
+        while let Some(fi) = self.stack.pop() {
+            let face = &self.faces[fi as usize];
+            if !face.alive || face.conflict.is_empty() {
+                continue;
+            }
+            let apex = face.furthest;
+            self.add_point(fi, apex)?;
+        }
+        Ok(())
+    }
+
+    fn add_point(&mut self, seed: u32, apex: u32) -> Result<(), HullError> {
+        let p = self.pts[apex as usize];
+        self.epoch += 1;
+        let vis_mark = 2 * self.epoch;
+        let inv_mark = vis_mark + 1;
+        self.visible.clear();
+        self.horizon.clear();
+        self.visible.push(seed);
+        self.faces[seed as usize].mark = vis_mark;
+        let mut k = 0;
+        while k < self.visible.len() {
+            let f = self.visible[k];
+            k += 1;
+            for e in 0..3u8 {
+                let g = self.faces[f as usize].nb[e as usize];
+                if g == NONE {
+                    return Err(HullError::Internal("open mesh during construction"));
+                }
+                let m = self.faces[g as usize].mark;
+                if m == vis_mark {
+                    continue;
+                }
+                if m == inv_mark {
+                    self.horizon.push((f, e));
+                    continue;
+                }
+                // Weakly visible (apex on or above the plane) faces are replaced too.
+                if self.side(g, p).0 != Ordering::Less {
+                    self.faces[g as usize].mark = vis_mark;
+                    self.visible.push(g);
+                } else {
+                    self.faces[g as usize].mark = inv_mark;
+                    self.horizon.push((f, e));
+                }
+            }
+        }
+        if self.horizon.len() < 3 {
+            return Err(HullError::Internal("horizon with fewer than three edges"));
+        }
+        // New faces (a, b, apex) over each horizon edge a->b of a visible face.
+        self.new_faces.clear();
+        for h in 0..self.horizon.len() {
+            let (f, e) = self.horizon[h];
+            let fv = self.faces[f as usize].v;
+            let a = fv[e as usize];
+            let b = fv[(e as usize + 1) % 3];
+            let g = self.faces[f as usize].nb[e as usize];
+            let nf = self.add_face([a, b, apex]);
+            self.link(nf, 0, g);
+            let gv = self.faces[g as usize].v;
+            let ge = (0..3)
+                .find(|&j| gv[j] == b && gv[(j + 1) % 3] == a)
+                .ok_or(HullError::Internal("horizon edge without twin"))?;
+            self.link(g, ge, nf);
+            self.new_faces.push(nf);
+        }
+        // Link consecutive new faces: face (a, b, apex) meets the face that starts at b.
+        // Small horizons search the new faces directly (cache friendly); large ones use a
+        // per-vertex table.
+        let h = self.new_faces.len();
+        if h <= SMALL_HORIZON {
+            for k in 0..h {
+                let nf = self.new_faces[k];
+                let b = self.faces[nf as usize].v[1];
+                let mut found = NONE;
+                for &m in &self.new_faces[..h] {
+                    if self.faces[m as usize].v[0] == b {
+                        if found != NONE {
+                            return Err(HullError::Internal("horizon is not a simple loop"));
+                        }
+                        found = m;
+                    }
+                }
+                if found == NONE {
+                    return Err(HullError::Internal("horizon is not closed"));
+                }
+                self.link(nf, 1, found);
+                self.link(found, 2, nf);
+            }
+        } else {
+            for k in 0..h {
+                let nf = self.new_faces[k];
+                let a = self.faces[nf as usize].v[0];
+                if self.start_of[a as usize] != NONE {
+                    return Err(HullError::Internal("horizon is not a simple loop"));
+                }
+                self.start_of[a as usize] = nf;
+            }
+            let mut result = Ok(());
+            for k in 0..h {
+                let nf = self.new_faces[k];
+                let b = self.faces[nf as usize].v[1];
+                let m = self.start_of[b as usize];
+                if m == NONE {
+                    result = Err(HullError::Internal("horizon is not closed"));
+                    break;
+                }
+                self.link(nf, 1, m);
+                self.link(m, 2, nf);
+            }
+            for k in 0..h {
+                let a = self.faces[self.new_faces[k] as usize].v[0];
+                self.start_of[a as usize] = NONE;
+            }
+            result?;
+        }
+        // Redistribute the conflict points of the replaced faces.
+        for k in 0..self.visible.len() {
+            let f = self.visible[k];
+            let mut list = std::mem::take(&mut self.faces[f as usize].conflict);
+            for &(p, q) in &list {
+                if q != apex {
+                    self.assign(q, p, 0);
+                }
+            }
+            list.clear();
+            self.pool.push(list);
+            self.faces[f as usize].alive = false;
+            self.free.push(f);
+        }
+        for k in 0..self.new_faces.len() {
+            let nf = self.new_faces[k];
+            if !self.faces[nf as usize].conflict.is_empty() {
+                self.stack.push(nf);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Checks that every coordinate is finite.
+pub(crate) fn check_finite(points: &[DVec3]) -> Result<(), HullError> {
+    if points.len() >= NONE as usize {
+        return Err(HullError::TooManyPoints(points.len()));
+    }
+    for (index, p) in points.iter().enumerate() {
+        if !p.is_finite() {
+            return Err(HullError::NonFinite {
+                index,
+                point: p.to_array(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Picks four affinely independent points, exactly, or says which degeneracy prevents it.
+fn initial_simplex(pts: &[DVec3]) -> Result<[u32; 4], HullError> {
+    if pts.is_empty() {
+        return Err(HullError::Degenerate(Degeneracy::Empty));
+    }
+    let mut ext = [0u32; 6];
+    for (i, p) in pts.iter().enumerate() {
+        for axis in 0..3 {
+            if p[axis] < pts[ext[2 * axis] as usize][axis] {
+                ext[2 * axis] = i as u32;
+            }
+            if p[axis] > pts[ext[2 * axis + 1] as usize][axis] {
+                ext[2 * axis + 1] = i as u32;
+            }
+        }
+    }
+    let (mut i0, mut i1, mut best) = (ext[0], ext[0], -1.0);
+    for a in 0..6 {
+        for b in a + 1..6 {
+            let d = pts[ext[a] as usize].distance_squared(pts[ext[b] as usize]);
+            if d > best {
+                (i0, i1, best) = (ext[a], ext[b], d);
+            }
+        }
+    }
+    if pts[i0 as usize] == pts[i1 as usize] {
+        return Err(HullError::Degenerate(Degeneracy::Coincident));
+    }
+    let (a, b) = (pts[i0 as usize], pts[i1 as usize]);
+    let ab = b - a;
+    let mut i2 = NONE;
+    let mut best = -1.0;
+    for (i, p) in pts.iter().enumerate() {
+        let d = ab.cross(*p - a).length_squared();
+        if d > best {
+            (i2, best) = (i as u32, d);
+        }
+    }
+    if i2 == NONE || collinear(a, b, pts[i2 as usize]) {
+        i2 = pts
+            .iter()
+            .position(|&p| !collinear(a, b, p))
+            .map(|i| i as u32)
+            .ok_or(HullError::Degenerate(Degeneracy::Collinear))?;
+    }
+    let c = pts[i2 as usize];
+    let n = ab.cross(c - a);
+    let mut i3 = NONE;
+    let mut best = -1.0;
+    for (i, p) in pts.iter().enumerate() {
+        let d = n.dot(*p - a).abs();
+        if d > best {
+            (i3, best) = (i as u32, d);
+        }
+    }
+    if i3 == NONE || orient3d(a, b, c, pts[i3 as usize]) == Ordering::Equal {
+        i3 = pts
+            .iter()
+            .position(|&p| orient3d(a, b, c, p) != Ordering::Equal)
+            .map(|i| i as u32)
+            .ok_or(HullError::Degenerate(Degeneracy::Coplanar))?;
+    }
+    Ok([i0, i1, i2, i3])
+}
+
+/// Alive faces of a finished builder.
+fn alive_faces(b: &Builder<'_>) -> Vec<[u32; 3]> {
+    b.faces.iter().filter(|f| f.alive).map(|f| f.v).collect()
+}
+
+/// Input indices of hull vertices that are not extreme points (they lie inside a flat facet
+/// or on a straight edge): their incident triangles span fewer than three distinct planes.
+fn non_extreme_vertices(pts: &[DVec3], faces: &[[u32; 3]], extent_l1: f64) -> Vec<bool> {
+    let n = pts.len();
+    let mut start = vec![0u32; n + 1];
+    for f in faces {
+        for &v in f {
+            start[v as usize + 1] += 1;
+        }
+    }
+    for i in 0..n {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut inc = vec![0u32; faces.len() * 3];
+    for (fi, f) in faces.iter().enumerate() {
+        for &v in f {
+            inc[fill[v as usize] as usize] = fi as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    let mut flat = vec![false; n];
+    let planes: Vec<PlaneFilter> = faces
+        .iter()
+        .map(|f| {
+            PlaneFilter::new(
+                pts[f[0] as usize],
+                pts[f[1] as usize],
+                pts[f[2] as usize],
+                extent_l1,
+            )
+        })
+        .collect();
+    let coplanar = |r: usize, g: usize| {
+        let fr = faces[r];
+        faces[g].iter().all(|&x| {
+            fr.contains(&x)
+                || side(
+                    &planes[r],
+                    pts[fr[1] as usize],
+                    pts[fr[2] as usize],
+                    pts[x as usize],
+                )
+                .0 == Ordering::Equal
+        })
+    };
+    for v in 0..n {
+        let (s, e) = (start[v] as usize, start[v + 1] as usize);
+        if s == e {
+            continue;
+        }
+        let mut reps = [0usize; 3];
+        let mut count = 0;
+        for &g in &inc[s..e] {
+            let g = g as usize;
+            if !reps[..count].iter().any(|&r| coplanar(r, g)) {
+                reps[count] = g;
+                count += 1;
+                if count == 3 {
+                    break;
+                }
+            }
+        }
+        flat[v] = count < 3;
+    }
+    flat
+}
+
+/// The exact convex hull of `points`.
+///
+/// Fails with [`HullError::NonFinite`] on NaN or infinite coordinates and with
+/// [`HullError::Degenerate`] when the points do not span 3D (fewer than four points, or all
+/// coincident, collinear or coplanar).
+pub fn try_convex_hull(points: &[DVec3]) -> Result<Hull, HullError> {
+    check_finite(points)?;
+    if points.is_empty() {
+        return Err(HullError::Degenerate(Degeneracy::Empty));
+    }
+    let max_abs = points
+        .iter()
+        .fold(0.0f64, |m, p| m.max(p.abs().max_element()));
+    // Products of three coordinate differences must neither overflow nor underflow: rescale
+    // by a power of two (exact, so every orientation sign is unchanged) when needed.
+    let k = if max_abs > 2f64.powi(150) || (max_abs < 2f64.powi(-150) && max_abs > 0.0) {
+        -max_abs.log2().floor() as i32
+    } else {
+        0
+    };
+    if k == 0 {
+        let (input_index, faces) = hull_indices(points)?;
+        let vertices = input_index.iter().map(|&i| points[i as usize]).collect();
+        return Ok(Hull::from_parts(vertices, input_index, faces));
+    }
+    let factor = 2f64.powi(k);
+    let scaled_pts: Vec<DVec3> = points.iter().map(|&p| p * factor).collect();
+    let (input_index, faces) = hull_indices(&scaled_pts)?;
+    let vertices = input_index.iter().map(|&i| points[i as usize]).collect();
+    let scaled = input_index
+        .iter()
+        .map(|&i| scaled_pts[i as usize])
+        .collect();
+    Ok(Hull::from_parts_scaled(
+        vertices,
+        Some((scaled, k)),
+        input_index,
+        faces,
+    ))
+}
+
+/// Hull vertices (ascending input indices) and faces (indices into that vertex list) of
+/// finite points whose coordinate products stay in range.
+fn hull_indices(points: &[DVec3]) -> Result<(Vec<u32>, Vec<[u32; 3]>), HullError> {
+    let subset = if points.len() >= PREFILTER_MIN_POINTS {
+        prefilter(points)?
+    } else {
+        None
+    };
+    hull_of_subset(points, subset)
+}
+
+/// Inputs at least this large first discard points strictly inside the hull of extremes.
+const PREFILTER_MIN_POINTS: usize = 4096;
+
+/// Number of points sampled for the prefilter's extremes.
+const PREFILTER_SAMPLE: usize = 1 << 16;
+
+/// Directions whose extreme points span the prefilter polytope.
+const PREFILTER_DIRECTIONS: [[f64; 3]; 13] = [
+    [1.0, 0.0, 0.0],
+    [0.0, 1.0, 0.0],
+    [0.0, 0.0, 1.0],
+    [1.0, 1.0, 0.0],
+    [1.0, -1.0, 0.0],
+    [1.0, 0.0, 1.0],
+    [1.0, 0.0, -1.0],
+    [0.0, 1.0, 1.0],
+    [0.0, 1.0, -1.0],
+    [1.0, 1.0, 1.0],
+    [1.0, 1.0, -1.0],
+    [1.0, -1.0, 1.0],
+    [-1.0, 1.0, 1.0],
+];
+
+/// Akl–Toussaint style culling: the hull of the extreme points in 26 directions lies inside
+/// the final hull, so points certainly strictly inside it (float filter with a proven error
+/// bound, no exact fallback needed) cannot be hull vertices. Returns the indices kept, or
+/// `None` when the extremes are degenerate.
+fn prefilter(points: &[DVec3]) -> Result<Option<Vec<u32>>, HullError> {
+    let dirs = PREFILTER_DIRECTIONS.map(DVec3::from_array);
+    let mut lo = [(f64::INFINITY, 0u32); 13];
+    let mut hi = [(f64::NEG_INFINITY, 0u32); 13];
+    // Any subset of the input spans a polytope inside the hull: a strided sample's extremes
+    // are nearly as good as the full set's at a fraction of the cost.
+    let stride = (points.len() / PREFILTER_SAMPLE).max(1);
+    for (i, p) in points.iter().enumerate().step_by(stride) {
+        for k in 0..13 {
+            let d = dirs[k].dot(*p);
+            if d < lo[k].0 {
+                lo[k] = (d, i as u32);
+            }
+            if d > hi[k].0 {
+                hi[k] = (d, i as u32);
+            }
+        }
+    }
+    let mut ext: Vec<u32> = lo.iter().chain(hi.iter()).map(|e| e.1).collect();
+    ext.sort_unstable();
+    ext.dedup();
+    let (vert, faces) = match hull_of_subset(points, Some(ext)) {
+        Ok(h) => h,
+        Err(HullError::Degenerate(_)) => return Ok(None),
+        Err(e) => return Err(e),
+    };
+    let extent_l1 = l1_extent(points);
+    let planes: Vec<PlaneFilter> = faces
+        .iter()
+        .map(|f| {
+            let [a, b, c] = f.map(|v| points[vert[v as usize] as usize]);
+            PlaneFilter::new(a, b, c, extent_l1)
+        })
+        .collect();
+    // An axis-aligned box certainly strictly inside the polytope: points in it are discarded
+    // with six comparisons.
+    let inside = |q: DVec3| planes.iter().all(|pl| pl.eval(q) < -pl.err);
+    let centre = vert
+        .iter()
+        .fold(DVec3::ZERO, |s, &v| s + points[v as usize])
+        / vert.len() as f64;
+    let (blo, bhi) = bounds(points);
+    let half = (bhi - blo) * 0.5;
+    let corners_inside = |t: f64| {
+        (0..8).all(|k| {
+            let sign = DVec3::new(
+                if k & 1 == 0 { -1.0 } else { 1.0 },
+                if k & 2 == 0 { -1.0 } else { 1.0 },
+                if k & 4 == 0 { -1.0 } else { 1.0 },
+            );
+            inside(centre + sign * half * t)
+        })
+    };
+    let (mut t_in, mut t_out) = (0.0, 1.0);
+    if !inside(centre) {
+        t_out = 0.0;
+    }
+    for _ in 0..24 {
+        let t = 0.5 * (t_in + t_out);
+        if corners_inside(t) {
+            t_in = t;
+        } else {
+            t_out = t;
+        }
+    }
+    let (box_lo, box_hi) = if t_in > 0.0 {
+        (centre - half * t_in, centre + half * t_in)
+    } else {
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY))
+    };
+    // Planes in structure-of-arrays form, padded to a multiple of four with planes that
+    // reject nothing, evaluated as `n·p - offset` (vectorisable). The threshold adds the
+    // rounding of that form (|n|₁·max|p| terms) to the filter's bound.
+    let max_abs = blo.abs().max(bhi.abs()).max_element();
+    let lanes = planes.len().div_ceil(4) * 4;
+    let (mut nx, mut ny, mut nz, mut off, mut thr) = (
+        vec![0.0; lanes],
+        vec![0.0; lanes],
+        vec![0.0; lanes],
+        vec![1.0; lanes],
+        vec![0.0; lanes],
+    );
+    for (k, pl) in planes.iter().enumerate() {
+        let n = pl.normal;
+        nx[k] = n.x;
+        ny[k] = n.y;
+        nz[k] = n.z;
+        off[k] = n.dot(pl.a);
+        let n1 = n.x.abs() + n.y.abs() + n.z.abs();
+        thr[k] = (pl.err + 16.0 * f64::EPSILON * n1 * max_abs) * (1.0 + 1e-9);
+    }
+    let mut keep = Vec::new();
+    for (i, p) in points.iter().enumerate() {
+        if p.cmpge(box_lo).all() && p.cmple(box_hi).all() {
+            continue;
+        }
+        let mut outside = false;
+        for k in (0..lanes).step_by(4) {
+            let mut any = false;
+            for j in k..k + 4 {
+                let d = nx[j] * p.x + ny[j] * p.y + nz[j] * p.z - off[j];
+                any |= d >= -thr[j];
+            }
+            if any {
+                outside = true;
+                break;
+            }
+        }
+        if outside {
+            keep.push(i as u32);
+        }
+    }
+    Ok(Some(keep))
+}
+
+fn bounds(pts: &[DVec3]) -> (DVec3, DVec3) {
+    pts.iter().fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), &p| (lo.min(p), hi.max(p)),
+    )
+}
+
+fn l1_extent(pts: &[DVec3]) -> f64 {
+    let (lo, hi) = bounds(pts);
+    let ext = hi - lo;
+    (ext.x + ext.y + ext.z) * (1.0 + 1e-12)
+}
+
+/// The hull of `points[subset]` (all points when `None`), as input indices and faces.
+fn hull_of_subset(
+    points: &[DVec3],
+    mut subset: Option<Vec<u32>>,
+) -> Result<(Vec<u32>, Vec<[u32; 3]>), HullError> {
+    for _round in 0..3 {
+        let owned;
+        let pts: &[DVec3] = match &subset {
+            Some(s) => {
+                owned = s.iter().map(|&i| points[i as usize]).collect::<Vec<_>>();
+                &owned
+            }
+            None => points,
+        };
+        let extent_l1 = l1_extent(pts);
+        if !extent_l1.is_finite() {
+            return Err(HullError::InvalidParameter(
+                "coordinate range overflows f64".into(),
+            ));
+        }
+        let simplex = initial_simplex(pts)?;
+        let mut b = Builder::new(pts, extent_l1);
+        b.init(simplex)?;
+        b.run()?;
+        let faces = alive_faces(&b);
+        drop(b);
+        let flat = non_extreme_vertices(pts, &faces, extent_l1);
+        let to_input = |i: u32| match &subset {
+            Some(s) => s[i as usize],
+            None => i,
+        };
+        if flat.iter().any(|&f| f) {
+            let mut used = vec![false; pts.len()];
+            for f in &faces {
+                for &v in f {
+                    used[v as usize] = true;
+                }
+            }
+            let next: Vec<u32> = (0..pts.len() as u32)
+                .filter(|&i| used[i as usize] && !flat[i as usize])
+                .map(to_input)
+                .collect();
+            subset = Some(next);
+            continue;
+        }
+        // Compact vertices, ascending by input index.
+        let mut remap = vec![NONE; pts.len()];
+        for f in &faces {
+            for &v in f {
+                remap[v as usize] = 0;
+            }
+        }
+        let mut input_index = Vec::new();
+        for (i, r) in remap.iter_mut().enumerate() {
+            if *r == 0 {
+                *r = input_index.len() as u32;
+                input_index.push(to_input(i as u32));
+            }
+        }
+        let faces = faces
+            .iter()
+            .map(|f| {
+                [
+                    remap[f[0] as usize],
+                    remap[f[1] as usize],
+                    remap[f[2] as usize],
+                ]
+            })
+            .collect();
+        return Ok((input_index, faces));
+    }
+    Err(HullError::Internal(
+        "non-extreme vertices persisted after re-hull",
+    ))
+}
