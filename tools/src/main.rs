@@ -1,2 +1,40 @@
-//! `tandem`: the command-line tool.
-fn main() {}
+//! `tandem`: the command-line tool. Each subcommand lives in its own module under `cmd/`.
+
+mod cmd;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Tandem: bimanual XR specification of relative and absolute assembly hierarchies, and the
+/// robot pipeline that builds them.
+#[derive(Debug, Parser)]
+#[command(name = "tandem", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Commands,
+}
+
+#[derive(Debug, Subcommand)]
+enum Commands {
+    /// Show the hierarchy of a journal at its end or at a seq.
+    Inspect(cmd::inspect::Args),
+    /// Read, check and repair journals.
+    #[command(subcommand)]
+    Journal(cmd::journal::JournalCommand),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Commands::Inspect(args) => cmd::inspect::run(args),
+        Commands::Journal(c) => cmd::journal::run(c),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,88 @@
+//! `tandem journal log|verify|recover`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use tandem_journal::journal::{recover, Completeness};
+use tandem_journal::Journal;
+
+/// Subcommands of `tandem journal`.
+#[derive(Debug, clap::Subcommand)]
+pub enum JournalCommand {
+    /// One readable line per event.
+    Log {
+        /// The journal (.mcap).
+        journal: PathBuf,
+    },
+    /// Exit 0 when the journal is intact and replays to the hashes it records.
+    Verify {
+        /// The journal (.mcap).
+        journal: PathBuf,
+    },
+    /// Write a clean journal of every complete record of a cut-off or damaged one.
+    Recover {
+        /// The damaged journal.
+        input: PathBuf,
+        /// Where to write the clean journal.
+        output: PathBuf,
+    },
+}
+
+/// Runs a `tandem journal` subcommand.
+pub fn run(command: JournalCommand) -> anyhow::Result<ExitCode> {
+    match command {
+        JournalCommand::Log { journal } => {
+            let j = Journal::open_with(&journal, Completeness::AllowTruncated)?;
+            println!("# {} — scene {} ({} events, {} frames)", journal.display(), j.scene.name, j.len(), j.frames().len());
+            for le in j.events() {
+                let e = &le.event;
+                println!(
+                    "{:>6}  {:>10.3} s  {}  [{}]",
+                    e.seq,
+                    e.time_ns as f64 * 1e-9,
+                    e.edit,
+                    &e.state_hash[..12.min(e.state_hash.len())]
+                );
+            }
+            if let tandem_journal::journal::ScanEnd::Truncated { offset, reason } = &j.end {
+                println!("# cut off at byte {offset}: {reason} (run `tandem journal recover`)");
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        JournalCommand::Verify { journal } => {
+            let j = Journal::open(&journal)?;
+            let report = j.verify()?;
+            println!(
+                "{}: ok — {} events replay to their recorded hashes, {} snapshots match, {} frames, data CRC {}; final state {}",
+                journal.display(),
+                report.events,
+                report.snapshots,
+                report.frames,
+                if report.crc_checked { "checked" } else { "not recorded" },
+                report.final_hash
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        JournalCommand::Recover { input, output } => {
+            let r = recover(&input, &output)?;
+            println!(
+                "{} → {}: kept {} events and {} frames; lost {} bytes{}{}",
+                input.display(),
+                output.display(),
+                r.events_kept,
+                r.frames_kept,
+                r.bytes_lost,
+                match &r.reason {
+                    Some(why) => format!(" ({why})"),
+                    None => " (the input was complete)".into(),
+                },
+                if r.events_dropped > 0 {
+                    format!("; {} complete events did not replay and were dropped", r.events_dropped)
+                } else {
+                    String::new()
+                }
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}

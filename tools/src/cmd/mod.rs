@@ -1,0 +1,4 @@
+//! The subcommands of `tandem`.
+
+pub mod inspect;
+pub mod journal;
