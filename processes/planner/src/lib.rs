@@ -7,9 +7,11 @@
 
 pub mod kinematics;
 pub mod order;
+pub mod placement;
 pub mod pose;
 pub mod problem;
 pub mod robot;
+pub mod synth;
 
 pub use kinematics::{IkError, Kinematics};
 pub use pose::Pose;

@@ -1,0 +1,797 @@
+//! Placement of relative groups by sequential convex programming (SCP) with Clarabel.
+//!
+//! Each relative group gets a planar pose (x, y, yaw) in its parent's frame; gravity fixes z and
+//! tilt (a root relative group rests on the table; a nested one keeps its authored height in its
+//! parent). Absolute groups keep their authored pose in relation to their parent. Objects are
+//! bounded by horizontal circles (exact under yaw); pairs whose vertical extents overlap must not
+//! overlap. Each SCP iteration solves a convex QP/SOCP in Clarabel: a Gauss–Newton model of
+//! `Σ |c − start|² + λ Σ (|c − base| − r_comfort)²` (the comfort term majorised by the distance to
+//! the comfort circle), separations and table bounds linearised with L1 slack, reach as a
+//! second-order cone, and a box trust region.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SecondOrderConeT, SolverStatus,
+    SupportedConeT,
+};
+use glam::{DQuat, DVec2, DVec3};
+use serde::{Deserialize, Serialize};
+
+use crate::pose::Pose;
+use crate::problem::{footprint, Footprint, GroupMode, PlanningProblem, ProblemError, ProblemIndex};
+
+/// Tuning and tolerances of the placement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlacementOptions {
+    /// Clearance added between object circles (metres).
+    pub clearance_m: f64,
+    /// Object centres must lie within this distance of the robot base axis (metres).
+    pub reach_max_m: f64,
+    /// Object circles must stay this far from the robot base axis (metres).
+    pub base_keepout_m: f64,
+    /// Preferred distance of objects from the base axis (metres).
+    pub comfort_radius_m: f64,
+    /// Weight of the comfort term relative to travel.
+    pub comfort_weight: f64,
+    /// Avoid the start footprints of all other objects (they may still be waiting there).
+    pub avoid_start_footprints: bool,
+    /// Largest accepted constraint violation (metres).
+    pub tolerance_m: f64,
+    /// Iteration limit.
+    pub max_iterations: usize,
+}
+
+impl Default for PlacementOptions {
+    fn default() -> Self {
+        Self {
+            clearance_m: 0.01,
+            reach_max_m: 0.7,
+            base_keepout_m: 0.15,
+            comfort_radius_m: 0.5,
+            comfort_weight: 0.1,
+            avoid_start_footprints: true,
+            tolerance_m: 1e-3,
+            max_iterations: 200,
+        }
+    }
+}
+
+/// Why placement failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlacementError {
+    /// The problem is malformed.
+    #[error(transparent)]
+    Problem(#[from] ProblemError),
+    /// The spec cannot fit; the reason names what does not fit.
+    #[error("the spec cannot be placed: {0}")]
+    Infeasible(String),
+    /// The convex solver failed.
+    #[error("convex subproblem failed: {0}")]
+    Solver(String),
+}
+
+/// The pose chosen (or kept) for one group.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroupPlacement {
+    /// Group id.
+    pub group: String,
+    /// Relative or absolute.
+    pub mode: GroupMode,
+    /// The group frame in its parent's frame (the world for a root group).
+    pub pose: Pose,
+    /// The group frame in the world.
+    pub world_pose: Pose,
+}
+
+/// Result of placement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Placement {
+    /// One entry per group, in input order.
+    pub groups: Vec<GroupPlacement>,
+    /// Final world pose per object (input order); ungrouped objects stay at their start pose.
+    pub object_poses: Vec<Pose>,
+    /// SCP iterations.
+    pub iterations: usize,
+    /// Objective at the solution (m²).
+    pub objective: f64,
+    /// Largest violation of any placement constraint (metres).
+    pub max_violation_m: f64,
+    /// Variables (x, y, yaw per relative group, in group input order).
+    pub variables: Vec<f64>,
+}
+
+/// A circle in a constraint: a moving object (index into the model's moving list) or fixed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Circle {
+    /// Moving object `i`.
+    Moving(usize),
+    /// A fixed circle centre (metres).
+    Fixed(DVec2),
+}
+
+/// A pairwise separation: `|c_a − c_b| ≥ distance_m`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Separation {
+    /// First circle.
+    pub a: Circle,
+    /// Second circle (never fixed if `a` is fixed).
+    pub b: Circle,
+    /// Required centre distance (metres).
+    pub distance_m: f64,
+    /// What the pair is, for messages.
+    pub label: String,
+}
+
+/// A moving object: its circle centre follows a chain of planar group motions.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MovingObject {
+    /// Object index in the problem.
+    pub object: usize,
+    /// (variable offset, pivot) of each relative group, innermost first.
+    pub chain: Vec<(usize, DVec2)>,
+    /// Authored circle centre (metres).
+    pub authored_m: DVec2,
+    /// Start circle centre (metres).
+    pub start_m: DVec2,
+    /// Circle radius (metres).
+    pub radius_m: f64,
+}
+
+/// The placement as a nonlinear program, independent of the solver (also exported to the
+/// Drake benchmark).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlacementModel {
+    /// Number of variables (3 per relative group).
+    pub num_variables: usize,
+    /// Relative group index per variable triple.
+    pub variable_groups: Vec<usize>,
+    /// Moving objects.
+    pub moving: Vec<MovingObject>,
+    /// All separation constraints.
+    pub separations: Vec<Separation>,
+    /// Robot base axis position (metres).
+    pub base_m: DVec2,
+    /// Reach limit on moving circle centres (metres).
+    pub reach_max_m: f64,
+    /// Table top bounds (min corner, max corner) (metres).
+    pub table_min_m: DVec2,
+    /// Table top max corner (metres).
+    pub table_max_m: DVec2,
+    /// Comfort radius (metres).
+    pub comfort_radius_m: f64,
+    /// Comfort weight.
+    pub comfort_weight: f64,
+    /// Initial guess.
+    pub initial: Vec<f64>,
+}
+
+fn rot(t: f64, v: DVec2) -> DVec2 {
+    let (s, c) = t.sin_cos();
+    DVec2::new(c * v.x - s * v.y, s * v.x + c * v.y)
+}
+
+/// Applies a chain of planar motions (innermost first) to a point.
+pub fn apply_chain(chain: &[(usize, DVec2)], v: &[f64], p: DVec2) -> DVec2 {
+    let mut p = p;
+    for &(k, pivot) in chain {
+        p = pivot + DVec2::new(v[k], v[k + 1]) + rot(v[k + 2], p - pivot);
+    }
+    p
+}
+
+impl PlacementModel {
+    /// Circle centre of moving object `i` at `v`.
+    pub fn center(&self, i: usize, v: &[f64]) -> DVec2 {
+        let m = &self.moving[i];
+        apply_chain(&m.chain, v, m.authored_m)
+    }
+
+    fn circle(&self, c: &Circle, v: &[f64]) -> DVec2 {
+        match *c {
+            Circle::Moving(i) => self.center(i, v),
+            Circle::Fixed(p) => p,
+        }
+    }
+
+    /// Centre and its Jacobian (2 × num_variables, sparse: (column, d/dcol)).
+    fn center_jac(&self, i: usize, v: &[f64]) -> (DVec2, Vec<(usize, DVec2)>) {
+        let c = self.center(i, v);
+        let mut jac = Vec::new();
+        let h = 1e-6;
+        let mut w = v.to_vec();
+        for &(k, _) in &self.moving[i].chain {
+            for col in k..k + 3 {
+                let x0 = w[col];
+                w[col] = x0 + h;
+                let p = self.center(i, &w);
+                w[col] = x0 - h;
+                let m = self.center(i, &w);
+                w[col] = x0;
+                jac.push((col, (p - m) / (2.0 * h)));
+            }
+        }
+        (c, jac)
+    }
+
+    /// Objective: travel plus reach comfort (m²).
+    pub fn objective(&self, v: &[f64]) -> f64 {
+        (0..self.moving.len())
+            .map(|i| {
+                let c = self.center(i, v);
+                let r = (c - self.base_m).length() - self.comfort_radius_m;
+                (c - self.moving[i].start_m).length_squared() + self.comfort_weight * r * r
+            })
+            .sum()
+    }
+
+    /// Every constraint value `g ≤ 0` with a label.
+    fn constraint_values(&self, v: &[f64]) -> Vec<(f64, String)> {
+        let mut out = Vec::new();
+        for s in &self.separations {
+            let d = (self.circle(&s.a, v) - self.circle(&s.b, v)).length();
+            out.push((s.distance_m - d, s.label.clone()));
+        }
+        for (i, m) in self.moving.iter().enumerate() {
+            let c = self.center(i, v);
+            out.push(((c - self.base_m).length() - self.reach_max_m, format!("reach of moving object {i}")));
+            let lo = self.table_min_m + DVec2::splat(m.radius_m);
+            let hi = self.table_max_m - DVec2::splat(m.radius_m);
+            out.push((lo.x - c.x, format!("table edge (x min) for moving object {i}")));
+            out.push((c.x - hi.x, format!("table edge (x max) for moving object {i}")));
+            out.push((lo.y - c.y, format!("table edge (y min) for moving object {i}")));
+            out.push((c.y - hi.y, format!("table edge (y max) for moving object {i}")));
+        }
+        out
+    }
+
+    /// Largest constraint violation at `v` (metres) and its label.
+    pub fn max_violation(&self, v: &[f64]) -> (f64, String) {
+        self.constraint_values(v)
+            .into_iter()
+            .fold((0.0, String::new()), |acc, (g, l)| if g > acc.0 { (g, l) } else { acc })
+    }
+
+    fn merit(&self, v: &[f64], mu: f64) -> f64 {
+        let pen: f64 = self.constraint_values(v).iter().map(|(g, _)| g.max(0.0)).sum();
+        self.objective(v) + mu * pen
+    }
+}
+
+/// Per-object data derived from the problem.
+struct Derived {
+    authored: Vec<Footprint>,
+    start: Vec<Footprint>,
+    dz: Vec<f64>,
+    rigid: Vec<Option<usize>>,
+    chain: Vec<Vec<(usize, DVec2)>>,
+    pivot: Vec<DVec2>,
+    group_var: Vec<Option<usize>>,
+}
+
+fn derive(p: &PlanningProblem, ix: &ProblemIndex) -> Derived {
+    let authored: Vec<Footprint> = p.objects.iter().map(|o| footprint(&o.parts, &o.authored_pose)).collect();
+    let start: Vec<Footprint> = p.objects.iter().map(|o| footprint(&o.parts, &o.start_pose)).collect();
+    let ng = p.groups.len();
+    let mut group_var = vec![None; ng];
+    let mut nv = 0;
+    for g in 0..ng {
+        if p.groups[g].mode == GroupMode::Relative {
+            group_var[g] = Some(nv);
+            nv += 3;
+        }
+    }
+    let mut pivot = vec![DVec2::ZERO; ng];
+    let mut own_dz = vec![0.0; ng];
+    for g in 0..ng {
+        let objs = ix.subtree_objects(g);
+        if objs.is_empty() {
+            continue;
+        }
+        pivot[g] = objs.iter().map(|&o| authored[o].center_m).sum::<DVec2>() / objs.len() as f64;
+        if ix.parent[g].is_none() && p.groups[g].mode == GroupMode::Relative {
+            own_dz[g] = -objs.iter().map(|&o| authored[o].z_min_m).fold(f64::INFINITY, f64::min);
+        }
+    }
+    let n = p.objects.len();
+    let (mut dz, mut rigid, mut chain) = (vec![0.0; n], vec![None; n], vec![Vec::new(); n]);
+    for o in 0..n {
+        let Some(g) = ix.owner[o] else { continue };
+        let ch = ix.chain(g);
+        dz[o] = ch.iter().map(|&h| own_dz[h]).sum();
+        rigid[o] = ch.iter().rev().copied().find(|&h| group_var[h].is_some());
+        chain[o] = ch
+            .iter()
+            .rev()
+            .filter_map(|&h| group_var[h].map(|k| (k, pivot[h])))
+            .collect();
+    }
+    Derived {
+        authored,
+        start,
+        dz,
+        rigid,
+        chain,
+        pivot,
+        group_var,
+    }
+}
+
+fn z_overlap(a: (f64, f64), b: (f64, f64)) -> bool {
+    a.0 < b.1 - 1e-3 && b.0 < a.1 - 1e-3
+}
+
+/// Builds the placement program of a problem.
+pub fn try_build_model(p: &PlanningProblem, opts: &PlacementOptions) -> Result<PlacementModel, PlacementError> {
+    let ix = p.try_index()?;
+    let d = derive(p, &ix);
+    let n = p.objects.len();
+    let base = p.robot_base.translation_m.truncate();
+    let mut moving = Vec::new();
+    let mut moving_of = vec![None; n];
+    for o in 0..n {
+        if !d.chain[o].is_empty() {
+            moving_of[o] = Some(moving.len());
+            moving.push(MovingObject {
+                object: o,
+                chain: d.chain[o].clone(),
+                authored_m: d.authored[o].center_m,
+                start_m: d.start[o].center_m,
+                radius_m: d.authored[o].radius_m,
+            });
+        }
+    }
+    let zr = |o: usize| (d.authored[o].z_min_m + d.dz[o], d.authored[o].z_max_m + d.dz[o]);
+    let name = |o: usize| p.objects[o].name.clone();
+    let mut seps = Vec::new();
+    // Fixed circles: objects with no relative ancestor (final = authored), ungrouped at start,
+    // obstacles, start footprints of other objects, the base keep-out.
+    let mut fixed: Vec<(DVec2, f64, (f64, f64), Option<usize>, String)> = Vec::new();
+    for o in 0..n {
+        if moving_of[o].is_some() {
+            continue;
+        }
+        if ix.owner[o].is_some() {
+            fixed.push((d.authored[o].center_m, d.authored[o].radius_m, zr(o), None, format!("object {:?}", name(o))));
+        } else {
+            let s = &d.start[o];
+            fixed.push((s.center_m, s.radius_m, (s.z_min_m, s.z_max_m), None, format!("ungrouped object {:?}", name(o))));
+        }
+    }
+    for ob in &p.obstacles {
+        for part in &ob.parts {
+            let f = footprint(std::slice::from_ref(part), &ob.pose);
+            fixed.push((f.center_m, f.radius_m, (f.z_min_m, f.z_max_m), None, format!("obstacle {:?}", ob.name)));
+        }
+    }
+    if opts.avoid_start_footprints {
+        for o in 0..n {
+            if ix.owner[o].is_some() {
+                let s = &d.start[o];
+                fixed.push((s.center_m, s.radius_m, (s.z_min_m, s.z_max_m), Some(o), format!("start of {:?}", name(o))));
+            }
+        }
+    }
+    for (i, m) in moving.iter().enumerate() {
+        let o = m.object;
+        seps.push(Separation {
+            a: Circle::Moving(i),
+            b: Circle::Fixed(base),
+            distance_m: m.radius_m + opts.base_keepout_m,
+            label: format!("{:?} vs the robot base", name(o)),
+        });
+        for (c, r, z, skip, label) in &fixed {
+            if *skip == Some(o) || !z_overlap(zr(o), *z) {
+                continue;
+            }
+            seps.push(Separation {
+                a: Circle::Moving(i),
+                b: Circle::Fixed(*c),
+                distance_m: m.radius_m + r + opts.clearance_m,
+                label: format!("{:?} vs {label}", name(o)),
+            });
+        }
+        for (j, mj) in moving.iter().enumerate().skip(i + 1) {
+            let oj = mj.object;
+            if d.rigid[o] == d.rigid[oj] || !z_overlap(zr(o), zr(oj)) {
+                continue;
+            }
+            seps.push(Separation {
+                a: Circle::Moving(i),
+                b: Circle::Moving(j),
+                distance_m: m.radius_m + mj.radius_m + opts.clearance_m,
+                label: format!("{:?} vs {:?}", name(o), name(oj)),
+            });
+        }
+    }
+    let nv = d.group_var.iter().flatten().count() * 3;
+    let variable_groups: Vec<usize> = (0..p.groups.len()).filter(|&g| d.group_var[g].is_some()).collect();
+    let tmin = p.table.center_m - p.table.half_extents_m;
+    let tmax = p.table.center_m + p.table.half_extents_m;
+    let mut model = PlacementModel {
+        num_variables: nv,
+        variable_groups,
+        moving,
+        separations: seps,
+        base_m: base,
+        reach_max_m: opts.reach_max_m,
+        table_min_m: tmin,
+        table_max_m: tmax,
+        comfort_radius_m: opts.comfort_radius_m,
+        comfort_weight: opts.comfort_weight,
+        initial: vec![0.0; nv],
+    };
+    model.initial = initial_guess(p, &ix, &d, &model);
+    Ok(model)
+}
+
+/// Top-down 2D Procrustes fit of each relative group's authored circle centres onto their
+/// start centres.
+fn initial_guess(p: &PlanningProblem, ix: &ProblemIndex, d: &Derived, model: &PlacementModel) -> Vec<f64> {
+    let mut v = vec![0.0; model.num_variables];
+    for &g in &ix.topological {
+        let Some(k) = d.group_var[g] else { continue };
+        let objs = ix.subtree_objects(g);
+        if objs.is_empty() {
+            continue;
+        }
+        // Parent motion (already fixed in v): chain of the parent.
+        let parent_chain: Vec<(usize, DVec2)> = match ix.parent[g] {
+            Some(pg) => ix
+                .chain(pg)
+                .iter()
+                .rev()
+                .filter_map(|&h| d.group_var[h].map(|kk| (kk, d.pivot[h])))
+                .collect(),
+            None => vec![],
+        };
+        // Inverse parent motion of the start centres: with E = parent motion, want
+        // pivot + t + R(a − pivot) ≈ E⁻¹(s).
+        let e_theta: f64 = parent_chain.iter().map(|&(kk, _)| v[kk + 2]).sum();
+        let e0 = apply_chain(&parent_chain, &v, DVec2::ZERO);
+        let inv = |s: DVec2| rot(-e_theta, s - e0);
+        let pivot = d.pivot[g];
+        let a: Vec<DVec2> = objs.iter().map(|&o| d.authored[o].center_m - pivot).collect();
+        let b: Vec<DVec2> = objs.iter().map(|&o| inv(d.start[o].center_m) - pivot).collect();
+        let ma = a.iter().sum::<DVec2>() / a.len() as f64;
+        let mb = b.iter().sum::<DVec2>() / b.len() as f64;
+        let (mut sxx, mut sxy) = (0.0, 0.0);
+        for (pa, pb) in a.iter().zip(&b) {
+            let (u, w) = (*pa - ma, *pb - mb);
+            sxx += u.x * w.x + u.y * w.y;
+            sxy += u.x * w.y - u.y * w.x;
+        }
+        let theta = if a.len() > 1 && (sxx.abs() + sxy.abs()) > 1e-12 { sxy.atan2(sxx) } else { 0.0 };
+        let t = mb - rot(theta, ma);
+        v[k] = t.x;
+        v[k + 1] = t.y;
+        v[k + 2] = theta;
+        let _ = p;
+    }
+    v
+}
+
+/// Solves the placement program from its initial guess.
+pub fn try_solve_model(model: &PlacementModel, opts: &PlacementOptions) -> Result<(Vec<f64>, usize), PlacementError> {
+    let nv = model.num_variables;
+    let mut v = model.initial.clone();
+    if nv == 0 {
+        return Ok((v, 0));
+    }
+    let mut tr_xy = 0.05;
+    let mut tr_yaw = 0.2;
+    let mut mu = 10.0;
+    let mut iterations = 0;
+    while iterations < opts.max_iterations {
+        iterations += 1;
+        let (step, predicted) = solve_subproblem(model, &v, tr_xy, tr_yaw, mu)?;
+        let cur = model.merit(&v, mu);
+        let cand: Vec<f64> = v.iter().zip(&step).map(|(a, b)| a + b).collect();
+        let new = model.merit(&cand, mu);
+        let pred = cur - predicted;
+        let act = cur - new;
+        let step_norm = step.iter().fold(0.0f64, |m, s| m.max(s.abs()));
+        if pred <= 1e-12 || step_norm < 1e-8 {
+            // Model sees no progress: converged for this penalty.
+            let (viol, _) = model.max_violation(&v);
+            if viol > opts.tolerance_m * 0.1 && mu < 1e5 {
+                mu *= 10.0;
+                continue;
+            }
+            break;
+        }
+        let rho = act / pred;
+        if rho > 0.1 {
+            v = cand;
+            if rho > 0.75 {
+                tr_xy = (tr_xy * 2.0).min(0.2);
+                tr_yaw = (tr_yaw * 2.0).min(0.8);
+            }
+        } else {
+            tr_xy *= 0.5;
+            tr_yaw *= 0.5;
+            if tr_xy < 1e-7 {
+                break;
+            }
+        }
+    }
+    Ok((v, iterations))
+}
+
+/// One convex subproblem: returns the step and the model merit at that step.
+fn solve_subproblem(model: &PlacementModel, v: &[f64], tr_xy: f64, tr_yaw: f64, mu: f64) -> Result<(Vec<f64>, f64), PlacementError> {
+    let nv = model.num_variables;
+    let centers: Vec<(DVec2, Vec<(usize, DVec2)>)> = (0..model.moving.len()).map(|i| model.center_jac(i, v)).collect();
+    // Objective: Σ w |c + JΔ − target|² for travel and comfort targets.
+    let mut pd = vec![0.0; nv * nv];
+    let mut q = vec![0.0; nv];
+    let mut constant = 0.0;
+    for (i, (c, jac)) in centers.iter().enumerate() {
+        let rel = *c - model.base_m;
+        let dir = if rel.length() > 1e-9 { rel / rel.length() } else { DVec2::X };
+        let comfort_target = model.base_m + dir * model.comfort_radius_m;
+        for (target, w) in [(model.moving[i].start_m, 1.0), (comfort_target, model.comfort_weight)] {
+            let e = *c - target;
+            constant += w * e.length_squared();
+            for &(a, ja) in jac {
+                q[a] += 2.0 * w * ja.dot(e);
+                for &(b, jb) in jac {
+                    pd[a * nv + b] += 2.0 * w * ja.dot(jb);
+                }
+            }
+        }
+    }
+    for a in 0..nv {
+        pd[a * nv + a] += 1e-6;
+    }
+    // Linearised constraints g + ∇g·Δ ≤ σ, only those that are near active.
+    let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new(); // (∇g sparse, g)
+    let circ = |c: &Circle| -> (DVec2, Vec<(usize, DVec2)>) {
+        match *c {
+            Circle::Moving(i) => centers[i].clone(),
+            Circle::Fixed(p) => (p, vec![]),
+        }
+    };
+    for s in &model.separations {
+        let (ca, ja) = circ(&s.a);
+        let (cb, jb) = circ(&s.b);
+        let diff = ca - cb;
+        let dist = diff.length();
+        if dist > s.distance_m + 0.4 {
+            continue;
+        }
+        let nrm = if dist > 1e-9 { diff / dist } else { DVec2::X };
+        let mut grad: Vec<(usize, f64)> = Vec::new();
+        for &(col, d) in &ja {
+            grad.push((col, -nrm.dot(d)));
+        }
+        for &(col, d) in &jb {
+            grad.push((col, nrm.dot(d)));
+        }
+        rows.push((grad, s.distance_m - dist));
+    }
+    for (i, (c, jac)) in centers.iter().enumerate() {
+        let r = model.moving[i].radius_m;
+        let lo = model.table_min_m + DVec2::splat(r);
+        let hi = model.table_max_m - DVec2::splat(r);
+        for (sign, axis, bound) in [(-1.0, 0, lo.x), (1.0, 0, hi.x), (-1.0, 1, lo.y), (1.0, 1, hi.y)] {
+            let cv = if axis == 0 { c.x } else { c.y };
+            let g = sign * (cv - bound);
+            if g < -0.3 {
+                continue;
+            }
+            let grad = jac.iter().map(|&(col, d)| (col, sign * if axis == 0 { d.x } else { d.y })).collect();
+            rows.push((grad, g));
+        }
+    }
+    let nl = rows.len();
+    let nm = model.moving.len();
+    // Variables: Δ (nv), σ (nl), τ (nm reach slacks).
+    let nx = nv + nl + nm;
+    let (mut ti, mut tj, mut tv) = (Vec::new(), Vec::new(), Vec::new());
+    for a in 0..nv {
+        for b in a..nv {
+            let val = pd[a * nv + b];
+            if val != 0.0 {
+                ti.push(a);
+                tj.push(b);
+                tv.push(val);
+            }
+        }
+    }
+    let p_mat = CscMatrix::new_from_triplets(nx, nx, ti, tj, tv);
+    let mut qv = q.clone();
+    qv.extend(std::iter::repeat_n(mu, nl + nm));
+    let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut row = 0;
+    for (k, (grad, g)) in rows.iter().enumerate() {
+        for &(col, val) in grad {
+            ai.push(row);
+            aj.push(col);
+            av.push(val);
+        }
+        ai.push(row);
+        aj.push(nv + k);
+        av.push(-1.0);
+        b.push(-g);
+        row += 1;
+    }
+    for k in 0..(nl + nm) {
+        ai.push(row);
+        aj.push(nv + k);
+        av.push(-1.0);
+        b.push(0.0);
+        row += 1;
+    }
+    for col in 0..nv {
+        let tr = if col % 3 == 2 { tr_yaw } else { tr_xy };
+        ai.push(row);
+        aj.push(col);
+        av.push(1.0);
+        b.push(tr);
+        row += 1;
+        ai.push(row);
+        aj.push(col);
+        av.push(-1.0);
+        b.push(tr);
+        row += 1;
+    }
+    let n_nonneg = row;
+    let mut cones: Vec<SupportedConeT<f64>> = vec![NonnegativeConeT(n_nonneg)];
+    for (i, (c, jac)) in centers.iter().enumerate() {
+        // (R + τ, c + JΔ − base) ∈ SOC
+        ai.push(row);
+        aj.push(nv + nl + i);
+        av.push(-1.0);
+        b.push(model.reach_max_m);
+        row += 1;
+        let rel = *c - model.base_m;
+        for (axis, val) in [(0, rel.x), (1, rel.y)] {
+            for &(col, d) in jac {
+                ai.push(row);
+                aj.push(col);
+                av.push(-(if axis == 0 { d.x } else { d.y }));
+            }
+            b.push(val);
+            row += 1;
+        }
+        cones.push(SecondOrderConeT(3));
+    }
+    let a_mat = CscMatrix::new_from_triplets(row, nx, ai, aj, av);
+    let settings = DefaultSettings::<f64> {
+        verbose: false,
+        ..DefaultSettings::default()
+    };
+    let mut solver = DefaultSolver::new(&p_mat, &qv, &a_mat, &b, &cones, settings)
+        .map_err(|e| PlacementError::Solver(format!("{e:?}")))?;
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        s => return Err(PlacementError::Solver(format!("Clarabel status {s:?}"))),
+    }
+    let x = &solver.solution.x;
+    let step = x[..nv].to_vec();
+    // Model merit: objective model + μ Σ slack (slacks are at least the linearised violations).
+    let model_merit = solver.solution.obj_val + constant;
+    Ok((step, model_merit))
+}
+
+/// Places the relative groups of `problem`.
+pub fn try_place(problem: &PlanningProblem, opts: &PlacementOptions) -> Result<Placement, PlacementError> {
+    let model = try_build_model(problem, opts)?;
+    precheck(problem, &model, opts)?;
+    let (v, iterations) = try_solve_model(&model, opts)?;
+    let (viol, label) = model.max_violation(&v);
+    if viol > opts.tolerance_m {
+        return Err(PlacementError::Infeasible(format!(
+            "no overlap-free placement within reach found after {iterations} iterations: \
+             {label} is violated by {:.1} mm",
+            viol * 1e3
+        )));
+    }
+    Ok(assemble(problem, &model, v, iterations, viol))
+}
+
+/// Quick necessary conditions with clear reasons.
+fn precheck(problem: &PlanningProblem, model: &PlacementModel, opts: &PlacementOptions) -> Result<(), PlacementError> {
+    let reach_area = std::f64::consts::PI * (opts.reach_max_m.powi(2) - opts.base_keepout_m.powi(2));
+    let need: f64 = model.moving.iter().map(|m| std::f64::consts::PI * m.radius_m.powi(2)).sum();
+    if need > reach_area {
+        return Err(PlacementError::Infeasible(format!(
+            "the moving objects' footprints cover {need:.3} m², more than the {reach_area:.3} m² within reach"
+        )));
+    }
+    for m in &model.moving {
+        if 2.0 * m.radius_m > (model.table_max_m - model.table_min_m).min_element() {
+            return Err(PlacementError::Infeasible(format!(
+                "object {:?} is wider than the table",
+                problem.objects[m.object].name
+            )));
+        }
+    }
+    // Members of one rigid set farther apart than the reach diameter cannot all be in reach.
+    for (i, a) in model.moving.iter().enumerate() {
+        for b in model.moving.iter().skip(i + 1) {
+            if a.chain == b.chain && (a.authored_m - b.authored_m).length() > 2.0 * opts.reach_max_m {
+                return Err(PlacementError::Infeasible(format!(
+                    "objects {:?} and {:?} are {:.2} m apart in their group, more than the reach diameter",
+                    problem.objects[a.object].name,
+                    problem.objects[b.object].name,
+                    (a.authored_m - b.authored_m).length()
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn assemble(problem: &PlanningProblem, model: &PlacementModel, v: Vec<f64>, iterations: usize, viol: f64) -> Placement {
+    // The index and derived data are rebuilt (cheap) to map variables back to poses.
+    let Ok(ix) = problem.try_index() else {
+        return Placement {
+            groups: vec![],
+            object_poses: vec![],
+            iterations,
+            objective: model.objective(&v),
+            max_violation_m: viol,
+            variables: v,
+        };
+    };
+    let d = derive(problem, &ix);
+    let object_poses: Vec<Pose> = problem
+        .objects
+        .iter()
+        .enumerate()
+        .map(|(o, obj)| {
+            if ix.owner[o].is_none() {
+                return obj.start_pose;
+            }
+            let ch = &d.chain[o];
+            let a = obj.authored_pose.translation_m;
+            let xy = apply_chain(ch, &v, a.truncate());
+            let yaw: f64 = ch.iter().map(|&(k, _)| v[k + 2]).sum();
+            Pose::new(
+                DVec3::new(xy.x, xy.y, a.z + d.dz[o]),
+                (DQuat::from_rotation_z(yaw) * obj.authored_pose.rotation).normalize(),
+            )
+        })
+        .collect();
+    let mut world = vec![Pose::IDENTITY; problem.groups.len()];
+    let mut groups = Vec::with_capacity(problem.groups.len());
+    for &g in &ix.topological {
+        let ch: Vec<(usize, DVec2)> = ix
+            .chain(g)
+            .iter()
+            .rev()
+            .filter_map(|&h| d.group_var[h].map(|k| (k, d.pivot[h])))
+            .collect();
+        let objs = ix.subtree_objects(g);
+        let zb = objs
+            .iter()
+            .map(|&o| d.authored[o].z_min_m + d.dz[o])
+            .fold(f64::INFINITY, f64::min);
+        let zb = if zb.is_finite() { zb } else { 0.0 };
+        let xy = apply_chain(&ch, &v, d.pivot[g]);
+        let yaw: f64 = ch.iter().map(|&(k, _)| v[k + 2]).sum();
+        world[g] = Pose::from_xyz_yaw(DVec3::new(xy.x, xy.y, zb), yaw);
+    }
+    for g in 0..problem.groups.len() {
+        let pose = match ix.parent[g] {
+            Some(pg) => world[pg].inverse().mul(&world[g]),
+            None => world[g],
+        };
+        groups.push(GroupPlacement {
+            group: problem.groups[g].id.clone(),
+            mode: problem.groups[g].mode,
+            pose,
+            world_pose: world[g],
+        });
+    }
+    Placement {
+        groups,
+        object_poses,
+        iterations,
+        objective: model.objective(&v),
+        max_violation_m: viol,
+        variables: v,
+    }
+}
