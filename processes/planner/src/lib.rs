@@ -5,7 +5,9 @@
 //! [`motion`] (UR5 kinematics, RRT-Connect with parry3d collision checks, shortcutting, time
 //! parameterisation). [`plan::try_plan`] runs all of it on a [`problem::PlanningProblem`].
 
+pub mod collision;
 pub mod kinematics;
+pub mod motion;
 pub mod order;
 pub mod placement;
 pub mod pose;

@@ -1,0 +1,328 @@
+//! Joint-space motion: RRT-Connect (seeded), shortcutting, and time parameterisation under
+//! joint velocity and acceleration limits.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::kinematics::joint_l2_rad;
+use crate::robot::{Joints, DOF};
+
+/// Settings of the path planner.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RrtOptions {
+    /// Largest extension per step (radians, L2).
+    pub step_rad: f64,
+    /// Resolution of edge checks (radians, largest joint change between checks).
+    pub check_resolution_rad: f64,
+    /// Sampling box around start and goal (radians on each side), clipped to the limits.
+    pub sample_margin_rad: f64,
+    /// Iteration limit.
+    pub max_iterations: usize,
+    /// Shortcut attempts.
+    pub shortcut_attempts: usize,
+}
+
+impl Default for RrtOptions {
+    fn default() -> Self {
+        Self {
+            step_rad: 0.3,
+            check_resolution_rad: 0.02,
+            sample_margin_rad: 1.5,
+            max_iterations: 20_000,
+            shortcut_attempts: 100,
+        }
+    }
+}
+
+/// Why no path was found.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MotionError {
+    /// The start configuration collides.
+    #[error("start configuration is in collision")]
+    StartInCollision,
+    /// The goal configuration collides.
+    #[error("goal configuration is in collision")]
+    GoalInCollision,
+    /// The planner ran out of iterations.
+    #[error("no collision-free path found in {0} iterations")]
+    NoPath(usize),
+}
+
+/// True if the straight joint-space edge a→b is free (checked every `res` radians).
+pub fn edge_free(a: &Joints, b: &Joints, res: f64, free: &dyn Fn(&Joints) -> bool) -> bool {
+    let d = (0..DOF).map(|i| (b[i] - a[i]).abs()).fold(0.0, f64::max);
+    let n = (d / res).ceil().max(1.0) as usize;
+    (1..=n).all(|k| free(&lerp(a, b, k as f64 / n as f64)))
+}
+
+/// Linear interpolation in joint space.
+pub fn lerp(a: &Joints, b: &Joints, t: f64) -> Joints {
+    std::array::from_fn(|i| a[i] + (b[i] - a[i]) * t)
+}
+
+/// Total joint-space length of a path (radians, L2 per edge).
+pub fn path_length_rad(path: &[Joints]) -> f64 {
+    path.windows(2).map(|w| joint_l2_rad(&w[0], &w[1])).sum()
+}
+
+struct Tree {
+    nodes: Vec<Joints>,
+    parent: Vec<usize>,
+}
+
+impl Tree {
+    fn nearest(&self, q: &Joints) -> usize {
+        let mut best = (f64::INFINITY, 0);
+        for (i, n) in self.nodes.iter().enumerate() {
+            let d: f64 = (0..DOF).map(|k| (n[k] - q[k]).powi(2)).sum();
+            if d < best.0 {
+                best = (d, i);
+            }
+        }
+        best.1
+    }
+    fn path_to_root(&self, mut i: usize) -> Vec<Joints> {
+        let mut v = vec![self.nodes[i]];
+        while self.parent[i] != usize::MAX {
+            i = self.parent[i];
+            v.push(self.nodes[i]);
+        }
+        v
+    }
+}
+
+enum Extend {
+    Trapped,
+    Advanced(usize),
+    Reached(usize),
+}
+
+fn extend(tree: &mut Tree, target: &Joints, o: &RrtOptions, free: &dyn Fn(&Joints) -> bool) -> Extend {
+    let near = tree.nearest(target);
+    let from = tree.nodes[near];
+    let d = joint_l2_rad(&from, target);
+    let (to, reached) = if d <= o.step_rad { (*target, true) } else { (lerp(&from, target, o.step_rad / d), false) };
+    if !edge_free(&from, &to, o.check_resolution_rad, free) {
+        return Extend::Trapped;
+    }
+    tree.nodes.push(to);
+    tree.parent.push(near);
+    let i = tree.nodes.len() - 1;
+    if reached {
+        Extend::Reached(i)
+    } else {
+        Extend::Advanced(i)
+    }
+}
+
+/// RRT-Connect from `start` to `goal` within `[lo, hi]`, then shortcutting. Deterministic in
+/// `seed`. `free(q)` says whether a configuration is collision-free.
+pub fn try_rrt_connect(
+    start: &Joints,
+    goal: &Joints,
+    lo: &Joints,
+    hi: &Joints,
+    free: &dyn Fn(&Joints) -> bool,
+    o: &RrtOptions,
+    seed: u64,
+) -> Result<(Vec<Joints>, usize), MotionError> {
+    if !free(start) {
+        return Err(MotionError::StartInCollision);
+    }
+    if !free(goal) {
+        return Err(MotionError::GoalInCollision);
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    if edge_free(start, goal, o.check_resolution_rad, free) {
+        return Ok((vec![*start, *goal], 0));
+    }
+    let bl: Joints = std::array::from_fn(|i| (start[i].min(goal[i]) - o.sample_margin_rad).max(lo[i]));
+    let bh: Joints = std::array::from_fn(|i| (start[i].max(goal[i]) + o.sample_margin_rad).min(hi[i]));
+    let mut ta = Tree { nodes: vec![*start], parent: vec![usize::MAX] };
+    let mut tb = Tree { nodes: vec![*goal], parent: vec![usize::MAX] };
+    let mut a_is_start = true;
+    for it in 0..o.max_iterations {
+        let s: Joints = std::array::from_fn(|i| rng.random_range(bl[i]..=bh[i]));
+        if let Extend::Advanced(i) | Extend::Reached(i) = extend(&mut ta, &s, o, free) {
+            let qn = ta.nodes[i];
+            // Connect: extend the other tree towards qn until reached or trapped.
+            loop {
+                match extend(&mut tb, &qn, o, free) {
+                    Extend::Advanced(_) => continue,
+                    Extend::Trapped => break,
+                    Extend::Reached(j) => {
+                        let mut pa = ta.path_to_root(i);
+                        pa.reverse();
+                        let pb = tb.path_to_root(j);
+                        pa.extend(pb.into_iter().skip(1));
+                        if !a_is_start {
+                            pa.reverse();
+                        }
+                        let path = shortcut(pa, o, free, &mut rng);
+                        return Ok((path, it + 1));
+                    }
+                }
+            }
+        }
+        std::mem::swap(&mut ta, &mut tb);
+        a_is_start = !a_is_start;
+    }
+    Err(MotionError::NoPath(o.max_iterations))
+}
+
+/// Random shortcutting: replaces sub-paths by straight edges where these are free.
+pub fn shortcut(mut path: Vec<Joints>, o: &RrtOptions, free: &dyn Fn(&Joints) -> bool, rng: &mut ChaCha8Rng) -> Vec<Joints> {
+    for _ in 0..o.shortcut_attempts {
+        if path.len() < 3 {
+            break;
+        }
+        let i = rng.random_range(0..path.len() - 2);
+        let j = rng.random_range(i + 2..path.len());
+        if edge_free(&path[i], &path[j], o.check_resolution_rad, free) {
+            path.drain(i + 1..j);
+        }
+    }
+    path
+}
+
+/// A timed joint trajectory: rest-to-rest trapezoidal profiles between waypoints, synchronised
+/// across joints (all joints of a segment start and stop together).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Trajectory {
+    /// Waypoints (radians).
+    pub waypoints: Vec<Joints>,
+    /// Time at each waypoint (seconds), starting at 0.
+    pub times_secs: Vec<f64>,
+    /// Peak normalised speed per segment (fraction of the distance per second).
+    seg_v: Vec<f64>,
+    /// Normalised acceleration per segment.
+    seg_a: Vec<f64>,
+}
+
+/// Duration of a rest-to-rest trapezoid over `d` with limits `v`, `a`.
+fn trapezoid_secs(d: f64, v: f64, a: f64) -> f64 {
+    if d <= 0.0 {
+        0.0
+    } else if d >= v * v / a {
+        d / v + v / a
+    } else {
+        2.0 * (d / a).sqrt()
+    }
+}
+
+impl Trajectory {
+    /// Times a path under per-joint velocity and acceleration limits.
+    pub fn from_path(path: &[Joints], vmax: &Joints, amax: &Joints) -> Trajectory {
+        let mut times = vec![0.0];
+        let (mut seg_v, mut seg_a) = (Vec::new(), Vec::new());
+        for w in path.windows(2) {
+            // The slowest joint sets the duration; the profile s(t) ∈ [0, 1] is a trapezoid whose
+            // normalised limits are the tightest of v_j/d_j and a_j/d_j.
+            let mut vs = f64::INFINITY;
+            let mut as_ = f64::INFINITY;
+            for j in 0..DOF {
+                let d = (w[1][j] - w[0][j]).abs();
+                if d > 0.0 {
+                    vs = vs.min(vmax[j] / d);
+                    as_ = as_.min(amax[j] / d);
+                }
+            }
+            let t = if vs.is_finite() { trapezoid_secs(1.0, vs, as_) } else { 0.0 };
+            // Peak normalised speed actually reached.
+            let vpeak = if vs.is_finite() { vs.min((as_).sqrt()) } else { 0.0 };
+            seg_v.push(vpeak);
+            seg_a.push(if as_.is_finite() { as_ } else { 0.0 });
+            let last = times.last().copied().unwrap_or(0.0);
+            times.push(last + t);
+        }
+        Trajectory { waypoints: path.to_vec(), times_secs: times, seg_v, seg_a }
+    }
+
+    /// Total duration (seconds).
+    pub fn duration_secs(&self) -> f64 {
+        self.times_secs.last().copied().unwrap_or(0.0)
+    }
+
+    /// Position at time `t_secs` (clamped to the trajectory).
+    pub fn sample(&self, t_secs: f64) -> Joints {
+        let n = self.waypoints.len();
+        if n == 0 {
+            return [0.0; DOF];
+        }
+        if n == 1 || t_secs <= 0.0 {
+            return self.waypoints[0];
+        }
+        let k = match self.times_secs.iter().rposition(|&t| t <= t_secs) {
+            Some(k) if k + 1 < n => k,
+            _ => return self.waypoints[n - 1],
+        };
+        let (t0, t1) = (self.times_secs[k], self.times_secs[k + 1]);
+        let tau = t_secs - t0;
+        let dur = t1 - t0;
+        let (v, a) = (self.seg_v[k], self.seg_a[k]);
+        let s = if dur <= 0.0 || a <= 0.0 {
+            1.0
+        } else {
+            let ta = v / a;
+            if tau < ta {
+                0.5 * a * tau * tau
+            } else if tau > dur - ta {
+                let r = dur - tau;
+                1.0 - 0.5 * a * r * r
+            } else {
+                0.5 * a * ta * ta + v * (tau - ta)
+            }
+        };
+        lerp(&self.waypoints[k], &self.waypoints[k + 1], s.clamp(0.0, 1.0))
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rrt_goes_around_a_wall_and_is_deterministic() {
+        // Forbidden slab in joint 0 unless joint 1 > 1.0.
+        let free = |q: &Joints| !(q[0].abs() < 0.2 && q[1] < 1.0);
+        let lo = [-3.0; 6];
+        let hi = [3.0; 6];
+        let s = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let g = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let o = RrtOptions::default();
+        let (p1, _) = try_rrt_connect(&s, &g, &lo, &hi, &free, &o, 3).unwrap();
+        let (p2, _) = try_rrt_connect(&s, &g, &lo, &hi, &free, &o, 3).unwrap();
+        assert_eq!(p1, p2);
+        assert_eq!(p1[0], s);
+        assert_eq!(*p1.last().unwrap(), g);
+        for w in p1.windows(2) {
+            assert!(edge_free(&w[0], &w[1], 0.005, &free));
+        }
+    }
+
+    #[test]
+    fn timing_respects_limits() {
+        let path = vec![[0.0; 6], [1.0, 0.5, 0.0, 0.0, 0.0, 0.0], [1.0, 0.5, 2.0, 0.0, 0.0, 0.0]];
+        let v = [1.0; 6];
+        let a = [2.0; 6];
+        let t = Trajectory::from_path(&path, &v, &a);
+        let dt = 1e-3;
+        let n = (t.duration_secs() / dt) as usize;
+        let mut prev = t.sample(0.0);
+        let mut prev_v = [0.0; 6];
+        for k in 1..=n {
+            let q = t.sample(k as f64 * dt);
+            for j in 0..6 {
+                let vel = (q[j] - prev[j]) / dt;
+                assert!(vel.abs() <= v[j] * 1.001 + 1e-9, "velocity {vel}");
+                assert!(((vel - prev_v[j]) / dt).abs() <= a[j] * 1.05 + 2.0, "accel");
+                prev_v[j] = vel;
+            }
+            prev = q;
+        }
+        let end = t.sample(t.duration_secs());
+        assert!((end[2] - 2.0).abs() < 1e-12);
+    }
+}
