@@ -50,5 +50,21 @@ fn main() {
             ),
             Err(e) => println!("{name}: {e}"),
         }
+        let t = Instant::now();
+        let h = tandem_hull::try_padded_hull(pts, &tandem_hull::PaddingParams::new(0.02));
+        let dt = t.elapsed().as_secs_f64();
+        match h {
+            Ok(p) => println!(
+                "{name} padded: {} vertices {} faces, kept {} of {}, cells {}, offset {:.4} m, in {:.1} ms",
+                p.hull.vertices.len(),
+                p.hull.faces.len(),
+                p.kept_points,
+                pts.len(),
+                p.cells,
+                p.cluster_offset_m,
+                dt * 1e3
+            ),
+            Err(e) => println!("{name} padded: {e}"),
+        }
     }
 }

@@ -4,8 +4,12 @@
 
 pub mod check;
 pub mod error;
+pub mod padded;
 pub mod predicates;
 pub mod quickhull;
 
 pub use error::{Degeneracy, HullError};
+pub use padded::{
+    try_cluster, try_padded_hull, Clustering, PaddedHull, PaddingParams, SpherePolyhedron,
+};
 pub use quickhull::{try_convex_hull, Hull, Plane};

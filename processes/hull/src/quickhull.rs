@@ -43,8 +43,12 @@ pub struct Hull {
     pub input_index: Vec<u32>,
     /// Triangles as indices into `vertices`, counter-clockwise seen from outside.
     pub faces: Vec<[u32; 3]>,
-    /// One plane per face (same order as `faces`).
+    /// One supporting plane per face (same order as `faces`); for a sliver face (nearly
+    /// collinear vertices, whose float normal is unreliable) the plane of the nearest
+    /// well-shaped face, which supports the polytope along the shared edge.
     pub planes: Vec<Plane>,
+    /// Whether each face is a sliver (the sine of its best angle below 1e-7).
+    pub sliver: Vec<bool>,
     /// Enclosed volume, in cubic metres.
     pub volume_m3: f64,
 }
@@ -75,23 +79,44 @@ impl Hull {
         let origin = work.first().copied().unwrap_or(DVec3::ZERO);
         let mut volume6 = 0.0;
         let mut planes = Vec::with_capacity(faces.len());
-        for f in &faces {
-            let a = work[f[0] as usize];
-            let b = work[f[1] as usize];
-            let c = work[f[2] as usize];
-            let n = (b - a).cross(c - a);
+        let mut sliver = vec![false; faces.len()];
+        for (fi, f) in faces.iter().enumerate() {
+            let [a, b, c] = f.map(|i| work[i as usize]);
             volume6 += (a - origin).dot((b - origin).cross(c - origin));
+            // The cross product is best conditioned at the corner opposite the longest edge.
+            let (la, lb, lc) = (
+                b.distance_squared(c),
+                c.distance_squared(a),
+                a.distance_squared(b),
+            );
+            let (u, v) = if la >= lb && la >= lc {
+                (b - a, c - a)
+            } else if lb >= lc {
+                (c - b, a - b)
+            } else {
+                (a - c, b - c)
+            };
+            let n = u.cross(v);
+            let sine = n.length() / (u.length() * v.length());
+            sliver[fi] = sine.is_nan() || sine < SLIVER_SINE;
             let normal = n.normalize_or_zero();
             // Offset from the vertex farthest along the normal, so that every vertex of this
             // face is on or inside the plane despite rounding.
-            let offset_m = normal.dot(a).max(normal.dot(b)).max(normal.dot(c)) * unscale;
+            let offset_m = normal.dot(a).max(normal.dot(b)).max(normal.dot(c));
             planes.push(Plane { normal, offset_m });
+        }
+        if sliver.iter().any(|&s| s) {
+            repair_sliver_planes(work, &faces, &sliver, &mut planes);
+        }
+        for pl in &mut planes {
+            pl.offset_m *= unscale;
         }
         Self {
             vertices,
             input_index,
             faces,
             planes,
+            sliver,
             volume_m3: volume6 / 6.0 * unscale * unscale * unscale,
         }
     }
@@ -99,6 +124,76 @@ impl Hull {
     /// Number of edges (each shared by two faces).
     pub fn edge_count(&self) -> usize {
         self.faces.len() * 3 / 2
+    }
+}
+
+/// Faces whose best-conditioned corner has a sine below this are slivers.
+const SLIVER_SINE: f64 = 1e-7;
+
+/// Replaces each sliver's plane by the plane of the nearest non-sliver face (breadth-first
+/// over shared edges), with the offset raised to cover the sliver's vertices.
+fn repair_sliver_planes(work: &[DVec3], faces: &[[u32; 3]], sliver: &[bool], planes: &mut [Plane]) {
+    let key = |a: u32, b: u32| (u64::from(a) << 32) | u64::from(b);
+    let mut edges: Vec<(u64, u32)> = Vec::with_capacity(faces.len() * 3);
+    for (fi, f) in faces.iter().enumerate() {
+        for k in 0..3 {
+            edges.push((key(f[k], f[(k + 1) % 3]), fi as u32));
+        }
+    }
+    edges.sort_unstable();
+    let twin = |a: u32, b: u32| -> Option<usize> {
+        edges
+            .binary_search_by_key(&key(b, a), |e| e.0)
+            .ok()
+            .map(|i| edges[i].1 as usize)
+    };
+    for (fi, f) in faces.iter().enumerate() {
+        if !sliver[fi] {
+            continue;
+        }
+        // Breadth-first search, longest edge first.
+        let mut order = [0usize, 1, 2];
+        let len = |k: usize| work[f[k] as usize].distance_squared(work[f[(k + 1) % 3] as usize]);
+        order.sort_by(|&x, &y| {
+            len(y)
+                .partial_cmp(&len(x))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        let mut queue = vec![fi];
+        let mut seen = vec![fi];
+        let mut found = None;
+        let mut head = 0;
+        while head < queue.len() && head < 4096 {
+            let g = queue[head];
+            head += 1;
+            let gv = faces[g];
+            let ks: [usize; 3] = if g == fi { order } else { [0, 1, 2] };
+            for k in ks {
+                if let Some(h) = twin(gv[k], gv[(k + 1) % 3]) {
+                    if seen.contains(&h) {
+                        continue;
+                    }
+                    if !sliver[h] {
+                        found = Some(h);
+                        break;
+                    }
+                    seen.push(h);
+                    queue.push(h);
+                }
+            }
+            if found.is_some() {
+                break;
+            }
+        }
+        if let Some(h) = found {
+            let normal = planes[h].normal;
+            let offset_m = f
+                .iter()
+                .chain(faces[h].iter())
+                .map(|&v| normal.dot(work[v as usize]))
+                .fold(f64::NEG_INFINITY, f64::max);
+            planes[fi] = Plane { normal, offset_m };
+        }
     }
 }
 

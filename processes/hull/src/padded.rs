@@ -1,0 +1,368 @@
+//! Padded hulls: spatial-hash clustering, an exact hull of the cluster extremes, and a
+//! Minkowski sum with a polyhedron that circumscribes a sphere.
+//!
+//! # Guarantee
+//! For every input point `p` and the requested radius `r`, the closed ball `B(p, r)` lies inside
+//! the returned hull. How:
+//! 1. The points are hashed into a grid of cubic cells of edge `cell_m`. Each cell keeps its
+//!    extreme points along ±x, ±y, ±z (at most six). A second pass measures `δ`, the largest
+//!    distance from any input point to the nearest point its cell kept (`δ ≤ √3·cell_m`).
+//! 2. The exact hull `H` of the kept points is computed; its vertices `V` are what matters.
+//! 3. `S` is a polyhedron that *circumscribes* the unit sphere (a Fibonacci point set scaled by
+//!    the inverse of its hull's inradius, so every face of `conv(S)` lies outside the sphere).
+//!    The result is the exact hull of `v + R·s` for `v ∈ V`, `s ∈ S`, with
+//!    `R = (r + δ)·(1 + 1e-9)` plus a rounding margin: `conv(V) ⊕ R·conv(S) ⊇ conv(V) ⊕ B(R)`,
+//!    and every `B(p, r)` lies in `B(v_p, r + δ)` for the kept point `v_p` nearest to `p`.
+//!
+//! Directions `s` that cannot contribute a vertex at `v` (their normal cone in `conv(S)` misses
+//! the normal cone of `v` in `H`, tested conservatively) are skipped; this keeps the padded
+//! point count near `|V|` on smooth inputs.
+//!
+//! The result is over-padded by at most `δ` plus the polyhedron's excess
+//! (`R·(circumradius/inradius - 1)` at the polyhedron's corners).
+
+use crate::error::{Degeneracy, HullError};
+use crate::quickhull::{check_finite, try_convex_hull, Hull};
+use glam::DVec3;
+
+const NONE: u32 = u32::MAX;
+
+/// Parameters of a padded hull.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaddingParams {
+    /// Padding radius around every input point, in metres (> 0).
+    pub radius_m: f64,
+    /// Edge of the spatial-hash cells, in metres; `None` means `radius_m / 2`.
+    pub cell_m: Option<f64>,
+    /// Number of directions of the sphere polyhedron (at least 12).
+    pub sphere_directions: usize,
+}
+
+impl PaddingParams {
+    /// Padding `radius_m` with the default cell size and 48 sphere directions.
+    pub fn new(radius_m: f64) -> Self {
+        Self {
+            radius_m,
+            cell_m: None,
+            sphere_directions: 48,
+        }
+    }
+
+    /// The cell edge actually used, in metres.
+    pub fn effective_cell_m(&self) -> f64 {
+        self.cell_m.unwrap_or(self.radius_m * 0.5)
+    }
+}
+
+/// A padded hull and the figures of its construction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PaddedHull {
+    /// The hull; contains `B(p, radius_m)` for every input point `p`.
+    pub hull: Hull,
+    /// The requested radius, in metres.
+    pub radius_m: f64,
+    /// `radius_m + δ` (δ: clustering offset), before the polyhedron's scaling, in metres.
+    pub effective_radius_m: f64,
+    /// Largest distance from an input point to the nearest point its cell kept, in metres.
+    pub cluster_offset_m: f64,
+    /// Number of occupied cells.
+    pub cells: usize,
+    /// Number of points kept by the clustering.
+    pub kept_points: usize,
+}
+
+/// Unit directions of a polyhedron circumscribing the unit sphere, and the largest angle
+/// between a direction and the normal of a face it belongs to (bounds its normal cone).
+#[derive(Debug, Clone)]
+pub struct SpherePolyhedron {
+    /// Vertices, scaled so that every face of their hull lies at distance ≥ 1 from the origin.
+    pub vertices: Vec<DVec3>,
+    /// Upper bound on the angular radius of each vertex's normal cone, in radians.
+    pub cone_radius_rad: f64,
+}
+
+impl SpherePolyhedron {
+    /// A Fibonacci-lattice polyhedron with `n ≥ 12` vertices that circumscribes the unit sphere.
+    pub fn try_new(n: usize) -> Result<Self, HullError> {
+        if !(12..=100_000).contains(&n) {
+            return Err(HullError::InvalidParameter(format!(
+                "sphere directions must be in 12..=100000, got {n}"
+            )));
+        }
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        let dirs: Vec<DVec3> = (0..n)
+            .map(|i| {
+                let z = 1.0 - (2.0 * i as f64 + 1.0) / n as f64;
+                let r = (1.0 - z * z).max(0.0).sqrt();
+                let t = golden * i as f64;
+                DVec3::new(r * t.cos(), r * t.sin(), z)
+            })
+            .collect();
+        let hull = try_convex_hull(&dirs)?;
+        // Inradius: smallest distance of a face plane from the origin (computed per face
+        // from its vertices; the plane offsets are conservative maxima, so use the minimum
+        // over vertices for a safe under-estimate).
+        let mut inradius = f64::INFINITY;
+        let mut cone = 0.0f64;
+        for (f, pl) in hull.faces.iter().zip(&hull.planes) {
+            let d = f
+                .iter()
+                .map(|&v| pl.normal.dot(hull.vertices[v as usize]))
+                .fold(f64::INFINITY, f64::min);
+            inradius = inradius.min(d);
+            for &v in f {
+                let s = hull.vertices[v as usize];
+                cone = cone.max(s.dot(pl.normal).clamp(-1.0, 1.0).acos());
+            }
+        }
+        if inradius.is_nan() || inradius <= 0.5 || hull.vertices.len() != n {
+            return Err(HullError::Internal("sphere polyhedron is degenerate"));
+        }
+        let scale = (1.0 + 1e-12) / inradius;
+        Ok(Self {
+            vertices: dirs.iter().map(|&d| d * scale).collect(),
+            cone_radius_rad: cone + 1e-9,
+        })
+    }
+}
+
+/// Open-addressing grid hash from cell coordinates to cluster ids (deterministic).
+struct CellTable {
+    keys: Vec<[i64; 3]>,
+    slots: Vec<u32>,
+    mask: usize,
+}
+
+impl CellTable {
+    fn with_capacity(n: usize) -> Self {
+        let cap = (2 * n.max(8)).next_power_of_two();
+        Self {
+            keys: Vec::new(),
+            slots: vec![NONE; cap],
+            mask: cap - 1,
+        }
+    }
+
+    #[inline]
+    fn hash(k: [i64; 3]) -> u64 {
+        let h = (k[0] as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ (k[1] as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+            ^ (k[2] as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
+        h ^ (h >> 29)
+    }
+
+    /// The cluster id of `k`, inserting it when new; second value: whether it was new.
+    #[inline]
+    fn get_or_insert(&mut self, k: [i64; 3]) -> (u32, bool) {
+        let mut i = Self::hash(k) as usize & self.mask;
+        loop {
+            let s = self.slots[i];
+            if s == NONE {
+                let id = self.keys.len() as u32;
+                self.slots[i] = id;
+                self.keys.push(k);
+                return (id, true);
+            }
+            if self.keys[s as usize] == k {
+                return (s, false);
+            }
+            i = (i + 1) & self.mask;
+        }
+    }
+}
+
+/// Result of spatial-hash clustering.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Clustering {
+    /// Kept input indices, ascending, without repeats.
+    pub kept: Vec<u32>,
+    /// Largest distance from an input point to the nearest kept point of its cell, in metres.
+    pub offset_m: f64,
+    /// Number of occupied cells.
+    pub cells: usize,
+}
+
+/// Spatial-hash clustering with cells of edge `cell_m`: per cell the extreme points along
+/// ±x, ±y, ±z are kept, and the largest distance of a dropped point to its cell's nearest
+/// kept point is measured. O(n).
+pub fn try_cluster(points: &[DVec3], cell_m: f64) -> Result<Clustering, HullError> {
+    check_finite(points)?;
+    if !(cell_m.is_finite() && cell_m > 0.0) {
+        return Err(HullError::InvalidParameter(format!(
+            "cell size must be positive and finite, got {cell_m}"
+        )));
+    }
+    let inv = 1.0 / cell_m;
+    let mut table = CellTable::with_capacity(points.len() / 4);
+    let mut extremes: Vec<[u32; 6]> = Vec::new();
+    let mut cell_of = Vec::with_capacity(points.len());
+    for (i, p) in points.iter().enumerate() {
+        let q = (*p * inv).floor();
+        if q.abs().max_element() > 9.0e15 {
+            return Err(HullError::InvalidParameter(format!(
+                "cell size {cell_m} m is too small for coordinates of {:e} m",
+                p.abs().max_element()
+            )));
+        }
+        let key = [q.x as i64, q.y as i64, q.z as i64];
+        if table.keys.len() * 2 >= table.slots.len() {
+            // Grow: rehash all keys (ids are unchanged, so the result stays deterministic).
+            let mut bigger = CellTable::with_capacity(table.slots.len());
+            for &k in &table.keys {
+                bigger.get_or_insert(k);
+            }
+            table = bigger;
+        }
+        let (c, new) = table.get_or_insert(key);
+        let i = i as u32;
+        if new {
+            extremes.push([i; 6]);
+        } else {
+            let e = &mut extremes[c as usize];
+            for axis in 0..3 {
+                if p[axis] < points[e[2 * axis] as usize][axis] {
+                    e[2 * axis] = i;
+                }
+                if p[axis] > points[e[2 * axis + 1] as usize][axis] {
+                    e[2 * axis + 1] = i;
+                }
+            }
+        }
+        cell_of.push(c);
+    }
+    let mut offset2 = 0.0f64;
+    for (p, &c) in points.iter().zip(&cell_of) {
+        let e = &extremes[c as usize];
+        let d2 = e
+            .iter()
+            .map(|&k| p.distance_squared(points[k as usize]))
+            .fold(f64::INFINITY, f64::min);
+        offset2 = offset2.max(d2);
+    }
+    let mut kept: Vec<u32> = extremes.iter().flatten().copied().collect();
+    kept.sort_unstable();
+    kept.dedup();
+    Ok(Clustering {
+        kept,
+        // Round up: a tiny relative margin covers the rounding of the distance itself.
+        offset_m: offset2.sqrt() * (1.0 + 1e-12),
+        cells: table.keys.len(),
+    })
+}
+
+/// The padded hull of `points`: contains the ball of radius `params.radius_m` around every
+/// input point (see the module documentation for the exact guarantee). Degenerate inputs
+/// (a single point, a line, a plane) still give a full 3D hull.
+pub fn try_padded_hull(points: &[DVec3], params: &PaddingParams) -> Result<PaddedHull, HullError> {
+    check_finite(points)?;
+    if points.is_empty() {
+        return Err(HullError::Degenerate(Degeneracy::Empty));
+    }
+    let r = params.radius_m;
+    if !(r.is_finite() && r > 0.0) {
+        return Err(HullError::InvalidParameter(format!(
+            "padding radius must be positive and finite, got {r}"
+        )));
+    }
+    let sphere = SpherePolyhedron::try_new(params.sphere_directions)?;
+    let clustering = try_cluster(points, params.effective_cell_m())?;
+    let kept: Vec<DVec3> = clustering
+        .kept
+        .iter()
+        .map(|&i| points[i as usize])
+        .collect();
+    let effective = r + clustering.offset_m;
+    let max_abs = kept
+        .iter()
+        .fold(0.0f64, |m, p| m.max(p.abs().max_element()));
+    // Margin for the rounding of `v + R·s` (each coordinate off by at most ~2 ulps).
+    let radius = effective * (1.0 + 1e-9) + 8.0 * f64::EPSILON * max_abs;
+    let padded = minkowski_points(&kept, &sphere, radius)?;
+    let hull = try_convex_hull(&padded)?;
+    Ok(PaddedHull {
+        hull,
+        radius_m: r,
+        effective_radius_m: effective,
+        cluster_offset_m: clustering.offset_m,
+        cells: clustering.cells,
+        kept_points: kept.len(),
+    })
+}
+
+/// Points whose hull is `conv(points) ⊕ radius·conv(S)`: each hull vertex of `points` plus the
+/// directions of `S` whose normal cone can meet the vertex's normal cone.
+pub(crate) fn minkowski_points(
+    points: &[DVec3],
+    sphere: &SpherePolyhedron,
+    radius: f64,
+) -> Result<Vec<DVec3>, HullError> {
+    let mut out = Vec::new();
+    let base = match try_convex_hull(points) {
+        Ok(h) => h,
+        Err(HullError::Degenerate(_)) => {
+            // No 3D hull: every point with every direction (such inputs are small after
+            // clustering in practice).
+            let mut uniq = points.to_vec();
+            uniq.sort_unstable_by(|a, b| {
+                a.to_array()
+                    .partial_cmp(&b.to_array())
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            });
+            uniq.dedup();
+            for v in uniq {
+                out.extend(sphere.vertices.iter().map(|&s| v + s * radius));
+            }
+            return Ok(out);
+        }
+        Err(e) => return Err(e),
+    };
+    // Incident face normals per vertex.
+    let nv = base.vertices.len();
+    let mut start = vec![0usize; nv + 1];
+    for f in &base.faces {
+        for &v in f {
+            start[v as usize + 1] += 1;
+        }
+    }
+    for i in 0..nv {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut inc = vec![0u32; base.faces.len() * 3];
+    for (fi, f) in base.faces.iter().enumerate() {
+        for &v in f {
+            inc[fill[v as usize]] = fi as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    let dirs: Vec<DVec3> = sphere.vertices.iter().map(|s| s.normalize()).collect();
+    for (v, &p) in base.vertices.iter().enumerate() {
+        let normals: Vec<DVec3> = inc[start[v]..start[v + 1]]
+            .iter()
+            .map(|&f| base.planes[f as usize].normal)
+            .collect();
+        // Angular diameter of the vertex's normal cone (max pairwise angle of its normals).
+        let mut min_dot = 1.0f64;
+        for (i, a) in normals.iter().enumerate() {
+            for b in &normals[i + 1..] {
+                min_dot = min_dot.min(a.dot(*b));
+            }
+        }
+        let reach = sphere.cone_radius_rad + min_dot.clamp(-1.0, 1.0).acos() + 1e-6;
+        // A sliver's normal is only approximate: such vertices take every direction.
+        let near_sliver = inc[start[v]..start[v + 1]]
+            .iter()
+            .any(|&f| base.sliver[f as usize]);
+        let cos_reach = if near_sliver || reach >= std::f64::consts::PI {
+            -2.0
+        } else {
+            reach.cos()
+        };
+        for (s, d) in sphere.vertices.iter().zip(&dirs) {
+            if normals.iter().any(|n| n.dot(*d) >= cos_reach) {
+                out.push(p + *s * radius);
+            }
+        }
+    }
+    Ok(out)
+}
