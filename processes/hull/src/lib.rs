@@ -4,12 +4,16 @@
 
 pub mod check;
 pub mod error;
+pub mod group;
 pub mod padded;
 pub mod predicates;
+pub mod query;
 pub mod quickhull;
 
 pub use error::{Degeneracy, HullError};
+pub use group::{GroupHull, GroupHullInput, GroupPadding, HullCache, HullSet};
 pub use padded::{
     try_cluster, try_padded_hull, Clustering, PaddedHull, PaddingParams, SpherePolyhedron,
 };
+pub use query::{contains_point, objects_inside, ray_hull, Inside, ObjectPoints, RayHit};
 pub use quickhull::{try_convex_hull, Hull, Plane};
