@@ -6,6 +6,7 @@ pub mod check;
 pub mod error;
 pub mod group;
 pub mod padded;
+pub mod pointfile;
 pub mod predicates;
 pub mod query;
 pub mod quickhull;
