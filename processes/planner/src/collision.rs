@@ -42,7 +42,10 @@ impl BodyShape {
 fn ppose(p: &Pose) -> PPose {
     let t = p.translation_m.as_vec3();
     let q = p.rotation;
-    PPose::from_parts(t, Quat::from_xyzw(q.x as f32, q.y as f32, q.z as f32, q.w as f32).normalize())
+    PPose::from_parts(
+        t,
+        Quat::from_xyzw(q.x as f32, q.y as f32, q.z as f32, q.w as f32).normalize(),
+    )
 }
 
 impl Body {
@@ -56,12 +59,21 @@ impl Body {
                 w,
             ),
             // parry's cylinders and capsules run along y; ours along z.
-            Shape::Cylinder { radius_m, half_height_m } => (
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => (
                 BodyShape::Cylinder(Cylinder::new(half_height_m as f32 + m, radius_m as f32 + m)),
-                w.mul(&Pose::new(DVec3::ZERO, DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2))),
+                w.mul(&Pose::new(
+                    DVec3::ZERO,
+                    DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2),
+                )),
             ),
             Shape::Sphere { radius_m } => (BodyShape::Ball(Ball::new(radius_m as f32 + m)), w),
-            Shape::Capsule { radius_m, half_height_m } => (
+            Shape::Capsule {
+                radius_m,
+                half_height_m,
+            } => (
                 BodyShape::Capsule(Capsule::new_z(half_height_m as f32, radius_m as f32 + m)),
                 w,
             ),
@@ -96,7 +108,12 @@ impl Body {
         if self.lo.cmpgt(other.hi).any() || other.lo.cmpgt(self.hi).any() {
             return false;
         }
-        match intersection_test(&self.pose, self.shape.as_dyn(), &other.pose, other.shape.as_dyn()) {
+        match intersection_test(
+            &self.pose,
+            self.shape.as_dyn(),
+            &other.pose,
+            other.shape.as_dyn(),
+        ) {
             Ok(r) => r.intersecting,
             // Unsupported pairs count as colliding (conservative).
             Err(_) => true,
@@ -199,7 +216,12 @@ impl RobotCollision {
             let obj_pose = self.tcp_world(q).mul(&c.tcp_to_object);
             for part in &c.parts {
                 let body = Body::from_part(part, &obj_pose, self.margin_m);
-                if env.table.iter().chain(&env.bodies).any(|e| body.intersects(e)) {
+                if env
+                    .table
+                    .iter()
+                    .chain(&env.bodies)
+                    .any(|e| body.intersects(e))
+                {
                     return true;
                 }
                 for (k, b) in bodies.iter().enumerate() {

@@ -10,6 +10,7 @@ pub mod kinematics;
 pub mod motion;
 pub mod order;
 pub mod placement;
+pub mod plan;
 pub mod pose;
 pub mod problem;
 pub mod robot;

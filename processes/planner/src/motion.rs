@@ -13,7 +13,7 @@ use crate::robot::{Joints, DOF};
 pub struct RrtOptions {
     /// Largest extension per step (radians, L2).
     pub step_rad: f64,
-    /// Resolution of edge checks (radians, largest joint change between checks).
+    /// Resolution of edge checks (radians of L1 joint motion between checks).
     pub check_resolution_rad: f64,
     /// Sampling box around start and goal (radians on each side), clipped to the limits.
     pub sample_margin_rad: f64,
@@ -27,7 +27,7 @@ impl Default for RrtOptions {
     fn default() -> Self {
         Self {
             step_rad: 0.3,
-            check_resolution_rad: 0.02,
+            check_resolution_rad: 0.01,
             sample_margin_rad: 1.5,
             max_iterations: 20_000,
             shortcut_attempts: 100,
@@ -49,9 +49,11 @@ pub enum MotionError {
     NoPath(usize),
 }
 
-/// True if the straight joint-space edge a→b is free (checked every `res` radians).
+/// True if the straight joint-space edge a→b is free, checked every `res` radians of L1 joint
+/// motion: with lever arms under 1 m, no point of the robot moves more than `res` metres
+/// between checks, so a collision margin of `res / 2` metres covers the gaps.
 pub fn edge_free(a: &Joints, b: &Joints, res: f64, free: &dyn Fn(&Joints) -> bool) -> bool {
-    let d = (0..DOF).map(|i| (b[i] - a[i]).abs()).fold(0.0, f64::max);
+    let d: f64 = (0..DOF).map(|i| (b[i] - a[i]).abs()).sum();
     let n = (d / res).ceil().max(1.0) as usize;
     (1..=n).all(|k| free(&lerp(a, b, k as f64 / n as f64)))
 }
@@ -98,11 +100,20 @@ enum Extend {
     Reached(usize),
 }
 
-fn extend(tree: &mut Tree, target: &Joints, o: &RrtOptions, free: &dyn Fn(&Joints) -> bool) -> Extend {
+fn extend(
+    tree: &mut Tree,
+    target: &Joints,
+    o: &RrtOptions,
+    free: &dyn Fn(&Joints) -> bool,
+) -> Extend {
     let near = tree.nearest(target);
     let from = tree.nodes[near];
     let d = joint_l2_rad(&from, target);
-    let (to, reached) = if d <= o.step_rad { (*target, true) } else { (lerp(&from, target, o.step_rad / d), false) };
+    let (to, reached) = if d <= o.step_rad {
+        (*target, true)
+    } else {
+        (lerp(&from, target, o.step_rad / d), false)
+    };
     if !edge_free(&from, &to, o.check_resolution_rad, free) {
         return Extend::Trapped;
     }
@@ -137,13 +148,29 @@ pub fn try_rrt_connect(
     if edge_free(start, goal, o.check_resolution_rad, free) {
         return Ok((vec![*start, *goal], 0));
     }
-    let bl: Joints = std::array::from_fn(|i| (start[i].min(goal[i]) - o.sample_margin_rad).max(lo[i]));
-    let bh: Joints = std::array::from_fn(|i| (start[i].max(goal[i]) + o.sample_margin_rad).min(hi[i]));
-    let mut ta = Tree { nodes: vec![*start], parent: vec![usize::MAX] };
-    let mut tb = Tree { nodes: vec![*goal], parent: vec![usize::MAX] };
+    let bl: Joints =
+        std::array::from_fn(|i| (start[i].min(goal[i]) - o.sample_margin_rad).max(lo[i]));
+    let bh: Joints =
+        std::array::from_fn(|i| (start[i].max(goal[i]) + o.sample_margin_rad).min(hi[i]));
+    let mut ta = Tree {
+        nodes: vec![*start],
+        parent: vec![usize::MAX],
+    };
+    let mut tb = Tree {
+        nodes: vec![*goal],
+        parent: vec![usize::MAX],
+    };
     let mut a_is_start = true;
     for it in 0..o.max_iterations {
-        let s: Joints = std::array::from_fn(|i| rng.random_range(bl[i]..=bh[i]));
+        // Mostly near start and goal; one sample in five from the whole range.
+        let wide = rng.random_bool(0.2);
+        let s: Joints = std::array::from_fn(|i| {
+            if wide {
+                rng.random_range(lo[i]..=hi[i])
+            } else {
+                rng.random_range(bl[i]..=bh[i])
+            }
+        });
         if let Extend::Advanced(i) | Extend::Reached(i) = extend(&mut ta, &s, o, free) {
             let qn = ta.nodes[i];
             // Connect: extend the other tree towards qn until reached or trapped.
@@ -172,7 +199,12 @@ pub fn try_rrt_connect(
 }
 
 /// Random shortcutting: replaces sub-paths by straight edges where these are free.
-pub fn shortcut(mut path: Vec<Joints>, o: &RrtOptions, free: &dyn Fn(&Joints) -> bool, rng: &mut ChaCha8Rng) -> Vec<Joints> {
+pub fn shortcut(
+    mut path: Vec<Joints>,
+    o: &RrtOptions,
+    free: &dyn Fn(&Joints) -> bool,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Joints> {
     for _ in 0..o.shortcut_attempts {
         if path.len() < 3 {
             break;
@@ -228,15 +260,28 @@ impl Trajectory {
                     as_ = as_.min(amax[j] / d);
                 }
             }
-            let t = if vs.is_finite() { trapezoid_secs(1.0, vs, as_) } else { 0.0 };
+            let t = if vs.is_finite() {
+                trapezoid_secs(1.0, vs, as_)
+            } else {
+                0.0
+            };
             // Peak normalised speed actually reached.
-            let vpeak = if vs.is_finite() { vs.min((as_).sqrt()) } else { 0.0 };
+            let vpeak = if vs.is_finite() {
+                vs.min((as_).sqrt())
+            } else {
+                0.0
+            };
             seg_v.push(vpeak);
             seg_a.push(if as_.is_finite() { as_ } else { 0.0 });
             let last = times.last().copied().unwrap_or(0.0);
             times.push(last + t);
         }
-        Trajectory { waypoints: path.to_vec(), times_secs: times, seg_v, seg_a }
+        Trajectory {
+            waypoints: path.to_vec(),
+            times_secs: times,
+            seg_v,
+            seg_a,
+        }
     }
 
     /// Total duration (seconds).
@@ -274,7 +319,11 @@ impl Trajectory {
                 0.5 * a * ta * ta + v * (tau - ta)
             }
         };
-        lerp(&self.waypoints[k], &self.waypoints[k + 1], s.clamp(0.0, 1.0))
+        lerp(
+            &self.waypoints[k],
+            &self.waypoints[k + 1],
+            s.clamp(0.0, 1.0),
+        )
     }
 }
 
@@ -304,7 +353,11 @@ mod tests {
 
     #[test]
     fn timing_respects_limits() {
-        let path = vec![[0.0; 6], [1.0, 0.5, 0.0, 0.0, 0.0, 0.0], [1.0, 0.5, 2.0, 0.0, 0.0, 0.0]];
+        let path = vec![
+            [0.0; 6],
+            [1.0, 0.5, 0.0, 0.0, 0.0, 0.0],
+            [1.0, 0.5, 2.0, 0.0, 0.0, 0.0],
+        ];
         let v = [1.0; 6];
         let a = [2.0; 6];
         let t = Trajectory::from_path(&path, &v, &a);

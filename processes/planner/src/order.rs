@@ -2,6 +2,8 @@
 //! (exact Held–Karp up to [`EXACT_TSP_MAX`] groups, nearest neighbour + 2-opt/or-opt beyond),
 //! and the object order inside a group that minimises joint-space travel over IK solutions.
 
+#![allow(clippy::needless_range_loop, clippy::type_complexity)] // index loops over parallel arrays read more clearly here
+
 use glam::DVec3;
 
 use crate::kinematics::wrap_pi;
@@ -259,6 +261,17 @@ pub fn wrapped_joint_distance_rad(a: &Joints, b: &Joints) -> f64 {
         .sqrt()
 }
 
+/// Joint-space distance where joints in `wrap` take the short way round (radians).
+pub fn masked_joint_distance_rad(a: &Joints, b: &Joints, wrap: &[bool; DOF]) -> f64 {
+    (0..DOF)
+        .map(|i| {
+            let d = a[i] - b[i];
+            if wrap[i] { wrap_pi(d) } else { d }.powi(2)
+        })
+        .sum::<f64>()
+        .sqrt()
+}
+
 /// One way of handling an object: the pick configuration and the place configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PickPlace {
@@ -269,9 +282,9 @@ pub struct PickPlace {
 }
 
 impl PickPlace {
-    fn cost_from(&self, prev: &Joints) -> f64 {
-        wrapped_joint_distance_rad(prev, &self.pick)
-            + wrapped_joint_distance_rad(&self.pick, &self.place)
+    fn cost_from(&self, prev: &Joints, wrap: &[bool; DOF]) -> f64 {
+        masked_joint_distance_rad(prev, &self.pick, wrap)
+            + masked_joint_distance_rad(&self.pick, &self.place, wrap)
     }
 }
 
@@ -289,11 +302,12 @@ pub struct GroupSequence {
 }
 
 /// The object order and IK choices minimising joint-space travel from `start`, respecting
-/// `before` (object indices). Exact up to [`EXACT_GROUP_MAX`] objects, greedy beyond.
+/// `before` (object indices); joints in `wrap` take the short way round. Exact up to [`EXACT_GROUP_MAX`] objects, greedy beyond.
 pub fn try_order_within_group(
     start: &Joints,
     candidates: &[Vec<PickPlace>],
     before: &[(usize, usize)],
+    wrap: &[bool; DOF],
 ) -> Result<GroupSequence, OrderError> {
     let n = candidates.len();
     let preds = pred_masks(n, before)?;
@@ -309,7 +323,7 @@ pub fn try_order_within_group(
         });
     }
     if n > EXACT_GROUP_MAX {
-        return Ok(greedy_group(start, candidates, &preds));
+        return Ok(greedy_group(start, candidates, &preds, wrap));
     }
     // dp over (mask, last object, last candidate) → (cost, back pointer).
     let pm: Vec<usize> = preds
@@ -334,7 +348,7 @@ pub fn try_order_within_group(
             continue;
         }
         for (c, pp) in candidates[j].iter().enumerate() {
-            dp[idx(1 << j, offs[j] + c)] = pp.cost_from(start);
+            dp[idx(1 << j, offs[j] + c)] = pp.cost_from(start, wrap);
         }
     }
     for mask in 1..=full {
@@ -353,7 +367,7 @@ pub fn try_order_within_group(
                     }
                     let nm = mask | (1 << k);
                     for (d, pk) in candidates[k].iter().enumerate() {
-                        let v = cur + pk.cost_from(&pj.place);
+                        let v = cur + pk.cost_from(&pj.place, wrap);
                         let slot = idx(nm, offs[k] + d);
                         if v < dp[slot] {
                             dp[slot] = v;
@@ -404,6 +418,7 @@ fn greedy_group(
     start: &Joints,
     candidates: &[Vec<PickPlace>],
     preds: &[Vec<usize>],
+    wrap: &[bool; DOF],
 ) -> GroupSequence {
     let n = candidates.len();
     let mut done = vec![false; n];
@@ -417,7 +432,7 @@ fn greedy_group(
                 continue;
             }
             for (c, pp) in candidates[j].iter().enumerate() {
-                let v = pp.cost_from(&cur);
+                let v = pp.cost_from(&cur, wrap);
                 if best.is_none_or(|(b, _, _)| v < b) {
                     best = Some((v, j, c));
                 }
@@ -544,11 +559,11 @@ mod tests {
                 place: q(0.6),
             }],
         ];
-        let s = try_order_within_group(&q(0.0), &cands, &[]).unwrap();
+        let s = try_order_within_group(&q(0.0), &cands, &[], &[true; 6]).unwrap();
         assert_eq!(s.order, vec![0, 1, 2]);
         assert_eq!(s.choice, vec![0, 1, 0]);
         assert!((s.travel_rad - 0.6).abs() < 1e-12);
-        let s = try_order_within_group(&q(0.0), &cands, &[(2, 0)]).unwrap();
+        let s = try_order_within_group(&q(0.0), &cands, &[(2, 0)], &[true; 6]).unwrap();
         assert!(respects(&s.order, &[(2, 0)]), "{:?}", s.order);
     }
 }

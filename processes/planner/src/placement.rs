@@ -9,6 +9,8 @@
 //! the comfort circle), separations and table bounds linearised with L1 slack, reach as a
 //! second-order cone, and a box trust region.
 
+#![allow(clippy::needless_range_loop, clippy::type_complexity)] // index loops over parallel arrays read more clearly here
+
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SecondOrderConeT, SolverStatus,
@@ -18,7 +20,9 @@ use glam::{DQuat, DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::pose::Pose;
-use crate::problem::{footprint, Footprint, GroupMode, PlanningProblem, ProblemError, ProblemIndex};
+use crate::problem::{
+    footprint, Footprint, GroupMode, PlanningProblem, ProblemError, ProblemIndex,
+};
 
 /// Tuning and tolerances of the placement.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -27,7 +31,8 @@ pub struct PlacementOptions {
     pub clearance_m: f64,
     /// Object centres must lie within this distance of the robot base axis (metres).
     pub reach_max_m: f64,
-    /// Object circles must stay this far from the robot base axis (metres).
+    /// Object circles must stay this far from the robot base axis (metres): the UR5 shoulder
+    /// sweeps a cylinder of about 0.2 m radius around it at table height.
     pub base_keepout_m: f64,
     /// Preferred distance of objects from the base axis (metres).
     pub comfort_radius_m: f64,
@@ -46,7 +51,7 @@ impl Default for PlacementOptions {
         Self {
             clearance_m: 0.01,
             reach_max_m: 0.7,
-            base_keepout_m: 0.15,
+            base_keepout_m: 0.25,
             comfort_radius_m: 0.5,
             comfort_weight: 0.1,
             avoid_start_footprints: true,
@@ -233,13 +238,28 @@ impl PlacementModel {
         }
         for (i, m) in self.moving.iter().enumerate() {
             let c = self.center(i, v);
-            out.push(((c - self.base_m).length() - self.reach_max_m, format!("reach of moving object {i}")));
+            out.push((
+                (c - self.base_m).length() - self.reach_max_m,
+                format!("reach of moving object {i}"),
+            ));
             let lo = self.table_min_m + DVec2::splat(m.radius_m);
             let hi = self.table_max_m - DVec2::splat(m.radius_m);
-            out.push((lo.x - c.x, format!("table edge (x min) for moving object {i}")));
-            out.push((c.x - hi.x, format!("table edge (x max) for moving object {i}")));
-            out.push((lo.y - c.y, format!("table edge (y min) for moving object {i}")));
-            out.push((c.y - hi.y, format!("table edge (y max) for moving object {i}")));
+            out.push((
+                lo.x - c.x,
+                format!("table edge (x min) for moving object {i}"),
+            ));
+            out.push((
+                c.x - hi.x,
+                format!("table edge (x max) for moving object {i}"),
+            ));
+            out.push((
+                lo.y - c.y,
+                format!("table edge (y min) for moving object {i}"),
+            ));
+            out.push((
+                c.y - hi.y,
+                format!("table edge (y max) for moving object {i}"),
+            ));
         }
         out
     }
@@ -248,11 +268,18 @@ impl PlacementModel {
     pub fn max_violation(&self, v: &[f64]) -> (f64, String) {
         self.constraint_values(v)
             .into_iter()
-            .fold((0.0, String::new()), |acc, (g, l)| if g > acc.0 { (g, l) } else { acc })
+            .fold(
+                (0.0, String::new()),
+                |acc, (g, l)| if g > acc.0 { (g, l) } else { acc },
+            )
     }
 
     fn merit(&self, v: &[f64], mu: f64) -> f64 {
-        let pen: f64 = self.constraint_values(v).iter().map(|(g, _)| g.max(0.0)).sum();
+        let pen: f64 = self
+            .constraint_values(v)
+            .iter()
+            .map(|(g, _)| g.max(0.0))
+            .sum();
         self.objective(v) + mu * pen
     }
 }
@@ -269,8 +296,16 @@ struct Derived {
 }
 
 fn derive(p: &PlanningProblem, ix: &ProblemIndex) -> Derived {
-    let authored: Vec<Footprint> = p.objects.iter().map(|o| footprint(&o.parts, &o.authored_pose)).collect();
-    let start: Vec<Footprint> = p.objects.iter().map(|o| footprint(&o.parts, &o.start_pose)).collect();
+    let authored: Vec<Footprint> = p
+        .objects
+        .iter()
+        .map(|o| footprint(&o.parts, &o.authored_pose))
+        .collect();
+    let start: Vec<Footprint> = p
+        .objects
+        .iter()
+        .map(|o| footprint(&o.parts, &o.start_pose))
+        .collect();
     let ng = p.groups.len();
     let mut group_var = vec![None; ng];
     let mut nv = 0;
@@ -289,7 +324,10 @@ fn derive(p: &PlanningProblem, ix: &ProblemIndex) -> Derived {
         }
         pivot[g] = objs.iter().map(|&o| authored[o].center_m).sum::<DVec2>() / objs.len() as f64;
         if ix.parent[g].is_none() && p.groups[g].mode == GroupMode::Relative {
-            own_dz[g] = -objs.iter().map(|&o| authored[o].z_min_m).fold(f64::INFINITY, f64::min);
+            own_dz[g] = -objs
+                .iter()
+                .map(|&o| authored[o].z_min_m)
+                .fold(f64::INFINITY, f64::min);
         }
     }
     let n = p.objects.len();
@@ -321,7 +359,10 @@ fn z_overlap(a: (f64, f64), b: (f64, f64)) -> bool {
 }
 
 /// Builds the placement program of a problem.
-pub fn try_build_model(p: &PlanningProblem, opts: &PlacementOptions) -> Result<PlacementModel, PlacementError> {
+pub fn try_build_model(
+    p: &PlanningProblem,
+    opts: &PlacementOptions,
+) -> Result<PlacementModel, PlacementError> {
     let ix = p.try_index()?;
     let d = derive(p, &ix);
     let n = p.objects.len();
@@ -340,7 +381,12 @@ pub fn try_build_model(p: &PlanningProblem, opts: &PlacementOptions) -> Result<P
             });
         }
     }
-    let zr = |o: usize| (d.authored[o].z_min_m + d.dz[o], d.authored[o].z_max_m + d.dz[o]);
+    let zr = |o: usize| {
+        (
+            d.authored[o].z_min_m + d.dz[o],
+            d.authored[o].z_max_m + d.dz[o],
+        )
+    };
     let name = |o: usize| p.objects[o].name.clone();
     let mut seps = Vec::new();
     // Fixed circles: objects with no relative ancestor (final = authored), ungrouped at start,
@@ -351,23 +397,47 @@ pub fn try_build_model(p: &PlanningProblem, opts: &PlacementOptions) -> Result<P
             continue;
         }
         if ix.owner[o].is_some() {
-            fixed.push((d.authored[o].center_m, d.authored[o].radius_m, zr(o), None, format!("object {:?}", name(o))));
+            fixed.push((
+                d.authored[o].center_m,
+                d.authored[o].radius_m,
+                zr(o),
+                None,
+                format!("object {:?}", name(o)),
+            ));
         } else {
             let s = &d.start[o];
-            fixed.push((s.center_m, s.radius_m, (s.z_min_m, s.z_max_m), None, format!("ungrouped object {:?}", name(o))));
+            fixed.push((
+                s.center_m,
+                s.radius_m,
+                (s.z_min_m, s.z_max_m),
+                None,
+                format!("ungrouped object {:?}", name(o)),
+            ));
         }
     }
     for ob in &p.obstacles {
         for part in &ob.parts {
             let f = footprint(std::slice::from_ref(part), &ob.pose);
-            fixed.push((f.center_m, f.radius_m, (f.z_min_m, f.z_max_m), None, format!("obstacle {:?}", ob.name)));
+            fixed.push((
+                f.center_m,
+                f.radius_m,
+                (f.z_min_m, f.z_max_m),
+                None,
+                format!("obstacle {:?}", ob.name),
+            ));
         }
     }
     if opts.avoid_start_footprints {
         for o in 0..n {
             if ix.owner[o].is_some() {
                 let s = &d.start[o];
-                fixed.push((s.center_m, s.radius_m, (s.z_min_m, s.z_max_m), Some(o), format!("start of {:?}", name(o))));
+                fixed.push((
+                    s.center_m,
+                    s.radius_m,
+                    (s.z_min_m, s.z_max_m),
+                    Some(o),
+                    format!("start of {:?}", name(o)),
+                ));
             }
         }
     }
@@ -404,7 +474,9 @@ pub fn try_build_model(p: &PlanningProblem, opts: &PlacementOptions) -> Result<P
         }
     }
     let nv = d.group_var.iter().flatten().count() * 3;
-    let variable_groups: Vec<usize> = (0..p.groups.len()).filter(|&g| d.group_var[g].is_some()).collect();
+    let variable_groups: Vec<usize> = (0..p.groups.len())
+        .filter(|&g| d.group_var[g].is_some())
+        .collect();
     let tmin = p.table.center_m - p.table.half_extents_m;
     let tmax = p.table.center_m + p.table.half_extents_m;
     let mut model = PlacementModel {
@@ -426,7 +498,12 @@ pub fn try_build_model(p: &PlanningProblem, opts: &PlacementOptions) -> Result<P
 
 /// Top-down 2D Procrustes fit of each relative group's authored circle centres onto their
 /// start centres.
-fn initial_guess(p: &PlanningProblem, ix: &ProblemIndex, d: &Derived, model: &PlacementModel) -> Vec<f64> {
+fn initial_guess(
+    p: &PlanningProblem,
+    ix: &ProblemIndex,
+    d: &Derived,
+    model: &PlacementModel,
+) -> Vec<f64> {
     let mut v = vec![0.0; model.num_variables];
     for &g in &ix.topological {
         let Some(k) = d.group_var[g] else { continue };
@@ -450,8 +527,14 @@ fn initial_guess(p: &PlanningProblem, ix: &ProblemIndex, d: &Derived, model: &Pl
         let e0 = apply_chain(&parent_chain, &v, DVec2::ZERO);
         let inv = |s: DVec2| rot(-e_theta, s - e0);
         let pivot = d.pivot[g];
-        let a: Vec<DVec2> = objs.iter().map(|&o| d.authored[o].center_m - pivot).collect();
-        let b: Vec<DVec2> = objs.iter().map(|&o| inv(d.start[o].center_m) - pivot).collect();
+        let a: Vec<DVec2> = objs
+            .iter()
+            .map(|&o| d.authored[o].center_m - pivot)
+            .collect();
+        let b: Vec<DVec2> = objs
+            .iter()
+            .map(|&o| inv(d.start[o].center_m) - pivot)
+            .collect();
         let ma = a.iter().sum::<DVec2>() / a.len() as f64;
         let mb = b.iter().sum::<DVec2>() / b.len() as f64;
         let (mut sxx, mut sxy) = (0.0, 0.0);
@@ -460,7 +543,11 @@ fn initial_guess(p: &PlanningProblem, ix: &ProblemIndex, d: &Derived, model: &Pl
             sxx += u.x * w.x + u.y * w.y;
             sxy += u.x * w.y - u.y * w.x;
         }
-        let theta = if a.len() > 1 && (sxx.abs() + sxy.abs()) > 1e-12 { sxy.atan2(sxx) } else { 0.0 };
+        let theta = if a.len() > 1 && (sxx.abs() + sxy.abs()) > 1e-12 {
+            sxy.atan2(sxx)
+        } else {
+            0.0
+        };
         let t = mb - rot(theta, ma);
         v[k] = t.x;
         v[k + 1] = t.y;
@@ -471,7 +558,10 @@ fn initial_guess(p: &PlanningProblem, ix: &ProblemIndex, d: &Derived, model: &Pl
 }
 
 /// Solves the placement program from its initial guess.
-pub fn try_solve_model(model: &PlacementModel, opts: &PlacementOptions) -> Result<(Vec<f64>, usize), PlacementError> {
+pub fn try_solve_model(
+    model: &PlacementModel,
+    opts: &PlacementOptions,
+) -> Result<(Vec<f64>, usize), PlacementError> {
     let nv = model.num_variables;
     let mut v = model.initial.clone();
     if nv == 0 {
@@ -518,18 +608,33 @@ pub fn try_solve_model(model: &PlacementModel, opts: &PlacementOptions) -> Resul
 }
 
 /// One convex subproblem: returns the step and the model merit at that step.
-fn solve_subproblem(model: &PlacementModel, v: &[f64], tr_xy: f64, tr_yaw: f64, mu: f64) -> Result<(Vec<f64>, f64), PlacementError> {
+fn solve_subproblem(
+    model: &PlacementModel,
+    v: &[f64],
+    tr_xy: f64,
+    tr_yaw: f64,
+    mu: f64,
+) -> Result<(Vec<f64>, f64), PlacementError> {
     let nv = model.num_variables;
-    let centers: Vec<(DVec2, Vec<(usize, DVec2)>)> = (0..model.moving.len()).map(|i| model.center_jac(i, v)).collect();
+    let centers: Vec<(DVec2, Vec<(usize, DVec2)>)> = (0..model.moving.len())
+        .map(|i| model.center_jac(i, v))
+        .collect();
     // Objective: Σ w |c + JΔ − target|² for travel and comfort targets.
     let mut pd = vec![0.0; nv * nv];
     let mut q = vec![0.0; nv];
     let mut constant = 0.0;
     for (i, (c, jac)) in centers.iter().enumerate() {
         let rel = *c - model.base_m;
-        let dir = if rel.length() > 1e-9 { rel / rel.length() } else { DVec2::X };
+        let dir = if rel.length() > 1e-9 {
+            rel / rel.length()
+        } else {
+            DVec2::X
+        };
         let comfort_target = model.base_m + dir * model.comfort_radius_m;
-        for (target, w) in [(model.moving[i].start_m, 1.0), (comfort_target, model.comfort_weight)] {
+        for (target, w) in [
+            (model.moving[i].start_m, 1.0),
+            (comfort_target, model.comfort_weight),
+        ] {
             let e = *c - target;
             constant += w * e.length_squared();
             for &(a, ja) in jac {
@@ -573,13 +678,21 @@ fn solve_subproblem(model: &PlacementModel, v: &[f64], tr_xy: f64, tr_yaw: f64, 
         let r = model.moving[i].radius_m;
         let lo = model.table_min_m + DVec2::splat(r);
         let hi = model.table_max_m - DVec2::splat(r);
-        for (sign, axis, bound) in [(-1.0, 0, lo.x), (1.0, 0, hi.x), (-1.0, 1, lo.y), (1.0, 1, hi.y)] {
+        for (sign, axis, bound) in [
+            (-1.0, 0, lo.x),
+            (1.0, 0, hi.x),
+            (-1.0, 1, lo.y),
+            (1.0, 1, hi.y),
+        ] {
             let cv = if axis == 0 { c.x } else { c.y };
             let g = sign * (cv - bound);
             if g < -0.3 {
                 continue;
             }
-            let grad = jac.iter().map(|&(col, d)| (col, sign * if axis == 0 { d.x } else { d.y })).collect();
+            let grad = jac
+                .iter()
+                .map(|&(col, d)| (col, sign * if axis == 0 { d.x } else { d.y }))
+                .collect();
             rows.push((grad, g));
         }
     }
@@ -676,11 +789,29 @@ fn solve_subproblem(model: &PlacementModel, v: &[f64], tr_xy: f64, tr_yaw: f64, 
 }
 
 /// Places the relative groups of `problem`.
-pub fn try_place(problem: &PlanningProblem, opts: &PlacementOptions) -> Result<Placement, PlacementError> {
+pub fn try_place(
+    problem: &PlanningProblem,
+    opts: &PlacementOptions,
+) -> Result<Placement, PlacementError> {
     let model = try_build_model(problem, opts)?;
     precheck(problem, &model, opts)?;
-    let (v, iterations) = try_solve_model(&model, opts)?;
-    let (viol, label) = model.max_violation(&v);
+    // SCP is local: if it stalls infeasible, restart from the initial guess with every group
+    // moved onto the comfort circle at rotated bearings (deterministic).
+    let (mut v, mut iterations) = try_solve_model(&model, opts)?;
+    let (mut viol, mut label) = model.max_violation(&v);
+    for k in 1..=4 {
+        if viol <= opts.tolerance_m {
+            break;
+        }
+        let mut m2 = model.clone();
+        m2.initial = restart_guess(&model, k);
+        let (v2, it2) = try_solve_model(&m2, opts)?;
+        iterations += it2;
+        let (viol2, label2) = model.max_violation(&v2);
+        if viol2 < viol {
+            (v, viol, label) = (v2, viol2, label2);
+        }
+    }
     if viol > opts.tolerance_m {
         return Err(PlacementError::Infeasible(format!(
             "no overlap-free placement within reach found after {iterations} iterations: \
@@ -691,10 +822,47 @@ pub fn try_place(problem: &PlanningProblem, opts: &PlacementOptions) -> Result<P
     Ok(assemble(problem, &model, v, iterations, viol))
 }
 
+/// The initial guess with each outermost moving group translated so that its members' mean
+/// lies on the comfort circle, at its bearing turned by `k` × 1.3 rad.
+fn restart_guess(model: &PlacementModel, k: usize) -> Vec<f64> {
+    let mut v = model.initial.clone();
+    let mut done = Vec::new();
+    for m in &model.moving {
+        let Some(&(outer, _)) = m.chain.last() else {
+            continue;
+        };
+        if done.contains(&outer) {
+            continue;
+        }
+        done.push(outer);
+        let members: Vec<usize> = (0..model.moving.len())
+            .filter(|&i| model.moving[i].chain.last().map(|c| c.0) == Some(outer))
+            .collect();
+        let mean =
+            members.iter().map(|&i| model.center(i, &v)).sum::<DVec2>() / members.len() as f64;
+        let rel = mean - model.base_m;
+        let bearing = rel.y.atan2(rel.x) + 1.3 * k as f64;
+        let target =
+            model.base_m + model.comfort_radius_m * DVec2::new(bearing.cos(), bearing.sin());
+        v[outer] += target.x - mean.x;
+        v[outer + 1] += target.y - mean.y;
+    }
+    v
+}
+
 /// Quick necessary conditions with clear reasons.
-fn precheck(problem: &PlanningProblem, model: &PlacementModel, opts: &PlacementOptions) -> Result<(), PlacementError> {
-    let reach_area = std::f64::consts::PI * (opts.reach_max_m.powi(2) - opts.base_keepout_m.powi(2));
-    let need: f64 = model.moving.iter().map(|m| std::f64::consts::PI * m.radius_m.powi(2)).sum();
+fn precheck(
+    problem: &PlanningProblem,
+    model: &PlacementModel,
+    opts: &PlacementOptions,
+) -> Result<(), PlacementError> {
+    let reach_area =
+        std::f64::consts::PI * (opts.reach_max_m.powi(2) - opts.base_keepout_m.powi(2));
+    let need: f64 = model
+        .moving
+        .iter()
+        .map(|m| std::f64::consts::PI * m.radius_m.powi(2))
+        .sum();
     if need > reach_area {
         return Err(PlacementError::Infeasible(format!(
             "the moving objects' footprints cover {need:.3} m², more than the {reach_area:.3} m² within reach"
@@ -711,7 +879,8 @@ fn precheck(problem: &PlanningProblem, model: &PlacementModel, opts: &PlacementO
     // Members of one rigid set farther apart than the reach diameter cannot all be in reach.
     for (i, a) in model.moving.iter().enumerate() {
         for b in model.moving.iter().skip(i + 1) {
-            if a.chain == b.chain && (a.authored_m - b.authored_m).length() > 2.0 * opts.reach_max_m {
+            if a.chain == b.chain && (a.authored_m - b.authored_m).length() > 2.0 * opts.reach_max_m
+            {
                 return Err(PlacementError::Infeasible(format!(
                     "objects {:?} and {:?} are {:.2} m apart in their group, more than the reach diameter",
                     problem.objects[a.object].name,
@@ -724,7 +893,13 @@ fn precheck(problem: &PlanningProblem, model: &PlacementModel, opts: &PlacementO
     Ok(())
 }
 
-fn assemble(problem: &PlanningProblem, model: &PlacementModel, v: Vec<f64>, iterations: usize, viol: f64) -> Placement {
+fn assemble(
+    problem: &PlanningProblem,
+    model: &PlacementModel,
+    v: Vec<f64>,
+    iterations: usize,
+    viol: f64,
+) -> Placement {
     // The index and derived data are rebuilt (cheap) to map variables back to poses.
     let Ok(ix) = problem.try_index() else {
         return Placement {
@@ -746,6 +921,10 @@ fn assemble(problem: &PlanningProblem, model: &PlacementModel, v: Vec<f64>, iter
                 return obj.start_pose;
             }
             let ch = &d.chain[o];
+            if ch.is_empty() {
+                // No relative ancestor: the authored pose, exactly.
+                return obj.authored_pose;
+            }
             let a = obj.authored_pose.translation_m;
             let xy = apply_chain(ch, &v, a.truncate());
             let yaw: f64 = ch.iter().map(|&(k, _)| v[k + 2]).sum();

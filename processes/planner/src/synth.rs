@@ -5,7 +5,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::pose::Pose;
-use crate::problem::{GroupInput, GroupMode, ObjectInput, ObstacleInput, PlanningProblem, Shape, ShapePart, Table};
+use crate::problem::{
+    GroupInput, GroupMode, ObjectInput, ObstacleInput, PlanningProblem, Shape, ShapePart, Table,
+};
 
 /// Knobs of the generator.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,7 +34,14 @@ impl Builder {
         let r = self.rng.random_range(0.02..0.04);
         let hh = self.rng.random_range(0.015..0.04);
         if self.rng.random_bool(0.5) {
-            (Shape::Cylinder { radius_m: r, half_height_m: hh }, r, hh)
+            (
+                Shape::Cylinder {
+                    radius_m: r,
+                    half_height_m: hh,
+                },
+                r,
+                hh,
+            )
         } else {
             let h = DVec3::new(r * 0.7, r * 0.7, hh);
             (Shape::Box { half_extents_m: h }, h.truncate().length(), hh)
@@ -45,7 +54,11 @@ impl Builder {
             let r = self.rng.random_range(0.3..0.68);
             let a = self.rng.random_range(-2.6..2.6f64);
             let c = DVec2::new(r * a.cos(), r * a.sin());
-            if self.taken.iter().all(|(p, q)| (*p - c).length() > q + radius + 0.01) {
+            if self
+                .taken
+                .iter()
+                .all(|(p, q)| (*p - c).length() > q + radius + 0.01)
+            {
                 self.taken.push((c, radius));
                 return Some(c);
             }
@@ -53,12 +66,22 @@ impl Builder {
         None
     }
 
-    fn object(&mut self, name: String, shape: Shape, radius: f64, hh: f64, authored: Pose) -> Option<String> {
+    fn object(
+        &mut self,
+        name: String,
+        shape: Shape,
+        radius: f64,
+        hh: f64,
+        authored: Pose,
+    ) -> Option<String> {
         let c = self.free_spot(radius)?;
         let yaw = self.rng.random_range(-3.1..3.1);
         self.objects.push(ObjectInput {
             name: name.clone(),
-            parts: vec![ShapePart { shape, pose: Pose::IDENTITY }],
+            parts: vec![ShapePart {
+                shape,
+                pose: Pose::IDENTITY,
+            }],
             start_pose: Pose::from_xyz_yaw(DVec3::new(c.x, c.y, hh), yaw),
             authored_pose: authored,
             grasp: None,
@@ -82,7 +105,12 @@ pub fn random_problem(seed: u64, opts: &SynthOptions) -> PlanningProblem {
         if let Some(c) = b.free_spot(half.truncate().length()) {
             obstacles.push(ObstacleInput {
                 name: format!("obstacle{i}"),
-                parts: vec![ShapePart { shape: Shape::Box { half_extents_m: half }, pose: Pose::IDENTITY }],
+                parts: vec![ShapePart {
+                    shape: Shape::Box {
+                        half_extents_m: half,
+                    },
+                    pose: Pose::IDENTITY,
+                }],
                 pose: Pose::from_translation(DVec3::new(c.x, c.y, half.z)),
             });
         }
@@ -93,7 +121,13 @@ pub fn random_problem(seed: u64, opts: &SynthOptions) -> PlanningProblem {
         let yaw = b.rng.random_range(-3.0..3.0);
         let authored = Pose::from_xyz_yaw(DVec3::new(c.x, c.y, hh), yaw);
         if let Some(n) = b.object(format!("abs{i}"), shape, r, hh, authored) {
-            b.groups.push(GroupInput { id: format!("A{i}"), mode: GroupMode::Absolute, parent: None, objects: vec![n], children: vec![] });
+            b.groups.push(GroupInput {
+                id: format!("A{i}"),
+                mode: GroupMode::Absolute,
+                parent: None,
+                objects: vec![n],
+                children: vec![],
+            });
         }
     }
     for g in 0..opts.relative_groups {
@@ -115,12 +149,24 @@ pub fn random_problem(seed: u64, opts: &SynthOptions) -> PlanningProblem {
                 z_top = 2.0 * hh;
                 (p, 0.0)
             };
-            if let Some(n) = b.object(format!("g{g}o{k}"), shape, r, hh, Pose::from_xyz_yaw(pos, yaw)) {
+            if let Some(n) = b.object(
+                format!("g{g}o{k}"),
+                shape,
+                r,
+                hh,
+                Pose::from_xyz_yaw(pos, yaw),
+            ) {
                 names.push(n);
             }
         }
         if !names.is_empty() {
-            b.groups.push(GroupInput { id: format!("R{g}"), mode: GroupMode::Relative, parent: None, objects: names, children: vec![] });
+            b.groups.push(GroupInput {
+                id: format!("R{g}"),
+                mode: GroupMode::Relative,
+                parent: None,
+                objects: names,
+                children: vec![],
+            });
         }
     }
     if opts.nested {
@@ -128,21 +174,74 @@ pub fn random_problem(seed: u64, opts: &SynthOptions) -> PlanningProblem {
         // (one peg), authored off the table.
         let o = DVec2::new(-3.0, 3.0);
         let plate_h = DVec3::new(0.07, 0.05, 0.01);
-        let plate = Shape::Box { half_extents_m: plate_h };
+        let plate = Shape::Box {
+            half_extents_m: plate_h,
+        };
         let pr = plate_h.truncate().length();
-        let peg = |r: f64, hh: f64| Shape::Cylinder { radius_m: r, half_height_m: hh };
-        let pn = b.object("plate".into(), plate, pr, plate_h.z, Pose::from_translation(DVec3::new(o.x, o.y, plate_h.z)));
+        let peg = |r: f64, hh: f64| Shape::Cylinder {
+            radius_m: r,
+            half_height_m: hh,
+        };
+        let pn = b.object(
+            "plate".into(),
+            plate,
+            pr,
+            plate_h.z,
+            Pose::from_translation(DVec3::new(o.x, o.y, plate_h.z)),
+        );
         let top = 2.0 * plate_h.z;
-        let a1 = b.object("peg_a".into(), peg(0.012, 0.02), 0.012, 0.02, Pose::from_translation(DVec3::new(o.x - 0.04, o.y - 0.02, top + 0.02)));
-        let a2 = b.object("peg_b".into(), peg(0.012, 0.02), 0.012, 0.02, Pose::from_translation(DVec3::new(o.x - 0.04, o.y + 0.02, top + 0.02)));
-        let r1 = b.object("peg_c".into(), peg(0.012, 0.02), 0.012, 0.02, Pose::from_translation(DVec3::new(o.x + 0.035, o.y, top + 0.02)));
+        let a1 = b.object(
+            "peg_a".into(),
+            peg(0.012, 0.02),
+            0.012,
+            0.02,
+            Pose::from_translation(DVec3::new(o.x - 0.04, o.y - 0.02, top + 0.02)),
+        );
+        let a2 = b.object(
+            "peg_b".into(),
+            peg(0.012, 0.02),
+            0.012,
+            0.02,
+            Pose::from_translation(DVec3::new(o.x - 0.04, o.y + 0.02, top + 0.02)),
+        );
+        let r1 = b.object(
+            "peg_c".into(),
+            peg(0.012, 0.02),
+            0.012,
+            0.02,
+            Pose::from_translation(DVec3::new(o.x + 0.035, o.y, top + 0.02)),
+        );
         if let (Some(pn), Some(a1), Some(a2), Some(r1)) = (pn, a1, a2, r1) {
-            b.groups.push(GroupInput { id: "P".into(), mode: GroupMode::Relative, parent: None, objects: vec![pn], children: vec!["PA".into(), "PR".into()] });
-            b.groups.push(GroupInput { id: "PA".into(), mode: GroupMode::Absolute, parent: Some("P".into()), objects: vec![a1, a2], children: vec![] });
-            b.groups.push(GroupInput { id: "PR".into(), mode: GroupMode::Relative, parent: Some("P".into()), objects: vec![r1], children: vec![] });
+            b.groups.push(GroupInput {
+                id: "P".into(),
+                mode: GroupMode::Relative,
+                parent: None,
+                objects: vec![pn],
+                children: vec!["PA".into(), "PR".into()],
+            });
+            b.groups.push(GroupInput {
+                id: "PA".into(),
+                mode: GroupMode::Absolute,
+                parent: Some("P".into()),
+                objects: vec![a1, a2],
+                children: vec![],
+            });
+            b.groups.push(GroupInput {
+                id: "PR".into(),
+                mode: GroupMode::Relative,
+                parent: Some("P".into()),
+                objects: vec![r1],
+                children: vec![],
+            });
         }
     }
     // Objects named by a failed group insertion remain ungrouped: they stay at their start.
     let _ = DQuat::IDENTITY;
-    PlanningProblem { objects: b.objects, groups: b.groups, table: Table::default(), obstacles, robot_base: Pose::IDENTITY }
+    PlanningProblem {
+        objects: b.objects,
+        groups: b.groups,
+        table: Table::default(),
+        obstacles,
+        robot_base: Pose::IDENTITY,
+    }
 }

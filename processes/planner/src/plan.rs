@@ -1,0 +1,715 @@
+//! The whole pipeline: placement → precedence → order → IK → paths → timed plan.
+
+#![allow(clippy::needless_range_loop, clippy::type_complexity)] // index loops over parallel arrays read more clearly here
+
+use std::time::Instant;
+
+use glam::{DQuat, DVec3};
+use serde::{Deserialize, Serialize};
+
+use crate::collision::{Body, Carried, Environment, RobotCollision};
+use crate::kinematics::Kinematics;
+use crate::motion::{
+    edge_free, path_length_rad, try_rrt_connect, MotionError, RrtOptions, Trajectory,
+};
+use crate::order::{try_order_within_group, try_tsp_order, OrderError, PickPlace};
+use crate::placement::{try_place, GroupPlacement, PlacementError, PlacementOptions};
+use crate::pose::Pose;
+use crate::problem::{
+    default_grasp, footprint, Footprint, PlanningProblem, ProblemError, Shape, ShapePart,
+};
+use crate::robot::{Joints, RobotError, RobotModel};
+
+/// Settings of the whole pipeline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanOptions {
+    /// Placement settings.
+    pub placement: PlacementOptions,
+    /// Path planner settings.
+    pub rrt: RrtOptions,
+    /// Seed of every random choice.
+    pub seed: u64,
+    /// Collision margin added to every robot capsule and carried part (metres).
+    pub collision_margin_m: f64,
+    /// Approach and retreat distance along world z above pick and place (metres).
+    pub approach_m: f64,
+    /// Vertical tolerance for "rests on" contact (metres).
+    pub contact_tolerance_m: f64,
+    /// Joints that may turn by a full revolution to reach an equivalent angle; the shoulder lift
+    /// and the elbow keep their canonical (−π, π] values (a 2π turn there folds the arm through
+    /// itself).
+    pub wrap_joints: [bool; 6],
+}
+
+impl Default for PlanOptions {
+    fn default() -> Self {
+        Self {
+            placement: PlacementOptions::default(),
+            rrt: RrtOptions::default(),
+            seed: 0,
+            collision_margin_m: 0.01,
+            approach_m: 0.08,
+            contact_tolerance_m: 0.005,
+            wrap_joints: [true, false, false, true, true, true],
+        }
+    }
+}
+
+/// Why planning failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// Malformed input.
+    #[error(transparent)]
+    Problem(#[from] ProblemError),
+    /// Robot description problem.
+    #[error("robot: {0}")]
+    Robot(String),
+    /// Placement failed.
+    #[error(transparent)]
+    Placement(#[from] PlacementError),
+    /// No order exists.
+    #[error(transparent)]
+    Order(#[from] OrderError),
+    /// An object cannot be picked or placed.
+    #[error("object {object:?}: {reason}")]
+    Unreachable {
+        /// The object.
+        object: String,
+        /// Why.
+        reason: String,
+    },
+    /// No path for a segment.
+    #[error("object {object:?}, {kind:?} segment: {source}")]
+    Motion {
+        /// The object.
+        object: String,
+        /// Which segment.
+        kind: SegmentKind,
+        /// The cause.
+        source: MotionError,
+    },
+}
+
+impl From<RobotError> for PlanError {
+    fn from(e: RobotError) -> Self {
+        PlanError::Robot(e.to_string())
+    }
+}
+
+/// What a segment does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SegmentKind {
+    /// From the previous configuration to the object's grasp (empty gripper).
+    Transit,
+    /// From the grasp to the release at the final pose (carrying the object).
+    Transfer,
+    /// From the last release back home.
+    Return,
+}
+
+/// One planned segment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Segment {
+    /// Object handled (for `return`, the last one).
+    pub object: String,
+    /// Kind of segment.
+    pub kind: SegmentKind,
+    /// Wall-clock planning time (milliseconds); a statistic, not part of the plan's content.
+    pub planning_ms: f64,
+    /// RRT-Connect iterations (0: the straight edge was free).
+    pub rrt_iterations: usize,
+    /// Joint-space path length including approach and retreat (radians).
+    pub path_length_rad: f64,
+    /// The timed trajectory.
+    pub trajectory: Trajectory,
+    /// Waypoint range `[first, last]` planned in free space against the full scene (the carried
+    /// object included); the edges before and after it are the straight vertical retreat and
+    /// approach, which touch the handled object by design and are checked without it.
+    pub free_space: (usize, usize),
+}
+
+/// An object's final pose.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectPlacement {
+    /// Object name.
+    pub object: String,
+    /// Final world pose.
+    pub pose: Pose,
+}
+
+/// A precedence edge, by name.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Precedence {
+    /// Handled first.
+    pub before: String,
+    /// Handled later.
+    pub after: String,
+    /// "child_before_parent" or "support".
+    pub reason: String,
+}
+
+/// The plan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    /// Pose of each group in its parent's frame.
+    pub placements: Vec<GroupPlacement>,
+    /// Final object poses.
+    pub object_poses: Vec<ObjectPlacement>,
+    /// SCP iterations.
+    pub placement_iterations: usize,
+    /// Placement objective (m²).
+    pub placement_objective: f64,
+    /// Largest placement constraint violation (metres).
+    pub max_violation_m: f64,
+    /// Group ids in visiting order.
+    pub group_order: Vec<String>,
+    /// Object names in the order the robot handles them.
+    pub order: Vec<String>,
+    /// Object-level precedence edges that were enforced.
+    pub precedence: Vec<Precedence>,
+    /// Hierarchy edges dropped because a support relation required the opposite order.
+    pub dropped_precedence: Vec<Precedence>,
+    /// Segments in execution order.
+    pub segments: Vec<Segment>,
+    /// Sum of segment path lengths (radians).
+    pub total_joint_travel_rad: f64,
+    /// Sum of segment durations (seconds).
+    pub total_duration_secs: f64,
+    /// Sum of planning times (milliseconds).
+    pub total_planning_ms: f64,
+    /// Start and end configuration.
+    pub home_rad: Joints,
+}
+
+/// Object `a` rests on object `b` (footprints).
+pub fn rests_on(a: &Footprint, b: &Footprint, tol_m: f64) -> bool {
+    (a.z_min_m - b.z_max_m).abs() <= tol_m
+        && a.z_min_m > b.z_min_m + tol_m
+        && (a.center_m - b.center_m).length() < a.radius_m + b.radius_m - 1e-3
+}
+
+fn reaches(adj: &[Vec<usize>], from: usize, to: usize) -> bool {
+    let mut seen = vec![false; adj.len()];
+    let mut stack = vec![from];
+    while let Some(x) = stack.pop() {
+        if x == to {
+            return true;
+        }
+        if !std::mem::replace(&mut seen[x], true) {
+            stack.extend(&adj[x]);
+        }
+    }
+    false
+}
+
+fn table_body(p: &PlanningProblem) -> Body {
+    let t = &p.table;
+    let part = ShapePart {
+        shape: Shape::Box {
+            half_extents_m: DVec3::new(t.half_extents_m.x, t.half_extents_m.y, t.thickness_m / 2.0),
+        },
+        pose: Pose::IDENTITY,
+    };
+    Body::from_part(
+        &part,
+        &Pose::from_translation(DVec3::new(t.center_m.x, t.center_m.y, -t.thickness_m / 2.0)),
+        0.0,
+    )
+}
+
+/// Static environment plus each object at a pose (skipping `skip`).
+fn environment(
+    p: &PlanningProblem,
+    poses: &[Pose],
+    skip: &[usize],
+    static_bodies: &[Body],
+) -> Environment {
+    let mut bodies = static_bodies.to_vec();
+    for (o, obj) in p.objects.iter().enumerate() {
+        if skip.contains(&o) {
+            continue;
+        }
+        for part in &obj.parts {
+            bodies.push(Body::from_part(part, &poses[o], 0.0));
+        }
+    }
+    Environment {
+        table: vec![table_body(p)],
+        bodies,
+    }
+}
+
+/// Plans `problem` for `robot`.
+pub fn try_plan(
+    problem: &PlanningProblem,
+    robot: &RobotModel,
+    opts: &PlanOptions,
+) -> Result<Plan, PlanError> {
+    let ix = problem.try_index()?;
+    let kin = Kinematics::try_new(robot)?;
+    let placement = try_place(problem, &opts.placement)?;
+    let finals = &placement.object_poses;
+    let n = problem.objects.len();
+    let grouped: Vec<usize> = (0..n).filter(|&o| ix.owner[o].is_some()).collect();
+    let fin_fp: Vec<Footprint> = (0..n)
+        .map(|o| footprint(&problem.objects[o].parts, &finals[o]))
+        .collect();
+    let name = |o: usize| problem.objects[o].name.clone();
+
+    // Precedence. Visits are groups with direct members.
+    let visits: Vec<usize> = (0..problem.groups.len())
+        .filter(|&g| !ix.members[g].is_empty())
+        .collect();
+    let visit_of = |g: usize| visits.iter().position(|&v| v == g);
+    let mut obj_edges: Vec<(usize, usize, &'static str)> = Vec::new();
+    for &a in &grouped {
+        for &b in &grouped {
+            if a != b && rests_on(&fin_fp[a], &fin_fp[b], opts.contact_tolerance_m) {
+                obj_edges.push((b, a, "support"));
+            }
+        }
+    }
+    let nvis = visits.len();
+    let mut adj = vec![Vec::new(); nvis];
+    let mut group_edges = Vec::new();
+    for &(b, a, _) in &obj_edges {
+        let (Some(gb), Some(ga)) = (
+            ix.owner[b].and_then(visit_of),
+            ix.owner[a].and_then(visit_of),
+        ) else {
+            continue;
+        };
+        if gb != ga && !adj[gb].contains(&ga) {
+            adj[gb].push(ga);
+            group_edges.push((gb, ga));
+        }
+    }
+    let mut dropped = Vec::new();
+    for (vi, &g) in visits.iter().enumerate() {
+        let mut anc = ix.parent[g];
+        while let Some(h) = anc {
+            if let Some(vh) = visit_of(h) {
+                if reaches(&adj, vh, vi) {
+                    dropped.push(Precedence {
+                        before: problem.groups[g].id.clone(),
+                        after: problem.groups[h].id.clone(),
+                        reason: "child_before_parent".into(),
+                    });
+                } else if !adj[vi].contains(&vh) {
+                    adj[vi].push(vh);
+                    group_edges.push((vi, vh));
+                }
+            }
+            anc = ix.parent[h];
+        }
+    }
+
+    // Robot set-up.
+    let coll = RobotCollision::new(
+        robot,
+        kin.clone(),
+        &problem.robot_base,
+        opts.collision_margin_m,
+    );
+    let base_inv = problem.robot_base.inverse();
+    let home = robot.home_rad;
+    let lo: Joints = std::array::from_fn(|i| robot.joints[i].min_position_rad);
+    let hi: Joints = std::array::from_fn(|i| robot.joints[i].max_position_rad);
+    let mut static_bodies = Vec::new();
+    for ob in &problem.obstacles {
+        for part in &ob.parts {
+            static_bodies.push(Body::from_part(part, &ob.pose, 0.0));
+        }
+    }
+    let bare_env = Environment {
+        table: vec![table_body(problem)],
+        bodies: static_bodies.clone(),
+    };
+    let up = DVec3::new(0.0, 0.0, opts.approach_m);
+    let ik_world = |tcp: &Pose| -> Vec<Joints> { kin.ik_tcp(&base_inv.mul(tcp).to_affine()) };
+
+    // Candidates per grouped object: (pick, place) pairs for each grasp variant.
+    let mut cands: Vec<Vec<PickPlace>> = vec![Vec::new(); n];
+    let mut grasp_of: Vec<Vec<Pose>> = vec![Vec::new(); n];
+    for &o in &grouped {
+        let obj = &problem.objects[o];
+        let g0 = obj.grasp.unwrap_or_else(|| default_grasp(&obj.parts));
+        // Four grasps about the tool axis: fingers along the object's y or x, either way round.
+        let variants: Vec<Pose> = (0..4)
+            .map(|k| {
+                g0.mul(&Pose::new(
+                    DVec3::ZERO,
+                    DQuat::from_rotation_z(k as f64 * std::f64::consts::FRAC_PI_2),
+                ))
+            })
+            .collect();
+        let mut all = Vec::new();
+        for g in variants {
+            let pick_tcp = obj.start_pose.mul(&g);
+            let place_tcp = finals[o].mul(&g);
+            let ok = |tcp: &Pose| -> Vec<Joints> {
+                let pre = Pose::new(tcp.translation_m + up, tcp.rotation);
+                ik_world(tcp)
+                    .into_iter()
+                    .filter(|q| !coll.in_collision(q, &bare_env, None))
+                    .filter(|q| {
+                        ik_world(&pre).iter().any(|p| {
+                            let p = nearest_masked(&kin, opts.wrap_joints, p, q);
+                            !coll.in_collision(&p, &bare_env, None)
+                        })
+                    })
+                    .collect()
+            };
+            let picks = ok(&pick_tcp);
+            let places = ok(&place_tcp);
+            for p in &picks {
+                for q in &places {
+                    all.push((
+                        crate::order::masked_joint_distance_rad(p, q, &opts.wrap_joints),
+                        PickPlace {
+                            pick: *p,
+                            place: *q,
+                        },
+                        g,
+                    ));
+                }
+            }
+        }
+        if all.is_empty() {
+            return Err(PlanError::Unreachable {
+                object: name(o),
+                reason: "no collision-free IK solution for both its grasp at the start pose and its release at the final pose".into(),
+            });
+        }
+        all.sort_by(|a, b| a.0.total_cmp(&b.0));
+        all.truncate(16);
+        cands[o] = all.iter().map(|(_, pp, _)| *pp).collect();
+        grasp_of[o] = all.iter().map(|(_, _, g)| *g).collect();
+    }
+
+    // Group order over centroids of final positions, from the home TCP.
+    let centroids: Vec<DVec3> = visits
+        .iter()
+        .map(|&g| {
+            ix.members[g]
+                .iter()
+                .map(|&o| finals[o].translation_m)
+                .sum::<DVec3>()
+                / ix.members[g].len() as f64
+        })
+        .collect();
+    let home_tcp = coll.tcp_world(&home).translation_m;
+    let tour = try_tsp_order(home_tcp, &centroids, &group_edges)?;
+
+    // Object order per group.
+    let mut order: Vec<(usize, usize)> = Vec::new(); // (object, candidate)
+    let mut cur = home;
+    for &vi in &tour.order {
+        let g = visits[vi];
+        let mem = &ix.members[g];
+        let local: Vec<Vec<PickPlace>> = mem.iter().map(|&o| cands[o].clone()).collect();
+        let before: Vec<(usize, usize)> = obj_edges
+            .iter()
+            .filter_map(|&(b, a, _)| {
+                Some((
+                    mem.iter().position(|&x| x == b)?,
+                    mem.iter().position(|&x| x == a)?,
+                ))
+            })
+            .collect();
+        let seq = try_order_within_group(&cur, &local, &before, &opts.wrap_joints)?;
+        for (k, &li) in seq.order.iter().enumerate() {
+            order.push((mem[li], seq.choice[k]));
+        }
+        if let Some(&(o, c)) = order.last() {
+            cur = cands[o][c].place;
+        }
+    }
+
+    // Motion. Each transit starts at the previous release (or home), retreats straight up,
+    // plans in free space to above the grasp and approaches straight down; each transfer
+    // retreats from the grasp, plans carrying the object, and approaches the release.
+    let mut poses: Vec<Pose> = problem.objects.iter().map(|o| o.start_pose).collect();
+    let mut segments = Vec::new();
+    let mut q = home;
+    let mut retreat: Option<Joints> = None;
+    let ro = &opts.rrt;
+    let mut seg_index = 0u64;
+    let vmax = robot.max_velocity_rad_per_s();
+    let amax = robot.max_acceleration_rad_per_s2();
+    let seed_of = |k: u64| opts.seed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    for (step, &(o, c0)) in order.iter().enumerate() {
+        let obj = &problem.objects[o];
+        let from = retreat.unwrap_or(q);
+        if let (Some(r), Some(&(prev, _))) = (retreat, order.get(step.wrapping_sub(1))) {
+            let env_prev = environment(problem, &poses, &[prev], &static_bodies);
+            if !edge_free(&q, &r, ro.check_resolution_rad, &|x: &Joints| {
+                !coll.in_collision(x, &env_prev, None)
+            }) {
+                return Err(PlanError::Unreachable {
+                    object: name(prev),
+                    reason: "the retreat from the release collides".into(),
+                });
+            }
+        }
+        let env = environment(problem, &poses, &[], &static_bodies);
+        let env_wo = environment(problem, &poses, &[o], &static_bodies);
+        let free = |x: &Joints| !coll.in_collision(x, &env, None);
+        let free_wo = |x: &Joints| !coll.in_collision(x, &env_wo, None);
+        // The ordered candidate first, then the others: the first whose approaches and
+        // retreats are free in the current scene.
+        let mut chosen = None;
+        let tries = std::iter::once(c0).chain((0..cands[o].len()).filter(|&c| c != c0));
+        for c in tries {
+            let (pp, g) = (cands[o][c], grasp_of[o][c]);
+            let pick = nearest_masked(&kin, opts.wrap_joints, &pp.pick, &from);
+            let Some(pre_pick) = pre_config(
+                &kin,
+                &ik_world,
+                &obj.start_pose.mul(&g),
+                up,
+                &pick,
+                &free,
+                opts.wrap_joints,
+            )
+            .filter(|pre| edge_free(pre, &pick, ro.check_resolution_rad, &free_wo)) else {
+                continue;
+            };
+            let place = nearest_masked(&kin, opts.wrap_joints, &pp.place, &pre_pick);
+            let carried = Carried {
+                parts: obj.parts.clone(),
+                tcp_to_object: g.inverse(),
+            };
+            let free_c = |x: &Joints| !coll.in_collision(x, &env_wo, Some(&carried));
+            let Some(pre_place) = pre_config(
+                &kin,
+                &ik_world,
+                &finals[o].mul(&g),
+                up,
+                &place,
+                &free_c,
+                opts.wrap_joints,
+            )
+            .filter(|pre| edge_free(pre, &place, ro.check_resolution_rad, &free_wo)) else {
+                continue;
+            };
+            chosen = Some((pick, pre_pick, place, pre_place, carried));
+            break;
+        }
+        let (pick, pre_pick, place, pre_place, carried) =
+            chosen.ok_or_else(|| PlanError::Unreachable {
+                object: name(o),
+                reason:
+                    "no grasp has collision-free approaches above both the grasp and the release"
+                        .into(),
+            })?;
+        let t0 = Instant::now();
+        seg_index += 1;
+        let (rrt, iters) =
+            try_rrt_connect(&from, &pre_pick, &lo, &hi, &free, ro, seed_of(seg_index)).map_err(
+                |source| PlanError::Motion {
+                    object: name(o),
+                    kind: SegmentKind::Transit,
+                    source,
+                },
+            )?;
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        let mut path = Vec::new();
+        if retreat.is_some() {
+            path.push(q);
+        }
+        let fs0 = path.len();
+        path.extend(rrt);
+        let fs1 = path.len() - 1;
+        path.push(pick);
+        segments.push(make_segment(
+            name(o),
+            SegmentKind::Transit,
+            ms,
+            iters,
+            path,
+            (fs0, fs1),
+            &vmax,
+            &amax,
+        ));
+
+        if !edge_free(&pick, &pre_pick, ro.check_resolution_rad, &free_wo) {
+            return Err(PlanError::Unreachable {
+                object: name(o),
+                reason: "the retreat from the grasp collides".into(),
+            });
+        }
+        let free = |x: &Joints| !coll.in_collision(x, &env_wo, Some(&carried));
+        let t0 = Instant::now();
+        seg_index += 1;
+        let (rrt, iters) = try_rrt_connect(
+            &pre_pick,
+            &pre_place,
+            &lo,
+            &hi,
+            &free,
+            ro,
+            seed_of(seg_index),
+        )
+        .map_err(|source| PlanError::Motion {
+            object: name(o),
+            kind: SegmentKind::Transfer,
+            source,
+        })?;
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        let mut path = vec![pick];
+        path.extend(rrt);
+        let fs1 = path.len() - 1;
+        path.push(place);
+        segments.push(make_segment(
+            name(o),
+            SegmentKind::Transfer,
+            ms,
+            iters,
+            path,
+            (1, fs1),
+            &vmax,
+            &amax,
+        ));
+        poses[o] = finals[o];
+        q = place;
+        retreat = Some(pre_place);
+    }
+    if let (Some(&(o, _)), Some(r)) = (order.last(), retreat) {
+        let env_last = environment(problem, &poses, &[o], &static_bodies);
+        if !edge_free(&q, &r, ro.check_resolution_rad, &|x: &Joints| {
+            !coll.in_collision(x, &env_last, None)
+        }) {
+            return Err(PlanError::Unreachable {
+                object: name(o),
+                reason: "the retreat from the release collides".into(),
+            });
+        }
+        let env = environment(problem, &poses, &[], &static_bodies);
+        let free = |x: &Joints| !coll.in_collision(x, &env, None);
+        let t0 = Instant::now();
+        seg_index += 1;
+        let (rrt, iters) = try_rrt_connect(&r, &home, &lo, &hi, &free, ro, seed_of(seg_index))
+            .map_err(|source| PlanError::Motion {
+                object: name(o),
+                kind: SegmentKind::Return,
+                source,
+            })?;
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        let mut path = vec![q];
+        path.extend(rrt);
+        let fs1 = path.len() - 1;
+        segments.push(make_segment(
+            name(o),
+            SegmentKind::Return,
+            ms,
+            iters,
+            path,
+            (1, fs1),
+            &vmax,
+            &amax,
+        ));
+    }
+    let total_joint_travel_rad = segments.iter().map(|s| s.path_length_rad).sum();
+    let total_duration_secs = segments.iter().map(|s| s.trajectory.duration_secs()).sum();
+    let total_planning_ms = segments.iter().map(|s| s.planning_ms).sum();
+    let mut precedence: Vec<Precedence> = obj_edges
+        .iter()
+        .map(|&(b, a, r)| Precedence {
+            before: name(b),
+            after: name(a),
+            reason: r.into(),
+        })
+        .collect();
+    for &(gb, ga) in &group_edges {
+        for &b in &ix.members[visits[gb]] {
+            for &a in &ix.members[visits[ga]] {
+                precedence.push(Precedence {
+                    before: name(b),
+                    after: name(a),
+                    reason: "group".into(),
+                });
+            }
+        }
+    }
+    let order_names: Vec<String> = order.iter().map(|&(o, _)| name(o)).collect();
+    Ok(Plan {
+        placements: placement.groups.clone(),
+        object_poses: (0..n)
+            .map(|o| ObjectPlacement {
+                object: name(o),
+                pose: finals[o],
+            })
+            .collect(),
+        placement_iterations: placement.iterations,
+        placement_objective: placement.objective,
+        max_violation_m: placement.max_violation_m,
+        group_order: tour
+            .order
+            .iter()
+            .map(|&vi| problem.groups[visits[vi]].id.clone())
+            .collect(),
+        order: order_names,
+        precedence,
+        dropped_precedence: dropped,
+        segments,
+        total_joint_travel_rad,
+        total_duration_secs,
+        total_planning_ms,
+        home_rad: home,
+    })
+}
+
+fn pre_config(
+    kin: &Kinematics,
+    ik_world: &dyn Fn(&Pose) -> Vec<Joints>,
+    tcp: &Pose,
+    up: DVec3,
+    at: &Joints,
+    free: &dyn Fn(&Joints) -> bool,
+    wrap: [bool; 6],
+) -> Option<Joints> {
+    let pre = Pose::new(tcp.translation_m + up, tcp.rotation);
+    let mut best: Option<(f64, Joints)> = None;
+    for s in ik_world(&pre) {
+        let s = nearest_masked(kin, wrap, &s, at);
+        if !free(&s) {
+            continue;
+        }
+        let d = crate::kinematics::joint_l2_rad(&s, at);
+        if best.is_none_or(|(b, _)| d < b) {
+            best = Some((d, s));
+        }
+    }
+    best.map(|(_, s)| s)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn make_segment(
+    object: String,
+    kind: SegmentKind,
+    planning_ms: f64,
+    rrt_iterations: usize,
+    path: Vec<Joints>,
+    free_space: (usize, usize),
+    vmax: &Joints,
+    amax: &Joints,
+) -> Segment {
+    let trajectory = Trajectory::from_path(&path, vmax, amax);
+    Segment {
+        object,
+        kind,
+        planning_ms,
+        rrt_iterations,
+        path_length_rad: path_length_rad(&path),
+        trajectory,
+        free_space,
+    }
+}
+
+/// [`Kinematics::nearest_equivalent`] restricted to the joints in `mask`.
+fn nearest_masked(kin: &Kinematics, mask: [bool; 6], q: &Joints, seed: &Joints) -> Joints {
+    let e = kin.nearest_equivalent(q, seed);
+    std::array::from_fn(|i| if mask[i] { e[i] } else { q[i] })
+}
