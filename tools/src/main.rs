@@ -19,6 +19,8 @@ struct Cli {
 enum Commands {
     /// Show the hierarchy of a journal at its end or at a seq.
     Inspect(cmd::inspect::Args),
+    /// The convex hull of a point file (exact, or padded with --padding).
+    Hull(cmd::hull::Args),
     /// Read, check and repair journals.
     #[command(subcommand)]
     Journal(cmd::journal::JournalCommand),
@@ -29,6 +31,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Commands::Inspect(args) => cmd::inspect::run(args),
         Commands::Journal(c) => cmd::journal::run(c),
+        Commands::Hull(args) => cmd::hull::run(args),
     };
     match result {
         Ok(code) => code,

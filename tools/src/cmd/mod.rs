@@ -1,4 +1,5 @@
 //! The subcommands of `tandem`.
 
+pub mod hull;
 pub mod inspect;
 pub mod journal;

@@ -1,0 +1,314 @@
+//! `bench-hull`: our hulls (CPU exact, CPU padded) against parry3d's convex hull and qhull
+//! (scipy.spatial.ConvexHull, timed around the call only, in a Python subprocess) on the same
+//! point files, plus the gear-train scene's group hulls after one edit.
+//!
+//! Usage: `bench-hull [--sizes 10000,100000,1000000] [--reps N] [--skip-parry-above N]`
+//! (`--skip-parry-above` skips parry3d on sphere clouds larger than N points; it takes minutes
+//! there).
+
+use anyhow::{bail, Context, Result};
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+use tandem_hull::pointfile::{try_read_points, try_write_ply};
+use tandem_hull::{
+    try_convex_hull, try_padded_hull, GroupHullInput, GroupPadding, HullCache, PaddingParams,
+};
+
+const QHULL_SCRIPT: &str = r#"
+import sys, time, json
+import numpy as np
+from scipy.spatial import ConvexHull
+path, reps = sys.argv[1], int(sys.argv[2])
+data = open(path, 'rb').read()
+end = data.index(b'end_header\n') + len(b'end_header\n')
+pts = np.frombuffer(data[end:], dtype='<f8').reshape(-1, 3)
+best = float('inf')
+for _ in range(reps):
+    t = time.perf_counter(); h = ConvexHull(pts); best = min(best, time.perf_counter() - t)
+print(json.dumps({"secs": best, "vertices": int(len(h.vertices)), "volume": float(h.volume)}))
+"#;
+
+struct Row {
+    case: String,
+    n: usize,
+    exact_ms: f64,
+    exact_vertices: usize,
+    padded_ms: f64,
+    padded_vertices: usize,
+    parry_ms: Option<f64>,
+    parry_vertices: usize,
+    qhull_ms: f64,
+    qhull_vertices: usize,
+}
+
+fn cloud(kind: &str, n: usize, seed: u64) -> Vec<DVec3> {
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut u = || {
+        DVec3::new(
+            r.random_range(-1.0..1.0),
+            r.random_range(-1.0..1.0),
+            r.random_range(-1.0..1.0),
+        )
+    };
+    match kind {
+        "cube" => (0..n).map(|_| u()).collect(),
+        _ => (0..n)
+            .map(|_| loop {
+                let p = u();
+                let l = p.length();
+                if l > 0.1 && l <= 1.0 {
+                    break p / l;
+                }
+            })
+            .collect(),
+    }
+}
+
+fn time_min<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    let mut best = f64::INFINITY;
+    let mut last = None;
+    for _ in 0..reps.max(1) {
+        let t = Instant::now();
+        let v = f();
+        best = best.min(t.elapsed().as_secs_f64());
+        last = Some(v);
+    }
+    match last {
+        Some(v) => (best * 1e3, v),
+        None => unreachable!(),
+    }
+}
+
+fn qhull(path: &Path, reps: usize) -> Result<(f64, usize)> {
+    let out = Command::new("python3")
+        .arg("-c")
+        .arg(QHULL_SCRIPT)
+        .arg(path)
+        .arg(reps.to_string())
+        .output()
+        .context("running python3 (scipy is needed for the qhull column)")?;
+    if !out.status.success() {
+        bail!("qhull failed: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+    Ok((
+        v["secs"].as_f64().context("secs")? * 1e3,
+        v["vertices"].as_u64().context("vertices")? as usize,
+    ))
+}
+
+fn parry(points: &[DVec3], reps: usize) -> Result<(f64, usize)> {
+    let pts: Vec<parry3d::math::Vector3> = points
+        .iter()
+        .map(|p| parry3d::math::Vector3::new(p.x as f32, p.y as f32, p.z as f32))
+        .collect();
+    let r =
+        std::panic::catch_unwind(|| time_min(reps, || parry3d::transformation::convex_hull(&pts)));
+    match r {
+        Ok((ms, (v, _))) => Ok((ms, v.len())),
+        Err(_) => bail!("parry3d panicked"),
+    }
+}
+
+fn bench_file(
+    case: &str,
+    path: &Path,
+    padding: &PaddingParams,
+    reps: usize,
+    run_parry: bool,
+) -> Result<Row> {
+    let points = try_read_points(path)?;
+    let (exact_ms, exact) = time_min(reps, || try_convex_hull(&points));
+    let exact = exact?;
+    let (padded_ms, padded) = time_min(reps, || try_padded_hull(&points, padding));
+    let padded = padded?;
+    let (parry_ms, parry_vertices) = if run_parry {
+        let (ms, v) = parry(&points, if points.len() >= 1_000_000 { 1 } else { reps })?;
+        (Some(ms), v)
+    } else {
+        (None, 0)
+    };
+    let (qhull_ms, qhull_vertices) = qhull(path, reps)?;
+    Ok(Row {
+        case: case.to_string(),
+        n: points.len(),
+        exact_ms,
+        exact_vertices: exact.vertices.len(),
+        padded_ms,
+        padded_vertices: padded.hull.vertices.len(),
+        parry_ms,
+        parry_vertices,
+        qhull_ms,
+        qhull_vertices,
+    })
+}
+
+/// The gear-train scene's groups as in the paper's Figure 1: group 2 (output shaft, gears b
+/// and c) nested in group 1 (input shaft, gear a).
+fn gear_train_groups() -> Result<Vec<GroupHullInput>> {
+    let scene = tandem_journal::scene::load_bundled_scene("gear-train")?;
+    let object = |name: &str| -> Result<Vec<DVec3>> {
+        let i = scene
+            .object_index(name)
+            .with_context(|| format!("no object {name}"))?;
+        let o = &scene.objects[i];
+        let mesh = o.geometry.try_tessellate()?;
+        Ok(mesh
+            .vertices
+            .iter()
+            .map(|&v| o.authored_pose.transform_point(v))
+            .collect())
+    };
+    let mut g1 = object("shaft_in")?;
+    g1.extend(object("gear_a")?);
+    let mut g2 = object("shaft_out")?;
+    g2.extend(object("gear_b")?);
+    g2.extend(object("gear_c")?);
+    Ok(vec![
+        GroupHullInput {
+            group: 1,
+            member_points: g1,
+            children: vec![2],
+        },
+        GroupHullInput {
+            group: 2,
+            member_points: g2,
+            children: vec![],
+        },
+    ])
+}
+
+fn main() -> Result<()> {
+    let mut sizes = vec![10_000usize, 100_000, 1_000_000];
+    let mut reps = 3usize;
+    let mut skip_parry_above = usize::MAX;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--sizes" => {
+                sizes = args
+                    .next()
+                    .context("--sizes needs a list")?
+                    .split(',')
+                    .map(|s| s.parse::<usize>())
+                    .collect::<Result<_, _>>()?
+            }
+            "--reps" => reps = args.next().context("--reps needs N")?.parse()?,
+            "--skip-parry-above" => skip_parry_above = args.next().context("needs N")?.parse()?,
+            _ => bail!("unknown argument {a}"),
+        }
+    }
+    let dir = tempfile_dir()?;
+    let padding = PaddingParams {
+        radius_m: 0.02,
+        cell_m: Some(0.04),
+        sphere_directions: 48,
+    };
+    let mut rows = Vec::new();
+    for kind in ["cube", "sphere"] {
+        for &n in &sizes {
+            let path = dir.join(format!("{kind}-{n}.ply"));
+            try_write_ply(&path, &cloud(kind, n, 7))?;
+            let run_parry = !(kind == "sphere" && n > skip_parry_above);
+            eprintln!("{kind} {n} ...");
+            rows.push(bench_file(
+                &format!("{kind}"),
+                &path,
+                &padding,
+                reps,
+                run_parry,
+            )?);
+        }
+    }
+    let groups = gear_train_groups()?;
+    for g in &groups {
+        let path = dir.join(format!("gear-train-g{}.ply", g.group));
+        try_write_ply(&path, &g.member_points)?;
+        let pad = PaddingParams {
+            radius_m: 0.01,
+            cell_m: None,
+            sphere_directions: 48,
+        };
+        rows.push(bench_file(
+            &format!("gear-train group {}", g.group),
+            &path,
+            &pad,
+            reps.max(20),
+            true,
+        )?);
+    }
+    println!("| case | points | ours exact (ms) | ours padded (ms) | ours GPU padded | parry3d (ms) | qhull (ms) | qhull / ours exact | parry3d / ours exact | hull vertices ours / qhull / parry3d | padded vertices |");
+    println!("|---|---:|---:|---:|---|---:|---:|---:|---:|---|---:|");
+    for r in &rows {
+        let parry = r
+            .parry_ms
+            .map_or("skipped".to_string(), |m| format!("{m:.2}"));
+        let parry_ratio = r
+            .parry_ms
+            .map_or("—".to_string(), |m| format!("{:.1}×", m / r.exact_ms));
+        println!(
+            "| {} | {} | {:.2} | {:.2} | n/a (no GPU path yet) | {} | {:.2} | {:.1}× | {} | {} / {} / {} | {} |",
+            r.case, r.n, r.exact_ms, r.padded_ms, parry, r.qhull_ms, r.qhull_ms / r.exact_ms, parry_ratio,
+            r.exact_vertices, r.qhull_vertices, if r.parry_ms.is_some() { r.parry_vertices.to_string() } else { "—".into() },
+            r.padded_vertices,
+        );
+    }
+    // Incremental: all hulls of the gear-train scene after one edit (gear_c moved by 1 mm).
+    let pad = GroupPadding {
+        member_radius_m: 0.01,
+        level_step_m: 0.01,
+        cell_m: None,
+        sphere_directions: 32,
+    };
+    let mut cache = HullCache::new();
+    let (full_ms, set) = time_min(1, || cache.try_update(&groups, &pad));
+    let set = set?;
+    let gear_c_points = 0; // gear_c's points are the last ones of group 2
+    let _ = gear_c_points;
+    let mut edited = groups.clone();
+    let mut times = Vec::new();
+    let mut recomputed = 0;
+    for k in 0..50 {
+        let dx = if k % 2 == 0 { 0.001 } else { -0.001 };
+        let g2 = &mut edited[1].member_points;
+        let n = g2.len();
+        for p in &mut g2[n / 2..] {
+            p.x += dx;
+        }
+        let t = Instant::now();
+        let s = cache.try_update(&edited, &pad)?;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        recomputed = s.recomputed.len();
+    }
+    times.sort_by(f64::total_cmp);
+    let unchanged_ms = {
+        let t = Instant::now();
+        let s = cache.try_update(&edited, &pad)?;
+        if !s.recomputed.is_empty() {
+            bail!("unchanged update recomputed {:?}", s.recomputed);
+        }
+        t.elapsed().as_secs_f64() * 1e3
+    };
+    println!();
+    println!(
+        "gear-train groups ({} groups, {} member points): first compute {:.3} ms; after one edit (moving half of group 2's points by 1 mm, {} groups recomputed): median {:.3} ms, max {:.3} ms over {} edits; no change: {:.3} ms",
+        set.hulls.len(),
+        groups.iter().map(|g| g.member_points.len()).sum::<usize>(),
+        full_ms,
+        recomputed,
+        times[times.len() / 2],
+        times[times.len() - 1],
+        times.len(),
+        unchanged_ms
+    );
+    Ok(())
+}
+
+fn tempfile_dir() -> Result<PathBuf> {
+    let dir = std::env::temp_dir().join(format!("bench-hull-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    Ok(dir)
+}
