@@ -1,1 +1,16 @@
-//! (being built)
+//! Tandem's xr process as a pure library: the controller frame, selection and hull
+//! visibility, the bimanual interaction grammar (the paper's section 3.1), scripted sessions
+//! and the replay check of recorded frames. No headset is needed to build or test it.
+
+pub mod collider;
+pub mod frame;
+pub mod geometry;
+pub mod grammar;
+pub mod replay;
+pub mod script;
+pub mod select;
+pub mod session;
+
+pub use frame::{Buttons, ControllerFrame, FrameRecord, Hand, HandFrame, Tracking, FRAME_RECORD_SCHEMA};
+pub use geometry::{Ray, SceneGeometry};
+pub use grammar::{FrameOutput, Grammar, GrammarSettings, IssuedCommand, Rule};

@@ -1,0 +1,216 @@
+//! The scene's geometry as the grammar needs it: each object's triangles in its own frame
+//! (for the trigger ray's exact hit test) and the extreme points of its shape (for hull
+//! colliders).
+
+use glam::DVec3;
+use tandem_journal::{Pose, Scene, State};
+
+/// A ray: origin and unit direction, in metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    /// Where it starts.
+    pub origin: DVec3,
+    /// Unit direction.
+    pub direction: DVec3,
+}
+
+impl Ray {
+    /// The point at distance `t_m` along the ray.
+    pub fn at(&self, t_m: f64) -> DVec3 {
+        self.origin + self.direction * t_m
+    }
+
+    /// The ray expressed in a pose's local frame.
+    pub fn to_local(&self, pose: &Pose) -> Ray {
+        let inv = pose.rotation.inverse();
+        Ray { origin: inv * (self.origin - pose.translation), direction: inv * self.direction }
+    }
+}
+
+/// One object's shape, prepared for queries.
+#[derive(Clone, Debug)]
+pub struct ObjectShape {
+    /// The object's name.
+    pub name: String,
+    /// Mesh vertices in the object frame.
+    pub vertices: Vec<DVec3>,
+    /// Triangles.
+    pub triangles: Vec<[u32; 3]>,
+    /// Axis-aligned bounds of the mesh in the object frame (min, max).
+    pub bounds: (DVec3, DVec3),
+    /// The vertices of the mesh's convex hull, in the object frame.
+    pub extreme_points: Vec<DVec3>,
+}
+
+/// Why the scene's geometry could not be prepared.
+#[derive(Debug, thiserror::Error)]
+pub enum GeometryPrepError {
+    /// Tessellation failed.
+    #[error("object {object}: {reason}")]
+    Tessellate {
+        /// The object.
+        object: String,
+        /// What went wrong.
+        reason: String,
+    },
+}
+
+/// Every object's shape, in scene order, and the scene's hull padding.
+#[derive(Clone, Debug)]
+pub struct SceneGeometry {
+    /// Shapes in scene order (index = the object's index in the state).
+    pub shapes: Vec<ObjectShape>,
+    /// Hull padding per nesting level, in metres.
+    pub hull_padding_m: f64,
+}
+
+impl SceneGeometry {
+    /// Tessellates every object of the scene.
+    pub fn try_new(scene: &Scene) -> Result<SceneGeometry, GeometryPrepError> {
+        let mut shapes = Vec::with_capacity(scene.objects.len());
+        for o in &scene.objects {
+            let mesh = o
+                .geometry
+                .try_tessellate()
+                .map_err(|e| GeometryPrepError::Tessellate { object: o.name.clone(), reason: e.to_string() })?;
+            let mut lo = DVec3::splat(f64::INFINITY);
+            let mut hi = DVec3::splat(f64::NEG_INFINITY);
+            for v in &mesh.vertices {
+                lo = lo.min(*v);
+                hi = hi.max(*v);
+            }
+            let extreme_points = match tandem_hull::try_convex_hull(&mesh.vertices) {
+                Ok(h) => h.vertices,
+                // a flat or degenerate mesh: every vertex is a candidate extreme point
+                Err(_) => mesh.vertices.clone(),
+            };
+            shapes.push(ObjectShape {
+                name: o.name.clone(),
+                vertices: mesh.vertices,
+                triangles: mesh.triangles,
+                bounds: (lo, hi),
+                extreme_points,
+            });
+        }
+        Ok(SceneGeometry { shapes, hull_padding_m: scene.hull_padding_m })
+    }
+
+    /// The index of the object with this name.
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.shapes.iter().position(|s| s.name == name)
+    }
+
+    /// The exact nearest hit of the ray with an object at `pose`: distance along the ray (m).
+    pub fn ray_hit(&self, index: usize, pose: &Pose, ray: &Ray) -> Option<f64> {
+        let shape = self.shapes.get(index)?;
+        let local = ray.to_local(pose);
+        let (t0, t1) = ray_aabb(&local, shape.bounds.0, shape.bounds.1)?;
+        if t1 < 0.0 {
+            return None;
+        }
+        let mut best: Option<f64> = None;
+        for tri in &shape.triangles {
+            let [a, b, c] = tri.map(|i| shape.vertices[i as usize]);
+            if let Some(t) = ray_triangle(&local, a, b, c) {
+                if t >= t0 - 1e-9 && best.is_none_or(|bt| t < bt) {
+                    best = Some(t);
+                }
+            }
+        }
+        best
+    }
+
+    /// The nearest object the ray hits in this state: (object index, distance in metres).
+    /// Ties go to the lower index.
+    pub fn pick_object(&self, state: &State, ray: &Ray) -> Option<(usize, f64)> {
+        let mut best: Option<(usize, f64)> = None;
+        for (i, o) in state.objects().iter().enumerate() {
+            if let Some(t) = self.ray_hit(i, &o.pose, ray) {
+                if best.is_none_or(|(_, bt)| t < bt) {
+                    best = Some((i, t));
+                }
+            }
+        }
+        best
+    }
+
+    /// The world-frame extreme points of an object at `pose`.
+    pub fn world_extreme_points(&self, index: usize, pose: &Pose) -> impl Iterator<Item = DVec3> + '_ {
+        let pose = *pose;
+        self.shapes
+            .get(index)
+            .into_iter()
+            .flat_map(move |s| s.extreme_points.iter().map(move |p| pose.transform_point(*p)))
+    }
+}
+
+/// Slab test: the parameter interval where the ray is inside the box, if any.
+pub fn ray_aabb(ray: &Ray, lo: DVec3, hi: DVec3) -> Option<(f64, f64)> {
+    let mut t0 = f64::NEG_INFINITY;
+    let mut t1 = f64::INFINITY;
+    for k in 0..3 {
+        let o = ray.origin[k];
+        let d = ray.direction[k];
+        if d.abs() < 1e-300 {
+            if o < lo[k] || o > hi[k] {
+                return None;
+            }
+        } else {
+            let a = (lo[k] - o) / d;
+            let b = (hi[k] - o) / d;
+            let (a, b) = if a < b { (a, b) } else { (b, a) };
+            t0 = t0.max(a);
+            t1 = t1.min(b);
+            if t0 > t1 {
+                return None;
+            }
+        }
+    }
+    Some((t0, t1))
+}
+
+/// Möller–Trumbore, two-sided: the distance to the triangle along the ray, if it is hit at
+/// a distance ≥ 0.
+pub fn ray_triangle(ray: &Ray, a: DVec3, b: DVec3, c: DVec3) -> Option<f64> {
+    let e1 = b - a;
+    let e2 = c - a;
+    let p = ray.direction.cross(e2);
+    let det = e1.dot(p);
+    if det.abs() < 1e-18 {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let s = ray.origin - a;
+    let u = s.dot(p) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let q = s.cross(e1);
+    let v = ray.direction.dot(q) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    let t = e2.dot(q) * inv;
+    (t >= 0.0).then_some(t)
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ray_hits_a_box_face_at_the_right_distance() {
+        let scene = tandem_journal::scene::load_bundled_scene("plates-and-screw").unwrap();
+        let geo = SceneGeometry::try_new(&scene).unwrap();
+        let state = State::new(&scene);
+        let plate = &state.objects()[0];
+        let top = plate.pose.translation + DVec3::new(0.0, 0.0, 0.004);
+        let ray = Ray { origin: top + DVec3::new(0.0, 0.0, 0.3), direction: DVec3::NEG_Z };
+        let (i, t) = geo.pick_object(&state, &ray).unwrap();
+        assert_eq!(i, 0);
+        assert!((t - 0.3).abs() < 1e-9, "{t}");
+        let miss = Ray { origin: DVec3::new(0.0, 0.0, 1.0), direction: DVec3::Z };
+        assert!(geo.pick_object(&state, &miss).is_none());
+    }
+}

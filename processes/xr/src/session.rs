@@ -1,0 +1,129 @@
+//! Running a scripted session: frames from the script player go through the grammar, the
+//! commands go to the journal (which validates them), refusals come back as feedback, and
+//! every raw frame is recorded with the state version it was interpreted against. The
+//! session runs in lockstep: each frame is interpreted against the state after every
+//! command of the previous frame.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use tandem_journal::{EditEvent, JournalError, JournalOptions, JournalWriter, State};
+
+use crate::frame::{FrameRecord, FRAME_RECORD_SCHEMA};
+use crate::geometry::{GeometryPrepError, SceneGeometry};
+use crate::grammar::{FrameOutput, Grammar, GrammarSettings, IssuedCommand};
+use crate::script::{Script, ScriptError, ScriptPlayer, FRAME_RATE_HZ};
+
+/// Metadata key: the script's name.
+pub const META_SCRIPT: &str = "xr.script";
+/// Metadata key: the grammar settings as JSON.
+pub const META_GRAMMAR_SETTINGS: &str = "xr.grammar_settings";
+/// Metadata key: the frame rate.
+pub const META_FRAME_RATE: &str = "xr.frame_rate_hz";
+/// Metadata key: which hull colliders selection used.
+pub const META_COLLIDER: &str = "xr.collider";
+/// The value of [`META_COLLIDER`] for this build's colliders.
+pub const COLLIDER_KIND: &str = "interim-icosahedron-padded-quickhull-v1";
+
+/// Why a session could not be run.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    /// The script is wrong.
+    #[error(transparent)]
+    Script(#[from] ScriptError),
+    /// The scene's geometry is unusable.
+    #[error(transparent)]
+    Geometry(#[from] GeometryPrepError),
+    /// The journal could not be written.
+    #[error("journal: {0}")]
+    Journal(JournalError),
+    /// A frame could not be encoded.
+    #[error("could not encode a frame: {0}")]
+    Encode(String),
+}
+
+/// A command that was refused, and why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Refusal {
+    /// Frame time (ns).
+    pub time_ns: u64,
+    /// The command.
+    pub issued: IssuedCommand,
+    /// The reason, in plain words.
+    pub reason: String,
+}
+
+/// What a session produced.
+#[derive(Clone, Debug)]
+pub struct SessionReport {
+    /// Frames played.
+    pub frames: u64,
+    /// Accepted edits, in order.
+    pub events: Vec<EditEvent>,
+    /// Refused commands, in order.
+    pub refusals: Vec<Refusal>,
+    /// The final state.
+    pub final_state: State,
+}
+
+/// The journal options of a scripted session (settings recorded in the metadata).
+pub fn journal_options(script_name: &str, settings: &GrammarSettings) -> Result<JournalOptions, SessionError> {
+    let mut extra = BTreeMap::new();
+    extra.insert(META_SCRIPT.to_string(), script_name.to_string());
+    extra.insert(
+        META_GRAMMAR_SETTINGS.to_string(),
+        serde_json::to_string(settings).map_err(|e| SessionError::Encode(e.to_string()))?,
+    );
+    extra.insert(META_FRAME_RATE.to_string(), FRAME_RATE_HZ.to_string());
+    extra.insert(META_COLLIDER.to_string(), COLLIDER_KIND.to_string());
+    Ok(JournalOptions {
+        frame_schema: Some(FRAME_RECORD_SCHEMA.to_string()),
+        extra_metadata: extra,
+        ..JournalOptions::default()
+    })
+}
+
+/// Runs a script into a new journal at `journal_path`.
+pub fn run_script(script: &Script, journal_path: &Path) -> Result<SessionReport, SessionError> {
+    run_script_with(script, journal_path, GrammarSettings::default(), |_, _, _| {})
+}
+
+/// Runs a script, calling `observe(record, output, state_after)` after every frame.
+pub fn run_script_with(
+    script: &Script,
+    journal_path: &Path,
+    settings: GrammarSettings,
+    mut observe: impl FnMut(&FrameRecord, &FrameOutput, &State),
+) -> Result<SessionReport, SessionError> {
+    let geometry = SceneGeometry::try_new(&script.scene)?;
+    let options = journal_options(&script.name, &settings)?;
+    let mut journal = JournalWriter::create(journal_path, &script.scene, options).map_err(SessionError::Journal)?;
+    let mut grammar = Grammar::new(geometry.clone(), settings);
+    let mut player = ScriptPlayer::new(script.clone(), geometry);
+    let mut events = Vec::new();
+    let mut refusals = Vec::new();
+    let mut frames = 0u64;
+    while let Some(frame) = player.next_frame(journal.state())? {
+        let record = FrameRecord { state_seq: journal.state().seq, frame };
+        let json = serde_json::to_vec(&record).map_err(|e| SessionError::Encode(e.to_string()))?;
+        journal.append_frame(frame.time_ns, &json).map_err(SessionError::Journal)?;
+        frames += 1;
+        let out = grammar.step(&frame, journal.state());
+        for issued in &out.commands {
+            match journal.submit(frame.time_ns, &issued.command) {
+                Ok(ev) => {
+                    grammar.report(issued, Ok(()));
+                    events.push(ev);
+                }
+                Err(JournalError::Rejected(r)) => {
+                    grammar.report(issued, Err(&r));
+                    refusals.push(Refusal { time_ns: frame.time_ns, issued: issued.clone(), reason: r.to_string() });
+                }
+                Err(e) => return Err(SessionError::Journal(e)),
+            }
+        }
+        observe(&record, &out, journal.state());
+    }
+    let final_state = journal.finish().map_err(SessionError::Journal)?;
+    Ok(SessionReport { frames, events, refusals, final_state })
+}
