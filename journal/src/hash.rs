@@ -83,6 +83,14 @@ impl Canon {
     }
 }
 
+/// The hash of a patch's content (the state hash covers the undo and redo stacks through these).
+pub(crate) fn patch_digest(p: &Patch) -> [u8; 32] {
+    let mut c = Canon(blake3::Hasher::new());
+    c.str("tandem-patch-v1");
+    c.patch(p);
+    *c.0.finalize().as_bytes()
+}
+
 impl State {
     /// The state hash (32 bytes).
     pub fn hash(&self) -> [u8; 32] {
@@ -100,11 +108,11 @@ impl State {
         c.u8(u8::from(self.exported));
         c.u64(self.undo.len() as u64);
         for p in &self.undo {
-            c.patch(p);
+            c.0.update(&p.digest);
         }
         c.u64(self.redo.len() as u64);
         for p in &self.redo {
-            c.patch(p);
+            c.0.update(&p.digest);
         }
         *c.0.finalize().as_bytes()
     }

@@ -93,6 +93,18 @@ pub struct Patch {
     pub next_group: u32,
     /// Whether the hierarchy has been exported.
     pub exported: bool,
+    /// Hash of the patch's content, computed when it is stacked (derived; not serialised).
+    #[serde(skip)]
+    pub(crate) digest: [u8; 32],
+}
+
+impl Patch {
+    /// The patch with its digest computed (done once, when it goes onto the undo or redo stack,
+    /// so that hashing a state with a deep history stays cheap).
+    pub(crate) fn sealed(mut self) -> Patch {
+        self.digest = crate::hash::patch_digest(&self);
+        self
+    }
 }
 
 /// The whole hierarchy state after some number of events.
@@ -132,9 +144,12 @@ impl State {
         state
     }
 
-    /// Rebuilds the derived name index (after deserialising a snapshot).
+    /// Rebuilds the derived parts (name index, patch digests) after deserialising a snapshot.
     pub fn rebuild_name_index(&mut self) {
         self.names = self.objects.iter().enumerate().map(|(i, o)| (o.name.clone(), i as u32)).collect();
+        for p in self.undo.iter_mut().chain(self.redo.iter_mut()) {
+            p.digest = crate::hash::patch_digest(p);
+        }
     }
 
     /// Objects in scene order.
@@ -262,6 +277,7 @@ impl State {
             groups: Vec::with_capacity(patch.groups.len()),
             next_group: self.next_group,
             exported: self.exported,
+            digest: [0; 32],
         };
         for (i, obj) in patch.objects {
             let old = std::mem::replace(&mut self.objects[i as usize], obj);

@@ -97,7 +97,7 @@ impl Journal {
         let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
         let mut meta = None;
         let mut scene_json = None;
-        let mut events = Vec::new();
+        let mut edit_messages: Vec<(u64, Range<usize>)> = Vec::new();
         let mut snapshots = Vec::new();
         let mut frames = Vec::new();
         let mut data_crc = None;
@@ -141,19 +141,7 @@ impl Journal {
                     let start = data.as_ptr() as usize - base;
                     let range = start..start + data.len();
                     match ch.topic.as_str() {
-                        EDIT_TOPIC => {
-                            let event: EditEvent = serde_json::from_slice(data).map_err(|e| {
-                                corrupt(rec.offset, format!("edit event #{} does not decode: {e}", events.len() + 1))
-                            })?;
-                            let want = events.len() as u64 + 1;
-                            if event.seq != want {
-                                return Err(corrupt(
-                                    rec.offset,
-                                    format!("edit event has seq {}, expected {want} (events must be consecutive)", event.seq),
-                                ));
-                            }
-                            events.push(LocatedEvent { offset: rec.offset, event });
-                        }
+                        EDIT_TOPIC => edit_messages.push((rec.offset, range)),
                         SNAPSHOT_TOPIC => snapshots.push((u64::from(header.sequence), rec.offset, range)),
                         FRAME_TOPIC => frames.push(RawMessage { offset: rec.offset, time_ns: header.log_time, data: range }),
                         _ => {}
@@ -168,6 +156,7 @@ impl Journal {
                 _ => {}
             }
         }
+        let events = decode_events(&bytes, &edit_messages, name)?;
         if !saw_header {
             return Err(corrupt(8, "it has no MCAP header record".into()));
         }
@@ -360,6 +349,58 @@ pub struct VerifyReport {
     pub final_hash: String,
     /// Whether a data-section CRC was checked.
     pub crc_checked: bool,
+}
+
+/// Decodes edit events on all cores (JSON decoding dominates reading a journal), then checks
+/// that their seqs run 1, 2, 3...
+fn decode_events(bytes: &[u8], messages: &[(u64, Range<usize>)], name: &str) -> Result<Vec<LocatedEvent>, JournalError> {
+    let decode = |chunk: &[(u64, Range<usize>)]| -> Result<Vec<LocatedEvent>, (u64, String)> {
+        chunk
+            .iter()
+            .map(|(offset, range)| {
+                serde_json::from_slice::<EditEvent>(&bytes[range.clone()])
+                    .map(|event| LocatedEvent { offset: *offset, event })
+                    .map_err(|e| (*offset, e.to_string()))
+            })
+            .collect()
+    };
+    let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).min(8);
+    let parts: Vec<Result<Vec<LocatedEvent>, (u64, String)>> = if threads > 1 && messages.len() >= 4096 {
+        let chunk = messages.len().div_ceil(threads);
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = messages.chunks(chunk).map(|c| scope.spawn(move || decode(c))).collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|_| Err((0, "a decoding thread panicked".into()))))
+                .collect()
+        })
+    } else {
+        vec![decode(messages)]
+    };
+    let mut events = Vec::with_capacity(messages.len());
+    for part in parts {
+        match part {
+            Ok(v) => events.extend(v),
+            Err((offset, reason)) => {
+                let n = messages.partition_point(|m| m.0 < offset) + 1;
+                return Err(JournalError::Corrupt {
+                    path: name.to_string(),
+                    offset,
+                    reason: format!("edit event #{n} does not decode: {reason}"),
+                });
+            }
+        }
+    }
+    for (i, le) in events.iter().enumerate() {
+        if le.event.seq != i as u64 + 1 {
+            return Err(JournalError::Corrupt {
+                path: name.to_string(),
+                offset: le.offset,
+                reason: format!("edit event has seq {}, expected {} (events must be consecutive)", le.event.seq, i + 1),
+            });
+        }
+    }
+    Ok(events)
 }
 
 fn check_channel_schema(ch: Option<&ChannelInfo>, offset: u64, name: &str) -> Result<(), JournalError> {

@@ -59,6 +59,7 @@ pub struct JournalWriter {
     frame_channel: u16,
     snapshot_channel: u16,
     frames: u64,
+    failed: Option<String>,
 }
 
 impl std::fmt::Debug for JournalWriter {
@@ -118,6 +119,7 @@ impl JournalWriter {
             frame_channel,
             snapshot_channel,
             frames: 0,
+            failed: None,
         };
         jw.sync_to_disk()?;
         Ok(jw)
@@ -158,23 +160,44 @@ impl JournalWriter {
     /// Validates an edit against the state and, if accepted, appends it; with
     /// [`Durability::Fsync`] it is on disk when this returns. A rejection writes nothing.
     pub fn append_edit(&mut self, time_ns: u64, edit: &Edit) -> Result<EditEvent, JournalError> {
-        let mut next = self.state.clone();
-        next.try_apply(edit).map_err(JournalError::Rejected)?;
-        self.commit(time_ns, edit.clone(), next)
+        self.check_usable()?;
+        self.state.try_apply(edit).map_err(JournalError::Rejected)?;
+        self.commit(time_ns, edit.clone())
     }
 
     /// Decides a command (assigning ids), then appends it like [`Self::append_edit`].
     pub fn submit(&mut self, time_ns: u64, command: &Command) -> Result<EditEvent, JournalError> {
-        let (edit, next) = self.state.try_command(command).map_err(JournalError::Rejected)?;
-        self.commit(time_ns, edit, next)
+        self.check_usable()?;
+        let edit = self.state.decide(command).map_err(JournalError::Rejected)?;
+        self.state.try_apply(&edit).map_err(JournalError::Rejected)?;
+        self.commit(time_ns, edit)
     }
 
-    fn commit(&mut self, time_ns: u64, edit: Edit, next: State) -> Result<EditEvent, JournalError> {
-        let event = EditEvent { seq: next.seq, time_ns, edit, state_hash: next.hash_hex() };
-        let data = serde_json::to_vec(&event)
+    fn check_usable(&self) -> Result<(), JournalError> {
+        match &self.failed {
+            Some(reason) => Err(JournalError::Write {
+                path: self.path.display().to_string(),
+                reason: format!("an earlier write failed ({reason}); recover the journal and reopen it"),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Writes the event for an edit already applied to the state. If writing fails the state
+    /// is ahead of the file, so the writer refuses all further appends.
+    fn commit(&mut self, time_ns: u64, edit: Edit) -> Result<EditEvent, JournalError> {
+        let event = EditEvent { seq: self.state.seq, time_ns, edit, state_hash: self.state.hash_hex() };
+        let result = self.write_event(time_ns, &event);
+        if let Err(e) = &result {
+            self.failed = Some(e.to_string());
+        }
+        result.map(|()| event)
+    }
+
+    fn write_event(&mut self, time_ns: u64, event: &EditEvent) -> Result<(), JournalError> {
+        let data = serde_json::to_vec(event)
             .map_err(|e| JournalError::Write { path: self.path.display().to_string(), reason: e.to_string() })?;
         self.write_message(self.edit_channel, time_ns, event.seq as u32, &data)?;
-        self.state = next;
         let k = self.options.snapshot_interval;
         if k > 0 && self.state.seq % k == 0 {
             self.write_snapshot(time_ns)?;
@@ -182,7 +205,7 @@ impl JournalWriter {
         if self.options.durability == Durability::Fsync {
             self.sync_to_disk()?;
         }
-        Ok(event)
+        Ok(())
     }
 
     /// Writes a snapshot of the current state now.
