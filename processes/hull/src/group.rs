@@ -3,7 +3,7 @@
 //! only groups whose inputs (members, children, padding) changed, and their ancestors.
 
 use crate::error::HullError;
-use crate::padded::{minkowski_points, try_padded_hull, PaddingParams, SpherePolyhedron};
+use crate::padded::{minkowski_of_hull, try_padded_hull, PaddingParams, SpherePolyhedron};
 use crate::quickhull::{check_finite, try_convex_hull, Hull};
 use glam::DVec3;
 use std::collections::BTreeMap;
@@ -70,6 +70,9 @@ pub struct HullSet {
 #[derive(Debug, Default, Clone)]
 pub struct HullCache {
     entries: BTreeMap<u32, GroupHull>,
+    /// Per group: fingerprint of its members and padding, and the padded members' hull
+    /// vertices (reused when only children changed).
+    members: BTreeMap<u32, ([u8; 32], Arc<Vec<DVec3>>)>,
 }
 
 fn hash_f64(h: &mut blake3::Hasher, x: f64) {
@@ -109,6 +112,7 @@ impl HullCache {
         let order = topological_order(inputs)?;
         let sphere = SpherePolyhedron::try_new(padding.sphere_directions)?;
         let mut fresh: BTreeMap<u32, GroupHull> = BTreeMap::new();
+        let mut fresh_members = BTreeMap::new();
         let mut recomputed = Vec::new();
         for &i in &order {
             let input = &inputs[i];
@@ -116,10 +120,8 @@ impl HullCache {
             let mut children = input.children.clone();
             children.sort_unstable();
             let mut h = blake3::Hasher::new();
-            h.update(b"tandem-hull group v1");
-            h.update(&input.group.to_le_bytes());
+            h.update(b"tandem-hull members v1");
             hash_f64(&mut h, padding.member_radius_m);
-            hash_f64(&mut h, padding.level_step_m);
             hash_f64(&mut h, padding.cell_m.unwrap_or(-1.0));
             h.update(&(padding.sphere_directions as u64).to_le_bytes());
             h.update(&(input.member_points.len() as u64).to_le_bytes());
@@ -128,6 +130,12 @@ impl HullCache {
                 hash_f64(&mut h, p.y);
                 hash_f64(&mut h, p.z);
             }
+            let member_fingerprint = *h.finalize().as_bytes();
+            let mut h = blake3::Hasher::new();
+            h.update(b"tandem-hull group v1");
+            h.update(&input.group.to_le_bytes());
+            hash_f64(&mut h, padding.level_step_m);
+            h.update(&member_fingerprint);
             h.update(&(children.len() as u64).to_le_bytes());
             for c in &children {
                 let child = fresh
@@ -140,15 +148,23 @@ impl HullCache {
             let previous = self.entries.get(&input.group);
             if let Some(prev) = previous.filter(|p| p.fingerprint == fingerprint) {
                 fresh.insert(input.group, prev.clone());
+                if let Some(m) = self.members.get(&input.group) {
+                    fresh_members.insert(input.group, m.clone());
+                }
                 continue;
             }
             let child_hulls: Vec<Arc<Hull>> = children
                 .iter()
                 .filter_map(|c| fresh.get(c).map(|g| g.hull.clone()))
                 .collect();
+            let member_vertices = match self.members.get(&input.group) {
+                Some((fp, v)) if *fp == member_fingerprint => v.clone(),
+                _ => Arc::new(padded_members(&input.member_points, padding)?),
+            };
+            fresh_members.insert(input.group, (member_fingerprint, member_vertices.clone()));
             let hull = compute_group_hull(
                 input.group,
-                &input.member_points,
+                &member_vertices,
                 &child_hulls,
                 padding,
                 &sphere,
@@ -167,6 +183,7 @@ impl HullCache {
         }
         recomputed.sort_unstable();
         self.entries = fresh.clone();
+        self.members = fresh_members;
         Ok(HullSet {
             hulls: fresh,
             recomputed,
@@ -174,32 +191,36 @@ impl HullCache {
     }
 }
 
-/// The hull of one group: its members padded by the member radius, and each child's hull
-/// padded by one level step.
+/// Vertices of the members' padded hull (empty without members).
+fn padded_members(members: &[DVec3], padding: &GroupPadding) -> Result<Vec<DVec3>, HullError> {
+    if members.is_empty() {
+        return Ok(Vec::new());
+    }
+    let params = PaddingParams {
+        radius_m: padding.member_radius_m,
+        cell_m: padding.cell_m,
+        sphere_directions: padding.sphere_directions,
+    };
+    Ok(try_padded_hull(members, &params)?.hull.vertices)
+}
+
+/// The hull of one group: its padded members' hull vertices, and each child's hull padded by
+/// one level step.
 fn compute_group_hull(
     group: u32,
-    members: &[DVec3],
+    member_vertices: &[DVec3],
     children: &[Arc<Hull>],
     padding: &GroupPadding,
     sphere: &SpherePolyhedron,
 ) -> Result<Hull, HullError> {
-    let mut points: Vec<DVec3> = Vec::new();
-    if !members.is_empty() {
-        let params = PaddingParams {
-            radius_m: padding.member_radius_m,
-            cell_m: padding.cell_m,
-            sphere_directions: padding.sphere_directions,
-        };
-        let padded = try_padded_hull(members, &params)?;
-        points.extend_from_slice(&padded.hull.vertices);
-    }
+    let mut points: Vec<DVec3> = member_vertices.to_vec();
     for child in children {
         let max_abs = child
             .vertices
             .iter()
             .fold(0.0f64, |m, p| m.max(p.abs().max_element()));
         let radius = padding.level_step_m * (1.0 + 1e-9) + 8.0 * f64::EPSILON * max_abs;
-        points.extend(minkowski_points(&child.vertices, sphere, radius)?);
+        points.extend(minkowski_of_hull(child, sphere, radius));
     }
     if points.is_empty() {
         return Err(HullError::GroupTree(format!(

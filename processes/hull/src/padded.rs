@@ -316,6 +316,12 @@ pub(crate) fn minkowski_points(
         }
         Err(e) => return Err(e),
     };
+    Ok(minkowski_of_hull(&base, sphere, radius))
+}
+
+/// Points whose hull is `hull ⊕ radius·conv(S)` (see [`minkowski_points`]).
+pub(crate) fn minkowski_of_hull(base: &Hull, sphere: &SpherePolyhedron, radius: f64) -> Vec<DVec3> {
+    let mut out = Vec::new();
     // Incident face normals per vertex.
     let nv = base.vertices.len();
     let mut start = vec![0usize; nv + 1];
@@ -364,5 +370,5 @@ pub(crate) fn minkowski_points(
             }
         }
     }
-    Ok(out)
+    out
 }

@@ -18,6 +18,13 @@ fn c3(p: DVec3) -> robust::Coord3D<f64> {
 /// Exact sign of `((b - a) × (c - a)) · (p - a)`: `Greater` when `p` lies above the plane of the
 /// triangle `a b c` (the side its counter-clockwise normal points to), `Equal` when coplanar.
 pub fn orient3d(a: DVec3, b: DVec3, c: DVec3, p: DVec3) -> Ordering {
+    // Exactly coplanar in an axis-aligned plane (common in CAD geometry): the adaptive
+    // predicate's slowest path is proving an exact zero, so answer it directly.
+    for k in 0..3 {
+        if a[k] == b[k] && a[k] == c[k] && a[k] == p[k] {
+            return Ordering::Equal;
+        }
+    }
     // Shewchuk's orient3d is positive when `p` lies *below*; flip it.
     let det = robust::orient3d(c3(a), c3(b), c3(c), c3(p));
     0.0_f64.partial_cmp(&det).unwrap_or(Ordering::Equal)

@@ -350,7 +350,11 @@ impl<'a> Builder<'a> {
         Ok(())
     }
 
-    fn add_point(&mut self, seed: u32, apex: u32) -> Result<(), HullError> {
+    /// Collects the faces to replace for `apex` and their horizon. `weak`: also every face
+    /// the apex lies on the plane of (always a valid choice); otherwise only strictly visible
+    /// faces, which is valid unless a coplanar neighbour's shared edge is collinear with the
+    /// apex or the horizon is not a simple loop — then `false` is returned.
+    fn collect(&mut self, seed: u32, apex: u32, weak: bool) -> Result<bool, HullError> {
         let p = self.pts[apex as usize];
         self.epoch += 1;
         let vis_mark = 2 * self.epoch;
@@ -359,6 +363,7 @@ impl<'a> Builder<'a> {
         self.horizon.clear();
         self.visible.push(seed);
         self.faces[seed as usize].mark = vis_mark;
+        let mut ok = true;
         let mut k = 0;
         while k < self.visible.len() {
             let f = self.visible[k];
@@ -376,15 +381,60 @@ impl<'a> Builder<'a> {
                     self.horizon.push((f, e));
                     continue;
                 }
-                // Weakly visible (apex on or above the plane) faces are replaced too.
-                if self.side(g, p).0 != Ordering::Less {
+                let s = self.side(g, p).0;
+                if s == Ordering::Greater || (weak && s == Ordering::Equal) {
                     self.faces[g as usize].mark = vis_mark;
                     self.visible.push(g);
                 } else {
+                    if s == Ordering::Equal {
+                        let fv = self.faces[f as usize].v;
+                        let a = self.pts[fv[e as usize] as usize];
+                        let b = self.pts[fv[(e as usize + 1) % 3] as usize];
+                        if collinear(a, b, p) {
+                            ok = false;
+                        }
+                    }
                     self.faces[g as usize].mark = inv_mark;
                     self.horizon.push((f, e));
                 }
             }
+        }
+        if ok && !weak {
+            // The horizon must be a simple loop: each vertex starts at most one edge.
+            let h = self.horizon.len();
+            let start = |b: &Self, i: usize| {
+                let (f, e) = b.horizon[i];
+                b.faces[f as usize].v[e as usize]
+            };
+            if h <= SMALL_HORIZON {
+                'outer: for i in 0..h {
+                    for j in i + 1..h {
+                        if start(self, i) == start(self, j) {
+                            ok = false;
+                            break 'outer;
+                        }
+                    }
+                }
+            } else {
+                for i in 0..h {
+                    let a = start(self, i) as usize;
+                    if self.start_of[a] != NONE {
+                        ok = false;
+                    }
+                    self.start_of[a] = 0;
+                }
+                for i in 0..h {
+                    let a = start(self, i) as usize;
+                    self.start_of[a] = NONE;
+                }
+            }
+        }
+        Ok(ok)
+    }
+
+    fn add_point(&mut self, seed: u32, apex: u32) -> Result<(), HullError> {
+        if !self.collect(seed, apex, false)? {
+            self.collect(seed, apex, true)?;
         }
         if self.horizon.len() < 3 {
             return Err(HullError::Internal("horizon with fewer than three edges"));
