@@ -66,7 +66,10 @@ pub fn play(text: &str) -> Outcome {
 }
 
 /// The hierarchy as (id, mode, parent, objects, children), in id order.
-pub fn tree(state: &State) -> Vec<(u32, &'static str, Option<u32>, Vec<String>, Vec<u32>)> {
+/// (id, mode, parent, objects, children).
+pub type GroupRow = (u32, &'static str, Option<u32>, Vec<String>, Vec<u32>);
+
+pub fn tree(state: &State) -> Vec<GroupRow> {
     state.view().groups.into_iter().map(|g| (g.id, g.mode.as_str(), g.parent, g.objects, g.children)).collect()
 }
 
