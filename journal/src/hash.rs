@@ -108,11 +108,11 @@ impl State {
         c.u8(u8::from(self.exported));
         c.u64(self.undo.len() as u64);
         for p in &self.undo {
-            c.0.update(&p.digest);
+            c.0.update(p.digest());
         }
         c.u64(self.redo.len() as u64);
         for p in &self.redo {
-            c.0.update(&p.digest);
+            c.0.update(p.digest());
         }
         *c.0.finalize().as_bytes()
     }

@@ -83,7 +83,7 @@ pub struct Group {
 
 /// The values an edit changes, and the values to restore to undo it: applying a patch swaps
 /// its values into the state and returns the previous ones as the inverse patch.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Patch {
     /// Objects by index, with their new states.
     pub objects: Vec<(u32, ObjectState)>,
@@ -93,17 +93,25 @@ pub struct Patch {
     pub next_group: u32,
     /// Whether the hierarchy has been exported.
     pub exported: bool,
-    /// Hash of the patch's content, computed when it is stacked (derived; not serialised).
+    /// Hash of the patch's content, computed the first time the state is hashed and kept, so
+    /// that hashing a state with a deep history stays cheap (derived; not serialised).
     #[serde(skip)]
-    pub(crate) digest: [u8; 32],
+    pub(crate) digest: std::sync::OnceLock<[u8; 32]>,
+}
+
+impl PartialEq for Patch {
+    fn eq(&self, other: &Self) -> bool {
+        self.objects == other.objects
+            && self.groups == other.groups
+            && self.next_group == other.next_group
+            && self.exported == other.exported
+    }
 }
 
 impl Patch {
-    /// The patch with its digest computed (done once, when it goes onto the undo or redo stack,
-    /// so that hashing a state with a deep history stays cheap).
-    pub(crate) fn sealed(mut self) -> Patch {
-        self.digest = crate::hash::patch_digest(&self);
-        self
+    /// The digest of the patch's content.
+    pub(crate) fn digest(&self) -> &[u8; 32] {
+        self.digest.get_or_init(|| crate::hash::patch_digest(self))
     }
 }
 
@@ -144,12 +152,9 @@ impl State {
         state
     }
 
-    /// Rebuilds the derived parts (name index, patch digests) after deserialising a snapshot.
+    /// Rebuilds the derived name index after deserialising a snapshot.
     pub fn rebuild_name_index(&mut self) {
         self.names = self.objects.iter().enumerate().map(|(i, o)| (o.name.clone(), i as u32)).collect();
-        for p in self.undo.iter_mut().chain(self.redo.iter_mut()) {
-            p.digest = crate::hash::patch_digest(p);
-        }
     }
 
     /// Objects in scene order.
@@ -277,7 +282,7 @@ impl State {
             groups: Vec::with_capacity(patch.groups.len()),
             next_group: self.next_group,
             exported: self.exported,
-            digest: [0; 32],
+            digest: std::sync::OnceLock::new(),
         };
         for (i, obj) in patch.objects {
             let old = std::mem::replace(&mut self.objects[i as usize], obj);

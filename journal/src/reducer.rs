@@ -139,7 +139,7 @@ impl<'a> PatchBuilder<'a> {
             groups: self.groups.into_iter().collect(),
             next_group: self.next_group,
             exported: self.exported,
-            digest: [0; 32],
+            digest: std::sync::OnceLock::new(),
         }
     }
 }
@@ -207,7 +207,7 @@ impl State {
             Edit::Undo => {
                 let patch = self.undo.pop_back().ok_or(Rejection::NothingToUndo)?;
                 let inverse = self.swap_patch(patch);
-                self.redo.push(inverse.sealed());
+                self.redo.push(inverse);
             }
             Edit::Redo => {
                 let patch = self.redo.pop().ok_or(Rejection::NothingToRedo)?;
@@ -231,7 +231,7 @@ impl State {
         if self.undo.len() == UNDO_DEPTH {
             self.undo.pop_front();
         }
-        self.undo.push_back(patch.sealed());
+        self.undo.push_back(patch);
     }
 
     fn build_patch(&self, edit: &Edit) -> Result<Patch, Rejection> {

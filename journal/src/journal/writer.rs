@@ -40,7 +40,7 @@ pub struct JournalOptions {
 impl Default for JournalOptions {
     fn default() -> Self {
         Self {
-            snapshot_interval: 1000,
+            snapshot_interval: 256,
             durability: Durability::Fsync,
             frame_schema: None,
             extra_metadata: BTreeMap::new(),
