@@ -283,8 +283,7 @@ impl Scene {
                 .map_err(|source| SceneError::Geometry { object: o.name.clone(), source })?;
         }
         let [w, h] = self.table.size_m;
-        if !(w.is_finite() && h.is_finite() && w > 0.0 && h > 0.0) || !self.table.center_m.iter().all(|c| c.is_finite())
-        {
+        if !(w.is_finite() && h.is_finite() && w > 0.0 && h > 0.0 && self.table.center_m.iter().all(|c| c.is_finite())) {
             return Err(invalid("table size must be positive and finite".into()));
         }
         if !(self.hull_padding_m.is_finite() && self.hull_padding_m >= 0.0) {

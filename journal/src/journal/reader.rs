@@ -147,11 +147,9 @@ impl Journal {
                         _ => {}
                     }
                 }
-                Record::DataEnd(d) => {
-                    if d.data_section_crc != 0 {
-                        let computed = crc32fast::hash(&bytes[..rec.offset as usize]);
-                        data_crc = Some((d.data_section_crc, computed));
-                    }
+                Record::DataEnd(d) if d.data_section_crc != 0 => {
+                    let computed = crc32fast::hash(&bytes[..rec.offset as usize]);
+                    data_crc = Some((d.data_section_crc, computed));
                 }
                 _ => {}
             }

@@ -199,7 +199,7 @@ impl JournalWriter {
             .map_err(|e| JournalError::Write { path: self.path.display().to_string(), reason: e.to_string() })?;
         self.write_message(self.edit_channel, time_ns, event.seq as u32, &data)?;
         let k = self.options.snapshot_interval;
-        if k > 0 && self.state.seq % k == 0 {
+        if k > 0 && self.state.seq.is_multiple_of(k) {
             self.write_snapshot(time_ns)?;
         }
         if self.options.durability == Durability::Fsync {
