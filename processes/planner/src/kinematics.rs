@@ -231,6 +231,36 @@ impl Kinematics {
     }
 }
 
+/// Which of the (up to 8) closed-form IK families a configuration belongs to: the shoulder
+/// solution (wrist centre in front of or behind the shoulder along the arm's x axis), the sign
+/// of the elbow angle and the sign of the wrist-2 angle (both wrapped into (−π, π]). Moving
+/// between families takes the arm through a singular configuration (the arm stretched, the
+/// wrist centre over the shoulder axis, or θ5 = 0), which a joint-space planner finds hard to
+/// do collision-free near a table; the planner prefers solutions in the family of its home.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct IkBranch {
+    /// True if the wrist centre lies along +x of the frame after joint 1.
+    pub shoulder_front: bool,
+    /// True if the wrapped elbow angle is positive.
+    pub elbow_positive: bool,
+    /// True if the wrapped wrist-2 angle is positive.
+    pub wrist_positive: bool,
+}
+
+impl Kinematics {
+    /// The IK family of `q`.
+    pub fn branch(&self, q: &Joints) -> IkBranch {
+        let frames = self.fk_frames(q);
+        let wrist_centre = frames[5].translation;
+        let x1 = frames[1].matrix3.x_axis;
+        IkBranch {
+            shoulder_front: x1.dot(wrist_centre) > 0.0,
+            elbow_positive: wrap_pi(q[2]) > 0.0,
+            wrist_positive: wrap_pi(q[4]) > 0.0,
+        }
+    }
+}
+
 /// Wraps an angle into (−π, π].
 pub fn wrap_pi(a: f64) -> f64 {
     let mut v = (a + PI).rem_euclid(TAU) - PI;
@@ -311,6 +341,18 @@ mod tests {
             assert!(s.iter().all(|v| v.is_finite()));
             assert!(affine_error(&k.fk_flange(s), &t) < 1e-8);
         }
+    }
+
+    #[test]
+    fn ik_solutions_fall_in_distinct_branches() {
+        let k = Kinematics::try_ur5().unwrap();
+        let q = [0.3, -1.2, 1.1, -0.4, 0.9, 2.0];
+        let sols = k.ik_flange(&k.fk_flange(&q));
+        assert_eq!(sols.len(), 8);
+        let mut b: Vec<IkBranch> = sols.iter().map(|s| k.branch(s)).collect();
+        b.sort();
+        b.dedup();
+        assert_eq!(b.len(), 8, "{b:?}");
     }
 
     #[test]

@@ -24,10 +24,18 @@ use crate::problem::{
     footprint, Footprint, GroupMode, PlanningProblem, ProblemError, ProblemIndex,
 };
 
+/// Gap between parts of different groups that a parallel gripper needs to close on either of
+/// them from any side (metres). Rule: the fingers reach 0.025 + 0.007 = 0.032 m from the tool
+/// axis (assets/robots/ur5.toml), the planner inflates every robot capsule by a 0.01 m collision
+/// margin, so 0.042 m around the axis must be free at the fingertips' height; a part as thin as
+/// a 0.012 m peg leaves 0.042 − 0.012 = 0.030 m of that beyond its own circle.
+pub const GRIPPER_CLEARANCE_M: f64 = 0.03;
+
 /// Tuning and tolerances of the placement.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlacementOptions {
-    /// Clearance added between object circles (metres).
+    /// Clearance added between object circles of different groups, and between a moving
+    /// object and fixed circles (metres). The default is [`GRIPPER_CLEARANCE_M`].
     pub clearance_m: f64,
     /// Object centres must lie within this distance of the robot base axis (metres).
     pub reach_max_m: f64,
@@ -49,7 +57,7 @@ pub struct PlacementOptions {
 impl Default for PlacementOptions {
     fn default() -> Self {
         Self {
-            clearance_m: 0.01,
+            clearance_m: GRIPPER_CLEARANCE_M,
             reach_max_m: 0.7,
             base_keepout_m: 0.25,
             comfort_radius_m: 0.5,
@@ -354,6 +362,13 @@ fn derive(p: &PlanningProblem, ix: &ProblemIndex) -> Derived {
     }
 }
 
+/// The vertical range a part blocks for pick and place: from its bottom up, since the gripper
+/// comes down from above it. A part of another group under or over it (not resting on it) would
+/// sit in the gripper's way.
+fn gripper_column(z: (f64, f64)) -> (f64, f64) {
+    (z.0, f64::INFINITY)
+}
+
 fn z_overlap(a: (f64, f64), b: (f64, f64)) -> bool {
     a.0 < b.1 - 1e-3 && b.0 < a.1 - 1e-3
 }
@@ -450,7 +465,7 @@ pub fn try_build_model(
             label: format!("{:?} vs the robot base", name(o)),
         });
         for (c, r, z, skip, label) in &fixed {
-            if *skip == Some(o) || !z_overlap(zr(o), *z) {
+            if *skip == Some(o) || !z_overlap(gripper_column(zr(o)), gripper_column(*z)) {
                 continue;
             }
             seps.push(Separation {
@@ -462,7 +477,15 @@ pub fn try_build_model(
         }
         for (j, mj) in moving.iter().enumerate().skip(i + 1) {
             let oj = mj.object;
-            if d.rigid[o] == d.rigid[oj] || !z_overlap(zr(o), zr(oj)) {
+            // Within one tree (a nested group on its parent's parts) heights decide; across
+            // trees the gripper's column above each part must stay clear.
+            let same_tree = m.chain.last().map(|c| c.0) == mj.chain.last().map(|c| c.0);
+            let overlap = if same_tree {
+                z_overlap(zr(o), zr(oj))
+            } else {
+                z_overlap(gripper_column(zr(o)), gripper_column(zr(oj)))
+            };
+            if d.rigid[o] == d.rigid[oj] || !overlap {
                 continue;
             }
             seps.push(Separation {
@@ -799,7 +822,19 @@ pub fn try_place(
     // moved onto the comfort circle at rotated bearings (deterministic).
     let (mut v, mut iterations) = try_solve_model(&model, opts)?;
     let (mut viol, mut label) = model.max_violation(&v);
-    for k in 1..=4 {
+    if viol > opts.tolerance_m {
+        // SCP can wedge a group between fixed circles; restart from a greedy overlap-free
+        // arrangement, which SCP then only polishes.
+        let mut m2 = model.clone();
+        m2.initial = greedy_guess(&model);
+        let (v2, it2) = try_solve_model(&m2, opts)?;
+        iterations += it2;
+        let (viol2, label2) = model.max_violation(&v2);
+        if viol2 < viol {
+            (v, viol, label) = (v2, viol2, label2);
+        }
+    }
+    for k in 1..=RESTARTS {
         if viol <= opts.tolerance_m {
             break;
         }
@@ -822,8 +857,123 @@ pub fn try_place(
     Ok(assemble(problem, &model, v, iterations, viol))
 }
 
+/// A feasible-first initial guess: outermost moving groups, one after the other in model
+/// order, each translated (and turned by a multiple of π/2) to the spot on a polar grid over
+/// the reachable annulus that violates no separation, reach or table constraint against fixed
+/// circles and the groups already placed, with the least travel of its members. A group with
+/// no such spot keeps its least-violating spot. Deterministic.
+fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
+    let mut v = model.initial.clone();
+    let nm = model.moving.len();
+    let outer_of = |i: usize| model.moving[i].chain.last().map(|c| c.0);
+    let mut outers: Vec<usize> = (0..nm).filter_map(outer_of).collect();
+    outers.dedup();
+    let mut seen = Vec::new();
+    outers.retain(|o| {
+        let new = !seen.contains(o);
+        seen.push(*o);
+        new
+    });
+    let mut placed = vec![false; nm];
+    let step_m = 0.02;
+    let r_lo = model
+        .separations
+        .iter()
+        .filter(|s| matches!(s.b, Circle::Fixed(c) if c == model.base_m))
+        .map(|s| s.distance_m)
+        .fold(0.0, f64::max)
+        .min(model.reach_max_m);
+    for &outer in &outers {
+        let members: Vec<usize> = (0..nm).filter(|&i| outer_of(i) == Some(outer)).collect();
+        let base_v = v.clone();
+        let mean0 = members
+            .iter()
+            .map(|&i| model.center(i, &base_v))
+            .sum::<DVec2>()
+            / members.len() as f64;
+        let mut best: Option<(f64, f64, Vec<f64>)> = None; // (violation, travel, v)
+        let mut r = r_lo.max(step_m);
+        while r <= model.reach_max_m + 1e-9 {
+            let count = ((std::f64::consts::TAU * r / step_m).ceil() as usize).max(8);
+            for b in 0..count {
+                let bearing = std::f64::consts::TAU * b as f64 / count as f64;
+                let target = model.base_m + r * DVec2::new(bearing.cos(), bearing.sin());
+                for turn in 0..4 {
+                    let mut w = base_v.clone();
+                    w[outer + 2] += turn as f64 * std::f64::consts::FRAC_PI_2;
+                    let mean = members.iter().map(|&i| model.center(i, &w)).sum::<DVec2>()
+                        / members.len() as f64;
+                    w[outer] += target.x - mean.x;
+                    w[outer + 1] += target.y - mean.y;
+                    let viol = greedy_violation(model, &w, &members, &placed);
+                    let travel: f64 = members
+                        .iter()
+                        .map(|&i| (model.center(i, &w) - model.moving[i].start_m).length_squared())
+                        .sum();
+                    let better = match &best {
+                        None => true,
+                        Some((bv, bt, _)) => {
+                            if viol <= 1e-9 && *bv <= 1e-9 {
+                                travel < *bt
+                            } else {
+                                viol < *bv
+                            }
+                        }
+                    };
+                    if better {
+                        best = Some((viol, travel, w));
+                    }
+                }
+            }
+            r += step_m;
+        }
+        if let Some((_, _, w)) = best {
+            v = w;
+        }
+        let _ = mean0;
+        for &i in &members {
+            placed[i] = true;
+        }
+    }
+    v
+}
+
+/// Largest violation of the constraints that involve `members` and only fixed circles, other
+/// members or `placed` moving circles.
+fn greedy_violation(model: &PlacementModel, v: &[f64], members: &[usize], placed: &[bool]) -> f64 {
+    let known = |c: &Circle| match *c {
+        Circle::Fixed(_) => true,
+        Circle::Moving(i) => placed[i] || members.contains(&i),
+    };
+    let involves = |c: &Circle| matches!(*c, Circle::Moving(i) if members.contains(&i));
+    let mut worst = 0.0f64;
+    for s in &model.separations {
+        if (involves(&s.a) || involves(&s.b)) && known(&s.a) && known(&s.b) {
+            let d = (model.circle(&s.a, v) - model.circle(&s.b, v)).length();
+            worst = worst.max(s.distance_m - d);
+        }
+    }
+    for &i in members {
+        let c = model.center(i, v);
+        let r = model.moving[i].radius_m;
+        worst = worst.max((c - model.base_m).length() - model.reach_max_m);
+        let lo = model.table_min_m + DVec2::splat(r);
+        let hi = model.table_max_m - DVec2::splat(r);
+        worst = worst
+            .max(lo.x - c.x)
+            .max(c.x - hi.x)
+            .max(lo.y - c.y)
+            .max(c.y - hi.y);
+    }
+    worst
+}
+
+/// Number of SCP restarts when the first run stalls infeasible.
+const RESTARTS: usize = 8;
+
 /// The initial guess with each outermost moving group translated so that its members' mean
-/// lies on the comfort circle, at its bearing turned by `k` × 1.3 rad.
+/// lies on the comfort circle, at its bearing turned by `k` × 1.3 rad (rings 0.1 m inside and
+/// outside the comfort circle alternate from the fifth restart on).
 fn restart_guess(model: &PlacementModel, k: usize) -> Vec<f64> {
     let mut v = model.initial.clone();
     let mut done = Vec::new();
@@ -842,8 +992,13 @@ fn restart_guess(model: &PlacementModel, k: usize) -> Vec<f64> {
             members.iter().map(|&i| model.center(i, &v)).sum::<DVec2>() / members.len() as f64;
         let rel = mean - model.base_m;
         let bearing = rel.y.atan2(rel.x) + 1.3 * k as f64;
-        let target =
-            model.base_m + model.comfort_radius_m * DVec2::new(bearing.cos(), bearing.sin());
+        let ring = match k {
+            0..=4 => 0.0,
+            _ if k % 2 == 1 => -0.1,
+            _ => 0.1,
+        };
+        let target = model.base_m
+            + (model.comfort_radius_m + ring) * DVec2::new(bearing.cos(), bearing.sin());
         v[outer] += target.x - mean.x;
         v[outer + 1] += target.y - mean.y;
     }

@@ -189,6 +189,15 @@ pub fn rests_on(a: &Footprint, b: &Footprint, tol_m: f64) -> bool {
         && (a.center_m - b.center_m).length() < a.radius_m + b.radius_m - 1e-3
 }
 
+/// True if `to` is reachable from `from` over "a before b" edges among `n` nodes.
+fn local_reaches(edges: &[(usize, usize)], n: usize, from: usize, to: usize) -> bool {
+    let mut adj = vec![Vec::new(); n];
+    for &(a, b) in edges {
+        adj[a].push(b);
+    }
+    reaches(&adj, from, to)
+}
+
 fn reaches(adj: &[Vec<usize>], from: usize, to: usize) -> bool {
     let mut seen = vec![false; adj.len()];
     let mut stack = vec![from];
@@ -327,9 +336,13 @@ pub fn try_plan(
         bodies: static_bodies.clone(),
     };
     let up = DVec3::new(0.0, 0.0, opts.approach_m);
+    // Approach heights tried in turn (multiples of `approach_m`): a carried part must clear
+    // taller neighbours before the straight descent.
+    let heights = [1.0, 1.5, 2.0, 3.0];
     let ik_world = |tcp: &Pose| -> Vec<Joints> { kin.ik_tcp(&base_inv.mul(tcp).to_affine()) };
 
     // Candidates per grouped object: (pick, place) pairs for each grasp variant.
+    let home_branch = kin.branch(&home);
     let mut cands: Vec<Vec<PickPlace>> = vec![Vec::new(); n];
     let mut grasp_of: Vec<Vec<Pose>> = vec![Vec::new(); n];
     for &o in &grouped {
@@ -366,6 +379,7 @@ pub fn try_plan(
             for p in &picks {
                 for q in &places {
                     all.push((
+                        kin.branch(p) == home_branch && kin.branch(q) == home_branch,
                         crate::order::masked_joint_distance_rad(p, q, &opts.wrap_joints),
                         PickPlace {
                             pick: *p,
@@ -376,16 +390,21 @@ pub fn try_plan(
                 }
             }
         }
+        // Stay in the home's IK family where that is possible: changing family between
+        // objects takes the arm through a singularity (see `IkBranch`).
+        if all.iter().any(|c| c.0) {
+            all.retain(|c| c.0);
+        }
         if all.is_empty() {
             return Err(PlanError::Unreachable {
                 object: name(o),
                 reason: "no collision-free IK solution for both its grasp at the start pose and its release at the final pose".into(),
             });
         }
-        all.sort_by(|a, b| a.0.total_cmp(&b.0));
+        all.sort_by(|a, b| a.1.total_cmp(&b.1));
         all.truncate(16);
-        cands[o] = all.iter().map(|(_, pp, _)| *pp).collect();
-        grasp_of[o] = all.iter().map(|(_, _, g)| *g).collect();
+        cands[o] = all.iter().map(|(_, _, pp, _)| *pp).collect();
+        grasp_of[o] = all.iter().map(|(_, _, _, g)| *g).collect();
     }
 
     // Group order over centroids of final positions, from the home TCP.
@@ -404,6 +423,7 @@ pub fn try_plan(
 
     // Object order per group.
     let mut order: Vec<(usize, usize)> = Vec::new(); // (object, candidate)
+    let mut obj_edges_clearance: Vec<(usize, usize)> = Vec::new();
     let mut cur = home;
     for &vi in &tour.order {
         let g = visits[vi];
@@ -418,6 +438,41 @@ pub fn try_plan(
                 ))
             })
             .collect();
+        let mut before = before;
+        // Clearance precedence: where releasing member a in some of its ways makes the robot
+        // touch member b at b's final pose (a short part beside a taller one: the gripper
+        // cannot come down beside it), a goes first. Pairs with more blocked ways come first;
+        // an edge is added only where it keeps the order acyclic.
+        let mut blocking: Vec<(usize, usize, usize)> = Vec::new(); // (blocked ways, la, lb)
+        for (la, &a) in mem.iter().enumerate() {
+            for (lb, &b) in mem.iter().enumerate() {
+                if a == b {
+                    continue;
+                }
+                let only_b = Environment {
+                    table: vec![],
+                    bodies: problem.objects[b]
+                        .parts
+                        .iter()
+                        .map(|part| Body::from_part(part, &finals[b], 0.0))
+                        .collect(),
+                };
+                let blocked = cands[a]
+                    .iter()
+                    .filter(|pp| coll.in_collision(&pp.place, &only_b, None))
+                    .count();
+                if blocked > 0 {
+                    blocking.push((blocked, la, lb));
+                }
+            }
+        }
+        blocking.sort_by(|x, y| y.0.cmp(&x.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+        for &(_, la, lb) in &blocking {
+            if !local_reaches(&before, mem.len(), lb, la) {
+                before.push((la, lb));
+                obj_edges_clearance.push((mem[la], mem[lb]));
+            }
+        }
         let seq = try_order_within_group(&cur, &local, &before, &opts.wrap_joints)?;
         for (k, &li) in seq.order.iter().enumerate() {
             order.push((mem[li], seq.choice[k]));
@@ -464,34 +519,42 @@ pub fn try_plan(
         for c in tries {
             let (pp, g) = (cands[o][c], grasp_of[o][c]);
             let pick = nearest_masked(&kin, opts.wrap_joints, &pp.pick, &from);
-            let Some(pre_pick) = pre_config(
-                &kin,
-                &ik_world,
-                &obj.start_pose.mul(&g),
-                up,
-                &pick,
-                &free,
-                opts.wrap_joints,
-            )
-            .filter(|pre| edge_free(pre, &pick, ro.check_resolution_rad, &free_wo)) else {
-                continue;
-            };
-            let place = nearest_masked(&kin, opts.wrap_joints, &pp.place, &pre_pick);
             let carried = Carried {
                 parts: obj.parts.clone(),
                 tcp_to_object: g.inverse(),
             };
+            // Above the grasp the robot is free with the gripper empty (transit) and holding the
+            // part (transfer).
+            let free_pre_pick =
+                |x: &Joints| free(x) && !coll.in_collision(x, &env_wo, Some(&carried));
+            let Some(pre_pick) = heights.iter().find_map(|&h| {
+                pre_config(
+                    &kin,
+                    &ik_world,
+                    &obj.start_pose.mul(&g),
+                    up * h,
+                    &pick,
+                    &free_pre_pick,
+                    opts.wrap_joints,
+                )
+                .filter(|pre| edge_free(pre, &pick, ro.check_resolution_rad, &free_wo))
+            }) else {
+                continue;
+            };
+            let place = nearest_masked(&kin, opts.wrap_joints, &pp.place, &pre_pick);
             let free_c = |x: &Joints| !coll.in_collision(x, &env_wo, Some(&carried));
-            let Some(pre_place) = pre_config(
-                &kin,
-                &ik_world,
-                &finals[o].mul(&g),
-                up,
-                &place,
-                &free_c,
-                opts.wrap_joints,
-            )
-            .filter(|pre| edge_free(pre, &place, ro.check_resolution_rad, &free_wo)) else {
+            let Some(pre_place) = heights.iter().find_map(|&h| {
+                pre_config(
+                    &kin,
+                    &ik_world,
+                    &finals[o].mul(&g),
+                    up * h,
+                    &place,
+                    &free_c,
+                    opts.wrap_joints,
+                )
+                .filter(|pre| edge_free(pre, &place, ro.check_resolution_rad, &free_wo))
+            }) else {
                 continue;
             };
             chosen = Some((pick, pre_pick, place, pre_place, carried));
@@ -622,6 +685,13 @@ pub fn try_plan(
             reason: r.into(),
         })
         .collect();
+    for &(b, a) in &obj_edges_clearance {
+        precedence.push(Precedence {
+            before: name(b),
+            after: name(a),
+            reason: "gripper_clearance".into(),
+        });
+    }
     for &(gb, ga) in &group_edges {
         for &b in &ix.members[visits[gb]] {
             for &a in &ix.members[visits[ga]] {

@@ -27,6 +27,8 @@ struct Builder {
     objects: Vec<ObjectInput>,
     groups: Vec<GroupInput>,
     taken: Vec<(DVec2, f64)>,
+    /// Gap between the circles of parts lying on the table.
+    gap_m: f64,
 }
 
 impl Builder {
@@ -48,7 +50,10 @@ impl Builder {
         }
     }
 
-    /// A free spot on the table within reach, not overlapping anything taken.
+    /// A free spot on the table within reach, at least `gap_m` from anything taken: parts lie
+    /// on the table with room for the gripper's fingers around each
+    /// ([`crate::placement::GRIPPER_CLEARANCE_M`]), as a person laying out parts for a robot
+    /// would leave them.
     fn free_spot(&mut self, radius: f64) -> Option<DVec2> {
         for _ in 0..2000 {
             let r = self.rng.random_range(0.3..0.68);
@@ -57,7 +62,7 @@ impl Builder {
             if self
                 .taken
                 .iter()
-                .all(|(p, q)| (*p - c).length() > q + radius + 0.01)
+                .all(|(p, q)| (*p - c).length() > q + radius + self.gap_m)
             {
                 self.taken.push((c, radius));
                 return Some(c);
@@ -90,14 +95,16 @@ impl Builder {
     }
 }
 
-/// A random, well-formed spec (deterministic in `seed`). Starts and absolute poses do not
-/// overlap; relative groups are authored anywhere (the planner moves them).
+/// A random, well-formed spec (deterministic in `seed`). Start and absolute poses keep the
+/// gripper clearance from each other; relative groups are authored anywhere (the planner moves
+/// them), their members side by side 5 mm apart or stacked.
 pub fn random_problem(seed: u64, opts: &SynthOptions) -> PlanningProblem {
     let mut b = Builder {
         rng: ChaCha8Rng::seed_from_u64(seed),
         objects: vec![],
         groups: vec![],
         taken: vec![(DVec2::ZERO, 0.2)],
+        gap_m: crate::placement::GRIPPER_CLEARANCE_M,
     };
     let mut obstacles = Vec::new();
     for i in 0..opts.obstacles {

@@ -260,16 +260,9 @@ fn hundred_random_specs() {
             Err(e) => failures.push(format!("seed {seed}: {e}")),
         }
     }
-    // Every plan produced satisfies every property above. Not every spec plans yet (the issue
-    // asks for all 100): most failures are approaches blocked by tightly packed neighbours and
-    // RRT-Connect running out of iterations. This floor guards against regressions.
-    eprintln!(
-        "{} of 100 specs failed to plan:\n{}",
-        failures.len(),
-        failures.join("\n")
-    );
+    // Every spec plans, and every plan satisfies every property above.
     assert!(
-        failures.len() <= 60,
+        failures.is_empty(),
         "{} of 100 specs failed to plan:\n{}",
         failures.len(),
         failures.join("\n")
