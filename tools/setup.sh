@@ -32,4 +32,36 @@ if [ "${#need[@]}" -gt 0 ]; then
     say "installing Python packages: ${need[*]}"
     python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "${need[@]}"
 fi
+
+# --- MuJoCo 3.17.0 for the simulator (mujoco-rs links it dynamically) ---------
+# The only source that works on these machines is the PyPI wheel; we take libmujoco out of it
+# into .deps/mujoco/ (git-ignored). .cargo/config.toml points MUJOCO_DYNAMIC_LINK_DIR there
+# and processes/sim/build.rs (and tools/build.rs) add it as an rpath.
+mujoco_version=3.17.0
+mujoco_dir=.deps/mujoco
+if [ ! -f "$mujoco_dir/libmujoco.so.$mujoco_version" ] || [ ! -e "$mujoco_dir/libmujoco.so" ]; then
+    say "fetching libmujoco $mujoco_version (PyPI wheel mujoco==$mujoco_version)"
+    tmp="$(mktemp -d)"
+    trap 'rm -rf "$tmp"' EXIT
+    python3 -m pip download --quiet --disable-pip-version-check --no-deps \
+        "mujoco==$mujoco_version" -d "$tmp"
+    mkdir -p "$mujoco_dir"
+    python3 - "$tmp" "$mujoco_dir" "$mujoco_version" <<'PY'
+import glob, os, sys, zipfile
+tmp, out, ver = sys.argv[1:4]
+wheels = glob.glob(os.path.join(tmp, "mujoco-*.whl"))
+if not wheels:
+    sys.exit("no mujoco wheel was downloaded")
+name = f"mujoco/libmujoco.so.{ver}"
+with zipfile.ZipFile(wheels[0]) as z:
+    data = z.read(name)
+dst = os.path.join(out, f"libmujoco.so.{ver}")
+with open(dst + ".part", "wb") as f:
+    f.write(data)
+os.replace(dst + ".part", dst)
+PY
+    ln -sf "libmujoco.so.$mujoco_version" "$mujoco_dir/libmujoco.so"
+    rm -rf "$tmp"
+    trap - EXIT
+fi
 say "ready"

@@ -1,0 +1,40 @@
+//! Tandem's simulator: MuJoCo (through mujoco-rs) as a pure core.
+//!
+//! [`mjcf`] turns a [`scene::SimScene`] and the robot description into MJCF; [`settle()`] lets
+//! hand-placed poses come to rest under gravity and contact; [`simulate()`] executes a planner
+//! [`tandem_planner::plan::Plan`] through the [`driver::RobotDriver`] interface (the
+//! simulator's [`driver::SimDriver`] is one implementation) and returns a [`report::SimReport`].
+//! See `docs/sim.md`.
+
+pub mod driver;
+pub mod mjcf;
+pub mod report;
+pub mod scene;
+mod sim;
+
+pub use report::{ObjectError, SettleEntry, SimReport};
+pub use scene::SimScene;
+pub use sim::{angle_between_rad, planned_grasps, settle, simulate, try_settle, try_simulate, SettleResult, SimOptions};
+
+/// Everything that can go wrong in the simulator.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The scene is malformed.
+    #[error("invalid scene: {0}")]
+    InvalidScene(String),
+    /// The MJCF could not be generated or MuJoCo rejected it.
+    #[error("MuJoCo model: {0}")]
+    Model(String),
+    /// The plan does not fit the scene or the robot.
+    #[error("invalid plan: {0}")]
+    InvalidPlan(String),
+    /// A grasp or release could not be carried out.
+    #[error("gripper: {0}")]
+    Gripper(String),
+    /// The simulation became unstable (NaN or huge values).
+    #[error("simulation diverged at t = {time_s} s")]
+    Diverged {
+        /// Simulated time (seconds).
+        time_s: f64,
+    },
+}

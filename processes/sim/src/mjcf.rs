@@ -1,0 +1,324 @@
+//! MJCF (MuJoCo's XML) from a [`SimScene`] and, optionally, the robot description.
+#![allow(clippy::needless_range_loop)] // index loops over the parallel joint arrays read more clearly here
+//!
+//! Names: object `i` is body `obj{i}` with free joint `obj{i}`, its parts are geoms `obj{i}_{k}`;
+//! the robot's bodies are `ur5_link1..6`, `ur5_flange` and `ur5_tcp` (site `ur5_tcp`); the grasp
+//! of object `i` is the weld `grasp{i}` between `ur5_tcp` and `obj{i}`, inactive at the start.
+
+use std::fmt::Write as _;
+
+use glam::{DAffine3, DMat3, DQuat, DVec3};
+use serde::{Deserialize, Serialize};
+use tandem_planner::robot::CapsuleSpec;
+use tandem_planner::{Pose, RobotModel, DOF};
+
+use crate::scene::{SimPart, SimScene, SimShape};
+use crate::SimError;
+
+/// Link masses of the UR5 (kilograms), links 1..6: Universal Robots' published dynamics
+/// parameters for the CB-series UR5.
+pub const UR5_LINK_MASSES_KG: [f64; DOF] = [3.7, 8.393, 2.275, 1.219, 1.219, 0.1879];
+
+/// Physics settings of the generated model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelOptions {
+    /// Integration time step (seconds).
+    pub timestep_s: f64,
+    /// Position gain of every joint's drive (newton-metres per radian).
+    pub kp_nm_per_rad: f64,
+    /// Velocity gain of every joint's drive (newton-metre-seconds per radian).
+    pub kv_nm_s_per_rad: f64,
+    /// Reflected rotor inertia added to each joint (kilogram square metres).
+    pub armature_kg_m2: f64,
+}
+
+impl Default for ModelOptions {
+    fn default() -> Self {
+        Self {
+            timestep_s: 0.002,
+            kp_nm_per_rad: 20_000.0,
+            kv_nm_s_per_rad: 400.0,
+            armature_kg_m2: 1.0,
+        }
+    }
+}
+
+fn fmt_v(v: DVec3) -> String {
+    format!("{} {} {}", v.x, v.y, v.z)
+}
+
+/// MuJoCo quaternion order is w x y z.
+fn fmt_q(q: DQuat) -> String {
+    let q = q.normalize();
+    format!("{} {} {} {}", q.w, q.x, q.y, q.z)
+}
+
+fn pose_attrs(p: &Pose) -> String {
+    format!(r#"pos="{}" quat="{}""#, fmt_v(p.translation_m), fmt_q(p.rotation))
+}
+
+fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// Writes one part as a geom (and its mesh asset into `assets`).
+fn write_part(
+    out: &mut String,
+    assets: &mut String,
+    name: &str,
+    part: &SimPart,
+    extra: &str,
+) -> Result<(), SimError> {
+    let pose = pose_attrs(&part.pose);
+    let geom = match &part.shape {
+        SimShape::Box { half_extents_m } => {
+            format!(r#"type="box" size="{}""#, fmt_v(*half_extents_m))
+        }
+        SimShape::Cylinder {
+            radius_m,
+            half_height_m,
+        } => format!(r#"type="cylinder" size="{radius_m} {half_height_m}""#),
+        SimShape::Sphere { radius_m } => format!(r#"type="sphere" size="{radius_m}""#),
+        SimShape::Capsule {
+            radius_m,
+            half_height_m,
+        } => format!(r#"type="capsule" size="{radius_m} {half_height_m}""#),
+        SimShape::ConvexMesh { vertices_m, .. } => {
+            let mut v = String::new();
+            for p in vertices_m {
+                write!(v, "{} ", fmt_v(*p)).map_err(fmt_err)?;
+            }
+            writeln!(assets, r#"    <mesh name="{name}" vertex="{}"/>"#, v.trim_end()).map_err(fmt_err)?;
+            format!(r#"type="mesh" mesh="{name}""#)
+        }
+    };
+    writeln!(out, r#"      <geom name="{name}" {geom} {pose} {extra}/>"#).map_err(fmt_err)
+}
+
+fn fmt_err(_: std::fmt::Error) -> SimError {
+    SimError::Model("formatting the MJCF failed".into())
+}
+
+/// DH transform of joint `i` at θ = 0 without the rotation about z: Tz(d)·Tx(a)·Rx(α).
+fn dh_fixed(robot: &RobotModel, i: usize) -> DAffine3 {
+    let j = &robot.joints[i];
+    DAffine3 {
+        matrix3: DMat3::from_rotation_x(j.alpha_rad),
+        translation: DVec3::new(j.a_m, 0.0, j.d_m),
+    }
+}
+
+fn capsule_geom(
+    out: &mut String,
+    c: &CapsuleSpec,
+    to_body: &DAffine3,
+    mass_kg: f64,
+) -> Result<(), SimError> {
+    let (a, b) = (to_body.transform_point3(c.a()), to_body.transform_point3(c.b()));
+    let shape = if (a - b).length() < 1e-9 {
+        format!(r#"type="sphere" size="{}" pos="{}""#, c.radius_m, fmt_v(a))
+    } else {
+        format!(
+            r#"type="capsule" size="{}" fromto="{} {}""#,
+            c.radius_m,
+            fmt_v(a),
+            fmt_v(b)
+        )
+    };
+    writeln!(
+        out,
+        r#"      <geom name="ur5_{}" {shape} mass="{mass_kg}" contype="0" conaffinity="0" group="1"/>"#,
+        xml_escape(&c.name)
+    )
+    .map_err(fmt_err)
+}
+
+fn capsule_volume(c: &CapsuleSpec) -> f64 {
+    let r = c.radius_m;
+    std::f64::consts::PI * r * r * ((c.b() - c.a()).length() + 4.0 / 3.0 * r)
+}
+
+/// Writes the robot's bodies (nested, into `out`) and returns the actuator section.
+fn write_robot(
+    out: &mut String,
+    robot: &RobotModel,
+    base: &Pose,
+    opts: &ModelOptions,
+) -> Result<String, SimError> {
+    robot
+        .try_validate()
+        .map_err(|e| SimError::Model(format!("robot: {e}")))?;
+    let caps_in = |frame: usize| -> Vec<&CapsuleSpec> {
+        robot.all_capsules().filter(|c| c.frame == frame).collect()
+    };
+    let spread = |caps: &[&CapsuleSpec], mass: f64| -> Vec<f64> {
+        let total: f64 = caps.iter().map(|c| capsule_volume(c)).sum();
+        caps.iter().map(|c| mass * capsule_volume(c) / total).collect()
+    };
+    writeln!(out, r#"    <body name="ur5_base" {} gravcomp="1">"#, pose_attrs(base)).map_err(fmt_err)?;
+    for c in caps_in(0) {
+        capsule_geom(out, c, &DAffine3::IDENTITY, 1.0)?;
+    }
+    let mut actuators = String::new();
+    for i in 0..DOF {
+        let j = &robot.joints[i];
+        let parent = if i == 0 { DAffine3::IDENTITY } else { dh_fixed(robot, i - 1) };
+        let rel = parent * DAffine3::from_rotation_z(j.theta_offset_rad);
+        let rel = Pose::from_affine(&rel);
+        writeln!(out, r#"    <body name="ur5_link{}" {} gravcomp="1">"#, i + 1, pose_attrs(&rel)).map_err(fmt_err)?;
+        writeln!(
+            out,
+            r#"      <joint name="ur5_{}" type="hinge" axis="0 0 1" range="{} {}" armature="{}"/>"#,
+            xml_escape(&j.name),
+            j.min_position_rad,
+            j.max_position_rad,
+            opts.armature_kg_m2
+        )
+        .map_err(fmt_err)?;
+        // Link i carries the capsules of DH frame i (frame i = this body · Tz(d)Tx(a)Rx(α));
+        // the tool's capsules (frame 6) go into the flange body below.
+        let link_caps: Vec<&CapsuleSpec> = robot.capsules.iter().filter(|c| c.frame == i + 1).collect();
+        let fixed = dh_fixed(robot, i);
+        if link_caps.is_empty() {
+            writeln!(out, r#"      <inertial pos="0 0 0" mass="{}" diaginertia="0.01 0.01 0.01"/>"#, UR5_LINK_MASSES_KG[i]).map_err(fmt_err)?;
+        } else {
+            for (c, m) in link_caps.iter().zip(spread(&link_caps, UR5_LINK_MASSES_KG[i])) {
+                capsule_geom(out, c, &fixed, m)?;
+            }
+        }
+        let kp = opts.kp_nm_per_rad;
+        let kv = opts.kv_nm_s_per_rad;
+        // force = kp·ctrl − kp·q − kv·q̇; the driver sends ctrl = q_ref + (kv/kp)·q̇_ref, which
+        // makes this a PD law with velocity feed-forward: kp(q_ref − q) + kv(q̇_ref − q̇).
+        writeln!(
+            actuators,
+            r#"    <general name="ur5_{}" joint="ur5_{}" gaintype="fixed" gainprm="{kp}" biastype="affine" biasprm="0 {} {}"/>"#,
+            xml_escape(&j.name),
+            xml_escape(&j.name),
+            -kp,
+            -kv
+        )
+        .map_err(fmt_err)?;
+    }
+    let flange = Pose::from_affine(&dh_fixed(robot, DOF - 1));
+    writeln!(out, r#"    <body name="ur5_flange" {} gravcomp="1">"#, pose_attrs(&flange)).map_err(fmt_err)?;
+    let tool_caps: Vec<&CapsuleSpec> = robot.tool.capsules.iter().collect();
+    let tool_mass = if robot.tool.mass_kg > 0.0 { robot.tool.mass_kg } else { 0.5 };
+    if tool_caps.is_empty() {
+        writeln!(out, r#"      <inertial pos="0 0 0" mass="{tool_mass}" diaginertia="0.001 0.001 0.001"/>"#).map_err(fmt_err)?;
+    }
+    for (c, m) in tool_caps.iter().zip(spread(&tool_caps, tool_mass)) {
+        capsule_geom(out, c, &DAffine3::IDENTITY, m)?;
+    }
+    writeln!(out, r#"    <body name="ur5_tcp" pos="0 0 {}">"#, robot.tool.tcp_offset_m).map_err(fmt_err)?;
+    writeln!(out, r#"      <site name="ur5_tcp" size="0.005"/>"#).map_err(fmt_err)?;
+    writeln!(out, "    </body>").map_err(fmt_err)?;
+    writeln!(out, "    </body>").map_err(fmt_err)?; // flange
+    for _ in 0..DOF {
+        writeln!(out, "    </body>").map_err(fmt_err)?;
+    }
+    writeln!(out, "    </body>").map_err(fmt_err)?; // base
+    Ok(actuators)
+}
+
+/// Which poses the objects start at in the generated model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialPoses {
+    /// The authored poses (settling).
+    Authored,
+    /// The start poses (execution).
+    Start,
+}
+
+/// Generates MJCF for `scene`, with the robot when `robot` is given: the robot and, per object,
+/// its pose in the TCP frame while grasped (`None`: it is never grasped). The scene is validated.
+pub fn try_to_mjcf(
+    scene: &SimScene,
+    robot: Option<(&RobotModel, &[Option<Pose>])>,
+    initial: InitialPoses,
+    opts: &ModelOptions,
+) -> Result<String, SimError> {
+    scene.try_validate()?;
+    if !(opts.timestep_s.is_finite() && opts.timestep_s > 0.0) {
+        return Err(SimError::Model(format!("timestep must be positive, got {} s", opts.timestep_s)));
+    }
+    let mut assets = String::new();
+    let mut world = String::new();
+    let t = &scene.table;
+    writeln!(
+        world,
+        r#"    <geom name="table" type="box" pos="{} {} {}" size="{} {} {}" friction="{} 0.005 0.0001" rgba="0.6 0.5 0.4 1"/>"#,
+        t.center_m.x,
+        t.center_m.y,
+        -t.thickness_m / 2.0,
+        t.half_extents_m.x,
+        t.half_extents_m.y,
+        t.thickness_m / 2.0,
+        t.friction
+    )
+    .map_err(fmt_err)?;
+    for (i, ob) in scene.obstacles.iter().enumerate() {
+        writeln!(world, r#"    <body name="obstacle{i}" {}>"#, pose_attrs(&ob.pose)).map_err(fmt_err)?;
+        for (k, p) in ob.parts.iter().enumerate() {
+            write_part(&mut world, &mut assets, &format!("obstacle{i}_{k}"), p, "")?;
+        }
+        writeln!(world, "    </body>").map_err(fmt_err)?;
+    }
+    for (i, o) in scene.objects.iter().enumerate() {
+        let pose = match initial {
+            InitialPoses::Authored => o.authored_pose,
+            InitialPoses::Start => o.start_pose,
+        };
+        writeln!(world, r#"    <body name="obj{i}" {}>"#, pose_attrs(&pose)).map_err(fmt_err)?;
+        writeln!(world, r#"      <freejoint name="obj{i}"/>"#).map_err(fmt_err)?;
+        let volume: f64 = o.parts.iter().map(|p| p.shape.volume_m3()).sum();
+        for (k, p) in o.parts.iter().enumerate() {
+            let mass = o.mass_kg * p.shape.volume_m3() / volume;
+            let extra = format!(r#"mass="{mass}" friction="{} 0.005 0.0001""#, o.friction);
+            write_part(&mut world, &mut assets, &format!("obj{i}_{k}"), p, &extra)?;
+        }
+        writeln!(world, "    </body>").map_err(fmt_err)?;
+    }
+    let mut actuators = String::new();
+    let mut equality = String::new();
+    if let Some((robot, grasps)) = robot {
+        actuators = write_robot(&mut world, robot, &scene.robot_base, opts)?;
+        for (i, g) in grasps.iter().enumerate().take(scene.objects.len()) {
+            let Some(g) = g else { continue };
+            if !g.is_finite() {
+                return Err(SimError::InvalidPlan(format!("the grasp of object {i} is not finite")));
+            }
+            let (t, q) = (g.translation_m, g.rotation.normalize());
+            writeln!(
+                equality,
+                r#"    <weld name="grasp{i}" body1="ur5_tcp" body2="obj{i}" relpose="{} {} {} {} {} {} {}" active="false" solref="0.005 1"/>"#,
+                t.x, t.y, t.z, q.w, q.x, q.y, q.z
+            )
+            .map_err(fmt_err)?;
+        }
+    }
+    let mut xml = String::new();
+    writeln!(xml, r#"<mujoco model="tandem">"#).map_err(fmt_err)?;
+    writeln!(xml, r#"  <compiler angle="radian" autolimits="true"/>"#).map_err(fmt_err)?;
+    writeln!(
+        xml,
+        r#"  <option timestep="{}" integrator="implicitfast" gravity="0 0 -9.81"/>"#,
+        opts.timestep_s
+    )
+    .map_err(fmt_err)?;
+    writeln!(xml, r#"  <size memory="64M"/>"#).map_err(fmt_err)?;
+    writeln!(xml, "  <asset>\n{assets}  </asset>").map_err(fmt_err)?;
+    writeln!(xml, "  <worldbody>\n{world}  </worldbody>").map_err(fmt_err)?;
+    if !actuators.is_empty() {
+        writeln!(xml, "  <actuator>\n{actuators}  </actuator>").map_err(fmt_err)?;
+    }
+    if !equality.is_empty() {
+        writeln!(xml, "  <equality>\n{equality}  </equality>").map_err(fmt_err)?;
+    }
+    writeln!(xml, "</mujoco>").map_err(fmt_err)?;
+    Ok(xml)
+}

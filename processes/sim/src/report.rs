@@ -1,0 +1,69 @@
+//! The simulator's report (`report.json` under `sim`).
+
+use serde::{Deserialize, Serialize};
+
+/// How far settling moved one object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SettleEntry {
+    /// Object name.
+    pub name: String,
+    /// Distance between the authored and the settled position (millimetres).
+    pub displacement_mm: f64,
+}
+
+/// One object's final error against its target.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectError {
+    /// Object name.
+    pub name: String,
+    /// Distance between the final and the target position (millimetres).
+    pub position_error_mm: f64,
+    /// Rotation angle between the final and the target orientation (degrees).
+    pub angle_error_deg: f64,
+}
+
+/// One contact of the robot with something other than the object it handles.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotCollision {
+    /// The robot geom (capsule name).
+    pub robot_part: String,
+    /// What it touched: an object name, `table` or an obstacle name.
+    pub other: String,
+    /// Simulated time at the onset (seconds).
+    pub time_s: f64,
+    /// Deepest penetration seen at the onset (millimetres).
+    pub depth_mm: f64,
+}
+
+/// The simulator's report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimReport {
+    /// Settling: displacement of each object (empty when settling was not run).
+    pub settle: Vec<SettleEntry>,
+    /// Execution: each object's final error against its target.
+    pub objects: Vec<ObjectError>,
+    /// Number of collision onsets of the robot with anything but the handled object.
+    pub robot_collisions: usize,
+    /// The first collisions (at most [`MAX_LISTED_COLLISIONS`]).
+    pub collisions: Vec<RobotCollision>,
+    /// Every object within the tolerances and no robot collision.
+    pub success: bool,
+    /// Simulated seconds of execution.
+    pub sim_time_s: f64,
+    /// Simulated time per wall-clock time of the execution; a measurement, not part of the
+    /// deterministic content (see [`SimReport::without_timing`]).
+    pub real_time_factor: f64,
+}
+
+/// Collisions listed in [`SimReport::collisions`].
+pub const MAX_LISTED_COLLISIONS: usize = 32;
+
+impl SimReport {
+    /// The report with the wall-clock measurement zeroed: equal for equal inputs.
+    pub fn without_timing(&self) -> SimReport {
+        SimReport {
+            real_time_factor: 0.0,
+            ..self.clone()
+        }
+    }
+}

@@ -1,0 +1,449 @@
+//! What the simulator simulates: the table, obstacles and objects with geometry, mass and
+//! friction, independent of MJCF. Built from a planner problem, a journal scene, or both.
+
+use std::f64::consts::{PI, TAU};
+
+use glam::{DVec2, DVec3};
+use serde::{Deserialize, Serialize};
+use tandem_journal::geometry::Geometry;
+use tandem_journal::scene::Scene;
+use tandem_planner::problem::{PlanningProblem, Shape};
+use tandem_planner::Pose;
+
+use crate::SimError;
+
+/// Number of convex annular sectors a spur gear with a bore is split into.
+pub const GEAR_SECTORS: usize = 16;
+
+/// A collision shape in its part frame; cylinders and capsules run along z.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum SimShape {
+    /// A box.
+    Box {
+        /// Half extents (metres).
+        half_extents_m: DVec3,
+    },
+    /// A cylinder along z.
+    Cylinder {
+        /// Radius (metres).
+        radius_m: f64,
+        /// Half height (metres).
+        half_height_m: f64,
+    },
+    /// A sphere.
+    Sphere {
+        /// Radius (metres).
+        radius_m: f64,
+    },
+    /// A capsule along z (segment of `2 * half_height_m` swept by `radius_m`).
+    Capsule {
+        /// Radius (metres).
+        radius_m: f64,
+        /// Half of the segment length (metres).
+        half_height_m: f64,
+    },
+    /// The convex hull of a point set (MuJoCo computes the hull).
+    ConvexMesh {
+        /// Vertices in the part frame (metres).
+        vertices_m: Vec<DVec3>,
+        /// Volume of the solid the hull stands for (cubic metres), used to share the mass.
+        volume_m3: f64,
+    },
+}
+
+impl SimShape {
+    /// Volume (cubic metres).
+    pub fn volume_m3(&self) -> f64 {
+        match self {
+            SimShape::Box { half_extents_m: h } => 8.0 * h.x * h.y * h.z,
+            SimShape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => PI * radius_m * radius_m * 2.0 * half_height_m,
+            SimShape::Sphere { radius_m } => 4.0 / 3.0 * PI * radius_m.powi(3),
+            SimShape::Capsule {
+                radius_m,
+                half_height_m,
+            } => PI * radius_m * radius_m * (2.0 * half_height_m + 4.0 / 3.0 * radius_m),
+            SimShape::ConvexMesh { volume_m3, .. } => *volume_m3,
+        }
+    }
+
+    fn is_valid(&self) -> bool {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        match self {
+            SimShape::Box { half_extents_m: h } => pos(h.x) && pos(h.y) && pos(h.z),
+            SimShape::Cylinder {
+                radius_m,
+                half_height_m,
+            }
+            | SimShape::Capsule {
+                radius_m,
+                half_height_m,
+            } => pos(*radius_m) && pos(*half_height_m),
+            SimShape::Sphere { radius_m } => pos(*radius_m),
+            SimShape::ConvexMesh {
+                vertices_m,
+                volume_m3,
+            } => vertices_m.len() >= 4 && vertices_m.iter().all(|v| v.is_finite()) && pos(*volume_m3),
+        }
+    }
+}
+
+impl From<Shape> for SimShape {
+    fn from(s: Shape) -> Self {
+        match s {
+            Shape::Box { half_extents_m } => SimShape::Box { half_extents_m },
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => SimShape::Cylinder {
+                radius_m,
+                half_height_m,
+            },
+            Shape::Sphere { radius_m } => SimShape::Sphere { radius_m },
+            Shape::Capsule {
+                radius_m,
+                half_height_m,
+            } => SimShape::Capsule {
+                radius_m,
+                half_height_m,
+            },
+        }
+    }
+}
+
+/// A shape placed in its owner's frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimPart {
+    /// The shape.
+    pub shape: SimShape,
+    /// Its pose in the owner's frame.
+    pub pose: Pose,
+}
+
+/// A free body: one part on the table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimObject {
+    /// Unique name.
+    pub name: String,
+    /// Geometry in the object frame.
+    pub parts: Vec<SimPart>,
+    /// Mass (kilograms), shared over the parts by volume.
+    pub mass_kg: f64,
+    /// Coulomb (sliding) friction coefficient.
+    pub friction: f64,
+    /// Where the physical part lies (world frame).
+    pub start_pose: Pose,
+    /// Where the user put the replica (world frame); the pose settling starts from.
+    pub authored_pose: Pose,
+}
+
+/// A fixed obstacle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimObstacle {
+    /// Name.
+    pub name: String,
+    /// Geometry in the obstacle frame.
+    pub parts: Vec<SimPart>,
+    /// World pose.
+    pub pose: Pose,
+}
+
+/// The table: a box whose top is the plane z = 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SimTable {
+    /// Centre of the top in the world xy plane (metres).
+    pub center_m: DVec2,
+    /// Half extents of the top (metres).
+    pub half_extents_m: DVec2,
+    /// Thickness below z = 0 (metres).
+    pub thickness_m: f64,
+    /// Friction coefficient of the top.
+    pub friction: f64,
+}
+
+/// Everything the simulator needs besides the robot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimScene {
+    /// The table.
+    pub table: SimTable,
+    /// Free bodies.
+    pub objects: Vec<SimObject>,
+    /// Fixed obstacles.
+    pub obstacles: Vec<SimObstacle>,
+    /// Robot base in the world.
+    pub robot_base: Pose,
+}
+
+/// Default density for objects without a mass (kilograms per cubic metre; ABS plastic).
+pub const DEFAULT_DENSITY_KG_PER_M3: f64 = 1050.0;
+/// Default friction for objects without one.
+pub const DEFAULT_FRICTION: f64 = 0.6;
+
+fn pose_of(p: &tandem_journal::pose::Pose) -> Pose {
+    Pose::new(p.translation, p.rotation)
+}
+
+/// The convex pieces the simulator uses for a journal geometry (see `docs/sim.md`):
+/// primitives map one to one; a spur gear becomes [`GEAR_SECTORS`] convex annular sectors
+/// between its bore (the inner edges tangent to the bore circle, so a shaft of the bore's radius
+/// fits) and its pitch circle (meshing gears touch at their pitch circles instead of
+/// interpenetrating with their teeth), or one cylinder of the pitch radius without a bore; a
+/// mesh becomes its convex hull.
+pub fn try_parts_of_geometry(g: &Geometry) -> Result<Vec<SimPart>, SimError> {
+    g.validate()
+        .map_err(|e| SimError::InvalidScene(format!("geometry: {e}")))?;
+    let one = |shape| vec![SimPart { shape, pose: Pose::IDENTITY }];
+    Ok(match g {
+        Geometry::Box { half_extents_m } => one(SimShape::Box {
+            half_extents_m: DVec3::from_array(*half_extents_m),
+        }),
+        Geometry::Cylinder {
+            radius_m,
+            half_height_m,
+        } => one(SimShape::Cylinder {
+            radius_m: *radius_m,
+            half_height_m: *half_height_m,
+        }),
+        Geometry::Sphere { radius_m } => one(SimShape::Sphere { radius_m: *radius_m }),
+        Geometry::Capsule {
+            radius_m,
+            half_height_m,
+        } => one(SimShape::Capsule {
+            radius_m: *radius_m,
+            half_height_m: *half_height_m,
+        }),
+        Geometry::SpurGear {
+            module_m,
+            teeth,
+            face_width_m,
+            bore_radius_m,
+            ..
+        } => {
+            let rp = 0.5 * module_m * f64::from(*teeth);
+            let hz = 0.5 * face_width_m;
+            if *bore_radius_m <= 0.0 {
+                one(SimShape::Cylinder {
+                    radius_m: rp,
+                    half_height_m: hz,
+                })
+            } else {
+                let n = GEAR_SECTORS;
+                let half = PI / n as f64;
+                let r_in = bore_radius_m / half.cos();
+                (0..n)
+                    .map(|k| {
+                        let (a0, a1) = (k as f64 * TAU / n as f64, (k + 1) as f64 * TAU / n as f64);
+                        let ring = [(r_in, a0), (r_in, a1), (rp, a0), (rp, a1)];
+                        let vertices_m: Vec<DVec3> = ring
+                            .iter()
+                            .flat_map(|&(r, a)| {
+                                [-hz, hz].map(|z| DVec3::new(r * a.cos(), r * a.sin(), z))
+                            })
+                            .collect();
+                        // Trapezoid (outer chord at rp, inner chord at r_in) times the width.
+                        let area = half.sin() * half.cos() * (rp * rp - r_in * r_in);
+                        SimPart {
+                            shape: SimShape::ConvexMesh {
+                                vertices_m,
+                                volume_m3: area * 2.0 * hz,
+                            },
+                            pose: Pose::IDENTITY,
+                        }
+                    })
+                    .collect()
+            }
+        }
+        Geometry::Mesh(mesh) => {
+            let v = mesh.volume_m3().abs();
+            let (lo, hi) = mesh.vertices.iter().fold(
+                (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+                |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+            );
+            let ext = hi - lo;
+            let volume_m3 = if v > 0.0 { v } else { ext.x * ext.y * ext.z };
+            one(SimShape::ConvexMesh {
+                vertices_m: mesh.vertices.clone(),
+                volume_m3,
+            })
+        }
+    })
+}
+
+impl SimScene {
+    /// A scene from a planning problem alone: the planner's collision shapes, masses from
+    /// [`DEFAULT_DENSITY_KG_PER_M3`], friction [`DEFAULT_FRICTION`].
+    pub fn try_from_problem(problem: &PlanningProblem) -> Result<Self, SimError> {
+        let parts = |ps: &[tandem_planner::problem::ShapePart]| -> Vec<SimPart> {
+            ps.iter()
+                .map(|p| SimPart {
+                    shape: p.shape.into(),
+                    pose: p.pose,
+                })
+                .collect()
+        };
+        let objects = problem
+            .objects
+            .iter()
+            .map(|o| {
+                let parts = parts(&o.parts);
+                let volume: f64 = parts.iter().map(|p| p.shape.volume_m3()).sum();
+                SimObject {
+                    name: o.name.clone(),
+                    parts,
+                    mass_kg: volume * DEFAULT_DENSITY_KG_PER_M3,
+                    friction: DEFAULT_FRICTION,
+                    start_pose: o.start_pose,
+                    authored_pose: o.authored_pose,
+                }
+            })
+            .collect();
+        let scene = SimScene {
+            table: SimTable {
+                center_m: problem.table.center_m,
+                half_extents_m: problem.table.half_extents_m,
+                thickness_m: problem.table.thickness_m,
+                friction: DEFAULT_FRICTION,
+            },
+            objects,
+            obstacles: problem
+                .obstacles
+                .iter()
+                .map(|o| SimObstacle {
+                    name: o.name.clone(),
+                    parts: parts(&o.parts),
+                    pose: o.pose,
+                })
+                .collect(),
+            robot_base: problem.robot_base,
+        };
+        scene.try_validate()?;
+        Ok(scene)
+    }
+
+    /// A scene from a planning problem whose objects are described in a journal scene: poses,
+    /// table, obstacles and robot base from the problem; geometry (see
+    /// [`try_parts_of_geometry`]), mass and friction from the scene, matched by name.
+    pub fn try_from_problem_and_scene(
+        problem: &PlanningProblem,
+        scene: &Scene,
+    ) -> Result<Self, SimError> {
+        let mut out = Self::try_from_problem(problem)?;
+        for o in &mut out.objects {
+            let so = scene
+                .objects
+                .iter()
+                .find(|s| s.name == o.name)
+                .ok_or_else(|| {
+                    SimError::InvalidScene(format!(
+                        "object {:?} of the problem is not in scene {:?}",
+                        o.name, scene.name
+                    ))
+                })?;
+            o.parts = try_parts_of_geometry(&so.geometry)?;
+            o.mass_kg = so.mass_kg;
+            o.friction = so.friction;
+        }
+        out.try_validate()?;
+        Ok(out)
+    }
+
+    /// A scene from a journal scene alone (start and authored poses as in the scene file).
+    pub fn try_from_journal_scene(scene: &Scene) -> Result<Self, SimError> {
+        let objects = scene
+            .objects
+            .iter()
+            .map(|o| {
+                Ok(SimObject {
+                    name: o.name.clone(),
+                    parts: try_parts_of_geometry(&o.geometry)?,
+                    mass_kg: o.mass_kg,
+                    friction: o.friction,
+                    start_pose: pose_of(&o.start_pose),
+                    authored_pose: pose_of(&o.authored_pose),
+                })
+            })
+            .collect::<Result<Vec<_>, SimError>>()?;
+        let t = &scene.table;
+        let out = SimScene {
+            table: SimTable {
+                center_m: DVec2::from_array(t.center_m),
+                half_extents_m: DVec2::from_array(t.size_m) / 2.0,
+                thickness_m: 0.05,
+                friction: DEFAULT_FRICTION,
+            },
+            objects,
+            obstacles: scene
+                .obstacles
+                .iter()
+                .map(|o| SimObstacle {
+                    name: o.name.clone(),
+                    parts: vec![SimPart {
+                        shape: SimShape::Box {
+                            half_extents_m: DVec3::from_array(o.half_extents_m),
+                        },
+                        pose: Pose::IDENTITY,
+                    }],
+                    pose: pose_of(&o.pose),
+                })
+                .collect(),
+            robot_base: Pose::IDENTITY,
+        };
+        out.try_validate()?;
+        Ok(out)
+    }
+
+    /// Index of the object named `name`.
+    pub fn object_index(&self, name: &str) -> Option<usize> {
+        self.objects.iter().position(|o| o.name == name)
+    }
+
+    /// Checks names, numbers and shapes; a bad scene gets a clear error.
+    pub fn try_validate(&self) -> Result<(), SimError> {
+        let bad = |m: String| Err(SimError::InvalidScene(m));
+        let t = &self.table;
+        if !(t.center_m.is_finite()
+            && t.half_extents_m.min_element() > 0.0
+            && t.half_extents_m.is_finite()
+            && t.thickness_m > 0.0
+            && t.thickness_m.is_finite()
+            && t.friction >= 0.0
+            && t.friction.is_finite())
+        {
+            return bad("the table needs a finite centre, positive size and thickness, and friction >= 0".into());
+        }
+        if !self.robot_base.is_finite() {
+            return bad("the robot base pose is not finite".into());
+        }
+        for (i, o) in self.objects.iter().enumerate() {
+            if o.name.is_empty() || self.objects[..i].iter().any(|p| p.name == o.name) {
+                return bad(format!("object name {:?} is empty or used twice", o.name));
+            }
+            if o.parts.is_empty() {
+                return bad(format!("object {:?} has no geometry", o.name));
+            }
+            if !(o.mass_kg.is_finite() && o.mass_kg > 0.0) {
+                return bad(format!("object {:?} needs a positive mass, got {} kg", o.name, o.mass_kg));
+            }
+            if !(o.friction.is_finite() && o.friction >= 0.0) {
+                return bad(format!("object {:?} needs friction >= 0, got {}", o.name, o.friction));
+            }
+            if !(o.start_pose.is_finite() && o.authored_pose.is_finite()) {
+                return bad(format!("object {:?} has a non-finite pose", o.name));
+            }
+            for p in &o.parts {
+                if !p.shape.is_valid() || !p.pose.is_finite() {
+                    return bad(format!("object {:?} has a degenerate or non-finite part", o.name));
+                }
+            }
+        }
+        for o in &self.obstacles {
+            if o.parts.iter().any(|p| !p.shape.is_valid() || !p.pose.is_finite()) || !o.pose.is_finite() {
+                return bad(format!("obstacle {:?} has a degenerate or non-finite part", o.name));
+            }
+        }
+        Ok(())
+    }
+}

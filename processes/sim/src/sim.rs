@@ -1,0 +1,230 @@
+//! The pure core: settling and plan execution.
+
+use std::time::Instant;
+
+use mujoco_rs::prelude::*;
+use tandem_planner::plan::{Plan, SegmentKind};
+use tandem_planner::{Kinematics, Pose, RobotModel};
+
+use crate::driver::{execute_plan, RobotDriver, SimDriver, SimDriverOptions};
+use crate::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};
+use crate::report::{ObjectError, SettleEntry, SimReport};
+use crate::scene::SimScene;
+use crate::SimError;
+
+/// Settings of settling and execution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimOptions {
+    /// The simulated robot.
+    pub driver: SimDriverOptions,
+    /// Longest settling (simulated seconds).
+    pub settle_max_s: f64,
+    /// Settling ends once every object is slower than this (metres or radians per second)...
+    pub settle_rest_speed: f64,
+    /// ...for this long (seconds).
+    pub settle_rest_s: f64,
+    /// Time the scene runs with the arm holding still before the plan starts (seconds).
+    pub preroll_s: f64,
+    /// Time the scene runs after the plan before the poses are measured (seconds).
+    pub postroll_s: f64,
+    /// Largest accepted position error (metres).
+    pub position_tolerance_m: f64,
+    /// Largest accepted angle error (radians).
+    pub angle_tolerance_rad: f64,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        Self {
+            driver: SimDriverOptions::default(),
+            settle_max_s: 5.0,
+            settle_rest_speed: 1e-3,
+            settle_rest_s: 0.2,
+            preroll_s: 0.2,
+            postroll_s: 0.5,
+            position_tolerance_m: 0.005,
+            angle_tolerance_rad: 5f64.to_radians(),
+        }
+    }
+}
+
+/// What settling produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SettleResult {
+    /// Settled world pose of each object, in scene order: the planner's new targets.
+    pub poses: Vec<Pose>,
+    /// Displacement of each object, for the report.
+    pub entries: Vec<SettleEntry>,
+    /// Simulated settling time (seconds).
+    pub time_s: f64,
+}
+
+fn body_pose(data: &MjData<&MjModel>, body: usize) -> Pose {
+    let p = data.xpos()[body];
+    let q = data.xquat()[body];
+    Pose::new(
+        glam::DVec3::from_array(p),
+        glam::DQuat::from_xyzw(q[1], q[2], q[3], q[0]).normalize(),
+    )
+}
+
+/// Settles `scene` from its authored poses under gravity and contact (no robot) until every
+/// object is at rest (or `settle_max_s` has passed).
+pub fn try_settle(scene: &SimScene, opts: &SimOptions) -> Result<SettleResult, SimError> {
+    let mopts: &ModelOptions = &opts.driver.model;
+    let xml = try_to_mjcf(scene, None, InitialPoses::Authored, mopts)?;
+    let model = MjModel::from_xml_string(&xml).map_err(|e| SimError::Model(e.to_string()))?;
+    let mut data = MjData::new(&model);
+    data.forward();
+    let mut bodies = Vec::new();
+    for i in 0..scene.objects.len() {
+        bodies.push(
+            model
+                .name_to_id(MjtObjBase::mjOBJ_BODY, &format!("obj{i}"))
+                .ok_or_else(|| SimError::Model(format!("no body obj{i}")))?,
+        );
+    }
+    let dt = mopts.timestep_s;
+    let max_steps = (opts.settle_max_s / dt).ceil() as usize;
+    let rest_steps = (opts.settle_rest_s / dt).ceil() as usize;
+    let mut calm = 0usize;
+    for _ in 0..max_steps {
+        data.step();
+        if !data.qpos().iter().all(|v| v.is_finite() && v.abs() < 1e6) {
+            return Err(SimError::Diverged { time_s: data.time() });
+        }
+        let fast = data.qvel().iter().any(|v| v.abs() > opts.settle_rest_speed);
+        calm = if fast { 0 } else { calm + 1 };
+        if calm >= rest_steps {
+            break;
+        }
+    }
+    let poses: Vec<Pose> = bodies.iter().map(|&b| body_pose(&data, b)).collect();
+    let entries = scene
+        .objects
+        .iter()
+        .zip(&poses)
+        .map(|(o, p)| SettleEntry {
+            name: o.name.clone(),
+            displacement_mm: (p.translation_m - o.authored_pose.translation_m).length() * 1e3,
+        })
+        .collect();
+    Ok(SettleResult {
+        poses,
+        entries,
+        time_s: data.time(),
+    })
+}
+
+/// [`try_settle`] under its usual name.
+pub fn settle(scene: &SimScene, opts: &SimOptions) -> Result<SettleResult, SimError> {
+    try_settle(scene, opts)
+}
+
+/// Angle of the rotation between two orientations (radians).
+pub fn angle_between_rad(a: &glam::DQuat, b: &glam::DQuat) -> f64 {
+    let d = (a.conjugate() * *b).normalize();
+    2.0 * d.w.abs().clamp(0.0, 1.0).acos()
+}
+
+/// Executes `plan` in `scene` (objects at their start poses, the arm at the plan's home) and
+/// reports each object's final error against its target (the plan's final pose, or the start
+/// pose for objects the plan does not move), robot collisions and success. `settled` (from
+/// [`try_settle`]) goes into the report's `settle` list.
+pub fn try_simulate(
+    scene: &SimScene,
+    robot: &RobotModel,
+    plan: &Plan,
+    settled: Option<&SettleResult>,
+    opts: &SimOptions,
+) -> Result<SimReport, SimError> {
+    for op in &plan.object_poses {
+        if scene.object_index(&op.object).is_none() {
+            return Err(SimError::InvalidPlan(format!(
+                "the plan places {:?}, which is not in the scene",
+                op.object
+            )));
+        }
+    }
+    let targets: Vec<Pose> = scene
+        .objects
+        .iter()
+        .map(|o| {
+            plan.object_poses
+                .iter()
+                .find(|p| p.object == o.name)
+                .map_or(o.start_pose, |p| p.pose)
+        })
+        .collect();
+    let grasps = planned_grasps(scene, robot, plan)?;
+    let mut driver = SimDriver::try_new(scene, robot, &plan.home_rad, &grasps, &opts.driver)?;
+    let wall = Instant::now();
+    driver.hold(opts.preroll_s)?;
+    let t0 = driver.time_s();
+    execute_plan(&mut driver, plan, &mut |_| {})?;
+    driver.expect_contact_with(&[]);
+    driver.hold(opts.postroll_s)?;
+    let sim_time_s = driver.time_s() - t0;
+    let wall_s = wall.elapsed().as_secs_f64();
+    let finals = driver.object_poses();
+    let objects: Vec<ObjectError> = scene
+        .objects
+        .iter()
+        .zip(finals.iter().zip(&targets))
+        .map(|(o, (f, t))| ObjectError {
+            name: o.name.clone(),
+            position_error_mm: (f.translation_m - t.translation_m).length() * 1e3,
+            angle_error_deg: angle_between_rad(&f.rotation, &t.rotation).to_degrees(),
+        })
+        .collect();
+    let (robot_collisions, listed) = driver.collisions();
+    let success = robot_collisions == 0
+        && objects.iter().all(|e| {
+            e.position_error_mm <= opts.position_tolerance_m * 1e3
+                && e.angle_error_deg <= opts.angle_tolerance_rad.to_degrees()
+        });
+    Ok(SimReport {
+        settle: settled.map(|s| s.entries.clone()).unwrap_or_default(),
+        objects,
+        robot_collisions,
+        collisions: listed.to_vec(),
+        success,
+        sim_time_s,
+        real_time_factor: if wall_s > 0.0 { sim_time_s / wall_s } else { 0.0 },
+    })
+}
+
+/// Pose of each object in the TCP frame while the plan carries it: the TCP at the end of the
+/// object's transit (planner FK) against the object's start pose.
+pub fn planned_grasps(
+    scene: &SimScene,
+    robot: &RobotModel,
+    plan: &Plan,
+) -> Result<Vec<Option<Pose>>, SimError> {
+    let kin = Kinematics::try_new(robot).map_err(|e| SimError::Model(format!("robot: {e}")))?;
+    let mut out = vec![None; scene.objects.len()];
+    for seg in plan.segments.iter().filter(|s| s.kind == SegmentKind::Transit) {
+        let i = scene.object_index(&seg.object).ok_or_else(|| {
+            SimError::InvalidPlan(format!("the plan handles {:?}, which is not in the scene", seg.object))
+        })?;
+        let q = seg
+            .trajectory
+            .waypoints
+            .last()
+            .ok_or_else(|| SimError::InvalidPlan(format!("the transit to {:?} is empty", seg.object)))?;
+        let tcp = scene.robot_base.mul(&kin.fk_tcp_pose(q));
+        out[i] = Some(tcp.inverse().mul(&scene.objects[i].start_pose));
+    }
+    Ok(out)
+}
+
+/// [`try_simulate`] under its usual name.
+pub fn simulate(
+    scene: &SimScene,
+    robot: &RobotModel,
+    plan: &Plan,
+    settled: Option<&SettleResult>,
+    opts: &SimOptions,
+) -> Result<SimReport, SimError> {
+    try_simulate(scene, robot, plan, settled, opts)
+}
