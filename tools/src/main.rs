@@ -21,6 +21,8 @@ enum Commands {
     Inspect(cmd::inspect::Args),
     /// The convex hull of a point file (exact, or padded with --padding).
     Hull(cmd::hull::Args),
+    /// Play a scripted session through the interaction grammar into DIR/journal.mcap.
+    Run(cmd::run::Args),
     /// Read, check and repair journals.
     #[command(subcommand)]
     Journal(cmd::journal::JournalCommand),
@@ -31,6 +33,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Commands::Inspect(args) => cmd::inspect::run(args),
         Commands::Journal(c) => cmd::journal::run(c),
+        Commands::Run(args) => cmd::run::run(args),
         Commands::Hull(args) => cmd::hull::run(args),
     };
     match result {

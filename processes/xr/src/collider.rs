@@ -5,7 +5,8 @@
 //! module pads and nests hulls itself: a group's collider is the convex hull of its member
 //! objects' extreme points and its children's collider vertices, each grown by a regular
 //! icosahedron that circumscribes a ball of the scene's `hull_padding_m` (so the collider
-//! contains every padded input point, padded once more per nesting level). When the hull
+//! contains every padded input point, padded once more per nesting level; see [`Colliders`]
+//! for how that is computed without re-padding each level). When the hull
 //! library's group hulls land, replace [`Colliders::update`] with them and keep the queries.
 
 use std::collections::BTreeMap;
@@ -14,6 +15,10 @@ use glam::DVec3;
 use tandem_journal::{GroupId, Pose, State};
 
 use crate::geometry::{Ray, SceneGeometry};
+
+/// Nesting levels whose padded object shapes are prepared when the colliders are created
+/// (deeper ones are computed on first use and cached).
+pub const PRECOMPUTED_LEVELS: u32 = 3;
 
 /// Inradius of a regular icosahedron of circumradius 1.
 const ICOSAHEDRON_INRADIUS: f64 = 0.794_654_472_291_766_1;
@@ -104,71 +109,90 @@ impl Collider {
 
 #[derive(Clone, Debug)]
 struct Entry {
-    objects: Vec<(u32, Pose)>,
-    children: Vec<GroupId>,
+    /// Every object in the group's subtree: (index, padding levels, pose).
+    inputs: Vec<(u32, u32, Pose)>,
     collider: Option<Collider>,
 }
 
 /// The colliders of every group of a state, recomputed only for groups whose inputs changed.
+///
+/// Padding a child's collider once more is a Minkowski sum with the icosahedron again, and
+/// `hull(A ⊕ I) ⊕ I = hull(A ⊕ 2I)`; so a group's collider is computed directly from every
+/// object in its subtree, each grown by `levels × hull_padding_m` (levels = 1 for its own
+/// objects, 2 for its children's, ...). That is the same set as padding level by level, with
+/// no growth in the number of points per level.
 #[derive(Clone, Debug, Default)]
 pub struct Colliders {
     entries: BTreeMap<GroupId, Entry>,
-    padded_objects: Vec<Vec<DVec3>>,
+    extreme_points: Vec<Vec<DVec3>>,
+    padded: BTreeMap<(u32, u32), Vec<DVec3>>,
+    pad_m: f64,
     /// How many group colliders were recomputed by the last update.
     pub last_recomputed: usize,
 }
 
 impl Colliders {
-    /// Colliders for nothing yet; call [`Colliders::update`].
+    /// Colliders for nothing yet; call [`Colliders::update`]. Each object's padded shape for
+    /// the first [`PRECOMPUTED_LEVELS`] nesting levels is computed here, once per scene.
     pub fn new(geometry: &SceneGeometry) -> Colliders {
-        // padding is rotation invariant, so each object's first padding is done once, in its frame
-        let padded_objects = geometry
-            .shapes
-            .iter()
-            .map(|s| {
-                let mut pts = Vec::new();
-                pad_points(s.extreme_points.iter().copied(), geometry.hull_padding_m, &mut pts);
-                match tandem_hull::try_convex_hull(&pts) {
-                    Ok(h) => h.vertices,
-                    Err(_) => pts,
-                }
-            })
-            .collect();
-        Colliders { entries: BTreeMap::new(), padded_objects, last_recomputed: 0 }
+        let mut c = Colliders {
+            entries: BTreeMap::new(),
+            extreme_points: geometry.shapes.iter().map(|s| s.extreme_points.clone()).collect(),
+            padded: BTreeMap::new(),
+            pad_m: geometry.hull_padding_m,
+            last_recomputed: 0,
+        };
+        for o in 0..geometry.shapes.len() as u32 {
+            for levels in 1..=PRECOMPUTED_LEVELS {
+                c.padded_points(o, levels);
+            }
+        }
+        c
+    }
+
+    /// An object's extreme points grown by `levels` paddings, in its own frame (padding is
+    /// rotation invariant), cached.
+    fn padded_points(&mut self, object: u32, levels: u32) -> &[DVec3] {
+        let pad_m = self.pad_m * f64::from(levels);
+        let base = self.extreme_points.get(object as usize).cloned().unwrap_or_default();
+        self.padded.entry((object, levels)).or_insert_with(|| {
+            let mut pts = Vec::new();
+            pad_points(base.into_iter(), pad_m, &mut pts);
+            match tandem_hull::try_convex_hull(&pts) {
+                Ok(h) => h.vertices,
+                Err(_) => pts,
+            }
+        })
     }
 
     /// Brings the colliders up to date with the state.
-    pub fn update(&mut self, state: &State, geometry: &SceneGeometry) {
+    pub fn update(&mut self, state: &State, _geometry: &SceneGeometry) {
         self.last_recomputed = 0;
         let live: Vec<GroupId> = state.groups().map(|g| g.id).collect();
         self.entries.retain(|id, _| live.binary_search(id).is_ok());
-        let mut changed: BTreeMap<GroupId, bool> = BTreeMap::new();
-        // deepest groups first, so children are ready before their parents
-        let mut order: Vec<(usize, GroupId)> = live.iter().map(|&g| (state.depth(g), g)).collect();
-        order.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
-        for (_, id) in order {
-            let Some(g) = state.group(id) else { continue };
-            let objects: Vec<(u32, Pose)> = g.objects.iter().map(|&o| (o, state.objects()[o as usize].pose)).collect();
-            let child_changed = g.children.iter().any(|c| changed.get(c).copied().unwrap_or(true));
-            let same = !child_changed
-                && self.entries.get(&id).is_some_and(|e| e.objects == objects && e.children == g.children);
-            changed.insert(id, !same);
-            if same {
+        for id in live {
+            let mut inputs: Vec<(u32, u32, Pose)> = Vec::new();
+            let mut stack = vec![(id, 1u32)];
+            while let Some((g, levels)) = stack.pop() {
+                let Some(group) = state.group(g) else { continue };
+                for &o in &group.objects {
+                    inputs.push((o, levels, state.objects()[o as usize].pose));
+                }
+                for &c in &group.children {
+                    stack.push((c, levels + 1));
+                }
+            }
+            inputs.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.cmp(&b.1)));
+            if self.entries.get(&id).is_some_and(|e| e.inputs == inputs) {
                 continue;
             }
             let mut points = Vec::new();
-            for (o, pose) in &objects {
-                if let Some(pts) = self.padded_objects.get(*o as usize) {
-                    points.extend(pts.iter().map(|p| pose.transform_point(*p)));
-                }
-            }
-            for c in &g.children {
-                if let Some(col) = self.entries.get(c).and_then(|e| e.collider.as_ref()) {
-                    pad_points(col.vertices.iter().copied(), geometry.hull_padding_m, &mut points);
-                }
+            for (o, levels, pose) in &inputs {
+                let local = self.padded_points(*o, *levels);
+                points.extend(local.iter().map(|p| pose.transform_point(*p)));
             }
             let collider = Collider::from_points(&points);
-            self.entries.insert(id, Entry { objects, children: g.children.clone(), collider });
+            self.entries.insert(id, Entry { inputs, collider });
             self.last_recomputed += 1;
         }
     }

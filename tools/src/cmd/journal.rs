@@ -52,6 +52,8 @@ pub fn run(command: JournalCommand) -> anyhow::Result<ExitCode> {
         JournalCommand::Verify { journal } => {
             let j = Journal::open(&journal)?;
             let report = j.verify()?;
+            // a journal with raw frames must also replay from its input
+            let frames = if j.frames().is_empty() { None } else { Some(tandem_xr::replay::check_frames(&j)?) };
             println!(
                 "{}: ok — {} events replay to their recorded hashes, {} snapshots match, {} frames, data CRC {}; final state {}",
                 journal.display(),
@@ -61,6 +63,9 @@ pub fn run(command: JournalCommand) -> anyhow::Result<ExitCode> {
                 if report.crc_checked { "checked" } else { "not recorded" },
                 report.final_hash
             );
+            if let Some(f) = frames {
+                println!("  and its {} frames replay through the grammar to the same {} events", f.frames, f.events);
+            }
             Ok(ExitCode::SUCCESS)
         }
         JournalCommand::Recover { input, output } => {

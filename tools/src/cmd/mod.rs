@@ -3,3 +3,4 @@
 pub mod hull;
 pub mod inspect;
 pub mod journal;
+pub mod run;
