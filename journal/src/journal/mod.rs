@@ -5,6 +5,7 @@
 pub mod format;
 pub mod reader;
 pub mod recover;
+pub mod resume;
 pub mod scan;
 pub mod writer;
 
@@ -12,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 pub use reader::{Completeness, Journal, LocatedEvent, VerifyReport};
 pub use recover::{recover, RecoveryReport};
+pub use resume::{resume, resume_backup_path, ResumeReport};
 pub use scan::ScanEnd;
 pub use writer::{Durability, JournalOptions, JournalWriter};
 

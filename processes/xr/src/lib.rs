@@ -10,6 +10,7 @@ pub mod replay;
 pub mod script;
 pub mod select;
 pub mod session;
+pub mod source;
 
 pub use frame::{Buttons, ControllerFrame, FrameRecord, Hand, HandFrame, Tracking, FRAME_RECORD_SCHEMA};
 pub use geometry::{Ray, SceneGeometry};

@@ -1,0 +1,156 @@
+//! Conversions between the domain's edit commands and their wire form.
+
+use glam::{DQuat, DVec3};
+use tandem_journal::{Command, GroupId, Pose};
+
+use crate::wire::{command_kind as k, EditCommandWire, NameText, PoseWire};
+
+/// Why a value could not be put on or taken off the wire.
+#[derive(Debug, thiserror::Error)]
+pub enum ConvertError {
+    /// An object name is longer than the wire allows.
+    #[error("object name {0:?} is longer than {max} bytes", max = NameText::CAPACITY)]
+    NameTooLong(String),
+    /// A command has more objects than the wire carries.
+    #[error("a command with {0} objects does not fit the wire (at most 2)")]
+    TooManyObjects(usize),
+    /// The kind is unknown (a peer built from another layout).
+    #[error("unknown command kind {0}")]
+    UnknownKind(u32),
+    /// Text on the wire is not UTF-8.
+    #[error("an object name on the wire is not UTF-8")]
+    BadText,
+}
+
+/// A pose on the wire.
+pub fn pose_to_wire(p: &Pose) -> PoseWire {
+    PoseWire {
+        translation_m: p.translation.to_array(),
+        rotation_xyzw: [p.rotation.x, p.rotation.y, p.rotation.z, p.rotation.w],
+    }
+}
+
+/// A pose off the wire.
+pub fn pose_from_wire(p: &PoseWire) -> Pose {
+    let [x, y, z, w] = p.rotation_xyzw;
+    Pose { translation: DVec3::from_array(p.translation_m), rotation: DQuat::from_xyzw(x, y, z, w) }
+}
+
+fn name(s: &str) -> Result<NameText, ConvertError> {
+    NameText::try_new(s).ok_or_else(|| ConvertError::NameTooLong(s.to_string()))
+}
+
+fn one_object(kind: u32, object: &str) -> Result<EditCommandWire, ConvertError> {
+    let mut w = EditCommandWire { kind, object_count: 1, ..EditCommandWire::default() };
+    w.objects[0] = name(object)?;
+    Ok(w)
+}
+
+/// Puts a command on the wire.
+pub fn command_to_wire(c: &Command) -> Result<EditCommandWire, ConvertError> {
+    let plain = |kind| EditCommandWire { kind, ..EditCommandWire::default() };
+    let groups = |kind, a: GroupId, b: GroupId| EditCommandWire { kind, group_a: a.0, group_b: b.0, ..EditCommandWire::default() };
+    Ok(match c {
+        Command::CreateGroup { objects } => {
+            if objects.is_empty() || objects.len() > 2 {
+                return Err(ConvertError::TooManyObjects(objects.len()));
+            }
+            let mut w = plain(k::CREATE_GROUP);
+            for (i, o) in objects.iter().enumerate() {
+                w.objects[i] = name(o)?;
+            }
+            w.object_count = objects.len() as u32;
+            w
+        }
+        Command::AddObject { group, object } => {
+            let mut w = one_object(k::ADD_OBJECT, object)?;
+            w.group_a = group.0;
+            w
+        }
+        Command::Nest { parent, child } => groups(k::NEST, *parent, *child),
+        Command::Wrap { first, second } => groups(k::WRAP, *first, *second),
+        Command::DeleteGroup { group } => groups(k::DELETE_GROUP, *group, GroupId(0)),
+        Command::ToggleMode { group } => groups(k::TOGGLE_MODE, *group, GroupId(0)),
+        Command::SetObjectPose { object, pose } => {
+            let mut w = one_object(k::SET_OBJECT_POSE, object)?;
+            w.pose = pose_to_wire(pose);
+            w
+        }
+        Command::SetGroupPose { group, pose } => {
+            let mut w = groups(k::SET_GROUP_POSE, *group, GroupId(0));
+            w.pose = pose_to_wire(pose);
+            w
+        }
+        Command::Export => plain(k::EXPORT),
+        Command::Undo => plain(k::UNDO),
+        Command::Redo => plain(k::REDO),
+    })
+}
+
+/// Takes a command off the wire.
+pub fn command_from_wire(w: &EditCommandWire) -> Result<Command, ConvertError> {
+    let object = |i: usize| -> Result<String, ConvertError> {
+        w.objects.get(i).and_then(|t| t.as_str()).map(str::to_string).ok_or(ConvertError::BadText)
+    };
+    let (a, b) = (GroupId(w.group_a), GroupId(w.group_b));
+    Ok(match w.kind {
+        k::CREATE_GROUP => {
+            let n = w.object_count as usize;
+            if n == 0 || n > 2 {
+                return Err(ConvertError::TooManyObjects(n));
+            }
+            Command::CreateGroup { objects: (0..n).map(object).collect::<Result<_, _>>()? }
+        }
+        k::ADD_OBJECT => Command::AddObject { group: a, object: object(0)? },
+        k::NEST => Command::Nest { parent: a, child: b },
+        k::WRAP => Command::Wrap { first: a, second: b },
+        k::DELETE_GROUP => Command::DeleteGroup { group: a },
+        k::TOGGLE_MODE => Command::ToggleMode { group: a },
+        k::SET_OBJECT_POSE => Command::SetObjectPose { object: object(0)?, pose: pose_from_wire(&w.pose) },
+        k::SET_GROUP_POSE => Command::SetGroupPose { group: a, pose: pose_from_wire(&w.pose) },
+        k::EXPORT => Command::Export,
+        k::UNDO => Command::Undo,
+        k::REDO => Command::Redo,
+        other => return Err(ConvertError::UnknownKind(other)),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_command_round_trips() {
+        let pose = Pose { translation: DVec3::new(0.1, -0.2, 0.3), rotation: DQuat::from_rotation_z(0.7) };
+        let all = vec![
+            Command::CreateGroup { objects: vec!["gear_a".into()] },
+            Command::CreateGroup { objects: vec!["gear_a".into(), "shaft_in".into()] },
+            Command::AddObject { group: GroupId(3), object: "gear_c".into() },
+            Command::Nest { parent: GroupId(1), child: GroupId(2) },
+            Command::Wrap { first: GroupId(4), second: GroupId(5) },
+            Command::DeleteGroup { group: GroupId(7) },
+            Command::ToggleMode { group: GroupId(2) },
+            Command::SetObjectPose { object: "plate".into(), pose },
+            Command::SetGroupPose { group: GroupId(9), pose },
+            Command::Export,
+            Command::Undo,
+            Command::Redo,
+        ];
+        for c in all {
+            let w = command_to_wire(&c).map_err(|e| e.to_string());
+            assert_eq!(w.as_ref().map(|w| command_from_wire(w).map_err(|e| e.to_string())), Ok(Ok(c)));
+        }
+    }
+
+    #[test]
+    fn a_long_name_is_refused_not_cut() {
+        let c = Command::CreateGroup { objects: vec!["x".repeat(65)] };
+        assert!(matches!(command_to_wire(&c), Err(ConvertError::NameTooLong(_))));
+    }
+
+    #[test]
+    fn an_unknown_kind_is_an_error() {
+        let w = EditCommandWire { kind: 99, ..EditCommandWire::default() };
+        assert!(matches!(command_from_wire(&w), Err(ConvertError::UnknownKind(99))));
+    }
+}

@@ -1,0 +1,408 @@
+//! The messages. Every one starts with `layout_version`, so that a peer built from another
+//! layout is refused when it opens a service (see [`crate::service`]) and never reads garbage.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// The version of every layout in this module; bump it when any of them changes.
+pub const LAYOUT_VERSION: u64 = 1;
+/// The most commands the grammar issues in one frame (two hands, with room to spare).
+pub const MAX_COMMANDS_PER_FRAME: usize = 4;
+/// The longest object name on the wire, in bytes.
+pub const MAX_NAME_BYTES: usize = 64;
+/// The longest refusal reason on the wire, in bytes (longer ones are cut at a char boundary).
+pub const MAX_REASON_BYTES: usize = 248;
+/// The longest journal record of one frame on the wire, in bytes.
+pub const MAX_RECORD_BYTES: usize = 4096;
+
+macro_rules! fixed_text {
+    ($(#[$m:meta])* $name:ident, $cap:expr, $tn:literal) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend)]
+        #[type_name($tn)]
+        #[repr(C)]
+        pub struct $name {
+            /// Bytes used.
+            pub len: u32,
+            /// UTF-8 text, `len` bytes of it valid.
+            pub bytes: [u8; $cap],
+        }
+
+        impl Default for $name {
+            fn default() -> Self {
+                Self { len: 0, bytes: [0; $cap] }
+            }
+        }
+
+        impl $name {
+            /// Capacity in bytes.
+            pub const CAPACITY: usize = $cap;
+
+            /// Copies `text` in, or `None` if it does not fit.
+            pub fn try_new(text: &str) -> Option<Self> {
+                let b = text.as_bytes();
+                if b.len() > $cap {
+                    return None;
+                }
+                let mut out = Self::default();
+                out.bytes[..b.len()].copy_from_slice(b);
+                out.len = b.len() as u32;
+                Some(out)
+            }
+
+            /// Copies `text` in, cut at a char boundary if it is too long.
+            pub fn lossy(text: &str) -> Self {
+                let mut end = text.len().min($cap);
+                while !text.is_char_boundary(end) {
+                    end -= 1;
+                }
+                let mut out = Self::default();
+                out.bytes[..end].copy_from_slice(&text.as_bytes()[..end]);
+                out.len = end as u32;
+                out
+            }
+
+            /// The bytes in use (empty if `len` is out of range).
+            pub fn as_bytes(&self) -> &[u8] {
+                self.bytes.get(..self.len as usize).unwrap_or(&[])
+            }
+
+            /// The text, or `None` if it is not valid UTF-8.
+            pub fn as_str(&self) -> Option<&str> {
+                std::str::from_utf8(self.as_bytes()).ok()
+            }
+        }
+    };
+}
+
+fixed_text!(
+    /// An object name.
+    NameText, MAX_NAME_BYTES, "tandem.NameText.v1"
+);
+fixed_text!(
+    /// A refusal reason in plain words.
+    ReasonText, MAX_REASON_BYTES, "tandem.ReasonText.v1"
+);
+fixed_text!(
+    /// One journal record (the frame record JSON exactly as the journal stores it).
+    RecordText, MAX_RECORD_BYTES, "tandem.RecordText.v1"
+);
+fixed_text!(
+    /// A state hash in hex (blake3, 64 characters).
+    HashText, 64, "tandem.HashText.v1"
+);
+
+/// A pose: metres and a unit quaternion `(x, y, z, w)`, world frame z-up.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.PoseWire.v1")]
+#[repr(C)]
+pub struct PoseWire {
+    /// Position in metres.
+    pub translation_m: [f64; 3],
+    /// Orientation `(x, y, z, w)`.
+    pub rotation_xyzw: [f64; 4],
+}
+
+/// Button bits of [`HandWire::buttons`].
+pub mod button {
+    /// A (right) or X (left).
+    pub const PRIMARY: u32 = 1;
+    /// B (right) or Y (left).
+    pub const SECONDARY: u32 = 2;
+    /// The thumbstick is pressed in.
+    pub const THUMBSTICK_CLICK: u32 = 4;
+    /// The menu button.
+    pub const MENU: u32 = 8;
+    /// Tracking bit: the aim pose is valid.
+    pub const TRACK_AIM: u32 = 1;
+    /// Tracking bit: the grip pose is valid.
+    pub const TRACK_GRIP: u32 = 2;
+}
+
+/// One controller at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.HandWire.v1")]
+#[repr(C)]
+pub struct HandWire {
+    /// The aim (pointer) pose.
+    pub aim: PoseWire,
+    /// The grip pose.
+    pub grip: PoseWire,
+    /// Trigger value, 0..=1.
+    pub trigger: f64,
+    /// Squeeze (grip button) value, 0..=1.
+    pub squeeze: f64,
+    /// Thumbstick x and y, -1..=1.
+    pub thumbstick: [f64; 2],
+    /// [`button`] bits.
+    pub buttons: u32,
+    /// Tracking bits ([`button::TRACK_AIM`], [`button::TRACK_GRIP`]).
+    pub tracking: u32,
+}
+
+/// Both controllers and the head at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.ControllerFrameWire.v1")]
+#[repr(C)]
+pub struct ControllerFrameWire {
+    /// Session time in nanoseconds (script time, or the runtime's display time).
+    pub time_ns: u64,
+    /// Head pose.
+    pub head: PoseWire,
+    /// Left controller.
+    pub left: HandWire,
+    /// Right controller.
+    pub right: HandWire,
+}
+
+/// Kinds of [`EditCommandWire::kind`].
+pub mod command_kind {
+    /// Group one or two objects.
+    pub const CREATE_GROUP: u32 = 1;
+    /// Add an object to a group.
+    pub const ADD_OBJECT: u32 = 2;
+    /// Nest a child group into a parent.
+    pub const NEST: u32 = 3;
+    /// Wrap two groups into a new parent.
+    pub const WRAP: u32 = 4;
+    /// Delete a group.
+    pub const DELETE_GROUP: u32 = 5;
+    /// Toggle a group's mode.
+    pub const TOGGLE_MODE: u32 = 6;
+    /// Set an object's pose.
+    pub const SET_OBJECT_POSE: u32 = 7;
+    /// Move a group.
+    pub const SET_GROUP_POSE: u32 = 8;
+    /// Export.
+    pub const EXPORT: u32 = 9;
+    /// Undo.
+    pub const UNDO: u32 = 10;
+    /// Redo.
+    pub const REDO: u32 = 11;
+}
+
+/// An edit command from the interaction grammar (a `tandem_journal::Command` on the wire).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.EditCommandWire.v1")]
+#[repr(C)]
+pub struct EditCommandWire {
+    /// One of [`command_kind`].
+    pub kind: u32,
+    /// The first group operand (group, parent or first).
+    pub group_a: u32,
+    /// The second group operand (child or second).
+    pub group_b: u32,
+    /// Objects used in `objects`.
+    pub object_count: u32,
+    /// Object operands.
+    pub objects: [NameText; 2],
+    /// The pose operand.
+    pub pose: PoseWire,
+}
+
+/// Kinds of [`FrameMsg::kind`].
+pub mod frame_kind {
+    /// A controller frame and the commands the grammar issued for it.
+    pub const FRAME: u32 = 1;
+    /// The script is over: finish the journal.
+    pub const END: u32 = 2;
+}
+
+/// xr → hierarchy: one controller frame, the journal record of it, and the commands the
+/// grammar issued for it (in order). Frames are numbered from 1 within a session.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.FrameMsg.v1")]
+#[repr(C)]
+pub struct FrameMsg {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+    /// One of [`frame_kind`].
+    pub kind: u32,
+    /// Commands used in `commands`.
+    pub command_count: u32,
+    /// 1 for the first frame of the session, then consecutive.
+    pub frame_index: u64,
+    /// The state version the frame was interpreted against.
+    pub state_seq: u64,
+    /// The frame.
+    pub frame: ControllerFrameWire,
+    /// The commands.
+    pub commands: [EditCommandWire; MAX_COMMANDS_PER_FRAME],
+    /// The frame's journal record (JSON).
+    pub record: RecordText,
+}
+
+/// The outcome of one command.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.CommandResultWire.v1")]
+#[repr(C)]
+pub struct CommandResultWire {
+    /// 1 if accepted (the event is on disk), 0 if rejected.
+    pub accepted: u32,
+    /// Padding (zero).
+    pub reserved: u32,
+    /// The event's seq when accepted.
+    pub seq: u64,
+    /// Why it was rejected (empty when accepted).
+    pub reason: ReasonText,
+}
+
+/// hierarchy → xr: the acknowledgement of one [`FrameMsg`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.EditAckMsg.v1")]
+#[repr(C)]
+pub struct EditAckMsg {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+    /// The hierarchy instance that answered (its process id).
+    pub epoch: u64,
+    /// The frame answered.
+    pub frame_index: u64,
+    /// The state version after the frame's commands.
+    pub state_seq: u64,
+    /// The state hash after the frame's commands.
+    pub state_hash: HashText,
+    /// Results used in `results`.
+    pub result_count: u32,
+    /// 1 if this acknowledges [`frame_kind::END`] (the journal is finished).
+    pub finished: u32,
+    /// One result per command, in order.
+    pub results: [CommandResultWire; MAX_COMMANDS_PER_FRAME],
+}
+
+/// hierarchy → all: the header of the hierarchy state; the payload is the state as JSON
+/// (`tandem_journal::State`). Published after every change, kept as history for late joiners.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.StateHeader.v1")]
+#[repr(C)]
+pub struct StateHeader {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+    /// The hierarchy instance (its process id).
+    pub epoch: u64,
+    /// Events applied.
+    pub seq: u64,
+    /// Frames in the journal (the next frame the hierarchy expects is this + 1).
+    pub frames_journaled: u64,
+    /// 1 once the journal is finished.
+    pub finished: u32,
+    /// 1 once the hierarchy is exported.
+    pub exported: u32,
+    /// The state hash.
+    pub state_hash: HashText,
+}
+
+/// hierarchy → all: the header of the scene (payload: the scene's canonical JSON).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.SceneHeader.v1")]
+#[repr(C)]
+pub struct SceneHeader {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+    /// The hierarchy instance.
+    pub epoch: u64,
+}
+
+/// Kinds of [`HullItem::kind`].
+pub mod hull_item {
+    /// A group header: `group`, `a` = vertex count, `b` = triangle count, `c` = mode
+    /// (0 relative, 1 absolute); the vertices and then the triangles follow.
+    pub const GROUP: u32 = 1;
+    /// A vertex at `position_m`.
+    pub const VERTEX: u32 = 2;
+    /// A triangle `a, b, c` (indices into the group's vertices, counter-clockwise from outside).
+    pub const TRIANGLE: u32 = 3;
+}
+
+/// One element of a hull set's payload.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.HullItem.v1")]
+#[repr(C)]
+pub struct HullItem {
+    /// One of [`hull_item`].
+    pub kind: u32,
+    /// The group (group headers).
+    pub group: u32,
+    /// See [`hull_item`].
+    pub a: u32,
+    /// See [`hull_item`].
+    pub b: u32,
+    /// See [`hull_item`].
+    pub c: u32,
+    /// Padding (zero).
+    pub reserved: u32,
+    /// A vertex position in metres (vertices).
+    pub position_m: [f64; 3],
+}
+
+/// hull → all: the header of a hull set; the payload is a slice of [`HullItem`]s.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.HullSetHeader.v1")]
+#[repr(C)]
+pub struct HullSetHeader {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+    /// The state version the hulls were computed from.
+    pub state_seq: u64,
+    /// Groups in the set.
+    pub group_count: u32,
+    /// Groups recomputed for this state (the rest came from the cache).
+    pub recomputed_count: u32,
+    /// The state hash the hulls were computed from.
+    pub state_hash: HashText,
+}
+
+/// hierarchy → planner: the header of an assembly spec (payload: the exported state as JSON,
+/// with the scene; see `tandem_journal`'s export).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.AssemblySpecHeader.v1")]
+#[repr(C)]
+pub struct AssemblySpecHeader {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+    /// The seq of the export event.
+    pub seq: u64,
+    /// The state hash at export.
+    pub state_hash: HashText,
+}
+
+/// planner → sim, viz: the header of a plan (payload: the plan as JSON).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.PlanHeader.v1")]
+#[repr(C)]
+pub struct PlanHeader {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+    /// The seq of the export the plan is for.
+    pub spec_seq: u64,
+    /// 1 if planning succeeded; 0 if the payload is the reason it failed.
+    pub ok: u32,
+    /// Padding (zero).
+    pub reserved: u32,
+}
+
+/// sim → viz, supervisor: the header of a simulation state (payload: the report as JSON).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.SimStateHeader.v1")]
+#[repr(C)]
+pub struct SimStateHeader {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+    /// The seq of the export simulated.
+    pub spec_seq: u64,
+    /// Simulated time in nanoseconds.
+    pub sim_time_ns: u64,
+    /// 1 once the plan has run to its end.
+    pub done: u32,
+    /// Padding (zero).
+    pub reserved: u32,
+}
+
+/// xr → hierarchy: the header of a session (payload: JSON [`crate::SessionSpec`]): the scene
+/// and the journal settings of the session the frames belong to.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.SessionHeader.v1")]
+#[repr(C)]
+pub struct SessionHeader {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+}

@@ -1,0 +1,186 @@
+//! Tandem's hierarchy process as a library: the core that owns the journal (creates it from
+//! a session, or resumes it after a crash), validates each frame's edit commands against the
+//! state, appends accepted ones (fsync'd before the acknowledgement) and answers every frame.
+//! The binary (`main.rs`) only moves messages between this core and iceoryx2.
+
+use std::path::{Path, PathBuf};
+
+use tandem_ipc_types::{
+    command_from_wire, frame_kind, CommandResultWire, EditAckMsg, FrameMsg, HashText, ReasonText, SessionSpec,
+    StateHeader, LAYOUT_VERSION, MAX_COMMANDS_PER_FRAME,
+};
+use tandem_journal::journal::{resume, resume_backup_path};
+use tandem_journal::{Edit, JournalError, JournalOptions, JournalWriter, Scene, State};
+
+/// What the core could not do.
+#[derive(Debug, thiserror::Error)]
+pub enum HierarchyError {
+    /// The journal failed.
+    #[error(transparent)]
+    Journal(#[from] JournalError),
+    /// The session message is unusable.
+    #[error("the session from xr is unusable: {0}")]
+    BadSession(String),
+    /// A frame message is unusable.
+    #[error("frame {frame}: {reason}")]
+    BadFrame {
+        /// The frame.
+        frame: u64,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// What handling a frame message gave.
+#[derive(Debug)]
+pub struct Handled {
+    /// The acknowledgement to send.
+    pub ack: EditAckMsg,
+    /// Whether the state changed (publish it).
+    pub state_changed: bool,
+    /// Whether an accepted edit was the export (publish the assembly spec).
+    pub exported: bool,
+}
+
+/// The journal owner.
+#[derive(Debug)]
+pub struct HierarchyCore {
+    path: PathBuf,
+    epoch: u64,
+    writer: Option<JournalWriter>,
+    scene: Option<Scene>,
+    finished: Option<State>,
+}
+
+impl HierarchyCore {
+    /// A core for the journal at `path`; `epoch` names this instance in its messages.
+    pub fn new(path: &Path, epoch: u64) -> HierarchyCore {
+        HierarchyCore { path: path.to_path_buf(), epoch, writer: None, scene: None, finished: None }
+    }
+
+    /// Whether a journal (or an interrupted resume of one) is already at the path.
+    pub fn journal_exists(&self) -> bool {
+        self.path.exists() || resume_backup_path(&self.path).exists()
+    }
+
+    /// Resumes the journal at the path; returns what was kept.
+    pub fn resume(&mut self) -> Result<tandem_journal::journal::ResumeReport, HierarchyError> {
+        let (writer, report) = resume(&self.path, JournalOptions::default(), true)?;
+        let j = tandem_journal::Journal::open_with(&self.path, tandem_journal::journal::Completeness::AllowTruncated)?;
+        self.scene = Some(j.scene);
+        self.writer = Some(writer);
+        Ok(report)
+    }
+
+    /// Creates the journal for a session.
+    pub fn start(&mut self, spec: &SessionSpec) -> Result<(), HierarchyError> {
+        let scene = Scene::try_from_json(&spec.scene_json).map_err(|e| HierarchyError::BadSession(e.to_string()))?;
+        let options = JournalOptions {
+            frame_schema: spec.frame_schema.clone(),
+            extra_metadata: spec.extra_metadata.clone(),
+            ..JournalOptions::default()
+        };
+        if let Some(dir) = self.path.parent() {
+            std::fs::create_dir_all(dir).map_err(|e| JournalError::Io { path: dir.display().to_string(), source: e })?;
+        }
+        self.writer = Some(JournalWriter::create(&self.path, &scene, options)?);
+        self.scene = Some(scene);
+        Ok(())
+    }
+
+    /// Whether the journal is open or finished (a session is under way or done).
+    pub fn is_started(&self) -> bool {
+        self.writer.is_some() || self.finished.is_some()
+    }
+
+    /// The scene, once started.
+    pub fn scene(&self) -> Option<&Scene> {
+        self.scene.as_ref()
+    }
+
+    /// The current state, once started.
+    pub fn state(&self) -> Option<&State> {
+        self.writer.as_ref().map(JournalWriter::state).or(self.finished.as_ref())
+    }
+
+    /// Frames in the journal.
+    pub fn frames_journaled(&self) -> u64 {
+        match (&self.writer, &self.finished) {
+            (Some(w), _) => w.frame_count(),
+            (None, Some(_)) => u64::MAX,
+            _ => 0,
+        }
+    }
+
+    /// The header of the current state.
+    pub fn state_header(&self) -> Option<StateHeader> {
+        let s = self.state()?;
+        Some(StateHeader {
+            layout_version: LAYOUT_VERSION,
+            epoch: self.epoch,
+            seq: s.seq,
+            frames_journaled: self.frames_journaled(),
+            finished: u32::from(self.finished.is_some()),
+            exported: u32::from(s.is_exported()),
+            state_hash: HashText::lossy(&s.hash_hex()),
+        })
+    }
+
+    /// Handles one frame message. `None`: not the next frame (a duplicate or a gap; the
+    /// sender resynchronises from the published state) or no session yet.
+    pub fn handle(&mut self, msg: &FrameMsg) -> Result<Option<Handled>, HierarchyError> {
+        let Some(writer) = self.writer.as_mut() else { return Ok(None) };
+        let bad = |reason: String| HierarchyError::BadFrame { frame: msg.frame_index, reason };
+        if msg.layout_version != LAYOUT_VERSION {
+            return Err(bad(format!("layout version {} (ours is {LAYOUT_VERSION})", msg.layout_version)));
+        }
+        if msg.frame_index != writer.frame_count() + 1 {
+            return Ok(None);
+        }
+        let mut ack = EditAckMsg { layout_version: LAYOUT_VERSION, epoch: self.epoch, frame_index: msg.frame_index, ..EditAckMsg::default() };
+        let mut changed = false;
+        let mut exported = false;
+        if msg.kind == frame_kind::END {
+            if let Some(w) = self.writer.take() {
+                self.finished = Some(w.finish()?);
+            }
+            ack.finished = 1;
+            changed = true;
+        } else {
+            let n = msg.command_count as usize;
+            if n > MAX_COMMANDS_PER_FRAME {
+                return Err(bad(format!("{n} commands (at most {MAX_COMMANDS_PER_FRAME})")));
+            }
+            let record = msg.record.as_bytes();
+            writer.append_frame(msg.frame.time_ns, record)?;
+            for (i, wire) in msg.commands[..n].iter().enumerate() {
+                let command = command_from_wire(wire).map_err(|e| bad(e.to_string()))?;
+                ack.results[i] = match writer.submit(msg.frame.time_ns, &command) {
+                    Ok(ev) => {
+                        changed = true;
+                        exported |= ev.edit == Edit::Export;
+                        CommandResultWire { accepted: 1, seq: ev.seq, ..CommandResultWire::default() }
+                    }
+                    Err(JournalError::Rejected(r)) => {
+                        CommandResultWire { accepted: 0, reason: ReasonText::lossy(&r.to_string()), ..CommandResultWire::default() }
+                    }
+                    Err(e) => return Err(e.into()),
+                };
+            }
+            ack.result_count = n as u32;
+        }
+        if let Some(s) = self.state() {
+            ack.state_seq = s.seq;
+            ack.state_hash = HashText::lossy(&s.hash_hex());
+        }
+        Ok(Some(Handled { ack, state_changed: changed, exported }))
+    }
+
+    /// Flushes buffered frames to disk (on a clean stop; the journal stays open for a resume).
+    pub fn sync(&mut self) -> Result<(), HierarchyError> {
+        if let Some(w) = self.writer.as_mut() {
+            w.sync()?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,162 @@
+//! `tandem-hierarchy`: owns the journal. Waits for a session from xr (or resumes the journal
+//! it finds), answers every frame with an acknowledgement, publishes the state (kept for late
+//! joiners), the scene, and the assembly spec on export. Blocks on a wait set; stops cleanly
+//! on SIGINT or SIGTERM.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::Parser;
+use iceoryx2::prelude::*;
+use tandem_hierarchy::HierarchyCore;
+use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet, JsonOutlet, Outlet};
+use tandem_ipc_types::{
+    AssemblySpecHeader, EditAckMsg, FrameMsg, Ipc, SceneHeader, Services, SessionHeader, SessionSpec, StateHeader, Topic,
+    LAYOUT_VERSION,
+};
+
+/// Command-line arguments.
+#[derive(Debug, Parser)]
+#[command(name = "tandem-hierarchy", version, about)]
+struct Args {
+    /// Service prefix of the session.
+    #[arg(long, default_value = "tandem")]
+    prefix: String,
+    /// The journal file (resumed if it exists).
+    #[arg(long)]
+    journal: PathBuf,
+    /// How often late joiners are connected, in milliseconds.
+    #[arg(long, default_value_t = 100)]
+    connect_interval_ms: u64,
+}
+
+struct Outlets {
+    acks: Outlet<EditAckMsg, ()>,
+    state: JsonOutlet<StateHeader>,
+    scene: JsonOutlet<SceneHeader>,
+    spec: JsonOutlet<AssemblySpecHeader>,
+}
+
+fn publish_state(core: &HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
+    if let (Some(h), Some(s)) = (core.state_header(), core.state()) {
+        out.state.send_bytes(h, &serde_json::to_vec(s)?)?;
+    }
+    Ok(())
+}
+
+fn publish_scene(core: &HierarchyCore, out: &Outlets, epoch: u64) -> anyhow::Result<()> {
+    if let Some(scene) = core.scene() {
+        out.scene.send_bytes(SceneHeader { layout_version: LAYOUT_VERSION, epoch }, scene.to_canonical_json()?.as_bytes())?;
+    }
+    Ok(())
+}
+
+fn publish_spec(core: &HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
+    if let (Some(h), Some(s), Some(scene)) = (core.state_header(), core.state(), core.scene()) {
+        let json = serde_json::json!({ "scene": scene, "state": s });
+        let header = AssemblySpecHeader { layout_version: LAYOUT_VERSION, seq: h.seq, state_hash: h.state_hash };
+        out.spec.send_bytes(header, &serde_json::to_vec(&json)?)?;
+    }
+    Ok(())
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"))).with_writer(std::io::stderr).init();
+    let args = Args::parse();
+    let services = Services::new(&args.prefix)?;
+    let epoch = u64::from(std::process::id());
+    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let session = json_inlet::<SessionHeader>(&node, &services, Topic::Session)?;
+    let frames = fixed_inlet::<FrameMsg>(&node, &services, Topic::Frames)?;
+    let out = Outlets {
+        acks: fixed_outlet::<EditAckMsg>(&node, &services, Topic::Acks)?,
+        state: json_outlet::<StateHeader>(&node, &services, Topic::State)?,
+        scene: json_outlet::<SceneHeader>(&node, &services, Topic::Scene)?,
+        spec: json_outlet::<AssemblySpecHeader>(&node, &services, Topic::Spec)?,
+    };
+    let mut core = HierarchyCore::new(&args.journal, epoch);
+    if core.journal_exists() {
+        let r = core.resume().with_context(|| format!("resuming {}", args.journal.display()))?;
+        tracing::info!(
+            events = r.events_kept,
+            frames = r.frames_kept,
+            frames_dropped = r.frames_dropped,
+            "resumed {}",
+            args.journal.display()
+        );
+        publish_scene(&core, &out, epoch)?;
+        publish_state(&core, &out)?;
+    } else {
+        tracing::info!("waiting for a session on {}", services.text(Topic::Session));
+    }
+    let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
+    let session_guard = waitset.attach_notification(&session.listener).context("attaching")?;
+    let frames_guard = waitset.attach_notification(&frames.listener).context("attaching")?;
+    let tick = waitset.attach_interval(Duration::from_millis(args.connect_interval_ms)).context("attaching")?;
+    let mut failure: Option<anyhow::Error> = None;
+    let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
+        if id.has_event_from(&tick) {
+            out.acks.refresh()?;
+            out.state.refresh()?;
+            out.scene.refresh()?;
+            out.spec.refresh()?;
+        }
+        if id.has_event_from(&session_guard) {
+            session.drain_wakeups()?;
+        }
+        if id.has_event_from(&frames_guard) {
+            frames.drain_wakeups()?;
+        }
+        if !core.is_started() {
+            if let Some(sample) = session.subscriber.receive().context("receiving the session")? {
+                if sample.user_header().layout_version != LAYOUT_VERSION {
+                    anyhow::bail!("xr speaks layout version {}, this hierarchy {LAYOUT_VERSION}", sample.user_header().layout_version);
+                }
+                let spec: SessionSpec = serde_json::from_slice(sample.payload()).context("decoding the session")?;
+                core.start(&spec)?;
+                tracing::info!("journal {} created", args.journal.display());
+                publish_scene(&core, &out, epoch)?;
+                publish_state(&core, &out)?;
+            }
+        }
+        while let Some(sample) = frames.subscriber.receive().context("receiving a frame")? {
+            let msg = *sample.payload();
+            match core.handle(&msg)? {
+                Some(h) => {
+                    out.acks.send_value(h.ack)?;
+                    if h.state_changed {
+                        publish_state(&core, &out)?;
+                        tracing::debug!(frame = msg.frame_index, seq = h.ack.state_seq, "state published");
+                    }
+                    if h.exported {
+                        publish_spec(&core, &out)?;
+                        tracing::info!(seq = h.ack.state_seq, "exported: assembly spec published");
+                    }
+                    if h.ack.finished == 1 {
+                        tracing::info!(seq = h.ack.state_seq, "journal finished");
+                    }
+                }
+                None => {
+                    tracing::debug!(frame = msg.frame_index, expected = core.frames_journaled() + 1, "out-of-sequence frame ignored");
+                    publish_state(&core, &out)?;
+                }
+            }
+        }
+        Ok(())
+    };
+    let result = waitset.wait_and_process(|id| match step(id) {
+        Ok(()) => CallbackProgression::Continue,
+        Err(e) => {
+            failure = Some(e);
+            CallbackProgression::Stop
+        }
+    });
+    core.sync()?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
+    tracing::info!("stopping ({why:?})");
+    Ok(())
+}

@@ -1,0 +1,136 @@
+//! `tandem-xr`: the scripted frame source of a multi-process session. Hands the session to the
+//! hierarchy, then sends one frame at a time and waits for its acknowledgement (lockstep).
+//! After its own restart or the hierarchy's, it resynchronises from the published state.
+//! Blocks on a wait set; stops cleanly on SIGINT or SIGTERM; exits 0 when the journal is finished.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::Parser;
+use iceoryx2::prelude::*;
+use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet};
+use tandem_ipc_types::{EditAckMsg, FrameMsg, Ipc, Services, SessionHeader, StateHeader, Topic, LAYOUT_VERSION};
+use tandem_xr::script::Script;
+use tandem_xr::source::ScriptedSource;
+use tandem_xr::GrammarSettings;
+
+/// Command-line arguments.
+#[derive(Debug, Parser)]
+#[command(name = "tandem-xr", version, about)]
+struct Args {
+    /// Service prefix of the session.
+    #[arg(long, default_value = "tandem")]
+    prefix: String,
+    /// The script to play.
+    #[arg(long)]
+    script: PathBuf,
+    /// Tick of the connection upkeep, in milliseconds.
+    #[arg(long, default_value_t = 100)]
+    tick_ms: u64,
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"))).with_writer(std::io::stderr).init();
+    let args = Args::parse();
+    let script = Script::try_load(&args.script)?;
+    let services = Services::new(&args.prefix)?;
+    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let session = json_outlet::<SessionHeader>(&node, &services, Topic::Session)?;
+    let frames = fixed_outlet::<FrameMsg>(&node, &services, Topic::Frames)?;
+    let acks = fixed_inlet::<EditAckMsg>(&node, &services, Topic::Acks)?;
+    let state = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
+    let mut source = ScriptedSource::try_new(&script, GrammarSettings::default())?;
+    let spec = serde_json::to_vec(&source.session_spec()?)?;
+    session.send_bytes(SessionHeader { layout_version: LAYOUT_VERSION }, &spec)?;
+    tracing::info!(script = %script.name, "session offered on {}", services.text(Topic::Session));
+    let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
+    let acks_guard = waitset.attach_notification(&acks.listener).context("attaching")?;
+    let state_guard = waitset.attach_notification(&state.listener).context("attaching")?;
+    let tick = waitset.attach_interval(Duration::from_millis(args.tick_ms)).context("attaching")?;
+    let mut epoch: Option<u64> = None;
+    let mut idle_ticks = 0u32;
+    let mut done = false;
+    let mut failure: Option<anyhow::Error> = None;
+    let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<bool> {
+        if id.has_event_from(&tick) {
+            session.refresh()?;
+            frames.refresh()?;
+            idle_ticks += 1;
+            if epoch.is_some() && idle_ticks >= 10 {
+                // no acknowledgement for a while: the frame may have gone out before the
+                // hierarchy listened; sending it again is harmless (it ignores duplicates)
+                if let Some(msg) = source.next_message()? {
+                    frames.send_value(msg)?;
+                }
+                idle_ticks = 0;
+            }
+        }
+        if id.has_event_from(&acks_guard) {
+            acks.drain_wakeups()?;
+        }
+        if id.has_event_from(&state_guard) {
+            state.drain_wakeups()?;
+        }
+        while let Some(sample) = acks.subscriber.receive().context("receiving an acknowledgement")? {
+            let ack = *sample.payload();
+            let Some(pending) = source.next_message()? else { continue };
+            if Some(ack.epoch) != epoch || ack.frame_index != pending.frame_index {
+                continue;
+            }
+            idle_ticks = 0;
+            if source.acknowledge(Some(&ack))? {
+                tracing::info!(seq = ack.state_seq, frames = ack.frame_index, "session complete: journal finished");
+                return Ok(true);
+            }
+            if let Some(msg) = source.next_message()? {
+                frames.send_value(msg)?;
+            }
+        }
+        while let Some(sample) = state.subscriber.receive().context("receiving the state")? {
+            let h = *sample.user_header();
+            if h.layout_version != LAYOUT_VERSION {
+                anyhow::bail!("the hierarchy speaks layout version {}, this xr {LAYOUT_VERSION}", h.layout_version);
+            }
+            if h.finished == 1 {
+                tracing::info!(seq = h.seq, "the journal is finished");
+                return Ok(true);
+            }
+            let awaited = source.next_message()?.map(|m| m.frame_index).unwrap_or(u64::MAX);
+            if Some(h.epoch) != epoch || h.frames_journaled >= awaited {
+                tracing::info!(epoch = h.epoch, frames = h.frames_journaled, seq = h.seq, "synchronising with the hierarchy");
+                source = ScriptedSource::try_new(&script, GrammarSettings::default())?;
+                source.fast_forward(h.frames_journaled)?;
+                let local = source.state().hash_hex();
+                if h.state_hash.as_str() != Some(local.as_str()) || source.state().seq != h.seq {
+                    anyhow::bail!("after {} frames the journal's state {:?} differs from the script's {local}", h.frames_journaled, h.state_hash.as_str());
+                }
+                epoch = Some(h.epoch);
+                idle_ticks = 0;
+                if let Some(msg) = source.next_message()? {
+                    frames.send_value(msg)?;
+                }
+            }
+        }
+        Ok(false)
+    };
+    let result = waitset.wait_and_process(|id| match step(id) {
+        Ok(false) => CallbackProgression::Continue,
+        Ok(true) => {
+            done = true;
+            CallbackProgression::Stop
+        }
+        Err(e) => {
+            failure = Some(e);
+            CallbackProgression::Stop
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
+    if !done {
+        tracing::info!("stopping ({why:?})");
+    }
+    Ok(())
+}

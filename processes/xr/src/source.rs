@@ -1,0 +1,206 @@
+//! The scripted frame source of a multi-process session, as a pure core: it plays the script
+//! through the grammar against a local replica of the hierarchy state (the same reducer), puts
+//! each frame and its commands on the wire, and takes the hierarchy's acknowledgement before
+//! the next frame (lockstep), so the journal is the one `run_script` writes in one process.
+//! After a restart (its own or the hierarchy's) it replays the script locally up to the frames
+//! the journal already has and goes on from there.
+
+use tandem_ipc_types::{
+    command_to_wire, frame_kind, ControllerFrameWire, EditAckMsg, FrameMsg, HandWire, PoseWire, RecordText,
+    SessionSpec, LAYOUT_VERSION, MAX_COMMANDS_PER_FRAME,
+};
+use tandem_journal::{Pose, State};
+
+use crate::frame::{ControllerFrame, FrameRecord, HandFrame, FRAME_RECORD_SCHEMA};
+use crate::geometry::SceneGeometry;
+use crate::grammar::{FrameOutput, Grammar, GrammarSettings};
+use crate::script::{Script, ScriptPlayer};
+use crate::session::{journal_options, SessionError};
+
+/// What went wrong driving a session over the wire.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    /// The session could not be set up or played.
+    #[error(transparent)]
+    Session(#[from] SessionError),
+    /// A value does not fit the wire.
+    #[error("frame {frame}: {reason}")]
+    Wire {
+        /// The frame.
+        frame: u64,
+        /// Why.
+        reason: String,
+    },
+    /// The hierarchy decided otherwise than the local replica: the processes disagree.
+    #[error("frame {frame}: the hierarchy and xr disagree ({reason}); are they the same build?")]
+    Diverged {
+        /// The frame.
+        frame: u64,
+        /// How.
+        reason: String,
+    },
+}
+
+fn pose(p: &Pose) -> PoseWire {
+    tandem_ipc_types::convert::pose_to_wire(p)
+}
+
+fn hand(h: &HandFrame) -> HandWire {
+    use tandem_ipc_types::button as b;
+    let mut buttons = 0;
+    for (on, bit) in [
+        (h.buttons.primary, b::PRIMARY),
+        (h.buttons.secondary, b::SECONDARY),
+        (h.buttons.thumbstick_click, b::THUMBSTICK_CLICK),
+        (h.buttons.menu, b::MENU),
+    ] {
+        if on {
+            buttons |= bit;
+        }
+    }
+    let tracking = (u32::from(h.tracking.aim) * b::TRACK_AIM) | (u32::from(h.tracking.grip) * b::TRACK_GRIP);
+    HandWire { aim: pose(&h.aim), grip: pose(&h.grip), trigger: h.trigger, squeeze: h.squeeze, thumbstick: h.thumbstick, buttons, tracking }
+}
+
+/// A controller frame on the wire.
+pub fn frame_to_wire(f: &ControllerFrame) -> ControllerFrameWire {
+    ControllerFrameWire { time_ns: f.time_ns, head: pose(&f.head), left: hand(&f.left), right: hand(&f.right) }
+}
+
+/// The frame source.
+#[derive(Debug)]
+pub struct ScriptedSource {
+    script: Script,
+    settings: GrammarSettings,
+    grammar: Grammar,
+    player: ScriptPlayer,
+    state: State,
+    sent: u64,
+    pending: Option<(FrameMsg, FrameOutput)>,
+    ended: bool,
+}
+
+impl ScriptedSource {
+    /// A source at the start of the script.
+    pub fn try_new(script: &Script, settings: GrammarSettings) -> Result<ScriptedSource, SourceError> {
+        let geometry = SceneGeometry::try_new(&script.scene).map_err(SessionError::from)?;
+        Ok(ScriptedSource {
+            grammar: Grammar::new(geometry.clone(), settings.clone()),
+            player: ScriptPlayer::new(script.clone(), geometry),
+            state: State::new(&script.scene),
+            script: script.clone(),
+            settings,
+            sent: 0,
+            pending: None,
+            ended: false,
+        })
+    }
+
+    /// The session the hierarchy creates the journal for.
+    pub fn session_spec(&self) -> Result<SessionSpec, SourceError> {
+        let o = journal_options(&self.script.name, &self.settings)?;
+        let scene_json = self.script.scene.to_canonical_json().map_err(|e| SessionError::Encode(e.to_string()))?;
+        Ok(SessionSpec { scene_json, frame_schema: o.frame_schema.or(Some(FRAME_RECORD_SCHEMA.to_string())), extra_metadata: o.extra_metadata })
+    }
+
+    /// Frames handed out so far (the END message counts as one).
+    pub fn frames_sent(&self) -> u64 {
+        self.sent
+    }
+
+    /// The local replica of the state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// Whether the END message has been handed out.
+    pub fn ended(&self) -> bool {
+        self.ended
+    }
+
+    /// The next message to send (a frame, then END once the script is over), or the one still
+    /// waiting for its acknowledgement. `None` after END.
+    pub fn next_message(&mut self) -> Result<Option<FrameMsg>, SourceError> {
+        if let Some((msg, _)) = &self.pending {
+            return Ok(Some(*msg));
+        }
+        if self.ended {
+            return Ok(None);
+        }
+        let index = self.sent + 1;
+        let wire_err = |reason: String| SourceError::Wire { frame: index, reason };
+        let mut msg = FrameMsg { layout_version: LAYOUT_VERSION, frame_index: index, state_seq: self.state.seq, ..FrameMsg::default() };
+        let Some(frame) = self.player.next_frame(&self.state).map_err(SessionError::from)? else {
+            msg.kind = frame_kind::END;
+            self.ended = true;
+            self.sent = index;
+            self.pending = Some((msg, FrameOutput::default()));
+            return Ok(Some(msg));
+        };
+        let record = FrameRecord { state_seq: self.state.seq, frame };
+        let json = serde_json::to_string(&record).map_err(|e| wire_err(e.to_string()))?;
+        msg.kind = frame_kind::FRAME;
+        msg.frame = frame_to_wire(&frame);
+        msg.record = RecordText::try_new(&json).ok_or_else(|| wire_err(format!("its record is {} bytes, over {}", json.len(), RecordText::CAPACITY)))?;
+        let out = self.grammar.step(&frame, &self.state);
+        if out.commands.len() > MAX_COMMANDS_PER_FRAME {
+            return Err(wire_err(format!("{} commands in one frame", out.commands.len())));
+        }
+        for (i, issued) in out.commands.iter().enumerate() {
+            msg.commands[i] = command_to_wire(&issued.command).map_err(|e| wire_err(e.to_string()))?;
+        }
+        msg.command_count = out.commands.len() as u32;
+        self.sent = index;
+        self.pending = Some((msg, out));
+        Ok(Some(msg))
+    }
+
+    /// Applies the pending frame's commands to the replica; with `ack`, checks each verdict and
+    /// the resulting hash against the hierarchy's. Returns whether the session is finished.
+    pub fn acknowledge(&mut self, ack: Option<&EditAckMsg>) -> Result<bool, SourceError> {
+        let Some((msg, out)) = self.pending.take() else { return Ok(self.ended) };
+        let diverged = |reason: String| SourceError::Diverged { frame: msg.frame_index, reason };
+        if let Some(a) = ack {
+            if a.frame_index != msg.frame_index {
+                return Err(diverged(format!("acknowledgement of frame {}", a.frame_index)));
+            }
+        }
+        for (i, issued) in out.commands.iter().enumerate() {
+            let local = self.state.decide(&issued.command).and_then(|edit| {
+                let mut next = self.state.clone();
+                next.try_apply(&edit).map(|()| next)
+            });
+            let accepted = local.is_ok();
+            if let Some(a) = ack {
+                if (a.results[i].accepted == 1) != accepted {
+                    return Err(diverged(format!("command {i}: hierarchy accepted={}, replica accepted={accepted}", a.results[i].accepted)));
+                }
+            }
+            match local {
+                Ok(next) => {
+                    self.state = next;
+                    self.grammar.report(issued, Ok(()));
+                }
+                Err(r) => self.grammar.report(issued, Err(&r)),
+            }
+        }
+        if let Some(a) = ack {
+            if a.state_hash.as_str() != Some(self.state.hash_hex().as_str()) {
+                return Err(diverged("state hash".into()));
+            }
+        }
+        Ok(msg.kind == frame_kind::END)
+    }
+
+    /// Plays the first `frames` frames locally (they are in the journal already).
+    pub fn fast_forward(&mut self, frames: u64) -> Result<(), SourceError> {
+        while self.sent < frames {
+            if self.next_message()?.is_none() {
+                break;
+            }
+            self.acknowledge(None)?;
+        }
+        Ok(())
+    }
+}
+
