@@ -1,21 +1,81 @@
 //! Group hulls: padded hulls of a group's members, nested so that a parent contains its
 //! children's hulls plus one more padding step, with an incremental cache that recomputes
-//! only groups whose inputs (members, children, padding) changed, and their ancestors.
+//! only groups whose inputs (members, poses, children, padding) changed, and their ancestors.
+//!
+//! # How a group hull is built
+//! - Each member's geometry (object-frame points) is reduced once to its exact hull's vertices
+//!   and cached by content (BLAKE3), so an edit never re-hulls a mesh: a rigid transform of a
+//!   hull is the hull of the transformed vertices.
+//! - A group's **layers**: layer 0 is the exact hull of its members' transformed hull vertices;
+//!   layer `k + 1` is the exact hull of its children's layers `k`. Layer `k` is padded by
+//!   `member_radius_m + k·level_step_m`.
+//! - The hull is the exact hull of `v + R_k·s` over the vertices `v` of every layer `k` and the
+//!   directions `s` of a polyhedron circumscribing the unit sphere (pruned by normal cones).
+//!   Since `a·K ⊕ b·K = (a + b)·K` for a convex `K`, padding a child's *unpadded* layers by one
+//!   more step contains the child's padded hull plus a ball of one step: the parent never pads
+//!   an already padded hull, which keeps its point set small.
+//!
+//! # Guarantee
+//! With `p` a member point transformed by [`RigidPose::transform_point`] (the float result),
+//! the ball `B(p, member_radius_m + k·level_step_m)` lies inside the hull of every group `k`
+//! levels above the member's group, and every child's hull grown by `level_step_m` lies inside
+//! its parent's hull. Rounding of the transforms and of the padded points is covered by a
+//! measured margin (see `transform_error_m`).
 
 use crate::error::HullError;
-use crate::padded::{minkowski_of_hull, try_padded_hull, PaddingParams, SpherePolyhedron};
+use crate::padded::{minkowski_of_hull, SpherePolyhedron};
 use crate::quickhull::{check_finite, try_convex_hull, Hull};
-use glam::DVec3;
-use std::collections::BTreeMap;
+use glam::{DQuat, DVec3};
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
+
+/// A rigid pose: object frame to world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidPose {
+    /// Orientation (a unit quaternion; glam's `(x, y, z, w)`).
+    pub rotation: DQuat,
+    /// Position of the object frame's origin in the world, in metres.
+    pub translation_m: DVec3,
+}
+
+impl RigidPose {
+    /// The identity pose (object frame = world frame).
+    pub const IDENTITY: Self = Self {
+        rotation: DQuat::IDENTITY,
+        translation_m: DVec3::ZERO,
+    };
+
+    /// Transforms an object-frame point into the world frame: `translation + rotation · p`.
+    #[inline]
+    pub fn transform_point(&self, p: DVec3) -> DVec3 {
+        self.translation_m + self.rotation * p
+    }
+}
+
+impl Default for RigidPose {
+    fn default() -> Self {
+        Self::IDENTITY
+    }
+}
+
+/// One member object of a group: its geometry in its own frame and its pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MemberGeometry {
+    /// The object's geometry (tessellated points) in the object frame, in metres. The cache
+    /// reduces each distinct geometry (by content) to its hull once; sharing the `Arc` between
+    /// updates avoids copies.
+    pub points_m: Arc<[DVec3]>,
+    /// The object's pose in the world.
+    pub pose: RigidPose,
+}
 
 /// The input of one group's hull.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GroupHullInput {
     /// The group's id.
     pub group: u32,
-    /// The member objects' geometry in the world frame (tessellated points), in metres.
-    pub member_points: Vec<DVec3>,
+    /// The member objects.
+    pub members: Vec<MemberGeometry>,
     /// Ids of the child groups.
     pub children: Vec<u32>,
 }
@@ -27,8 +87,6 @@ pub struct GroupPadding {
     pub member_radius_m: f64,
     /// Extra radius around each child's hull, per nesting level, in metres.
     pub level_step_m: f64,
-    /// Spatial-hash cell edge for member points; `None`: half the member radius.
-    pub cell_m: Option<f64>,
     /// Directions of the sphere polyhedron.
     pub sphere_directions: usize,
 }
@@ -38,7 +96,6 @@ impl Default for GroupPadding {
         Self {
             member_radius_m: 0.01,
             level_step_m: 0.01,
-            cell_m: None,
             sphere_directions: 32,
         }
     }
@@ -66,17 +123,82 @@ pub struct HullSet {
     pub recomputed: Vec<u32>,
 }
 
+/// Unpadded points of one layer: the vertices of their exact hull, or (no 3D hull) the
+/// distinct points.
+#[derive(Debug)]
+struct Base {
+    vertices: Vec<DVec3>,
+    hull: Option<Hull>,
+}
+
+impl Base {
+    fn try_new(points: &[DVec3]) -> Result<Self, HullError> {
+        match try_convex_hull(points) {
+            Ok(h) => Ok(Self {
+                vertices: h.vertices.clone(),
+                hull: Some(h),
+            }),
+            Err(HullError::Degenerate(_)) => {
+                let mut v = points.to_vec();
+                v.sort_unstable_by(|a, b| {
+                    a.to_array()
+                        .partial_cmp(&b.to_array())
+                        .unwrap_or(std::cmp::Ordering::Equal)
+                });
+                v.dedup();
+                Ok(Self {
+                    vertices: v,
+                    hull: None,
+                })
+            }
+            Err(e) => Err(e),
+        }
+    }
+}
+
+/// A layer: unpadded points and the rounding margin they carry, in metres.
+#[derive(Debug, Clone)]
+struct Layer {
+    base: Arc<Base>,
+    margin_m: f64,
+}
+
+#[derive(Debug, Clone)]
+struct CachedGroup {
+    hull: GroupHull,
+    member_fingerprint: [u8; 32],
+    /// Layer `k`, padded by `member_radius_m + k·level_step_m`.
+    layers: Vec<Option<Layer>>,
+}
+
 /// Incremental group-hull cache.
 #[derive(Debug, Default, Clone)]
 pub struct HullCache {
-    entries: BTreeMap<u32, GroupHull>,
-    /// Per group: fingerprint of its members and padding, and the padded members' hull
-    /// vertices (reused when only children changed).
-    members: BTreeMap<u32, ([u8; 32], Arc<Vec<DVec3>>)>,
+    groups: BTreeMap<u32, CachedGroup>,
+    /// Exact hull vertices of each member geometry (object frame), by BLAKE3 of its points.
+    geometries: BTreeMap<[u8; 32], Arc<Base>>,
 }
 
 fn hash_f64(h: &mut blake3::Hasher, x: f64) {
     h.update(&x.to_bits().to_le_bytes());
+}
+
+fn geometry_key(points: &[DVec3]) -> [u8; 32] {
+    let mut bytes = Vec::with_capacity(points.len() * 24 + 32);
+    bytes.extend_from_slice(b"tandem-hull geometry v1");
+    for p in points {
+        for c in p.to_array() {
+            bytes.extend_from_slice(&c.to_bits().to_le_bytes());
+        }
+    }
+    *blake3::hash(&bytes).as_bytes()
+}
+
+/// Bound on the error of the float [`RigidPose::transform_point`] of points of norm at most
+/// `max_norm_m`, in metres (generous: a few ulps per operation, for any finite quaternion).
+fn transform_error_m(pose: &RigidPose, max_norm_m: f64) -> f64 {
+    let q2 = pose.rotation.length_squared();
+    64.0 * f64::EPSILON * (pose.translation_m.length() + 4.0 * (1.0 + q2) * max_norm_m)
 }
 
 impl HullCache {
@@ -87,13 +209,19 @@ impl HullCache {
 
     /// The cached hull of `group`, if any.
     pub fn get(&self, group: u32) -> Option<&GroupHull> {
-        self.entries.get(&group)
+        self.groups.get(&group).map(|g| &g.hull)
+    }
+
+    /// Number of distinct member geometries whose hulls are cached.
+    pub fn cached_geometries(&self) -> usize {
+        self.geometries.len()
     }
 
     /// Computes the hulls of all `inputs` (a forest of groups), reusing every hull whose
     /// fingerprint is unchanged (same `Arc`, bit for bit). Groups absent from `inputs` are
-    /// dropped from the cache. Fails on duplicate ids, unknown children, a child with two
-    /// parents, cycles, groups without any geometry, and bad padding.
+    /// dropped from the cache, and so are geometries no member uses any more. Fails on
+    /// duplicate ids, unknown children, a child with two parents, cycles, groups without any
+    /// geometry, non-finite points or poses, and bad padding.
     pub fn try_update(
         &mut self,
         inputs: &[GroupHullInput],
@@ -111,28 +239,40 @@ impl HullCache {
         }
         let order = topological_order(inputs)?;
         let sphere = SpherePolyhedron::try_new(padding.sphere_directions)?;
-        let mut fresh: BTreeMap<u32, GroupHull> = BTreeMap::new();
-        let mut fresh_members = BTreeMap::new();
+        let mut fresh: BTreeMap<u32, CachedGroup> = BTreeMap::new();
+        let mut used_geometries: BTreeSet<[u8; 32]> = BTreeSet::new();
         let mut recomputed = Vec::new();
         for &i in &order {
             let input = &inputs[i];
-            check_finite(&input.member_points)?;
             let mut children = input.children.clone();
             children.sort_unstable();
+            // Members: geometry keys and poses.
+            let mut keys = Vec::with_capacity(input.members.len());
             let mut h = blake3::Hasher::new();
-            h.update(b"tandem-hull members v1");
+            h.update(b"tandem-hull members v2");
             hash_f64(&mut h, padding.member_radius_m);
-            hash_f64(&mut h, padding.cell_m.unwrap_or(-1.0));
             h.update(&(padding.sphere_directions as u64).to_le_bytes());
-            h.update(&(input.member_points.len() as u64).to_le_bytes());
-            for p in &input.member_points {
-                hash_f64(&mut h, p.x);
-                hash_f64(&mut h, p.y);
-                hash_f64(&mut h, p.z);
+            h.update(&(input.members.len() as u64).to_le_bytes());
+            for m in &input.members {
+                let r = m.pose.rotation;
+                let t = m.pose.translation_m;
+                if !(r.is_finite() && t.is_finite() && r.length_squared() > 0.0) {
+                    return Err(HullError::InvalidParameter(format!(
+                        "group {}: member pose is not finite or has a zero rotation: {:?}",
+                        input.group, m.pose
+                    )));
+                }
+                let key = geometry_key(&m.points_m);
+                h.update(&key);
+                for c in [r.x, r.y, r.z, r.w, t.x, t.y, t.z] {
+                    hash_f64(&mut h, c);
+                }
+                used_geometries.insert(key);
+                keys.push(key);
             }
             let member_fingerprint = *h.finalize().as_bytes();
             let mut h = blake3::Hasher::new();
-            h.update(b"tandem-hull group v1");
+            h.update(b"tandem-hull group v2");
             h.update(&input.group.to_le_bytes());
             hash_f64(&mut h, padding.level_step_m);
             h.update(&member_fingerprint);
@@ -142,85 +282,139 @@ impl HullCache {
                     .get(c)
                     .ok_or(HullError::Internal("child hull missing in order"))?;
                 h.update(&c.to_le_bytes());
-                h.update(&child.fingerprint);
+                h.update(&child.hull.fingerprint);
             }
             let fingerprint = *h.finalize().as_bytes();
-            let previous = self.entries.get(&input.group);
-            if let Some(prev) = previous.filter(|p| p.fingerprint == fingerprint) {
+            let previous = self.groups.get(&input.group);
+            if let Some(prev) = previous.filter(|p| p.hull.fingerprint == fingerprint) {
                 fresh.insert(input.group, prev.clone());
-                if let Some(m) = self.members.get(&input.group) {
-                    fresh_members.insert(input.group, m.clone());
-                }
                 continue;
             }
-            let child_hulls: Vec<Arc<Hull>> = children
-                .iter()
-                .filter_map(|c| fresh.get(c).map(|g| g.hull.clone()))
-                .collect();
-            let member_vertices = match self.members.get(&input.group) {
-                Some((fp, v)) if *fp == member_fingerprint => v.clone(),
-                _ => Arc::new(padded_members(&input.member_points, padding)?),
+            // Layer 0: the members.
+            let own = match previous {
+                Some(p) if p.member_fingerprint == member_fingerprint => {
+                    p.layers.first().cloned().flatten()
+                }
+                _ => member_layer(&mut self.geometries, input, &keys)?,
             };
-            fresh_members.insert(input.group, (member_fingerprint, member_vertices.clone()));
-            let hull = compute_group_hull(
-                input.group,
-                &member_vertices,
-                &child_hulls,
-                padding,
-                &sphere,
-            )?;
-            let version = previous.map_or(1, |p| p.version + 1);
+            // Layers k + 1: the children's layers k.
+            let mut layers = vec![own];
+            let child_layers: Vec<&[Option<Layer>]> = children
+                .iter()
+                .filter_map(|c| fresh.get(c).map(|g| g.layers.as_slice()))
+                .collect();
+            let depth = child_layers.iter().map(|l| l.len()).max().unwrap_or(0);
+            for k in 0..depth {
+                let present: Vec<&Layer> = child_layers
+                    .iter()
+                    .filter_map(|l| l.get(k).and_then(Option::as_ref))
+                    .collect();
+                layers.push(match present.as_slice() {
+                    [] => None,
+                    [one] => Some((*one).clone()),
+                    many => {
+                        let points: Vec<DVec3> = many
+                            .iter()
+                            .flat_map(|l| l.base.vertices.iter().copied())
+                            .collect();
+                        Some(Layer {
+                            base: Arc::new(Base::try_new(&points)?),
+                            margin_m: many.iter().map(|l| l.margin_m).fold(0.0, f64::max),
+                        })
+                    }
+                });
+            }
+            let hull = padded_layers(input.group, &layers, padding, &sphere)?;
+            let version = previous.map_or(1, |p| p.hull.version + 1);
             fresh.insert(
                 input.group,
-                GroupHull {
-                    group: input.group,
-                    hull: Arc::new(hull),
-                    fingerprint,
-                    version,
+                CachedGroup {
+                    hull: GroupHull {
+                        group: input.group,
+                        hull: Arc::new(hull),
+                        fingerprint,
+                        version,
+                    },
+                    member_fingerprint,
+                    layers,
                 },
             );
             recomputed.push(input.group);
         }
         recomputed.sort_unstable();
-        self.entries = fresh.clone();
-        self.members = fresh_members;
-        Ok(HullSet {
-            hulls: fresh,
-            recomputed,
-        })
+        self.geometries.retain(|k, _| used_geometries.contains(k));
+        let hulls = fresh.iter().map(|(&id, g)| (id, g.hull.clone())).collect();
+        self.groups = fresh;
+        Ok(HullSet { hulls, recomputed })
     }
 }
 
-/// Vertices of the members' padded hull (empty without members).
-fn padded_members(members: &[DVec3], padding: &GroupPadding) -> Result<Vec<DVec3>, HullError> {
-    if members.is_empty() {
-        return Ok(Vec::new());
+/// Layer 0 of a group: the exact hull of its members' transformed hull vertices.
+fn member_layer(
+    geometries: &mut BTreeMap<[u8; 32], Arc<Base>>,
+    input: &GroupHullInput,
+    keys: &[[u8; 32]],
+) -> Result<Option<Layer>, HullError> {
+    if input.members.is_empty() {
+        return Ok(None);
     }
-    let params = PaddingParams {
-        radius_m: padding.member_radius_m,
-        cell_m: padding.cell_m,
-        sphere_directions: padding.sphere_directions,
-    };
-    Ok(try_padded_hull(members, &params)?.hull.vertices)
+    let mut points = Vec::new();
+    let mut margin = 0.0f64;
+    for (m, key) in input.members.iter().zip(keys) {
+        let base = match geometries.get(key) {
+            Some(b) => b.clone(),
+            None => {
+                check_finite(&m.points_m)?;
+                if m.points_m.is_empty() {
+                    return Err(HullError::GroupTree(format!(
+                        "group {}: a member has no geometry",
+                        input.group
+                    )));
+                }
+                let b = Arc::new(Base::try_new(&m.points_m)?);
+                geometries.insert(*key, b.clone());
+                b
+            }
+        };
+        let max_norm = base.vertices.iter().fold(0.0f64, |a, v| a.max(v.length()));
+        // A world point and its nearest point of the transformed hull are both off by at
+        // most one transform error.
+        margin = margin.max(2.0 * transform_error_m(&m.pose, max_norm));
+        points.extend(base.vertices.iter().map(|&v| m.pose.transform_point(v)));
+    }
+    check_finite(&points)?;
+    Ok(Some(Layer {
+        base: Arc::new(Base::try_new(&points)?),
+        margin_m: margin,
+    }))
 }
 
-/// The hull of one group: its padded members' hull vertices, and each child's hull padded by
-/// one level step.
-fn compute_group_hull(
+/// The hull of a group's layers, each padded by its radius.
+fn padded_layers(
     group: u32,
-    member_vertices: &[DVec3],
-    children: &[Arc<Hull>],
+    layers: &[Option<Layer>],
     padding: &GroupPadding,
     sphere: &SpherePolyhedron,
 ) -> Result<Hull, HullError> {
-    let mut points: Vec<DVec3> = member_vertices.to_vec();
-    for child in children {
-        let max_abs = child
+    let mut points: Vec<DVec3> = Vec::new();
+    for (k, layer) in layers.iter().enumerate() {
+        let Some(layer) = layer else { continue };
+        let max_abs = layer
+            .base
             .vertices
             .iter()
             .fold(0.0f64, |m, p| m.max(p.abs().max_element()));
-        let radius = padding.level_step_m * (1.0 + 1e-9) + 8.0 * f64::EPSILON * max_abs;
-        points.extend(minkowski_of_hull(child, sphere, radius));
+        let nominal = padding.member_radius_m + k as f64 * padding.level_step_m;
+        // Margin for the rounding of `v + R·s` (each coordinate off by at most ~2 ulps).
+        let radius = nominal * (1.0 + 1e-9) + layer.margin_m + 8.0 * f64::EPSILON * max_abs;
+        match &layer.base.hull {
+            Some(h) => points.extend(minkowski_of_hull(h, sphere, radius)),
+            None => {
+                for &v in &layer.base.vertices {
+                    points.extend(sphere.vertices.iter().map(|&s| v + s * radius));
+                }
+            }
+        }
     }
     if points.is_empty() {
         return Err(HullError::GroupTree(format!(

@@ -4,6 +4,7 @@
 
 pub mod check;
 pub mod error;
+pub mod gpu;
 pub mod group;
 pub mod padded;
 pub mod pointfile;
@@ -12,7 +13,10 @@ pub mod query;
 pub mod quickhull;
 
 pub use error::{Degeneracy, HullError};
-pub use group::{GroupHull, GroupHullInput, GroupPadding, HullCache, HullSet};
+pub use gpu::{try_padded_hull_gpu, GpuContext};
+pub use group::{
+    GroupHull, GroupHullInput, GroupPadding, HullCache, HullSet, MemberGeometry, RigidPose,
+};
 pub use padded::{
     try_cluster, try_padded_hull, Clustering, PaddedHull, PaddingParams, SpherePolyhedron,
 };

@@ -186,6 +186,35 @@ pub struct Clustering {
 /// ±x, ±y, ±z are kept, and the largest distance of a dropped point to its cell's nearest
 /// kept point is measured. O(n).
 pub fn try_cluster(points: &[DVec3], cell_m: f64) -> Result<Clustering, HullError> {
+    let cells = try_assign_cells(points, cell_m)?;
+    let mut extremes: Vec<[u32; 6]> = vec![[NONE; 6]; cells.count];
+    for (i, (p, &c)) in points.iter().zip(&cells.cell_of).enumerate() {
+        let i = i as u32;
+        let e = &mut extremes[c as usize];
+        if e[0] == NONE {
+            *e = [i; 6];
+            continue;
+        }
+        for axis in 0..3 {
+            if p[axis] < points[e[2 * axis] as usize][axis] {
+                e[2 * axis] = i;
+            }
+            if p[axis] > points[e[2 * axis + 1] as usize][axis] {
+                e[2 * axis + 1] = i;
+            }
+        }
+    }
+    Ok(finish_clustering(points, &cells.cell_of, &extremes))
+}
+
+/// Cell of every point, as dense ids in order of first occurrence.
+pub(crate) struct CellAssignment {
+    pub(crate) cell_of: Vec<u32>,
+    pub(crate) count: usize,
+}
+
+/// Hashes every point into its grid cell (checks the input and the cell size).
+pub(crate) fn try_assign_cells(points: &[DVec3], cell_m: f64) -> Result<CellAssignment, HullError> {
     check_finite(points)?;
     if !(cell_m.is_finite() && cell_m > 0.0) {
         return Err(HullError::InvalidParameter(format!(
@@ -194,9 +223,8 @@ pub fn try_cluster(points: &[DVec3], cell_m: f64) -> Result<Clustering, HullErro
     }
     let inv = 1.0 / cell_m;
     let mut table = CellTable::with_capacity(points.len() / 4);
-    let mut extremes: Vec<[u32; 6]> = Vec::new();
     let mut cell_of = Vec::with_capacity(points.len());
-    for (i, p) in points.iter().enumerate() {
+    for p in points {
         let q = (*p * inv).floor();
         if q.abs().max_element() > 9.0e15 {
             return Err(HullError::InvalidParameter(format!(
@@ -213,25 +241,23 @@ pub fn try_cluster(points: &[DVec3], cell_m: f64) -> Result<Clustering, HullErro
             }
             table = bigger;
         }
-        let (c, new) = table.get_or_insert(key);
-        let i = i as u32;
-        if new {
-            extremes.push([i; 6]);
-        } else {
-            let e = &mut extremes[c as usize];
-            for axis in 0..3 {
-                if p[axis] < points[e[2 * axis] as usize][axis] {
-                    e[2 * axis] = i;
-                }
-                if p[axis] > points[e[2 * axis + 1] as usize][axis] {
-                    e[2 * axis + 1] = i;
-                }
-            }
-        }
-        cell_of.push(c);
+        cell_of.push(table.get_or_insert(key).0);
     }
+    Ok(CellAssignment {
+        count: table.keys.len(),
+        cell_of,
+    })
+}
+
+/// Kept points and the measured offset, from each cell's extremes (`[-x, +x, -y, +y, -z, +z]`
+/// input indices; the smallest index among equal extremes).
+pub(crate) fn finish_clustering(
+    points: &[DVec3],
+    cell_of: &[u32],
+    extremes: &[[u32; 6]],
+) -> Clustering {
     let mut offset2 = 0.0f64;
-    for (p, &c) in points.iter().zip(&cell_of) {
+    for (p, &c) in points.iter().zip(cell_of) {
         let e = &extremes[c as usize];
         let d2 = e
             .iter()
@@ -242,18 +268,27 @@ pub fn try_cluster(points: &[DVec3], cell_m: f64) -> Result<Clustering, HullErro
     let mut kept: Vec<u32> = extremes.iter().flatten().copied().collect();
     kept.sort_unstable();
     kept.dedup();
-    Ok(Clustering {
+    Clustering {
         kept,
         // Round up: a tiny relative margin covers the rounding of the distance itself.
         offset_m: offset2.sqrt() * (1.0 + 1e-12),
-        cells: table.keys.len(),
-    })
+        cells: extremes.len(),
+    }
 }
 
 /// The padded hull of `points`: contains the ball of radius `params.radius_m` around every
 /// input point (see the module documentation for the exact guarantee). Degenerate inputs
 /// (a single point, a line, a plane) still give a full 3D hull.
 pub fn try_padded_hull(points: &[DVec3], params: &PaddingParams) -> Result<PaddedHull, HullError> {
+    padded_hull_with(points, params, try_cluster)
+}
+
+/// [`try_padded_hull`] with the clustering step supplied (CPU or GPU).
+pub(crate) fn padded_hull_with(
+    points: &[DVec3],
+    params: &PaddingParams,
+    cluster: impl FnOnce(&[DVec3], f64) -> Result<Clustering, HullError>,
+) -> Result<PaddedHull, HullError> {
     check_finite(points)?;
     if points.is_empty() {
         return Err(HullError::Degenerate(Degeneracy::Empty));
@@ -265,7 +300,7 @@ pub fn try_padded_hull(points: &[DVec3], params: &PaddingParams) -> Result<Padde
         )));
     }
     let sphere = SpherePolyhedron::try_new(params.sphere_directions)?;
-    let clustering = try_cluster(points, params.effective_cell_m())?;
+    let clustering = cluster(points, params.effective_cell_m())?;
     let kept: Vec<DVec3> = clustering
         .kept
         .iter()
@@ -319,7 +354,10 @@ pub(crate) fn minkowski_points(
     Ok(minkowski_of_hull(&base, sphere, radius))
 }
 
-/// Points whose hull is `hull ⊕ radius·conv(S)` (see [`minkowski_points`]).
+/// Points whose hull is `hull ⊕ radius·conv(S)` (see [`minkowski_points`]): each vertex `v`
+/// takes the directions whose normal cone (inside a cap around the direction) can meet `v`'s
+/// normal cone, the cone spanned by its faces' normals, bounded by arcs between the normals of
+/// faces that share an edge at `v`.
 pub(crate) fn minkowski_of_hull(base: &Hull, sphere: &SpherePolyhedron, radius: f64) -> Vec<DVec3> {
     let mut out = Vec::new();
     // Incident face normals per vertex.
@@ -342,30 +380,68 @@ pub(crate) fn minkowski_of_hull(base: &Hull, sphere: &SpherePolyhedron, radius: 
         }
     }
     let dirs: Vec<DVec3> = sphere.vertices.iter().map(|s| s.normalize()).collect();
+    // A direction's normal cone lies in the cap of angular radius `cone` around it; slack
+    // covers the rounding of the float normals.
+    let cone = sphere.cone_radius_rad + 1e-6;
+    let (cos_cone, sin_cone) = (cone.cos(), cone.sin());
+    let mut normals: Vec<DVec3> = Vec::new();
+    let mut arcs: Vec<(DVec3, DVec3, DVec3)> = Vec::new();
     for (v, &p) in base.vertices.iter().enumerate() {
-        let normals: Vec<DVec3> = inc[start[v]..start[v + 1]]
-            .iter()
-            .map(|&f| base.planes[f as usize].normal)
-            .collect();
-        // Angular diameter of the vertex's normal cone (max pairwise angle of its normals).
-        let mut min_dot = 1.0f64;
-        for (i, a) in normals.iter().enumerate() {
-            for b in &normals[i + 1..] {
-                min_dot = min_dot.min(a.dot(*b));
+        let incident = &inc[start[v]..start[v + 1]];
+        // A sliver's normal is only approximate: such vertices take every direction.
+        let near_sliver = incident.iter().any(|&f| base.sliver[f as usize]);
+        normals.clear();
+        arcs.clear();
+        for &f in incident {
+            normals.push(base.planes[f as usize].normal);
+        }
+        // The vertex's normal cone is spanned by its faces' normals; its boundary arcs join
+        // the normals of faces that share an edge at the vertex.
+        for (i, &f) in incident.iter().enumerate() {
+            let face = base.faces[f as usize];
+            let Some(k) = face.iter().position(|&x| x as usize == v) else {
+                continue;
+            };
+            let next = face[(k + 1) % 3];
+            for (j, &g) in incident.iter().enumerate() {
+                let other = base.faces[g as usize];
+                let shares = (0..3).any(|m| other[m] == next && other[(m + 1) % 3] as usize == v);
+                if j != i && shares {
+                    let (a, b) = (normals[i], normals[j]);
+                    let n = a.cross(b);
+                    let len = n.length();
+                    if len > 1e-12 {
+                        arcs.push((a, b, n / len));
+                    }
+                }
             }
         }
-        let reach = sphere.cone_radius_rad + min_dot.clamp(-1.0, 1.0).acos() + 1e-6;
-        // A sliver's normal is only approximate: such vertices take every direction.
-        let near_sliver = inc[start[v]..start[v + 1]]
-            .iter()
-            .any(|&f| base.sliver[f as usize]);
-        let cos_reach = if near_sliver || reach >= std::f64::consts::PI {
-            -2.0
-        } else {
-            reach.cos()
+        let mean = normals.iter().fold(DVec3::ZERO, |s, &n| s + n);
+        let needed = |d: DVec3| -> bool {
+            // Within the cap of a normal, or of an arc, or inside the cone.
+            if normals.iter().any(|n| n.dot(d) >= cos_cone) {
+                return true;
+            }
+            let mut inside = !arcs.is_empty();
+            for &(a, b, n) in &arcs {
+                let h = d.dot(n);
+                // Angular distance to the arc's great circle is asin(|h|); the nearest point
+                // of the circle lies on the arc when it is between a and b.
+                if h.abs() <= sin_cone {
+                    let q = d - n * h;
+                    if a.cross(q).dot(n) >= 0.0 && q.cross(b).dot(n) >= 0.0 {
+                        return true;
+                    }
+                }
+                // Same side of the arc's plane as the cone's interior.
+                if (h > 0.0) != (mean.dot(n) > 0.0) {
+                    inside = false;
+                }
+            }
+            inside
         };
         for (s, d) in sphere.vertices.iter().zip(&dirs) {
-            if normals.iter().any(|n| n.dot(*d) >= cos_reach) {
+            if near_sliver || arcs.is_empty() || needed(*d) {
                 out.push(p + *s * radius);
             }
         }

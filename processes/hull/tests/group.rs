@@ -14,31 +14,45 @@ fn blob(centre: DVec3, seed: u64) -> Vec<DVec3> {
         .collect()
 }
 
+fn member(points: Vec<DVec3>) -> Vec<MemberGeometry> {
+    vec![MemberGeometry {
+        points_m: points.into(),
+        pose: RigidPose::IDENTITY,
+    }]
+}
+
+fn world(g: &GroupHullInput) -> Vec<DVec3> {
+    g.members
+        .iter()
+        .flat_map(|m| m.points_m.iter().map(|&p| m.pose.transform_point(p)))
+        .collect()
+}
+
 fn scene() -> Vec<GroupHullInput> {
     vec![
         GroupHullInput {
             group: 1,
-            member_points: blob(DVec3::new(0.0, 0.0, 0.0), 1),
+            members: member(blob(DVec3::new(0.0, 0.0, 0.0), 1)),
             children: vec![],
         },
         GroupHullInput {
             group: 2,
-            member_points: blob(DVec3::new(0.3, 0.0, 0.0), 2),
+            members: member(blob(DVec3::new(0.3, 0.0, 0.0), 2)),
             children: vec![],
         },
         GroupHullInput {
             group: 3,
-            member_points: blob(DVec3::new(0.0, 0.4, 0.0), 3),
+            members: member(blob(DVec3::new(0.0, 0.4, 0.0), 3)),
             children: vec![1, 2],
         },
         GroupHullInput {
             group: 4,
-            member_points: vec![],
+            members: vec![],
             children: vec![3],
         },
         GroupHullInput {
             group: 5,
-            member_points: blob(DVec3::new(1.0, 1.0, 0.0), 5),
+            members: member(blob(DVec3::new(1.0, 1.0, 0.0), 5)),
             children: vec![],
         },
     ]
@@ -48,7 +62,6 @@ fn pad() -> GroupPadding {
     GroupPadding {
         member_radius_m: 0.02,
         level_step_m: 0.01,
-        cell_m: None,
         sphere_directions: 32,
     }
 }
@@ -78,7 +91,7 @@ fn parents_contain_padded_children() {
     // Members padded by the member radius.
     for input in scene() {
         let h = &set.hulls[&input.group].hull;
-        for p in &input.member_points {
+        for p in &world(&input) {
             for pl in &h.planes {
                 assert!(pl.distance_m(*p) <= -0.02 + 1e-12);
             }
@@ -98,7 +111,9 @@ fn only_changed_groups_and_ancestors_recompute() {
     }
     // Move one point of group 2: 2, 3 and 4 recompute, 1 and 5 are reused bit for bit.
     let mut edited = scene();
-    edited[1].member_points[0].x += 0.001;
+    let mut pts = edited[1].members[0].points_m.to_vec();
+    pts[0].x += 0.001;
+    edited[1].members[0].points_m = pts.into();
     let after = cache.try_update(&edited, &pad()).unwrap();
     assert_eq!(after.recomputed, vec![2, 3, 4]);
     for id in [1, 5] {
@@ -146,7 +161,7 @@ fn tree_errors() {
     ));
     let s = vec![GroupHullInput {
         group: 7,
-        member_points: vec![],
+        members: vec![],
         children: vec![],
     }];
     assert!(matches!(
@@ -154,7 +169,9 @@ fn tree_errors() {
         Err(HullError::GroupTree(_))
     ));
     let mut s = scene();
-    s[0].member_points[3].z = f64::NAN;
+    let mut pts = s[0].members[0].points_m.to_vec();
+    pts[3].z = f64::NAN;
+    s[0].members[0].points_m = pts.into();
     assert!(matches!(
         cache.try_update(&s, &pad()),
         Err(HullError::NonFinite { .. })
@@ -165,6 +182,151 @@ fn tree_errors() {
     };
     assert!(matches!(
         cache.try_update(&scene(), &bad),
+        Err(HullError::InvalidParameter(_))
+    ));
+}
+
+/// A gear-like ring (teeth along the rim, two faces), in its own frame.
+fn gear(teeth: usize, radius_m: f64) -> Vec<DVec3> {
+    let mut v = Vec::new();
+    let n = teeth * 8;
+    for i in 0..n {
+        let a = std::f64::consts::TAU * i as f64 / n as f64;
+        let r = if (i / 4) % 2 == 0 {
+            radius_m
+        } else {
+            radius_m * 0.9
+        };
+        for z in [-0.005, 0.005] {
+            v.push(DVec3::new(r * a.cos(), r * a.sin(), z));
+        }
+    }
+    v
+}
+
+#[test]
+fn rotated_members_are_padded_and_geometry_is_hulled_once() {
+    let g: std::sync::Arc<[DVec3]> = gear(20, 0.03).into();
+    let shaft: std::sync::Arc<[DVec3]> = gear(16, 0.006)
+        .into_iter()
+        .map(|p| DVec3::new(p.x, p.y, p.z * 20.0))
+        .collect::<Vec<_>>()
+        .into();
+    let pose = |angle: f64, axis: DVec3, t: DVec3| RigidPose {
+        rotation: glam::DQuat::from_axis_angle(axis.normalize(), angle),
+        translation_m: t,
+    };
+    let mut groups = vec![
+        GroupHullInput {
+            group: 1,
+            members: vec![
+                MemberGeometry {
+                    points_m: shaft.clone(),
+                    pose: pose(
+                        std::f64::consts::FRAC_PI_2,
+                        DVec3::X,
+                        DVec3::new(0.3, -0.35, 0.006),
+                    ),
+                },
+                MemberGeometry {
+                    points_m: g.clone(),
+                    pose: pose(
+                        0.3,
+                        DVec3::new(0.1, 0.2, 1.0),
+                        DVec3::new(0.48, -0.36, 0.005),
+                    ),
+                },
+            ],
+            children: vec![2],
+        },
+        GroupHullInput {
+            group: 2,
+            members: vec![
+                MemberGeometry {
+                    points_m: shaft.clone(),
+                    pose: pose(
+                        std::f64::consts::FRAC_PI_2,
+                        DVec3::X,
+                        DVec3::new(0.3, -0.22, 0.006),
+                    ),
+                },
+                MemberGeometry {
+                    points_m: g.clone(),
+                    pose: pose(0.7, DVec3::Z, DVec3::new(0.48, -0.24, 0.005)),
+                },
+                MemberGeometry {
+                    points_m: g.clone(),
+                    pose: pose(
+                        -0.2,
+                        DVec3::new(1.0, 1.0, 1.0),
+                        DVec3::new(0.48, -0.14, 0.005),
+                    ),
+                },
+            ],
+            children: vec![],
+        },
+    ];
+    let p = pad();
+    let mut cache = HullCache::new();
+    for step in 0..6 {
+        let set = cache.try_update(&groups, &p).unwrap();
+        assert_eq!(
+            cache.cached_geometries(),
+            2,
+            "one hull per distinct geometry"
+        );
+        if step > 0 {
+            assert_eq!(set.recomputed, vec![1, 2]);
+        }
+        let h1 = &set.hulls[&1].hull;
+        let h2 = &set.hulls[&2].hull;
+        check_mesh(h1).unwrap();
+        check_mesh(h2).unwrap();
+        for (g, h, r) in [
+            (&groups[1], h2, 0.02),
+            (&groups[1], h1, 0.03),
+            (&groups[0], h1, 0.02),
+        ] {
+            for q in world(g) {
+                for pl in &h.planes {
+                    assert!(
+                        pl.distance_m(q) <= -r + 1e-12,
+                        "step {step}: point not padded"
+                    );
+                }
+            }
+        }
+        for v in &h2.vertices {
+            for pl in &h1.planes {
+                assert!(pl.distance_m(*v) <= -0.01 + 1e-12, "parent ⊉ child ⊕ step");
+            }
+        }
+        // Tight: no hull vertex is farther than the radius plus the polyhedron's excess
+        // from the members' geometry.
+        let pts = world(&groups[1]);
+        for v in &h2.vertices {
+            let d = pts
+                .iter()
+                .map(|q| q.distance(*v))
+                .fold(f64::INFINITY, f64::min);
+            assert!(d <= 0.02 * 1.3, "vertex {d} m from the members");
+        }
+        // One edit: move and turn a gear of the inner group.
+        let m = &mut groups[1].members[2];
+        m.pose.translation_m.x += 0.001;
+        m.pose.rotation = glam::DQuat::from_rotation_z(0.01 * step as f64) * m.pose.rotation;
+    }
+    // Same inputs, same hulls, bit for bit, from a fresh cache.
+    let a = cache.try_update(&groups, &p).unwrap();
+    let b = HullCache::new().try_update(&groups, &p).unwrap();
+    for (id, g) in &a.hulls {
+        assert_eq!(*g.hull, *b.hulls[id].hull);
+        assert_eq!(g.fingerprint, b.hulls[id].fingerprint);
+    }
+    // Bad poses are rejected.
+    groups[0].members[0].pose.rotation = glam::DQuat::from_xyzw(0.0, 0.0, 0.0, 0.0);
+    assert!(matches!(
+        cache.try_update(&groups, &p),
         Err(HullError::InvalidParameter(_))
     ));
 }

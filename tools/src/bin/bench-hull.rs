@@ -1,4 +1,4 @@
-//! `bench-hull`: our hulls (CPU exact, CPU padded) against parry3d's convex hull and qhull
+//! `bench-hull`: our hulls (CPU exact, CPU padded, GPU padded) against parry3d's convex hull and qhull
 //! (scipy.spatial.ConvexHull, timed around the call only, in a Python subprocess) on the same
 //! point files, plus the gear-train scene's group hulls after one edit.
 //!
@@ -14,7 +14,8 @@ use std::process::Command;
 use std::time::Instant;
 use tandem_hull::pointfile::{try_read_points, try_write_ply};
 use tandem_hull::{
-    try_convex_hull, try_padded_hull, GroupHullInput, GroupPadding, HullCache, PaddingParams,
+    try_convex_hull, try_padded_hull, try_padded_hull_gpu, GpuContext, GroupHullInput,
+    GroupPadding, HullCache, MemberGeometry, PaddingParams, RigidPose,
 };
 
 const QHULL_SCRIPT: &str = r#"
@@ -38,6 +39,7 @@ struct Row {
     exact_vertices: usize,
     padded_ms: f64,
     padded_vertices: usize,
+    gpu_padded_ms: Option<f64>,
     parry_ms: Option<f64>,
     parry_vertices: usize,
     qhull_ms: f64,
@@ -119,12 +121,23 @@ fn bench_file(
     padding: &PaddingParams,
     reps: usize,
     run_parry: bool,
+    gpu: Option<&GpuContext>,
 ) -> Result<Row> {
     let points = try_read_points(path)?;
     let (exact_ms, exact) = time_min(reps, || try_convex_hull(&points));
     let exact = exact?;
     let (padded_ms, padded) = time_min(reps, || try_padded_hull(&points, padding));
     let padded = padded?;
+    let gpu_padded_ms = match gpu {
+        Some(g) => {
+            let (ms, h) = time_min(reps, || try_padded_hull_gpu(g, &points, padding));
+            if h? != padded {
+                bail!("{case}: GPU and CPU padded hulls differ");
+            }
+            Some(ms)
+        }
+        None => None,
+    };
     let (parry_ms, parry_vertices) = if run_parry {
         let (ms, v) = parry(&points, if points.len() >= 1_000_000 { 1 } else { reps })?;
         (Some(ms), v)
@@ -139,6 +152,7 @@ fn bench_file(
         exact_vertices: exact.vertices.len(),
         padded_ms,
         padded_vertices: padded.hull.vertices.len(),
+        gpu_padded_ms,
         parry_ms,
         parry_vertices,
         qhull_ms,
@@ -146,39 +160,52 @@ fn bench_file(
     })
 }
 
-/// The gear-train scene's groups as in the paper's Figure 1: group 2 (output shaft, gears b
-/// and c) nested in group 1 (input shaft, gear a).
-fn gear_train_groups() -> Result<Vec<GroupHullInput>> {
-    let scene = tandem_journal::scene::load_bundled_scene("gear-train")?;
-    let object = |name: &str| -> Result<Vec<DVec3>> {
-        let i = scene
-            .object_index(name)
-            .with_context(|| format!("no object {name}"))?;
-        let o = &scene.objects[i];
-        let mesh = o.geometry.try_tessellate()?;
-        Ok(mesh
-            .vertices
-            .iter()
-            .map(|&v| o.authored_pose.transform_point(v))
-            .collect())
-    };
-    let mut g1 = object("shaft_in")?;
-    g1.extend(object("gear_a")?);
-    let mut g2 = object("shaft_out")?;
-    g2.extend(object("gear_b")?);
-    g2.extend(object("gear_c")?);
-    Ok(vec![
-        GroupHullInput {
-            group: 1,
-            member_points: g1,
-            children: vec![2],
-        },
-        GroupHullInput {
-            group: 2,
-            member_points: g2,
-            children: vec![],
-        },
-    ])
+/// The gear-train scene's groups as recorded in tests/journals/gear-train.mcap (the paper's
+/// Figure 1: the output shaft with gears b and c nested in the input shaft's group): member
+/// geometry in the object frame (tessellated once, shared) with each object's pose.
+fn gear_train_groups() -> Result<(Vec<GroupHullInput>, Vec<String>)> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/journals/gear-train.mcap");
+    let journal = tandem_journal::Journal::open(&path)?;
+    let state = journal.replay()?;
+    let scene = &journal.scene;
+    let mut inputs = Vec::new();
+    let mut names = Vec::new();
+    for g in state.groups() {
+        let mut members = Vec::new();
+        for &o in &g.objects {
+            let object = scene
+                .objects
+                .get(o as usize)
+                .with_context(|| format!("no object {o}"))?;
+            let mesh = object.geometry.try_tessellate()?;
+            let pose = state.objects()[o as usize].pose;
+            members.push(MemberGeometry {
+                points_m: mesh.vertices.into(),
+                pose: RigidPose {
+                    rotation: pose.rotation,
+                    translation_m: pose.translation,
+                },
+            });
+            names.push(object.name.clone());
+        }
+        inputs.push(GroupHullInput {
+            group: g.id.0,
+            members,
+            children: g.children.iter().map(|c| c.0).collect(),
+        });
+    }
+    if inputs.is_empty() {
+        bail!("the gear-train journal has no groups");
+    }
+    Ok((inputs, names))
+}
+
+/// A group's member points in the world frame.
+fn world_points(g: &GroupHullInput) -> Vec<DVec3> {
+    g.members
+        .iter()
+        .flat_map(|m| m.points_m.iter().map(|&p| m.pose.transform_point(p)))
+        .collect()
 }
 
 fn main() -> Result<()> {
@@ -202,6 +229,24 @@ fn main() -> Result<()> {
         }
     }
     let dir = tempfile_dir()?;
+    let gpu = match GpuContext::try_new() {
+        Ok(g) => {
+            eprintln!(
+                "GPU adapter: {}{}",
+                g.adapter_name(),
+                if g.is_software() {
+                    " (a CPU emulation: its times are not GPU figures)"
+                } else {
+                    ""
+                }
+            );
+            Some(g)
+        }
+        Err(e) => {
+            eprintln!("no GPU column: {e}");
+            None
+        }
+    };
     let padding = PaddingParams {
         radius_m: 0.02,
         cell_m: Some(0.04),
@@ -215,18 +260,19 @@ fn main() -> Result<()> {
             let run_parry = !(kind == "sphere" && n > skip_parry_above);
             eprintln!("{kind} {n} ...");
             rows.push(bench_file(
-                &format!("{kind}"),
+                kind,
                 &path,
                 &padding,
                 reps,
                 run_parry,
+                gpu.as_ref(),
             )?);
         }
     }
-    let groups = gear_train_groups()?;
+    let (groups, _) = gear_train_groups()?;
     for g in &groups {
         let path = dir.join(format!("gear-train-g{}.ply", g.group));
-        try_write_ply(&path, &g.member_points)?;
+        try_write_ply(&path, &world_points(g))?;
         let pad = PaddingParams {
             radius_m: 0.01,
             cell_m: None,
@@ -238,9 +284,10 @@ fn main() -> Result<()> {
             &pad,
             reps.max(20),
             true,
+            gpu.as_ref(),
         )?);
     }
-    println!("| case | points | ours exact (ms) | ours padded (ms) | ours GPU padded | parry3d (ms) | qhull (ms) | qhull / ours exact | parry3d / ours exact | hull vertices ours / qhull / parry3d | padded vertices |");
+    println!("| case | points | ours exact (ms) | ours padded (ms) | ours GPU padded (ms) | parry3d (ms) | qhull (ms) | qhull / ours exact | parry3d / ours exact | hull vertices ours / qhull / parry3d | padded vertices |");
     println!("|---|---:|---:|---:|---|---:|---:|---:|---:|---|---:|");
     for r in &rows {
         let parry = r
@@ -250,34 +297,51 @@ fn main() -> Result<()> {
             .parry_ms
             .map_or("—".to_string(), |m| format!("{:.1}×", m / r.exact_ms));
         println!(
-            "| {} | {} | {:.2} | {:.2} | n/a (no GPU path yet) | {} | {:.2} | {:.1}× | {} | {} / {} / {} | {} |",
-            r.case, r.n, r.exact_ms, r.padded_ms, parry, r.qhull_ms, r.qhull_ms / r.exact_ms, parry_ratio,
-            r.exact_vertices, r.qhull_vertices, if r.parry_ms.is_some() { r.parry_vertices.to_string() } else { "—".into() },
+            "| {} | {} | {:.2} | {:.2} | {} | {} | {:.2} | {:.1}× | {} | {} / {} / {} | {} |",
+            r.case,
+            r.n,
+            r.exact_ms,
+            r.padded_ms,
+            r.gpu_padded_ms
+                .map_or("—".to_string(), |m| format!("{m:.2}")),
+            parry,
+            r.qhull_ms,
+            r.qhull_ms / r.exact_ms,
+            parry_ratio,
+            r.exact_vertices,
+            r.qhull_vertices,
+            if r.parry_ms.is_some() {
+                r.parry_vertices.to_string()
+            } else {
+                "—".into()
+            },
             r.padded_vertices,
         );
     }
-    // Incremental: all hulls of the gear-train scene after one edit (gear_c moved by 1 mm).
+    // Incremental: all hulls of the gear-train scene after one edit (one member of the
+    // innermost group moved by 1 mm, back and forth).
     let pad = GroupPadding {
         member_radius_m: 0.01,
         level_step_m: 0.01,
-        cell_m: None,
         sphere_directions: 32,
     };
     let mut cache = HullCache::new();
     let (full_ms, set) = time_min(1, || cache.try_update(&groups, &pad));
     let set = set?;
-    let gear_c_points = 0; // gear_c's points are the last ones of group 2
-    let _ = gear_c_points;
+    let leaf = groups
+        .iter()
+        .position(|g| g.children.is_empty() && !g.members.is_empty())
+        .context("no leaf group with members")?;
     let mut edited = groups.clone();
     let mut times = Vec::new();
     let mut recomputed = 0;
-    for k in 0..50 {
+    for k in 0..200 {
         let dx = if k % 2 == 0 { 0.001 } else { -0.001 };
-        let g2 = &mut edited[1].member_points;
-        let n = g2.len();
-        for p in &mut g2[n / 2..] {
-            p.x += dx;
-        }
+        let m = edited[leaf]
+            .members
+            .last_mut()
+            .context("leaf group has no member")?;
+        m.pose.translation_m.x += dx;
         let t = Instant::now();
         let s = cache.try_update(&edited, &pad)?;
         times.push(t.elapsed().as_secs_f64() * 1e3);
@@ -294,15 +358,19 @@ fn main() -> Result<()> {
     };
     println!();
     println!(
-        "gear-train groups ({} groups, {} member points): first compute {:.3} ms; after one edit (moving half of group 2's points by 1 mm, {} groups recomputed): median {:.3} ms, max {:.3} ms over {} edits; no change: {:.3} ms",
+        "gear-train groups ({} groups, {} members, {} member points): first compute {:.3} ms; after one edit (group {}'s last member moved by 1 mm, {} groups recomputed): median {:.3} ms, p90 {:.3} ms, max {:.3} ms over {} edits; no change: {:.3} ms; hull vertices {}",
         set.hulls.len(),
-        groups.iter().map(|g| g.member_points.len()).sum::<usize>(),
+        groups.iter().map(|g| g.members.len()).sum::<usize>(),
+        groups.iter().map(|g| world_points(g).len()).sum::<usize>(),
         full_ms,
+        groups[leaf].group,
         recomputed,
         times[times.len() / 2],
+        times[times.len() * 9 / 10],
         times[times.len() - 1],
         times.len(),
-        unchanged_ms
+        unchanged_ms,
+        set.hulls.values().map(|g| g.hull.vertices.len().to_string()).collect::<Vec<_>>().join(" / "),
     );
     Ok(())
 }

@@ -1,0 +1,313 @@
+//! The GPU path (wgpu compute shaders, WGSL): the spatial-hash reduction of padded hulls.
+//!
+//! Points are hashed into cells on the CPU (the cell table is a sequential, deterministic
+//! structure); the reduction of every cell to its extreme points along ±x, ±y, ±z, the O(n)
+//! part, runs on the GPU with exact 64-bit keys built from the f64 bits (`reduce.wgsl`), so it
+//! keeps exactly the points the CPU keeps. The offset measurement, the exact hull and the
+//! Minkowski padding then run as on the CPU, so [`try_padded_hull_gpu`] has the same guarantee
+//! as [`crate::try_padded_hull`] and, for the same input, the same result bit for bit.
+//!
+//! Adapter discovery asks for a high-performance adapter on every backend, then for a fallback
+//! (software) adapter; on machines without a GPU, Mesa's lavapipe (a CPU Vulkan driver) serves.
+
+use crate::error::HullError;
+use crate::padded::{
+    finish_clustering, padded_hull_with, try_assign_cells, Clustering, PaddedHull, PaddingParams,
+};
+use glam::DVec3;
+use wgpu::util::DeviceExt;
+
+const WORKGROUP: u32 = 256;
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    n: u32,
+    row: u32,
+    pad: [u32; 2],
+}
+
+/// A GPU device with the reduction pipelines.
+pub struct GpuContext {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    layout: wgpu::BindGroupLayout,
+    passes: [wgpu::ComputePipeline; 3],
+    info: wgpu::AdapterInfo,
+}
+
+impl std::fmt::Debug for GpuContext {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuContext")
+            .field("adapter", &self.adapter_name())
+            .finish()
+    }
+}
+
+fn gpu_err(e: impl std::fmt::Display) -> HullError {
+    HullError::Gpu(e.to_string())
+}
+
+impl GpuContext {
+    /// Finds an adapter (high-performance first, then a fallback adapter) and builds the
+    /// pipelines. Fails with [`HullError::Gpu`] when no adapter or device is available.
+    pub fn try_new() -> Result<Self, HullError> {
+        pollster::block_on(Self::try_new_async())
+    }
+
+    async fn try_new_async() -> Result<Self, HullError> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+            backends: wgpu::Backends::all(),
+            ..wgpu::InstanceDescriptor::new_without_display_handle()
+        });
+        let mut tried = Vec::new();
+        let mut adapter = None;
+        for fallback in [false, true] {
+            match instance
+                .request_adapter(&wgpu::RequestAdapterOptions {
+                    power_preference: wgpu::PowerPreference::HighPerformance,
+                    force_fallback_adapter: fallback,
+                    compatible_surface: None,
+                    ..Default::default()
+                })
+                .await
+            {
+                Ok(a) => {
+                    adapter = Some(a);
+                    break;
+                }
+                Err(e) => tried.push(format!("fallback={fallback}: {e}")),
+            }
+        }
+        let adapter = adapter.ok_or_else(|| {
+            HullError::Gpu(format!(
+                "no GPU adapter (install mesa-vulkan-drivers for lavapipe): {}",
+                tried.join("; ")
+            ))
+        })?;
+        let info = adapter.get_info();
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("tandem-hull"),
+                required_features: wgpu::Features::empty(),
+                required_limits: adapter.limits(),
+                ..Default::default()
+            })
+            .await
+            .map_err(gpu_err)?;
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("reduce.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("reduce.wgsl").into()),
+        });
+        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("reduce"),
+            entries: &[
+                storage(0, true),
+                storage(1, true),
+                storage(2, false),
+                storage(3, false),
+                storage(4, false),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 5,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("reduce"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = |entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let passes = [
+            pipeline("pass_hi"),
+            pipeline("pass_lo"),
+            pipeline("pass_idx"),
+        ];
+        Ok(Self {
+            device,
+            queue,
+            layout,
+            passes,
+            info,
+        })
+    }
+
+    /// The adapter's name and backend, e.g. "llvmpipe (LLVM 19.1.7, 256 bits) (Vulkan)".
+    pub fn adapter_name(&self) -> String {
+        format!("{} ({:?})", self.info.name, self.info.backend)
+    }
+
+    /// Whether the adapter is a CPU emulation (lavapipe, WARP, SwiftShader).
+    pub fn is_software(&self) -> bool {
+        self.info.device_type == wgpu::DeviceType::Cpu
+    }
+
+    /// Spatial-hash clustering as [`crate::try_cluster`], with the per-cell reduction on the
+    /// GPU; the result equals the CPU's bit for bit.
+    pub fn try_cluster(&self, points: &[DVec3], cell_m: f64) -> Result<Clustering, HullError> {
+        let cells = try_assign_cells(points, cell_m)?;
+        if points.is_empty() {
+            return Ok(finish_clustering(points, &cells.cell_of, &[]));
+        }
+        let n = u32::try_from(points.len()).map_err(|_| HullError::TooManyPoints(points.len()))?;
+        let mut words: Vec<u32> = Vec::with_capacity(points.len() * 6);
+        for p in points {
+            for c in p.to_array() {
+                // -0.0 == 0.0 in f64: give both the same key.
+                let bits = if c == 0.0 { 0u64 } else { c.to_bits() };
+                words.push(bits as u32);
+                words.push((bits >> 32) as u32);
+            }
+        }
+        let slots = cells.count * 6;
+        let init = vec![u32::MAX; slots];
+        let d = &self.device;
+        let buffer = |label: &str, data: &[u32], usage: wgpu::BufferUsages| {
+            d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytemuck::cast_slice(data),
+                usage,
+            })
+        };
+        let rw = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+        let coords = buffer("coords", &words, wgpu::BufferUsages::STORAGE);
+        let cell = buffer("cell", &cells.cell_of, wgpu::BufferUsages::STORAGE);
+        let best_hi = buffer("best_hi", &init, rw);
+        let best_lo = buffer("best_lo", &init, rw);
+        let best_idx = buffer("best_idx", &init, rw);
+        let groups = n.div_ceil(WORKGROUP);
+        let max_x = d.limits().max_compute_workgroups_per_dimension.max(1);
+        let (gx, gy) = if groups <= max_x {
+            (groups, 1)
+        } else {
+            (max_x, groups.div_ceil(max_x))
+        };
+        let params = Params {
+            n,
+            row: gx * WORKGROUP,
+            pad: [0; 2],
+        };
+        let uniform = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("params"),
+            contents: bytemuck::bytes_of(&params),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("reduce"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: coords.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: cell.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: best_hi.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: best_lo.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: best_idx.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: uniform.as_entire_binding(),
+                },
+            ],
+        });
+        let size = (slots * 4) as u64;
+        let readback = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = d.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("reduce"),
+        });
+        // One compute pass per phase: a pass boundary orders the storage writes.
+        for pipeline in &self.passes {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("reduce"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &bind, &[]);
+            pass.dispatch_workgroups(gx, gy, 1);
+        }
+        encoder.copy_buffer_to_buffer(&best_idx, 0, &readback, 0, size);
+        self.queue.submit([encoder.finish()]);
+        let slice = readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        d.poll(wgpu::PollType::Wait {
+            submission_index: None,
+            timeout: None,
+        })
+        .map_err(gpu_err)?;
+        rx.recv()
+            .map_err(|_| HullError::Gpu("buffer mapping was dropped".into()))?
+            .map_err(gpu_err)?;
+        let view = slice.get_mapped_range().map_err(gpu_err)?;
+        let idx: Vec<u32> = bytemuck::cast_slice(&view).to_vec();
+        drop(view);
+        readback.unmap();
+        let mut extremes = vec![[0u32; 6]; cells.count];
+        for (e, chunk) in extremes.iter_mut().zip(idx.chunks_exact(6)) {
+            for (k, &v) in chunk.iter().enumerate() {
+                if v >= n {
+                    return Err(HullError::Gpu(format!(
+                        "reduction left slot {k} of a cell empty"
+                    )));
+                }
+                e[k] = v;
+            }
+        }
+        Ok(finish_clustering(points, &cells.cell_of, &extremes))
+    }
+}
+
+/// [`crate::try_padded_hull`] with the spatial-hash reduction on the GPU (same guarantee,
+/// same result).
+pub fn try_padded_hull_gpu(
+    gpu: &GpuContext,
+    points: &[DVec3],
+    params: &PaddingParams,
+) -> Result<PaddedHull, HullError> {
+    padded_hull_with(points, params, |p, cell| gpu.try_cluster(p, cell))
+}
