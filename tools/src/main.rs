@@ -23,6 +23,8 @@ enum Commands {
     Hull(cmd::hull::Args),
     /// Play a scripted session through the interaction grammar into DIR/journal.mcap.
     Run(cmd::run::Args),
+    /// Plan an exported journal for the UR5: placement, order, collision-free paths.
+    Plan(cmd::plan::Args),
     /// Read, check and repair journals.
     #[command(subcommand)]
     Journal(cmd::journal::JournalCommand),
@@ -35,6 +37,7 @@ fn main() -> ExitCode {
         Commands::Journal(c) => cmd::journal::run(c),
         Commands::Run(args) => cmd::run::run(args),
         Commands::Hull(args) => cmd::hull::run(args),
+        Commands::Plan(args) => cmd::plan::run(args),
     };
     match result {
         Ok(code) => code,

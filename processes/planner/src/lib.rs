@@ -14,6 +14,7 @@ pub mod plan;
 pub mod pose;
 pub mod problem;
 pub mod robot;
+pub mod spec;
 pub mod synth;
 
 pub use kinematics::{IkError, Kinematics};

@@ -886,11 +886,6 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
     for &outer in &outers {
         let members: Vec<usize> = (0..nm).filter(|&i| outer_of(i) == Some(outer)).collect();
         let base_v = v.clone();
-        let mean0 = members
-            .iter()
-            .map(|&i| model.center(i, &base_v))
-            .sum::<DVec2>()
-            / members.len() as f64;
         let mut best: Option<(f64, f64, Vec<f64>)> = None; // (violation, travel, v)
         let mut r = r_lo.max(step_m);
         while r <= model.reach_max_m + 1e-9 {
@@ -930,7 +925,6 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
         if let Some((_, _, w)) = best {
             v = w;
         }
-        let _ = mean0;
         for &i in &members {
             placed[i] = true;
         }

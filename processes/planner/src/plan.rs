@@ -260,7 +260,15 @@ pub fn try_plan(
     let placement = try_place(problem, &opts.placement)?;
     let finals = &placement.object_poses;
     let n = problem.objects.len();
-    let grouped: Vec<usize> = (0..n).filter(|&o| ix.owner[o].is_some()).collect();
+    // Objects the robot handles: grouped ones not already at their final pose (a part that lies
+    // where it must end up, such as a base plate left in place, is not picked up).
+    let at_final = |o: usize| {
+        let (dt, dr) = problem.objects[o].start_pose.distance(&finals[o]);
+        dt <= 1e-6 && dr <= 1e-6
+    };
+    let grouped: Vec<usize> = (0..n)
+        .filter(|&o| ix.owner[o].is_some() && !at_final(o))
+        .collect();
     let fin_fp: Vec<Footprint> = (0..n)
         .map(|o| footprint(&problem.objects[o].parts, &finals[o]))
         .collect();
@@ -268,7 +276,7 @@ pub fn try_plan(
 
     // Precedence. Visits are groups with direct members.
     let visits: Vec<usize> = (0..problem.groups.len())
-        .filter(|&g| !ix.members[g].is_empty())
+        .filter(|&g| ix.members[g].iter().any(|o| grouped.contains(o)))
         .collect();
     let visit_of = |g: usize| visits.iter().position(|&v| v == g);
     let mut obj_edges: Vec<(usize, usize, &'static str)> = Vec::new();
@@ -427,7 +435,11 @@ pub fn try_plan(
     let mut cur = home;
     for &vi in &tour.order {
         let g = visits[vi];
-        let mem = &ix.members[g];
+        let mem: &Vec<usize> = &ix.members[g]
+            .iter()
+            .copied()
+            .filter(|o| grouped.contains(o))
+            .collect();
         let local: Vec<Vec<PickPlace>> = mem.iter().map(|&o| cands[o].clone()).collect();
         let before: Vec<(usize, usize)> = obj_edges
             .iter()
@@ -693,8 +705,14 @@ pub fn try_plan(
         });
     }
     for &(gb, ga) in &group_edges {
-        for &b in &ix.members[visits[gb]] {
-            for &a in &ix.members[visits[ga]] {
+        for &b in ix.members[visits[gb]]
+            .iter()
+            .filter(|o| grouped.contains(o))
+        {
+            for &a in ix.members[visits[ga]]
+                .iter()
+                .filter(|o| grouped.contains(o))
+            {
                 precedence.push(Precedence {
                     before: name(b),
                     after: name(a),

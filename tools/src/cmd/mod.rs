@@ -3,4 +3,5 @@
 pub mod hull;
 pub mod inspect;
 pub mod journal;
+pub mod plan;
 pub mod run;

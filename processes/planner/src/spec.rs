@@ -1,0 +1,184 @@
+//! The assembly spec that export produces, as a [`PlanningProblem`]: the journal's scene (parts,
+//! table, obstacles) and its final hierarchy (groups, modes, authored poses).
+//!
+//! Geometry becomes the planner's simple collision shapes:
+//! - boxes, cylinders, spheres and capsules are kept as they are;
+//! - a spur gear becomes a cylinder of its tip (addendum) radius `module · (teeth + 2) / 2` and
+//!   half its face width: it contains every tooth, and a parallel gripper closes on the tips;
+//! - a mesh becomes the box bounding its vertices in the object frame (a part placed at the
+//!   box's centre), which contains the mesh.
+//!
+//! Group ids become `"G<n>"` from the journal's group numbers; the robot base is the world
+//! origin (the design's world frame).
+
+use std::path::Path;
+
+use glam::{DVec2, DVec3};
+use tandem_journal::{Geometry, Journal, JournalError, Mode, Scene, State};
+
+use crate::pose::Pose;
+use crate::problem::{
+    GroupInput, GroupMode, ObjectInput, ObstacleInput, PlanningProblem, Shape, ShapePart, Table,
+};
+
+/// Why a journal gives no planning problem.
+#[derive(Debug, thiserror::Error)]
+pub enum SpecError {
+    /// The journal cannot be read or replayed.
+    #[error(transparent)]
+    Journal(#[from] JournalError),
+    /// The hierarchy has not been exported (nothing has been handed to the robot yet).
+    #[error(
+        "the journal's hierarchy has not been exported (no export event): export it in XR or \
+         with an Export command before planning"
+    )]
+    NotExported,
+    /// A mesh has no vertices.
+    #[error("object {0:?}: its mesh has no vertices")]
+    EmptyMesh(String),
+    /// The state and the scene disagree.
+    #[error("the state has {state} objects but the scene has {scene}")]
+    ObjectCount {
+        /// Objects in the state.
+        state: usize,
+        /// Objects in the scene.
+        scene: usize,
+    },
+}
+
+fn pose(p: &tandem_journal::Pose) -> Pose {
+    Pose::new(p.translation, p.rotation)
+}
+
+/// The collision parts of a journal geometry (see the module documentation).
+pub fn try_parts(name: &str, g: &Geometry) -> Result<Vec<ShapePart>, SpecError> {
+    let at_origin = |shape| {
+        vec![ShapePart {
+            shape,
+            pose: Pose::IDENTITY,
+        }]
+    };
+    Ok(match g {
+        Geometry::Box { half_extents_m } => at_origin(Shape::Box {
+            half_extents_m: DVec3::from_array(*half_extents_m),
+        }),
+        Geometry::Cylinder {
+            radius_m,
+            half_height_m,
+        } => at_origin(Shape::Cylinder {
+            radius_m: *radius_m,
+            half_height_m: *half_height_m,
+        }),
+        Geometry::Sphere { radius_m } => at_origin(Shape::Sphere {
+            radius_m: *radius_m,
+        }),
+        Geometry::Capsule {
+            radius_m,
+            half_height_m,
+        } => at_origin(Shape::Capsule {
+            radius_m: *radius_m,
+            half_height_m: *half_height_m,
+        }),
+        Geometry::SpurGear {
+            module_m,
+            teeth,
+            face_width_m,
+            ..
+        } => at_origin(Shape::Cylinder {
+            radius_m: module_m * (f64::from(*teeth) + 2.0) / 2.0,
+            half_height_m: face_width_m / 2.0,
+        }),
+        Geometry::Mesh(mesh) => {
+            let mut lo = DVec3::splat(f64::INFINITY);
+            let mut hi = DVec3::splat(f64::NEG_INFINITY);
+            for v in &mesh.vertices {
+                lo = lo.min(*v);
+                hi = hi.max(*v);
+            }
+            if mesh.vertices.is_empty() {
+                return Err(SpecError::EmptyMesh(name.to_string()));
+            }
+            vec![ShapePart {
+                shape: Shape::Box {
+                    half_extents_m: ((hi - lo) / 2.0).max(DVec3::splat(1e-4)),
+                },
+                pose: Pose::from_translation((hi + lo) / 2.0),
+            }]
+        }
+    })
+}
+
+/// The planning problem of an exported hierarchy over its scene.
+pub fn try_problem(scene: &Scene, state: &State) -> Result<PlanningProblem, SpecError> {
+    if !state.is_exported() {
+        return Err(SpecError::NotExported);
+    }
+    if state.objects().len() != scene.objects.len() {
+        return Err(SpecError::ObjectCount {
+            state: state.objects().len(),
+            scene: scene.objects.len(),
+        });
+    }
+    let mut objects = Vec::with_capacity(scene.objects.len());
+    for (so, st) in scene.objects.iter().zip(state.objects()) {
+        objects.push(ObjectInput {
+            name: so.name.clone(),
+            parts: try_parts(&so.name, &so.geometry)?,
+            start_pose: pose(&so.start_pose),
+            authored_pose: pose(&st.pose),
+            grasp: None,
+        });
+    }
+    let gid = |g: tandem_journal::GroupId| format!("G{}", g.0);
+    // `groups()` iterates in id order (a BTreeMap): deterministic.
+    let groups = state
+        .groups()
+        .map(|g| GroupInput {
+            id: gid(g.id),
+            mode: match g.mode {
+                Mode::Relative => GroupMode::Relative,
+                Mode::Absolute => GroupMode::Absolute,
+            },
+            parent: g.parent.map(gid),
+            objects: g
+                .objects
+                .iter()
+                .filter_map(|&i| scene.objects.get(i as usize).map(|o| o.name.clone()))
+                .collect(),
+            children: g.children.iter().copied().map(gid).collect(),
+        })
+        .collect();
+    let obstacles = scene
+        .obstacles
+        .iter()
+        .map(|ob| ObstacleInput {
+            name: ob.name.clone(),
+            parts: vec![ShapePart {
+                shape: Shape::Box {
+                    half_extents_m: DVec3::from_array(ob.half_extents_m),
+                },
+                pose: Pose::IDENTITY,
+            }],
+            pose: pose(&ob.pose),
+        })
+        .collect();
+    Ok(PlanningProblem {
+        objects,
+        groups,
+        table: Table {
+            center_m: DVec2::from_array(scene.table.center_m),
+            half_extents_m: DVec2::from_array(scene.table.size_m) / 2.0,
+            ..Table::default()
+        },
+        obstacles,
+        robot_base: Pose::IDENTITY,
+    })
+}
+
+/// Opens a journal, replays it (checking every recorded state hash) and converts its final,
+/// exported hierarchy.
+pub fn try_problem_from_journal(path: &Path) -> Result<PlanningProblem, SpecError> {
+    let journal = Journal::open(path)?;
+    let state = journal.replay()?;
+    try_problem(&journal.scene, &state)
+}
