@@ -22,8 +22,8 @@ if [ "${#missing[@]}" -gt 0 ]; then
 fi
 
 # --- Python oracles for the tests (never runtime dependencies) ---------------
-py_packages=(mcap scipy numpy)
-py_modules=(mcap scipy numpy)
+py_packages=(mcap scipy numpy roboticstoolbox-python)
+py_modules=(mcap scipy numpy roboticstoolbox)
 need=()
 for i in "${!py_modules[@]}"; do
     python3 -c "import ${py_modules[$i]}" 2>/dev/null || need+=("${py_packages[$i]}")
