@@ -145,6 +145,9 @@ pub struct RobotCollision {
     kin: Kinematics,
     base: DAffine3,
     capsules: Vec<(usize, DVec3, DVec3, f64, bool)>,
+    /// Per capsule: `Some(radius)` for a finger, checked against the table with that radius
+    /// (its own radius plus the finger-to-table margin) instead of the inflated one.
+    finger_table_radius: Vec<Option<f64>>,
     self_pairs: Vec<(usize, usize)>,
     /// Capsules not checked against the carried object (the tool and the last wrist).
     carried_exempt: Vec<usize>,
@@ -152,11 +155,16 @@ pub struct RobotCollision {
 }
 
 impl RobotCollision {
-    /// Builds the model; capsules are inflated by `margin_m`.
+    /// Builds the model; capsules are inflated by `margin_m`, fingers against the table too
+    /// (see [`RobotCollision::with_finger_table_margin`]).
     pub fn new(model: &RobotModel, kin: Kinematics, base: &Pose, margin_m: f64) -> Self {
         let capsules: Vec<_> = model
             .all_capsules()
             .map(|c| (c.frame, c.a(), c.b(), c.radius_m + margin_m, c.environment))
+            .collect();
+        let finger_table_radius = model
+            .all_capsules()
+            .map(|c| c.finger.then_some(c.radius_m + margin_m))
             .collect();
         let carried_exempt = model
             .all_capsules()
@@ -168,10 +176,24 @@ impl RobotCollision {
             kin,
             base: base.to_affine(),
             capsules,
+            finger_table_radius,
             self_pairs: model.self_collision_index_pairs(),
             carried_exempt,
             margin_m,
         }
+    }
+
+    /// Checks the finger capsules (`finger` in the robot description) against the table
+    /// inflated by `margin_m` instead of the general margin; against the robot, obstacles,
+    /// objects and a carried part they keep the general margin. A margin above the general one
+    /// is clamped to it, so this never makes the check stricter than [`RobotCollision::new`].
+    pub fn with_finger_table_margin(mut self, model: &RobotModel, margin_m: f64) -> Self {
+        let m = margin_m.clamp(0.0, self.margin_m.max(0.0));
+        self.finger_table_radius = model
+            .all_capsules()
+            .map(|c| c.finger.then_some(c.radius_m + m))
+            .collect();
+        self
     }
 
     /// The kinematics used.
@@ -186,7 +208,10 @@ impl RobotCollision {
 
     /// World capsule bodies at `q`.
     pub fn bodies(&self, q: &Joints) -> Vec<Body> {
-        let frames = self.kin.fk_frames(q);
+        self.bodies_at(&self.kin.fk_frames(q))
+    }
+
+    fn bodies_at(&self, frames: &[DAffine3]) -> Vec<Body> {
         self.capsules
             .iter()
             .map(|&(f, a, b, r, _)| {
@@ -198,17 +223,30 @@ impl RobotCollision {
 
     /// True if the robot at `q` (with an optional carried object) collides.
     pub fn in_collision(&self, q: &Joints, env: &Environment, carried: Option<&Carried>) -> bool {
-        let bodies = self.bodies(q);
+        let frames = self.kin.fk_frames(q);
+        let bodies = self.bodies_at(&frames);
         for &(i, j) in &self.self_pairs {
             if bodies[i].intersects(&bodies[j]) {
                 return true;
             }
         }
         for (k, b) in bodies.iter().enumerate() {
-            if !self.capsules[k].4 {
+            let (f, a, bb, _, environment) = self.capsules[k];
+            if !environment {
                 continue;
             }
-            if env.table.iter().chain(&env.bodies).any(|e| b.intersects(e)) {
+            if env.bodies.iter().any(|e| b.intersects(e)) {
+                return true;
+            }
+            let hit_table = match self.finger_table_radius.get(k).copied().flatten() {
+                Some(r) => {
+                    let t = self.base * frames[f];
+                    let finger = Body::capsule(t.transform_point3(a), t.transform_point3(bb), r);
+                    env.table.iter().any(|e| finger.intersects(e))
+                }
+                None => env.table.iter().any(|e| b.intersects(e)),
+            };
+            if hit_table {
                 return true;
             }
         }

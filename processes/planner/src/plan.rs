@@ -31,6 +31,15 @@ pub struct PlanOptions {
     pub seed: u64,
     /// Collision margin added to every robot capsule and carried part (metres).
     pub collision_margin_m: f64,
+    /// Margin of the gripper fingers against the table (metres), in place of
+    /// `collision_margin_m` there (clamped to it). The default grasp closes at most 1 cm below a
+    /// part's top (half its height for thinner parts), and the fingertips end 3 mm above the TCP
+    /// (assets/robots/ur5.toml), so with the full 1 cm margin they would always reach into the
+    /// table under a part thinner than about 2 cm; 2 mm keeps a 4 mm plate graspable (fingertips
+    /// 5 mm above the table) while still requiring a real gap. Against the robot, obstacles,
+    /// objects and a carried part the fingers keep the full margin.
+    #[serde(default = "default_finger_table_margin_m")]
+    pub finger_table_margin_m: f64,
     /// Approach and retreat distance along world z above pick and place (metres).
     pub approach_m: f64,
     /// Vertical tolerance for "rests on" contact (metres).
@@ -41,6 +50,10 @@ pub struct PlanOptions {
     pub wrap_joints: [bool; 6],
 }
 
+fn default_finger_table_margin_m() -> f64 {
+    0.002
+}
+
 impl Default for PlanOptions {
     fn default() -> Self {
         Self {
@@ -48,6 +61,7 @@ impl Default for PlanOptions {
             rrt: RrtOptions::default(),
             seed: 0,
             collision_margin_m: 0.01,
+            finger_table_margin_m: default_finger_table_margin_m(),
             approach_m: 0.08,
             contact_tolerance_m: 0.005,
             wrap_joints: [true, false, false, true, true, true],
@@ -328,7 +342,8 @@ pub fn try_plan(
         kin.clone(),
         &problem.robot_base,
         opts.collision_margin_m,
-    );
+    )
+    .with_finger_table_margin(robot, opts.finger_table_margin_m);
     let base_inv = problem.robot_base.inverse();
     let home = robot.home_rad;
     let lo: Joints = std::array::from_fn(|i| robot.joints[i].min_position_rad);

@@ -484,13 +484,20 @@ pub fn footprint(parts: &[ShapePart], pose: &Pose) -> Footprint {
     }
 }
 
-/// The default grasp: TCP above the object's origin at the top of its bounding box, tool z
-/// pointing down (world −z when the object is upright), in the object frame.
+/// How far below the top of its bounding box the default grasp closes on a part (metres), at
+/// most; a thinner part is grasped at half its height (see [`default_grasp`]).
+pub const DEFAULT_GRASP_DEPTH_M: f64 = 0.01;
+
+/// The default grasp: TCP above the object's origin, `min(DEFAULT_GRASP_DEPTH_M, height / 2)`
+/// below the top of its bounding box, tool z pointing down (world −z when the object is
+/// upright), in the object frame. Half the height keeps the fingertips of a thin plate above
+/// the surface it rests on.
 pub fn default_grasp(parts: &[ShapePart]) -> Pose {
     let f = footprint(parts, &Pose::IDENTITY);
+    let depth = DEFAULT_GRASP_DEPTH_M.min(((f.z_max_m - f.z_min_m) / 2.0).max(0.0));
     // Point the tool z along −z of the object: rotate π about the object's x axis.
     Pose::new(
-        DVec3::new(f.center_m.x, f.center_m.y, f.z_max_m - 0.01),
+        DVec3::new(f.center_m.x, f.center_m.y, f.z_max_m - depth),
         glam::DQuat::from_rotation_x(std::f64::consts::PI),
     )
 }

@@ -69,6 +69,12 @@ pub struct CapsuleSpec {
     pub radius_m: f64,
     /// Whether the capsule is checked against the environment (table, objects, obstacles).
     pub environment: bool,
+    /// Whether the capsule is a gripper finger. Fingers close on a part just above the table,
+    /// so the planner checks them against the table with its smaller finger-to-table margin
+    /// (`PlanOptions::finger_table_margin_m`) instead of the full collision margin; against
+    /// everything else they keep the full margin.
+    #[serde(default)]
+    pub finger: bool,
 }
 
 impl CapsuleSpec {
