@@ -23,11 +23,11 @@
 //! measured margin (see `transform_error_m`).
 
 use crate::error::HullError;
-use crate::padded::{minkowski_of_hull, SpherePolyhedron};
+use crate::padded::{minkowski_pairs, SpherePolyhedron};
 use crate::quickhull::{check_finite, try_convex_hull, Hull};
 use glam::{DQuat, DVec3};
 use std::collections::{BTreeMap, BTreeSet};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 /// A rigid pose: object frame to world frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -129,6 +129,21 @@ pub struct HullSet {
 struct Base {
     vertices: Vec<DVec3>,
     hull: Option<Hull>,
+    /// The first padding computed for this base (see [`Base::try_padded`]).
+    padded: OnceLock<Arc<PaddedBase>>,
+}
+
+/// A base's hull padded at one radius, and the `(base vertex, sphere vertex)` pairs whose sums
+/// are its vertices. The pairs are the vertices of `base ⊕ λ·conv(S)` for *every* `λ > 0`
+/// (the normal fan of a Minkowski sum does not depend on `λ`), so another radius reuses them
+/// instead of the whole candidate set. Rounding can only drop a pair that lies within a few
+/// ulps of the other vertices' hull; the radius margin (`1e-9` relative) covers that.
+#[derive(Debug)]
+struct PaddedBase {
+    directions: usize,
+    radius_bits: u64,
+    pairs: Vec<(u32, u32)>,
+    hull: Arc<Hull>,
 }
 
 impl Base {
@@ -137,6 +152,7 @@ impl Base {
             Ok(h) => Ok(Self {
                 vertices: h.vertices.clone(),
                 hull: Some(h),
+                padded: OnceLock::new(),
             }),
             Err(HullError::Degenerate(_)) => {
                 let mut v = points.to_vec();
@@ -149,10 +165,56 @@ impl Base {
                 Ok(Self {
                     vertices: v,
                     hull: None,
+                    padded: OnceLock::new(),
                 })
             }
             Err(e) => Err(e),
         }
+    }
+
+    /// The padding of this base's hull (`None` without a 3D hull). The first radius asked for
+    /// is kept; it is deterministic (a base is always first padded by the group that made it,
+    /// at that group's radius for it), so results do not depend on the cache's history.
+    fn try_padded(
+        &self,
+        sphere: &SpherePolyhedron,
+        radius: f64,
+    ) -> Result<Option<Arc<PaddedBase>>, HullError> {
+        let Some(hull) = &self.hull else {
+            return Ok(None);
+        };
+        if let Some(p) = self.padded.get() {
+            if p.directions == sphere.vertices.len() {
+                return Ok(Some(p.clone()));
+            }
+        }
+        let candidates = minkowski_pairs(hull, sphere);
+        let points: Vec<DVec3> = candidates
+            .iter()
+            .map(|&(v, d)| hull.vertices[v as usize] + sphere.vertices[d as usize] * radius)
+            .collect();
+        let padded_hull = try_convex_hull(&points)?;
+        let pairs = padded_hull
+            .input_index
+            .iter()
+            .map(|&i| {
+                candidates
+                    .get(i as usize)
+                    .copied()
+                    .ok_or(HullError::Internal("hull vertex without a candidate"))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let padded = Arc::new(PaddedBase {
+            directions: sphere.vertices.len(),
+            radius_bits: radius.to_bits(),
+            pairs,
+            hull: Arc::new(padded_hull),
+        });
+        if self.padded.get().is_none() {
+            // Only the first padding is kept (see above); a racing set loses harmlessly.
+            let _ = self.padded.set(padded.clone());
+        }
+        Ok(Some(padded))
     }
 }
 
@@ -331,7 +393,7 @@ impl HullCache {
                 CachedGroup {
                     hull: GroupHull {
                         group: input.group,
-                        hull: Arc::new(hull),
+                        hull,
                         fingerprint,
                         version,
                     },
@@ -395,8 +457,9 @@ fn padded_layers(
     layers: &[Option<Layer>],
     padding: &GroupPadding,
     sphere: &SpherePolyhedron,
-) -> Result<Hull, HullError> {
+) -> Result<Arc<Hull>, HullError> {
     let mut points: Vec<DVec3> = Vec::new();
+    let present = layers.iter().filter(|l| l.is_some()).count();
     for (k, layer) in layers.iter().enumerate() {
         let Some(layer) = layer else { continue };
         let max_abs = layer
@@ -407,9 +470,19 @@ fn padded_layers(
         let nominal = padding.member_radius_m + k as f64 * padding.level_step_m;
         // Margin for the rounding of `v + R·s` (each coordinate off by at most ~2 ulps).
         let radius = nominal * (1.0 + 1e-9) + layer.margin_m + 8.0 * f64::EPSILON * max_abs;
-        match &layer.base.hull {
-            Some(h) => points.extend(minkowski_of_hull(h, sphere, radius)),
-            None => {
+        match (&layer.base.hull, layer.base.try_padded(sphere, radius)?) {
+            (Some(h), Some(padded)) => {
+                if present == 1 && padded.radius_bits == radius.to_bits() {
+                    return Ok(padded.hull.clone());
+                }
+                points.extend(
+                    padded
+                        .pairs
+                        .iter()
+                        .map(|&(v, d)| h.vertices[v as usize] + sphere.vertices[d as usize] * radius),
+                );
+            }
+            _ => {
                 for &v in &layer.base.vertices {
                     points.extend(sphere.vertices.iter().map(|&s| v + s * radius));
                 }
@@ -421,7 +494,7 @@ fn padded_layers(
             "group {group} has neither members nor children"
         )));
     }
-    try_convex_hull(&points)
+    Ok(Arc::new(try_convex_hull(&points)?))
 }
 
 /// Indices of `inputs` with children before parents; validates the forest.

@@ -359,6 +359,16 @@ pub(crate) fn minkowski_points(
 /// normal cone, the cone spanned by its faces' normals, bounded by arcs between the normals of
 /// faces that share an edge at `v`.
 pub(crate) fn minkowski_of_hull(base: &Hull, sphere: &SpherePolyhedron, radius: f64) -> Vec<DVec3> {
+    minkowski_pairs(base, sphere)
+        .into_iter()
+        .map(|(v, s)| base.vertices[v as usize] + sphere.vertices[s as usize] * radius)
+        .collect()
+}
+
+/// The `(vertex of base, vertex of S)` pairs that [`minkowski_of_hull`] keeps, in the order
+/// it emits them. The pairs do not depend on the radius: the normal fan of
+/// `base ⊕ λ·conv(S)` is the same for every `λ > 0`.
+pub(crate) fn minkowski_pairs(base: &Hull, sphere: &SpherePolyhedron) -> Vec<(u32, u32)> {
     let mut out = Vec::new();
     // Incident face normals per vertex.
     let nv = base.vertices.len();
@@ -386,7 +396,7 @@ pub(crate) fn minkowski_of_hull(base: &Hull, sphere: &SpherePolyhedron, radius: 
     let (cos_cone, sin_cone) = (cone.cos(), cone.sin());
     let mut normals: Vec<DVec3> = Vec::new();
     let mut arcs: Vec<(DVec3, DVec3, DVec3)> = Vec::new();
-    for (v, &p) in base.vertices.iter().enumerate() {
+    for v in 0..nv {
         let incident = &inc[start[v]..start[v + 1]];
         // A sliver's normal is only approximate: such vertices take every direction.
         let near_sliver = incident.iter().any(|&f| base.sliver[f as usize]);
@@ -417,7 +427,20 @@ pub(crate) fn minkowski_of_hull(base: &Hull, sphere: &SpherePolyhedron, radius: 
             }
         }
         let mean = normals.iter().fold(DVec3::ZERO, |s, &n| s + n);
+        // The cone (the spherical hull of its normals) lies in the cap around the normalised
+        // mean that holds every normal; a direction farther than that cap's radius plus `cone`
+        // from the mean cannot be needed. `None`: no usable cap (the test below decides).
+        let prefilter_cos = mean.try_normalize().and_then(|c| {
+            let min_dot = normals.iter().fold(1.0f64, |m, n| m.min(n.dot(c)));
+            let alpha = min_dot.clamp(-1.0, 1.0).acos() + cone + 1e-9;
+            (alpha < std::f64::consts::FRAC_PI_2).then(|| (c, alpha.cos()))
+        });
         let needed = |d: DVec3| -> bool {
+            if let Some((c, cos_alpha)) = prefilter_cos {
+                if c.dot(d) < cos_alpha {
+                    return false;
+                }
+            }
             // Within the cap of a normal, or of an arc, or inside the cone.
             if normals.iter().any(|n| n.dot(d) >= cos_cone) {
                 return true;
@@ -440,9 +463,9 @@ pub(crate) fn minkowski_of_hull(base: &Hull, sphere: &SpherePolyhedron, radius: 
             }
             inside
         };
-        for (s, d) in sphere.vertices.iter().zip(&dirs) {
+        for (s, d) in dirs.iter().enumerate() {
             if near_sliver || arcs.is_empty() || needed(*d) {
-                out.push(p + *s * radius);
+                out.push((v as u32, s as u32));
             }
         }
     }

@@ -376,3 +376,40 @@ fn queries() {
     assert_eq!(objects_inside(&h, &objs, Inside::AllPoints, 0.0), vec![9]);
     assert_eq!(objects_inside(&h, &objs, Inside::AnyPoint, 0.0), vec![4, 9]);
 }
+
+/// Brute-force reference: the hull of every point plus every sphere direction at `radius_m`.
+fn brute_padded(points: &[DVec3], sphere: &SpherePolyhedron, radius_m: f64) -> Vec<DVec3> {
+    points
+        .iter()
+        .flat_map(|&p| sphere.vertices.iter().map(move |&s| p + s * radius_m))
+        .collect()
+}
+
+#[test]
+fn nested_hulls_equal_the_brute_force_minkowski_sum() {
+    // Parents reuse their children's padded vertex pairs at a larger radius; the result must
+    // be the same polytope as padding every point by every direction.
+    let pad = pad();
+    let sphere = SpherePolyhedron::try_new(pad.sphere_directions).unwrap();
+    let inputs = scene();
+    let set = HullCache::new().try_update(&inputs, &pad).unwrap();
+    let pts = |g: usize| world(&inputs[g]);
+    let r = |k: f64| pad.member_radius_m + k * pad.level_step_m;
+    // Group 3: its members at level 0, children 1 and 2 at level 1.
+    let mut g3 = brute_padded(&pts(2), &sphere, r(0.0));
+    g3.extend(brute_padded(&[pts(0), pts(1)].concat(), &sphere, r(1.0)));
+    // Group 4: no members; group 3's members at level 1, groups 1 and 2 at level 2.
+    let mut g4 = brute_padded(&pts(2), &sphere, r(1.0));
+    g4.extend(brute_padded(&[pts(0), pts(1)].concat(), &sphere, r(2.0)));
+    for (id, points) in [(3u32, g3), (4, g4)] {
+        let reference = try_convex_hull(&points).unwrap();
+        let ours = &set.hulls[&id].hull;
+        let rel = (ours.volume_m3 - reference.volume_m3).abs() / reference.volume_m3;
+        assert!(rel < 1e-6, "group {id}: volume off by {rel:e} relative");
+        assert_eq!(
+            ours.vertices.len(),
+            reference.vertices.len(),
+            "group {id}: vertex count"
+        );
+    }
+}

@@ -2,7 +2,7 @@
 //! (scipy.spatial.ConvexHull, timed around the call only, in a Python subprocess) on the same
 //! point files, plus the gear-train scene's group hulls after one edit.
 //!
-//! Usage: `bench-hull [--sizes 10000,100000,1000000] [--reps N] [--skip-parry-above N]`
+//! Usage: `bench-hull [--sizes 10000,100000,1000000] [--reps N] [--skip-parry-above N] [--edit-only]`
 //! (`--skip-parry-above` skips parry3d on sphere clouds larger than N points; it takes minutes
 //! there).
 
@@ -212,6 +212,7 @@ fn main() -> Result<()> {
     let mut sizes = vec![10_000usize, 100_000, 1_000_000];
     let mut reps = 3usize;
     let mut skip_parry_above = usize::MAX;
+    let mut edit_only = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -225,6 +226,7 @@ fn main() -> Result<()> {
             }
             "--reps" => reps = args.next().context("--reps needs N")?.parse()?,
             "--skip-parry-above" => skip_parry_above = args.next().context("needs N")?.parse()?,
+            "--edit-only" => edit_only = true,
             _ => bail!("unknown argument {a}"),
         }
     }
@@ -253,6 +255,9 @@ fn main() -> Result<()> {
         sphere_directions: 48,
     };
     let mut rows = Vec::new();
+    if edit_only {
+        sizes.clear();
+    }
     for kind in ["cube", "sphere"] {
         for &n in &sizes {
             let path = dir.join(format!("{kind}-{n}.ply"));
@@ -270,7 +275,7 @@ fn main() -> Result<()> {
         }
     }
     let (groups, _) = gear_train_groups()?;
-    for g in &groups {
+    for g in groups.iter().filter(|_| !edit_only) {
         let path = dir.join(format!("gear-train-g{}.ply", g.group));
         try_write_ply(&path, &world_points(g))?;
         let pad = PaddingParams {
@@ -287,36 +292,38 @@ fn main() -> Result<()> {
             gpu.as_ref(),
         )?);
     }
-    println!("| case | points | ours exact (ms) | ours padded (ms) | ours GPU padded (ms) | parry3d (ms) | qhull (ms) | qhull / ours exact | parry3d / ours exact | hull vertices ours / qhull / parry3d | padded vertices |");
-    println!("|---|---:|---:|---:|---|---:|---:|---:|---:|---|---:|");
-    for r in &rows {
-        let parry = r
-            .parry_ms
-            .map_or("skipped".to_string(), |m| format!("{m:.2}"));
-        let parry_ratio = r
-            .parry_ms
-            .map_or("—".to_string(), |m| format!("{:.1}×", m / r.exact_ms));
-        println!(
-            "| {} | {} | {:.2} | {:.2} | {} | {} | {:.2} | {:.1}× | {} | {} / {} / {} | {} |",
-            r.case,
-            r.n,
-            r.exact_ms,
-            r.padded_ms,
-            r.gpu_padded_ms
-                .map_or("—".to_string(), |m| format!("{m:.2}")),
-            parry,
-            r.qhull_ms,
-            r.qhull_ms / r.exact_ms,
-            parry_ratio,
-            r.exact_vertices,
-            r.qhull_vertices,
-            if r.parry_ms.is_some() {
-                r.parry_vertices.to_string()
-            } else {
-                "—".into()
-            },
-            r.padded_vertices,
-        );
+    if !edit_only {
+        println!("| case | points | ours exact (ms) | ours padded (ms) | ours GPU padded (ms) | parry3d (ms) | qhull (ms) | qhull / ours exact | parry3d / ours exact | hull vertices ours / qhull / parry3d | padded vertices |");
+        println!("|---|---:|---:|---:|---|---:|---:|---:|---:|---|---:|");
+        for r in &rows {
+            let parry = r
+                .parry_ms
+                .map_or("skipped".to_string(), |m| format!("{m:.2}"));
+            let parry_ratio = r
+                .parry_ms
+                .map_or("—".to_string(), |m| format!("{:.1}×", m / r.exact_ms));
+            println!(
+                "| {} | {} | {:.2} | {:.2} | {} | {} | {:.2} | {:.1}× | {} | {} / {} / {} | {} |",
+                r.case,
+                r.n,
+                r.exact_ms,
+                r.padded_ms,
+                r.gpu_padded_ms
+                    .map_or("—".to_string(), |m| format!("{m:.2}")),
+                parry,
+                r.qhull_ms,
+                r.qhull_ms / r.exact_ms,
+                parry_ratio,
+                r.exact_vertices,
+                r.qhull_vertices,
+                if r.parry_ms.is_some() {
+                    r.parry_vertices.to_string()
+                } else {
+                    "—".into()
+                },
+                r.padded_vertices,
+            );
+        }
     }
     // Incremental: all hulls of the gear-train scene after one edit (one member of the
     // innermost group moved by 1 mm, back and forth).
