@@ -17,10 +17,21 @@ fn main() {
         println!("{:?}", g);
     }
     match try_plan(&p, &RobotModel::try_ur5().unwrap(), &PlanOptions::default()) {
-        Ok(plan) => println!(
-            "order {:?} travel {:.2} rad",
-            plan.order, plan.total_joint_travel_rad
-        ),
+        Ok(plan) => {
+            for e in &plan.precedence {
+                println!("  {} before {} ({})", e.before, e.after, e.reason);
+            }
+            for e in &plan.dropped_precedence {
+                println!("  dropped: {} before {} ({})", e.before, e.after, e.reason);
+            }
+            for o in &plan.object_poses {
+                println!("  final {} {:.4?}", o.object, o.pose.translation_m);
+            }
+            println!(
+                "order {:?} travel {:.2} rad, planning {:.1} ms",
+                plan.order, plan.total_joint_travel_rad, plan.total_planning_ms
+            )
+        }
         Err(e) => println!("error: {e}"),
     }
 }

@@ -24,6 +24,10 @@ use crate::problem::{
     footprint, Footprint, GroupMode, PlanningProblem, ProblemError, ProblemIndex,
 };
 
+/// How far a nested part's bottom may be from the top of a part of an ancestor group (above it
+/// or sunk into it) for that part to count as its support (metres).
+pub const SUPPORT_TOLERANCE_M: f64 = 0.005;
+
 /// Gap between parts of different groups that a parallel gripper needs to close on either of
 /// them from any side (metres). Rule: the fingers reach 0.025 + 0.007 = 0.032 m from the tool
 /// axis (assets/robots/ur5.toml), the planner inflates every robot capsule by a 0.01 m collision
@@ -135,6 +139,19 @@ pub struct Separation {
     pub label: String,
 }
 
+/// A nested part kept on its support: `|c_object − c_support| ≤ radius_m`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Containment {
+    /// The supported moving object.
+    pub object: usize,
+    /// The part under it (in an ancestor group).
+    pub support: Circle,
+    /// Largest centre distance (metres).
+    pub radius_m: f64,
+    /// What the pair is, for messages.
+    pub label: String,
+}
+
 /// A moving object: its circle centre follows a chain of planar group motions.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MovingObject {
@@ -162,6 +179,9 @@ pub struct PlacementModel {
     pub moving: Vec<MovingObject>,
     /// All separation constraints.
     pub separations: Vec<Separation>,
+    /// Parts of nested relative groups kept on the parts of an ancestor group they rest on.
+    #[serde(default)]
+    pub containments: Vec<Containment>,
     /// Robot base axis position (metres).
     pub base_m: DVec2,
     /// Reach limit on moving circle centres (metres).
@@ -243,6 +263,10 @@ impl PlacementModel {
         for s in &self.separations {
             let d = (self.circle(&s.a, v) - self.circle(&s.b, v)).length();
             out.push((s.distance_m - d, s.label.clone()));
+        }
+        for k in &self.containments {
+            let d = (self.center(k.object, v) - self.circle(&k.support, v)).length();
+            out.push((d - k.radius_m, k.label.clone()));
         }
         for (i, m) in self.moving.iter().enumerate() {
             let c = self.center(i, v);
@@ -403,6 +427,77 @@ pub fn try_build_model(
         )
     };
     let name = |o: usize| p.objects[o].name.clone();
+    // Parts of ancestor groups that a part of a nested group touches or overlaps in the authored
+    // arrangement (a shaft through a cover) are not kept apart from it: that is the author's
+    // design. Among them its supports, under it within 5 mm (interpenetration included): it
+    // stays on them.
+    let ancestor_contacts = |o: usize| -> Vec<usize> {
+        let Some(g) = ix.owner[o] else {
+            return vec![];
+        };
+        let ancestors = ix.chain(g);
+        let (a, za) = (&d.authored[o], zr(o));
+        (0..n)
+            .filter(|&s| {
+                let Some(gs) = ix.owner[s] else {
+                    return false;
+                };
+                let (b, zb) = (&d.authored[s], zr(s));
+                gs != g
+                    && ancestors.contains(&gs)
+                    && (a.center_m - b.center_m).length() < a.radius_m + b.radius_m - 1e-3
+                    && za.0 <= zb.1 + SUPPORT_TOLERANCE_M
+                    && zb.0 <= za.1 + SUPPORT_TOLERANCE_M
+            })
+            .collect()
+    };
+    let contacts: Vec<Vec<usize>> = (0..n).map(ancestor_contacts).collect();
+    let supports_of = |o: usize| -> Vec<usize> {
+        let Some(g) = ix.owner[o] else {
+            return vec![];
+        };
+        let ancestors = ix.chain(g);
+        let (a, za) = (&d.authored[o], zr(o));
+        (0..n)
+            .filter(|&s| {
+                let Some(gs) = ix.owner[s] else {
+                    return false;
+                };
+                let (b, zb) = (&d.authored[s], zr(s));
+                gs != g
+                    && ancestors.contains(&gs)
+                    && (a.center_m - b.center_m).length() < a.radius_m + b.radius_m - 1e-3
+                    && (za.0 - zb.1).abs() <= SUPPORT_TOLERANCE_M
+                    && zb.0 + zb.1 < za.0 + za.1
+            })
+            .collect()
+    };
+    let supports: Vec<Vec<usize>> = (0..n).map(supports_of).collect();
+    let mut containments = Vec::new();
+    for (i, m) in moving.iter().enumerate() {
+        for &s in &supports[m.object] {
+            let (a, b) = (&d.authored[m.object], &d.authored[s]);
+            let inscribed = p.objects[s]
+                .parts
+                .iter()
+                .map(|part| {
+                    let h = part.shape.local_half_extents_m();
+                    h.x.min(h.y)
+                })
+                .fold(0.0, f64::max);
+            containments.push(Containment {
+                object: i,
+                support: match moving_of[s] {
+                    Some(j) => Circle::Moving(j),
+                    None => Circle::Fixed(b.center_m),
+                },
+                radius_m: (a.center_m - b.center_m)
+                    .length()
+                    .max(inscribed - a.radius_m),
+                label: format!("{:?} on its support {:?}", name(m.object), name(s)),
+            });
+        }
+    }
     let mut seps = Vec::new();
     // Fixed circles: objects with no relative ancestor (final = authored), ungrouped at start,
     // obstacles, start footprints of other objects, the base keep-out.
@@ -416,7 +511,7 @@ pub fn try_build_model(
                 d.authored[o].center_m,
                 d.authored[o].radius_m,
                 zr(o),
-                None,
+                Some(usize::MAX - o),
                 format!("object {:?}", name(o)),
             ));
         } else {
@@ -465,7 +560,25 @@ pub fn try_build_model(
             label: format!("{:?} vs the robot base", name(o)),
         });
         for (c, r, z, skip, label) in &fixed {
-            if *skip == Some(o) || !z_overlap(gripper_column(zr(o)), gripper_column(*z)) {
+            // `skip`: the object whose start footprint this is (`o` itself is skipped), or
+            // `usize::MAX − s` for a fixed object `s`; both skipped where `s` is in contact
+            // with `o` in the authored arrangement.
+            let supported =
+                skip.is_some_and(|k| contacts[o].iter().any(|&s| k == usize::MAX - s || k == s));
+            // A fixed part of an ancestor group is in the same tree: heights decide (it is
+            // handled after `o`, children first), as between moving parts of one tree.
+            let in_tree = skip.is_some_and(|k| {
+                k > n
+                    && ix.owner[o].is_some_and(|g| {
+                        ix.owner[usize::MAX - k].is_some_and(|gs| ix.chain(g).contains(&gs))
+                    })
+            });
+            let overlap = if in_tree {
+                z_overlap(zr(o), *z)
+            } else {
+                z_overlap(gripper_column(zr(o)), gripper_column(*z))
+            };
+            if *skip == Some(o) || supported || !overlap {
                 continue;
             }
             seps.push(Separation {
@@ -485,7 +598,11 @@ pub fn try_build_model(
             } else {
                 z_overlap(gripper_column(zr(o)), gripper_column(zr(oj)))
             };
-            if d.rigid[o] == d.rigid[oj] || !overlap {
+            if d.rigid[o] == d.rigid[oj]
+                || !overlap
+                || contacts[o].contains(&oj)
+                || contacts[oj].contains(&o)
+            {
                 continue;
             }
             seps.push(Separation {
@@ -507,6 +624,7 @@ pub fn try_build_model(
         variable_groups,
         moving,
         separations: seps,
+        containments,
         base_m: base,
         reach_max_m: opts.reach_max_m,
         table_min_m: tmin,
@@ -532,6 +650,14 @@ fn initial_guess(
         let Some(k) = d.group_var[g] else { continue };
         let objs = ix.subtree_objects(g);
         if objs.is_empty() {
+            continue;
+        }
+        // A nested group kept on its support starts where it was authored on it.
+        let supported = model
+            .containments
+            .iter()
+            .any(|c| objs.contains(&model.moving[c.object].object));
+        if ix.parent[g].is_some() && supported {
             continue;
         }
         // Parent motion (already fixed in v): chain of the parent.
@@ -696,6 +822,24 @@ fn solve_subproblem(
             grad.push((col, nrm.dot(d)));
         }
         rows.push((grad, s.distance_m - dist));
+    }
+    for k in &model.containments {
+        let (ca, ja) = centers[k.object].clone();
+        let (cb, jb) = circ(&k.support);
+        let diff = ca - cb;
+        let dist = diff.length();
+        if dist < 1e-9 {
+            continue;
+        }
+        let nrm = diff / dist;
+        let mut grad: Vec<(usize, f64)> = Vec::new();
+        for &(col, d) in &ja {
+            grad.push((col, nrm.dot(d)));
+        }
+        for &(col, d) in &jb {
+            grad.push((col, -nrm.dot(d)));
+        }
+        rows.push((grad, dist - k.radius_m));
     }
     for (i, (c, jac)) in centers.iter().enumerate() {
         let r = model.moving[i].radius_m;
@@ -1083,6 +1227,7 @@ fn assemble(
             )
         })
         .collect();
+    let object_poses = rest_nested_groups(problem, &ix, object_poses);
     let mut world = vec![Pose::IDENTITY; problem.groups.len()];
     let mut groups = Vec::with_capacity(problem.groups.len());
     for &g in &ix.topological {
@@ -1095,7 +1240,7 @@ fn assemble(
         let objs = ix.subtree_objects(g);
         let zb = objs
             .iter()
-            .map(|&o| d.authored[o].z_min_m + d.dz[o])
+            .map(|&o| footprint(&problem.objects[o].parts, &object_poses[o]).z_min_m)
             .fold(f64::INFINITY, f64::min);
         let zb = if zb.is_finite() { zb } else { 0.0 };
         let xy = apply_chain(&ch, &v, d.pivot[g]);
@@ -1122,4 +1267,56 @@ fn assemble(
         max_violation_m: viol,
         variables: v,
     }
+}
+
+/// Gravity for nested relative groups: after their planar placement, each nested relative group
+/// (parents first) is moved vertically so that it rests on what is under it, so it neither
+/// floats above nor sinks into its support. Its support is the table (z = 0) and every object
+/// outside its subtree whose circle overlaps one of its members' circles and whose centre lies
+/// lower than that member's; the group moves by the smallest gap between a member's bottom and
+/// a support's top (negative: it is lifted out of an interpenetration). Root relative groups
+/// already rest on the table, absolute groups keep their authored pose in relation to their
+/// parent (and move with it).
+fn rest_nested_groups(
+    problem: &PlanningProblem,
+    ix: &ProblemIndex,
+    mut poses: Vec<Pose>,
+) -> Vec<Pose> {
+    for &g in &ix.topological {
+        if ix.parent[g].is_none() || problem.groups[g].mode != GroupMode::Relative {
+            continue;
+        }
+        let subtree = ix.subtree_objects(g);
+        if subtree.is_empty() {
+            continue;
+        }
+        let fp: Vec<Footprint> = problem
+            .objects
+            .iter()
+            .zip(&poses)
+            .map(|(o, p)| footprint(&o.parts, p))
+            .collect();
+        let mut gap = f64::INFINITY;
+        for &m in &subtree {
+            let fm = &fp[m];
+            let mid_m = (fm.z_min_m + fm.z_max_m) / 2.0;
+            gap = gap.min(fm.z_min_m);
+            for (s, fs) in fp.iter().enumerate() {
+                if subtree.contains(&s) {
+                    continue;
+                }
+                let overlap =
+                    (fm.center_m - fs.center_m).length() < fm.radius_m + fs.radius_m - 1e-3;
+                if overlap && (fs.z_min_m + fs.z_max_m) / 2.0 < mid_m {
+                    gap = gap.min(fm.z_min_m - fs.z_max_m);
+                }
+            }
+        }
+        if gap.is_finite() && gap.abs() > 1e-12 {
+            for &o in &subtree {
+                poses[o].translation_m.z -= gap;
+            }
+        }
+    }
+    poses
 }

@@ -1,4 +1,18 @@
 //! The whole pipeline: placement → precedence → order → IK → paths → timed plan.
+//!
+//! Grasps: the four default top grasps first ([`default_grasp`] turned about the tool axis);
+//! a part for which none works at both its start and its final pose (a shaft or screw lying on
+//! its side that must stand up) gets the grasps across it of [`grasp_candidates`] (side and 45°
+//! tilted grasps, held near one end), picked from above and turned over in the hand; the same
+//! set is the fallback where the scene blocks every default grasp at planning time.
+//!
+//! Precedence: supports before what rests on them; parts another reaches into at its final
+//! pose first ("insertion": the plate before the screw, the gear before the shaft); children
+//! before parents, except where the gripper's clearance demands an ancestor's part before a
+//! descendant's (every release of a gear would hit a standing shaft): the two groups then
+//! share a visit and their parts interleave, the dropped edge is reported; "gripper_clearance"
+//! edges inside a visit where they keep the order acyclic. Fingers keep the small
+//! finger-to-table margin against the parts a handled part is set on or into.
 
 #![allow(clippy::needless_range_loop, clippy::type_complexity)] // index loops over parallel arrays read more clearly here
 
@@ -16,7 +30,8 @@ use crate::order::{try_order_within_group, try_tsp_order, OrderError, PickPlace}
 use crate::placement::{try_place, GroupPlacement, PlacementError, PlacementOptions};
 use crate::pose::Pose;
 use crate::problem::{
-    default_grasp, footprint, Footprint, PlanningProblem, ProblemError, Shape, ShapePart,
+    default_grasp, footprint, grasp_candidates, Footprint, PlanningProblem, ProblemError, Shape,
+    ShapePart,
 };
 use crate::robot::{Joints, RobotError, RobotModel};
 
@@ -159,7 +174,7 @@ pub struct Precedence {
     pub before: String,
     /// Handled later.
     pub after: String,
-    /// "child_before_parent" or "support".
+    /// "child_before_parent", "support", "insertion", "gripper_clearance" or "group".
     pub reason: String,
 }
 
@@ -248,19 +263,52 @@ fn environment(
     skip: &[usize],
     static_bodies: &[Body],
 ) -> Environment {
+    environment_with_surfaces(p, poses, skip, static_bodies, &[])
+}
+
+/// [`environment`] where the objects in `surfaces` count as surfaces for the fingers (they keep
+/// the finger-to-table margin against them, like against the table): the parts a handled
+/// object is set on or into, so fingers holding a screw by its head may come as close to the
+/// plate it goes into as to the table.
+fn environment_with_surfaces(
+    p: &PlanningProblem,
+    poses: &[Pose],
+    skip: &[usize],
+    static_bodies: &[Body],
+    surfaces: &[usize],
+) -> Environment {
     let mut bodies = static_bodies.to_vec();
+    let mut table = vec![table_body(p)];
     for (o, obj) in p.objects.iter().enumerate() {
         if skip.contains(&o) {
             continue;
         }
         for part in &obj.parts {
-            bodies.push(Body::from_part(part, &poses[o], 0.0));
+            let b = Body::from_part(part, &poses[o], 0.0);
+            if surfaces.contains(&o) {
+                table.push(b);
+            } else {
+                bodies.push(b);
+            }
         }
     }
-    Environment {
-        table: vec![table_body(p)],
-        bodies,
-    }
+    Environment { table, bodies }
+}
+
+/// The objects that `o` at its final pose rests on or reaches into: their circles overlap, their
+/// centres lie lower and their vertical extents overlap or touch within `tol_m`.
+fn surfaces_of(o: usize, fin_fp: &[Footprint], tol_m: f64) -> Vec<usize> {
+    let a = &fin_fp[o];
+    (0..fin_fp.len())
+        .filter(|&s| {
+            let b = &fin_fp[s];
+            s != o
+                && (a.center_m - b.center_m).length() < a.radius_m + b.radius_m - 1e-3
+                && b.z_min_m + b.z_max_m < a.z_min_m + a.z_max_m
+                && b.z_max_m >= a.z_min_m - tol_m
+                && b.z_min_m <= a.z_max_m + tol_m
+        })
+        .collect()
 }
 
 /// Plans `problem` for `robot`.
@@ -287,54 +335,6 @@ pub fn try_plan(
         .map(|o| footprint(&problem.objects[o].parts, &finals[o]))
         .collect();
     let name = |o: usize| problem.objects[o].name.clone();
-
-    // Precedence. Visits are groups with direct members.
-    let visits: Vec<usize> = (0..problem.groups.len())
-        .filter(|&g| ix.members[g].iter().any(|o| grouped.contains(o)))
-        .collect();
-    let visit_of = |g: usize| visits.iter().position(|&v| v == g);
-    let mut obj_edges: Vec<(usize, usize, &'static str)> = Vec::new();
-    for &a in &grouped {
-        for &b in &grouped {
-            if a != b && rests_on(&fin_fp[a], &fin_fp[b], opts.contact_tolerance_m) {
-                obj_edges.push((b, a, "support"));
-            }
-        }
-    }
-    let nvis = visits.len();
-    let mut adj = vec![Vec::new(); nvis];
-    let mut group_edges = Vec::new();
-    for &(b, a, _) in &obj_edges {
-        let (Some(gb), Some(ga)) = (
-            ix.owner[b].and_then(visit_of),
-            ix.owner[a].and_then(visit_of),
-        ) else {
-            continue;
-        };
-        if gb != ga && !adj[gb].contains(&ga) {
-            adj[gb].push(ga);
-            group_edges.push((gb, ga));
-        }
-    }
-    let mut dropped = Vec::new();
-    for (vi, &g) in visits.iter().enumerate() {
-        let mut anc = ix.parent[g];
-        while let Some(h) = anc {
-            if let Some(vh) = visit_of(h) {
-                if reaches(&adj, vh, vi) {
-                    dropped.push(Precedence {
-                        before: problem.groups[g].id.clone(),
-                        after: problem.groups[h].id.clone(),
-                        reason: "child_before_parent".into(),
-                    });
-                } else if !adj[vi].contains(&vh) {
-                    adj[vi].push(vh);
-                    group_edges.push((vi, vh));
-                }
-            }
-            anc = ix.parent[h];
-        }
-    }
 
     // Robot set-up.
     let coll = RobotCollision::new(
@@ -368,7 +368,9 @@ pub fn try_plan(
     let home_branch = kin.branch(&home);
     let mut cands: Vec<Vec<PickPlace>> = vec![Vec::new(); n];
     let mut grasp_of: Vec<Vec<Pose>> = vec![Vec::new(); n];
-    for &o in &grouped {
+    // Candidates of one object; `extended`: only the grasps across the part (see
+    // `grasp_candidates`), tried where the default ones fail.
+    let gen = |o: usize, extended: bool| -> Vec<(PickPlace, Pose)> {
         let obj = &problem.objects[o];
         let g0 = obj.grasp.unwrap_or_else(|| default_grasp(&obj.parts));
         // Four grasps about the tool axis: fingers along the object's y or x, either way round.
@@ -381,35 +383,53 @@ pub fn try_plan(
             })
             .collect();
         let mut all = Vec::new();
-        for g in variants {
-            let pick_tcp = obj.start_pose.mul(&g);
-            let place_tcp = finals[o].mul(&g);
-            let ok = |tcp: &Pose| -> Vec<Joints> {
-                let pre = Pose::new(tcp.translation_m + up, tcp.rotation);
-                ik_world(tcp)
+        for pass in usize::from(extended)..2 {
+            if pass == 1 && !all.is_empty() {
+                break;
+            }
+            let variants = if pass == 0 {
+                variants.clone()
+            } else {
+                // None of the default grasps works at both ends: grasps across the part,
+                // tilted and from the side, kept where the tool does not point up at either.
+                grasp_candidates(&obj.parts)
                     .into_iter()
-                    .filter(|q| !coll.in_collision(q, &bare_env, None))
-                    .filter(|q| {
-                        ik_world(&pre).iter().any(|p| {
-                            let p = nearest_masked(&kin, opts.wrap_joints, p, q);
-                            !coll.in_collision(&p, &bare_env, None)
-                        })
+                    .filter(|g| {
+                        let down = |p: &Pose| (p.rotation * g.rotation * DVec3::Z).z <= 0.05;
+                        down(&obj.start_pose) && down(&finals[o])
                     })
                     .collect()
             };
-            let picks = ok(&pick_tcp);
-            let places = ok(&place_tcp);
-            for p in &picks {
-                for q in &places {
-                    all.push((
-                        kin.branch(p) == home_branch && kin.branch(q) == home_branch,
-                        crate::order::masked_joint_distance_rad(p, q, &opts.wrap_joints),
-                        PickPlace {
-                            pick: *p,
-                            place: *q,
-                        },
-                        g,
-                    ));
+            for g in variants {
+                let pick_tcp = obj.start_pose.mul(&g);
+                let place_tcp = finals[o].mul(&g);
+                let ok = |tcp: &Pose| -> Vec<Joints> {
+                    let pre = Pose::new(tcp.translation_m + up, tcp.rotation);
+                    ik_world(tcp)
+                        .into_iter()
+                        .filter(|q| !coll.in_collision(q, &bare_env, None))
+                        .filter(|q| {
+                            ik_world(&pre).iter().any(|p| {
+                                let p = nearest_masked(&kin, opts.wrap_joints, p, q);
+                                !coll.in_collision(&p, &bare_env, None)
+                            })
+                        })
+                        .collect()
+                };
+                let picks = ok(&pick_tcp);
+                let places = ok(&place_tcp);
+                for p in &picks {
+                    for q in &places {
+                        all.push((
+                            kin.branch(p) == home_branch && kin.branch(q) == home_branch,
+                            crate::order::masked_joint_distance_rad(p, q, &opts.wrap_joints),
+                            PickPlace {
+                                pick: *p,
+                                place: *q,
+                            },
+                            g,
+                        ));
+                    }
                 }
             }
         }
@@ -418,27 +438,158 @@ pub fn try_plan(
         if all.iter().any(|c| c.0) {
             all.retain(|c| c.0);
         }
+        all.sort_by(|a, b| a.1.total_cmp(&b.1));
+        all.truncate(16);
+        all.into_iter().map(|(_, _, pp, g)| (pp, g)).collect()
+    };
+    for &o in &grouped {
+        let all = gen(o, false);
         if all.is_empty() {
             return Err(PlanError::Unreachable {
                 object: name(o),
                 reason: "no collision-free IK solution for both its grasp at the start pose and its release at the final pose".into(),
             });
         }
-        all.sort_by(|a, b| a.1.total_cmp(&b.1));
-        all.truncate(16);
-        cands[o] = all.iter().map(|(_, _, pp, _)| *pp).collect();
-        grasp_of[o] = all.iter().map(|(_, _, _, g)| *g).collect();
+        cands[o] = all.iter().map(|(pp, _)| *pp).collect();
+        grasp_of[o] = all.iter().map(|(_, g)| *g).collect();
+    }
+
+    // Object `b` alone at its final pose (as a surface for the fingers if it is in `surf`).
+    let only_object = |b: usize, surf: &[usize]| -> Environment {
+        let bodies: Vec<Body> = problem.objects[b]
+            .parts
+            .iter()
+            .map(|part| Body::from_part(part, &finals[b], 0.0))
+            .collect();
+        if surf.contains(&b) {
+            Environment {
+                table: bodies,
+                bodies: vec![],
+            }
+        } else {
+            Environment {
+                table: vec![],
+                bodies,
+            }
+        }
+    };
+    // Precedence. Visits are groups with direct members; a group and one of its descendants
+    // share a visit where the gripper's clearance demands an object of the ancestor before an
+    // object of the descendant (every way of releasing it would touch the other: a gear that
+    // must lie on the table before a tall shaft beside or through it is stood up), so their
+    // objects interleave, and the dropped child-before-parent edge is reported.
+    let hard_clearance = |a: usize, b: usize| -> bool {
+        let only_b = only_object(b, &surfaces_of(a, &fin_fp, opts.contact_tolerance_m));
+        !cands[a].is_empty()
+            && cands[a]
+                .iter()
+                .all(|pp| coll.in_collision(&pp.place, &only_b, None))
+    };
+    let mut visit_id: Vec<usize> = (0..problem.groups.len()).collect();
+    let mut merged_edges = Vec::new();
+    for &a in &grouped {
+        for &b in &grouped {
+            let (Some(ga), Some(gb)) = (ix.owner[a], ix.owner[b]) else {
+                continue;
+            };
+            if ga == gb || !ix.chain(gb).contains(&ga) || !hard_clearance(a, b) {
+                continue;
+            }
+            let (va, vb) = (visit_id[ga], visit_id[gb]);
+            if va != vb {
+                for v in visit_id.iter_mut() {
+                    if *v == vb {
+                        *v = va;
+                    }
+                }
+                merged_edges.push((gb, ga));
+            }
+        }
+    }
+    let visits: Vec<Vec<usize>> = {
+        let mut ids: Vec<usize> = (0..problem.groups.len())
+            .filter(|&g| ix.members[g].iter().any(|o| grouped.contains(o)))
+            .map(|g| visit_id[g])
+            .collect();
+        ids.sort_unstable();
+        ids.dedup();
+        ids.iter()
+            .map(|&v| {
+                (0..problem.groups.len())
+                    .filter(|&g| {
+                        visit_id[g] == v && ix.members[g].iter().any(|o| grouped.contains(o))
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    let visit_of = |g: usize| visits.iter().position(|v| v.contains(&g));
+    let visit_members = |vi: usize| -> Vec<usize> {
+        visits[vi]
+            .iter()
+            .flat_map(|&g| ix.members[g].iter().copied())
+            .filter(|o| grouped.contains(o))
+            .collect()
+    };
+    let mut obj_edges: Vec<(usize, usize, &'static str)> = Vec::new();
+    for &a in &grouped {
+        for &b in &grouped {
+            if a != b && rests_on(&fin_fp[a], &fin_fp[b], opts.contact_tolerance_m) {
+                obj_edges.push((b, a, "support"));
+            }
+        }
+    }
+    let nvis = visits.len();
+    let mut adj = vec![Vec::new(); nvis];
+    let mut group_edges = Vec::new();
+    for &(b, a, _) in &obj_edges {
+        let (Some(gb), Some(ga)) = (
+            ix.owner[b].and_then(visit_of),
+            ix.owner[a].and_then(visit_of),
+        ) else {
+            continue;
+        };
+        if gb != ga && !adj[gb].contains(&ga) {
+            adj[gb].push(ga);
+            group_edges.push((gb, ga));
+        }
+    }
+    let mut dropped: Vec<Precedence> = merged_edges
+        .iter()
+        .map(|&(c, p)| Precedence {
+            before: problem.groups[c].id.clone(),
+            after: problem.groups[p].id.clone(),
+            reason: "child_before_parent".into(),
+        })
+        .collect();
+    for (vi, &g) in visits
+        .iter()
+        .enumerate()
+        .flat_map(|(vi, gs)| gs.iter().map(move |g| (vi, g)))
+    {
+        let mut anc = ix.parent[g];
+        while let Some(h) = anc {
+            if let Some(vh) = visit_of(h).filter(|&vh| vh != vi) {
+                if reaches(&adj, vh, vi) {
+                    dropped.push(Precedence {
+                        before: problem.groups[g].id.clone(),
+                        after: problem.groups[h].id.clone(),
+                        reason: "child_before_parent".into(),
+                    });
+                } else if !adj[vi].contains(&vh) {
+                    adj[vi].push(vh);
+                    group_edges.push((vi, vh));
+                }
+            }
+            anc = ix.parent[h];
+        }
     }
 
     // Group order over centroids of final positions, from the home TCP.
-    let centroids: Vec<DVec3> = visits
-        .iter()
-        .map(|&g| {
-            ix.members[g]
-                .iter()
-                .map(|&o| finals[o].translation_m)
-                .sum::<DVec3>()
-                / ix.members[g].len() as f64
+    let centroids: Vec<DVec3> = (0..visits.len())
+        .map(|vi| {
+            let mem = visit_members(vi);
+            mem.iter().map(|&o| finals[o].translation_m).sum::<DVec3>() / mem.len().max(1) as f64
         })
         .collect();
     let home_tcp = coll.tcp_world(&home).translation_m;
@@ -447,14 +598,10 @@ pub fn try_plan(
     // Object order per group.
     let mut order: Vec<(usize, usize)> = Vec::new(); // (object, candidate)
     let mut obj_edges_clearance: Vec<(usize, usize)> = Vec::new();
+    let mut obj_edges_insertion: Vec<(usize, usize)> = Vec::new();
     let mut cur = home;
     for &vi in &tour.order {
-        let g = visits[vi];
-        let mem: &Vec<usize> = &ix.members[g]
-            .iter()
-            .copied()
-            .filter(|o| grouped.contains(o))
-            .collect();
+        let mem: &Vec<usize> = &visit_members(vi);
         let local: Vec<Vec<PickPlace>> = mem.iter().map(|&o| cands[o].clone()).collect();
         let before: Vec<(usize, usize)> = obj_edges
             .iter()
@@ -466,6 +613,19 @@ pub fn try_plan(
             })
             .collect();
         let mut before = before;
+        // Insertion precedence: a part that another reaches into at its final pose (a plate a
+        // screw goes through, a gear a shaft goes through) goes first, where that keeps the
+        // order acyclic.
+        for (la, &a) in mem.iter().enumerate() {
+            for s in surfaces_of(a, &fin_fp, opts.contact_tolerance_m) {
+                if let Some(ls) = mem.iter().position(|&x| x == s) {
+                    if !before.contains(&(ls, la)) && !local_reaches(&before, mem.len(), la, ls) {
+                        before.push((ls, la));
+                        obj_edges_insertion.push((s, a));
+                    }
+                }
+            }
+        }
         // Clearance precedence: where releasing member a in some of its ways makes the robot
         // touch member b at b's final pose (a short part beside a taller one: the gripper
         // cannot come down beside it), a goes first. Pairs with more blocked ways come first;
@@ -476,14 +636,7 @@ pub fn try_plan(
                 if a == b {
                     continue;
                 }
-                let only_b = Environment {
-                    table: vec![],
-                    bodies: problem.objects[b]
-                        .parts
-                        .iter()
-                        .map(|part| Body::from_part(part, &finals[b], 0.0))
-                        .collect(),
-                };
+                let only_b = only_object(b, &surfaces_of(a, &fin_fp, opts.contact_tolerance_m));
                 let blocked = cands[a]
                     .iter()
                     .filter(|pp| coll.in_collision(&pp.place, &only_b, None))
@@ -493,7 +646,17 @@ pub fn try_plan(
                 }
             }
         }
-        blocking.sort_by(|x, y| y.0.cmp(&x.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+        // Pairs where a larger share of a's ways is blocked come first (a fully blocked
+        // member cannot be released at all once the other stands there).
+        blocking.sort_by(|x, y| {
+            let share =
+                |t: &(usize, usize, usize)| t.0 as f64 / cands[mem[t.1]].len().max(1) as f64;
+            share(y)
+                .total_cmp(&share(x))
+                .then(y.0.cmp(&x.0))
+                .then(x.1.cmp(&y.1))
+                .then(x.2.cmp(&y.2))
+        });
         for &(_, la, lb) in &blocking {
             if !local_reaches(&before, mem.len(), lb, la) {
                 before.push((la, lb));
@@ -525,7 +688,13 @@ pub fn try_plan(
         let obj = &problem.objects[o];
         let from = retreat.unwrap_or(q);
         if let (Some(r), Some(&(prev, _))) = (retreat, order.get(step.wrapping_sub(1))) {
-            let env_prev = environment(problem, &poses, &[prev], &static_bodies);
+            let env_prev = environment_with_surfaces(
+                problem,
+                &poses,
+                &[prev],
+                &static_bodies,
+                &surfaces_of(prev, &fin_fp, opts.contact_tolerance_m),
+            );
             if !edge_free(&q, &r, ro.check_resolution_rad, &|x: &Joints| {
                 !coll.in_collision(x, &env_prev, None)
             }) {
@@ -537,14 +706,19 @@ pub fn try_plan(
         }
         let env = environment(problem, &poses, &[], &static_bodies);
         let env_wo = environment(problem, &poses, &[o], &static_bodies);
+        let env_place = environment_with_surfaces(
+            problem,
+            &poses,
+            &[o],
+            &static_bodies,
+            &surfaces_of(o, &fin_fp, opts.contact_tolerance_m),
+        );
+        let free_place = |x: &Joints| !coll.in_collision(x, &env_place, None);
         let free = |x: &Joints| !coll.in_collision(x, &env, None);
         let free_wo = |x: &Joints| !coll.in_collision(x, &env_wo, None);
         // The ordered candidate first, then the others: the first whose approaches and
         // retreats are free in the current scene.
-        let mut chosen = None;
-        let tries = std::iter::once(c0).chain((0..cands[o].len()).filter(|&c| c != c0));
-        for c in tries {
-            let (pp, g) = (cands[o][c], grasp_of[o][c]);
+        let try_grasp = |pp: PickPlace, g: Pose| {
             let pick = nearest_masked(&kin, opts.wrap_joints, &pp.pick, &from);
             let carried = Carried {
                 parts: obj.parts.clone(),
@@ -554,7 +728,7 @@ pub fn try_plan(
             // part (transfer).
             let free_pre_pick =
                 |x: &Joints| free(x) && !coll.in_collision(x, &env_wo, Some(&carried));
-            let Some(pre_pick) = heights.iter().find_map(|&h| {
+            let pre_pick = heights.iter().find_map(|&h| {
                 pre_config(
                     &kin,
                     &ik_world,
@@ -565,12 +739,10 @@ pub fn try_plan(
                     opts.wrap_joints,
                 )
                 .filter(|pre| edge_free(pre, &pick, ro.check_resolution_rad, &free_wo))
-            }) else {
-                continue;
-            };
+            })?;
             let place = nearest_masked(&kin, opts.wrap_joints, &pp.place, &pre_pick);
             let free_c = |x: &Joints| !coll.in_collision(x, &env_wo, Some(&carried));
-            let Some(pre_place) = heights.iter().find_map(|&h| {
+            let pre_place = heights.iter().find_map(|&h| {
                 pre_config(
                     &kin,
                     &ik_world,
@@ -580,12 +752,19 @@ pub fn try_plan(
                     &free_c,
                     opts.wrap_joints,
                 )
-                .filter(|pre| edge_free(pre, &place, ro.check_resolution_rad, &free_wo))
-            }) else {
-                continue;
-            };
-            chosen = Some((pick, pre_pick, place, pre_place, carried));
-            break;
+                .filter(|pre| edge_free(pre, &place, ro.check_resolution_rad, &free_place))
+            })?;
+            Some((pick, pre_pick, place, pre_place, carried))
+        };
+        let tries = std::iter::once(c0).chain((0..cands[o].len()).filter(|&c| c != c0));
+        let mut chosen = tries
+            .into_iter()
+            .find_map(|c| try_grasp(cands[o][c], grasp_of[o][c]));
+        if chosen.is_none() {
+            // Where the scene now blocks every default grasp, grasps across the part.
+            chosen = gen(o, true)
+                .into_iter()
+                .find_map(|(pp, g)| try_grasp(pp, g));
         }
         let (pick, pre_pick, place, pre_place, carried) =
             chosen.ok_or_else(|| PlanError::Unreachable {
@@ -667,7 +846,13 @@ pub fn try_plan(
         retreat = Some(pre_place);
     }
     if let (Some(&(o, _)), Some(r)) = (order.last(), retreat) {
-        let env_last = environment(problem, &poses, &[o], &static_bodies);
+        let env_last = environment_with_surfaces(
+            problem,
+            &poses,
+            &[o],
+            &static_bodies,
+            &surfaces_of(o, &fin_fp, opts.contact_tolerance_m),
+        );
         if !edge_free(&q, &r, ro.check_resolution_rad, &|x: &Joints| {
             !coll.in_collision(x, &env_last, None)
         }) {
@@ -712,6 +897,13 @@ pub fn try_plan(
             reason: r.into(),
         })
         .collect();
+    for &(b, a) in &obj_edges_insertion {
+        precedence.push(Precedence {
+            before: name(b),
+            after: name(a),
+            reason: "insertion".into(),
+        });
+    }
     for &(b, a) in &obj_edges_clearance {
         precedence.push(Precedence {
             before: name(b),
@@ -720,14 +912,8 @@ pub fn try_plan(
         });
     }
     for &(gb, ga) in &group_edges {
-        for &b in ix.members[visits[gb]]
-            .iter()
-            .filter(|o| grouped.contains(o))
-        {
-            for &a in ix.members[visits[ga]]
-                .iter()
-                .filter(|o| grouped.contains(o))
-            {
+        for b in visit_members(gb) {
+            for a in visit_members(ga) {
                 precedence.push(Precedence {
                     before: name(b),
                     after: name(a),
@@ -751,7 +937,13 @@ pub fn try_plan(
         group_order: tour
             .order
             .iter()
-            .map(|&vi| problem.groups[visits[vi]].id.clone())
+            .map(|&vi| {
+                visits[vi]
+                    .iter()
+                    .map(|&g| problem.groups[g].id.as_str())
+                    .collect::<Vec<_>>()
+                    .join("+")
+            })
             .collect(),
         order: order_names,
         precedence,

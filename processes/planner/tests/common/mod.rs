@@ -1,0 +1,276 @@
+//! Plan checks shared by the random-spec and bundled-journal tests: no overlaps, within reach,
+//! absolute poses kept, precedence respected, collision-free paths on a fine recheck.
+#![allow(clippy::unwrap_used, dead_code)]
+
+use glam::DVec3;
+use tandem_planner::collision::{Body, Carried, Environment, RobotCollision};
+use tandem_planner::motion::edge_free;
+use tandem_planner::plan::{rests_on, Plan, PlanOptions, SegmentKind};
+use tandem_planner::problem::{
+    default_grasp, footprint, GroupMode, PlanningProblem, Shape, ShapePart,
+};
+use tandem_planner::{Kinematics, Pose, RobotModel};
+
+pub fn owner_of(p: &PlanningProblem, name: &str) -> Option<usize> {
+    p.groups
+        .iter()
+        .position(|g| g.objects.iter().any(|o| o == name))
+}
+
+/// True if group `a` is `b` or one of its ancestors.
+pub fn ancestor(p: &PlanningProblem, a: usize, b: usize) -> bool {
+    let mut c = Some(b);
+    while let Some(g) = c {
+        if g == a {
+            return true;
+        }
+        c = p.groups[g]
+            .parent
+            .as_ref()
+            .and_then(|id| p.groups.iter().position(|x| &x.id == id));
+    }
+    false
+}
+
+pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &PlanOptions) {
+    let n = p.objects.len();
+    let fin: Vec<Pose> = plan.object_poses.iter().map(|o| o.pose).collect();
+    let fp: Vec<_> = (0..n)
+        .map(|o| footprint(&p.objects[o].parts, &fin[o]))
+        .collect();
+    assert!(plan.max_violation_m <= 1e-3);
+    // No overlap between objects of different groups (circles, where heights overlap).
+    for a in 0..n {
+        for b in a + 1..n {
+            let (ga, gb) = (
+                owner_of(p, &p.objects[a].name),
+                owner_of(p, &p.objects[b].name),
+            );
+            if ga == gb {
+                continue;
+            }
+            let z = fp[a].z_min_m < fp[b].z_max_m - 1e-3 && fp[b].z_min_m < fp[a].z_max_m - 1e-3;
+            let d = (fp[a].center_m - fp[b].center_m).length();
+            // Both fixed (absolute at the root, or ungrouped) is the spec's business, and so is
+            // a pair moved rigidly together (an absolute child and its relative parent).
+            let moved = |o: usize| fin[o] != p.objects[o].authored_pose;
+            let rel = |x: &Pose, y: &Pose| x.inverse().mul(y);
+            let (dt, dr) = rel(&fin[a], &fin[b]).distance(&rel(
+                &p.objects[a].authored_pose,
+                &p.objects[b].authored_pose,
+            ));
+            let rigid = dt < 1e-9 && dr < 1e-9;
+            // A nested part in contact with a part of an ancestor group in the authored
+            // arrangement (a shaft through a cover) keeps that contact by design.
+            let fa = footprint(&p.objects[a].parts, &p.objects[a].authored_pose);
+            let fb = footprint(&p.objects[b].parts, &p.objects[b].authored_pose);
+            let authored_contact = (fa.center_m - fb.center_m).length()
+                < fa.radius_m + fb.radius_m - 1e-3
+                && fa.z_min_m <= fb.z_max_m + 0.005
+                && fb.z_min_m <= fa.z_max_m + 0.005;
+            let in_tree = match (ga, gb) {
+                (Some(x), Some(y)) => ancestor(p, x, y) || ancestor(p, y, x),
+                _ => false,
+            };
+            if z && !rigid && !(authored_contact && in_tree) && (moved(a) || moved(b)) {
+                assert!(
+                    d >= fp[a].radius_m + fp[b].radius_m - 1e-3,
+                    "{} and {} overlap",
+                    p.objects[a].name,
+                    p.objects[b].name
+                );
+            }
+        }
+    }
+    // Within reach.
+    for o in 0..n {
+        if owner_of(p, &p.objects[o].name).is_some() && fin[o] != p.objects[o].authored_pose {
+            assert!(fp[o].center_m.length() <= opts.placement.reach_max_m + 1e-3);
+        }
+    }
+    // Absolute poses: root absolute objects exactly as authored; an absolute child keeps its pose
+    // relative to the parent's members.
+    for g in &p.groups {
+        if g.mode == GroupMode::Absolute && g.parent.is_none() {
+            for o in &g.objects {
+                let i = p.objects.iter().position(|x| &x.name == o).unwrap();
+                assert_eq!(fin[i], p.objects[i].authored_pose, "absolute {o} moved");
+            }
+        }
+    }
+    if let (Some(plate), Some(peg)) = (
+        p.objects.iter().position(|o| o.name == "plate"),
+        p.objects.iter().position(|o| o.name == "peg_a"),
+    ) {
+        let authored = p.objects[plate]
+            .authored_pose
+            .inverse()
+            .mul(&p.objects[peg].authored_pose);
+        let fin_rel = fin[plate].inverse().mul(&fin[peg]);
+        let (dt, dr) = authored.distance(&fin_rel);
+        assert!(
+            dt < 1e-9 && dr < 1e-6,
+            "absolute child moved in its parent: {dt} m, {dr} rad"
+        );
+    }
+    // Precedence: every enforced edge, and support relations recomputed here.
+    // An object the plan does not handle (already at its final pose) comes before all others.
+    let pos = |s: &str| {
+        plan.order
+            .iter()
+            .position(|x| x == s)
+            .map_or(-1, |i| i as i64)
+    };
+    for e in &plan.precedence {
+        assert!(
+            pos(&e.before) < pos(&e.after),
+            "{e:?} broken in {:?}",
+            plan.order
+        );
+    }
+    for a in 0..n {
+        for b in 0..n {
+            if a != b
+                && owner_of(p, &p.objects[a].name).is_some()
+                && owner_of(p, &p.objects[b].name).is_some()
+                && rests_on(&fp[a], &fp[b], opts.contact_tolerance_m)
+            {
+                assert!(
+                    pos(&p.objects[b].name) < pos(&p.objects[a].name),
+                    "support broken"
+                );
+            }
+        }
+    }
+    // Paths: fine recheck, margin 0, replaying the object states.
+    let kin = Kinematics::try_new(robot).unwrap();
+    let coll = RobotCollision::new(robot, kin, &p.robot_base, 0.0);
+    let table = {
+        let t = &p.table;
+        Body::from_part(
+            &ShapePart {
+                shape: Shape::Box {
+                    half_extents_m: DVec3::new(
+                        t.half_extents_m.x,
+                        t.half_extents_m.y,
+                        t.thickness_m / 2.0,
+                    ),
+                },
+                pose: Pose::IDENTITY,
+            },
+            &Pose::from_translation(DVec3::new(t.center_m.x, t.center_m.y, -t.thickness_m / 2.0)),
+            0.0,
+        )
+    };
+    let mut poses: Vec<Pose> = p.objects.iter().map(|o| o.start_pose).collect();
+    let env_of = |poses: &[Pose], skip: Option<usize>| {
+        let mut bodies = Vec::new();
+        for ob in &p.obstacles {
+            for part in &ob.parts {
+                bodies.push(Body::from_part(part, &ob.pose, 0.0));
+            }
+        }
+        for (o, obj) in p.objects.iter().enumerate() {
+            if Some(o) != skip {
+                for part in &obj.parts {
+                    bodies.push(Body::from_part(part, &poses[o], 0.0));
+                }
+            }
+        }
+        Environment {
+            table: vec![table.clone()],
+            bodies,
+        }
+    };
+    let mut prev: Option<usize> = None;
+    for s in &plan.segments {
+        let o = p.objects.iter().position(|x| x.name == s.object).unwrap();
+        let w = &s.trajectory.waypoints;
+        let (f0, f1) = s.free_space;
+        let carried = Carried {
+            parts: p.objects[o].parts.clone(),
+            tcp_to_object: Pose::IDENTITY,
+        };
+        let env_full = env_of(
+            &poses,
+            if s.kind == SegmentKind::Transfer {
+                Some(o)
+            } else {
+                None
+            },
+        );
+        let env_wo = env_of(&poses, Some(o));
+        let env_prev = env_of(&poses, prev);
+        for k in 0..w.len().saturating_sub(1) {
+            let inside = k >= f0 && k < f1;
+            let ok = if inside {
+                if s.kind == SegmentKind::Transfer {
+                    // the carried object's grasp is the TCP→object transform at the pick
+                    let tcp = coll.tcp_world(&w[0]);
+                    let c = Carried {
+                        tcp_to_object: tcp.inverse().mul(&p.objects[o].start_pose),
+                        ..carried.clone()
+                    };
+                    edge_free(&w[k], &w[k + 1], 0.005, &|q| {
+                        !coll.in_collision(q, &env_full, Some(&c))
+                    })
+                } else {
+                    edge_free(&w[k], &w[k + 1], 0.005, &|q| {
+                        !coll.in_collision(q, &env_full, None)
+                    })
+                }
+            } else if k == 0 && s.kind == SegmentKind::Transit {
+                // the retreat from the previous release
+                edge_free(&w[k], &w[k + 1], 0.005, &|q| {
+                    !coll.in_collision(q, &env_prev, None)
+                })
+            } else {
+                edge_free(&w[k], &w[k + 1], 0.005, &|q| {
+                    !coll.in_collision(q, &env_wo, None)
+                })
+            };
+            if !ok {
+                let env = if inside {
+                    &env_full
+                } else if k == 0 {
+                    &env_prev
+                } else {
+                    &env_wo
+                };
+                for t in 0..=100 {
+                    let q = tandem_planner::motion::lerp(&w[k], &w[k + 1], t as f64 / 100.0);
+                    if coll.in_collision(&q, env, None) {
+                        let bodies = coll.bodies(&q);
+                        for (ci, b) in bodies.iter().enumerate() {
+                            for (e, eb) in env.bodies.iter().enumerate() {
+                                if b.intersects(eb) {
+                                    eprintln!("t {t}: capsule {ci} hits body {e}");
+                                }
+                            }
+                            if env.table.iter().any(|tb| b.intersects(tb)) {
+                                eprintln!("t {t}: capsule {ci} hits table");
+                            }
+                        }
+                        for (i, j) in robot.self_collision_index_pairs() {
+                            if bodies[i].intersects(&bodies[j]) {
+                                eprintln!("t {t}: self {i} {j}");
+                            }
+                        }
+                        break;
+                    }
+                }
+                eprintln!("path {:?} free_space {:?}", w, s.free_space);
+            }
+            assert!(
+                ok,
+                "segment {:?} of {} collides on edge {k}",
+                s.kind, s.object
+            );
+        }
+        if s.kind == SegmentKind::Transfer {
+            poses[o] = fin[o];
+            prev = Some(o);
+        }
+    }
+    let _ = default_grasp;
+}
