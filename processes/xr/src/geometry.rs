@@ -40,6 +40,113 @@ pub struct ObjectShape {
     pub bounds: (DVec3, DVec3),
     /// The vertices of the mesh's convex hull, in the object frame.
     pub extreme_points: Vec<DVec3>,
+    /// A bounding-volume hierarchy over `triangles`, for the ray test.
+    pub bvh: TriangleBvh,
+}
+
+/// Triangles per BVH leaf.
+const BVH_LEAF_TRIANGLES: usize = 4;
+
+/// A bounding-volume hierarchy over a mesh's triangles: boxes split at the median centroid
+/// along their longest axis. Each box is grown by a small margin so that the rounding of the
+/// ray–triangle test can never put a hit outside its box, which keeps [`SceneGeometry::ray_hit`]
+/// exactly the minimum over all triangles.
+#[derive(Clone, Debug, Default)]
+pub struct TriangleBvh {
+    nodes: Vec<BvhNode>,
+    /// Triangle indices, grouped by leaf.
+    order: Vec<u32>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct BvhNode {
+    lo: DVec3,
+    hi: DVec3,
+    /// Leaf: `order[start..start + count]`; inner node (`count == 0`): children `start`, `start + 1`.
+    start: u32,
+    count: u32,
+}
+
+impl TriangleBvh {
+    /// Builds the hierarchy (deterministic: ties in the median split keep index order).
+    pub fn new(vertices: &[DVec3], triangles: &[[u32; 3]]) -> TriangleBvh {
+        let mut order: Vec<u32> = (0..triangles.len() as u32).collect();
+        let bounds = |t: u32| -> (DVec3, DVec3) {
+            let tri = triangles[t as usize];
+            let mut lo = DVec3::splat(f64::INFINITY);
+            let mut hi = DVec3::splat(f64::NEG_INFINITY);
+            for &i in &tri {
+                let v = vertices.get(i as usize).copied().unwrap_or(DVec3::ZERO);
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+            (lo, hi)
+        };
+        let mut nodes = vec![BvhNode { lo: DVec3::ZERO, hi: DVec3::ZERO, start: 0, count: 0 }];
+        // (node index, range of `order`)
+        let mut work = vec![(0usize, 0usize, order.len())];
+        while let Some((n, a, b)) = work.pop() {
+            let mut lo = DVec3::splat(f64::INFINITY);
+            let mut hi = DVec3::splat(f64::NEG_INFINITY);
+            for &t in &order[a..b] {
+                let (l, h) = bounds(t);
+                lo = lo.min(l);
+                hi = hi.max(h);
+            }
+            let margin = 1e-9 * lo.abs().max(hi.abs()).max_element().max(1e-3);
+            let (lo, hi) = (lo - DVec3::splat(margin), hi + DVec3::splat(margin));
+            if b - a <= BVH_LEAF_TRIANGLES {
+                nodes[n] = BvhNode { lo, hi, start: a as u32, count: (b - a) as u32 };
+                continue;
+            }
+            let axis = (hi - lo).max_position();
+            let centre = |t: u32| {
+                let (l, h) = bounds(t);
+                (l[axis] + h[axis]) * 0.5
+            };
+            let mid = (a + b) / 2;
+            order[a..b].sort_by(|&x, &y| centre(x).total_cmp(&centre(y)).then(x.cmp(&y)));
+            let left = nodes.len();
+            nodes.push(BvhNode { lo: DVec3::ZERO, hi: DVec3::ZERO, start: 0, count: 0 });
+            nodes.push(BvhNode { lo: DVec3::ZERO, hi: DVec3::ZERO, start: 0, count: 0 });
+            nodes[n] = BvhNode { lo, hi, start: left as u32, count: 0 };
+            work.push((left, a, mid));
+            work.push((left + 1, mid, b));
+        }
+        TriangleBvh { nodes, order }
+    }
+
+    /// The nearest hit at a distance `≥ t_min` (the same as testing every triangle).
+    fn nearest(&self, vertices: &[DVec3], triangles: &[[u32; 3]], ray: &Ray, t_min: f64) -> Option<f64> {
+        let mut best: Option<f64> = None;
+        let mut stack = Vec::with_capacity(32);
+        if !self.nodes.is_empty() {
+            stack.push(0usize);
+        }
+        while let Some(n) = stack.pop() {
+            let node = self.nodes[n];
+            let Some((t0, t1)) = ray_aabb(ray, node.lo, node.hi) else { continue };
+            if t1 < 0.0 || best.is_some_and(|bt| t0 > bt) {
+                continue;
+            }
+            if node.count == 0 {
+                stack.push(node.start as usize);
+                stack.push(node.start as usize + 1);
+                continue;
+            }
+            for &t in &self.order[node.start as usize..(node.start + node.count) as usize] {
+                let Some(tri) = triangles.get(t as usize) else { continue };
+                let vertex = |k: usize| vertices.get(tri[k] as usize).copied();
+                let (Some(a), Some(b), Some(c)) = (vertex(0), vertex(1), vertex(2)) else { continue };
+                if let Some(t) = ray_triangle(ray, a, b, c) {
+                    if t >= t_min && best.is_none_or(|bt| t < bt) {
+                        best = Some(t);
+                    }
+                }
+            }
+        }
+        best
+    }
 }
 
 /// Why the scene's geometry could not be prepared.
@@ -84,7 +191,9 @@ impl SceneGeometry {
                 // a flat or degenerate mesh: every vertex is a candidate extreme point
                 Err(_) => mesh.vertices.clone(),
             };
+            let bvh = TriangleBvh::new(&mesh.vertices, &mesh.triangles);
             shapes.push(ObjectShape {
+                bvh,
                 name: o.name.clone(),
                 vertices: mesh.vertices,
                 triangles: mesh.triangles,
@@ -108,16 +217,7 @@ impl SceneGeometry {
         if t1 < 0.0 {
             return None;
         }
-        let mut best: Option<f64> = None;
-        for tri in &shape.triangles {
-            let [a, b, c] = tri.map(|i| shape.vertices[i as usize]);
-            if let Some(t) = ray_triangle(&local, a, b, c) {
-                if t >= t0 - 1e-9 && best.is_none_or(|bt| t < bt) {
-                    best = Some(t);
-                }
-            }
-        }
-        best
+        shape.bvh.nearest(&shape.vertices, &shape.triangles, &local, t0 - 1e-9)
     }
 
     /// The nearest object the ray hits in this state: (object index, distance in metres).
@@ -212,5 +312,42 @@ mod tests {
         assert!((t - 0.3).abs() < 1e-9, "{t}");
         let miss = Ray { origin: DVec3::new(0.0, 0.0, 1.0), direction: DVec3::Z };
         assert!(geo.pick_object(&state, &miss).is_none());
+    }
+
+    /// The BVH gives exactly the brute-force nearest hit (every triangle tested).
+    #[test]
+    fn bvh_hits_equal_brute_force() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut hits = 0;
+        for name in ["gear-train", "plates-and-screw", "fixture"] {
+            let scene = tandem_journal::scene::load_bundled_scene(name).unwrap();
+            let geo = SceneGeometry::try_new(&scene).unwrap();
+            for shape in &geo.shapes {
+                let (lo, hi) = shape.bounds;
+                let centre = (lo + hi) * 0.5;
+                let size = (hi - lo).length().max(1e-3);
+                for _ in 0..400 {
+                    let mut r = || DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+                    let origin = centre + r() * size * 1.5;
+                    let target = centre + r() * size * 0.5;
+                    let Some(direction) = (target - origin).try_normalize() else { continue };
+                    let ray = Ray { origin, direction };
+                    let brute = shape
+                        .triangles
+                        .iter()
+                        .filter_map(|t| {
+                            let [a, b, c] = t.map(|i| shape.vertices[i as usize]);
+                            ray_triangle(&ray, a, b, c)
+                        })
+                        .filter(|&t| ray_aabb(&ray, lo, hi).is_some_and(|(t0, _)| t >= t0 - 1e-9))
+                        .min_by(f64::total_cmp);
+                    let ours = geo.ray_hit(geo.index_of(&shape.name).unwrap(), &Pose::IDENTITY, &ray);
+                    assert_eq!(ours, brute, "{name}/{}: {ray:?}", shape.name);
+                    hits += usize::from(ours.is_some());
+                }
+            }
+        }
+        assert!(hits > 1000, "too few hits to mean anything: {hits}");
     }
 }

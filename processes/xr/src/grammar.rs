@@ -314,6 +314,14 @@ impl Grammar {
         self.feedback.push(Feedback { hand, message, until_ns });
     }
 
+    /// Brings the hull colliders up to date with `state`. Drivers call it when a new state
+    /// arrives (after a frame's commands were applied), so that rebuilding hulls stays off the
+    /// next frame's path; [`Grammar::step`] only checks that they are current (and rebuilds
+    /// them itself for a driver that did not call this).
+    pub fn sync_hulls(&mut self, state: &State) {
+        self.colliders.update(state, &self.geometry);
+    }
+
     /// Interprets one frame against the hierarchy state.
     pub fn step(&mut self, frame: &ControllerFrame, state: &State) -> FrameOutput {
         self.last_time_ns = frame.time_ns;

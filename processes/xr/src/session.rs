@@ -122,6 +122,7 @@ pub fn run_script_with(
                 Err(e) => return Err(SessionError::Journal(e)),
             }
         }
+        grammar.sync_hulls(journal.state());
         observe(&record, &out, journal.state());
     }
     let final_state = journal.finish().map_err(SessionError::Journal)?;

@@ -189,6 +189,8 @@ impl ScriptedSource {
                 return Err(diverged("state hash".into()));
             }
         }
+        // Between frames: the next frame finds its hulls ready.
+        self.grammar.sync_hulls(&self.state);
         Ok(msg.kind == frame_kind::END)
     }
 

@@ -1,7 +1,9 @@
 //! Per-frame cost of the interaction grammar on the gear-train script (the paper's Figure 1):
 //! every frame of the script is timed through `Grammar::step` (selection, visibility, the
-//! empty-region check, hull colliders when the state changed), against the hierarchy as the
-//! session builds it. Prints p50 / p99 / max in microseconds.
+//! empty-region check), against the hierarchy as the session builds it. Hull colliders are
+//! rebuilt between frames by `Grammar::sync_hulls` when a frame's commands changed the state,
+//! as the session drivers do; that is timed separately, per accepted edit. Prints p50 / p99 /
+//! max in microseconds.
 //!
 //! `cargo run --release -p tandem-tools --bin bench-grammar [-- --repeats N]`
 
@@ -28,6 +30,7 @@ fn main() -> anyhow::Result<()> {
     let geometry = SceneGeometry::try_new(&script.scene)?;
     let mut all_ns: Vec<u64> = Vec::new();
     let mut changed_ns: Vec<u64> = Vec::new();
+    let mut sync_ns: Vec<u64> = Vec::new();
     let mut frames = 0usize;
     let setup = Instant::now();
     let template = Grammar::new(geometry.clone(), GrammarSettings::default());
@@ -48,10 +51,16 @@ fn main() -> anyhow::Result<()> {
                 last_seq = state.seq;
             }
             frames += 1;
+            let before = state.seq;
             for issued in &out.commands {
                 if let Ok((_, next)) = state.try_command(&issued.command) {
                     state = next;
                 }
+            }
+            if state.seq != before {
+                let start = Instant::now();
+                grammar.sync_hulls(&state);
+                sync_ns.push(start.elapsed().as_nanos() as u64);
             }
             std::hint::black_box(&out);
         }
@@ -71,10 +80,17 @@ fn main() -> anyhow::Result<()> {
     );
     println!("  grammar set-up (padded object shapes, once per scene): {setup_ms:.2} ms");
     println!(
-        "  frames right after a state change (colliders rebuilt): {} samples, p50 {:.2} µs, max {:.2} µs",
+        "  frames right after a state change: {} samples, p50 {:.2} µs, max {:.2} µs",
         changed_ns.len(),
         pct(&mut changed_ns, 0.5),
         pct(&mut changed_ns, 1.0)
+    );
+    println!(
+        "  hull colliders rebuilt between frames after an accepted edit (Grammar::sync_hulls): {} samples, p50 {:.2} µs, p99 {:.2} µs, max {:.2} µs",
+        sync_ns.len(),
+        pct(&mut sync_ns, 0.5),
+        pct(&mut sync_ns, 0.99),
+        pct(&mut sync_ns, 1.0)
     );
     Ok(())
 }
