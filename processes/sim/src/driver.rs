@@ -108,6 +108,14 @@ enum Owner {
     Object(usize),
 }
 
+/// What a MuJoCo geom is to the collision monitor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum GeomRole {
+    Robot(usize),
+    Other(usize),
+    Untracked,
+}
+
 /// The simulated UR5 and scene (MuJoCo).
 #[derive(Debug)]
 pub struct SimDriver {
@@ -121,6 +129,8 @@ pub struct SimDriver {
     /// Robot geoms: (geom id, capsule name, checked against the table, is a tool geom).
     robot_geoms: Vec<(usize, String, bool, bool)>,
     other_geoms: Vec<(usize, Owner)>,
+    /// Per MuJoCo geom id: its index in `robot_geoms`, or in `other_geoms`.
+    geom_role: Vec<GeomRole>,
     grasped: Option<usize>,
     has_weld: Vec<bool>,
     handled: Vec<usize>,
@@ -152,7 +162,12 @@ impl SimDriver {
         grasps: &[Option<Pose>],
         opts: &SimDriverOptions,
     ) -> Result<Self, SimError> {
-        let xml = try_to_mjcf(scene, Some((robot, grasps)), InitialPoses::Start, &opts.model)?;
+        let xml = try_to_mjcf(
+            scene,
+            Some((robot, grasps)),
+            InitialPoses::Start,
+            &opts.model,
+        )?;
         let model = MjModel::from_xml_string(&xml).map_err(|e| SimError::Model(e.to_string()))?;
         let model = Box::new(model);
         let mut joint_qpos = [0; DOF];
@@ -173,7 +188,10 @@ impl SimDriver {
             let is_tool = robot.tool.capsules.iter().any(|t| t.name == c.name);
             robot_geoms.push((g, c.name.clone(), c.environment, is_tool));
         }
-        let mut other_geoms = vec![(id_of(&model, MjtObjBase::mjOBJ_GEOM, "table")?, Owner::Table)];
+        let mut other_geoms = vec![(
+            id_of(&model, MjtObjBase::mjOBJ_GEOM, "table")?,
+            Owner::Table,
+        )];
         for (i, ob) in scene.obstacles.iter().enumerate() {
             for k in 0..ob.parts.len() {
                 let g = id_of(&model, MjtObjBase::mjOBJ_GEOM, &format!("obstacle{i}_{k}"))?;
@@ -184,6 +202,17 @@ impl SimDriver {
             for k in 0..o.parts.len() {
                 let g = id_of(&model, MjtObjBase::mjOBJ_GEOM, &format!("obj{i}_{k}"))?;
                 other_geoms.push((g, Owner::Object(i)));
+            }
+        }
+        let mut geom_role = vec![GeomRole::Untracked; model.ffi().ngeom.max(0) as usize];
+        for (k, r) in robot_geoms.iter().enumerate() {
+            if let Some(x) = geom_role.get_mut(r.0) {
+                *x = GeomRole::Robot(k);
+            }
+        }
+        for (k, o) in other_geoms.iter().enumerate() {
+            if let Some(x) = geom_role.get_mut(o.0) {
+                *x = GeomRole::Other(k);
             }
         }
         let dt = opts.model.timestep_s;
@@ -202,8 +231,11 @@ impl SimDriver {
             tcp_body,
             robot_geoms,
             other_geoms,
+            geom_role,
             grasped: None,
-            has_weld: (0..scene.objects.len()).map(|i| grasps.get(i).is_some_and(|g| g.is_some())).collect(),
+            has_weld: (0..scene.objects.len())
+                .map(|i| grasps.get(i).is_some_and(|g| g.is_some()))
+                .collect(),
             handled: Vec::new(),
             touching: BTreeSet::new(),
             collision_count: 0,
@@ -211,7 +243,8 @@ impl SimDriver {
             kp: opts.model.kp_nm_per_rad,
             kv: opts.model.kv_nm_s_per_rad,
             opts: opts.clone(),
-            state_every_steps: ((1.0 / (opts.state_rate_hz.max(1e-9) * dt)).round() as usize).max(1),
+            state_every_steps: ((1.0 / (opts.state_rate_hz.max(1e-9) * dt)).round() as usize)
+                .max(1),
             steps: 0,
         };
         d.set_reference(q0, &[0.0; DOF]);
@@ -235,58 +268,76 @@ impl SimDriver {
     fn step(&mut self) -> Result<(), SimError> {
         self.data.step();
         self.steps += 1;
-        if !self.data.qpos().iter().all(|v| v.is_finite() && v.abs() < 1e6) {
-            return Err(SimError::Diverged { time_s: self.data.time() });
+        if !self
+            .data
+            .qpos()
+            .iter()
+            .all(|v| v.is_finite() && v.abs() < 1e6)
+        {
+            return Err(SimError::Diverged {
+                time_s: self.data.time(),
+            });
         }
         self.check_collisions();
         Ok(())
     }
 
+    /// Robot collisions from MuJoCo's own contact list (`mjData.contact`, filled by the step's
+    /// collision detection; robot contacts never push, see `mjcf::ROBOT_CONTACT_GAP_M`): a pair
+    /// (robot capsule, other geom) deeper than `collision_depth_m` counts once per onset.
     fn check_collisions(&mut self) {
-        let n_robot = self.robot_geoms.len();
-        for ri in 0..n_robot {
-            let (rg, env) = (self.robot_geoms[ri].0, self.robot_geoms[ri].2);
-            for oi in 0..self.other_geoms.len() {
-                let (og, owner) = self.other_geoms[oi];
-                let skip = match owner {
-                    Owner::Table => !env,
-                    Owner::Object(o) => self.grasped == Some(o) || self.handled.contains(&o),
-                    Owner::Obstacle(_) => false,
-                };
-                if skip {
-                    continue;
-                }
-                let (pa, pb) = (self.data.geom_xpos()[rg], self.data.geom_xpos()[og]);
-                let rb = self.data.model().geom_rbound();
-                let reach = rb[rg] + rb[og];
-                let dx = [pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]];
-                if dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2] > reach * reach {
-                    self.touching.remove(&(ri, oi));
-                    continue;
-                }
-                let dist = self.data.geom_distance(rg, og, 0.01, None);
-                if dist < -self.opts.collision_depth_m {
-                    if self.touching.insert((ri, oi)) {
-                        self.collision_count += 1;
-                        if self.collisions.len() < MAX_LISTED_COLLISIONS {
-                            let other = match owner {
-                                Owner::Table => "table".to_string(),
-                                Owner::Obstacle(i) => self.obstacle_names[i].clone(),
-                                Owner::Object(i) => self.names[i].clone(),
-                            };
-                            self.collisions.push(RobotCollision {
-                                robot_part: self.robot_geoms[ri].1.clone(),
-                                other,
-                                time_s: self.data.time(),
-                                depth_mm: -dist * 1e3,
-                            });
-                        }
-                    }
-                } else {
-                    self.touching.remove(&(ri, oi));
-                }
+        let mut now: BTreeSet<(usize, usize)> = BTreeSet::new();
+        let mut deepest: Vec<((usize, usize), f64)> = Vec::new();
+        for c in self.data.contact() {
+            let role = |g: i32| {
+                usize::try_from(g)
+                    .ok()
+                    .and_then(|g| self.geom_role.get(g).copied())
+                    .unwrap_or(GeomRole::Untracked)
+            };
+            let (ri, oi) = match (role(c.geom1), role(c.geom2)) {
+                (GeomRole::Robot(r), GeomRole::Other(o))
+                | (GeomRole::Other(o), GeomRole::Robot(r)) => (r, o),
+                _ => continue,
+            };
+            if c.dist >= -self.opts.collision_depth_m {
+                continue;
+            }
+            let env = self.robot_geoms[ri].2;
+            let skip = match self.other_geoms[oi].1 {
+                Owner::Table => !env,
+                Owner::Object(o) => self.grasped == Some(o) || self.handled.contains(&o),
+                Owner::Obstacle(_) => false,
+            };
+            if skip {
+                continue;
+            }
+            if now.insert((ri, oi)) {
+                deepest.push(((ri, oi), -c.dist));
+            } else if let Some(d) = deepest.iter_mut().find(|d| d.0 == (ri, oi)) {
+                d.1 = d.1.max(-c.dist);
             }
         }
+        for ((ri, oi), depth) in deepest {
+            if self.touching.contains(&(ri, oi)) {
+                continue;
+            }
+            self.collision_count += 1;
+            if self.collisions.len() < MAX_LISTED_COLLISIONS {
+                let other = match self.other_geoms[oi].1 {
+                    Owner::Table => "table".to_string(),
+                    Owner::Obstacle(i) => self.obstacle_names[i].clone(),
+                    Owner::Object(i) => self.names[i].clone(),
+                };
+                self.collisions.push(RobotCollision {
+                    robot_part: self.robot_geoms[ri].1.clone(),
+                    other,
+                    time_s: self.data.time(),
+                    depth_mm: depth * 1e3,
+                });
+            }
+        }
+        self.touching = now;
     }
 
     /// Holds the current reference for `duration_s`.
@@ -294,7 +345,11 @@ impl SimDriver {
         let q = self.joint_state().positions_rad;
         let q_ref: Joints = std::array::from_fn(|i| {
             let c = self.data.ctrl()[i];
-            if c.is_finite() { c } else { q[i] }
+            if c.is_finite() {
+                c
+            } else {
+                q[i]
+            }
         });
         self.set_reference(&q_ref, &[0.0; DOF]);
         let n = (duration_s / self.opts.model.timestep_s).round() as usize;
@@ -308,19 +363,27 @@ impl SimDriver {
     pub fn object_pose(&self, i: usize) -> Pose {
         let p = self.data.xpos()[self.obj_body[i]];
         let q = self.data.xquat()[self.obj_body[i]];
-        Pose::new(DVec3::from_array(p), DQuat::from_xyzw(q[1], q[2], q[3], q[0]).normalize())
+        Pose::new(
+            DVec3::from_array(p),
+            DQuat::from_xyzw(q[1], q[2], q[3], q[0]).normalize(),
+        )
     }
 
     /// World pose of every object, in scene order.
     pub fn object_poses(&self) -> Vec<Pose> {
-        (0..self.obj_body.len()).map(|i| self.object_pose(i)).collect()
+        (0..self.obj_body.len())
+            .map(|i| self.object_pose(i))
+            .collect()
     }
 
     /// World pose of the tool centre point.
     pub fn tcp_pose(&self) -> Pose {
         let p = self.data.xpos()[self.tcp_body];
         let q = self.data.xquat()[self.tcp_body];
-        Pose::new(DVec3::from_array(p), DQuat::from_xyzw(q[1], q[2], q[3], q[0]).normalize())
+        Pose::new(
+            DVec3::from_array(p),
+            DQuat::from_xyzw(q[1], q[2], q[3], q[0]).normalize(),
+        )
     }
 
     /// Sets the arm's joints (and zero velocity) directly and recomputes positions.
@@ -344,14 +407,19 @@ impl SimDriver {
     }
 
     fn weld_index(&self, i: usize) -> Result<usize, SimError> {
-        id_of(self.data.model(), MjtObjBase::mjOBJ_EQUALITY, &format!("grasp{i}"))
+        id_of(
+            self.data.model(),
+            MjtObjBase::mjOBJ_EQUALITY,
+            &format!("grasp{i}"),
+        )
     }
 
     fn object_named(&self, name: &str) -> Result<usize, SimError> {
-        self.names
-            .iter()
-            .position(|n| n == name)
-            .ok_or_else(|| SimError::InvalidPlan(format!("the plan handles {name:?}, which is not in the scene")))
+        self.names.iter().position(|n| n == name).ok_or_else(|| {
+            SimError::InvalidPlan(format!(
+                "the plan handles {name:?}, which is not in the scene"
+            ))
+        })
     }
 }
 
@@ -375,7 +443,9 @@ impl RobotDriver for SimDriver {
         let dt = self.opts.model.timestep_s;
         let t_end = trajectory.duration_secs();
         if !t_end.is_finite() || trajectory.waypoints.is_empty() {
-            return Err(SimError::InvalidPlan("a trajectory is empty or has a non-finite duration".into()));
+            return Err(SimError::InvalidPlan(
+                "a trajectory is empty or has a non-finite duration".into(),
+            ));
         }
         let n = (t_end / dt).ceil() as usize + (self.opts.dwell_s / dt).round() as usize;
         let h = 1e-4;
@@ -383,7 +453,10 @@ impl RobotDriver for SimDriver {
             let t = k as f64 * dt;
             let q = trajectory.sample(t);
             let qd: Joints = if t < t_end {
-                let (a, b) = (trajectory.sample((t - h).max(0.0)), trajectory.sample(t + h));
+                let (a, b) = (
+                    trajectory.sample((t - h).max(0.0)),
+                    trajectory.sample(t + h),
+                );
                 std::array::from_fn(|i| (b[i] - a[i]) / (t + h - (t - h).max(0.0)))
             } else {
                 [0.0; DOF]
@@ -400,11 +473,19 @@ impl RobotDriver for SimDriver {
     fn grasp(&mut self, object: &str) -> Result<(), SimError> {
         let i = self.object_named(object)?;
         if let Some(g) = self.grasped {
-            return Err(SimError::Gripper(format!("already holding {:?}", self.names[g])));
+            return Err(SimError::Gripper(format!(
+                "already holding {:?}",
+                self.names[g]
+            )));
         }
         // "At contact": some tool geom must be within reach of the object.
         let reach = self.opts.grasp_reach_m;
-        let tool: Vec<usize> = self.robot_geoms.iter().filter(|r| r.3).map(|r| r.0).collect();
+        let tool: Vec<usize> = self
+            .robot_geoms
+            .iter()
+            .filter(|r| r.3)
+            .map(|r| r.0)
+            .collect();
         let parts: Vec<usize> = self
             .other_geoms
             .iter()
@@ -425,7 +506,9 @@ impl RobotDriver for SimDriver {
             )));
         }
         if !self.has_weld[i] {
-            return Err(SimError::Gripper(format!("no grasp of {object:?} was given to the model")));
+            return Err(SimError::Gripper(format!(
+                "no grasp of {object:?} was given to the model"
+            )));
         }
         let eq = self.weld_index(i)?;
         self.data.eq_active_mut()[eq] = true;

@@ -13,8 +13,11 @@ pub mod scene;
 mod sim;
 
 pub use report::{ObjectError, SettleEntry, SimReport};
-pub use scene::SimScene;
-pub use sim::{angle_between_rad, planned_grasps, settle, simulate, try_settle, try_simulate, SettleResult, SimOptions};
+pub use scene::{SimScene, Symmetry};
+pub use sim::{
+    angle_between_rad, planned_grasps, rest_speed, settle, simulate, try_settle, try_simulate,
+    SettleResult, SimOptions,
+};
 
 /// Everything that can go wrong in the simulator.
 #[derive(Debug, thiserror::Error)]

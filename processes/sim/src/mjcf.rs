@@ -30,6 +30,19 @@ pub struct ModelOptions {
     pub kv_nm_s_per_rad: f64,
     /// Reflected rotor inertia added to each joint (kilogram square metres).
     pub armature_kg_m2: f64,
+    /// Iterations of MuJoCo's no-slip post-pass (0: off). It removes creep too, but one
+    /// iteration costs about 6× on the gear-train scene; the tight solver tolerance below does
+    /// the same there at almost no cost.
+    #[serde(default = "default_noslip_iterations")]
+    pub noslip_iterations: u32,
+    /// Tolerance of MuJoCo's constraint solver. MuJoCo's default (1e-8) stops the solver
+    /// while a stack of two gears on a shaft still rocks at ~3 mrad/s, so settling never comes
+    /// to rest; 1e-12 brings it below 0.3 mrad/s for about 4% more time.
+    #[serde(default = "default_solver_tolerance")]
+    pub solver_tolerance: f64,
+    /// Largest number of solver iterations per step.
+    #[serde(default = "default_solver_iterations")]
+    pub solver_iterations: u32,
 }
 
 impl Default for ModelOptions {
@@ -39,8 +52,23 @@ impl Default for ModelOptions {
             kp_nm_per_rad: 20_000.0,
             kv_nm_s_per_rad: 400.0,
             armature_kg_m2: 1.0,
+            noslip_iterations: 0,
+            solver_tolerance: default_solver_tolerance(),
+            solver_iterations: default_solver_iterations(),
         }
     }
+}
+
+fn default_solver_tolerance() -> f64 {
+    1e-12
+}
+
+fn default_solver_iterations() -> u32 {
+    300
+}
+
+fn default_noslip_iterations() -> u32 {
+    0
 }
 
 fn fmt_v(v: DVec3) -> String {
@@ -54,7 +82,11 @@ fn fmt_q(q: DQuat) -> String {
 }
 
 fn pose_attrs(p: &Pose) -> String {
-    format!(r#"pos="{}" quat="{}""#, fmt_v(p.translation_m), fmt_q(p.rotation))
+    format!(
+        r#"pos="{}" quat="{}""#,
+        fmt_v(p.translation_m),
+        fmt_q(p.rotation)
+    )
 }
 
 fn xml_escape(s: &str) -> String {
@@ -91,7 +123,12 @@ fn write_part(
             for p in vertices_m {
                 write!(v, "{} ", fmt_v(*p)).map_err(fmt_err)?;
             }
-            writeln!(assets, r#"    <mesh name="{name}" vertex="{}"/>"#, v.trim_end()).map_err(fmt_err)?;
+            writeln!(
+                assets,
+                r#"    <mesh name="{name}" vertex="{}"/>"#,
+                v.trim_end()
+            )
+            .map_err(fmt_err)?;
             format!(r#"type="mesh" mesh="{name}""#)
         }
     };
@@ -117,7 +154,10 @@ fn capsule_geom(
     to_body: &DAffine3,
     mass_kg: f64,
 ) -> Result<(), SimError> {
-    let (a, b) = (to_body.transform_point3(c.a()), to_body.transform_point3(c.b()));
+    let (a, b) = (
+        to_body.transform_point3(c.a()),
+        to_body.transform_point3(c.b()),
+    );
     let shape = if (a - b).length() < 1e-9 {
         format!(r#"type="sphere" size="{}" pos="{}""#, c.radius_m, fmt_v(a))
     } else {
@@ -130,11 +170,22 @@ fn capsule_geom(
     };
     writeln!(
         out,
-        r#"      <geom name="ur5_{}" {shape} mass="{mass_kg}" contype="0" conaffinity="0" group="1"/>"#,
+        r#"      <geom name="ur5_{}" {shape} mass="{mass_kg}" contype="{ROBOT_CONTYPE}" conaffinity="0" gap="{ROBOT_CONTACT_GAP_M}" group="1"/>"#,
         xml_escape(&c.name)
     )
     .map_err(fmt_err)
 }
+
+/// Contact type bits of the robot's geoms: they meet the table, obstacles and objects (all
+/// `conaffinity` 1) but not each other (`conaffinity` 0), so MuJoCo's own collision detection
+/// finds every robot contact and the driver reads them from `mjData.contact`.
+pub const ROBOT_CONTYPE: u32 = 1;
+
+/// Contact gap of the robot's geoms (metres): a contact is active (pushes) only when the
+/// surfaces are closer than `margin − gap`; with no margin and this gap a robot contact never
+/// pushes anything (the robot is position-controlled and reports collisions instead), yet it is
+/// detected and listed with its penetration depth.
+pub const ROBOT_CONTACT_GAP_M: f64 = 10.0;
 
 fn capsule_volume(c: &CapsuleSpec) -> f64 {
     let r = c.radius_m;
@@ -156,19 +207,36 @@ fn write_robot(
     };
     let spread = |caps: &[&CapsuleSpec], mass: f64| -> Vec<f64> {
         let total: f64 = caps.iter().map(|c| capsule_volume(c)).sum();
-        caps.iter().map(|c| mass * capsule_volume(c) / total).collect()
+        caps.iter()
+            .map(|c| mass * capsule_volume(c) / total)
+            .collect()
     };
-    writeln!(out, r#"    <body name="ur5_base" {} gravcomp="1">"#, pose_attrs(base)).map_err(fmt_err)?;
+    writeln!(
+        out,
+        r#"    <body name="ur5_base" {} gravcomp="1">"#,
+        pose_attrs(base)
+    )
+    .map_err(fmt_err)?;
     for c in caps_in(0) {
         capsule_geom(out, c, &DAffine3::IDENTITY, 1.0)?;
     }
     let mut actuators = String::new();
     for i in 0..DOF {
         let j = &robot.joints[i];
-        let parent = if i == 0 { DAffine3::IDENTITY } else { dh_fixed(robot, i - 1) };
+        let parent = if i == 0 {
+            DAffine3::IDENTITY
+        } else {
+            dh_fixed(robot, i - 1)
+        };
         let rel = parent * DAffine3::from_rotation_z(j.theta_offset_rad);
         let rel = Pose::from_affine(&rel);
-        writeln!(out, r#"    <body name="ur5_link{}" {} gravcomp="1">"#, i + 1, pose_attrs(&rel)).map_err(fmt_err)?;
+        writeln!(
+            out,
+            r#"    <body name="ur5_link{}" {} gravcomp="1">"#,
+            i + 1,
+            pose_attrs(&rel)
+        )
+        .map_err(fmt_err)?;
         writeln!(
             out,
             r#"      <joint name="ur5_{}" type="hinge" axis="0 0 1" range="{} {}" armature="{}"/>"#,
@@ -180,12 +248,21 @@ fn write_robot(
         .map_err(fmt_err)?;
         // Link i carries the capsules of DH frame i (frame i = this body · Tz(d)Tx(a)Rx(α));
         // the tool's capsules (frame 6) go into the flange body below.
-        let link_caps: Vec<&CapsuleSpec> = robot.capsules.iter().filter(|c| c.frame == i + 1).collect();
+        let link_caps: Vec<&CapsuleSpec> =
+            robot.capsules.iter().filter(|c| c.frame == i + 1).collect();
         let fixed = dh_fixed(robot, i);
         if link_caps.is_empty() {
-            writeln!(out, r#"      <inertial pos="0 0 0" mass="{}" diaginertia="0.01 0.01 0.01"/>"#, UR5_LINK_MASSES_KG[i]).map_err(fmt_err)?;
+            writeln!(
+                out,
+                r#"      <inertial pos="0 0 0" mass="{}" diaginertia="0.01 0.01 0.01"/>"#,
+                UR5_LINK_MASSES_KG[i]
+            )
+            .map_err(fmt_err)?;
         } else {
-            for (c, m) in link_caps.iter().zip(spread(&link_caps, UR5_LINK_MASSES_KG[i])) {
+            for (c, m) in link_caps
+                .iter()
+                .zip(spread(&link_caps, UR5_LINK_MASSES_KG[i]))
+            {
                 capsule_geom(out, c, &fixed, m)?;
             }
         }
@@ -204,16 +281,34 @@ fn write_robot(
         .map_err(fmt_err)?;
     }
     let flange = Pose::from_affine(&dh_fixed(robot, DOF - 1));
-    writeln!(out, r#"    <body name="ur5_flange" {} gravcomp="1">"#, pose_attrs(&flange)).map_err(fmt_err)?;
+    writeln!(
+        out,
+        r#"    <body name="ur5_flange" {} gravcomp="1">"#,
+        pose_attrs(&flange)
+    )
+    .map_err(fmt_err)?;
     let tool_caps: Vec<&CapsuleSpec> = robot.tool.capsules.iter().collect();
-    let tool_mass = if robot.tool.mass_kg > 0.0 { robot.tool.mass_kg } else { 0.5 };
+    let tool_mass = if robot.tool.mass_kg > 0.0 {
+        robot.tool.mass_kg
+    } else {
+        0.5
+    };
     if tool_caps.is_empty() {
-        writeln!(out, r#"      <inertial pos="0 0 0" mass="{tool_mass}" diaginertia="0.001 0.001 0.001"/>"#).map_err(fmt_err)?;
+        writeln!(
+            out,
+            r#"      <inertial pos="0 0 0" mass="{tool_mass}" diaginertia="0.001 0.001 0.001"/>"#
+        )
+        .map_err(fmt_err)?;
     }
     for (c, m) in tool_caps.iter().zip(spread(&tool_caps, tool_mass)) {
         capsule_geom(out, c, &DAffine3::IDENTITY, m)?;
     }
-    writeln!(out, r#"    <body name="ur5_tcp" pos="0 0 {}">"#, robot.tool.tcp_offset_m).map_err(fmt_err)?;
+    writeln!(
+        out,
+        r#"    <body name="ur5_tcp" pos="0 0 {}">"#,
+        robot.tool.tcp_offset_m
+    )
+    .map_err(fmt_err)?;
     writeln!(out, r#"      <site name="ur5_tcp" size="0.005"/>"#).map_err(fmt_err)?;
     writeln!(out, "    </body>").map_err(fmt_err)?;
     writeln!(out, "    </body>").map_err(fmt_err)?; // flange
@@ -244,25 +339,31 @@ pub fn try_to_mjcf(
 ) -> Result<String, SimError> {
     scene.try_validate()?;
     if !(opts.timestep_s.is_finite() && opts.timestep_s > 0.0) {
-        return Err(SimError::Model(format!("timestep must be positive, got {} s", opts.timestep_s)));
+        return Err(SimError::Model(format!(
+            "timestep must be positive, got {} s",
+            opts.timestep_s
+        )));
     }
     let mut assets = String::new();
     let mut world = String::new();
     let t = &scene.table;
     writeln!(
         world,
-        r#"    <geom name="table" type="box" pos="{} {} {}" size="{} {} {}" friction="{} 0.005 0.0001" rgba="0.6 0.5 0.4 1"/>"#,
+        r#"    <geom name="table" type="plane" pos="{} {} 0" size="{} {} 0.01" friction="{} 0.005 0.0001" condim="4" rgba="0.6 0.5 0.4 1"/>"#,
         t.center_m.x,
         t.center_m.y,
-        -t.thickness_m / 2.0,
         t.half_extents_m.x,
         t.half_extents_m.y,
-        t.thickness_m / 2.0,
         t.friction
     )
     .map_err(fmt_err)?;
     for (i, ob) in scene.obstacles.iter().enumerate() {
-        writeln!(world, r#"    <body name="obstacle{i}" {}>"#, pose_attrs(&ob.pose)).map_err(fmt_err)?;
+        writeln!(
+            world,
+            r#"    <body name="obstacle{i}" {}>"#,
+            pose_attrs(&ob.pose)
+        )
+        .map_err(fmt_err)?;
         for (k, p) in ob.parts.iter().enumerate() {
             write_part(&mut world, &mut assets, &format!("obstacle{i}_{k}"), p, "")?;
         }
@@ -278,7 +379,10 @@ pub fn try_to_mjcf(
         let volume: f64 = o.parts.iter().map(|p| p.shape.volume_m3()).sum();
         for (k, p) in o.parts.iter().enumerate() {
             let mass = o.mass_kg * p.shape.volume_m3() / volume;
-            let extra = format!(r#"mass="{mass}" friction="{} 0.005 0.0001""#, o.friction);
+            let extra = format!(
+                r#"mass="{mass}" friction="{} 0.005 0.0001" condim="4""#,
+                o.friction
+            );
             write_part(&mut world, &mut assets, &format!("obj{i}_{k}"), p, &extra)?;
         }
         writeln!(world, "    </body>").map_err(fmt_err)?;
@@ -290,7 +394,9 @@ pub fn try_to_mjcf(
         for (i, g) in grasps.iter().enumerate().take(scene.objects.len()) {
             let Some(g) = g else { continue };
             if !g.is_finite() {
-                return Err(SimError::InvalidPlan(format!("the grasp of object {i} is not finite")));
+                return Err(SimError::InvalidPlan(format!(
+                    "the grasp of object {i} is not finite"
+                )));
             }
             let (t, q) = (g.translation_m, g.rotation.normalize());
             writeln!(
@@ -306,8 +412,11 @@ pub fn try_to_mjcf(
     writeln!(xml, r#"  <compiler angle="radian" autolimits="true"/>"#).map_err(fmt_err)?;
     writeln!(
         xml,
-        r#"  <option timestep="{}" integrator="implicitfast" gravity="0 0 -9.81"/>"#,
-        opts.timestep_s
+        r#"  <option timestep="{}" integrator="implicitfast" noslip_iterations="{}" tolerance="{}" iterations="{}" gravity="0 0 -9.81"/>"#,
+        opts.timestep_s,
+        opts.noslip_iterations,
+        opts.solver_tolerance,
+        opts.solver_iterations
     )
     .map_err(fmt_err)?;
     writeln!(xml, r#"  <size memory="64M"/>"#).map_err(fmt_err)?;

@@ -12,8 +12,15 @@ use tandem_planner::Pose;
 
 use crate::SimError;
 
-/// Number of convex annular sectors a spur gear with a bore is split into.
-pub const GEAR_SECTORS: usize = 16;
+/// Radial clearance of a gear's bore in the simulator (metres): a sliding fit, so a gear drops
+/// onto a shaft of the bore's radius instead of being held on it by contact noise (with no
+/// clearance every sector touches the shaft at zero distance and the gear creeps down it for
+/// seconds).
+pub const GEAR_BORE_CLEARANCE_M: f64 = 3e-4;
+
+/// Number of convex annular sectors a spur gear with a bore is split into (8: half the contacts
+/// of 16, and the octagonal bore still fits a shaft of the bore radius).
+pub const GEAR_SECTORS: usize = 8;
 
 /// A collision shape in its part frame; cylinders and capsules run along z.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -86,7 +93,9 @@ impl SimShape {
             SimShape::ConvexMesh {
                 vertices_m,
                 volume_m3,
-            } => vertices_m.len() >= 4 && vertices_m.iter().all(|v| v.is_finite()) && pos(*volume_m3),
+            } => {
+                vertices_m.len() >= 4 && vertices_m.iter().all(|v| v.is_finite()) && pos(*volume_m3)
+            }
         }
     }
 }
@@ -123,6 +132,70 @@ pub struct SimPart {
     pub pose: Pose,
 }
 
+/// How an object's orientation error is measured (the angle rule of the report).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Symmetry {
+    /// No symmetry: the angle of the whole rotation between the two orientations.
+    #[default]
+    None,
+    /// Round about its z axis and the same turned end over end (a cylinder, a capsule, a spur
+    /// gear: its teeth are not modelled, so its turn about the axis is free): the angle
+    /// between the two z axes, up to turning end over end (`min(θ, 180° − θ)`).
+    Axial,
+    /// A sphere: every orientation is the same (0).
+    Spherical,
+}
+
+impl Symmetry {
+    /// Orientation error between `a` and `b` under this symmetry (radians, in [0, π]).
+    pub fn angle_error_rad(self, a: &glam::DQuat, b: &glam::DQuat) -> f64 {
+        match self {
+            Symmetry::None => {
+                let d = (a.conjugate() * *b).normalize();
+                2.0 * d.w.abs().clamp(0.0, 1.0).acos()
+            }
+            Symmetry::Axial => {
+                let c = (*a * DVec3::Z).dot(*b * DVec3::Z).clamp(-1.0, 1.0);
+                let t = c.acos();
+                t.min(PI - t)
+            }
+            Symmetry::Spherical => 0.0,
+        }
+    }
+
+    /// The symmetry of a journal geometry.
+    pub fn of_geometry(g: &Geometry) -> Self {
+        match g {
+            Geometry::Cylinder { .. } | Geometry::Capsule { .. } | Geometry::SpurGear { .. } => {
+                Symmetry::Axial
+            }
+            Geometry::Sphere { .. } => Symmetry::Spherical,
+            Geometry::Box { .. } | Geometry::Mesh(_) => Symmetry::None,
+        }
+    }
+
+    /// The symmetry of planner collision parts: one cylinder, capsule or sphere centred on the
+    /// object's z axis (and, but for a sphere, along it).
+    pub fn of_planner_parts(parts: &[tandem_planner::problem::ShapePart]) -> Self {
+        let [p] = parts else {
+            return Symmetry::None;
+        };
+        let t = p.pose.translation_m;
+        let on_axis = t.x.abs() < 1e-12 && t.y.abs() < 1e-12;
+        let along = (p.pose.rotation * DVec3::Z).z.abs() > 1.0 - 1e-12;
+        match p.shape {
+            Shape::Sphere { .. } if on_axis => Symmetry::Spherical,
+            Shape::Cylinder { .. } | Shape::Capsule { .. }
+                if on_axis && along && t.z.abs() < 1e-12 =>
+            {
+                Symmetry::Axial
+            }
+            _ => Symmetry::None,
+        }
+    }
+}
+
 /// A free body: one part on the table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimObject {
@@ -138,6 +211,9 @@ pub struct SimObject {
     pub start_pose: Pose,
     /// Where the user put the replica (world frame); the pose settling starts from.
     pub authored_pose: Pose,
+    /// How its orientation error is measured.
+    #[serde(default)]
+    pub symmetry: Symmetry,
 }
 
 /// A fixed obstacle.
@@ -195,7 +271,12 @@ fn pose_of(p: &tandem_journal::pose::Pose) -> Pose {
 pub fn try_parts_of_geometry(g: &Geometry) -> Result<Vec<SimPart>, SimError> {
     g.validate()
         .map_err(|e| SimError::InvalidScene(format!("geometry: {e}")))?;
-    let one = |shape| vec![SimPart { shape, pose: Pose::IDENTITY }];
+    let one = |shape| {
+        vec![SimPart {
+            shape,
+            pose: Pose::IDENTITY,
+        }]
+    };
     Ok(match g {
         Geometry::Box { half_extents_m } => one(SimShape::Box {
             half_extents_m: DVec3::from_array(*half_extents_m),
@@ -207,7 +288,9 @@ pub fn try_parts_of_geometry(g: &Geometry) -> Result<Vec<SimPart>, SimError> {
             radius_m: *radius_m,
             half_height_m: *half_height_m,
         }),
-        Geometry::Sphere { radius_m } => one(SimShape::Sphere { radius_m: *radius_m }),
+        Geometry::Sphere { radius_m } => one(SimShape::Sphere {
+            radius_m: *radius_m,
+        }),
         Geometry::Capsule {
             radius_m,
             half_height_m,
@@ -232,7 +315,7 @@ pub fn try_parts_of_geometry(g: &Geometry) -> Result<Vec<SimPart>, SimError> {
             } else {
                 let n = GEAR_SECTORS;
                 let half = PI / n as f64;
-                let r_in = bore_radius_m / half.cos();
+                let r_in = (bore_radius_m + GEAR_BORE_CLEARANCE_M) / half.cos();
                 (0..n)
                     .map(|k| {
                         let (a0, a1) = (k as f64 * TAU / n as f64, (k + 1) as f64 * TAU / n as f64);
@@ -297,6 +380,7 @@ impl SimScene {
                     friction: DEFAULT_FRICTION,
                     start_pose: o.start_pose,
                     authored_pose: o.authored_pose,
+                    symmetry: Symmetry::of_planner_parts(&o.parts),
                 }
             })
             .collect();
@@ -345,6 +429,7 @@ impl SimScene {
             o.parts = try_parts_of_geometry(&so.geometry)?;
             o.mass_kg = so.mass_kg;
             o.friction = so.friction;
+            o.symmetry = Symmetry::of_geometry(&so.geometry);
         }
         out.try_validate()?;
         Ok(out)
@@ -363,6 +448,7 @@ impl SimScene {
                     friction: o.friction,
                     start_pose: pose_of(&o.start_pose),
                     authored_pose: pose_of(&o.authored_pose),
+                    symmetry: Symmetry::of_geometry(&o.geometry),
                 })
             })
             .collect::<Result<Vec<_>, SimError>>()?;
@@ -412,7 +498,10 @@ impl SimScene {
             && t.friction >= 0.0
             && t.friction.is_finite())
         {
-            return bad("the table needs a finite centre, positive size and thickness, and friction >= 0".into());
+            return bad(
+                "the table needs a finite centre, positive size and thickness, and friction >= 0"
+                    .into(),
+            );
         }
         if !self.robot_base.is_finite() {
             return bad("the robot base pose is not finite".into());
@@ -425,23 +514,39 @@ impl SimScene {
                 return bad(format!("object {:?} has no geometry", o.name));
             }
             if !(o.mass_kg.is_finite() && o.mass_kg > 0.0) {
-                return bad(format!("object {:?} needs a positive mass, got {} kg", o.name, o.mass_kg));
+                return bad(format!(
+                    "object {:?} needs a positive mass, got {} kg",
+                    o.name, o.mass_kg
+                ));
             }
             if !(o.friction.is_finite() && o.friction >= 0.0) {
-                return bad(format!("object {:?} needs friction >= 0, got {}", o.name, o.friction));
+                return bad(format!(
+                    "object {:?} needs friction >= 0, got {}",
+                    o.name, o.friction
+                ));
             }
             if !(o.start_pose.is_finite() && o.authored_pose.is_finite()) {
                 return bad(format!("object {:?} has a non-finite pose", o.name));
             }
             for p in &o.parts {
                 if !p.shape.is_valid() || !p.pose.is_finite() {
-                    return bad(format!("object {:?} has a degenerate or non-finite part", o.name));
+                    return bad(format!(
+                        "object {:?} has a degenerate or non-finite part",
+                        o.name
+                    ));
                 }
             }
         }
         for o in &self.obstacles {
-            if o.parts.iter().any(|p| !p.shape.is_valid() || !p.pose.is_finite()) || !o.pose.is_finite() {
-                return bad(format!("obstacle {:?} has a degenerate or non-finite part", o.name));
+            if o.parts
+                .iter()
+                .any(|p| !p.shape.is_valid() || !p.pose.is_finite())
+                || !o.pose.is_finite()
+            {
+                return bad(format!(
+                    "obstacle {:?} has a degenerate or non-finite part",
+                    o.name
+                ));
             }
         }
         Ok(())

@@ -9,7 +9,7 @@ use tandem_planner::{Kinematics, Pose, RobotModel};
 use crate::driver::{execute_plan, RobotDriver, SimDriver, SimDriverOptions};
 use crate::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};
 use crate::report::{ObjectError, SettleEntry, SimReport};
-use crate::scene::SimScene;
+use crate::scene::{SimScene, Symmetry};
 use crate::SimError;
 
 /// Settings of settling and execution.
@@ -57,6 +57,8 @@ pub struct SettleResult {
     pub entries: Vec<SettleEntry>,
     /// Simulated settling time (seconds).
     pub time_s: f64,
+    /// Whether every object came to rest before `settle_max_s`.
+    pub rested: bool,
 }
 
 fn body_pose(data: &MjData<&MjModel>, body: usize) -> Pose {
@@ -77,25 +79,37 @@ pub fn try_settle(scene: &SimScene, opts: &SimOptions) -> Result<SettleResult, S
     let mut data = MjData::new(&model);
     data.forward();
     let mut bodies = Vec::new();
+    let mut dofs = Vec::new();
     for i in 0..scene.objects.len() {
         bodies.push(
             model
                 .name_to_id(MjtObjBase::mjOBJ_BODY, &format!("obj{i}"))
                 .ok_or_else(|| SimError::Model(format!("no body obj{i}")))?,
         );
+        let j = model
+            .name_to_id(MjtObjBase::mjOBJ_JOINT, &format!("obj{i}"))
+            .ok_or_else(|| SimError::Model(format!("no joint obj{i}")))?;
+        dofs.push(model.jnt_dofadr()[j] as usize);
     }
     let dt = mopts.timestep_s;
     let max_steps = (opts.settle_max_s / dt).ceil() as usize;
     let rest_steps = (opts.settle_rest_s / dt).ceil() as usize;
     let mut calm = 0usize;
+    let mut rested = false;
     for _ in 0..max_steps {
         data.step();
         if !data.qpos().iter().all(|v| v.is_finite() && v.abs() < 1e6) {
-            return Err(SimError::Diverged { time_s: data.time() });
+            return Err(SimError::Diverged {
+                time_s: data.time(),
+            });
         }
-        let fast = data.qvel().iter().any(|v| v.abs() > opts.settle_rest_speed);
+        let qv = data.qvel();
+        let fast = scene.objects.iter().zip(&dofs).any(|(o, &d)| {
+            rest_speed(o.symmetry, qv.get(d..d + 6).unwrap_or(&[])) > opts.settle_rest_speed
+        });
         calm = if fast { 0 } else { calm + 1 };
         if calm >= rest_steps {
+            rested = true;
             break;
         }
     }
@@ -113,7 +127,25 @@ pub fn try_settle(scene: &SimScene, opts: &SimOptions) -> Result<SettleResult, S
         poses,
         entries,
         time_s: data.time(),
+        rested,
     })
+}
+
+/// The speed settling compares with `settle_rest_speed`: the largest component of a free
+/// body's linear velocity (world frame) and of its angular velocity (body frame, MuJoCo's
+/// free-joint convention), without the turn about its own axis for a round part
+/// ([`Symmetry::Axial`]) and without any turn for a sphere: the same rule as the angle error,
+/// so a gear still turning slowly on its shaft (soft contacts let a stack creep at a few
+/// mrad/s) is at rest.
+pub fn rest_speed(symmetry: Symmetry, qvel: &[f64]) -> f64 {
+    let lin = qvel.iter().take(3).fold(0.0f64, |m, v| m.max(v.abs()));
+    let w = |k: usize| qvel.get(3 + k).copied().unwrap_or(0.0).abs();
+    let ang = match symmetry {
+        Symmetry::None => w(0).max(w(1)).max(w(2)),
+        Symmetry::Axial => w(0).max(w(1)),
+        Symmetry::Spherical => 0.0,
+    };
+    lin.max(ang)
 }
 
 /// [`try_settle`] under its usual name.
@@ -174,7 +206,10 @@ pub fn try_simulate(
         .map(|(o, (f, t))| ObjectError {
             name: o.name.clone(),
             position_error_mm: (f.translation_m - t.translation_m).length() * 1e3,
-            angle_error_deg: angle_between_rad(&f.rotation, &t.rotation).to_degrees(),
+            angle_error_deg: o
+                .symmetry
+                .angle_error_rad(&f.rotation, &t.rotation)
+                .to_degrees(),
         })
         .collect();
     let (robot_collisions, listed) = driver.collisions();
@@ -190,7 +225,11 @@ pub fn try_simulate(
         collisions: listed.to_vec(),
         success,
         sim_time_s,
-        real_time_factor: if wall_s > 0.0 { sim_time_s / wall_s } else { 0.0 },
+        real_time_factor: if wall_s > 0.0 {
+            sim_time_s / wall_s
+        } else {
+            0.0
+        },
     })
 }
 
@@ -203,15 +242,20 @@ pub fn planned_grasps(
 ) -> Result<Vec<Option<Pose>>, SimError> {
     let kin = Kinematics::try_new(robot).map_err(|e| SimError::Model(format!("robot: {e}")))?;
     let mut out = vec![None; scene.objects.len()];
-    for seg in plan.segments.iter().filter(|s| s.kind == SegmentKind::Transit) {
+    for seg in plan
+        .segments
+        .iter()
+        .filter(|s| s.kind == SegmentKind::Transit)
+    {
         let i = scene.object_index(&seg.object).ok_or_else(|| {
-            SimError::InvalidPlan(format!("the plan handles {:?}, which is not in the scene", seg.object))
+            SimError::InvalidPlan(format!(
+                "the plan handles {:?}, which is not in the scene",
+                seg.object
+            ))
         })?;
-        let q = seg
-            .trajectory
-            .waypoints
-            .last()
-            .ok_or_else(|| SimError::InvalidPlan(format!("the transit to {:?} is empty", seg.object)))?;
+        let q = seg.trajectory.waypoints.last().ok_or_else(|| {
+            SimError::InvalidPlan(format!("the transit to {:?} is empty", seg.object))
+        })?;
         let tcp = scene.robot_base.mul(&kin.fk_tcp_pose(q));
         out[i] = Some(tcp.inverse().mul(&scene.objects[i].start_pose));
     }
