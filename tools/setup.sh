@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 say() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 
 # --- system packages ---------------------------------------------------------
-apt_packages=(python3-pip mesa-vulkan-drivers libvulkan1)
+apt_packages=(python3-pip mesa-vulkan-drivers libvulkan1 libopenxr-loader1)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

@@ -210,12 +210,14 @@ struct Analog {
 }
 
 impl Analog {
-    /// Returns (pressed now, released now).
+    /// Returns (pressed now, released now). Values and thresholds are compared at the `f32`
+    /// precision OpenXR reports analog inputs in, so a trigger at 0.7 presses.
     fn update(&mut self, value: f64, s: &GrammarSettings) -> (bool, bool) {
-        if !self.down && value >= s.press_threshold {
+        let v = value as f32;
+        if !self.down && v >= s.press_threshold as f32 {
             self.down = true;
             (true, false)
-        } else if self.down && value <= s.release_threshold {
+        } else if self.down && v <= s.release_threshold as f32 {
             self.down = false;
             (false, true)
         } else {

@@ -6,6 +6,8 @@ pub mod collider;
 pub mod frame;
 pub mod geometry;
 pub mod grammar;
+pub mod openxr_input;
+pub mod openxr_space;
 pub mod replay;
 pub mod script;
 pub mod select;

@@ -1,4 +1,5 @@
-//! `tandem-xr`: the scripted frame source of a multi-process session. Hands the session to the
+//! `tandem-xr`: the frame source of a multi-process session, from a script (`--script`) or a
+//! live OpenXR runtime (`--xr openxr --scene NAME`, docs/xr.md). Hands the session to the
 //! hierarchy, then sends one frame at a time and waits for its acknowledgement (lockstep).
 //! After its own restart or the hierarchy's, it resynchronises from the published state.
 //! Blocks on a wait set; stops cleanly on SIGINT or SIGTERM; exits 0 when the journal is finished.
@@ -12,8 +13,19 @@ use iceoryx2::prelude::*;
 use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet};
 use tandem_ipc_types::{EditAckMsg, FrameMsg, Ipc, Services, SessionHeader, StateHeader, Topic, LAYOUT_VERSION};
 use tandem_xr::script::Script;
-use tandem_xr::source::ScriptedSource;
+use tandem_journal::Scene;
+use tandem_xr::openxr_input::{OpenXrSettings, OpenXrSource};
+use tandem_xr::source::LockstepSource;
 use tandem_xr::GrammarSettings;
+
+/// Where the controller frames come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum XrMode {
+    /// A script (`--script`).
+    Script,
+    /// A live OpenXR runtime through the system loader (headless session: input only).
+    Openxr,
+}
 
 /// Command-line arguments.
 #[derive(Debug, Parser)]
@@ -22,9 +34,18 @@ struct Args {
     /// Service prefix of the session.
     #[arg(long, default_value = "tandem")]
     prefix: String,
-    /// The script to play.
-    #[arg(long)]
-    script: PathBuf,
+    /// Frame source.
+    #[arg(long, value_enum, default_value_t = XrMode::Script)]
+    xr: XrMode,
+    /// The script to play (`--xr script`).
+    #[arg(long, required_if_eq("xr", "script"))]
+    script: Option<PathBuf>,
+    /// The scene of a live session (`--xr openxr`): a bundled name or a .toml path.
+    #[arg(long, required_if_eq("xr", "openxr"))]
+    scene: Option<String>,
+    /// The name recorded in the journal of a live session.
+    #[arg(long, default_value = "openxr-live")]
+    name: String,
     /// Tick of the connection upkeep, in milliseconds.
     #[arg(long, default_value_t = 100)]
     tick_ms: u64,
@@ -33,17 +54,42 @@ struct Args {
 fn main() -> anyhow::Result<()> {
     tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"))).with_writer(std::io::stderr).init();
     let args = Args::parse();
-    let script = Script::try_load(&args.script)?;
+    let (name, scene, script) = match args.xr {
+        XrMode::Script => {
+            let path = args.script.as_ref().context("--script FILE is needed with --xr script")?;
+            let script = Script::try_load(path)?;
+            (script.name.clone(), script.scene.clone(), Some(script))
+        }
+        XrMode::Openxr => {
+            let s = args.scene.as_deref().context("--scene NAME is needed with --xr openxr")?;
+            let scene = if s.ends_with(".toml") {
+                Scene::try_load(std::path::Path::new(s))?
+            } else {
+                tandem_journal::scene::load_bundled_scene(s)?
+            };
+            (args.name.clone(), scene, None)
+        }
+    };
+    let fresh = || -> anyhow::Result<LockstepSource> {
+        Ok(match &script {
+            Some(script) => LockstepSource::try_new(script, GrammarSettings::default())?,
+            None => {
+                let xr = OpenXrSource::connect(&OpenXrSettings::default())?;
+                tracing::info!(runtime = xr.runtime_name(), space = xr.reference_space(), "OpenXR session");
+                LockstepSource::with_frames(&name, &scene, Box::new(xr), GrammarSettings::default())?
+            }
+        })
+    };
     let services = Services::new(&args.prefix)?;
     let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
     let session = json_outlet::<SessionHeader>(&node, &services, Topic::Session)?;
     let frames = fixed_outlet::<FrameMsg>(&node, &services, Topic::Frames)?;
     let acks = fixed_inlet::<EditAckMsg>(&node, &services, Topic::Acks)?;
     let state = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
-    let mut source = ScriptedSource::try_new(&script, GrammarSettings::default())?;
+    let mut source = fresh()?;
     let spec = serde_json::to_vec(&source.session_spec()?)?;
     session.send_bytes(SessionHeader { layout_version: LAYOUT_VERSION }, &spec)?;
-    tracing::info!(script = %script.name, "session offered on {}", services.text(Topic::Session));
+    tracing::info!(session = %name, "session offered on {}", services.text(Topic::Session));
     let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
     let acks_guard = waitset.attach_notification(&acks.listener).context("attaching")?;
     let state_guard = waitset.attach_notification(&state.listener).context("attaching")?;
@@ -99,8 +145,13 @@ fn main() -> anyhow::Result<()> {
             let awaited = source.next_message()?.map(|m| m.frame_index).unwrap_or(u64::MAX);
             if Some(h.epoch) != epoch || h.frames_journaled >= awaited {
                 tracing::info!(epoch = h.epoch, frames = h.frames_journaled, seq = h.seq, "synchronising with the hierarchy");
-                source = ScriptedSource::try_new(&script, GrammarSettings::default())?;
-                source.fast_forward(h.frames_journaled)?;
+                if script.is_none() && (h.frames_journaled > 0 || source.frames_sent() > 0) {
+                    anyhow::bail!("a live OpenXR session cannot resume after a restart (its frames cannot be replayed); start a new journal");
+                }
+                if script.is_some() {
+                    source = fresh()?;
+                    source.fast_forward(h.frames_journaled)?;
+                }
                 let local = source.state().hash_hex();
                 if h.state_hash.as_str() != Some(local.as_str()) || source.state().seq != h.seq {
                     anyhow::bail!("after {} frames the journal's state {:?} differs from the script's {local}", h.frames_journaled, h.state_hash.as_str());

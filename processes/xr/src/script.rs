@@ -11,6 +11,8 @@ use tandem_journal::{GroupId, Pose, Scene, State};
 use crate::collider::Colliders;
 use crate::frame::{ControllerFrame, Hand, HandFrame, AIM_FORWARD};
 use crate::geometry::{Ray, SceneGeometry};
+use crate::openxr_space::{hold_untracked, quantize, Calibration, LastTracked};
+use tandem_openxr_test_runtime::session_file::FrameSample;
 use crate::select::{pick_hull, visible_hulls};
 
 /// Frames per second of a scripted session.
@@ -595,6 +597,9 @@ pub struct ScriptPlayer {
     next_action: usize,
     k: u64,
     ended: bool,
+    calibration: Calibration,
+    last_tracked: LastTracked,
+    last_sample: Option<FrameSample>,
 }
 
 /// Straight down: the hands' starting orientation (the aim ray along −z of the world).
@@ -617,12 +622,30 @@ impl ScriptPlayer {
         };
         let hands = [hand(script.hands_m[0]), hand(script.hands_m[1])];
         let head = script.head_m;
-        ScriptPlayer { script, geometry, colliders, hands, head, next_action: 0, k: 0, ended: false }
+        ScriptPlayer {
+            script,
+            geometry,
+            colliders,
+            hands,
+            head,
+            next_action: 0,
+            k: 0,
+            ended: false,
+            calibration: Calibration::default(),
+            last_tracked: Default::default(),
+            last_sample: None,
+        }
     }
 
     /// The script being played.
     pub fn script(&self) -> &Script {
         &self.script
+    }
+
+    /// The last frame as an OpenXR runtime reports it (stage space, `f32`), for the test
+    /// runtime's session file.
+    pub fn last_sample(&self) -> Option<&FrameSample> {
+        self.last_sample.as_ref()
     }
 
     /// The next frame, or `None` when the script has ended. `state` is the hierarchy the frame
@@ -662,7 +685,19 @@ impl ScriptPlayer {
         for ph in &mut self.hands {
             advance(ph, t);
         }
-        let frame = self.frame_at(t);
+        // the frame as OpenXR would deliver it (f32 in stage space, see openxr_space)
+        let (mut sample, mut frame) = quantize(&self.calibration, &self.frame_at(t));
+        hold_untracked(&mut self.last_tracked, &mut frame);
+        for (k, h) in [&frame.left, &frame.right].into_iter().enumerate() {
+            // an untracked hand's sample holds the pose it reports (the runtime does not serve it)
+            if !h.tracking.aim {
+                sample.hands[k].aim = self.calibration.to_stage(&h.aim);
+            }
+            if !h.tracking.grip {
+                sample.hands[k].grip = self.calibration.to_stage(&h.grip);
+            }
+        }
+        self.last_sample = Some(sample);
         self.k += 1;
         Ok(Some(frame))
     }

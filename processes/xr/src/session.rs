@@ -7,9 +7,10 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use tandem_journal::{EditEvent, JournalError, JournalOptions, JournalWriter, State};
+use tandem_journal::{EditEvent, JournalError, JournalOptions, JournalWriter, Scene, State};
+use tandem_openxr_test_runtime::session_file::{FrameSample, SessionFile, FORMAT, TOUCH_PROFILE};
 
-use crate::frame::{FrameRecord, FRAME_RECORD_SCHEMA};
+use crate::frame::{ControllerFrame, FrameRecord, FRAME_RECORD_SCHEMA};
 use crate::geometry::{GeometryPrepError, SceneGeometry};
 use crate::grammar::{FrameOutput, Grammar, GrammarSettings, IssuedCommand};
 use crate::script::{Script, ScriptError, ScriptPlayer, FRAME_RATE_HZ};
@@ -40,6 +41,21 @@ pub enum SessionError {
     /// A frame could not be encoded.
     #[error("could not encode a frame: {0}")]
     Encode(String),
+    /// The frame source failed (e.g. the OpenXR runtime).
+    #[error("frame source: {0}")]
+    Source(String),
+}
+
+/// Where a session's controller frames come from: a script, or a live OpenXR runtime.
+pub trait FrameSource: std::fmt::Debug {
+    /// The next frame, interpreted against `state`; `None` when the session is over.
+    fn next_frame(&mut self, state: &State) -> Result<Option<ControllerFrame>, SessionError>;
+}
+
+impl FrameSource for ScriptPlayer {
+    fn next_frame(&mut self, state: &State) -> Result<Option<ControllerFrame>, SessionError> {
+        Ok(ScriptPlayer::next_frame(self, state)?)
+    }
 }
 
 /// A command that was refused, and why.
@@ -93,13 +109,59 @@ pub fn run_script_with(
     script: &Script,
     journal_path: &Path,
     settings: GrammarSettings,
-    mut observe: impl FnMut(&FrameRecord, &FrameOutput, &State),
+    observe: impl FnMut(&FrameRecord, &FrameOutput, &State),
 ) -> Result<SessionReport, SessionError> {
     let geometry = SceneGeometry::try_new(&script.scene)?;
-    let options = journal_options(&script.name, &settings)?;
-    let mut journal = JournalWriter::create(journal_path, &script.scene, options).map_err(SessionError::Journal)?;
-    let mut grammar = Grammar::new(geometry.clone(), settings);
     let mut player = ScriptPlayer::new(script.clone(), geometry);
+    run_session(&mut player, &script.scene, &script.name, journal_path, settings, observe)
+}
+
+/// Runs a script and also returns what an OpenXR runtime would report for each of its frames:
+/// the session file the test runtime plays (tools/openxr-test-runtime).
+pub fn record_openxr_session(script: &Script, journal_path: &Path) -> Result<(SessionReport, SessionFile), SessionError> {
+    #[derive(Debug)]
+    struct Recording {
+        player: ScriptPlayer,
+        samples: Vec<FrameSample>,
+    }
+    impl FrameSource for Recording {
+        fn next_frame(&mut self, state: &State) -> Result<Option<ControllerFrame>, SessionError> {
+            let f = self.player.next_frame(state)?;
+            if let (Some(_), Some(s)) = (&f, self.player.last_sample()) {
+                self.samples.push(*s);
+            }
+            Ok(f)
+        }
+    }
+    let geometry = SceneGeometry::try_new(&script.scene)?;
+    let mut rec = Recording { player: ScriptPlayer::new(script.clone(), geometry), samples: Vec::new() };
+    let report = run_session(&mut rec, &script.scene, &script.name, journal_path, GrammarSettings::default(), |_, _, _| {})?;
+    let file = SessionFile {
+        format: FORMAT.to_string(),
+        interaction_profile: TOUCH_PROFILE.to_string(),
+        reference_spaces: vec!["VIEW".into(), "LOCAL".into(), "STAGE".into()],
+        display_period_ns: (1_000_000_000 / FRAME_RATE_HZ) as i64,
+        frames: rec.samples,
+    };
+    Ok((report, file))
+}
+
+/// Runs a session from any frame source into a new journal: each frame is recorded with the
+/// state version it is interpreted against, its commands are submitted (the journal validates
+/// them) and refusals go back to the grammar as feedback.
+pub fn run_session(
+    source: &mut dyn FrameSource,
+    scene: &Scene,
+    name: &str,
+    journal_path: &Path,
+    settings: GrammarSettings,
+    mut observe: impl FnMut(&FrameRecord, &FrameOutput, &State),
+) -> Result<SessionReport, SessionError> {
+    let geometry = SceneGeometry::try_new(scene)?;
+    let options = journal_options(name, &settings)?;
+    let mut journal = JournalWriter::create(journal_path, scene, options).map_err(SessionError::Journal)?;
+    let mut grammar = Grammar::new(geometry, settings);
+    let player = source;
     let mut events = Vec::new();
     let mut refusals = Vec::new();
     let mut frames = 0u64;

@@ -1,5 +1,5 @@
-//! The scripted frame source of a multi-process session, as a pure core: it plays the script
-//! through the grammar against a local replica of the hierarchy state (the same reducer), puts
+//! The frame source of a multi-process session, as a pure core: it plays the frames of a
+//! script (or of a live OpenXR session, [`LockstepSource::with_frames`]) through the grammar against a local replica of the hierarchy state (the same reducer), puts
 //! each frame and its commands on the wire, and takes the hierarchy's acknowledgement before
 //! the next frame (lockstep), so the journal is the one `run_script` writes in one process.
 //! After a restart (its own or the hierarchy's) it replays the script locally up to the frames
@@ -9,13 +9,13 @@ use tandem_ipc_types::{
     command_to_wire, frame_kind, ControllerFrameWire, EditAckMsg, FrameMsg, HandWire, PoseWire, RecordText,
     SessionSpec, LAYOUT_VERSION, MAX_COMMANDS_PER_FRAME,
 };
-use tandem_journal::{Pose, State};
+use tandem_journal::{Pose, Scene, State};
 
 use crate::frame::{ControllerFrame, FrameRecord, HandFrame, FRAME_RECORD_SCHEMA};
 use crate::geometry::SceneGeometry;
 use crate::grammar::{FrameOutput, Grammar, GrammarSettings};
 use crate::script::{Script, ScriptPlayer};
-use crate::session::{journal_options, SessionError};
+use crate::session::{journal_options, FrameSource, SessionError};
 
 /// What went wrong driving a session over the wire.
 #[derive(Debug, thiserror::Error)]
@@ -69,26 +69,35 @@ pub fn frame_to_wire(f: &ControllerFrame) -> ControllerFrameWire {
 
 /// The frame source.
 #[derive(Debug)]
-pub struct ScriptedSource {
-    script: Script,
+pub struct LockstepSource {
+    name: String,
+    scene: Scene,
     settings: GrammarSettings,
     grammar: Grammar,
-    player: ScriptPlayer,
+    player: Box<dyn FrameSource>,
     state: State,
     sent: u64,
     pending: Option<(FrameMsg, FrameOutput)>,
     ended: bool,
 }
 
-impl ScriptedSource {
+impl LockstepSource {
     /// A source at the start of the script.
-    pub fn try_new(script: &Script, settings: GrammarSettings) -> Result<ScriptedSource, SourceError> {
+    pub fn try_new(script: &Script, settings: GrammarSettings) -> Result<LockstepSource, SourceError> {
         let geometry = SceneGeometry::try_new(&script.scene).map_err(SessionError::from)?;
-        Ok(ScriptedSource {
-            grammar: Grammar::new(geometry.clone(), settings.clone()),
-            player: ScriptPlayer::new(script.clone(), geometry),
-            state: State::new(&script.scene),
-            script: script.clone(),
+        let player = Box::new(ScriptPlayer::new(script.clone(), geometry));
+        LockstepSource::with_frames(&script.name, &script.scene, player, settings)
+    }
+
+    /// A source of frames from anywhere (a live OpenXR session), for a session named `name`.
+    pub fn with_frames(name: &str, scene: &Scene, frames: Box<dyn FrameSource>, settings: GrammarSettings) -> Result<LockstepSource, SourceError> {
+        let geometry = SceneGeometry::try_new(scene).map_err(SessionError::from)?;
+        Ok(LockstepSource {
+            grammar: Grammar::new(geometry, settings.clone()),
+            player: frames,
+            state: State::new(scene),
+            name: name.to_string(),
+            scene: scene.clone(),
             settings,
             sent: 0,
             pending: None,
@@ -98,8 +107,8 @@ impl ScriptedSource {
 
     /// The session the hierarchy creates the journal for.
     pub fn session_spec(&self) -> Result<SessionSpec, SourceError> {
-        let o = journal_options(&self.script.name, &self.settings)?;
-        let scene_json = self.script.scene.to_canonical_json().map_err(|e| SessionError::Encode(e.to_string()))?;
+        let o = journal_options(&self.name, &self.settings)?;
+        let scene_json = self.scene.to_canonical_json().map_err(|e| SessionError::Encode(e.to_string()))?;
         Ok(SessionSpec { scene_json, frame_schema: o.frame_schema.or(Some(FRAME_RECORD_SCHEMA.to_string())), extra_metadata: o.extra_metadata })
     }
 
@@ -130,7 +139,7 @@ impl ScriptedSource {
         let index = self.sent + 1;
         let wire_err = |reason: String| SourceError::Wire { frame: index, reason };
         let mut msg = FrameMsg { layout_version: LAYOUT_VERSION, frame_index: index, state_seq: self.state.seq, ..FrameMsg::default() };
-        let Some(frame) = self.player.next_frame(&self.state).map_err(SessionError::from)? else {
+        let Some(frame) = self.player.next_frame(&self.state)? else {
             msg.kind = frame_kind::END;
             self.ended = true;
             self.sent = index;

@@ -229,8 +229,9 @@ fn rule_8_a_held_object_moves_with_the_hand_and_commits_once_at_release() {
     let Edit::SetObjectPose { object, pose } = edit else { panic!("{edit:?}") };
     assert_eq!(object, "gear_c");
     let moved = pose.translation - DVec3::new(0.48, -0.14, 0.005);
-    assert!((moved - DVec3::new(0.05, 0.02, 0.0)).length() < 1e-9, "{moved}");
-    assert!(pose.rotation.angle_between(DQuat::IDENTITY) < 1e-9);
+    // frames carry OpenXR's f32 precision (docs/xr.md)
+    assert!((moved - DVec3::new(0.05, 0.02, 0.0)).length() < 1e-6, "{moved}");
+    assert!(pose.rotation.angle_between(DQuat::IDENTITY) < 1e-6);
     // during the drag there are previews, and the state is unchanged until release
     let mid = o.output_at(0.9);
     assert_eq!(mid.previews.len(), 1);
@@ -247,7 +248,7 @@ fn rule_8_a_gripped_hull_moves_its_whole_group() {
     assert_eq!(o.accepted.len(), 3);
     let Edit::SetGroupPose { group, pose } = &o.accepted[2].2 else { panic!() };
     assert_eq!(group.0, 2);
-    assert!((pose.rotation.angle_between(DQuat::IDENTITY) - 20f64.to_radians()).abs() < 1e-9);
+    assert!((pose.rotation.angle_between(DQuat::IDENTITY) - 20f64.to_radians()).abs() < 1e-6);
     // both members moved rigidly: their distance is unchanged
     let d = |s: &State| {
         (s.object("shaft_out").unwrap().pose.translation - s.object("gear_b").unwrap().pose.translation).length()

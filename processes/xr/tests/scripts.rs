@@ -115,7 +115,8 @@ fn figure_1_ends_with_an_absolute_group_nested_in_a_relative_one() {
     );
     // (d): the child's pose was adjusted (turned 10° about z)
     let g2 = s.group(tandem_journal::GroupId(2)).unwrap();
-    assert!((g2.pose.rotation.angle_between(glam::DQuat::IDENTITY) - 10f64.to_radians()).abs() < 1e-9);
+    // frames carry OpenXR's f32 precision
+    assert!((g2.pose.rotation.angle_between(glam::DQuat::IDENTITY) - 10f64.to_radians()).abs() < 1e-6);
 }
 
 #[test]

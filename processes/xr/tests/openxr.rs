@@ -1,0 +1,130 @@
+//! End to end through OpenXR: the system loader (libopenxr-loader1) loads the test runtime
+//! (tools/openxr-test-runtime) through XR_RUNTIME_JSON; the runtime plays a session file
+//! recorded from a script; the OpenXR source turns it back into controller frames, which run
+//! through the grammar into a journal. It must be the journal `tandem run` writes.
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use common::repo_root;
+use tandem_journal::Journal;
+use tandem_openxr_test_runtime::session_file::{FrameSample, HandSample, PoseF32, SessionFile, FORMAT, SESSION_ENV, SIMPLE_PROFILE};
+use tandem_xr::openxr_input::{OpenXrSettings, OpenXrSource};
+use tandem_xr::script::Script;
+use tandem_xr::session::{record_openxr_session, run_script, run_session};
+use tandem_xr::{GrammarSettings, Hand};
+
+/// The environment is process-wide: one OpenXR test at a time.
+static ENV: Mutex<()> = Mutex::new(());
+
+/// The runtime's shared library, built by cargo next to this test (it is a dev-dependency
+/// with crate-type cdylib).
+fn runtime_library() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let deps = exe.parent().unwrap();
+    for dir in [deps, deps.parent().unwrap()] {
+        let p = dir.join("libtandem_openxr_test_runtime.so");
+        if p.exists() {
+            return p;
+        }
+    }
+    panic!("libtandem_openxr_test_runtime.so is not built next to {}; run `cargo build -p tandem-openxr-test-runtime`", deps.display());
+}
+
+fn use_runtime(dir: &Path, session: &SessionFile) {
+    let manifest = dir.join("runtime.json");
+    let json = serde_json::json!({
+        "file_format_version": "1.0.0",
+        "runtime": { "name": "tandem-openxr-test-runtime", "library_path": runtime_library() }
+    });
+    std::fs::write(&manifest, json.to_string()).unwrap();
+    let file = dir.join("session.json");
+    session.write(&file).unwrap();
+    // SAFETY (edition 2021: safe fn): guarded by ENV; nothing else here reads the environment
+    std::env::set_var("XR_RUNTIME_JSON", &manifest);
+    std::env::set_var(SESSION_ENV, &file);
+}
+
+#[test]
+fn the_gear_train_script_through_openxr_gives_the_tandem_run_journal() {
+    let _guard = ENV.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let script = Script::try_load(&repo_root().join("tests/scripts/gear-train.script")).unwrap();
+    // `tandem run`
+    let run = dir.path().join("run.mcap");
+    let expected = run_script(&script, &run).unwrap();
+    // the same session as OpenXR would report it
+    let (recorded, session) = record_openxr_session(&script, &dir.path().join("rec.mcap")).unwrap();
+    assert_eq!(recorded.final_state.hash_hex(), expected.final_state.hash_hex());
+    assert_eq!(session.frames.len() as u64, expected.frames);
+    use_runtime(dir.path(), &session);
+    let mut source = OpenXrSource::connect(&OpenXrSettings::default()).unwrap();
+    assert_eq!(source.runtime_name(), tandem_openxr_test_runtime::RUNTIME_NAME);
+    assert_eq!(source.reference_space(), "STAGE");
+    let xr = dir.path().join("openxr.mcap");
+    let got = run_session(&mut source, &script.scene, &script.name, &xr, GrammarSettings::default(), |_, _, _| {}).unwrap();
+    assert_eq!(source.interaction_profile(Hand::Right).as_deref(), Some(tandem_openxr_test_runtime::session_file::TOUCH_PROFILE));
+    drop(source);
+    assert_eq!(got.frames, expected.frames);
+    assert_eq!(got.events, expected.events);
+    assert_eq!(got.refusals.len(), expected.refusals.len());
+    let golden = std::fs::read_to_string(repo_root().join("tests/journals/script-gear-train.hash")).unwrap();
+    assert_eq!(got.final_state.hash_hex(), golden.trim());
+    // same events, same frames, same metadata: the very same file
+    assert!(std::fs::read(&xr).unwrap() == std::fs::read(&run).unwrap(), "the OpenXR journal differs from tandem run's");
+    let j = Journal::open(&xr).unwrap();
+    assert_eq!(tandem_xr::replay::check_frames(&j).unwrap().events, j.len());
+}
+
+fn hand(trigger: f32) -> HandSample {
+    HandSample {
+        aim: PoseF32 { position: [0.1, 1.0, -0.3], orientation: [0.0, 0.0, 0.0, 1.0] },
+        grip: PoseF32 { position: [0.1, 1.0, -0.3], orientation: [0.0, 0.0, 0.0, 1.0] },
+        aim_valid: true,
+        grip_valid: false,
+        trigger,
+        squeeze: 1.0,
+        primary: true,
+        secondary: false,
+        thumbstick: [1.0, 0.0],
+        thumbstick_click: false,
+        menu: true,
+    }
+}
+
+#[test]
+fn a_simple_controller_without_a_stage_space_still_gives_frames() {
+    let _guard = ENV.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let head = PoseF32 { position: [0.0, 1.2, 0.0], orientation: [0.0, 0.0, 0.0, 1.0] };
+    let session = SessionFile {
+        format: FORMAT.into(),
+        interaction_profile: SIMPLE_PROFILE.into(),
+        reference_spaces: vec!["VIEW".into(), "LOCAL".into()],
+        display_period_ns: 11_111_111,
+        frames: vec![
+            FrameSample { display_time_ns: 5_000_000, head, hands: [hand(0.0), hand(0.0)] },
+            FrameSample { display_time_ns: 5_011_111, head, hands: [hand(0.0), hand(1.0)] },
+        ],
+    };
+    use_runtime(dir.path(), &session);
+    let mut source = OpenXrSource::connect(&OpenXrSettings::default()).unwrap();
+    assert_eq!(source.reference_space(), "LOCAL");
+    let a = source.next_xr_frame().unwrap().unwrap();
+    let b = source.next_xr_frame().unwrap().unwrap();
+    assert!(source.next_xr_frame().unwrap().is_none(), "the session ends after the file's frames");
+    assert_eq!((a.time_ns, b.time_ns), (0, 11_111));
+    assert_eq!((a.right.trigger, b.right.trigger), (0.0, 1.0), "select/click drives the trigger");
+    // the simple controller has no squeeze, A/X or thumbstick; its menu is on both hands
+    assert_eq!((b.right.squeeze, b.right.buttons.primary, b.right.thumbstick), (0.0, false, [0.0, 0.0]));
+    assert!(b.left.buttons.menu && b.right.buttons.menu);
+    assert!(b.right.tracking.aim && !b.right.tracking.grip);
+    // the aim pose came through the boundary: forward in OpenXR is +y in the world
+    let dir_w = b.right.ray_direction();
+    assert!((dir_w - glam::DVec3::Y).length() < 1e-6, "{dir_w}");
+    // the head: 1.2 m above the stage floor is the default seated height above the table
+    assert!((b.head.translation.z - 0.45).abs() < 1e-6, "{}", b.head.translation);
+}
