@@ -28,6 +28,12 @@ fn main() {
     if let Some(b) = std::env::args().nth(3) {
         xml = xml.replace("noslip_iterations=\"0\"", &b);
     }
+    if let Ok(ts) = std::env::var("TIMESTEP") {
+        xml = xml.replace("timestep=\"0.002\"", &format!("timestep=\"{ts}\""));
+    }
+    if let Ok(c) = std::env::var("CONDIM") {
+        xml = xml.replace("condim=\"4\"", &format!("condim=\"{c}\""));
+    }
     if std::env::var("TABLE_PLANE").is_ok() {
         let t = &scene.table;
         let line = xml
@@ -53,7 +59,13 @@ fn main() {
         let mut vmax = vec![0.0f64; nobj];
         let mut ncon = 0;
         let mut lin = vec![0.0f64; nobj];
-        for _ in 0..250 {
+        let steps = (0.5
+            / std::env::var("TIMESTEP")
+                .ok()
+                .and_then(|t| t.parse::<f64>().ok())
+                .unwrap_or(0.002))
+        .round() as usize;
+        for _ in 0..steps {
             data.step();
             let qv = data.qvel();
             for i in 0..nobj {

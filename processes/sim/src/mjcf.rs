@@ -22,7 +22,8 @@ pub const UR5_LINK_MASSES_KG: [f64; DOF] = [3.7, 8.393, 2.275, 1.219, 1.219, 0.1
 /// Physics settings of the generated model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModelOptions {
-    /// Integration time step (seconds).
+    /// Integration time step (seconds); 3 ms by default (5 ms failed the synthetic-plan
+    /// execution test, 2 ms costs 1.5× the CPU: docs/benchmarks.md).
     pub timestep_s: f64,
     /// Position gain of every joint's drive (newton-metres per radian).
     pub kp_nm_per_rad: f64,
@@ -48,7 +49,7 @@ pub struct ModelOptions {
 impl Default for ModelOptions {
     fn default() -> Self {
         Self {
-            timestep_s: 0.002,
+            timestep_s: 0.003,
             kp_nm_per_rad: 20_000.0,
             kv_nm_s_per_rad: 400.0,
             armature_kg_m2: 1.0,
