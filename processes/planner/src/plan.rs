@@ -191,7 +191,8 @@ pub struct Plan {
     pub placement_objective: f64,
     /// Largest placement constraint violation (metres).
     pub max_violation_m: f64,
-    /// Group ids in visiting order.
+    /// Group ids in visiting order; a visit shared by an ancestor and a descendant (see the
+    /// module documentation) is written with its ids joined by `+`, e.g. `"G1+G2"`.
     pub group_order: Vec<String>,
     /// Object names in the order the robot handles them.
     pub order: Vec<String>,
