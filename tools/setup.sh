@@ -22,8 +22,8 @@ if [ "${#missing[@]}" -gt 0 ]; then
 fi
 
 # --- Python oracles for the tests (never runtime dependencies) ---------------
-py_packages=(mcap scipy numpy roboticstoolbox-python)
-py_modules=(mcap scipy numpy roboticstoolbox)
+py_packages=(mcap scipy numpy roboticstoolbox-python rerun-sdk==0.36.3)
+py_modules=(mcap scipy numpy roboticstoolbox rerun)
 need=()
 for i in "${!py_modules[@]}"; do
     python3 -c "import ${py_modules[$i]}" 2>/dev/null || need+=("${py_packages[$i]}")

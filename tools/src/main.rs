@@ -25,6 +25,8 @@ enum Commands {
     Run(cmd::run::Args),
     /// Plan an exported journal for the UR5: placement, order, collision-free paths.
     Plan(cmd::plan::Args),
+    /// Rebuild a journal's session as a Rerun recording (.rrd): hierarchy, hulls, frames, plan.
+    Replay(cmd::replay::Args),
     /// Read, check and repair journals.
     #[command(subcommand)]
     Journal(cmd::journal::JournalCommand),
@@ -38,6 +40,7 @@ fn main() -> ExitCode {
         Commands::Run(args) => cmd::run::run(args),
         Commands::Hull(args) => cmd::hull::run(args),
         Commands::Plan(args) => cmd::plan::run(args),
+        Commands::Replay(args) => cmd::replay::run(args),
     };
     match result {
         Ok(code) => code,

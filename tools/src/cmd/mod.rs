@@ -4,4 +4,5 @@ pub mod hull;
 pub mod inspect;
 pub mod journal;
 pub mod plan;
+pub mod replay;
 pub mod run;

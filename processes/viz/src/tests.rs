@@ -1,0 +1,143 @@
+//! Tests of the logging core against the recorded gear-train journal (memory sink).
+
+use std::path::PathBuf;
+
+use tandem_journal::{GroupId, Journal};
+use tandem_xr::{ControllerFrame, FrameOutput};
+
+use super::*;
+
+fn gear_train() -> Journal {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/journals/gear-train.mcap");
+    Journal::open(&p).expect("the gear-train journal opens")
+}
+
+fn logger(j: &Journal) -> (VizLogger, rerun::sink::MemorySinkStorage) {
+    let (rec, storage) = recording_in_memory("tandem-test").expect("memory recording");
+    (VizLogger::try_new(rec, &j.scene).expect("logger"), storage)
+}
+
+fn shown(v: &VizLogger) -> Vec<String> {
+    v.shown_paths().map(str::to_string).collect()
+}
+
+#[test]
+fn the_entity_tree_follows_the_hierarchy_through_the_session() {
+    let j = gear_train();
+    let (mut viz, _storage) = logger(&j);
+    let mut hulls = SceneHulls::try_new(&j.scene).expect("hulls");
+    // seq 0: nothing grouped.
+    let s0 = j.state_at(0).expect("state");
+    viz.log_state(0, 0, &s0, &hulls.try_update(&s0).expect("hulls")).expect("log");
+    let p = shown(&viz);
+    assert!(p.contains(&"world/objects/shaft_in".to_string()), "{p:?}");
+    assert!(!p.iter().any(|x| x.ends_with("/hull")), "{p:?}");
+    // seq 9: two root groups, 1 relative and 2 absolute, both visible.
+    let s9 = j.state_at(9).expect("state");
+    viz.log_state(9, 9, &s9, &hulls.try_update(&s9).expect("hulls")).expect("log");
+    let p = shown(&viz);
+    for want in ["world/groups/1/hull", "world/groups/1/shaft_in", "world/groups/2/hull", "world/groups/2/gear_c"] {
+        assert!(p.contains(&want.to_string()), "{want} missing from {p:?}");
+    }
+    assert!(!p.contains(&"world/objects/shaft_in".to_string()), "the old path is cleared: {p:?}");
+    // seq 10: group 2 nested in 1: its members move under world/groups/1/2, and its hull is
+    // hidden (no controller inside group 1's hull) but still logged.
+    let s10 = j.state_at(10).expect("state");
+    let set10 = hulls.try_update(&s10).expect("hulls");
+    viz.log_state(10, 10, &s10, &set10).expect("log");
+    let p = shown(&viz);
+    assert!(p.contains(&"world/groups/1/2/gear_b".to_string()), "{p:?}");
+    assert!(p.contains(&"world/hidden/groups/1/2/hull".to_string()), "{p:?}");
+    assert!(!p.contains(&"world/groups/1/2/hull".to_string()), "{p:?}");
+    // A frame whose grammar output shows the nested hull moves it to the visible tree.
+    let out = FrameOutput { visible_hulls: vec![GroupId(1), GroupId(2)], ..FrameOutput::default() };
+    viz.log_frame(10, &ControllerFrame::default(), Some(&out)).expect("frame");
+    let p = shown(&viz);
+    assert!(p.contains(&"world/groups/1/2/hull".to_string()), "{p:?}");
+    assert!(!p.contains(&"world/hidden/groups/1/2/hull".to_string()), "{p:?}");
+    // Undo back to seq 9 (time travel backwards): the old paths return.
+    viz.log_state(12, 12, &s9, &hulls.try_update(&s9).expect("hulls")).expect("log");
+    assert!(shown(&viz).contains(&"world/groups/2/hull".to_string()));
+}
+
+#[test]
+fn a_nested_hull_lies_inside_its_parent() {
+    let j = gear_train();
+    let s = j.replay().expect("replay");
+    let mut hulls = SceneHulls::try_new(&j.scene).expect("hulls");
+    let set = hulls.try_update(&s).expect("hulls");
+    let parent = &set.hulls[&1].hull;
+    let child = &set.hulls[&2].hull;
+    for v in &child.vertices {
+        assert!(tandem_hull::contains_point(parent, *v, 1e-9), "{v} of group 2's hull lies outside group 1's");
+    }
+}
+
+#[test]
+fn an_object_inside_a_hull_it_does_not_belong_to_is_flagged() {
+    let j = gear_train();
+    // seq 3: group 1 = {shaft_in, gear_a}; shaft_out, gear_b, gear_c are ungrouped.
+    let mut s = j.state_at(3).expect("state");
+    let mut hulls = SceneHulls::try_new(&j.scene).expect("hulls");
+    assert!(intruders(&s, &hulls.try_update(&s).expect("hulls")).is_empty());
+    // Move gear_c to shaft_in's position: it lies inside group 1's hull without being in it.
+    let at = s.object("shaft_in").expect("shaft_in").pose;
+    let (_, next) = s
+        .try_command(&tandem_journal::Command::SetObjectPose { object: "gear_c".into(), pose: at })
+        .expect("the pose is accepted");
+    s = next;
+    let set = hulls.try_update(&s).expect("hulls");
+    let flagged = intruders(&s, &set);
+    let gear_c = s.object_index("gear_c").expect("gear_c") as usize;
+    assert_eq!(flagged, vec![Intruder { object: gear_c, hull: GroupId(1) }]);
+    let (mut viz, _storage) = logger(&j);
+    viz.log_state(s.seq, 0, &s, &set).expect("log");
+    assert!(shown(&viz).contains(&"world/objects/gear_c/flag".to_string()));
+}
+
+#[test]
+fn absolute_hull_edges_skip_coplanar_diagonals() {
+    // A cube: 12 triangles, 18 triangle edges, of which 6 are face diagonals.
+    let mut pts = Vec::new();
+    for x in [0.0, 1.0] {
+        for y in [0.0, 1.0] {
+            for z in [0.0, 1.0] {
+                pts.push(glam::DVec3::new(x, y, z));
+            }
+        }
+    }
+    let hull = tandem_hull::try_convex_hull(&pts).expect("cube hull");
+    assert_eq!(hull_edges(&hull).len(), 12);
+}
+
+#[test]
+fn a_state_of_another_scene_is_refused() {
+    let j = gear_train();
+    let (mut viz, _storage) = logger(&j);
+    let other = tandem_journal::scene::load_bundled_scene("fixture").expect("fixture scene");
+    let s = tandem_journal::State::new(&other);
+    let mut hulls = SceneHulls::try_new(&other).expect("hulls");
+    let err = viz.log_state(0, 0, &s, &hulls.try_update(&s).expect("hulls")).expect_err("refused");
+    assert!(err.to_string().contains("not a state of this scene"), "{err}");
+}
+
+#[test]
+fn the_replay_logs_every_event_and_reports_the_plan_outcome() {
+    let j = gear_train();
+    let (mut viz, storage) = logger(&j);
+    let report = replay_journal(&j, &mut viz, &ReplayOptions::default(), &mut |_, _| {}).expect("replay");
+    assert_eq!(report.last_seq, 14);
+    assert_eq!(report.state.hash_hex(), j.events()[13].event.state_hash);
+    match &report.plan {
+        PlanOutcome::Planned(p) => assert!(!p.order.is_empty()),
+        PlanOutcome::Failed(reason) => assert!(!reason.is_empty()),
+        other => panic!("the gear-train journal is exported, got {other:?}"),
+    }
+    viz.flush().expect("flush");
+    assert!(!storage.take().is_empty());
+    let (mut viz, _s) = logger(&j);
+    let r = replay_journal(&j, &mut viz, &ReplayOptions { until: Some(9), ..ReplayOptions::default() }, &mut |_, _| {})
+        .expect("replay");
+    assert_eq!(r.last_seq, 9);
+    assert!(matches!(r.plan, PlanOutcome::NotExported));
+}

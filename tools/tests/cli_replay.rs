@@ -1,0 +1,111 @@
+//! `tandem replay` writes a Rerun recording of the gear-train journal that the real viewer's
+//! CLI (`rerun` from `pip install rerun-sdk==0.36.3`, see tools/setup.sh) accepts.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn journal(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/journals").join(format!("{name}.mcap"))
+}
+
+fn replay(journal: &Path, rrd: &Path, extra: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .arg("replay")
+        .arg(journal)
+        .arg("--rrd")
+        .arg(rrd)
+        .args(extra)
+        .output()
+        .expect("tandem runs");
+    assert!(out.status.success(), "tandem replay failed: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn rerun(args: &[&std::ffi::OsStr]) -> String {
+    let out = Command::new("rerun").args(args).output().unwrap_or_else(|e| {
+        panic!("the `rerun` CLI does not run ({e}): run `bash tools/setup.sh` (pip rerun-sdk==0.36.3)")
+    });
+    assert!(
+        out.status.success(),
+        "rerun {:?} failed:\n{}\n{}",
+        args,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr))
+}
+
+/// The names listed under a heading of `rerun rrd stats` (`NAME: COUNT` lines).
+fn stats_section(stats: &str, heading: &str) -> Vec<String> {
+    let mut lines = stats.lines().skip_while(|l| l.trim() != heading).skip(2);
+    let mut out = Vec::new();
+    for l in lines.by_ref() {
+        let Some((name, count)) = l.rsplit_once(": ") else { break };
+        if count.trim().parse::<u64>().is_err() {
+            break;
+        }
+        out.push(name.trim().to_string());
+    }
+    out
+}
+
+#[test]
+fn the_gear_train_recording_passes_rerun_verify_and_lists_its_entities_and_timelines() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let rrd = dir.path().join("gear-train.rrd");
+    let summary = replay(&journal("gear-train"), &rrd, &[]);
+    assert!(summary.contains("14 events"), "{summary}");
+    rerun(&["rrd".as_ref(), "verify".as_ref(), rrd.as_os_str()]);
+    let stats = rerun(&["rrd".as_ref(), "stats".as_ref(), rrd.as_os_str()]);
+    let entities = stats_section(&stats, "Num chunks per entity");
+    let timelines = stats_section(&stats, "Num chunks per index");
+    for path in [
+        "/world/table",
+        "/world/objects/shaft_in",
+        "/world/groups/1/hull",
+        "/world/groups/1/shaft_in",
+        "/world/groups/1/gear_a",
+        "/world/groups/2/hull",
+        "/world/groups/2/gear_c",
+        "/world/hidden/groups/1/2/hull",
+        "/world/groups/1/2/gear_b",
+        "/world/robot/link_0",
+        "/world/robot/link_6",
+        "/events",
+    ] {
+        assert!(entities.iter().any(|e| e == path), "rerun rrd stats does not list {path}:\n{stats}");
+    }
+    for timeline in ["seq", "sim_time"] {
+        assert!(timelines.iter().any(|t| t == timeline), "rerun rrd stats does not list the timeline {timeline}:\n{stats}");
+    }
+    // Deterministic content: no wall-clock timelines.
+    assert!(!timelines.iter().any(|t| t == "log_time" || t == "log_tick"), "{timelines:?}");
+    // Planning the gear train either succeeds (a plan is drawn) or its failure is logged.
+    if summary.contains("plan: order") {
+        assert!(entities.iter().any(|e| e == "/world/plan/order"), "{stats}");
+    } else {
+        assert!(summary.contains("plan: failed"), "{summary}");
+        assert!(entities.iter().any(|e| e == "/events/plan"), "{stats}");
+    }
+}
+
+#[test]
+fn replaying_until_a_seq_stops_there_and_frames_give_controllers() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let rrd = dir.path().join("script.rrd");
+    let summary = replay(&journal("script-gear-train"), &rrd, &["--until", "5", "--no-plan"]);
+    assert!(summary.contains(": 5 events"), "{summary}");
+    rerun(&["rrd".as_ref(), "verify".as_ref(), rrd.as_os_str()]);
+    let stats = rerun(&["rrd".as_ref(), "stats".as_ref(), rrd.as_os_str()]);
+    let entities = stats_section(&stats, "Num chunks per entity");
+    for path in ["/world/controllers/left/ray", "/world/controllers/right/grip", "/world/head", "/world/groups/1/hull"] {
+        assert!(entities.iter().any(|e| e == path), "rerun rrd stats does not list {path}:\n{stats}");
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["replay".as_ref(), journal("script-gear-train").as_os_str(), "--rrd".as_ref(), rrd.as_os_str()])
+        .args(["--until", "99"])
+        .output()
+        .expect("tandem runs");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("past the last event"));
+}
