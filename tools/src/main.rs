@@ -27,6 +27,8 @@ enum Commands {
     Plan(cmd::plan::Args),
     /// Rebuild a journal's session as a Rerun recording (.rrd): hierarchy, hulls, frames, plan.
     Replay(cmd::replay::Args),
+    /// Offscreen stereo frames (PNG) of a scripted session at given times.
+    Render(cmd::render::Args),
     /// Read, check and repair journals.
     #[command(subcommand)]
     Journal(cmd::journal::JournalCommand),
@@ -41,6 +43,7 @@ fn main() -> ExitCode {
         Commands::Hull(args) => cmd::hull::run(args),
         Commands::Plan(args) => cmd::plan::run(args),
         Commands::Replay(args) => cmd::replay::run(args),
+        Commands::Render(args) => cmd::render::run(args),
     };
     match result {
         Ok(code) => code,

@@ -7,6 +7,7 @@ pub mod frame;
 pub mod geometry;
 pub mod grammar;
 pub mod openxr_input;
+pub mod render;
 pub mod openxr_space;
 pub mod replay;
 pub mod script;

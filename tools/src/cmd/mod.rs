@@ -5,4 +5,5 @@ pub mod inspect;
 pub mod journal;
 pub mod plan;
 pub mod replay;
+pub mod render;
 pub mod run;

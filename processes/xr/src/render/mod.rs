@@ -1,0 +1,308 @@
+//! What the operator sees, as a pure core ([`DrawList`]) and a wgpu renderer ([`gpu`]) that
+//! draws it in stereo offscreen and writes PNG frames.
+//!
+//! The draw list holds: the objects (at their preview pose while held; tinted yellow while
+//! held or hovered, red when flagged as lying inside a hull they do not belong to), the
+//! *visible* hulls (the grammar's visibility rule: outermost ones, children while a controller
+//! is inside the parent) — relative groups as translucent orange surfaces, absolute groups as
+//! blue wireframes (brighter while hovered or gripped) — the controller rays (green while they
+//! would select something), and a red marker at a controller that has a refusal to show.
+//! Refusal *text* is not drawn (no text rendering is built); the marker stands for it.
+
+pub mod gpu;
+
+use std::collections::BTreeMap;
+
+use glam::{DVec3, Mat4, Vec3};
+use tandem_journal::{GroupId, Mode, Pose, State};
+
+use crate::collider::Colliders;
+use crate::frame::ControllerFrame;
+use crate::geometry::SceneGeometry;
+use crate::grammar::{FrameOutput, HeldView, PreviewTarget};
+use crate::Hand;
+
+/// A lit mesh vertex.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct MeshVertex {
+    /// World position (metres, z up).
+    pub pos: [f32; 3],
+    /// Face normal.
+    pub normal: [f32; 3],
+    /// Linear RGBA.
+    pub color: [f32; 4],
+}
+
+/// An unlit line vertex.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct LineVertex {
+    /// World position.
+    pub pos: [f32; 3],
+    /// Linear RGBA.
+    pub color: [f32; 4],
+}
+
+/// Everything to draw for one frame, in world space.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DrawList {
+    /// Opaque triangles (objects, markers).
+    pub opaque: Vec<MeshVertex>,
+    /// Translucent triangles (relative hulls), drawn after the opaque ones, far to near.
+    pub translucent: Vec<MeshVertex>,
+    /// Line segments (absolute hulls, rays), pairs of vertices.
+    pub lines: Vec<LineVertex>,
+    /// The hulls drawn: (group, relative?).
+    pub hulls: Vec<(GroupId, bool)>,
+}
+
+/// Relative hulls: translucent orange.
+pub const RELATIVE_RGBA: [f32; 4] = [1.0, 0.45, 0.05, 0.30];
+/// Absolute hulls: blue wireframe.
+pub const ABSOLUTE_RGBA: [f32; 4] = [0.10, 0.35, 1.0, 1.0];
+const HIGHLIGHT_RGB: [f32; 3] = [1.0, 0.85, 0.1];
+const FLAG_RGB: [f32; 3] = [0.9, 0.1, 0.1];
+const RAY_RGBA: [f32; 4] = [0.9, 0.9, 0.9, 1.0];
+const RAY_HIT_RGBA: [f32; 4] = [0.1, 0.9, 0.2, 1.0];
+const RAY_LENGTH_M: f64 = 0.8;
+
+fn palette(k: usize) -> [f32; 3] {
+    const P: [[f32; 3]; 6] =
+        [[0.55, 0.57, 0.60], [0.62, 0.50, 0.38], [0.45, 0.55, 0.45], [0.60, 0.45, 0.55], [0.45, 0.50, 0.62], [0.62, 0.60, 0.45]];
+    P[k % P.len()]
+}
+
+fn v3(p: DVec3) -> [f32; 3] {
+    [p.x as f32, p.y as f32, p.z as f32]
+}
+
+fn push_triangle(out: &mut Vec<MeshVertex>, a: DVec3, b: DVec3, c: DVec3, color: [f32; 4]) {
+    let n = (b - a).cross(c - a).normalize_or_zero();
+    for p in [a, b, c] {
+        out.push(MeshVertex { pos: v3(p), normal: v3(n), color });
+    }
+}
+
+fn push_line(out: &mut Vec<LineVertex>, a: DVec3, b: DVec3, color: [f32; 4]) {
+    out.push(LineVertex { pos: v3(a), color });
+    out.push(LineVertex { pos: v3(b), color });
+}
+
+/// A small octahedron (markers).
+fn push_marker(out: &mut Vec<MeshVertex>, c: DVec3, r: f64, color: [f32; 4]) {
+    let axes = [DVec3::X, DVec3::NEG_X, DVec3::Y, DVec3::NEG_Y, DVec3::Z, DVec3::NEG_Z];
+    for &(i, j) in &[(0, 2), (2, 1), (1, 3), (3, 0)] {
+        for &k in &[4, 5] {
+            let (a, b) = if k == 4 { (i, j) } else { (j, i) };
+            push_triangle(out, c + axes[a] * r, c + axes[b] * r, c + axes[k] * r, color);
+        }
+    }
+}
+
+/// The pose each group and object is drawn at: the state's, or a preview's while held.
+fn drawn_object_poses(state: &State, out: &FrameOutput) -> Vec<Pose> {
+    let mut poses: Vec<Pose> = state.objects().iter().map(|o| o.pose).collect();
+    for p in &out.previews {
+        match &p.target {
+            PreviewTarget::Object { name } => {
+                if let Some(k) = state.object_index(name) {
+                    poses[k as usize] = p.pose;
+                }
+            }
+            PreviewTarget::Group { group } => {
+                // the preview is the group's new pose; members move rigidly with it
+                let Some(g) = state.group(*group) else { continue };
+                let delta = p.pose.mul_pose(&g.pose.inverse());
+                for (k, o) in state.objects().iter().enumerate() {
+                    if o.group.is_some_and(|m| state.is_ancestor_or_self(*group, m)) {
+                        poses[k] = delta.mul_pose(&o.pose);
+                    }
+                }
+            }
+        }
+    }
+    poses
+}
+
+/// Edges of a triangulated convex hull, without the diagonals inside flat facets.
+fn hull_edges(vertices: &[DVec3], faces: &[[u32; 3]]) -> Vec<(u32, u32)> {
+    let normal = |f: &[u32; 3]| {
+        let [a, b, c] = f.map(|i| vertices[i as usize]);
+        (b - a).cross(c - a).normalize_or_zero()
+    };
+    let mut edge_faces: BTreeMap<(u32, u32), Vec<usize>> = BTreeMap::new();
+    for (k, f) in faces.iter().enumerate() {
+        for (a, b) in [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])] {
+            edge_faces.entry((a.min(b), a.max(b))).or_default().push(k);
+        }
+    }
+    edge_faces
+        .into_iter()
+        .filter(|(_, fs)| match fs.as_slice() {
+            [a, b] => normal(&faces[*a]).dot(normal(&faces[*b])) < 0.9999,
+            _ => true,
+        })
+        .map(|(e, _)| e)
+        .collect()
+}
+
+/// Builds the draw list of one frame.
+pub fn draw_list(geometry: &SceneGeometry, state: &State, colliders: &Colliders, out: &FrameOutput, frame: &ControllerFrame) -> DrawList {
+    let mut d = DrawList::default();
+    let poses = drawn_object_poses(state, out);
+    let mut highlighted = vec![false; geometry.shapes.len()];
+    for h in Hand::BOTH {
+        if let HeldView::Object { name } = &out.held[h.index()] {
+            if let Some(k) = state.object_index(name) {
+                highlighted[k as usize] = true;
+            }
+        }
+        if let Some(name) = &out.hover[h.index()].object {
+            if let Some(k) = state.object_index(name) {
+                highlighted[k as usize] = true;
+            }
+        }
+    }
+    let flagged: Vec<usize> = out.flagged_objects.iter().filter_map(|f| state.object_index(&f.object)).map(|k| k as usize).collect();
+    for (k, shape) in geometry.shapes.iter().enumerate() {
+        let rgb = if flagged.contains(&k) {
+            FLAG_RGB
+        } else if highlighted[k] {
+            HIGHLIGHT_RGB
+        } else {
+            palette(k)
+        };
+        let color = [rgb[0], rgb[1], rgb[2], 1.0];
+        let pose = poses[k];
+        for t in &shape.triangles {
+            let [a, b, c] = t.map(|i| pose.transform_point(shape.vertices[i as usize]));
+            push_triangle(&mut d.opaque, a, b, c, color);
+        }
+    }
+    // hulls: far to near from the head, so translucent layers blend in order
+    let head = frame.head.translation;
+    let mut hulls: Vec<(f64, GroupId)> = out
+        .visible_hulls
+        .iter()
+        .filter_map(|g| colliders.get(*g).map(|c| (-(c.centre - head).length(), *g)))
+        .collect();
+    hulls.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let active: Vec<GroupId> = Hand::BOTH
+        .iter()
+        .filter_map(|h| match &out.held[h.index()] {
+            HeldView::Hull { group } => Some(*group),
+            _ => out.hover[h.index()].hull,
+        })
+        .collect();
+    for (_, g) in hulls {
+        let (Some(c), Some(group)) = (colliders.get(g), state.group(g)) else { continue };
+        let Ok(hull) = tandem_hull::try_convex_hull(&c.vertices) else { continue };
+        let bright = active.contains(&g);
+        match group.mode {
+            Mode::Relative => {
+                let mut color = RELATIVE_RGBA;
+                if bright {
+                    color[3] = 0.45;
+                }
+                for f in &hull.faces {
+                    let [a, b, cc] = f.map(|i| hull.vertices[i as usize]);
+                    push_triangle(&mut d.translucent, a, b, cc, color);
+                }
+                d.hulls.push((g, true));
+            }
+            Mode::Absolute => {
+                let color = if bright { [0.3, 0.55, 1.0, 1.0] } else { ABSOLUTE_RGBA };
+                for (a, b) in hull_edges(&hull.vertices, &hull.faces) {
+                    push_line(&mut d.lines, hull.vertices[a as usize], hull.vertices[b as usize], color);
+                }
+                d.hulls.push((g, false));
+            }
+        }
+    }
+    for h in Hand::BOTH {
+        let hf = frame.hand(h);
+        if hf.tracking.aim {
+            let hit = out.hover[h.index()].object.is_some() || out.hover[h.index()].hull.is_some();
+            let o = hf.ray_origin();
+            push_line(&mut d.lines, o, o + hf.ray_direction() * RAY_LENGTH_M, if hit { RAY_HIT_RGBA } else { RAY_RGBA });
+        }
+        if hf.tracking.grip {
+            let refused = out.feedback.iter().any(|f| f.hand == h);
+            let color = if refused { [FLAG_RGB[0], FLAG_RGB[1], FLAG_RGB[2], 1.0] } else { [0.85, 0.85, 0.9, 1.0] };
+            push_marker(&mut d.opaque, hf.grip.translation, if refused { 0.02 } else { 0.012 }, color);
+        }
+    }
+    d
+}
+
+/// A camera for one eye.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EyeView {
+    /// Eye position, world.
+    pub eye_m: Vec3,
+    /// View-projection matrix (wgpu clip space, depth 0..1).
+    pub view_proj: Mat4,
+}
+
+/// Interpupillary distance of the stereo views, metres.
+pub const IPD_M: f32 = 0.064;
+
+/// The two eyes of a head at `head_m` looking at `target_m` (z up), with a vertical field of
+/// view and an aspect ratio per eye.
+// glam 0.33 deprecates these constructors in favour of its camera module; they are the same
+// right-handed look-at and 0..1-depth perspective wgpu expects
+#[allow(deprecated)]
+pub fn stereo_look_at(head_m: DVec3, target_m: DVec3, fov_y_rad: f32, aspect: f32) -> [EyeView; 2] {
+    let head = Vec3::from_array(v3(head_m));
+    let target = Vec3::from_array(v3(target_m));
+    let forward = (target - head).normalize_or_zero();
+    let right = forward.cross(Vec3::Z).normalize_or_zero();
+    let proj = Mat4::perspective_rh(fov_y_rad, aspect, 0.02, 20.0);
+    [-0.5f32, 0.5].map(|s| {
+        let eye = head + right * (s * IPD_M);
+        EyeView { eye_m: eye, view_proj: proj * Mat4::look_at_rh(eye, eye + forward, Vec3::Z) }
+    })
+}
+
+/// One instant of a scripted session, with what the renderer needs.
+#[derive(Clone, Debug)]
+pub struct Moment {
+    /// The frame.
+    pub frame: ControllerFrame,
+    /// The grammar's output for it.
+    pub output: FrameOutput,
+    /// The state after the frame's commands.
+    pub state: State,
+}
+
+/// Plays a script (writing its journal to `journal_path`) and keeps the first frame at or
+/// after each time (seconds). Times past the end are not returned.
+pub fn script_moments(
+    script: &crate::script::Script,
+    journal_path: &std::path::Path,
+    times_s: &[f64],
+) -> Result<Vec<Moment>, crate::session::SessionError> {
+    let mut wanted: Vec<(u64, usize)> = times_s.iter().enumerate().map(|(k, t)| ((t.max(0.0) * 1e9).round() as u64, k)).collect();
+    wanted.sort();
+    let mut found: Vec<Option<Moment>> = vec![None; times_s.len()];
+    let mut next = 0;
+    crate::session::run_script_with(script, journal_path, crate::GrammarSettings::default(), |rec, out, state| {
+        while next < wanted.len() && rec.frame.time_ns >= wanted[next].0 {
+            found[wanted[next].1] = Some(Moment { frame: rec.frame, output: out.clone(), state: state.clone() });
+            next += 1;
+        }
+    })?;
+    Ok(found.into_iter().flatten().collect())
+}
+
+/// The draw list and the two eyes of a moment: the head of the frame looking at the centre of
+/// the scene's objects.
+pub fn frame_view(geometry: &SceneGeometry, m: &Moment, fov_y_rad: f32, aspect: f32) -> (DrawList, [EyeView; 2]) {
+    let mut colliders = Colliders::new(geometry);
+    colliders.update(&m.state, geometry);
+    let list = draw_list(geometry, &m.state, &colliders, &m.output, &m.frame);
+    let objects = m.state.objects();
+    let centre = objects.iter().map(|o| o.pose.translation).sum::<DVec3>() / (objects.len().max(1) as f64);
+    (list, stereo_look_at(m.frame.head.translation, centre, fov_y_rad, aspect))
+}
