@@ -56,3 +56,41 @@ fn multi_process_session_writes_the_one_process_journal() {
     assert_eq!(frames(&multi), frames(&one));
     assert_eq!(multi.replay().expect("replay").hash_hex(), report.final_state.hash_hex());
 }
+
+/// `tandem demo`: the bundled script through every process (hierarchy, hull, planner, sim, xr
+/// under the supervisor) gives the one-process journal, hull sets, and a plan outcome.
+#[test]
+fn the_demo_runs_every_process_and_reports() {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let ok = Command::new(cargo)
+        .args(["build", "--bins", "-p", "tandem-xr", "-p", "tandem-hierarchy", "-p", "tandem-hull", "-p", "tandem-planner", "-p", "tandem-sim", "-p", "tandem-tools"])
+        .status()
+        .expect("cargo build");
+    assert!(ok.success(), "building the binaries failed");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let prefix = format!("tandem-test-demo-{}", std::process::id());
+    let out = Command::new(bin_dir().join("tandem"))
+        .args(["demo", "--prefix", &prefix, "--out"])
+        .arg(dir.path())
+        .output()
+        .expect("tandem demo");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    // 0: planned and executed; 2: the session ran but planning or execution failed (reported)
+    assert!(matches!(out.status.code(), Some(0 | 2)), "tandem demo: {}\n{stdout}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("report.json")).expect("report.json")).expect("json");
+    assert_eq!(report["journal"]["same_as_one_process_run"], true);
+    assert!(report["hulls"]["sets_received"].as_u64().unwrap_or(0) > 0, "{report}");
+    let plan_ok = report["plan"]["ok"].as_bool().expect("plan.ok");
+    if plan_ok {
+        assert!(report["plan"]["segments"].as_array().is_some_and(|s| !s.is_empty()), "{report}");
+        assert!(report["sim"]["success"].is_boolean(), "{report}");
+    } else {
+        assert!(report["plan"]["reason"].as_str().is_some_and(|r| !r.is_empty()), "{report}");
+        assert_eq!(out.status.code(), Some(2), "a failed plan is not a success");
+    }
+    let script = tandem_xr::script::Script::try_load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/gear-train.script")).expect("script");
+    let reference = tandem_xr::session::run_script(&script, &dir.path().join("single.mcap")).expect("run_script");
+    let j = Journal::open(&dir.path().join("journal.mcap")).expect("complete journal");
+    let events: Vec<_> = j.events().iter().map(|e| e.event.clone()).collect();
+    assert_eq!(events, reference.events);
+}

@@ -9,8 +9,10 @@
 //! item, then that group's vertices and triangles).
 
 pub mod convert;
+pub mod hullset;
 pub mod port;
 pub mod service;
+pub mod spec;
 pub mod wire;
 
 pub use convert::{command_from_wire, command_to_wire, ConvertError};

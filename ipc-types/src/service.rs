@@ -82,8 +82,10 @@ pub enum Topic {
     Spec,
     /// planner → sim, viz: [`crate::PlanHeader`] + JSON.
     Plan,
-    /// sim → viz: [`crate::SimStateHeader`] + JSON.
+    /// sim → viz: [`crate::SimStateHeader`] + [`crate::ObjectPoseWire`]s.
     Sim,
+    /// sim → all: [`crate::SimReportHeader`] + JSON.
+    SimReport,
 }
 
 impl Topic {
@@ -99,6 +101,7 @@ impl Topic {
             Topic::Spec => "hierarchy/spec",
             Topic::Plan => "planner/plan",
             Topic::Sim => "sim/state",
+            Topic::SimReport => "sim/report",
         }
     }
 }

@@ -4,7 +4,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The version of every layout in this module; bump it when any of them changes.
-pub const LAYOUT_VERSION: u64 = 1;
+pub const LAYOUT_VERSION: u64 = 2;
 /// The most commands the grammar issues in one frame (two hands, with room to spare).
 pub const MAX_COMMANDS_PER_FRAME: usize = 4;
 /// The longest object name on the wire, in bytes.
@@ -305,7 +305,8 @@ pub struct SceneHeader {
 /// Kinds of [`HullItem::kind`].
 pub mod hull_item {
     /// A group header: `group`, `a` = vertex count, `b` = triangle count, `c` = mode
-    /// (0 relative, 1 absolute); the vertices and then the triangles follow.
+    /// (0 relative, 1 absolute), `version` = the group hull's version (it increases by one
+    /// whenever that group's hull is recomputed); the vertices and then the triangles follow.
     pub const GROUP: u32 = 1;
     /// A vertex at `position_m`.
     pub const VERTEX: u32 = 2;
@@ -315,7 +316,7 @@ pub mod hull_item {
 
 /// One element of a hull set's payload.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("tandem.HullItem.v1")]
+#[type_name("tandem.HullItem.v2")]
 #[repr(C)]
 pub struct HullItem {
     /// One of [`hull_item`].
@@ -330,13 +331,15 @@ pub struct HullItem {
     pub c: u32,
     /// Padding (zero).
     pub reserved: u32,
+    /// The group hull's version (group headers).
+    pub version: u64,
     /// A vertex position in metres (vertices).
     pub position_m: [f64; 3],
 }
 
 /// hull → all: the header of a hull set; the payload is a slice of [`HullItem`]s.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("tandem.HullSetHeader.v1")]
+#[type_name("tandem.HullSetHeader.v2")]
 #[repr(C)]
 pub struct HullSetHeader {
     /// [`LAYOUT_VERSION`].
@@ -380,21 +383,58 @@ pub struct PlanHeader {
     pub reserved: u32,
 }
 
-/// sim → viz, supervisor: the header of a simulation state (payload: the report as JSON).
+/// The UR5's joints on the wire.
+pub const SIM_JOINTS: usize = 6;
+
+/// One object's simulated pose (an element of a sim state's payload).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("tandem.SimStateHeader.v1")]
+#[type_name("tandem.ObjectPoseWire.v1")]
+#[repr(C)]
+pub struct ObjectPoseWire {
+    /// The object's index in the scene.
+    pub object: u32,
+    /// Padding (zero).
+    pub reserved: u32,
+    /// Its world pose.
+    pub pose: PoseWire,
+}
+
+/// sim → viz, supervisor: one simulation state (published at the sim's state rate, in
+/// simulated time); the payload is every object's pose ([`ObjectPoseWire`]s, scene order).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.SimStateHeader.v2")]
 #[repr(C)]
 pub struct SimStateHeader {
     /// [`LAYOUT_VERSION`].
     pub layout_version: u64,
     /// The seq of the export simulated.
     pub spec_seq: u64,
-    /// Simulated time in nanoseconds.
+    /// Simulated time in nanoseconds since the plan started.
     pub sim_time_ns: u64,
-    /// 1 once the plan has run to its end.
+    /// Joint positions in radians.
+    pub joint_positions_rad: [f64; SIM_JOINTS],
+    /// Joint velocities in radians per second.
+    pub joint_velocities_rad_per_s: [f64; SIM_JOINTS],
+    /// Index of the plan segment under way.
+    pub segment: u32,
+    /// 1 on the last state of the run.
     pub done: u32,
-    /// Padding (zero).
-    pub reserved: u32,
+}
+
+/// sim → all: the header of the simulation report (payload: JSON, the sim's report or the
+/// reason the plan could not be executed).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.SimReportHeader.v1")]
+#[repr(C)]
+pub struct SimReportHeader {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+    /// The seq of the export simulated.
+    pub spec_seq: u64,
+    /// 1 if the payload is a report; 0 if it is the reason the run failed.
+    pub ok: u32,
+    /// 1 if the report says the assembly succeeded.
+    pub success: u32,
 }
 
 /// xr → hierarchy: the header of a session (payload: JSON [`crate::SessionSpec`]): the scene

@@ -32,6 +32,10 @@ enum Commands {
     /// Read, check and repair journals.
     #[command(subcommand)]
     Journal(cmd::journal::JournalCommand),
+    /// Start every process of a session under the supervisor (Ctrl-C stops all).
+    Up(cmd::up::Args),
+    /// The main job: the bundled gear-train script through every process, with a report.
+    Demo(cmd::demo::Args),
 }
 
 fn main() -> ExitCode {
@@ -44,6 +48,8 @@ fn main() -> ExitCode {
         Commands::Plan(args) => cmd::plan::run(args),
         Commands::Replay(args) => cmd::replay::run(args),
         Commands::Render(args) => cmd::render::run(args),
+        Commands::Up(args) => cmd::up::run(args),
+        Commands::Demo(args) => cmd::demo::run(args),
     };
     match result {
         Ok(code) => code,

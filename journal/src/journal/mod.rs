@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 pub use reader::{Completeness, Journal, LocatedEvent, VerifyReport};
 pub use recover::{recover, RecoveryReport};
-pub use resume::{resume, resume_backup_path, ResumeReport};
+pub use resume::{resume, resume_backup_path, resume_committed_frames, ResumeReport};
 pub use scan::ScanEnd;
 pub use writer::{Durability, JournalOptions, JournalWriter};
 

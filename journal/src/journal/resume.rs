@@ -17,8 +17,18 @@ pub struct ResumeReport {
     pub frames_kept: u64,
     /// Raw frames after the last edit event that were dropped (see [`resume`]).
     pub frames_dropped: u64,
+    /// Edit events after the last frame record that were dropped (see [`resume_committed_frames`]).
+    pub events_dropped: u64,
     /// Whether the file was complete (finished) before.
     pub was_complete: bool,
+}
+
+/// What resuming does with the records after the last complete unit of work.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Tail {
+    KeepAll,
+    DropFramesAfterLastEvent,
+    DropEventsAfterLastFrame,
 }
 
 /// The side file that holds the old journal while it is rewritten.
@@ -38,9 +48,24 @@ pub fn resume_backup_path(path: &Path) -> PathBuf {
 /// Settings recorded in the old journal's metadata are kept; `resumed` counts the resumes.
 pub fn resume(
     path: &Path,
-    mut options: JournalOptions,
+    options: JournalOptions,
     drop_frames_after_last_event: bool,
 ) -> Result<(JournalWriter, ResumeReport), JournalError> {
+    let tail = if drop_frames_after_last_event { Tail::DropFramesAfterLastEvent } else { Tail::KeepAll };
+    resume_with(path, options, tail)
+}
+
+/// Reopens a journal written frame by frame with each frame's edit events *before* its frame
+/// record (what the hierarchy process writes): the frame record commits the frame, and is
+/// on disk before the frame is acknowledged. Everything up to the last frame record is kept;
+/// edit events after it belong to a frame that was cut off before it was committed (never
+/// acknowledged) and are dropped, so a frame is always in the journal with all of its edits
+/// or with none (the frame source sends it again).
+pub fn resume_committed_frames(path: &Path, options: JournalOptions) -> Result<(JournalWriter, ResumeReport), JournalError> {
+    resume_with(path, options, Tail::DropEventsAfterLastFrame)
+}
+
+fn resume_with(path: &Path, mut options: JournalOptions, tail: Tail) -> Result<(JournalWriter, ResumeReport), JournalError> {
     let backup = resume_backup_path(path);
     if !backup.exists() {
         std::fs::rename(path, &backup).map_err(|e| io_err(path, e))?;
@@ -62,9 +87,19 @@ pub fn resume(
     options.extra_metadata.insert("resumed".into(), resumed.to_string());
     let mut writer = JournalWriter::create(path, &journal.scene, options)?;
     let frames = journal.frames();
+    let committed_end = match (tail, frames.last()) {
+        (Tail::DropEventsAfterLastFrame, Some(last)) => last.offset,
+        (Tail::DropEventsAfterLastFrame, None) => 0,
+        _ => u64::MAX,
+    };
     let mut fi = 0usize;
     let mut events_kept = 0u64;
+    let mut events_dropped = 0u64;
     for le in journal.events() {
+        if le.offset > committed_end {
+            events_dropped += 1;
+            continue;
+        }
         while fi < frames.len() && frames[fi].offset < le.offset {
             writer.append_frame(frames[fi].time_ns, journal.message_bytes(&frames[fi]))?;
             fi += 1;
@@ -83,7 +118,7 @@ pub fn resume(
     }
     let mut frames_kept = fi as u64;
     let mut frames_dropped = 0u64;
-    if drop_frames_after_last_event {
+    if tail == Tail::DropFramesAfterLastEvent {
         frames_dropped = (frames.len() - fi) as u64;
     } else {
         for f in &frames[fi..] {
@@ -96,7 +131,7 @@ pub fn resume(
     drop(journal);
     std::fs::remove_file(&backup).map_err(|e| io_err(&backup, e))?;
     sync_parent(path)?;
-    Ok((writer, ResumeReport { events_kept, frames_kept, frames_dropped, was_complete }))
+    Ok((writer, ResumeReport { events_kept, frames_kept, frames_dropped, events_dropped, was_complete }))
 }
 
 fn io_err(path: &Path, source: std::io::Error) -> JournalError {

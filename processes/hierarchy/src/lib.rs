@@ -2,6 +2,13 @@
 //! a session, or resumes it after a crash), validates each frame's edit commands against the
 //! state, appends accepted ones (fsync'd before the acknowledgement) and answers every frame.
 //! The binary (`main.rs`) only moves messages between this core and iceoryx2.
+//!
+//! A frame is applied atomically: its accepted edit events are written first and its frame
+//! record last, and the frame record (with the events before it) is fsync'd before the
+//! acknowledgement goes out. The frame record commits the frame: resuming keeps everything up
+//! to the last frame record and drops events after it (a frame cut off mid-way, never
+//! acknowledged), so after a crash a frame is in the journal with all of its edits or none,
+//! and the frame source sends it again.
 
 use std::path::{Path, PathBuf};
 
@@ -9,7 +16,8 @@ use tandem_ipc_types::{
     command_from_wire, frame_kind, CommandResultWire, EditAckMsg, FrameMsg, HashText, ReasonText, SessionSpec,
     StateHeader, LAYOUT_VERSION, MAX_COMMANDS_PER_FRAME,
 };
-use tandem_journal::journal::{resume, resume_backup_path};
+use tandem_journal::journal::{resume_backup_path, resume_committed_frames};
+use tandem_journal::journal::Durability;
 use tandem_journal::{Edit, JournalError, JournalOptions, JournalWriter, Scene, State};
 
 /// What the core could not do.
@@ -65,7 +73,8 @@ impl HierarchyCore {
 
     /// Resumes the journal at the path; returns what was kept.
     pub fn resume(&mut self) -> Result<tandem_journal::journal::ResumeReport, HierarchyError> {
-        let (writer, report) = resume(&self.path, JournalOptions::default(), true)?;
+        let options = JournalOptions { durability: Durability::Buffered, ..JournalOptions::default() };
+        let (writer, report) = resume_committed_frames(&self.path, options)?;
         let j = tandem_journal::Journal::open_with(&self.path, tandem_journal::journal::Completeness::AllowTruncated)?;
         self.scene = Some(j.scene);
         self.writer = Some(writer);
@@ -78,6 +87,8 @@ impl HierarchyCore {
         let options = JournalOptions {
             frame_schema: spec.frame_schema.clone(),
             extra_metadata: spec.extra_metadata.clone(),
+            // the core fsyncs once per frame, after the frame record (see the module docs)
+            durability: Durability::Buffered,
             ..JournalOptions::default()
         };
         if let Some(dir) = self.path.parent() {
@@ -151,11 +162,12 @@ impl HierarchyCore {
             if n > MAX_COMMANDS_PER_FRAME {
                 return Err(bad(format!("{n} commands (at most {MAX_COMMANDS_PER_FRAME})")));
             }
-            let record = msg.record.as_bytes();
-            writer.append_frame(msg.frame.time_ns, record)?;
-            for (i, wire) in msg.commands[..n].iter().enumerate() {
-                let command = command_from_wire(wire).map_err(|e| bad(e.to_string()))?;
-                ack.results[i] = match writer.submit(msg.frame.time_ns, &command) {
+            let mut commands = Vec::with_capacity(n);
+            for wire in &msg.commands[..n] {
+                commands.push(command_from_wire(wire).map_err(|e| bad(e.to_string()))?);
+            }
+            for (i, command) in commands.iter().enumerate() {
+                ack.results[i] = match writer.submit(msg.frame.time_ns, command) {
                     Ok(ev) => {
                         changed = true;
                         exported |= ev.edit == Edit::Export;
@@ -166,6 +178,11 @@ impl HierarchyCore {
                     }
                     Err(e) => return Err(e.into()),
                 };
+            }
+            // the frame record commits the frame's events; on disk before the acknowledgement
+            writer.append_frame(msg.frame.time_ns, msg.record.as_bytes())?;
+            if changed {
+                writer.sync()?;
             }
             ack.result_count = n as u32;
         }

@@ -54,9 +54,8 @@ fn publish_scene(core: &HierarchyCore, out: &Outlets, epoch: u64) -> anyhow::Res
 
 fn publish_spec(core: &HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
     if let (Some(h), Some(s), Some(scene)) = (core.state_header(), core.state(), core.scene()) {
-        let json = serde_json::json!({ "scene": scene, "state": s });
         let header = AssemblySpecHeader { layout_version: LAYOUT_VERSION, seq: h.seq, state_hash: h.state_hash };
-        out.spec.send_bytes(header, &serde_json::to_vec(&json)?)?;
+        out.spec.send_bytes(header, &tandem_ipc_types::spec::encode_spec(scene, s)?)?;
     }
     Ok(())
 }
@@ -87,6 +86,9 @@ fn main() -> anyhow::Result<()> {
         );
         publish_scene(&core, &out, epoch)?;
         publish_state(&core, &out)?;
+        if core.state().is_some_and(|s| s.is_exported()) {
+            publish_spec(&core, &out)?;
+        }
     } else {
         tracing::info!("waiting for a session on {}", services.text(Topic::Session));
     }

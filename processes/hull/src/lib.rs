@@ -9,6 +9,7 @@ pub mod group;
 pub mod padded;
 pub mod pointfile;
 pub mod predicates;
+pub mod process;
 pub mod query;
 pub mod quickhull;
 

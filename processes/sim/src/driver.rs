@@ -142,7 +142,13 @@ pub struct SimDriver {
     opts: SimDriverOptions,
     state_every_steps: usize,
     steps: u64,
+    /// Object poses at the latest streamed joint state (see [`SimDriver::tap_object_poses`]).
+    pose_tap: Option<PoseTap>,
 }
+
+/// The object poses (scene order) at the time of the latest joint state the driver streamed,
+/// shared with whoever watches the run (the sim process publishes them with the joint state).
+pub type PoseTap = std::sync::Arc<std::sync::Mutex<Vec<Pose>>>;
 
 fn id_of(model: &MjModel, kind: MjtObjBase, name: &str) -> Result<usize, SimError> {
     model
@@ -245,6 +251,7 @@ impl SimDriver {
             opts: opts.clone(),
             state_every_steps: ((1.0 / (opts.state_rate_hz.max(1e-9) * dt)).round() as usize)
                 .max(1),
+            pose_tap: None,
             steps: 0,
         };
         d.set_reference(q0, &[0.0; DOF]);
@@ -401,6 +408,14 @@ impl SimDriver {
         (self.collision_count, &self.collisions)
     }
 
+    /// From now on, writes the object poses into the returned tap just before each streamed
+    /// joint state, so that a watcher of the run sees both at the same simulated time.
+    pub fn tap_object_poses(&mut self) -> PoseTap {
+        let tap: PoseTap = std::sync::Arc::new(std::sync::Mutex::new(self.object_poses()));
+        self.pose_tap = Some(tap.clone());
+        tap
+    }
+
     /// Physics steps taken.
     pub fn steps(&self) -> u64 {
         self.steps
@@ -464,6 +479,12 @@ impl RobotDriver for SimDriver {
             self.set_reference(&q, &qd);
             self.step()?;
             if k % self.state_every_steps == 0 {
+                if let Some(tap) = &self.pose_tap {
+                    let poses = self.object_poses();
+                    if let Ok(mut t) = tap.lock() {
+                        *t = poses;
+                    }
+                }
                 on_state(&self.joint_state());
             }
         }

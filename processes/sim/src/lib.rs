@@ -16,6 +16,7 @@ pub use report::{ObjectError, SettleEntry, SimReport};
 pub use scene::{SimScene, Symmetry};
 pub use sim::{
     angle_between_rad, planned_grasps, rest_speed, settle, simulate, try_settle, try_simulate,
+    try_simulate_observed,
     SettleResult, SimOptions,
 };
 

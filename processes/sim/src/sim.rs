@@ -6,7 +6,7 @@ use mujoco_rs::prelude::*;
 use tandem_planner::plan::{Plan, SegmentKind};
 use tandem_planner::{Kinematics, Pose, RobotModel};
 
-use crate::driver::{execute_plan, RobotDriver, SimDriver, SimDriverOptions};
+use crate::driver::{execute_plan, JointState, RobotDriver, SimDriver, SimDriverOptions};
 use crate::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};
 use crate::report::{ObjectError, SettleEntry, SimReport};
 use crate::scene::{SimScene, Symmetry};
@@ -170,6 +170,20 @@ pub fn try_simulate(
     settled: Option<&SettleResult>,
     opts: &SimOptions,
 ) -> Result<SimReport, SimError> {
+    try_simulate_observed(scene, robot, plan, settled, opts, &mut |_, _| {})
+}
+
+/// [`try_simulate`], calling `observe` with every streamed joint state (at
+/// `opts.driver.state_rate_hz` in simulated time) and the object poses (scene order) at the
+/// same instant.
+pub fn try_simulate_observed(
+    scene: &SimScene,
+    robot: &RobotModel,
+    plan: &Plan,
+    settled: Option<&SettleResult>,
+    opts: &SimOptions,
+    observe: &mut dyn FnMut(&JointState, &[Pose]),
+) -> Result<SimReport, SimError> {
     for op in &plan.object_poses {
         if scene.object_index(&op.object).is_none() {
             return Err(SimError::InvalidPlan(format!(
@@ -190,10 +204,15 @@ pub fn try_simulate(
         .collect();
     let grasps = planned_grasps(scene, robot, plan)?;
     let mut driver = SimDriver::try_new(scene, robot, &plan.home_rad, &grasps, &opts.driver)?;
+    let tap = driver.tap_object_poses();
     let wall = Instant::now();
     driver.hold(opts.preroll_s)?;
     let t0 = driver.time_s();
-    execute_plan(&mut driver, plan, &mut |_| {})?;
+    execute_plan(&mut driver, plan, &mut |state| {
+        if let Ok(poses) = tap.lock() {
+            observe(state, &poses);
+        }
+    })?;
     driver.expect_contact_with(&[]);
     driver.hold(opts.postroll_s)?;
     let sim_time_s = driver.time_s() - t0;

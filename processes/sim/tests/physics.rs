@@ -150,6 +150,22 @@ fn a_synthetic_plan_executes_within_tolerance_and_twice_alike() {
     assert!(r1.success, "{r1:?}");
     let r2 = try_simulate(&s, &robot, &plan, None, &opts).unwrap();
     assert_eq!(r1.without_timing(), r2.without_timing());
+    // watching the run changes nothing; it streams joint states at 60 Hz with every object's pose
+    let mut seen: Vec<(f64, usize)> = Vec::new();
+    let r3 = tandem_sim::try_simulate_observed(&s, &robot, &plan, None, &opts, &mut |j, poses| {
+        seen.push((j.time_s, poses.len()))
+    })
+    .unwrap();
+    assert_eq!(r1.without_timing(), r3.without_timing());
+    assert!(seen.iter().all(|&(_, n)| n == s.objects.len()));
+    assert!(seen.windows(2).all(|w| w[1].0 > w[0].0));
+    // a state every k physics steps (k = the rate rounded to whole steps); every segment
+    // streams floor(steps / k) states; the post-roll streams none
+    let dt = opts.driver.model.timestep_s;
+    let k = (1.0 / (opts.driver.state_rate_hz * dt)).round().max(1.0);
+    let expected = (r1.sim_time_s - opts.postroll_s) / (k * dt);
+    let n = seen.len() as f64;
+    assert!(n >= expected - plan.segments.len() as f64 - 1.0 && n <= expected + 1.0, "{n} states for {expected}");
 }
 
 #[test]

@@ -7,3 +7,8 @@ pub mod plan;
 pub mod replay;
 pub mod render;
 pub mod run;
+// issue 5: the supervisor, `tandem up`, `tandem demo`, the runtime configuration
+pub mod config;
+pub mod demo;
+pub mod supervise;
+pub mod up;

@@ -1,0 +1,68 @@
+//! A hierarchy killed in the middle of a frame with several commands resumes to the state
+//! before that frame (never half of it), and the resent frame gives the uncut run's state.
+
+use tandem_hierarchy::HierarchyCore;
+use tandem_ipc_types::{command_to_wire, frame_kind, FrameMsg, RecordText, SessionSpec, LAYOUT_VERSION};
+use tandem_journal::journal::Completeness;
+use tandem_journal::{Command, GroupId, Journal};
+
+fn frame(index: u64, commands: &[Command]) -> FrameMsg {
+    let mut m = FrameMsg {
+        layout_version: LAYOUT_VERSION,
+        kind: frame_kind::FRAME,
+        frame_index: index,
+        command_count: commands.len() as u32,
+        record: RecordText::try_new(&format!("{{\"frame\":{index}}}")).expect("record"),
+        ..FrameMsg::default()
+    };
+    m.frame.time_ns = index * 11_111_111;
+    for (i, c) in commands.iter().enumerate() {
+        m.commands[i] = command_to_wire(c).expect("wire");
+    }
+    m
+}
+
+#[test]
+fn a_frame_cut_between_its_commands_is_dropped_whole_and_replayed() {
+    let scene = tandem_journal::scene::load_bundled_scene("gear-train").expect("scene");
+    let names: Vec<String> = scene.objects.iter().map(|o| o.name.clone()).collect();
+    let spec = SessionSpec { scene_json: scene.to_canonical_json().expect("json"), frame_schema: None, extra_metadata: Default::default() };
+    let frames = [
+        frame(1, &[Command::CreateGroup { objects: vec![names[0].clone()] }]),
+        frame(2, &[]),
+        // two commands in one frame: the crash falls between them
+        frame(3, &[Command::CreateGroup { objects: vec![names[1].clone()] }, Command::AddObject { group: GroupId(1), object: names[2].clone() }]),
+    ];
+    let dir = tempfile::tempdir().expect("tempdir");
+    let full = dir.path().join("full.mcap");
+    let mut core = HierarchyCore::new(&full, 1);
+    core.start(&spec).expect("start");
+    for f in &frames {
+        let h = core.handle(f).expect("handle").expect("in sequence");
+        assert!(h.ack.results[..f.command_count as usize].iter().all(|r| r.accepted == 1));
+    }
+    let want = core.state().expect("state").clone();
+    core.sync().expect("sync");
+    drop(core);
+
+    // the journal as a kill after frame 3's first event left it
+    let j = Journal::open_with(&full, Completeness::AllowTruncated).expect("open");
+    assert_eq!(j.events().len(), 3);
+    let cut_at = j.events()[2].offset as usize;
+    assert!(j.events()[1].offset < cut_at as u64 && j.frames()[2].offset > cut_at as u64, "events come before their frame");
+    let bytes = std::fs::read(&full).expect("read");
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..cut_at]).expect("write");
+
+    let mut core = HierarchyCore::new(&cut, 2);
+    let report = core.resume().expect("resume");
+    assert_eq!((report.events_kept, report.frames_kept, report.events_dropped), (1, 2, 1));
+    assert_eq!(core.frames_journaled(), 2, "frame 3 is not in the journal");
+    assert_eq!(core.state().expect("state").seq, 1, "none of frame 3's edits survived");
+    // a duplicate of an old frame is ignored; the resent frame 3 is applied whole
+    assert!(core.handle(&frames[1]).expect("dup").is_none());
+    let h = core.handle(&frames[2]).expect("handle").expect("in sequence");
+    assert_eq!(h.ack.result_count, 2);
+    assert_eq!(core.state().expect("state").hash_hex(), want.hash_hex());
+    core.sync().expect("sync");
+}

@@ -1,0 +1,118 @@
+//! `tandem-hull`: subscribes to the hierarchy's scene and state, and publishes the group hulls
+//! of every new state as a hull set (incremental: only changed groups are recomputed; the
+//! latest set is kept for late joiners). Blocks on a wait set; stops cleanly on SIGINT or
+//! SIGTERM.
+
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::Parser;
+use iceoryx2::prelude::*;
+use tandem_hull::process::StateHulls;
+use tandem_hull::GroupPadding;
+use tandem_ipc_types::port::{json_inlet, slice_outlet};
+use tandem_ipc_types::{HullItem, HullSetHeader, Ipc, SceneHeader, Services, StateHeader, Topic, LAYOUT_VERSION};
+use tandem_journal::{Scene, State};
+
+/// Command-line arguments.
+#[derive(Debug, Parser)]
+#[command(name = "tandem-hull", version, about)]
+struct Args {
+    /// Service prefix of the session.
+    #[arg(long, default_value = "tandem")]
+    prefix: String,
+    /// Padding radius around member geometry, in metres.
+    #[arg(long, default_value_t = 0.01)]
+    member_radius_m: f64,
+    /// Extra padding per nesting level, in metres.
+    #[arg(long, default_value_t = 0.01)]
+    level_step_m: f64,
+    /// How often late joiners are connected, in milliseconds.
+    #[arg(long, default_value_t = 100)]
+    connect_interval_ms: u64,
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")))
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+    let padding = GroupPadding { member_radius_m: args.member_radius_m, level_step_m: args.level_step_m, ..GroupPadding::default() };
+    let services = Services::new(&args.prefix)?;
+    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let scene_in = json_inlet::<SceneHeader>(&node, &services, Topic::Scene)?;
+    let state_in = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
+    let out = slice_outlet::<HullItem, HullSetHeader>(&node, &services, Topic::Hulls)?;
+    let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
+    let scene_guard = waitset.attach_notification(&scene_in.listener).context("attaching")?;
+    let state_guard = waitset.attach_notification(&state_in.listener).context("attaching")?;
+    let tick = waitset.attach_interval(Duration::from_millis(args.connect_interval_ms)).context("attaching")?;
+    tracing::info!("waiting for the scene and state on {}", services.text(Topic::State));
+    let mut hulls: Option<(String, StateHulls)> = None;
+    let mut pending: Option<(StateHeader, Vec<u8>)> = None;
+    let mut last_hash = String::new();
+    let mut failure: Option<anyhow::Error> = None;
+    let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
+        if id.has_event_from(&tick) {
+            out.refresh()?;
+        }
+        if id.has_event_from(&scene_guard) {
+            scene_in.drain_wakeups()?;
+        }
+        if id.has_event_from(&state_guard) {
+            state_in.drain_wakeups()?;
+        }
+        while let Some(sample) = scene_in.subscriber.receive().context("receiving the scene")? {
+            if sample.user_header().layout_version != LAYOUT_VERSION {
+                anyhow::bail!("the hierarchy speaks layout version {}, this hull process {LAYOUT_VERSION}", sample.user_header().layout_version);
+            }
+            let json = std::str::from_utf8(sample.payload()).context("the scene is not UTF-8")?;
+            if hulls.as_ref().is_some_and(|(j, _)| j == json) {
+                continue;
+            }
+            let scene = Scene::try_from_json(json).context("decoding the scene")?;
+            tracing::info!(scene = %scene.name, objects = scene.objects.len(), "scene received");
+            hulls = Some((json.to_string(), StateHulls::try_new(&scene, padding)?));
+            last_hash.clear();
+        }
+        while let Some(sample) = state_in.subscriber.receive().context("receiving the state")? {
+            let h = *sample.user_header();
+            if h.layout_version != LAYOUT_VERSION {
+                anyhow::bail!("the hierarchy speaks layout version {}, this hull process {LAYOUT_VERSION}", h.layout_version);
+            }
+            pending = Some((h, sample.payload().to_vec()));
+        }
+        let Some((_, core)) = hulls.as_mut() else { return Ok(()) };
+        if let Some((h, json)) = pending.take() {
+            let hash = h.state_hash.as_str().unwrap_or_default().to_string();
+            if hash == last_hash {
+                return Ok(());
+            }
+            let mut state: State = serde_json::from_slice(&json).context("decoding the state")?;
+            state.rebuild_name_index();
+            match core.try_update(&state) {
+                Ok(set) => {
+                    out.send_slice(set.header, &set.items)?;
+                    tracing::debug!(seq = h.seq, groups = set.header.group_count, recomputed = set.header.recomputed_count, "hull set published");
+                    last_hash = hash;
+                }
+                Err(e) => tracing::error!(seq = h.seq, "no hull set for this state: {e}"),
+            }
+        }
+        Ok(())
+    };
+    let result = waitset.wait_and_process(|id| match step(id) {
+        Ok(()) => CallbackProgression::Continue,
+        Err(e) => {
+            failure = Some(e);
+            CallbackProgression::Stop
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
+    tracing::info!("stopping ({why:?})");
+    Ok(())
+}

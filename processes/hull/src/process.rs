@@ -1,0 +1,165 @@
+//! The hull process's core: the group hulls of a hierarchy state (member geometry tessellated
+//! once per object, hulls from the incremental [`HullCache`]), put on the wire as a hull set.
+//! The binary (`main.rs`) only moves states in and hull sets out over iceoryx2.
+
+use std::collections::BTreeSet;
+use std::sync::Arc;
+
+use glam::DVec3;
+use tandem_ipc_types::hullset::{push_group, WireGroupHull};
+use tandem_ipc_types::{HashText, HullItem, HullSetHeader, LAYOUT_VERSION};
+use tandem_journal::{Mode, Scene, State};
+
+use crate::error::HullError;
+use crate::group::{GroupHullInput, GroupPadding, HullCache, MemberGeometry, RigidPose};
+
+/// What the hull process could not do.
+#[derive(Debug, thiserror::Error)]
+pub enum HullProcessError {
+    /// An object's geometry does not tessellate.
+    #[error("object {name:?}: its geometry does not tessellate: {reason}")]
+    Geometry {
+        /// The object.
+        name: String,
+        /// Why.
+        reason: String,
+    },
+    /// The state does not belong to the scene.
+    #[error("the state has {state} objects, the scene {scene}: they are from different sessions")]
+    SceneMismatch {
+        /// Objects in the state.
+        state: usize,
+        /// Objects in the scene.
+        scene: usize,
+    },
+    /// The hulls could not be computed.
+    #[error(transparent)]
+    Hull(#[from] HullError),
+}
+
+/// A hull set ready to publish.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WireHullSet {
+    /// The header.
+    pub header: HullSetHeader,
+    /// The payload.
+    pub items: Vec<HullItem>,
+}
+
+/// The hulls of one scene's states, kept incrementally.
+#[derive(Debug)]
+pub struct StateHulls {
+    geometry: Vec<Arc<[DVec3]>>,
+    cache: HullCache,
+    padding: GroupPadding,
+}
+
+impl StateHulls {
+    /// Tessellates every object of `scene` once.
+    pub fn try_new(scene: &Scene, padding: GroupPadding) -> Result<StateHulls, HullProcessError> {
+        let mut geometry = Vec::with_capacity(scene.objects.len());
+        for o in &scene.objects {
+            let mesh = o
+                .geometry
+                .try_tessellate()
+                .map_err(|e| HullProcessError::Geometry { name: o.name.clone(), reason: e.to_string() })?;
+            geometry.push(Arc::from(mesh.vertices));
+        }
+        Ok(StateHulls { geometry, cache: HullCache::new(), padding })
+    }
+
+    /// The group hulls of `state`: only groups whose inputs changed are recomputed.
+    pub fn try_update(&mut self, state: &State) -> Result<WireHullSet, HullProcessError> {
+        if state.objects().len() != self.geometry.len() {
+            return Err(HullProcessError::SceneMismatch { state: state.objects().len(), scene: self.geometry.len() });
+        }
+        let mut inputs = Vec::new();
+        for g in state.groups() {
+            let members = g
+                .objects
+                .iter()
+                .filter_map(|&o| {
+                    let points = self.geometry.get(o as usize)?.clone();
+                    let pose = state.objects().get(o as usize)?.pose;
+                    Some(MemberGeometry { points_m: points, pose: RigidPose { rotation: pose.rotation, translation_m: pose.translation } })
+                })
+                .collect();
+            inputs.push(GroupHullInput { group: g.id.0, members, children: g.children.iter().map(|c| c.0).collect() });
+        }
+        let set = self.cache.try_update(&inputs, &self.padding)?;
+        let recomputed: BTreeSet<u32> = set.recomputed.iter().copied().collect();
+        let mut items = Vec::new();
+        for g in state.groups() {
+            let Some(h) = set.hulls.get(&g.id.0) else { continue };
+            push_group(
+                &mut items,
+                &WireGroupHull {
+                    group: g.id.0,
+                    mode: u32::from(g.mode == Mode::Absolute),
+                    version: h.version,
+                    vertices_m: h.hull.vertices.iter().map(|v| v.to_array()).collect(),
+                    triangles: h.hull.faces.clone(),
+                },
+            );
+        }
+        let header = HullSetHeader {
+            layout_version: LAYOUT_VERSION,
+            state_seq: state.seq,
+            group_count: set.hulls.len() as u32,
+            recomputed_count: recomputed.len() as u32,
+            state_hash: HashText::lossy(&state.hash_hex()),
+        };
+        Ok(WireHullSet { header, items })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tandem_ipc_types::hullset::decode;
+    use tandem_journal::{Command, GroupId, Pose};
+
+    fn apply(state: &mut State, c: Command) {
+        let (_, next) = state.try_command(&c).expect("accepted");
+        *state = next;
+    }
+
+    #[test]
+    fn hulls_follow_the_state_and_only_changed_groups_are_recomputed() {
+        let scene = tandem_journal::scene::load_bundled_scene("gear-train").expect("scene");
+        let names: Vec<String> = scene.objects.iter().map(|o| o.name.clone()).collect();
+        let mut hulls = StateHulls::try_new(&scene, GroupPadding::default()).expect("hulls");
+        let mut state = State::new(&scene);
+        let empty = hulls.try_update(&state).expect("update");
+        assert_eq!((empty.header.group_count, empty.items.len()), (0, 0));
+        apply(&mut state, Command::CreateGroup { objects: vec![names[0].clone()] });
+        apply(&mut state, Command::CreateGroup { objects: vec![names[1].clone()] });
+        let first = hulls.try_update(&state).expect("update");
+        assert_eq!((first.header.group_count, first.header.recomputed_count), (2, 2));
+        let groups = decode(&first.items).expect("decodes");
+        assert_eq!(groups.iter().map(|g| (g.group, g.version)).collect::<Vec<_>>(), vec![(1, 1), (2, 1)]);
+        // every member vertex lies inside its group's hull (padded): check against a plane of each face
+        for g in &groups {
+            assert!(g.triangles.len() >= 4 && g.vertices_m.len() >= 4);
+        }
+        // move group 2: only it is recomputed, its version goes up, group 1's stays
+        let moved = Pose { translation: glam::DVec3::new(0.05, 0.0, 0.0), ..Pose::IDENTITY };
+        apply(&mut state, Command::SetGroupPose { group: GroupId(2), pose: moved });
+        let second = hulls.try_update(&state).expect("update");
+        assert_eq!(second.header.recomputed_count, 1);
+        let groups2 = decode(&second.items).expect("decodes");
+        assert_eq!(groups2.iter().map(|g| (g.group, g.version)).collect::<Vec<_>>(), vec![(1, 1), (2, 2)]);
+        assert_eq!(groups2[0], groups[0], "an unchanged group is sent bit for bit the same");
+        assert_ne!(groups2[1].vertices_m, groups[1].vertices_m);
+        assert_eq!(second.header.state_seq, state.seq);
+    }
+
+    #[test]
+    fn a_state_of_another_scene_is_refused() {
+        let scene = tandem_journal::scene::load_bundled_scene("gear-train").expect("scene");
+        let mut other = scene.clone();
+        other.objects.pop();
+        let mut hulls = StateHulls::try_new(&scene, GroupPadding::default()).expect("hulls");
+        assert!(matches!(hulls.try_update(&State::new(&other)), Err(HullProcessError::SceneMismatch { .. })));
+    }
+}

@@ -1,0 +1,104 @@
+//! `tandem-planner`: on export, builds the planning problem from the assembly spec (the scene
+//! and the exported hierarchy), plans it for the UR5 and publishes the plan, or the reason
+//! planning failed in plain words (kept for late joiners). Blocks on a wait set; stops
+//! cleanly on SIGINT or SIGTERM (a plan under way is finished first).
+
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Parser;
+use iceoryx2::prelude::*;
+use tandem_ipc_types::port::{json_inlet, json_outlet};
+use tandem_ipc_types::spec::{decode_spec, PlanPayload};
+use tandem_ipc_types::{AssemblySpecHeader, Ipc, PlanHeader, Services, Topic, LAYOUT_VERSION};
+use tandem_planner::plan::{try_plan, PlanOptions};
+use tandem_planner::spec::try_problem;
+use tandem_planner::RobotModel;
+
+/// Command-line arguments.
+#[derive(Debug, Parser)]
+#[command(name = "tandem-planner", version, about)]
+struct Args {
+    /// Service prefix of the session.
+    #[arg(long, default_value = "tandem")]
+    prefix: String,
+    /// Seed of the planner's random choices.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// How often late joiners are connected, in milliseconds.
+    #[arg(long, default_value_t = 100)]
+    connect_interval_ms: u64,
+}
+
+fn plan(bytes: &[u8], seed: u64) -> Result<serde_json::Value, String> {
+    let (scene, state) = decode_spec(bytes).map_err(|e| e.to_string())?;
+    let problem = try_problem(&scene, &state).map_err(|e| format!("the assembly spec is not a planning problem: {e}"))?;
+    let robot = RobotModel::try_ur5().map_err(|e| format!("the UR5 description: {e}"))?;
+    let plan = try_plan(&problem, &robot, &PlanOptions { seed, ..PlanOptions::default() }).map_err(|e| format!("planning failed: {e}"))?;
+    serde_json::to_value(&plan).map_err(|e| e.to_string())
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")))
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+    let services = Services::new(&args.prefix)?;
+    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let spec_in = json_inlet::<AssemblySpecHeader>(&node, &services, Topic::Spec)?;
+    let out = json_outlet::<PlanHeader>(&node, &services, Topic::Plan)?;
+    let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
+    let spec_guard = waitset.attach_notification(&spec_in.listener).context("attaching")?;
+    let tick = waitset.attach_interval(Duration::from_millis(args.connect_interval_ms)).context("attaching")?;
+    tracing::info!("waiting for an export on {}", services.text(Topic::Spec));
+    let mut last: Option<(u64, String)> = None;
+    let mut failure: Option<anyhow::Error> = None;
+    let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
+        if id.has_event_from(&tick) {
+            out.refresh()?;
+        }
+        if id.has_event_from(&spec_guard) {
+            spec_in.drain_wakeups()?;
+        }
+        let mut latest = None;
+        while let Some(sample) = spec_in.subscriber.receive().context("receiving the assembly spec")? {
+            latest = Some((*sample.user_header(), sample.payload().to_vec()));
+        }
+        let Some((h, bytes)) = latest else { return Ok(()) };
+        if h.layout_version != LAYOUT_VERSION {
+            anyhow::bail!("the hierarchy speaks layout version {}, this planner {LAYOUT_VERSION}", h.layout_version);
+        }
+        let key = (h.seq, h.state_hash.as_str().unwrap_or_default().to_string());
+        if last.as_ref() == Some(&key) {
+            return Ok(());
+        }
+        tracing::info!(seq = h.seq, "assembly spec received: planning");
+        let start = Instant::now();
+        let (ok, payload) = match plan(&bytes, args.seed) {
+            Ok(p) => (1, PlanPayload::Plan(p)),
+            Err(reason) => (0, PlanPayload::Failed(reason)),
+        };
+        match &payload {
+            PlanPayload::Plan(_) => tracing::info!(seq = h.seq, secs = start.elapsed().as_secs_f64(), "plan published"),
+            PlanPayload::Failed(r) => tracing::warn!(seq = h.seq, "no plan: {r}"),
+        }
+        let header = PlanHeader { layout_version: LAYOUT_VERSION, spec_seq: h.seq, ok, reserved: 0 };
+        out.send_bytes(header, &serde_json::to_vec(&payload)?)?;
+        last = Some(key);
+        Ok(())
+    };
+    let result = waitset.wait_and_process(|id| match step(id) {
+        Ok(()) => CallbackProgression::Continue,
+        Err(e) => {
+            failure = Some(e);
+            CallbackProgression::Stop
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
+    tracing::info!("stopping ({why:?})");
+    Ok(())
+}

@@ -1,0 +1,182 @@
+//! `tandem-sim`: executes the planner's plan in MuJoCo. Publishes the simulation state (joint
+//! states and every object's pose) at the driver's state rate (60 Hz of simulated time) while
+//! it runs, then the report (or the reason the plan could not be executed); the latest of each
+//! is kept for late joiners. Blocks on a wait set; stops cleanly on SIGINT or SIGTERM (a run
+//! under way is finished first).
+
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::Parser;
+use iceoryx2::prelude::*;
+use tandem_ipc_types::convert::pose_to_wire;
+use tandem_ipc_types::port::{json_inlet, json_outlet, slice_outlet};
+use tandem_ipc_types::spec::{decode_spec, PlanPayload};
+use tandem_ipc_types::{
+    AssemblySpecHeader, Ipc, ObjectPoseWire, PlanHeader, Services, SimReportHeader, SimStateHeader, Topic, LAYOUT_VERSION,
+};
+use tandem_planner::plan::Plan;
+use tandem_planner::spec::try_problem;
+use tandem_planner::RobotModel;
+use tandem_sim::{try_simulate_observed, SimOptions, SimReport, SimScene};
+
+/// Command-line arguments.
+#[derive(Debug, Parser)]
+#[command(name = "tandem-sim", version, about)]
+struct Args {
+    /// Service prefix of the session.
+    #[arg(long, default_value = "tandem")]
+    prefix: String,
+    /// Simulation states published per simulated second.
+    #[arg(long, default_value_t = 60.0)]
+    state_rate_hz: f64,
+    /// How often late joiners are connected, in milliseconds.
+    #[arg(long, default_value_t = 100)]
+    connect_interval_ms: u64,
+}
+
+type StateOut = tandem_ipc_types::port::SliceOutlet<ObjectPoseWire, SimStateHeader>;
+
+fn journal_pose(p: &tandem_planner::Pose) -> tandem_journal::Pose {
+    tandem_journal::Pose { translation: p.translation_m, rotation: p.rotation }
+}
+
+fn run(spec: &[u8], plan: &Plan, spec_seq: u64, rate_hz: f64, out: &StateOut) -> Result<SimReport, String> {
+    let (scene, state) = decode_spec(spec).map_err(|e| e.to_string())?;
+    let problem = try_problem(&scene, &state).map_err(|e| format!("the assembly spec is not a planning problem: {e}"))?;
+    let sim_scene = SimScene::try_from_problem_and_scene(&problem, &scene).map_err(|e| format!("the simulated scene: {e}"))?;
+    let robot = RobotModel::try_ur5().map_err(|e| format!("the UR5 description: {e}"))?;
+    let mut opts = SimOptions::default();
+    opts.driver.state_rate_hz = rate_hz;
+    // segment boundaries in plan time, to say which segment a state belongs to
+    let mut ends = Vec::with_capacity(plan.segments.len());
+    let mut t = 0.0;
+    for s in &plan.segments {
+        t += s.trajectory.duration_secs() + opts.driver.dwell_s;
+        ends.push(t);
+    }
+    let mut t0: Option<f64> = None;
+    let mut items: Vec<ObjectPoseWire> = Vec::new();
+    let mut send_error: Option<String> = None;
+    let mut last: Option<SimStateHeader> = None;
+    let report = try_simulate_observed(&sim_scene, &robot, plan, None, &opts, &mut |j, poses| {
+        let start = *t0.get_or_insert(j.time_s - 1.0 / rate_hz);
+        let since_s = (j.time_s - start).max(0.0);
+        items.clear();
+        items.extend(poses.iter().enumerate().map(|(i, p)| ObjectPoseWire { object: i as u32, reserved: 0, pose: pose_to_wire(&journal_pose(p)) }));
+        let header = SimStateHeader {
+            layout_version: LAYOUT_VERSION,
+            spec_seq,
+            sim_time_ns: (since_s * 1e9).round() as u64,
+            joint_positions_rad: j.positions_rad,
+            joint_velocities_rad_per_s: j.velocities_rad_per_s,
+            segment: ends.partition_point(|&e| e < since_s).min(ends.len().saturating_sub(1)) as u32,
+            done: 0,
+        };
+        if let Err(e) = out.send_slice(header, &items) {
+            send_error.get_or_insert(e.to_string());
+        }
+        last = Some(header);
+    })
+    .map_err(|e| format!("executing the plan failed: {e}"))?;
+    if let Some(h) = last {
+        // the last state again, marked as the end of the run
+        if let Err(e) = out.send_slice(SimStateHeader { done: 1, ..h }, &items) {
+            send_error.get_or_insert(e.to_string());
+        }
+    }
+    if let Some(e) = send_error {
+        tracing::warn!("some simulation states were not published: {e}");
+    }
+    Ok(report)
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")))
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+    if !(args.state_rate_hz.is_finite() && args.state_rate_hz > 0.0) {
+        anyhow::bail!("--state-rate-hz must be positive, got {}", args.state_rate_hz);
+    }
+    let services = Services::new(&args.prefix)?;
+    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let spec_in = json_inlet::<AssemblySpecHeader>(&node, &services, Topic::Spec)?;
+    let plan_in = json_inlet::<PlanHeader>(&node, &services, Topic::Plan)?;
+    let states = slice_outlet::<ObjectPoseWire, SimStateHeader>(&node, &services, Topic::Sim)?;
+    let reports = json_outlet::<SimReportHeader>(&node, &services, Topic::SimReport)?;
+    let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
+    let spec_guard = waitset.attach_notification(&spec_in.listener).context("attaching")?;
+    let plan_guard = waitset.attach_notification(&plan_in.listener).context("attaching")?;
+    let tick = waitset.attach_interval(Duration::from_millis(args.connect_interval_ms)).context("attaching")?;
+    tracing::info!("waiting for a plan on {}", services.text(Topic::Plan));
+    let mut spec: Option<(AssemblySpecHeader, Vec<u8>)> = None;
+    let mut plan: Option<(PlanHeader, Vec<u8>)> = None;
+    let mut done: Option<(u64, Vec<u8>)> = None;
+    let mut failure: Option<anyhow::Error> = None;
+    let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
+        if id.has_event_from(&tick) {
+            states.refresh()?;
+            reports.refresh()?;
+        }
+        if id.has_event_from(&spec_guard) {
+            spec_in.drain_wakeups()?;
+        }
+        if id.has_event_from(&plan_guard) {
+            plan_in.drain_wakeups()?;
+        }
+        while let Some(s) = spec_in.subscriber.receive().context("receiving the assembly spec")? {
+            spec = Some((*s.user_header(), s.payload().to_vec()));
+        }
+        while let Some(s) = plan_in.subscriber.receive().context("receiving the plan")? {
+            plan = Some((*s.user_header(), s.payload().to_vec()));
+        }
+        let (Some((sh, sbytes)), Some((ph, pbytes))) = (&spec, &plan) else { return Ok(()) };
+        for v in [sh.layout_version, ph.layout_version] {
+            if v != LAYOUT_VERSION {
+                anyhow::bail!("a peer speaks layout version {v}, this sim {LAYOUT_VERSION}");
+            }
+        }
+        if sh.seq != ph.spec_seq || done.as_ref().is_some_and(|(s, b)| *s == ph.spec_seq && b == pbytes) {
+            return Ok(());
+        }
+        let payload: PlanPayload = serde_json::from_slice(pbytes).context("decoding the plan")?;
+        let result = match payload {
+            PlanPayload::Failed(reason) => Err(format!("nothing to execute: the planner found no plan ({reason})")),
+            PlanPayload::Plan(v) => match serde_json::from_value::<Plan>(v) {
+                Err(e) => Err(format!("the plan does not decode: {e}")),
+                Ok(p) => {
+                    tracing::info!(seq = ph.spec_seq, segments = p.segments.len(), "plan received: executing");
+                    run(sbytes, &p, ph.spec_seq, args.state_rate_hz, &states)
+                }
+            },
+        };
+        let (header, body) = match &result {
+            Ok(r) => {
+                tracing::info!(success = r.success, sim_time_s = r.sim_time_s, collisions = r.robot_collisions, "simulation report published");
+                (SimReportHeader { layout_version: LAYOUT_VERSION, spec_seq: ph.spec_seq, ok: 1, success: u32::from(r.success) }, serde_json::to_vec(r)?)
+            }
+            Err(reason) => {
+                tracing::warn!(seq = ph.spec_seq, "no simulation: {reason}");
+                (SimReportHeader { layout_version: LAYOUT_VERSION, spec_seq: ph.spec_seq, ok: 0, success: 0 }, serde_json::to_vec(&serde_json::json!({ "error": reason }))?)
+            }
+        };
+        reports.send_bytes(header, &body)?;
+        done = Some((ph.spec_seq, pbytes.clone()));
+        Ok(())
+    };
+    let result = waitset.wait_and_process(|id| match step(id) {
+        Ok(()) => CallbackProgression::Continue,
+        Err(e) => {
+            failure = Some(e);
+            CallbackProgression::Stop
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
+    tracing::info!("stopping ({why:?})");
+    Ok(())
+}

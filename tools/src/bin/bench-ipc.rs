@@ -1,0 +1,420 @@
+//! `bench-ipc [--frames N] [--journal-dir DIR]`: controller frame → edit acknowledgement and
+//! controller frame → hull set received, p50/p99/max, over iceoryx2 (the real tandem-hierarchy
+//! and tandem-hull processes) and over Unix-domain sockets carrying JSON lines (the same
+//! hierarchy and hull cores in two processes: what a quick implementation would do), side by
+//! side in one run.
+//!
+//! Three measurements per transport, N frames each, lockstep (one frame in flight):
+//! - `ack, no edit`: frames whose grammar issued no command (the common case: most frames
+//!   edit nothing). The hierarchy journals the frame (buffered) and acknowledges it.
+//! - `ack, edit`: frames with one command (move group 1): the hierarchy applies it, writes the
+//!   event and the frame and fsyncs before the acknowledgement. The journal is on DIR
+//!   (default /dev/shm, tmpfs), so fsync costs almost nothing; on a disk it adds 0.3–4 ms here.
+//! - `hull set`: for the same edit frames, the time until the hull set of the new state has
+//!   arrived (hierarchy → state → hull process → hull set).
+
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command as Proc, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use glam::DVec3;
+use iceoryx2::prelude::*;
+use serde::{Deserialize, Serialize};
+use tandem_hierarchy::HierarchyCore;
+use tandem_hull::process::StateHulls;
+use tandem_hull::GroupPadding;
+use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet, slice_inlet};
+use tandem_ipc_types::{
+    command_to_wire, frame_kind, EditAckMsg, FrameMsg, HullItem, HullSetHeader, Ipc, RecordText, Services, SessionHeader,
+    SessionSpec, StateHeader, Topic, LAYOUT_VERSION,
+};
+use tandem_journal::{Command, GroupId, Pose, Scene, State};
+
+const WAIT: Duration = Duration::from_secs(30);
+
+fn scene() -> Result<Scene> {
+    Ok(tandem_journal::scene::load_bundled_scene("fixture")?)
+}
+
+fn spec(scene: &Scene) -> Result<SessionSpec> {
+    Ok(SessionSpec { scene_json: scene.to_canonical_json()?, frame_schema: None, extra_metadata: Default::default() })
+}
+
+/// Frame `i`'s commands: frame 1 groups the first object, then phase A frames have none and
+/// phase B frames move group 1 back and forth by a millimetre.
+fn commands(scene: &Scene, i: u64, n: u64) -> Vec<Command> {
+    if i == 1 {
+        vec![Command::CreateGroup { objects: vec![scene.objects[0].name.clone()] }]
+    } else if i <= 1 + n {
+        vec![]
+    } else {
+        let x = if i.is_multiple_of(2) { 0.001 } else { 0.0 };
+        vec![Command::SetGroupPose { group: GroupId(1), pose: Pose::from_translation(DVec3::new(x, 0.0, 0.0)) }]
+    }
+}
+
+fn frame_msg(i: u64, commands: &[Command]) -> Result<FrameMsg> {
+    let mut m = FrameMsg { layout_version: LAYOUT_VERSION, kind: frame_kind::FRAME, frame_index: i, command_count: commands.len() as u32, ..FrameMsg::default() };
+    m.frame.time_ns = i * 11_111_111;
+    m.record = RecordText::lossy(&format!("{{\"frame\":{i}}}"));
+    for (k, c) in commands.iter().enumerate() {
+        m.commands[k] = command_to_wire(c)?;
+    }
+    Ok(m)
+}
+
+#[derive(Debug, Default)]
+struct Samples {
+    ack_plain_ns: Vec<u64>,
+    ack_edit_ns: Vec<u64>,
+    hull_ns: Vec<u64>,
+}
+
+fn ns(d: Duration) -> u64 {
+    d.as_nanos() as u64
+}
+
+// ---------------------------------------------------------------- iceoryx2
+
+fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64) -> Result<Samples> {
+    let scene = scene()?;
+    let prefix = format!("tandem-bench-ipc-{}", std::process::id());
+    let journal = dir.join("iceoryx2.mcap");
+    let _ = std::fs::remove_file(&journal);
+    let mut hierarchy = spawn(Proc::new(bin.join("tandem-hierarchy")).args(["--prefix", &prefix, "--journal"]).arg(&journal))?;
+    let mut hull = spawn(Proc::new(bin.join("tandem-hull")).args(["--prefix", &prefix]))?;
+    let result = (|| -> Result<Samples> {
+        let services = Services::new(&prefix)?;
+        let node = NodeBuilder::new().create::<Ipc>()?;
+        let session = json_outlet::<SessionHeader>(&node, &services, Topic::Session)?;
+        let frames = fixed_outlet::<FrameMsg>(&node, &services, Topic::Frames)?;
+        let acks = fixed_inlet::<EditAckMsg>(&node, &services, Topic::Acks)?;
+        let state = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
+        let hulls = slice_inlet::<HullItem, HullSetHeader>(&node, &services, Topic::Hulls)?;
+        session.send_bytes(SessionHeader { layout_version: LAYOUT_VERSION }, &serde_json::to_vec(&spec(&scene)?)?)?;
+        // the hierarchy publishes its state once it has created the journal
+        let start = Instant::now();
+        loop {
+            session.refresh()?;
+            if state.subscriber.receive()?.is_some() {
+                break;
+            }
+            if start.elapsed() > WAIT {
+                bail!("the hierarchy did not start a session");
+            }
+            state.listener.timed_wait(|_| {}, Duration::from_millis(50)).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        }
+        // the hull process has connected once it answers the first edit with a hull set
+        let mut s = Samples::default();
+        let total = 1 + 2 * n;
+        let mut i = 1;
+        while i <= total {
+            let cmds = commands(&scene, i, n);
+            let msg = frame_msg(i, &cmds)?;
+            let t0 = Instant::now();
+            frames.send_value(msg)?;
+            let ack = loop {
+                if let Some(a) = acks.subscriber.receive()? {
+                    if a.payload().frame_index == i {
+                        break *a.payload();
+                    }
+                    continue;
+                }
+                if t0.elapsed() > WAIT {
+                    if i == 1 {
+                        // the frame may have gone out before the hierarchy listened: again
+                        frames.refresh()?;
+                        i = 0;
+                        break EditAckMsg::default();
+                    }
+                    bail!("no acknowledgement of frame {i}");
+                }
+                acks.listener.timed_wait(|_| {}, Duration::from_millis(100)).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            };
+            if i == 0 {
+                i = 1;
+                continue;
+            }
+            let t_ack = t0.elapsed();
+            if !cmds.is_empty() {
+                loop {
+                    if let Some(h) = hulls.subscriber.receive()? {
+                        if h.user_header().state_seq == ack.state_seq {
+                            break;
+                        }
+                        continue;
+                    }
+                    if t0.elapsed() > WAIT {
+                        bail!("no hull set for frame {i} (seq {})", ack.state_seq);
+                    }
+                    hulls.listener.timed_wait(|_| {}, Duration::from_millis(100)).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                }
+            }
+            let t_hull = t0.elapsed();
+            if i > 1 && i <= 1 + n {
+                s.ack_plain_ns.push(ns(t_ack));
+            } else if i > 1 + n {
+                s.ack_edit_ns.push(ns(t_ack));
+                s.hull_ns.push(ns(t_hull));
+            }
+            i += 1;
+        }
+        Ok(s)
+    })();
+    stop(&mut hierarchy);
+    stop(&mut hull);
+    result
+}
+
+fn spawn(cmd: &mut Proc) -> Result<Child> {
+    cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::null()).spawn().context("starting a peer process")
+}
+
+fn stop(child: &mut Child) {
+    let _ = nix::sys::signal::kill(nix::unistd::Pid::from_raw(child.id() as i32), nix::sys::signal::Signal::SIGTERM);
+    let _ = child.wait();
+}
+
+// ---------------------------------------------------------------- Unix-domain sockets + JSON
+
+#[derive(Debug, Serialize, Deserialize)]
+struct JsonFrame {
+    frame_index: u64,
+    time_ns: u64,
+    record: String,
+    commands: Vec<Command>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct JsonResult {
+    accepted: bool,
+    seq: u64,
+    reason: String,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct JsonAck {
+    frame_index: u64,
+    state_seq: u64,
+    state_hash: String,
+    results: Vec<JsonResult>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct JsonGroupHull {
+    group: u32,
+    version: u64,
+    vertices_m: Vec<[f64; 3]>,
+    triangles: Vec<[u32; 3]>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct JsonHullSet {
+    state_seq: u64,
+    groups: Vec<JsonGroupHull>,
+}
+
+fn connect(path: &Path) -> Result<UnixStream> {
+    let start = Instant::now();
+    loop {
+        match UnixStream::connect(path) {
+            Ok(s) => return Ok(s),
+            Err(_) if start.elapsed() < WAIT => std::thread::sleep(Duration::from_millis(20)),
+            Err(e) => return Err(e).with_context(|| format!("connecting to {}", path.display())),
+        }
+    }
+}
+
+fn line(r: &mut impl BufRead, buf: &mut String) -> Result<bool> {
+    buf.clear();
+    Ok(r.read_line(buf)? > 0)
+}
+
+/// The hierarchy peer: frames in, acknowledgements out, states to the hull peer.
+fn role_hierarchy(dir: &Path) -> Result<()> {
+    let listener = UnixListener::bind(dir.join("hierarchy.sock"))?;
+    let mut to_hull = connect(&dir.join("hull-in.sock"))?;
+    let (client, _) = listener.accept()?;
+    let mut reader = BufReader::new(client.try_clone()?);
+    let mut writer = client;
+    let mut buf = String::new();
+    line(&mut reader, &mut buf)?;
+    let spec: SessionSpec = serde_json::from_str(&buf)?;
+    writeln!(to_hull, "{}", spec.scene_json)?;
+    let journal = dir.join("uds.mcap");
+    let _ = std::fs::remove_file(&journal);
+    let mut core = HierarchyCore::new(&journal, 1);
+    core.start(&spec)?;
+    writeln!(writer, "{{\"ok\":true}}")?;
+    while line(&mut reader, &mut buf)? {
+        let f: JsonFrame = serde_json::from_str(&buf)?;
+        let mut msg = frame_msg(f.frame_index, &f.commands)?;
+        msg.frame.time_ns = f.time_ns;
+        msg.record = RecordText::lossy(&f.record);
+        let Some(h) = core.handle(&msg)? else { bail!("frame {} out of sequence", f.frame_index) };
+        let ack = JsonAck {
+            frame_index: f.frame_index,
+            state_seq: h.ack.state_seq,
+            state_hash: h.ack.state_hash.as_str().unwrap_or_default().to_string(),
+            results: h.ack.results[..h.ack.result_count as usize]
+                .iter()
+                .map(|r| JsonResult { accepted: r.accepted == 1, seq: r.seq, reason: r.reason.as_str().unwrap_or_default().to_string() })
+                .collect(),
+        };
+        writeln!(writer, "{}", serde_json::to_string(&ack)?)?;
+        if h.state_changed {
+            if let Some(s) = core.state() {
+                writeln!(to_hull, "{}", serde_json::to_string(s)?)?;
+            }
+        }
+    }
+    core.sync()?;
+    Ok(())
+}
+
+/// The hull peer: states in (from the hierarchy peer), hull sets out (to the client).
+fn role_hull(dir: &Path) -> Result<()> {
+    let from_hierarchy = UnixListener::bind(dir.join("hull-in.sock"))?;
+    let to_client = UnixListener::bind(dir.join("hull-out.sock"))?;
+    let (hin, _) = from_hierarchy.accept()?;
+    let (mut out, _) = to_client.accept()?;
+    let mut reader = BufReader::new(hin);
+    let mut buf = String::new();
+    line(&mut reader, &mut buf)?;
+    let scene = Scene::try_from_json(buf.trim_end())?;
+    let mut hulls = StateHulls::try_new(&scene, GroupPadding::default())?;
+    while line(&mut reader, &mut buf)? {
+        let mut state: State = serde_json::from_str(&buf)?;
+        state.rebuild_name_index();
+        let set = hulls.try_update(&state)?;
+        let groups = tandem_ipc_types::hullset::decode(&set.items)?
+            .into_iter()
+            .map(|g| JsonGroupHull { group: g.group, version: g.version, vertices_m: g.vertices_m, triangles: g.triangles })
+            .collect();
+        writeln!(out, "{}", serde_json::to_string(&JsonHullSet { state_seq: state.seq, groups })?)?;
+    }
+    Ok(())
+}
+
+fn bench_uds(dir: &Path, n: u64) -> Result<Samples> {
+    let scene = scene()?;
+    let sockets = dir.join("sockets");
+    let _ = std::fs::remove_dir_all(&sockets);
+    std::fs::create_dir_all(&sockets)?;
+    let exe = std::env::current_exe()?;
+    let mut hull = spawn(Proc::new(&exe).arg("--role").arg("hull").arg("--journal-dir").arg(&sockets))?;
+    let mut hierarchy = spawn(Proc::new(&exe).arg("--role").arg("hierarchy").arg("--journal-dir").arg(&sockets))?;
+    let result = (|| -> Result<Samples> {
+        let hier = connect(&sockets.join("hierarchy.sock"))?;
+        let hull_out = connect(&sockets.join("hull-out.sock"))?;
+        let mut to_hier = hier.try_clone()?;
+        let mut acks = BufReader::new(hier);
+        let mut hull_sets = BufReader::new(hull_out);
+        let mut buf = String::new();
+        writeln!(to_hier, "{}", serde_json::to_string(&spec(&scene)?)?)?;
+        line(&mut acks, &mut buf)?;
+        let mut s = Samples::default();
+        for i in 1..=1 + 2 * n {
+            let cmds = commands(&scene, i, n);
+            let f = JsonFrame { frame_index: i, time_ns: i * 11_111_111, record: format!("{{\"frame\":{i}}}"), commands: cmds };
+            let t0 = Instant::now();
+            writeln!(to_hier, "{}", serde_json::to_string(&f)?)?;
+            if !line(&mut acks, &mut buf)? {
+                bail!("the hierarchy peer hung up");
+            }
+            let ack: JsonAck = serde_json::from_str(&buf)?;
+            if ack.frame_index != i {
+                bail!("acknowledgement of frame {} for frame {i}", ack.frame_index);
+            }
+            let t_ack = t0.elapsed();
+            if !f.commands.is_empty() {
+                loop {
+                    if !line(&mut hull_sets, &mut buf)? {
+                        bail!("the hull peer hung up");
+                    }
+                    let set: JsonHullSet = serde_json::from_str(&buf)?;
+                    if set.state_seq == ack.state_seq {
+                        break;
+                    }
+                }
+            }
+            let t_hull = t0.elapsed();
+            if i > 1 && i <= 1 + n {
+                s.ack_plain_ns.push(ns(t_ack));
+            } else if i > 1 + n {
+                s.ack_edit_ns.push(ns(t_ack));
+                s.hull_ns.push(ns(t_hull));
+            }
+        }
+        Ok(s)
+    })();
+    let _ = hierarchy.kill();
+    let _ = hull.kill();
+    let _ = hierarchy.wait();
+    let _ = hull.wait();
+    result
+}
+
+// ---------------------------------------------------------------- report
+
+fn pct(v: &mut [u64]) -> (f64, f64, f64) {
+    v.sort_unstable();
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
+    let at = |q: f64| v[((v.len() as f64 - 1.0) * q).round() as usize] as f64 / 1e3;
+    (at(0.5), at(0.99), *v.last().unwrap_or(&0) as f64 / 1e3)
+}
+
+fn main() -> Result<()> {
+    let mut args = std::env::args().skip(1);
+    let mut n: u64 = 100_000;
+    let mut dir = PathBuf::from("/dev/shm");
+    let mut role: Option<String> = None;
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--frames" => n = args.next().context("--frames N")?.parse()?,
+            "--journal-dir" => dir = args.next().context("--journal-dir DIR")?.into(),
+            "--role" => role = args.next(),
+            other => bail!("unknown argument {other:?}; usage: bench-ipc [--frames N] [--journal-dir DIR]"),
+        }
+    }
+    match role.as_deref() {
+        Some("hierarchy") => return role_hierarchy(&dir),
+        Some("hull") => return role_hull(&dir),
+        Some(r) => bail!("unknown role {r}"),
+        None => {}
+    }
+    let work = dir.join(format!("tandem-bench-ipc-{}", std::process::id()));
+    std::fs::create_dir_all(&work)?;
+    let exe = std::env::current_exe()?;
+    let bin = exe.parent().context("no folder")?.to_path_buf();
+    for b in ["tandem-hierarchy", "tandem-hull"] {
+        if !bin.join(b).exists() {
+            bail!("{b} is not next to bench-ipc: cargo build --release --bins -p tandem-hierarchy -p tandem-hull");
+        }
+    }
+    eprintln!("bench-ipc: {n} frames per measurement, journals in {}", work.display());
+    let t = Instant::now();
+    let mut ice = bench_iceoryx2(&bin, &work, n)?;
+    eprintln!("  iceoryx2 done in {:.1} s", t.elapsed().as_secs_f64());
+    let t = Instant::now();
+    let mut uds = bench_uds(&work, n)?;
+    eprintln!("  unix socket + JSON done in {:.1} s", t.elapsed().as_secs_f64());
+    let _ = std::fs::remove_dir_all(&work);
+    println!("| measurement ({n} frames each) | iceoryx2 p50 / p99 / max (µs) | Unix socket + JSON p50 / p99 / max (µs) | p99 ratio |");
+    println!("|---|---|---|---|");
+    for (name, a, b) in [
+        ("frame → ack, no edit", &mut ice.ack_plain_ns, &mut uds.ack_plain_ns),
+        ("frame → ack, edit (fsync on tmpfs)", &mut ice.ack_edit_ns, &mut uds.ack_edit_ns),
+        ("frame → hull set received (edit)", &mut ice.hull_ns, &mut uds.hull_ns),
+    ] {
+        let (a50, a99, amax) = pct(a);
+        let (b50, b99, bmax) = pct(b);
+        println!("| {name} | {a50:.1} / {a99:.1} / {amax:.0} | {b50:.1} / {b99:.1} / {bmax:.0} | {:.1}× |", b99 / a99);
+    }
+    Ok(())
+}

@@ -1,0 +1,128 @@
+//! The runtime configuration (assets/config/tandem.toml, built in): defaults of `tandem up`
+//! and `tandem demo`, a `--config FILE` over them, flags over both.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use serde::Deserialize;
+
+/// The built-in configuration file.
+pub const DEFAULT_TOML: &str = include_str!("../../../assets/config/tandem.toml");
+
+/// `[session]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SessionConfig {
+    /// iceoryx2 service prefix.
+    pub prefix: String,
+    /// Folder of a session (journal and logs).
+    pub journal_dir: PathBuf,
+}
+
+/// `[rates]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RatesConfig {
+    /// Late-joiner connection interval and supervisor tick (milliseconds).
+    pub connect_interval_ms: u64,
+    /// Simulation states per simulated second.
+    pub sim_state_hz: f64,
+}
+
+/// `[hull]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HullConfig {
+    /// Padding around member geometry (metres).
+    pub member_radius_m: f64,
+    /// Padding per nesting level (metres).
+    pub level_step_m: f64,
+}
+
+/// `[planner]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlannerConfig {
+    /// Seed of the planner.
+    pub seed: u64,
+}
+
+/// `[supervisor]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupervisorConfig {
+    /// First restart delay (milliseconds).
+    pub restart_initial_ms: u64,
+    /// Largest restart delay (milliseconds).
+    pub restart_max_ms: u64,
+    /// A process up this long is stable: its back-off starts again (milliseconds).
+    pub stable_ms: u64,
+    /// SIGTERM-to-SIGKILL grace on stop (milliseconds).
+    pub stop_grace_ms: u64,
+}
+
+/// The whole configuration.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// `[session]`.
+    pub session: SessionConfig,
+    /// `[rates]`.
+    pub rates: RatesConfig,
+    /// `[hull]`.
+    pub hull: HullConfig,
+    /// `[planner]`.
+    pub planner: PlannerConfig,
+    /// `[supervisor]`.
+    pub supervisor: SupervisorConfig,
+}
+
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+impl Config {
+    /// The built-in defaults, with `file` (if any) over them.
+    pub fn load(file: Option<&Path>) -> anyhow::Result<Config> {
+        let mut table: toml::Table = DEFAULT_TOML.parse().context("the built-in configuration")?;
+        if let Some(path) = file {
+            let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+            let over: toml::Table = text.parse().with_context(|| format!("{} is not valid TOML", path.display()))?;
+            merge(&mut table, over);
+        }
+        let config: Config = toml::Value::Table(table).try_into().with_context(|| match file {
+            Some(p) => format!("{}: see assets/config/tandem.toml for the keys", p.display()),
+            None => "the built-in configuration".to_string(),
+        })?;
+        anyhow::ensure!(config.rates.connect_interval_ms > 0, "rates.connect_interval_ms must be positive");
+        anyhow::ensure!(config.rates.sim_state_hz > 0.0, "rates.sim_state_hz must be positive");
+        Ok(config)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_load_and_a_file_overrides_some_keys() {
+        let d = Config::load(None).expect("defaults");
+        assert_eq!(d.session.prefix, "tandem");
+        let dir = tempfile::tempdir().expect("dir");
+        let f = dir.path().join("c.toml");
+        std::fs::write(&f, "[session]\nprefix = \"other\"\n").expect("write");
+        let c = Config::load(Some(&f)).expect("load");
+        assert_eq!(c.session.prefix, "other");
+        assert_eq!(c.session.journal_dir, d.session.journal_dir);
+        std::fs::write(&f, "[session]\nprefx = \"typo\"\n").expect("write");
+        let e = Config::load(Some(&f)).expect_err("unknown key");
+        assert!(format!("{e:#}").contains("prefx"), "{e:#}");
+    }
+}

@@ -1,0 +1,344 @@
+//! `tandem demo [--out DIR]`: the main job on the built-in defaults. The bundled gear-train
+//! script runs through every process (xr → hierarchy → hull, planner, sim) under the
+//! supervisor; the demo writes DIR/journal.mcap (by the hierarchy process), DIR/report.json
+//! (journal summary, plan: placements, order, segments; `sim`: the simulator's report) and
+//! prints a short summary. Exit status: 0 when the plan executed successfully in simulation,
+//! 2 when the session ran but planning or execution failed (the report says why), 1 on errors.
+
+use std::ffi::OsString;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use iceoryx2::prelude::*;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::{json, Value};
+use tandem_ipc_types::port::{json_inlet, slice_inlet};
+use tandem_ipc_types::spec::PlanPayload;
+use tandem_ipc_types::{HullItem, HullSetHeader, Ipc, ObjectPoseWire, PlanHeader, Services, SimReportHeader, SimStateHeader, StateHeader, Topic};
+use tandem_journal::Journal;
+use tandem_xr::script::Script;
+
+use super::config::Config;
+use super::supervise::{locate_binaries, session_specs, Supervisor, PROCESSES};
+
+/// The bundled script.
+const GEAR_TRAIN_SCRIPT: &str = include_str!("../../../tests/scripts/gear-train.script");
+
+/// Arguments of `tandem demo`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Output folder (journal.mcap, report.json, logs/).
+    #[arg(long, default_value = "tandem-demo")]
+    pub out: PathBuf,
+    /// Configuration file over the built-in defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Service prefix (default: the configuration's, with `-demo-<pid>` appended).
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// Give up after this many seconds without the session, plan and simulation finishing.
+    #[arg(long, default_value_t = 900)]
+    pub timeout_s: u64,
+}
+
+/// What the demo saw.
+#[derive(Debug, Default)]
+struct Seen {
+    state: Option<StateHeader>,
+    hull_sets: u64,
+    last_hulls: Option<HullSetHeader>,
+    plan: Option<(PlanHeader, PlanPayload)>,
+    sim_states: u64,
+    sim_time_s: f64,
+    report: Option<(SimReportHeader, Value)>,
+}
+
+impl Seen {
+    fn finished(&self) -> bool {
+        self.state.is_some_and(|s| s.finished == 1)
+    }
+    fn export_seq(&self) -> Option<u64> {
+        self.state.filter(|s| s.exported == 1).map(|s| s.seq)
+    }
+    /// The session is over, and so is everything that follows from it.
+    fn complete(&self) -> bool {
+        if !self.finished() {
+            return false;
+        }
+        let Some(state) = self.state else { return false };
+        if state.exported == 0 {
+            return true;
+        }
+        match &self.plan {
+            Some((h, PlanPayload::Failed(_))) => h.ok == 0,
+            Some((h, PlanPayload::Plan(_))) => self.report.as_ref().is_some_and(|(r, _)| r.spec_seq == h.spec_seq),
+            None => false,
+        }
+    }
+}
+
+fn plan_summary(plan: &Value) -> Value {
+    let segments: Vec<Value> = plan["segments"]
+        .as_array()
+        .map(|s| {
+            s.iter()
+                .map(|seg| {
+                    let times = seg["trajectory"]["times_secs"].as_array();
+                    let duration = times.and_then(|t| t.last()).and_then(Value::as_f64).unwrap_or(0.0);
+                    json!({
+                        "object": seg["object"], "kind": seg["kind"], "duration_secs": duration,
+                        "planning_ms": seg["planning_ms"], "rrt_iterations": seg["rrt_iterations"],
+                        "path_length_rad": seg["path_length_rad"],
+                    })
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    json!({
+        "ok": true,
+        "placements": plan["placements"],
+        "object_poses": plan["object_poses"],
+        "group_order": plan["group_order"],
+        "order": plan["order"],
+        "segments": segments,
+        "total_duration_secs": plan["total_duration_secs"],
+        "total_joint_travel_rad": plan["total_joint_travel_rad"],
+        "total_planning_ms": plan["total_planning_ms"],
+        "max_violation_m": plan["max_violation_m"],
+    })
+}
+
+/// Runs `tandem demo`.
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let mut config = Config::load(args.config.as_deref())?;
+    config.session.prefix = args.prefix.clone().unwrap_or_else(|| format!("{}-demo-{}", config.session.prefix, std::process::id()));
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let out = std::fs::canonicalize(&args.out)?;
+    config.session.journal_dir = out.clone();
+    let journal = out.join("journal.mcap");
+    for old in [journal.clone(), tandem_journal::journal::resume_backup_path(&journal), out.join("report.json")] {
+        if old.exists() {
+            std::fs::remove_file(&old).with_context(|| format!("removing the previous {}", old.display()))?;
+        }
+    }
+    let script_path = out.join("gear-train.script");
+    std::fs::write(&script_path, GEAR_TRAIN_SCRIPT).with_context(|| format!("writing {}", script_path.display()))?;
+    let script = Script::try_load(&script_path)?;
+
+    // the one-process run of the same script: the frame count (progress) and the reference
+    let reference_dir = tempfile::tempdir().context("a temporary folder")?;
+    let reference = tandem_xr::session::run_script(&script, &reference_dir.path().join("one-process.mcap"))
+        .context("running the script in one process")?;
+
+    let bin = locate_binaries(&PROCESSES)?;
+    let xr: Vec<OsString> = vec!["--script".into(), script_path.clone().into_os_string()];
+    let specs = session_specs(&bin, &config, &journal, xr, &[]);
+    let services = Services::new(&config.session.prefix)?;
+    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let state_in = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
+    let hulls_in = slice_inlet::<HullItem, HullSetHeader>(&node, &services, Topic::Hulls)?;
+    let plan_in = json_inlet::<PlanHeader>(&node, &services, Topic::Plan)?;
+    let sim_in = slice_inlet::<ObjectPoseWire, SimStateHeader>(&node, &services, Topic::Sim)?;
+    let report_in = json_inlet::<SimReportHeader>(&node, &services, Topic::SimReport)?;
+    let mut sup = Supervisor::new(specs, &out.join("logs"), &config)?;
+    println!("tandem demo: script {} on scene {} through 5 processes (prefix {}, logs in {})", script.name, script.scene.name, config.session.prefix, out.join("logs").display());
+
+    let bar = ProgressBar::new(reference.frames + 1);
+    bar.set_style(ProgressStyle::with_template("{spinner} {msg:<28} [{bar:30}] {pos}/{len}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    bar.set_message("session: frames journaled");
+    bar.enable_steady_tick(Duration::from_millis(120));
+    let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
+    let guards = [
+        waitset.attach_notification(&state_in.listener).context("attaching")?,
+        waitset.attach_notification(&hulls_in.listener).context("attaching")?,
+        waitset.attach_notification(&plan_in.listener).context("attaching")?,
+        waitset.attach_notification(&sim_in.listener).context("attaching")?,
+        waitset.attach_notification(&report_in.listener).context("attaching")?,
+    ];
+    let tick = waitset.attach_interval(Duration::from_millis(config.rates.connect_interval_ms)).context("attaching")?;
+    let started = Instant::now();
+    let deadline = started + Duration::from_secs(args.timeout_s);
+    let mut seen = Seen::default();
+    let mut restarts: Vec<String> = Vec::new();
+    let mut phase = 0u8;
+    let mut failure: Option<anyhow::Error> = None;
+    let mut timed_out = false;
+    let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<bool> {
+        if id.has_event_from(&tick) {
+            for c in sup.poll()? {
+                if matches!(c, super::supervise::Change::Exited { restart_in: Some(_), .. }) {
+                    bar.println(format!("tandem demo: {c}"));
+                    restarts.push(c.to_string());
+                }
+            }
+            if Instant::now() >= deadline {
+                timed_out = true;
+                return Ok(true);
+            }
+        }
+        if guards.iter().any(|g| id.has_event_from(g)) {
+            state_in.drain_wakeups()?;
+            hulls_in.drain_wakeups()?;
+            plan_in.drain_wakeups()?;
+            sim_in.drain_wakeups()?;
+            report_in.drain_wakeups()?;
+        }
+        while let Some(s) = state_in.subscriber.receive().context("receiving the state")? {
+            seen.state = Some(*s.user_header());
+        }
+        while let Some(s) = hulls_in.subscriber.receive().context("receiving a hull set")? {
+            seen.hull_sets += 1;
+            seen.last_hulls = Some(*s.user_header());
+        }
+        while let Some(s) = plan_in.subscriber.receive().context("receiving the plan")? {
+            let payload: PlanPayload = serde_json::from_slice(s.payload()).context("decoding the plan")?;
+            seen.plan = Some((*s.user_header(), payload));
+        }
+        while let Some(s) = sim_in.subscriber.receive().context("receiving a sim state")? {
+            seen.sim_states += 1;
+            seen.sim_time_s = s.user_header().sim_time_ns as f64 * 1e-9;
+        }
+        while let Some(s) = report_in.subscriber.receive().context("receiving the sim report")? {
+            let v: Value = serde_json::from_slice(s.payload()).context("decoding the sim report")?;
+            seen.report = Some((*s.user_header(), v));
+        }
+        if let Some(st) = seen.state {
+            if phase == 0 {
+                bar.set_position(if st.finished == 1 { reference.frames + 1 } else { st.frames_journaled.min(reference.frames) });
+                if st.finished == 1 {
+                    phase = 1;
+                    bar.finish_with_message("session: journal finished");
+                    if st.exported == 1 {
+                        bar.reset();
+                        bar.set_length(1);
+                        bar.set_message("planning");
+                    }
+                }
+            }
+        }
+        if phase == 1 {
+            if let Some((_, p)) = &seen.plan {
+                phase = 2;
+                if let PlanPayload::Plan(v) = p {
+                    let total_ms = (v["total_duration_secs"].as_f64().unwrap_or(0.0) * 1e3) as u64;
+                    bar.reset();
+                    bar.set_length(total_ms.max(1));
+                    bar.set_message("simulating (sim ms)");
+                }
+            }
+        }
+        if phase == 2 {
+            bar.set_position((seen.sim_time_s * 1e3) as u64);
+        }
+        Ok(seen.complete())
+    };
+    let result = waitset.wait_and_process(|id| match step(id) {
+        Ok(false) => CallbackProgression::Continue,
+        Ok(true) => CallbackProgression::Stop,
+        Err(e) => {
+            failure = Some(e);
+            CallbackProgression::Stop
+        }
+    });
+    bar.finish_and_clear();
+    let killed = sup.stop_all();
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
+    if !seen.complete() {
+        let what = if timed_out { format!("timed out after {} s", args.timeout_s) } else { format!("interrupted ({why:?})") };
+        anyhow::bail!("{what} before the session, plan and simulation finished; see {}", out.join("logs").display());
+    }
+
+    // the journal the hierarchy process wrote, against the one-process run
+    let j = Journal::open(&journal).with_context(|| format!("opening {}", journal.display()))?;
+    j.verify().with_context(|| format!("verifying {}", journal.display()))?;
+    let events: Vec<_> = j.events().iter().map(|e| e.event.clone()).collect();
+    let final_hash = j.replay()?.hash_hex();
+    let same = events == reference.events && final_hash == reference.final_state.hash_hex();
+    let plan_json = match &seen.plan {
+        Some((_, PlanPayload::Plan(v))) => plan_summary(v),
+        Some((_, PlanPayload::Failed(r))) => json!({ "ok": false, "reason": r }),
+        None => json!({ "ok": false, "reason": "the hierarchy was not exported: nothing to plan" }),
+    };
+    let sim_json = match &seen.report {
+        Some((h, v)) if h.ok == 1 => v.clone(),
+        Some((_, v)) => json!({ "error": v["error"] }),
+        None => Value::Null,
+    };
+    let report = json!({
+        "script": script.name,
+        "scene": script.scene.name,
+        "prefix": config.session.prefix,
+        "journal": {
+            "path": journal.display().to_string(),
+            "events": events.len(),
+            "frames": j.frames().len(),
+            "final_state_hash": final_hash,
+            "export_seq": seen.export_seq(),
+            "same_as_one_process_run": same,
+        },
+        "hulls": {
+            "sets_received": seen.hull_sets,
+            "groups": seen.last_hulls.map(|h| h.group_count),
+            "state_seq": seen.last_hulls.map(|h| h.state_seq),
+        },
+        "plan": plan_json,
+        "sim": sim_json,
+        "sim_states_received": seen.sim_states,
+        "restarts": restarts,
+        "killed_on_stop": killed,
+        "wall_secs": started.elapsed().as_secs_f64(),
+    });
+    let report_path = out.join("report.json");
+    std::fs::write(&report_path, serde_json::to_string_pretty(&report)?).with_context(|| format!("writing {}", report_path.display()))?;
+
+    println!("journal   {} — {} events, {} frames; {}", journal.display(), events.len(), j.frames().len(),
+        if same { "the same events and final state as the one-process run" } else { "DIFFERS from the one-process run" });
+    println!("hulls     {} hull sets received; {} groups in the last", seen.hull_sets, seen.last_hulls.map_or(0, |h| h.group_count));
+    let mut code = ExitCode::SUCCESS;
+    match &seen.plan {
+        Some((_, PlanPayload::Plan(v))) => println!(
+            "plan      {} objects in order {}; {:.2} s of motion",
+            v["order"].as_array().map_or(0, Vec::len),
+            v["order"].as_array().map(|o| o.iter().filter_map(Value::as_str).collect::<Vec<_>>().join(" → ")).unwrap_or_default(),
+            v["total_duration_secs"].as_f64().unwrap_or(0.0)
+        ),
+        Some((_, PlanPayload::Failed(r))) => {
+            println!("plan      FAILED: {r}");
+            code = ExitCode::from(2);
+        }
+        None => {
+            println!("plan      none: the script did not export");
+            code = ExitCode::from(2);
+        }
+    }
+    match &seen.report {
+        Some((h, v)) if h.ok == 1 => {
+            println!(
+                "sim       {} — {:.2} s simulated, {} robot collisions, {} states received",
+                if h.success == 1 { "success" } else { "FAILED (objects off target or collisions)" },
+                v["sim_time_s"].as_f64().unwrap_or(0.0),
+                v["robot_collisions"],
+                seen.sim_states
+            );
+            if h.success == 0 {
+                code = ExitCode::from(2);
+            }
+        }
+        Some((_, v)) => {
+            println!("sim       not run: {}", v["error"].as_str().unwrap_or("unknown"));
+            code = ExitCode::from(2);
+        }
+        None => println!("sim       not run (no plan)"),
+    }
+    println!("report    {}", report_path.display());
+    println!("recording none: the viz process is not built yet (issue 6)");
+    if !same {
+        anyhow::bail!("the multi-process journal differs from the one-process run of the same script");
+    }
+    Ok(code)
+}

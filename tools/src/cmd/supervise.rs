@@ -1,0 +1,302 @@
+//! The supervisor of a session's processes: starts them, watches them on every tick, restarts
+//! a crashed one after a back-off (doubling per crash, reset once it has run stably), and
+//! stops all (SIGTERM, then SIGKILL after a grace period). Each process logs to
+//! `LOGS/<name>.log`. Shared by `tandem up` and `tandem demo`.
+
+use std::ffi::OsString;
+use std::fs::OpenOptions;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use nix::sys::signal::{kill, Signal};
+use nix::unistd::Pid;
+
+use super::config::Config;
+
+/// The process binaries of a session, in start order.
+pub const PROCESSES: [&str; 5] = ["tandem-hierarchy", "tandem-hull", "tandem-planner", "tandem-sim", "tandem-xr"];
+
+/// How a process is started.
+#[derive(Clone, Debug)]
+pub struct ProcessSpec {
+    /// Short name (`hierarchy`, `xr`, ...).
+    pub name: String,
+    /// The binary.
+    pub program: PathBuf,
+    /// Its arguments.
+    pub args: Vec<OsString>,
+    /// Whether a clean exit (status 0) ends it for good (xr, once the script is done).
+    pub done_on_success: bool,
+}
+
+/// What happened to a process on a tick.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Change {
+    /// Started (first time or after a crash).
+    Started {
+        /// Name.
+        name: String,
+        /// Process id.
+        pid: u32,
+        /// Restarts so far.
+        restarts: u32,
+    },
+    /// Exited.
+    Exited {
+        /// Name.
+        name: String,
+        /// How.
+        status: String,
+        /// Whether it will be restarted, after how long.
+        restart_in: Option<Duration>,
+    },
+}
+
+impl std::fmt::Display for Change {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Change::Started { name, pid, restarts: 0 } => write!(f, "{name} started (pid {pid})"),
+            Change::Started { name, pid, restarts } => write!(f, "{name} restarted (pid {pid}, restart {restarts})"),
+            Change::Exited { name, status, restart_in: Some(d) } => {
+                write!(f, "{name} exited ({status}); restarting in {} ms", d.as_millis())
+            }
+            Change::Exited { name, status, restart_in: None } => write!(f, "{name} exited ({status}); done"),
+        }
+    }
+}
+
+#[derive(Debug)]
+enum Run {
+    Running { child: Child, since: Instant },
+    Waiting { until: Instant },
+    Done,
+}
+
+#[derive(Debug)]
+struct Proc {
+    spec: ProcessSpec,
+    run: Run,
+    restarts: u32,
+    backoff: Duration,
+    last_status: String,
+}
+
+/// The supervisor.
+#[derive(Debug)]
+pub struct Supervisor {
+    procs: Vec<Proc>,
+    logs: PathBuf,
+    initial: Duration,
+    max: Duration,
+    stable: Duration,
+    grace: Duration,
+}
+
+fn describe(status: ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("status {c}"),
+        (None, Some(s)) => match Signal::try_from(s) {
+            Ok(sig) => format!("signal {}", sig.as_str()),
+            Err(_) => format!("signal {s}"),
+        },
+        _ => "unknown".into(),
+    }
+}
+
+impl Supervisor {
+    /// A supervisor of `specs`, logging to `logs/`.
+    pub fn new(specs: Vec<ProcessSpec>, logs: &Path, config: &Config) -> anyhow::Result<Supervisor> {
+        std::fs::create_dir_all(logs).with_context(|| format!("creating {}", logs.display()))?;
+        let s = &config.supervisor;
+        let initial = Duration::from_millis(s.restart_initial_ms);
+        Ok(Supervisor {
+            procs: specs
+                .into_iter()
+                .map(|spec| Proc { spec, run: Run::Waiting { until: Instant::now() }, restarts: 0, backoff: initial, last_status: String::new() })
+                .collect(),
+            logs: logs.to_path_buf(),
+            initial,
+            max: Duration::from_millis(s.restart_max_ms.max(s.restart_initial_ms)),
+            stable: Duration::from_millis(s.stable_ms),
+            grace: Duration::from_millis(s.stop_grace_ms),
+        })
+    }
+
+    fn spawn(&self, spec: &ProcessSpec) -> anyhow::Result<Child> {
+        let log = self.logs.join(format!("{}.log", spec.name));
+        let file = OpenOptions::new().create(true).append(true).open(&log).with_context(|| format!("opening {}", log.display()))?;
+        let err = file.try_clone().context("log file")?;
+        Command::new(&spec.program)
+            .args(&spec.args)
+            .stdin(Stdio::null())
+            .stdout(file)
+            .stderr(err)
+            .spawn()
+            .with_context(|| format!("starting {}", spec.program.display()))
+    }
+
+    /// Checks every process: notes exits, schedules restarts, starts those that are due.
+    pub fn poll(&mut self) -> anyhow::Result<Vec<Change>> {
+        let now = Instant::now();
+        let mut changes = Vec::new();
+        for i in 0..self.procs.len() {
+            let exited = match &mut self.procs[i].run {
+                Run::Running { child, since } => child.try_wait().context("checking a process")?.map(|st| (st, *since)),
+                _ => None,
+            };
+            if let Some((status, since)) = exited {
+                let p = &mut self.procs[i];
+                if now.duration_since(since) >= self.stable {
+                    p.backoff = self.initial;
+                }
+                p.last_status = describe(status);
+                if status.success() && p.spec.done_on_success {
+                    p.run = Run::Done;
+                    changes.push(Change::Exited { name: p.spec.name.clone(), status: p.last_status.clone(), restart_in: None });
+                } else {
+                    let wait = p.backoff;
+                    p.backoff = (p.backoff * 2).min(self.max);
+                    p.run = Run::Waiting { until: now + wait };
+                    changes.push(Change::Exited { name: p.spec.name.clone(), status: p.last_status.clone(), restart_in: Some(wait) });
+                }
+            }
+            if let Run::Waiting { until } = self.procs[i].run {
+                if until <= now {
+                    let child = self.spawn(&self.procs[i].spec)?;
+                    let p = &mut self.procs[i];
+                    let pid = child.id();
+                    let restarts = p.restarts;
+                    p.run = Run::Running { child, since: now };
+                    p.restarts += 1;
+                    changes.push(Change::Started { name: p.spec.name.clone(), pid, restarts });
+                }
+            }
+        }
+        Ok(changes)
+    }
+
+    /// One line per process: name, state, restarts.
+    pub fn status(&self) -> Vec<String> {
+        self.procs
+            .iter()
+            .map(|p| {
+                let state = match &p.run {
+                    Run::Running { child, .. } => format!("running (pid {})", child.id()),
+                    Run::Waiting { .. } => format!("restarting (last exit: {})", p.last_status),
+                    Run::Done => format!("done ({})", p.last_status),
+                };
+                format!("{:<10} {:<40} restarts {}", p.spec.name, state, p.restarts.saturating_sub(1))
+            })
+            .collect()
+    }
+
+    /// Stops every process: SIGTERM, then SIGKILL after the grace period. Returns the names
+    /// of those that had to be killed.
+    pub fn stop_all(&mut self) -> Vec<String> {
+        for p in &self.procs {
+            if let Run::Running { child, .. } = &p.run {
+                let _ = kill(Pid::from_raw(child.id() as i32), Signal::SIGTERM);
+            }
+        }
+        let deadline = Instant::now() + self.grace;
+        let mut killed = Vec::new();
+        for p in &mut self.procs {
+            if let Run::Running { child, .. } = &mut p.run {
+                loop {
+                    match child.try_wait() {
+                        Ok(Some(_)) | Err(_) => break,
+                        Ok(None) if Instant::now() >= deadline => {
+                            let _ = child.kill();
+                            let _ = child.wait();
+                            killed.push(p.spec.name.clone());
+                            break;
+                        }
+                        // shutting down: a short poll for the exit, bounded by the grace period
+                        Ok(None) => std::thread::sleep(Duration::from_millis(10)),
+                    }
+                }
+            }
+            p.run = Run::Done;
+        }
+        killed
+    }
+}
+
+impl Drop for Supervisor {
+    fn drop(&mut self) {
+        if self.procs.iter().any(|p| matches!(p.run, Run::Running { .. })) {
+            self.stop_all();
+        }
+    }
+}
+
+/// Where the process binaries are: next to this executable. If any is missing and this
+/// `tandem` was built from a source tree with cargo, builds them first (same profile).
+pub fn locate_binaries(names: &[&str]) -> anyhow::Result<PathBuf> {
+    let exe = std::env::current_exe().context("locating the tandem executable")?;
+    let dir = exe.parent().context("the tandem executable has no folder")?.to_path_buf();
+    let missing: Vec<&str> = names.iter().copied().filter(|n| !dir.join(n).exists()).collect();
+    if missing.is_empty() {
+        return Ok(dir);
+    }
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR")).join("../Cargo.toml");
+    let target = dir.parent().context("no target folder")?;
+    anyhow::ensure!(
+        manifest.exists(),
+        "the process binaries {} are not next to {} and there is no source tree to build them from; \
+         build them with `cargo build --release --bins`",
+        missing.join(", "),
+        exe.display()
+    );
+    eprintln!("building the process binaries ({}) ...", missing.join(", "));
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let mut cmd = Command::new(cargo);
+    cmd.arg("build").arg("--manifest-path").arg(&manifest).arg("--target-dir").arg(target).arg("--bins");
+    if dir.file_name().is_some_and(|n| n == "release") {
+        cmd.arg("--release");
+    }
+    for n in names {
+        cmd.arg("-p").arg(n);
+    }
+    let status = cmd.status().context("running cargo build")?;
+    anyhow::ensure!(status.success(), "building the process binaries failed");
+    Ok(dir)
+}
+
+/// The processes of a session under `config`, journal at `journal`, xr playing `xr_args`.
+pub fn session_specs(bin: &Path, config: &Config, journal: &Path, xr_args: Vec<OsString>, extra: &[(&str, Vec<OsString>)]) -> Vec<ProcessSpec> {
+    let prefix: OsString = config.session.prefix.clone().into();
+    let tick: OsString = config.rates.connect_interval_ms.to_string().into();
+    let common = |flag: &str| -> Vec<OsString> { vec!["--prefix".into(), prefix.clone(), flag.into(), tick.clone()] };
+    let spec = |name: &str, program: &str, mut args: Vec<OsString>, done_on_success: bool| {
+        if let Some((_, more)) = extra.iter().find(|(n, _)| *n == name) {
+            args.extend(more.iter().cloned());
+        }
+        ProcessSpec { name: name.to_string(), program: bin.join(program), args, done_on_success }
+    };
+    let mut hierarchy = common("--connect-interval-ms");
+    hierarchy.extend(["--journal".into(), journal.as_os_str().to_owned()]);
+    let mut hull = common("--connect-interval-ms");
+    hull.extend([
+        "--member-radius-m".into(),
+        config.hull.member_radius_m.to_string().into(),
+        "--level-step-m".into(),
+        config.hull.level_step_m.to_string().into(),
+    ]);
+    let mut planner = common("--connect-interval-ms");
+    planner.extend(["--seed".into(), config.planner.seed.to_string().into()]);
+    let mut sim = common("--connect-interval-ms");
+    sim.extend(["--state-rate-hz".into(), config.rates.sim_state_hz.to_string().into()]);
+    let mut xr = common("--tick-ms");
+    xr.extend(xr_args);
+    vec![
+        spec("hierarchy", "tandem-hierarchy", hierarchy, false),
+        spec("hull", "tandem-hull", hull, false),
+        spec("planner", "tandem-planner", planner, false),
+        spec("sim", "tandem-sim", sim, false),
+        spec("xr", "tandem-xr", xr, true),
+    ]
+}
