@@ -79,6 +79,8 @@ fn the_demo_runs_every_process_and_reports() {
     assert!(matches!(out.status.code(), Some(0 | 2)), "tandem demo: {}\n{stdout}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("report.json")).expect("report.json")).expect("json");
     assert_eq!(report["journal"]["same_as_one_process_run"], true);
+    let rrd = std::fs::metadata(dir.path().join("recording.rrd")).expect("recording.rrd");
+    assert!(rrd.len() > 0, "empty recording.rrd\n{stdout}");
     assert!(report["hulls"]["sets_received"].as_u64().unwrap_or(0) > 0, "{report}");
     let plan_ok = report["plan"]["ok"].as_bool().expect("plan.ok");
     if plan_ok {

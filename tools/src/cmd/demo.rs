@@ -2,7 +2,8 @@
 //! script runs through every process (xr → hierarchy → hull, planner, sim) under the
 //! supervisor; the demo writes DIR/journal.mcap (by the hierarchy process), DIR/report.json
 //! (journal summary, plan: placements, order, segments; `sim`: the simulator's report) and
-//! prints a short summary. Exit status: 0 when the plan executed successfully in simulation,
+//! prints a short summary; DIR/recording.rrd is the session logged through the viz library
+//! after it (see [`write_recording`]). Exit status: 0 when the plan executed successfully in simulation,
 //! 2 when the session ran but planning or execution failed (the report says why), 1 on errors.
 
 use std::ffi::OsString;
@@ -52,8 +53,13 @@ struct Seen {
     plan: Option<(PlanHeader, PlanPayload)>,
     sim_states: u64,
     sim_time_s: f64,
+    /// Every sim state received: simulated time, joints, object poses (scene index, pose).
+    sim_log: Vec<SimSample>,
     report: Option<(SimReportHeader, Value)>,
 }
+
+/// One received sim state: simulated time (s), joint positions (rad), object poses.
+type SimSample = (f64, [f64; 6], Vec<(u32, tandem_journal::Pose)>);
 
 impl Seen {
     fn finished(&self) -> bool {
@@ -77,6 +83,36 @@ impl Seen {
             None => false,
         }
     }
+}
+
+/// DIR/recording.rrd: the journal replayed through the viz library (hierarchy, hulls, frames,
+/// the plan re-planned from the journal with the session's seed), then the sim states the
+/// demo received, on `sim_time`. (The live tandem-viz process is not wired yet; this is the
+/// same logging core, fed after the session instead of during it.)
+fn write_recording(journal: &Journal, rrd: &std::path::Path, seed: u64, sim_log: &[SimSample]) -> anyhow::Result<String> {
+    let rec = tandem_viz::recording_to_file("tandem", rrd).with_context(|| format!("creating {}", rrd.display()))?;
+    let mut viz = tandem_viz::VizLogger::try_new(rec, &journal.scene)?;
+    let opts = tandem_viz::ReplayOptions { until: None, skip_plan: false, plan_seed: seed };
+    let replayed = tandem_viz::replay_journal(journal, &mut viz, &opts, &mut |_, _| {})?;
+    for (t, q, poses) in sim_log {
+        let named: Vec<(&str, tandem_planner::Pose)> = poses
+            .iter()
+            .filter_map(|(i, p)| {
+                journal.scene.objects.get(*i as usize).map(|o| {
+                    (o.name.as_str(), tandem_planner::Pose { translation_m: p.translation, rotation: p.rotation })
+                })
+            })
+            .collect();
+        viz.log_sim_state(*t, q, &named)?;
+    }
+    viz.flush()?;
+    let plan = match &replayed.plan {
+        tandem_viz::PlanOutcome::Planned(p) => format!("plan of {} segments", p.segments.len()),
+        tandem_viz::PlanOutcome::Failed(r) => format!("planning failed ({r})"),
+        tandem_viz::PlanOutcome::NotExported => "no plan (not exported)".into(),
+        tandem_viz::PlanOutcome::Skipped => "plan skipped".into(),
+    };
+    Ok(format!("{} events, {} frames, {plan}, {} sim states (open it with `rerun FILE`)", replayed.last_seq, replayed.frames, sim_log.len()))
 }
 
 fn plan_summary(plan: &Value) -> Value {
@@ -118,7 +154,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let out = std::fs::canonicalize(&args.out)?;
     config.session.journal_dir = out.clone();
     let journal = out.join("journal.mcap");
-    for old in [journal.clone(), tandem_journal::journal::resume_backup_path(&journal), out.join("report.json")] {
+    for old in [journal.clone(), tandem_journal::journal::resume_backup_path(&journal), out.join("report.json"), out.join("recording.rrd")] {
         if old.exists() {
             std::fs::remove_file(&old).with_context(|| format!("removing the previous {}", old.display()))?;
         }
@@ -198,7 +234,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         while let Some(s) = sim_in.subscriber.receive().context("receiving a sim state")? {
             seen.sim_states += 1;
-            seen.sim_time_s = s.user_header().sim_time_ns as f64 * 1e-9;
+            let h = *s.user_header();
+            seen.sim_time_s = h.sim_time_ns as f64 * 1e-9;
+            let poses = s.payload().iter().map(|o| (o.object, tandem_ipc_types::convert::pose_from_wire(&o.pose))).collect();
+            seen.sim_log.push((seen.sim_time_s, h.joint_positions_rad, poses));
         }
         while let Some(s) = report_in.subscriber.receive().context("receiving the sim report")? {
             let v: Value = serde_json::from_slice(s.payload()).context("decoding the sim report")?;
@@ -336,7 +375,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         None => println!("sim       not run (no plan)"),
     }
     println!("report    {}", report_path.display());
-    println!("recording none: the viz process is not built yet (issue 6)");
+    let rrd = out.join("recording.rrd");
+    match write_recording(&j, &rrd, config.planner.seed, &seen.sim_log) {
+        Ok(what) => println!("recording {} — {what}", rrd.display()),
+        Err(e) => {
+            println!("recording FAILED: {e:#}");
+            code = ExitCode::from(1);
+        }
+    }
     if !same {
         anyhow::bail!("the multi-process journal differs from the one-process run of the same script");
     }
