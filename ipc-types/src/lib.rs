@@ -11,6 +11,7 @@
 pub mod convert;
 pub mod hullset;
 pub mod port;
+pub mod runtime;
 pub mod service;
 pub mod spec;
 pub mod wire;

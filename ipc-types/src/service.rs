@@ -26,6 +26,16 @@ pub enum IpcError {
         /// Our layout version.
         ours: u64,
     },
+    /// A received header carries another layout version than this build's.
+    #[error("the {peer} process speaks message layout version {theirs}, this one {ours}; start all processes from the same build")]
+    PeerLayout {
+        /// The sending process.
+        peer: String,
+        /// The header's layout version.
+        theirs: u64,
+        /// Ours.
+        ours: u64,
+    },
     /// A peer uses other types on the service (another build, or a foreign program).
     #[error("service {service} carries other message types than this build's ({reason}); start all processes from the same build or choose another --prefix")]
     IncompatibleTypes {

@@ -61,7 +61,7 @@ fn publish_spec(core: &HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"))).with_writer(std::io::stderr).init();
+    tandem_ipc_types::runtime::init_tracing();
     let args = Args::parse();
     let services = Services::new(&args.prefix)?;
     let epoch = u64::from(std::process::id());
@@ -96,8 +96,7 @@ fn main() -> anyhow::Result<()> {
     let session_guard = waitset.attach_notification(&session.listener).context("attaching")?;
     let frames_guard = waitset.attach_notification(&frames.listener).context("attaching")?;
     let tick = waitset.attach_interval(Duration::from_millis(args.connect_interval_ms)).context("attaching")?;
-    let mut failure: Option<anyhow::Error> = None;
-    let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
+    let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
         if id.has_event_from(&tick) {
             out.acks.refresh()?;
             out.state.refresh()?;
@@ -112,9 +111,7 @@ fn main() -> anyhow::Result<()> {
         }
         if !core.is_started() {
             if let Some(sample) = session.subscriber.receive().context("receiving the session")? {
-                if sample.user_header().layout_version != LAYOUT_VERSION {
-                    anyhow::bail!("xr speaks layout version {}, this hierarchy {LAYOUT_VERSION}", sample.user_header().layout_version);
-                }
+                tandem_ipc_types::runtime::check_layout("xr", sample.user_header().layout_version)?;
                 let spec: SessionSpec = serde_json::from_slice(sample.payload()).context("decoding the session")?;
                 core.start(&spec)?;
                 tracing::info!("journal {} created", args.journal.display());
@@ -147,18 +144,9 @@ fn main() -> anyhow::Result<()> {
         }
         Ok(())
     };
-    let result = waitset.wait_and_process(|id| match step(id) {
-        Ok(()) => CallbackProgression::Continue,
-        Err(e) => {
-            failure = Some(e);
-            CallbackProgression::Stop
-        }
-    });
+    let result = tandem_ipc_types::runtime::run_wait_set(&waitset, step);
+    // what was journaled reaches the disk whether the loop stopped on a signal or an error
     core.sync()?;
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
-    tracing::info!("stopping ({why:?})");
+    result?;
     Ok(())
 }

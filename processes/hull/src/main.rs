@@ -11,7 +11,7 @@ use iceoryx2::prelude::*;
 use tandem_hull::process::StateHulls;
 use tandem_hull::GroupPadding;
 use tandem_ipc_types::port::{json_inlet, slice_outlet};
-use tandem_ipc_types::{HullItem, HullSetHeader, Ipc, SceneHeader, Services, StateHeader, Topic, LAYOUT_VERSION};
+use tandem_ipc_types::{HullItem, HullSetHeader, Ipc, SceneHeader, Services, StateHeader, Topic};
 use tandem_journal::{Scene, State};
 
 /// Command-line arguments.
@@ -33,10 +33,7 @@ struct Args {
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")))
-        .with_writer(std::io::stderr)
-        .init();
+    tandem_ipc_types::runtime::init_tracing();
     let args = Args::parse();
     let padding = GroupPadding { member_radius_m: args.member_radius_m, level_step_m: args.level_step_m, ..GroupPadding::default() };
     let services = Services::new(&args.prefix)?;
@@ -52,8 +49,7 @@ fn main() -> anyhow::Result<()> {
     let mut hulls: Option<(String, StateHulls)> = None;
     let mut pending: Option<(StateHeader, Vec<u8>)> = None;
     let mut last_hash = String::new();
-    let mut failure: Option<anyhow::Error> = None;
-    let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
+    let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
         if id.has_event_from(&tick) {
             out.refresh()?;
         }
@@ -64,9 +60,7 @@ fn main() -> anyhow::Result<()> {
             state_in.drain_wakeups()?;
         }
         while let Some(sample) = scene_in.subscriber.receive().context("receiving the scene")? {
-            if sample.user_header().layout_version != LAYOUT_VERSION {
-                anyhow::bail!("the hierarchy speaks layout version {}, this hull process {LAYOUT_VERSION}", sample.user_header().layout_version);
-            }
+            tandem_ipc_types::runtime::check_layout("hierarchy", sample.user_header().layout_version)?;
             let json = std::str::from_utf8(sample.payload()).context("the scene is not UTF-8")?;
             if hulls.as_ref().is_some_and(|(j, _)| j == json) {
                 continue;
@@ -78,9 +72,7 @@ fn main() -> anyhow::Result<()> {
         }
         while let Some(sample) = state_in.subscriber.receive().context("receiving the state")? {
             let h = *sample.user_header();
-            if h.layout_version != LAYOUT_VERSION {
-                anyhow::bail!("the hierarchy speaks layout version {}, this hull process {LAYOUT_VERSION}", h.layout_version);
-            }
+            tandem_ipc_types::runtime::check_layout("hierarchy", h.layout_version)?;
             pending = Some((h, sample.payload().to_vec()));
         }
         let Some((_, core)) = hulls.as_mut() else { return Ok(()) };
@@ -102,17 +94,6 @@ fn main() -> anyhow::Result<()> {
         }
         Ok(())
     };
-    let result = waitset.wait_and_process(|id| match step(id) {
-        Ok(()) => CallbackProgression::Continue,
-        Err(e) => {
-            failure = Some(e);
-            CallbackProgression::Stop
-        }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
-    tracing::info!("stopping ({why:?})");
+    tandem_ipc_types::runtime::run_wait_set(&waitset, step)?;
     Ok(())
 }

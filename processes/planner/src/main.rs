@@ -39,10 +39,7 @@ fn plan(bytes: &[u8], seed: u64) -> Result<serde_json::Value, String> {
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")))
-        .with_writer(std::io::stderr)
-        .init();
+    tandem_ipc_types::runtime::init_tracing();
     let args = Args::parse();
     let services = Services::new(&args.prefix)?;
     let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
@@ -53,8 +50,7 @@ fn main() -> anyhow::Result<()> {
     let tick = waitset.attach_interval(Duration::from_millis(args.connect_interval_ms)).context("attaching")?;
     tracing::info!("waiting for an export on {}", services.text(Topic::Spec));
     let mut last: Option<(u64, String)> = None;
-    let mut failure: Option<anyhow::Error> = None;
-    let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
+    let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
         if id.has_event_from(&tick) {
             out.refresh()?;
         }
@@ -66,9 +62,7 @@ fn main() -> anyhow::Result<()> {
             latest = Some((*sample.user_header(), sample.payload().to_vec()));
         }
         let Some((h, bytes)) = latest else { return Ok(()) };
-        if h.layout_version != LAYOUT_VERSION {
-            anyhow::bail!("the hierarchy speaks layout version {}, this planner {LAYOUT_VERSION}", h.layout_version);
-        }
+        tandem_ipc_types::runtime::check_layout("hierarchy", h.layout_version)?;
         let key = (h.seq, h.state_hash.as_str().unwrap_or_default().to_string());
         if last.as_ref() == Some(&key) {
             return Ok(());
@@ -88,17 +82,6 @@ fn main() -> anyhow::Result<()> {
         last = Some(key);
         Ok(())
     };
-    let result = waitset.wait_and_process(|id| match step(id) {
-        Ok(()) => CallbackProgression::Continue,
-        Err(e) => {
-            failure = Some(e);
-            CallbackProgression::Stop
-        }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
-    tracing::info!("stopping ({why:?})");
+    tandem_ipc_types::runtime::run_wait_set(&waitset, step)?;
     Ok(())
 }

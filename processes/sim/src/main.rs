@@ -92,10 +92,7 @@ fn run(spec: &[u8], plan: &Plan, spec_seq: u64, rate_hz: f64, out: &StateOut) ->
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")))
-        .with_writer(std::io::stderr)
-        .init();
+    tandem_ipc_types::runtime::init_tracing();
     let args = Args::parse();
     if !(args.state_rate_hz.is_finite() && args.state_rate_hz > 0.0) {
         anyhow::bail!("--state-rate-hz must be positive, got {}", args.state_rate_hz);
@@ -114,8 +111,7 @@ fn main() -> anyhow::Result<()> {
     let mut spec: Option<(AssemblySpecHeader, Vec<u8>)> = None;
     let mut plan: Option<(PlanHeader, Vec<u8>)> = None;
     let mut done: Option<(u64, Vec<u8>)> = None;
-    let mut failure: Option<anyhow::Error> = None;
-    let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
+    let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
         if id.has_event_from(&tick) {
             states.refresh()?;
             reports.refresh()?;
@@ -133,11 +129,8 @@ fn main() -> anyhow::Result<()> {
             plan = Some((*s.user_header(), s.payload().to_vec()));
         }
         let (Some((sh, sbytes)), Some((ph, pbytes))) = (&spec, &plan) else { return Ok(()) };
-        for v in [sh.layout_version, ph.layout_version] {
-            if v != LAYOUT_VERSION {
-                anyhow::bail!("a peer speaks layout version {v}, this sim {LAYOUT_VERSION}");
-            }
-        }
+        tandem_ipc_types::runtime::check_layout("hierarchy", sh.layout_version)?;
+        tandem_ipc_types::runtime::check_layout("planner", ph.layout_version)?;
         if sh.seq != ph.spec_seq || done.as_ref().is_some_and(|(s, b)| *s == ph.spec_seq && b == pbytes) {
             return Ok(());
         }
@@ -166,17 +159,6 @@ fn main() -> anyhow::Result<()> {
         done = Some((ph.spec_seq, pbytes.clone()));
         Ok(())
     };
-    let result = waitset.wait_and_process(|id| match step(id) {
-        Ok(()) => CallbackProgression::Continue,
-        Err(e) => {
-            failure = Some(e);
-            CallbackProgression::Stop
-        }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
-    tracing::info!("stopping ({why:?})");
+    tandem_ipc_types::runtime::run_wait_set(&waitset, step)?;
     Ok(())
 }

@@ -52,7 +52,7 @@ struct Args {
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"))).with_writer(std::io::stderr).init();
+    tandem_ipc_types::runtime::init_tracing();
     let args = Args::parse();
     let (name, scene, script) = match args.xr {
         XrMode::Script => {
@@ -96,9 +96,7 @@ fn main() -> anyhow::Result<()> {
     let tick = waitset.attach_interval(Duration::from_millis(args.tick_ms)).context("attaching")?;
     let mut epoch: Option<u64> = None;
     let mut idle_ticks = 0u32;
-    let mut done = false;
-    let mut failure: Option<anyhow::Error> = None;
-    let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<bool> {
+    let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<bool> {
         if id.has_event_from(&tick) {
             session.refresh()?;
             frames.refresh()?;
@@ -135,9 +133,7 @@ fn main() -> anyhow::Result<()> {
         }
         while let Some(sample) = state.subscriber.receive().context("receiving the state")? {
             let h = *sample.user_header();
-            if h.layout_version != LAYOUT_VERSION {
-                anyhow::bail!("the hierarchy speaks layout version {}, this xr {LAYOUT_VERSION}", h.layout_version);
-            }
+            tandem_ipc_types::runtime::check_layout("hierarchy", h.layout_version)?;
             if h.finished == 1 {
                 tracing::info!(seq = h.seq, "the journal is finished");
                 return Ok(true);
@@ -165,23 +161,6 @@ fn main() -> anyhow::Result<()> {
         }
         Ok(false)
     };
-    let result = waitset.wait_and_process(|id| match step(id) {
-        Ok(false) => CallbackProgression::Continue,
-        Ok(true) => {
-            done = true;
-            CallbackProgression::Stop
-        }
-        Err(e) => {
-            failure = Some(e);
-            CallbackProgression::Stop
-        }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
-    if !done {
-        tracing::info!("stopping ({why:?})");
-    }
+    tandem_ipc_types::runtime::run_wait_set_until(&waitset, step)?;
     Ok(())
 }
