@@ -1,11 +1,14 @@
-//! The GPU path (wgpu compute shaders, WGSL): the spatial-hash reduction of padded hulls.
+//! The GPU path (wgpu compute shaders, WGSL): the spatial-hash reduction of padded hulls, and
+//! the device that [`crate::apex`]'s apex search runs on.
 //!
 //! Points are hashed into cells on the CPU (the cell table is a sequential, deterministic
 //! structure); the reduction of every cell to its extreme points along ±x, ±y, ±z, the O(n)
 //! part, runs on the GPU with exact 64-bit keys built from the f64 bits (`reduce.wgsl`), so it
-//! keeps exactly the points the CPU keeps. The offset measurement, the exact hull and the
-//! Minkowski padding then run as on the CPU, so [`try_padded_hull_gpu`] has the same guarantee
-//! as [`crate::try_padded_hull`] and, for the same input, the same result bit for bit.
+//! keeps exactly the points the CPU keeps. The offset measurement and the Minkowski padding
+//! run as on the CPU, and the exact hulls with the GPU's apex search ([`crate::apex`]), so
+//! [`try_padded_hull_gpu`] has the same guarantee as [`crate::try_padded_hull`] and, for the
+//! same input, the same hull vertices and volume (coplanar facets may be triangulated
+//! otherwise).
 //!
 //! Adapter discovery asks for a high-performance adapter on every backend, then for a fallback
 //! (software) adapter; on machines without a GPU, Mesa's lavapipe (a CPU Vulkan driver) serves.
@@ -27,12 +30,15 @@ struct Params {
     pad: [u32; 2],
 }
 
-/// A GPU device with the reduction pipelines.
+/// A GPU device with the reduction and apex-search pipelines.
 pub struct GpuContext {
-    device: wgpu::Device,
-    queue: wgpu::Queue,
+    pub(crate) device: wgpu::Device,
+    pub(crate) queue: wgpu::Queue,
     layout: wgpu::BindGroupLayout,
     passes: [wgpu::ComputePipeline; 3],
+    pub(crate) apex_layout: wgpu::BindGroupLayout,
+    /// `classify`, then `apex` (apex.wgsl).
+    pub(crate) apex_passes: [wgpu::ComputePipeline; 2],
     info: wgpu::AdapterInfo,
 }
 
@@ -109,6 +115,16 @@ impl GpuContext {
             },
             count: None,
         };
+        let uniform = |binding: u32| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("reduce"),
             entries: &[
@@ -117,16 +133,7 @@ impl GpuContext {
                 storage(2, false),
                 storage(3, false),
                 storage(4, false),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 5,
-                    visibility: wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
+                uniform(5),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -149,11 +156,46 @@ impl GpuContext {
             pipeline("pass_lo"),
             pipeline("pass_idx"),
         ];
+        let apex_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("apex.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("apex.wgsl").into()),
+        });
+        let apex_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("apex"),
+            entries: &[
+                storage(0, true),
+                storage(1, true),
+                storage(2, true),
+                storage(3, false),
+                storage(4, false),
+                storage(5, false),
+                storage(6, false),
+                uniform(7),
+            ],
+        });
+        let apex_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("apex"),
+            bind_group_layouts: &[Some(&apex_layout)],
+            immediate_size: 0,
+        });
+        let apex_pipeline = |entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&apex_pipeline_layout),
+                module: &apex_module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let apex_passes = [apex_pipeline("classify"), apex_pipeline("apex")];
         Ok(Self {
             device,
             queue,
             layout,
             passes,
+            apex_layout,
+            apex_passes,
             info,
         })
     }
@@ -201,16 +243,10 @@ impl GpuContext {
         let best_hi = buffer("best_hi", &init, rw);
         let best_lo = buffer("best_lo", &init, rw);
         let best_idx = buffer("best_idx", &init, rw);
-        let groups = n.div_ceil(WORKGROUP);
-        let max_x = d.limits().max_compute_workgroups_per_dimension.max(1);
-        let (gx, gy) = if groups <= max_x {
-            (groups, 1)
-        } else {
-            (max_x, groups.div_ceil(max_x))
-        };
+        let (gx, gy, row) = self.dispatch_size(n);
         let params = Params {
             n,
-            row: gx * WORKGROUP,
+            row,
             pad: [0; 2],
         };
         let uniform = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -248,13 +284,6 @@ impl GpuContext {
                 },
             ],
         });
-        let size = (slots * 4) as u64;
-        let readback = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
         let mut encoder = d.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("reduce"),
         });
@@ -268,25 +297,7 @@ impl GpuContext {
             pass.set_bind_group(0, &bind, &[]);
             pass.dispatch_workgroups(gx, gy, 1);
         }
-        encoder.copy_buffer_to_buffer(&best_idx, 0, &readback, 0, size);
-        self.queue.submit([encoder.finish()]);
-        let slice = readback.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        d.poll(wgpu::PollType::Wait {
-            submission_index: None,
-            timeout: None,
-        })
-        .map_err(gpu_err)?;
-        rx.recv()
-            .map_err(|_| HullError::Gpu("buffer mapping was dropped".into()))?
-            .map_err(gpu_err)?;
-        let view = slice.get_mapped_range().map_err(gpu_err)?;
-        let idx: Vec<u32> = bytemuck::cast_slice(&view).to_vec();
-        drop(view);
-        readback.unmap();
+        let [idx] = self.submit_and_read(encoder, [&best_idx])?;
         let mut extremes = vec![[0u32; 6]; cells.count];
         for (e, chunk) in extremes.iter_mut().zip(idx.chunks_exact(6)) {
             for (k, &v) in chunk.iter().enumerate() {
@@ -302,12 +313,78 @@ impl GpuContext {
     }
 }
 
-/// [`crate::try_padded_hull`] with the spatial-hash reduction on the GPU (same guarantee,
-/// same result).
+impl GpuContext {
+    /// A 2D dispatch of `n` invocations in workgroups of 256: (x groups, y groups, invocations
+    /// per row).
+    pub(crate) fn dispatch_size(&self, n: u32) -> (u32, u32, u32) {
+        let groups = n.div_ceil(WORKGROUP);
+        let max_x = self.device.limits().max_compute_workgroups_per_dimension.max(1);
+        let (gx, gy) = if groups <= max_x {
+            (groups, 1)
+        } else {
+            (max_x, groups.div_ceil(max_x))
+        };
+        (gx, gy, gx * WORKGROUP)
+    }
+
+    /// Submits `encoder` after copying each of `buffers` (storage buffers of u32 with
+    /// COPY_SRC) to a read-back buffer, waits, and returns their contents.
+    pub(crate) fn submit_and_read<const N: usize>(
+        &self,
+        mut encoder: wgpu::CommandEncoder,
+        buffers: [&wgpu::Buffer; N],
+    ) -> Result<[Vec<u32>; N], HullError> {
+        let d = &self.device;
+        let readbacks: Vec<wgpu::Buffer> = buffers
+            .iter()
+            .map(|b| {
+                let rb = d.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("readback"),
+                    size: b.size(),
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                encoder.copy_buffer_to_buffer(b, 0, &rb, 0, b.size());
+                rb
+            })
+            .collect();
+        self.queue.submit([encoder.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        for (k, rb) in readbacks.iter().enumerate() {
+            let tx = tx.clone();
+            rb.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send((k, r));
+            });
+        }
+        drop(tx);
+        d.poll(wgpu::PollType::Wait {
+            submission_index: None,
+            timeout: None,
+        })
+        .map_err(gpu_err)?;
+        for _ in 0..N {
+            let (_, r) = rx
+                .recv()
+                .map_err(|_| HullError::Gpu("buffer mapping was dropped".into()))?;
+            r.map_err(gpu_err)?;
+        }
+        let mut out: [Vec<u32>; N] = std::array::from_fn(|_| Vec::new());
+        for (o, rb) in out.iter_mut().zip(&readbacks) {
+            let view = rb.slice(..).get_mapped_range().map_err(gpu_err)?;
+            *o = bytemuck::cast_slice(&view).to_vec();
+            drop(view);
+            rb.unmap();
+        }
+        Ok(out)
+    }
+}
+
+/// [`crate::try_padded_hull`] with the spatial-hash reduction and the apex search of its exact
+/// hulls on the GPU (same guarantee; same vertices and volume).
 pub fn try_padded_hull_gpu(
     gpu: &GpuContext,
     points: &[DVec3],
     params: &PaddingParams,
 ) -> Result<PaddedHull, HullError> {
-    padded_hull_with(points, params, |p, cell| gpu.try_cluster(p, cell))
+    padded_hull_with(points, params, |p, cell| gpu.try_cluster(p, cell), |p| gpu.try_convex_hull(p))
 }

@@ -2,6 +2,7 @@
 //! incremental cache, and the queries the interaction grammar needs (ray, point inside,
 //! objects inside a hull).
 
+pub mod apex;
 pub mod check;
 pub mod error;
 pub mod gpu;
@@ -13,6 +14,7 @@ pub mod process;
 pub mod query;
 pub mod quickhull;
 
+pub use apex::ApexStats;
 pub use error::{Degeneracy, HullError};
 pub use gpu::{try_padded_hull_gpu, GpuContext};
 pub use group::{

@@ -280,14 +280,15 @@ pub(crate) fn finish_clustering(
 /// input point (see the module documentation for the exact guarantee). Degenerate inputs
 /// (a single point, a line, a plane) still give a full 3D hull.
 pub fn try_padded_hull(points: &[DVec3], params: &PaddingParams) -> Result<PaddedHull, HullError> {
-    padded_hull_with(points, params, try_cluster)
+    padded_hull_with(points, params, try_cluster, try_convex_hull)
 }
 
-/// [`try_padded_hull`] with the clustering step supplied (CPU or GPU).
+/// [`try_padded_hull`] with the clustering step and the exact hull supplied (CPU or GPU).
 pub(crate) fn padded_hull_with(
     points: &[DVec3],
     params: &PaddingParams,
     cluster: impl FnOnce(&[DVec3], f64) -> Result<Clustering, HullError>,
+    hull_of: impl Fn(&[DVec3]) -> Result<Hull, HullError>,
 ) -> Result<PaddedHull, HullError> {
     check_finite(points)?;
     if points.is_empty() {
@@ -312,8 +313,8 @@ pub(crate) fn padded_hull_with(
         .fold(0.0f64, |m, p| m.max(p.abs().max_element()));
     // Margin for the rounding of `v + R·s` (each coordinate off by at most ~2 ulps).
     let radius = effective * (1.0 + 1e-9) + 8.0 * f64::EPSILON * max_abs;
-    let padded = minkowski_points(&kept, &sphere, radius)?;
-    let hull = try_convex_hull(&padded)?;
+    let padded = minkowski_points(&kept, &sphere, radius, &hull_of)?;
+    let hull = hull_of(&padded)?;
     Ok(PaddedHull {
         hull,
         radius_m: r,
@@ -326,13 +327,15 @@ pub(crate) fn padded_hull_with(
 
 /// Points whose hull is `conv(points) ⊕ radius·conv(S)`: each hull vertex of `points` plus the
 /// directions of `S` whose normal cone can meet the vertex's normal cone.
-pub(crate) fn minkowski_points(
+/// `hull_of` computes exact hulls (CPU or GPU).
+fn minkowski_points(
     points: &[DVec3],
     sphere: &SpherePolyhedron,
     radius: f64,
+    hull_of: impl Fn(&[DVec3]) -> Result<Hull, HullError>,
 ) -> Result<Vec<DVec3>, HullError> {
     let mut out = Vec::new();
-    let base = match try_convex_hull(points) {
+    let base = match hull_of(points) {
         Ok(h) => h,
         Err(HullError::Degenerate(_)) => {
             // No 3D hull: every point with every direction (such inputs are small after

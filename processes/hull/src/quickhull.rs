@@ -690,6 +690,16 @@ fn non_extreme_vertices(pts: &[DVec3], faces: &[[u32; 3]], extent_l1: f64) -> Ve
 /// [`HullError::Degenerate`] when the points do not span 3D (fewer than four points, or all
 /// coincident, collinear or coplanar).
 pub fn try_convex_hull(points: &[DVec3]) -> Result<Hull, HullError> {
+    try_convex_hull_by(points, hull_indices)
+}
+
+/// [`try_convex_hull`] with the index computation supplied (CPU, or the GPU's apex rounds):
+/// `indices` gets finite points whose coordinate products stay in range and returns the hull
+/// vertices (ascending input indices) and faces, as [`hull_of_subset`] does.
+pub(crate) fn try_convex_hull_by(
+    points: &[DVec3],
+    indices: impl FnOnce(&[DVec3]) -> Result<(Vec<u32>, Vec<[u32; 3]>), HullError>,
+) -> Result<Hull, HullError> {
     check_finite(points)?;
     if points.is_empty() {
         return Err(HullError::Degenerate(Degeneracy::Empty));
@@ -705,13 +715,13 @@ pub fn try_convex_hull(points: &[DVec3]) -> Result<Hull, HullError> {
         0
     };
     if k == 0 {
-        let (input_index, faces) = hull_indices(points)?;
+        let (input_index, faces) = indices(points)?;
         let vertices = input_index.iter().map(|&i| points[i as usize]).collect();
         return Ok(Hull::from_parts(vertices, input_index, faces));
     }
     let factor = 2f64.powi(k);
     let scaled_pts: Vec<DVec3> = points.iter().map(|&p| p * factor).collect();
-    let (input_index, faces) = hull_indices(&scaled_pts)?;
+    let (input_index, faces) = indices(&scaled_pts)?;
     let vertices = input_index.iter().map(|&i| points[i as usize]).collect();
     let scaled = input_index
         .iter()
@@ -723,6 +733,30 @@ pub fn try_convex_hull(points: &[DVec3]) -> Result<Hull, HullError> {
         input_index,
         faces,
     ))
+}
+
+/// The extreme points of `points` (all of them, not a sample) along the 26 prefilter
+/// directions, as ascending input indices without repeats: they span a polytope inside the
+/// hull.
+pub(crate) fn extreme_indices(points: &[DVec3]) -> Vec<u32> {
+    let dirs = PREFILTER_DIRECTIONS.map(DVec3::from_array);
+    let mut lo = [(f64::INFINITY, 0u32); 13];
+    let mut hi = [(f64::NEG_INFINITY, 0u32); 13];
+    for (i, p) in points.iter().enumerate() {
+        for k in 0..13 {
+            let d = dirs[k].dot(*p);
+            if d < lo[k].0 {
+                lo[k] = (d, i as u32);
+            }
+            if d > hi[k].0 {
+                hi[k] = (d, i as u32);
+            }
+        }
+    }
+    let mut ext: Vec<u32> = lo.iter().chain(hi.iter()).map(|e| e.1).collect();
+    ext.sort_unstable();
+    ext.dedup();
+    ext
 }
 
 /// Hull vertices (ascending input indices) and faces (indices into that vertex list) of
@@ -737,7 +771,7 @@ fn hull_indices(points: &[DVec3]) -> Result<(Vec<u32>, Vec<[u32; 3]>), HullError
 }
 
 /// Inputs at least this large first discard points strictly inside the hull of extremes.
-const PREFILTER_MIN_POINTS: usize = 4096;
+pub(crate) const PREFILTER_MIN_POINTS: usize = 4096;
 
 /// Number of points sampled for the prefilter's extremes.
 const PREFILTER_SAMPLE: usize = 1 << 16;
@@ -885,14 +919,14 @@ fn bounds(pts: &[DVec3]) -> (DVec3, DVec3) {
     )
 }
 
-fn l1_extent(pts: &[DVec3]) -> f64 {
+pub(crate) fn l1_extent(pts: &[DVec3]) -> f64 {
     let (lo, hi) = bounds(pts);
     let ext = hi - lo;
     (ext.x + ext.y + ext.z) * (1.0 + 1e-12)
 }
 
 /// The hull of `points[subset]` (all points when `None`), as input indices and faces.
-fn hull_of_subset(
+pub(crate) fn hull_of_subset(
     points: &[DVec3],
     mut subset: Option<Vec<u32>>,
 ) -> Result<(Vec<u32>, Vec<[u32; 3]>), HullError> {

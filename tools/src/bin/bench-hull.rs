@@ -1,4 +1,4 @@
-//! `bench-hull`: our hulls (CPU exact, CPU padded, GPU padded) against parry3d's convex hull and qhull
+//! `bench-hull`: our hulls (CPU exact, GPU exact, CPU padded, GPU padded) against parry3d's convex hull and qhull
 //! (scipy.spatial.ConvexHull, timed around the call only, in a Python subprocess) on the same
 //! point files, plus the gear-train scene's group hulls after one edit.
 //!
@@ -39,6 +39,7 @@ struct Row {
     exact_vertices: usize,
     padded_ms: f64,
     padded_vertices: usize,
+    gpu_exact_ms: Option<f64>,
     gpu_padded_ms: Option<f64>,
     parry_ms: Option<f64>,
     parry_vertices: usize,
@@ -128,15 +129,22 @@ fn bench_file(
     let exact = exact?;
     let (padded_ms, padded) = time_min(reps, || try_padded_hull(&points, padding));
     let padded = padded?;
-    let gpu_padded_ms = match gpu {
+    let same = |a: &tandem_hull::Hull, b: &tandem_hull::Hull| {
+        a.input_index == b.input_index && ((a.volume_m3 - b.volume_m3) / b.volume_m3).abs() < 1e-12
+    };
+    let (gpu_exact_ms, gpu_padded_ms) = match gpu {
         Some(g) => {
-            let (ms, h) = time_min(reps, || try_padded_hull_gpu(g, &points, padding));
-            if h? != padded {
-                bail!("{case}: GPU and CPU padded hulls differ");
+            let (ms_exact, h) = time_min(reps, || g.try_convex_hull(&points));
+            if !same(&h?, &exact) {
+                bail!("{case}: GPU and CPU exact hulls differ (vertices or volume)");
             }
-            Some(ms)
+            let (ms, h) = time_min(reps, || try_padded_hull_gpu(g, &points, padding));
+            if !same(&h?.hull, &padded.hull) {
+                bail!("{case}: GPU and CPU padded hulls differ (vertices or volume)");
+            }
+            (Some(ms_exact), Some(ms))
         }
-        None => None,
+        None => (None, None),
     };
     let (parry_ms, parry_vertices) = if run_parry {
         let (ms, v) = parry(&points, if points.len() >= 1_000_000 { 1 } else { reps })?;
@@ -152,6 +160,7 @@ fn bench_file(
         exact_vertices: exact.vertices.len(),
         padded_ms,
         padded_vertices: padded.hull.vertices.len(),
+        gpu_exact_ms,
         gpu_padded_ms,
         parry_ms,
         parry_vertices,
@@ -293,8 +302,8 @@ fn main() -> Result<()> {
         )?);
     }
     if !edit_only {
-        println!("| case | points | ours exact (ms) | ours padded (ms) | ours GPU padded (ms) | parry3d (ms) | qhull (ms) | qhull / ours exact | parry3d / ours exact | hull vertices ours / qhull / parry3d | padded vertices |");
-        println!("|---|---:|---:|---:|---|---:|---:|---:|---:|---|---:|");
+        println!("| case | points | ours exact (ms) | ours GPU exact (ms) | ours padded (ms) | ours GPU padded (ms) | parry3d (ms) | qhull (ms) | qhull / ours exact | parry3d / ours exact | hull vertices ours / qhull / parry3d | padded vertices |");
+        println!("|---|---:|---:|---|---:|---|---:|---:|---:|---:|---|---:|");
         for r in &rows {
             let parry = r
                 .parry_ms
@@ -303,10 +312,12 @@ fn main() -> Result<()> {
                 .parry_ms
                 .map_or("—".to_string(), |m| format!("{:.1}×", m / r.exact_ms));
             println!(
-                "| {} | {} | {:.2} | {:.2} | {} | {} | {:.2} | {:.1}× | {} | {} / {} / {} | {} |",
+                "| {} | {} | {:.2} | {} | {:.2} | {} | {} | {:.2} | {:.1}× | {} | {} / {} / {} | {} |",
                 r.case,
                 r.n,
                 r.exact_ms,
+                r.gpu_exact_ms
+                    .map_or("—".to_string(), |m| format!("{m:.2}")),
                 r.padded_ms,
                 r.gpu_padded_ms
                     .map_or("—".to_string(), |m| format!("{m:.2}")),
