@@ -101,94 +101,23 @@ impl GpuContext {
             })
             .await
             .map_err(gpu_err)?;
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("reduce.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("reduce.wgsl").into()),
-        });
-        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let uniform = |binding: u32| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("reduce"),
-            entries: &[
-                storage(0, true),
-                storage(1, true),
-                storage(2, false),
-                storage(3, false),
-                storage(4, false),
-                uniform(5),
-            ],
-        });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("reduce"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let pipeline = |entry: &str| {
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: Some(&pipeline_layout),
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
-        let passes = [
-            pipeline("pass_hi"),
-            pipeline("pass_lo"),
-            pipeline("pass_idx"),
-        ];
-        let apex_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("apex.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("apex.wgsl").into()),
-        });
-        let apex_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("apex"),
-            entries: &[
-                storage(0, true),
-                storage(1, true),
-                storage(2, true),
-                storage(3, false),
-                storage(4, false),
-                storage(5, false),
-                storage(6, false),
-                uniform(7),
-            ],
-        });
-        let apex_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("apex"),
-            bind_group_layouts: &[Some(&apex_layout)],
-            immediate_size: 0,
-        });
-        let apex_pipeline = |entry: &str| {
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: Some(&apex_pipeline_layout),
-                module: &apex_module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
-        let apex_passes = [apex_pipeline("classify"), apex_pipeline("apex")];
+        // reduce.wgsl: coords, cell (read); best_hi, best_lo, best_idx (read-write); params
+        let (layout, passes) = compute_pipelines(
+            &device,
+            "reduce.wgsl",
+            include_str!("reduce.wgsl"),
+            &[true, true, false, false, false],
+            ["pass_hi", "pass_lo", "pass_idx"],
+        );
+        // apex.wgsl: points, planes, thresholds (read); assign, dist, face_best, face_idx
+        // (read-write); params
+        let (apex_layout, apex_passes) = compute_pipelines(
+            &device,
+            "apex.wgsl",
+            include_str!("apex.wgsl"),
+            &[true, true, true, false, false, false, false],
+            ["classify", "apex"],
+        );
         Ok(Self {
             device,
             queue,
@@ -311,6 +240,57 @@ impl GpuContext {
         }
         Ok(finish_clustering(points, &cells.cell_of, &extremes))
     }
+}
+
+/// The bind group layout of a shader whose bindings are storage buffers (`read_only` per
+/// binding, in order) followed by one uniform buffer, and a compute pipeline per entry point.
+fn compute_pipelines<const N: usize>(
+    device: &wgpu::Device,
+    label: &str,
+    source: &str,
+    read_only: &[bool],
+    entries: [&str; N],
+) -> (wgpu::BindGroupLayout, [wgpu::ComputePipeline; N]) {
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(label),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    });
+    let buffer = |binding: usize, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
+        binding: binding as u32,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    let mut layout_entries: Vec<wgpu::BindGroupLayoutEntry> = read_only
+        .iter()
+        .enumerate()
+        .map(|(k, &read_only)| buffer(k, wgpu::BufferBindingType::Storage { read_only }))
+        .collect();
+    layout_entries.push(buffer(read_only.len(), wgpu::BufferBindingType::Uniform));
+    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some(label),
+        entries: &layout_entries,
+    });
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(label),
+        bind_group_layouts: &[Some(&layout)],
+        immediate_size: 0,
+    });
+    let pipelines = entries.map(|entry| {
+        device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(entry),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some(entry),
+            compilation_options: Default::default(),
+            cache: None,
+        })
+    });
+    (layout, pipelines)
 }
 
 impl GpuContext {

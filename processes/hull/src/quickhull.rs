@@ -739,10 +739,15 @@ pub(crate) fn try_convex_hull_by(
 /// directions, as ascending input indices without repeats: they span a polytope inside the
 /// hull.
 pub(crate) fn extreme_indices(points: &[DVec3]) -> Vec<u32> {
+    extremes_of_sample(points, 1)
+}
+
+/// The extremes along the prefilter directions of every `stride`-th point.
+fn extremes_of_sample(points: &[DVec3], stride: usize) -> Vec<u32> {
     let dirs = PREFILTER_DIRECTIONS.map(DVec3::from_array);
     let mut lo = [(f64::INFINITY, 0u32); 13];
     let mut hi = [(f64::NEG_INFINITY, 0u32); 13];
-    for (i, p) in points.iter().enumerate() {
+    for (i, p) in points.iter().enumerate().step_by(stride) {
         for k in 0..13 {
             let d = dirs[k].dot(*p);
             if d < lo[k].0 {
@@ -798,26 +803,9 @@ const PREFILTER_DIRECTIONS: [[f64; 3]; 13] = [
 /// bound, no exact fallback needed) cannot be hull vertices. Returns the indices kept, or
 /// `None` when the extremes are degenerate.
 fn prefilter(points: &[DVec3]) -> Result<Option<Vec<u32>>, HullError> {
-    let dirs = PREFILTER_DIRECTIONS.map(DVec3::from_array);
-    let mut lo = [(f64::INFINITY, 0u32); 13];
-    let mut hi = [(f64::NEG_INFINITY, 0u32); 13];
     // Any subset of the input spans a polytope inside the hull: a strided sample's extremes
     // are nearly as good as the full set's at a fraction of the cost.
-    let stride = (points.len() / PREFILTER_SAMPLE).max(1);
-    for (i, p) in points.iter().enumerate().step_by(stride) {
-        for k in 0..13 {
-            let d = dirs[k].dot(*p);
-            if d < lo[k].0 {
-                lo[k] = (d, i as u32);
-            }
-            if d > hi[k].0 {
-                hi[k] = (d, i as u32);
-            }
-        }
-    }
-    let mut ext: Vec<u32> = lo.iter().chain(hi.iter()).map(|e| e.1).collect();
-    ext.sort_unstable();
-    ext.dedup();
+    let ext = extremes_of_sample(points, (points.len() / PREFILTER_SAMPLE).max(1));
     let (vert, faces) = match hull_of_subset(points, Some(ext)) {
         Ok(h) => h,
         Err(HullError::Degenerate(_)) => return Ok(None),
