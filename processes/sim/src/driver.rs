@@ -100,6 +100,61 @@ impl Default for SimDriverOptions {
     }
 }
 
+/// MuJoCo's `tree_asleep` value of a fully awake tree: −(1 + mjMINAWAKE).
+const FULLY_AWAKE: i32 = -(1 + mujoco_rs::mujoco_c::mjMINAWAKE as i32);
+
+/// What MuJoCo did per step, summed over the steps a driver took (deterministic).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct StepStats {
+    /// Physics steps.
+    pub steps: u64,
+    /// Contacts MuJoCo detected (`mjData.ncon`), summed over the steps.
+    pub contacts: u64,
+    /// Most contacts in one step.
+    pub contacts_max: u32,
+    /// Constraint rows (`mjData.nefc`), summed over the steps.
+    pub constraint_rows: u64,
+    /// Solver iterations (`mjData.solver_niter`, summed over the constraint islands), summed
+    /// over the steps.
+    pub solver_iterations: u64,
+    /// Most solver iterations in one step.
+    pub solver_iterations_max: u32,
+}
+
+impl StepStats {
+    /// Mean contacts per step.
+    pub fn contacts_per_step(&self) -> f64 {
+        self.contacts as f64 / self.steps.max(1) as f64
+    }
+
+    /// Mean solver iterations per step.
+    pub fn solver_iterations_per_step(&self) -> f64 {
+        self.solver_iterations as f64 / self.steps.max(1) as f64
+    }
+
+    /// Adds what one step of `data` reports.
+    pub(crate) fn record<M: mujoco_rs::wrappers::mj_model::traits::ModelType>(
+        &mut self,
+        data: &MjData<M>,
+    ) {
+        let d = data.ffi();
+        let ncon = u32::try_from(d.ncon).unwrap_or(0);
+        let islands = usize::try_from(d.nisland).unwrap_or(0).max(1);
+        let iters: u32 = data
+            .solver_niter()
+            .iter()
+            .take(islands)
+            .map(|&n| u32::try_from(n).unwrap_or(0))
+            .sum();
+        self.steps += 1;
+        self.contacts += u64::from(ncon);
+        self.contacts_max = self.contacts_max.max(ncon);
+        self.constraint_rows += u64::try_from(d.nefc).unwrap_or(0);
+        self.solver_iterations += u64::from(iters);
+        self.solver_iterations_max = self.solver_iterations_max.max(iters);
+    }
+}
+
 /// What a non-robot geom belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Owner {
@@ -142,6 +197,7 @@ pub struct SimDriver {
     opts: SimDriverOptions,
     state_every_steps: usize,
     steps: u64,
+    stats: StepStats,
     /// Object poses at the latest streamed joint state (see [`SimDriver::tap_object_poses`]).
     pose_tap: Option<PoseTap>,
 }
@@ -253,6 +309,7 @@ impl SimDriver {
                 .max(1),
             pose_tap: None,
             steps: 0,
+            stats: StepStats::default(),
         };
         d.set_reference(q0, &[0.0; DOF]);
         Ok(d)
@@ -275,6 +332,7 @@ impl SimDriver {
     fn step(&mut self) -> Result<(), SimError> {
         self.data.step();
         self.steps += 1;
+        self.stats.record(&self.data);
         if !self
             .data
             .qpos()
@@ -421,6 +479,52 @@ impl SimDriver {
         self.steps
     }
 
+    /// MuJoCo's data (read-only), for diagnostics.
+    pub fn mujoco_data(&self) -> &MjData<Box<MjModel>> {
+        &self.data
+    }
+
+    /// Contacts and solver iterations of the steps taken.
+    pub fn stats(&self) -> StepStats {
+        self.stats
+    }
+
+    /// MuJoCo's own timers for the steps taken (`mjData.timer`; zero unless
+    /// [`crate::profile::install_mujoco_clock`] ran first).
+    pub fn mujoco_timers(&self) -> crate::profile::MujocoTimers {
+        crate::profile::MujocoTimers::of(&self.data)
+    }
+
+    /// Marks object `i` fully awake (MuJoCo sleeping), as MuJoCo itself does on a
+    /// perturbation. Needed at release: while welded to the never-sleeping arm the object's own
+    /// sleep counter runs down (its island cannot sleep), so without this it would fall asleep
+    /// at the first step after the weld opens and hang where it was let go.
+    #[allow(unsafe_code)] // mujoco-rs marks writes to mjData.tree_asleep unsafe (sleep cycles).
+    fn wake_object(&mut self, i: usize) {
+        let Some(&body) = self.obj_body.get(i) else {
+            return;
+        };
+        let tree = self
+            .data
+            .model()
+            .body_treeid()
+            .get(body)
+            .copied()
+            .unwrap_or(-1);
+        let Ok(tree) = usize::try_from(tree) else {
+            return;
+        };
+        // SAFETY: an awake tree (value < 0) is in no sleep cycle, so giving it another
+        // negative value (MuJoCo's "fully awake", −(1 + mjMINAWAKE)) keeps every cycle intact;
+        // a sleeping tree (value ≥ 0) is left alone. The index is in bounds (checked by get_mut).
+        let asleep = unsafe { self.data.tree_asleep_mut() };
+        if let Some(v) = asleep.get_mut(tree) {
+            if *v < 0 {
+                *v = FULLY_AWAKE;
+            }
+        }
+    }
+
     fn weld_index(&self, i: usize) -> Result<usize, SimError> {
         id_of(
             self.data.model(),
@@ -543,6 +647,7 @@ impl RobotDriver for SimDriver {
         };
         let eq = self.weld_index(i)?;
         self.data.eq_active_mut()[eq] = false;
+        self.wake_object(i);
         Ok(())
     }
 

@@ -8,6 +8,7 @@
 
 pub mod driver;
 pub mod mjcf;
+pub mod profile;
 pub mod report;
 pub mod scene;
 mod sim;
@@ -16,7 +17,7 @@ pub use report::{ObjectError, SettleEntry, SimReport};
 pub use scene::{SimScene, Symmetry};
 pub use sim::{
     angle_between_rad, planned_grasps, rest_speed, settle, simulate, try_settle, try_simulate,
-    try_simulate_observed,
+    try_simulate_observed, try_simulate_profiled,
     SettleResult, SimOptions,
 };
 

@@ -44,6 +44,26 @@ pub struct ModelOptions {
     /// Largest number of solver iterations per step.
     #[serde(default = "default_solver_iterations")]
     pub solver_iterations: u32,
+    /// Contact margin of the robot's geoms (metres). MuJoCo detects a pair closer than
+    /// margin + gap and lets it push only closer than margin − gap; with the margin at
+    /// −[`ROBOT_CONTACT_GAP_M`] a robot contact is detected only when the surfaces
+    /// interpenetrate and never pushes. With 0 (the first version) every robot capsule was
+    /// paired with every object geom within 10 m and MuJoCo ran narrow-phase collision for
+    /// ~300 far-apart pairs per step, listing them as excluded contacts.
+    #[serde(default = "default_robot_contact_margin_m")]
+    pub robot_contact_margin_m: f64,
+    /// MuJoCo's sleeping (`mjENBL_SLEEP`, on by default): an object (a free body's tree)
+    /// that stays slower than `sleep_tolerance` for 10 steps is frozen, skipped by collision
+    /// and the solver, until an awake body touches it or an active equality (the grasp weld)
+    /// ties it to one. The actuated arm never sleeps (MuJoCo's automatic policy). Robot
+    /// contacts with a sleeping object are still detected (collision monitoring).
+    #[serde(default = "default_sleep")]
+    pub sleep: bool,
+    /// Speed below which an object may fall asleep (MuJoCo's `sleep_tolerance`, metres per
+    /// second: MuJoCo weighs each angular velocity by the body's length scale `dof_length`);
+    /// ten times below the settling rest speed.
+    #[serde(default = "default_sleep_tolerance")]
+    pub sleep_tolerance: f64,
 }
 
 impl Default for ModelOptions {
@@ -56,8 +76,35 @@ impl Default for ModelOptions {
             noslip_iterations: 0,
             solver_tolerance: default_solver_tolerance(),
             solver_iterations: default_solver_iterations(),
+            robot_contact_margin_m: default_robot_contact_margin_m(),
+            sleep: true,
+            sleep_tolerance: default_sleep_tolerance(),
         }
     }
+}
+
+impl ModelOptions {
+    /// The settings before the speed work of issue 8 (docs/benchmarks.md compares both).
+    pub fn issue8_baseline() -> Self {
+        Self {
+            robot_contact_margin_m: 0.0,
+            sleep: false,
+            solver_tolerance: 1e-12,
+            ..Self::default()
+        }
+    }
+}
+
+fn default_robot_contact_margin_m() -> f64 {
+    -ROBOT_CONTACT_GAP_M
+}
+
+fn default_sleep() -> bool {
+    true
+}
+
+fn default_sleep_tolerance() -> f64 {
+    1e-4
 }
 
 fn default_solver_tolerance() -> f64 {
@@ -154,6 +201,7 @@ fn capsule_geom(
     c: &CapsuleSpec,
     to_body: &DAffine3,
     mass_kg: f64,
+    margin: f64,
 ) -> Result<(), SimError> {
     let (a, b) = (
         to_body.transform_point3(c.a()),
@@ -171,7 +219,7 @@ fn capsule_geom(
     };
     writeln!(
         out,
-        r#"      <geom name="ur5_{}" {shape} mass="{mass_kg}" contype="{ROBOT_CONTYPE}" conaffinity="0" gap="{ROBOT_CONTACT_GAP_M}" group="1"/>"#,
+        r#"      <geom name="ur5_{}" {shape} mass="{mass_kg}" contype="{ROBOT_CONTYPE}" conaffinity="0" margin="{margin}" gap="{ROBOT_CONTACT_GAP_M}" group="1"/>"#,
         xml_escape(&c.name)
     )
     .map_err(fmt_err)
@@ -182,10 +230,11 @@ fn capsule_geom(
 /// finds every robot contact and the driver reads them from `mjData.contact`.
 pub const ROBOT_CONTYPE: u32 = 1;
 
-/// Contact gap of the robot's geoms (metres): a contact is active (pushes) only when the
-/// surfaces are closer than `margin − gap`; with no margin and this gap a robot contact never
-/// pushes anything (the robot is position-controlled and reports collisions instead), yet it is
-/// detected and listed with its penetration depth.
+/// Contact gap of the robot's geoms (metres): MuJoCo detects a pair closer than `margin + gap`
+/// and makes it active (pushing) only closer than `margin − gap`; with the margin at minus this
+/// gap ([`ModelOptions::robot_contact_margin_m`]) a robot contact is detected and listed with
+/// its penetration depth exactly when the surfaces interpenetrate, and never pushes anything
+/// (the robot is position-controlled and reports collisions instead).
 pub const ROBOT_CONTACT_GAP_M: f64 = 10.0;
 
 fn capsule_volume(c: &CapsuleSpec) -> f64 {
@@ -219,7 +268,13 @@ fn write_robot(
     )
     .map_err(fmt_err)?;
     for c in caps_in(0) {
-        capsule_geom(out, c, &DAffine3::IDENTITY, 1.0)?;
+        capsule_geom(
+            out,
+            c,
+            &DAffine3::IDENTITY,
+            1.0,
+            opts.robot_contact_margin_m,
+        )?;
     }
     let mut actuators = String::new();
     for i in 0..DOF {
@@ -264,7 +319,7 @@ fn write_robot(
                 .iter()
                 .zip(spread(&link_caps, UR5_LINK_MASSES_KG[i]))
             {
-                capsule_geom(out, c, &fixed, m)?;
+                capsule_geom(out, c, &fixed, m, opts.robot_contact_margin_m)?;
             }
         }
         let kp = opts.kp_nm_per_rad;
@@ -302,7 +357,7 @@ fn write_robot(
         .map_err(fmt_err)?;
     }
     for (c, m) in tool_caps.iter().zip(spread(&tool_caps, tool_mass)) {
-        capsule_geom(out, c, &DAffine3::IDENTITY, m)?;
+        capsule_geom(out, c, &DAffine3::IDENTITY, m, opts.robot_contact_margin_m)?;
     }
     writeln!(
         out,
@@ -413,13 +468,17 @@ pub fn try_to_mjcf(
     writeln!(xml, r#"  <compiler angle="radian" autolimits="true"/>"#).map_err(fmt_err)?;
     writeln!(
         xml,
-        r#"  <option timestep="{}" integrator="implicitfast" noslip_iterations="{}" tolerance="{}" iterations="{}" gravity="0 0 -9.81"/>"#,
+        r#"  <option timestep="{}" integrator="implicitfast" noslip_iterations="{}" tolerance="{}" iterations="{}" sleep_tolerance="{}" gravity="0 0 -9.81">"#,
         opts.timestep_s,
         opts.noslip_iterations,
         opts.solver_tolerance,
-        opts.solver_iterations
+        opts.solver_iterations,
+        opts.sleep_tolerance
     )
     .map_err(fmt_err)?;
+    let sleep = if opts.sleep { "enable" } else { "disable" };
+    writeln!(xml, r#"    <flag sleep="{sleep}"/>"#).map_err(fmt_err)?;
+    writeln!(xml, "  </option>").map_err(fmt_err)?;
     writeln!(xml, r#"  <size memory="64M"/>"#).map_err(fmt_err)?;
     writeln!(xml, "  <asset>\n{assets}  </asset>").map_err(fmt_err)?;
     writeln!(xml, "  <worldbody>\n{world}  </worldbody>").map_err(fmt_err)?;

@@ -184,6 +184,19 @@ pub fn try_simulate_observed(
     opts: &SimOptions,
     observe: &mut dyn FnMut(&JointState, &[Pose]),
 ) -> Result<SimReport, SimError> {
+    try_simulate_profiled(scene, robot, plan, settled, opts, observe).map(|(r, _)| r)
+}
+
+/// [`try_simulate_observed`], also returning the driver after the run, for its
+/// [`SimDriver::stats`] and [`SimDriver::mujoco_timers`] (benchmarks).
+pub fn try_simulate_profiled(
+    scene: &SimScene,
+    robot: &RobotModel,
+    plan: &Plan,
+    settled: Option<&SettleResult>,
+    opts: &SimOptions,
+    observe: &mut dyn FnMut(&JointState, &[Pose]),
+) -> Result<(SimReport, SimDriver), SimError> {
     for op in &plan.object_poses {
         if scene.object_index(&op.object).is_none() {
             return Err(SimError::InvalidPlan(format!(
@@ -237,7 +250,7 @@ pub fn try_simulate_observed(
             e.position_error_mm <= opts.position_tolerance_m * 1e3
                 && e.angle_error_deg <= opts.angle_tolerance_rad.to_degrees()
         });
-    Ok(SimReport {
+    let report = SimReport {
         settle: settled.map(|s| s.entries.clone()).unwrap_or_default(),
         objects,
         robot_collisions,
@@ -249,7 +262,8 @@ pub fn try_simulate_observed(
         } else {
             0.0
         },
-    })
+    };
+    Ok((report, driver))
 }
 
 /// Pose of each object in the TCP frame while the plan carries it: the TCP at the end of the
