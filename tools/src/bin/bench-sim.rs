@@ -3,13 +3,17 @@
 //! Replays `tests/journals/gear-train.mcap`, converts its exported hierarchy with the planner's
 //! adapter (`tandem_planner::spec`), settles the authored poses (the settled poses become the
 //! planner's targets) and plans with a fixed seed. When the plan exists, each run executes it
-//! with `tandem_sim::try_simulate` and reports its real-time factor. When the planner cannot plan
-//! the scene, the error is printed and the runs fall back to the UR5 following a scripted joint
-//! trajectory through eight configurations above the same scene (marked `"trajectory":"scripted"`),
-//! so the figure is still the gear-train scene with the UR5, but not its plan.
-//! Prints one JSON line per run.
+//! with `tandem_sim::try_simulate_profiled`, alternating two model settings side by side:
+//! `baseline` (`ModelOptions::issue8_baseline`, the settings before the speed work) and `now`
+//! (`ModelOptions::default`). Both execute the same plan (planned from the `now` settling).
+//! Per run: simulated and wall seconds, the thread's CPU seconds (`/proc/thread-self/schedstat`),
+//! both real-time factors, contacts and solver iterations per step, MuJoCo's stage timers
+//! (`mjData.timer`), success and the worst object errors. When the planner cannot plan the
+//! scene, the error is printed and the runs fall back to the UR5 following a scripted joint
+//! trajectory through eight configurations above the same scene (`"trajectory":"scripted"`).
+//! Prints one JSON line per run, and the load average (`/proc/loadavg`) before and after.
 //!
-//! `cargo run --release -p tandem-tools --bin bench-sim [runs] [journal.mcap]`
+//! `cargo run --release -p tandem-tools --bin bench-sim [runs] [journal.mcap]` (runs per setting)
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -21,17 +25,46 @@ use tandem_planner::plan::{try_plan, PlanOptions};
 use tandem_planner::spec::try_problem;
 use tandem_planner::RobotModel;
 use tandem_sim::driver::{RobotDriver, SimDriver, SimDriverOptions};
-use tandem_sim::{try_settle, try_simulate, SimOptions, SimScene};
+use tandem_sim::mjcf::ModelOptions;
+use tandem_sim::profile::install_mujoco_clock;
+use tandem_sim::{try_settle, try_simulate_profiled, SimOptions, SimScene};
 
 /// The seed the benchmark plans with.
 const SEED: u64 = 7;
+
+/// CPU time of the calling thread (seconds), from `/proc/thread-self/schedstat` (nanoseconds
+/// on CPU); MuJoCo steps on the calling thread.
+fn thread_cpu_s() -> Result<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat")
+        .context("read /proc/thread-self/schedstat")?;
+    let ns: f64 = s
+        .split_whitespace()
+        .next()
+        .context("empty schedstat")?
+        .parse()
+        .context("parse schedstat")?;
+    Ok(ns * 1e-9)
+}
+
+fn loadavg() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_default()
+}
+
+/// The two settings compared, by name.
+fn settings() -> [(&'static str, SimOptions); 2] {
+    let mut baseline = SimOptions::default();
+    baseline.driver.model = ModelOptions::issue8_baseline();
+    [("baseline", baseline), ("now", SimOptions::default())]
+}
 
 fn main() -> Result<()> {
     let runs: usize = std::env::args()
         .nth(1)
         .map(|s| s.parse())
         .transpose()?
-        .unwrap_or(5);
+        .unwrap_or(3);
     let path = std::env::args().nth(2).map_or_else(
         || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/journals/gear-train.mcap"),
         PathBuf::from,
@@ -41,16 +74,27 @@ fn main() -> Result<()> {
     let mut problem = try_problem(&journal.scene, &state)?;
     let opts = SimOptions::default();
     let robot = RobotModel::try_ur5()?;
+    install_mujoco_clock();
+    println!("{{\"loadavg_before\":\"{}\"}}", loadavg());
 
     let scene = SimScene::try_from_problem_and_scene(&problem, &journal.scene)?;
-    let wall = Instant::now();
-    let settled = try_settle(&scene, &opts)?;
-    let settle_wall_s = wall.elapsed().as_secs_f64();
-    println!(
-        "{{\"settle\":true,\"sim_time_s\":{:.3},\"wall_s\":{settle_wall_s:.4},\"real_time_factor\":{:.1}}}",
-        settled.time_s,
-        settled.time_s / settle_wall_s
-    );
+    let mut settled = None;
+    for (name, o) in settings() {
+        let (wall, cpu) = (Instant::now(), thread_cpu_s()?);
+        let s = try_settle(&scene, &o)?;
+        let (wall_s, cpu_s) = (wall.elapsed().as_secs_f64(), thread_cpu_s()? - cpu);
+        println!(
+            "{{\"settle\":\"{name}\",\"rested\":{},\"sim_time_s\":{:.3},\"wall_s\":{wall_s:.4},\"cpu_s\":{cpu_s:.4},\"real_time_factor\":{:.1},\"per_cpu_s\":{:.1}}}",
+            s.rested,
+            s.time_s,
+            s.time_s / wall_s,
+            s.time_s / cpu_s
+        );
+        if o == opts {
+            settled = Some(s);
+        }
+    }
+    let settled = settled.context("no settling with the default settings")?;
     for (o, p) in problem.objects.iter_mut().zip(&settled.poses) {
         o.authored_pose = *p;
     }
@@ -67,11 +111,52 @@ fn main() -> Result<()> {
         Ok(plan) => {
             let scene = SimScene::try_from_problem_and_scene(&problem, &journal.scene)?;
             for run in 0..runs {
-                let r = try_simulate(&scene, &robot, &plan, Some(&settled), &opts)?;
-                println!(
-                    "{{\"run\":{run},\"trajectory\":\"plan\",\"sim_time_s\":{:.3},\"real_time_factor\":{:.1},\"success\":{},\"object_geoms\":{geoms}}}",
-                    r.sim_time_s, r.real_time_factor, r.success
-                );
+                for (name, o) in settings() {
+                    let (wall, cpu) = (Instant::now(), thread_cpu_s()?);
+                    let (r, d) = try_simulate_profiled(
+                        &scene,
+                        &robot,
+                        &plan,
+                        Some(&settled),
+                        &o,
+                        &mut |_, _| {},
+                    )?;
+                    let (wall_s, cpu_s) = (wall.elapsed().as_secs_f64(), thread_cpu_s()? - cpu);
+                    let st = d.stats();
+                    let worst_mm = r
+                        .objects
+                        .iter()
+                        .map(|e| e.position_error_mm)
+                        .fold(0.0, f64::max);
+                    let worst_deg = r
+                        .objects
+                        .iter()
+                        .map(|e| e.angle_error_deg)
+                        .fold(0.0, f64::max);
+                    let timers = d.mujoco_timers();
+                    let step_s = timers.stages.first().map_or(0.0, |t| t.1).max(1e-12);
+                    let shares: Vec<String> = timers
+                        .stages
+                        .iter()
+                        .skip(1)
+                        .map(|(n, t, _)| format!("\"{n}\":{:.3}", t / step_s))
+                        .collect();
+                    // wall_s and cpu_s include building the model; real_time_factor (the
+                    // report's) covers the stepping loop only.
+                    println!(
+                        "{{\"run\":{run},\"settings\":\"{name}\",\"trajectory\":\"plan\",\"sim_time_s\":{:.3},\"wall_s\":{wall_s:.4},\"cpu_s\":{cpu_s:.4},\"real_time_factor\":{:.1},\"per_cpu_s\":{:.1},\"steps\":{},\"contacts_per_step\":{:.1},\"contacts_max\":{},\"solver_iterations_per_step\":{:.2},\"solver_iterations_max\":{},\"mujoco_step_s\":{step_s:.4},\"stage_share\":{{{}}},\"success\":{},\"worst_position_error_mm\":{worst_mm:.3},\"worst_angle_error_deg\":{worst_deg:.3},\"object_geoms\":{geoms}}}",
+                        r.sim_time_s,
+                        r.real_time_factor,
+                        r.sim_time_s / cpu_s,
+                        st.steps,
+                        st.contacts_per_step(),
+                        st.contacts_max,
+                        st.solver_iterations_per_step(),
+                        st.solver_iterations_max,
+                        shares.join(","),
+                        r.success
+                    );
+                }
             }
         }
         Err(e) => {
@@ -113,5 +198,6 @@ fn main() -> Result<()> {
             }
         }
     }
+    println!("{{\"loadavg_after\":\"{}\"}}", loadavg());
     Ok(())
 }
