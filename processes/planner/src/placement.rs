@@ -257,61 +257,69 @@ impl PlacementModel {
             .sum()
     }
 
-    /// Every constraint value `g ≤ 0` with a label.
-    fn constraint_values(&self, v: &[f64]) -> Vec<(f64, String)> {
-        let mut out = Vec::new();
+    /// Every constraint value `g ≤ 0`, in a fixed order (see [`Self::constraint_label`]).
+    fn constraint_values(&self, v: &[f64]) -> Vec<f64> {
+        let mut out = Vec::with_capacity(
+            self.separations.len() + self.containments.len() + 5 * self.moving.len(),
+        );
         for s in &self.separations {
             let d = (self.circle(&s.a, v) - self.circle(&s.b, v)).length();
-            out.push((s.distance_m - d, s.label.clone()));
+            out.push(s.distance_m - d);
         }
         for k in &self.containments {
             let d = (self.center(k.object, v) - self.circle(&k.support, v)).length();
-            out.push((d - k.radius_m, k.label.clone()));
+            out.push(d - k.radius_m);
         }
         for (i, m) in self.moving.iter().enumerate() {
             let c = self.center(i, v);
-            out.push((
-                (c - self.base_m).length() - self.reach_max_m,
-                format!("reach of moving object {i}"),
-            ));
+            out.push((c - self.base_m).length() - self.reach_max_m);
             let lo = self.table_min_m + DVec2::splat(m.radius_m);
             let hi = self.table_max_m - DVec2::splat(m.radius_m);
-            out.push((
-                lo.x - c.x,
-                format!("table edge (x min) for moving object {i}"),
-            ));
-            out.push((
-                c.x - hi.x,
-                format!("table edge (x max) for moving object {i}"),
-            ));
-            out.push((
-                lo.y - c.y,
-                format!("table edge (y min) for moving object {i}"),
-            ));
-            out.push((
-                c.y - hi.y,
-                format!("table edge (y max) for moving object {i}"),
-            ));
+            out.extend([lo.x - c.x, c.x - hi.x, lo.y - c.y, c.y - hi.y]);
         }
         out
     }
 
+    /// What constraint `k` of [`Self::constraint_values`] is, for messages.
+    fn constraint_label(&self, k: usize) -> String {
+        let (ns, nc) = (self.separations.len(), self.containments.len());
+        if k < ns {
+            return self.separations[k].label.clone();
+        }
+        if k < ns + nc {
+            return self.containments[k - ns].label.clone();
+        }
+        let (i, which) = ((k - ns - nc) / 5, (k - ns - nc) % 5);
+        match which {
+            0 => format!("reach of moving object {i}"),
+            1 => format!("table edge (x min) for moving object {i}"),
+            2 => format!("table edge (x max) for moving object {i}"),
+            3 => format!("table edge (y min) for moving object {i}"),
+            _ => format!("table edge (y max) for moving object {i}"),
+        }
+    }
+
     /// Largest constraint violation at `v` (metres) and its label.
     pub fn max_violation(&self, v: &[f64]) -> (f64, String) {
-        self.constraint_values(v)
+        let worst = self
+            .constraint_values(v)
             .into_iter()
-            .fold(
-                (0.0, String::new()),
-                |acc, (g, l)| if g > acc.0 { (g, l) } else { acc },
-            )
+            .enumerate()
+            .fold((0.0, None), |acc, (k, g)| {
+                if g > acc.0 {
+                    (g, Some(k))
+                } else {
+                    acc
+                }
+            });
+        (
+            worst.0,
+            worst.1.map(|k| self.constraint_label(k)).unwrap_or_default(),
+        )
     }
 
     fn merit(&self, v: &[f64], mu: f64) -> f64 {
-        let pen: f64 = self
-            .constraint_values(v)
-            .iter()
-            .map(|(g, _)| g.max(0.0))
-            .sum();
+        let pen: f64 = self.constraint_values(v).iter().map(|g| g.max(0.0)).sum();
         self.objective(v) + mu * pen
     }
 }
@@ -706,6 +714,12 @@ fn initial_guess(
     v
 }
 
+/// An accepted SCP step that improves the merit by less than this fraction of it is a stall.
+const STALL_RELATIVE: f64 = 1e-7;
+
+/// After this many stalled steps in a row SCP counts as converged for its penalty.
+const STALL_STEPS: usize = 3;
+
 /// Solves the placement program from its initial guess.
 pub fn try_solve_model(
     model: &PlacementModel,
@@ -720,6 +734,8 @@ pub fn try_solve_model(
     let mut tr_yaw = 0.2;
     let mut mu = 10.0;
     let mut iterations = 0;
+    // Accepted steps in a row that improved the merit by less than STALL_RELATIVE of it.
+    let mut stalled = 0;
     while iterations < opts.max_iterations {
         iterations += 1;
         let (step, predicted) = solve_subproblem(model, &v, tr_xy, tr_yaw, mu)?;
@@ -729,11 +745,12 @@ pub fn try_solve_model(
         let pred = cur - predicted;
         let act = cur - new;
         let step_norm = step.iter().fold(0.0f64, |m, s| m.max(s.abs()));
-        if pred <= 1e-12 || step_norm < 1e-8 {
-            // Model sees no progress: converged for this penalty.
+        if pred <= 1e-12 || step_norm < 1e-8 || stalled >= STALL_STEPS {
+            // Model sees no progress, or steps no longer improve: converged for this penalty.
             let (viol, _) = model.max_violation(&v);
             if viol > opts.tolerance_m * 0.1 && mu < 1e5 {
                 mu *= 10.0;
+                stalled = 0;
                 continue;
             }
             break;
@@ -741,6 +758,11 @@ pub fn try_solve_model(
         let rho = act / pred;
         if rho > 0.1 {
             v = cand;
+            if act <= STALL_RELATIVE * cur.abs().max(1e-9) {
+                stalled += 1;
+            } else {
+                stalled = 0;
+            }
             if rho > 0.75 {
                 tr_xy = (tr_xy * 2.0).min(0.2);
                 tr_yaw = (tr_yaw * 2.0).min(0.8);
@@ -962,33 +984,22 @@ pub fn try_place(
 ) -> Result<Placement, PlacementError> {
     let model = try_build_model(problem, opts)?;
     precheck(problem, &model, opts)?;
-    // SCP is local: if it stalls infeasible, restart from the initial guess with every group
-    // moved onto the comfort circle at rotated bearings (deterministic).
-    let (mut v, mut iterations) = try_solve_model(&model, opts)?;
-    let (mut viol, mut label) = model.max_violation(&v);
-    if viol > opts.tolerance_m {
-        // SCP can wedge a group between fixed circles; restart from a greedy overlap-free
-        // arrangement, which SCP then only polishes.
+    // SCP is local: if it stalls infeasible from the Procrustes guess, it restarts from a
+    // greedy overlap-free arrangement, then from the guess turned around the base (all
+    // deterministic), and keeps the least violating result.
+    let (mut v, mut viol) = (model.initial.clone(), f64::INFINITY);
+    let (mut label, mut iterations) = (String::new(), 0);
+    for k in 0..START_GUESSES {
         let mut m2 = model.clone();
-        m2.initial = greedy_guess(&model);
+        m2.initial = start_guess(&model, k);
         let (v2, it2) = try_solve_model(&m2, opts)?;
         iterations += it2;
         let (viol2, label2) = model.max_violation(&v2);
         if viol2 < viol {
             (v, viol, label) = (v2, viol2, label2);
         }
-    }
-    for k in 1..=RESTARTS {
         if viol <= opts.tolerance_m {
             break;
-        }
-        let mut m2 = model.clone();
-        m2.initial = restart_guess(&model, k);
-        let (v2, it2) = try_solve_model(&m2, opts)?;
-        iterations += it2;
-        let (viol2, label2) = model.max_violation(&v2);
-        if viol2 < viol {
-            (v, viol, label) = (v2, viol2, label2);
         }
     }
     if viol > opts.tolerance_m {
@@ -1019,6 +1030,15 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
         new
     });
     let mut placed = vec![false; nm];
+    // Separations that involve each moving circle: a candidate spot only checks its members'.
+    let mut seps_of = vec![Vec::new(); nm];
+    for (k, s) in model.separations.iter().enumerate() {
+        for c in [&s.a, &s.b] {
+            if let Circle::Moving(i) = *c {
+                seps_of[i].push(k);
+            }
+        }
+    }
     let step_m = 0.02;
     let r_lo = model
         .separations
@@ -1044,7 +1064,7 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
                         / members.len() as f64;
                     w[outer] += target.x - mean.x;
                     w[outer + 1] += target.y - mean.y;
-                    let viol = greedy_violation(model, &w, &members, &placed);
+                    let viol = greedy_violation(model, &w, &members, &placed, &seps_of);
                     let travel: f64 = members
                         .iter()
                         .map(|&i| (model.center(i, &w) - model.moving[i].start_m).length_squared())
@@ -1077,18 +1097,26 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
 }
 
 /// Largest violation of the constraints that involve `members` and only fixed circles, other
-/// members or `placed` moving circles.
-fn greedy_violation(model: &PlacementModel, v: &[f64], members: &[usize], placed: &[bool]) -> f64 {
+/// members or `placed` moving circles (`seps_of[i]`: the separations that involve moving `i`).
+fn greedy_violation(
+    model: &PlacementModel,
+    v: &[f64],
+    members: &[usize],
+    placed: &[bool],
+    seps_of: &[Vec<usize>],
+) -> f64 {
     let known = |c: &Circle| match *c {
         Circle::Fixed(_) => true,
         Circle::Moving(i) => placed[i] || members.contains(&i),
     };
-    let involves = |c: &Circle| matches!(*c, Circle::Moving(i) if members.contains(&i));
     let mut worst = 0.0f64;
-    for s in &model.separations {
-        if (involves(&s.a) || involves(&s.b)) && known(&s.a) && known(&s.b) {
-            let d = (model.circle(&s.a, v) - model.circle(&s.b, v)).length();
-            worst = worst.max(s.distance_m - d);
+    for &i in members {
+        for &k in &seps_of[i] {
+            let s = &model.separations[k];
+            if known(&s.a) && known(&s.b) {
+                let d = (model.circle(&s.a, v) - model.circle(&s.b, v)).length();
+                worst = worst.max(s.distance_m - d);
+            }
         }
     }
     for &i in members {
@@ -1106,8 +1134,23 @@ fn greedy_violation(model: &PlacementModel, v: &[f64], members: &[usize], placed
     worst
 }
 
-/// Number of SCP restarts when the first run stalls infeasible.
+/// Number of SCP restarts around the base when the first two runs stall infeasible.
 const RESTARTS: usize = 8;
+
+/// Number of initial guesses [`try_place`] tries, in order, until one gives a feasible
+/// placement (see [`start_guess`]).
+pub const START_GUESSES: usize = RESTARTS + 2;
+
+/// The `k`-th initial guess of [`try_place`]: 0 is the model's own (Procrustes fit onto the
+/// start poses), 1 a greedy overlap-free arrangement, 2.. the Procrustes guess moved onto the
+/// comfort circle at rotated bearings. Exported so that benchmark peers start where we do.
+pub fn start_guess(model: &PlacementModel, k: usize) -> Vec<f64> {
+    match k {
+        0 => model.initial.clone(),
+        1 => greedy_guess(model),
+        _ => restart_guess(model, k - 1),
+    }
+}
 
 /// The initial guess with each outermost moving group translated so that its members' mean
 /// lies on the comfort circle, at its bearing turned by `k` × 1.3 rad (rings 0.1 m inside and

@@ -9,8 +9,8 @@
 //!
 //! `cargo run --release -p tandem-tools --bin bench-planner [runs]`
 //!
-//! Not built yet: the placement comparison against Drake and the order comparison against
-//! OR-Tools (issue 7).
+//! The placement comparison against Drake and the order comparison against OR-Tools are
+//! `bench-placement`.
 
 use std::path::PathBuf;
 

@@ -1,0 +1,470 @@
+//! Placement against Drake and group order against OR-Tools, side by side on the same instances.
+//!
+//! Placement: seeded random specs (`tandem_planner::synth::random_problem`) with 5, 10, 15, 20
+//! and 30 root relative groups (plus, on even seeds, the nested plate hierarchy: two more
+//! relative groups), two absolute groups and one obstacle. Each instance's [`PlacementModel`]
+//! (variables, chains, start and authored centres, every separation / containment / reach /
+//! table constraint, comfort radius and weight, initial guess) is written as JSON; ours
+//! (`try_place`, timed end to end) runs here, then `tools/peers/drake_placement.py` poses the
+//! identical nonlinear program in Drake's MathematicalProgram (SNOPT) from the same initial guess.
+//! Both solutions are scored by ONE evaluator, ours (`PlacementModel::objective` and
+//! `max_violation`), on the returned variables.
+//!
+//! Order: seeded random open-path TSPs over 4–16 group centroids in the robot's reach with a
+//! random precedence DAG; ours (`try_tsp_order`: Held–Karp up to 12, heuristic beyond) against
+//! the CP-SAT optimum (`tools/peers/ortools_order.py`) on the same cost matrix and precedence.
+//!
+//! `cargo run --release -p tandem-tools --bin bench-placement -- [--seeds N] [--out DIR]`
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use glam::DVec3;
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use tandem_planner::order::{path_length_m, respects, try_tsp_order, EXACT_TSP_MAX};
+use tandem_planner::placement::{
+    start_guess, try_build_model, try_place, PlacementModel, PlacementOptions, START_GUESSES,
+};
+use tandem_planner::synth::{random_problem, SynthOptions};
+use tandem_planner::{Kinematics, RobotModel};
+
+#[derive(Parser)]
+#[command(about = "Placement vs Drake and order vs OR-Tools on the same instances")]
+struct Args {
+    /// Seeds per placement size.
+    #[arg(long, default_value_t = 3)]
+    seeds: u64,
+    /// Seeds per order size.
+    #[arg(long, default_value_t = 3)]
+    order_seeds: u64,
+    /// Where instances and peer results are written (default: a fresh temporary directory).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Python interpreter with pydrake and ortools.
+    #[arg(long, default_value = "python3")]
+    python: String,
+    /// Timed repetitions of ours per placement instance (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    reps: usize,
+}
+
+const PLACEMENT_SIZES: [usize; 5] = [5, 10, 15, 20, 30];
+const ORDER_SIZES: [usize; 7] = [4, 6, 8, 10, 12, 14, 16];
+
+/// One placement instance as the Drake peer reads it.
+#[derive(Serialize)]
+struct PlacementInstance<'a> {
+    name: String,
+    relative_groups: usize,
+    model: &'a PlacementModel,
+    /// The initial guesses `try_place` tries in order ([`start_guess`]).
+    starts: Vec<Vec<f64>>,
+}
+
+/// What the Drake peer writes back per instance.
+#[derive(Deserialize)]
+struct DrakeResult {
+    name: String,
+    solver: String,
+    build_ms: f64,
+    /// One per start tried, in order; the peer stops at the first the solver calls a success.
+    attempts: Vec<DrakeAttempt>,
+}
+
+#[derive(Deserialize)]
+struct DrakeAttempt {
+    status: String,
+    solve_ms: f64,
+    variables: Vec<f64>,
+}
+
+/// One order instance as the OR-Tools peer reads it.
+#[derive(Serialize)]
+struct OrderInstance {
+    name: String,
+    n: usize,
+    /// `cost_m[0][j + 1]`: start to visit j; `cost_m[i + 1][j + 1]`: visit i to visit j.
+    cost_m: Vec<Vec<f64>>,
+    /// (a, b): visit a before visit b.
+    before: Vec<(usize, usize)>,
+}
+
+/// What the OR-Tools peer writes back per instance.
+#[derive(Deserialize)]
+struct OrToolsResult {
+    name: String,
+    status: String,
+    solve_ms: f64,
+    order: Vec<usize>,
+}
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs.get(xs.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+fn run_peer(python: &str, script: &Path, dir: &Path) -> Result<()> {
+    let status = Command::new(python)
+        .arg(script)
+        .arg(dir)
+        .status()
+        .with_context(|| format!("starting {python} {}", script.display()))?;
+    if !status.success() {
+        bail!(
+            "{} failed ({status}); install the peers with `pip install drake ortools`",
+            script.display()
+        );
+    }
+    Ok(())
+}
+
+fn bar(len: u64, msg: &'static str) -> ProgressBar {
+    let pb = ProgressBar::new(len);
+    pb.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb.set_message(msg);
+    pb
+}
+
+struct OursPlacement {
+    name: String,
+    groups: usize,
+    model: PlacementModel,
+    result: Result<(Vec<f64>, usize), String>,
+    ms: f64,
+}
+
+fn placement_instances(args: &Args, dir: &Path) -> Result<Vec<OursPlacement>> {
+    let opts = PlacementOptions::default();
+    let total = PLACEMENT_SIZES.len() as u64 * args.seeds;
+    let pb = bar(total, "placement (ours)");
+    let mut out = Vec::new();
+    for &groups in &PLACEMENT_SIZES {
+        for seed in 0..args.seeds {
+            let problem = random_problem(
+                1000 * groups as u64 + seed,
+                &SynthOptions {
+                    relative_groups: groups,
+                    nested: seed % 2 == 0,
+                    absolute_groups: 2,
+                    obstacles: 1,
+                },
+            );
+            let model = try_build_model(&problem, &opts)?;
+            let name = format!("place-g{groups}-s{seed}");
+            let inst = PlacementInstance {
+                name: name.clone(),
+                relative_groups: model.variable_groups.len(),
+                model: &model,
+                starts: (0..START_GUESSES).map(|k| start_guess(&model, k)).collect(),
+            };
+            std::fs::write(
+                dir.join(format!("{name}.placement.json")),
+                serde_json::to_vec(&inst)?,
+            )?;
+            let mut times = Vec::new();
+            let mut result = Err(String::new());
+            for _ in 0..args.reps.max(1) {
+                let t = Instant::now();
+                let r = try_place(&problem, &opts);
+                times.push(t.elapsed().as_secs_f64() * 1e3);
+                result = r
+                    .map(|p| (p.variables, p.iterations))
+                    .map_err(|e| e.to_string());
+            }
+            out.push(OursPlacement {
+                name,
+                groups: model.variable_groups.len(),
+                model,
+                result,
+                ms: median(times),
+            });
+            pb.inc(1);
+        }
+    }
+    pb.finish();
+    Ok(out)
+}
+
+struct OursOrder {
+    name: String,
+    n: usize,
+    edges: usize,
+    cost: Vec<Vec<f64>>,
+    before: Vec<(usize, usize)>,
+    length_m: f64,
+    exact: bool,
+    ms: f64,
+}
+
+/// Length of the open path under a cost matrix with the start as row 0.
+fn matrix_length(cost: &[Vec<f64>], order: &[usize]) -> f64 {
+    let mut prev = 0;
+    let mut sum = 0.0;
+    for &v in order {
+        sum += cost[prev][v + 1];
+        prev = v + 1;
+    }
+    sum
+}
+
+fn order_instances(args: &Args, dir: &Path) -> Result<Vec<OursOrder>> {
+    let pb = bar(ORDER_SIZES.len() as u64 * args.order_seeds, "order (ours)");
+    let mut out = Vec::new();
+    // The UR5's home TCP, where `try_plan` starts its tour.
+    let robot = RobotModel::try_ur5()?;
+    let start = Kinematics::try_new(&robot)?
+        .fk_tcp(&robot.home_rad)
+        .translation;
+    for &n in &ORDER_SIZES {
+        for seed in 0..args.order_seeds {
+            let mut rng = ChaCha8Rng::seed_from_u64(77 * n as u64 + seed);
+            // Group centroids on the table within reach (0.3–0.68 m from the base axis).
+            let points: Vec<DVec3> = (0..n)
+                .map(|_| {
+                    let r = rng.random_range(0.3..0.68);
+                    let a = rng.random_range(-3.1..3.1f64);
+                    DVec3::new(r * a.cos(), r * a.sin(), rng.random_range(0.0..0.08))
+                })
+                .collect();
+            // A random precedence DAG over a random topological order: each later visit
+            // depends on an earlier one with probability 0.15 (children before parents,
+            // supports before what rests on them).
+            let mut topo: Vec<usize> = (0..n).collect();
+            for i in (1..n).rev() {
+                topo.swap(i, rng.random_range(0..=i));
+            }
+            let mut before = Vec::new();
+            for i in 0..n {
+                for j in (i + 1)..n {
+                    if rng.random_bool(0.15) {
+                        before.push((topo[i], topo[j]));
+                    }
+                }
+            }
+            let mut all = vec![start];
+            all.extend(&points);
+            let cost: Vec<Vec<f64>> = all
+                .iter()
+                .map(|a| all.iter().map(|b| a.distance(*b)).collect())
+                .collect();
+            let name = format!("order-n{n}-s{seed}");
+            std::fs::write(
+                dir.join(format!("{name}.order.json")),
+                serde_json::to_vec(&OrderInstance {
+                    name: name.clone(),
+                    n,
+                    cost_m: cost.clone(),
+                    before: before.clone(),
+                })?,
+            )?;
+            let t = Instant::now();
+            let tour = try_tsp_order(start, &points, &before)?;
+            let ms = t.elapsed().as_secs_f64() * 1e3;
+            if !respects(&tour.order, &before) {
+                bail!("{name}: our order breaks precedence");
+            }
+            let length_m = path_length_m(start, &points, &tour.order);
+            out.push(OursOrder {
+                name,
+                n,
+                edges: before.len(),
+                cost,
+                before,
+                length_m,
+                exact: tour.exact,
+                ms,
+            });
+            pb.inc(1);
+        }
+    }
+    pb.finish();
+    Ok(out)
+}
+
+fn read_results<T: for<'de> Deserialize<'de>>(
+    path: &Path,
+    key: impl Fn(&T) -> String,
+) -> Result<BTreeMap<String, T>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+    let list: Vec<T> = serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
+    Ok(list.into_iter().map(|r| (key(&r), r)).collect())
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    let tmp;
+    let dir = match &args.out {
+        Some(d) => {
+            std::fs::create_dir_all(d)?;
+            d.clone()
+        }
+        None => {
+            tmp = tempfile::tempdir()?;
+            tmp.path().to_path_buf()
+        }
+    };
+    let peers = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("peers");
+    let ours_p = placement_instances(&args, &dir)?;
+    let ours_o = order_instances(&args, &dir)?;
+    eprintln!("running Drake on {} instances ...", ours_p.len());
+    run_peer(&args.python, &peers.join("drake_placement.py"), &dir)?;
+    eprintln!("running OR-Tools on {} instances ...", ours_o.len());
+    run_peer(&args.python, &peers.join("ortools_order.py"), &dir)?;
+    let drake: BTreeMap<String, DrakeResult> =
+        read_results(&dir.join("drake_results.json"), |r: &DrakeResult| {
+            r.name.clone()
+        })?;
+    let ortools: BTreeMap<String, OrToolsResult> =
+        read_results(&dir.join("ortools_results.json"), |r: &OrToolsResult| {
+            r.name.clone()
+        })?;
+
+    let tol = PlacementOptions::default().tolerance_m;
+    println!("## Placement: ours (SCP + Clarabel) vs Drake ({})", {
+        drake
+            .values()
+            .next()
+            .map(|r| r.solver.clone())
+            .unwrap_or_default()
+    });
+    println!(
+        "| instance | rel. groups | seps | ours obj (m²) | ours ms | ours viol (mm) | Drake obj (m²) | Drake solve ms | Drake viol (mm) | Drake status | obj ours/Drake | Drake ms / ours ms |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let (mut ratios, mut speedups) = (Vec::new(), Vec::new());
+    let (mut both_feasible, mut ours_ok, mut drake_ok) = (0, 0, 0);
+    for o in &ours_p {
+        let (oo, ov) = match &o.result {
+            Ok((v, _)) => (o.model.objective(v), o.model.max_violation(v).0),
+            Err(_) => (f64::NAN, f64::NAN),
+        };
+        let Some(d) = drake.get(&o.name) else {
+            bail!("Drake wrote no result for {}", o.name);
+        };
+        // Drake's answer, chosen as ours is: the first start that is feasible, else the least
+        // violating one; its time is the sum over all starts it tried.
+        let scored: Vec<(f64, f64)> = d
+            .attempts
+            .iter()
+            .map(|a| {
+                if a.variables.len() == o.model.num_variables {
+                    (
+                        o.model.objective(&a.variables),
+                        o.model.max_violation(&a.variables).0,
+                    )
+                } else {
+                    (f64::NAN, f64::INFINITY)
+                }
+            })
+            .collect();
+        let pick = scored
+            .iter()
+            .position(|s| s.1 <= tol)
+            .or_else(|| {
+                (0..scored.len()).min_by(|&a, &b| scored[a].1.total_cmp(&scored[b].1))
+            })
+            .unwrap_or(0);
+        let (dob, dv) = scored.get(pick).copied().unwrap_or((f64::NAN, f64::NAN));
+        let d_status = d
+            .attempts
+            .get(pick)
+            .map(|a| format!("{} (start {pick} of {} tried)", a.status, d.attempts.len()))
+            .unwrap_or_else(|| "no attempt".into());
+        let d_ms: f64 = d.attempts.iter().map(|a| a.solve_ms).sum();
+        let of = ov <= tol;
+        let df = dv <= tol;
+        ours_ok += usize::from(of);
+        drake_ok += usize::from(df);
+        let ratio = oo / dob;
+        let speed = d_ms / o.ms;
+        if of && df {
+            both_feasible += 1;
+            ratios.push(ratio);
+        }
+        speedups.push(speed);
+        let err = match &o.result {
+            Err(e) => format!(" (ours failed: {e})"),
+            Ok(_) => String::new(),
+        };
+        println!(
+            "| {} | {} | {} | {:.5} | {:.2} | {:.3} | {:.5} | {:.1} | {:.3} | {} | {:.4} | {:.1}×{} |",
+            o.name,
+            o.groups,
+            o.model.separations.len(),
+            oo,
+            o.ms,
+            ov * 1e3,
+            dob,
+            d_ms,
+            dv * 1e3,
+            d_status,
+            ratio,
+            speed,
+            err
+        );
+    }
+    ratios.sort_by(f64::total_cmp);
+    speedups.sort_by(f64::total_cmp);
+    println!(
+        "\nfeasible (viol ≤ {:.0} mm): ours {ours_ok}/{n}, Drake {drake_ok}/{n}; over the {both_feasible} instances both solved: \
+         objective ours/Drake median {:.4}, worst {:.4}; within 1 %: {}/{both_feasible}. Speed (Drake solve ms / ours ms): median {:.1}×, min {:.1}×. \
+         Drake model build (Python, not in the ratio): median {:.0} ms.",
+        tol * 1e3,
+        ratios.get(ratios.len() / 2).copied().unwrap_or(f64::NAN),
+        ratios.last().copied().unwrap_or(f64::NAN),
+        ratios.iter().filter(|&&r| r <= 1.01).count(),
+        speedups.get(speedups.len() / 2).copied().unwrap_or(f64::NAN),
+        speedups.first().copied().unwrap_or(f64::NAN),
+        median(drake.values().map(|d| d.build_ms).collect()),
+        n = ours_p.len(),
+    );
+
+    println!("\n## Order: ours vs the OR-Tools CP-SAT optimum");
+    println!(
+        "| instance | visits | precedence edges | ours (m) | ours method | ours ms | OR-Tools (m) | OR-Tools status | OR-Tools ms | ours − OR-Tools (m) | equal |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    let (mut eq_small, mut n_small) = (0, 0);
+    for o in &ours_o {
+        let Some(r) = ortools.get(&o.name) else {
+            bail!("OR-Tools wrote no result for {}", o.name);
+        };
+        if !respects(&r.order, &o.before) || r.order.len() != o.n {
+            bail!("{}: the OR-Tools order is not a precedence-respecting tour", o.name);
+        }
+        let theirs = matrix_length(&o.cost, &r.order);
+        let ours = o.length_m;
+        // CP-SAT optimises the cost rounded to micrometres: equal within n µm.
+        let equal = (ours - theirs).abs() <= 1e-6 * (o.n as f64 + 1.0);
+        if o.n <= EXACT_TSP_MAX {
+            n_small += 1;
+            eq_small += usize::from(equal);
+        }
+        println!(
+            "| {} | {} | {} | {:.6} | {} | {:.3} | {:.6} | {} | {:.1} | {:+.6} | {} |",
+            o.name,
+            o.n,
+            o.edges,
+            ours,
+            if o.exact { "exact DP" } else { "heuristic" },
+            o.ms,
+            theirs,
+            r.status,
+            r.solve_ms,
+            ours - theirs,
+            if equal { "yes" } else { "no" }
+        );
+    }
+    println!("\nequal to the OR-Tools optimum up to {EXACT_TSP_MAX} visits: {eq_small}/{n_small}");
+    Ok(())
+}
