@@ -63,7 +63,7 @@ fn multi_process_session_writes_the_one_process_journal() {
 fn the_demo_runs_every_process_and_reports() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let ok = Command::new(cargo)
-        .args(["build", "--bins", "-p", "tandem-xr", "-p", "tandem-hierarchy", "-p", "tandem-hull", "-p", "tandem-planner", "-p", "tandem-sim", "-p", "tandem-tools"])
+        .args(["build", "--bins", "-p", "tandem-xr", "-p", "tandem-hierarchy", "-p", "tandem-hull", "-p", "tandem-planner", "-p", "tandem-sim", "-p", "tandem-viz", "-p", "tandem-tools"])
         .status()
         .expect("cargo build");
     assert!(ok.success(), "building the binaries failed");
@@ -79,8 +79,10 @@ fn the_demo_runs_every_process_and_reports() {
     assert!(matches!(out.status.code(), Some(0 | 2)), "tandem demo: {}\n{stdout}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("report.json")).expect("report.json")).expect("json");
     assert_eq!(report["journal"]["same_as_one_process_run"], true);
-    let rrd = std::fs::metadata(dir.path().join("recording.rrd")).expect("recording.rrd");
-    assert!(rrd.len() > 0, "empty recording.rrd\n{stdout}");
+    let rrd = dir.path().join("recording.rrd");
+    let size = std::fs::metadata(&rrd).expect("recording.rrd").len();
+    assert!(size > 0, "empty recording.rrd\n{stdout}");
+    assert_eq!(report["recording"]["viz_exit"], "status 0", "tandem-viz did not stop cleanly: {report}");
     assert!(report["hulls"]["sets_received"].as_u64().unwrap_or(0) > 0, "{report}");
     let plan_ok = report["plan"]["ok"].as_bool().expect("plan.ok");
     if plan_ok {
@@ -90,9 +92,62 @@ fn the_demo_runs_every_process_and_reports() {
         assert!(report["plan"]["reason"].as_str().is_some_and(|r| !r.is_empty()), "{report}");
         assert_eq!(out.status.code(), Some(2), "a failed plan is not a success");
     }
+    check_recording(&rrd, plan_ok);
     let script = tandem_xr::script::Script::try_load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/gear-train.script")).expect("script");
     let reference = tandem_xr::session::run_script(&script, &dir.path().join("single.mcap")).expect("run_script");
     let j = Journal::open(&dir.path().join("journal.mcap")).expect("complete journal");
     let events: Vec<_> = j.events().iter().map(|e| e.event.clone()).collect();
     assert_eq!(events, reference.events);
+}
+
+/// The names listed under a heading of `rerun rrd stats` (`NAME: COUNT` lines).
+fn stats_section(stats: &str, heading: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for l in stats.lines().skip_while(|l| l.trim() != heading).skip(2) {
+        let Some((name, count)) = l.rsplit_once(": ") else { break };
+        if count.trim().parse::<u64>().is_err() {
+            break;
+        }
+        out.push(name.trim().to_string());
+    }
+    out
+}
+
+/// The demo's live recording (written by tandem-viz, closed on SIGTERM) checked with the real
+/// viewer's CLI (`pip install rerun-sdk==0.36.3`, tools/setup.sh), when it is installed.
+fn check_recording(rrd: &Path, planned: bool) {
+    if !Command::new("rerun").arg("--version").output().is_ok_and(|o| o.status.success()) {
+        eprintln!("the `rerun` CLI is not installed (bash tools/setup.sh): recording.rrd not checked with it");
+        return;
+    }
+    let run = |args: &[&str]| {
+        let out = Command::new("rerun").args(args).arg(rrd).output().expect("rerun runs");
+        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(out.status.success(), "rerun {args:?} failed:\n{text}");
+        text
+    };
+    run(&["rrd", "verify"]);
+    let stats = run(&["rrd", "stats"]);
+    let entities = stats_section(&stats, "Num chunks per entity");
+    let timelines = stats_section(&stats, "Num chunks per index");
+    // group 2's hull nested in group 1: shown while a controller is inside group 1, hidden otherwise
+    assert!(
+        entities.iter().any(|e| e == "/world/groups/1/2/hull" || e == "/world/hidden/groups/1/2/hull"),
+        "the demo's recording lacks the nested hull:\n{stats}"
+    );
+    let mut want = vec!["/world/table", "/world/groups/1/hull", "/world/groups/2/hull", "/world/groups/1/2/gear_b", "/world/robot/link_6", "/world/controllers/right/ray", "/events"];
+    let mut want_timelines = vec!["seq"];
+    if planned {
+        want.extend(["/world/plan/order", "/world/sim/objects/gear_a", "/events/sim"]);
+        want_timelines.push("sim_time");
+    }
+    for path in want {
+        assert!(entities.iter().any(|e| e == path), "the demo's recording lacks {path}:\n{stats}");
+    }
+    if planned {
+        assert!(entities.iter().any(|e| e.starts_with("/world/plan/paths/")), "no plan path in the recording:\n{stats}");
+    }
+    for t in want_timelines {
+        assert!(timelines.iter().any(|x| x == t), "the demo's recording lacks the timeline {t}:\n{stats}");
+    }
 }

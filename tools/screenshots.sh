@@ -35,5 +35,6 @@ shot viz-1-two-styles tests/journals/gear-train.mcap --until 9 --no-plan
 # 2. The scripted session: group 2 nested in group 1, the right controller inside group 1's
 #    hull, so the nested hull is shown (the visibility rule).
 shot viz-2-nested tests/journals/script-gear-train.mcap --until 6 --no-plan
-# 3. The end of the session: exported, with the plan (or the planner's refusal in the log).
+# 3. The end of the session: exported, with the plan (order labels, arrows, the UR5's TCP
+#    paths, green target poses) and its simulation (on `sim_time`; the view opens on `seq`).
 shot viz-3-export tests/journals/gear-train.mcap

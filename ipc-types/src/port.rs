@@ -22,6 +22,10 @@ pub type Ipc = iceoryx2::service::ipc::Service;
 pub const HISTORY: usize = 1;
 /// Slots in each subscriber's queue.
 pub const BUFFER: usize = 16;
+/// Slots in each subscriber's queue of a fixed-size topic (frames, acknowledgements): deep
+/// enough that a subscriber which is not the lockstep peer (tandem-viz) keeps every
+/// acknowledgement while a scripted source runs far faster than 90 Hz.
+pub const FIXED_BUFFER: usize = 128;
 /// The first payload size reserved for JSON topics; it grows in powers of two.
 pub const INITIAL_JSON_BYTES: usize = 1 << 16;
 
@@ -79,7 +83,7 @@ pub fn fixed_topic<T: Debug + ZeroCopySend + 'static>(
     node.service_builder(&services.name(topic)?)
         .publish_subscribe::<T>()
         .history_size(HISTORY)
-        .subscriber_max_buffer_size(BUFFER)
+        .subscriber_max_buffer_size(FIXED_BUFFER)
         .max_publishers(4)
         .max_subscribers(16)
         .open_or_create_with_attributes(&layout_verifier()?)

@@ -35,12 +35,13 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// A camera on the work area of `scene`: it looks at the centre of the objects' start and
-    /// authored positions from the front right, above the table, far enough to see all of them
-    /// and the robot's reach over them.
+    /// A camera on the work area of `scene` and the robot: it looks at the centre of the box
+    /// around the objects' start and authored positions and the robot base (the world
+    /// origin), 0.15 m above the table, from the front right and above, far enough back that
+    /// the parts, the plan's paths and the UR5 (reaching about 0.9 m up) are all in view.
     pub fn for_scene(scene: &Scene) -> Camera {
-        let mut lo = DVec3::splat(f64::INFINITY);
-        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        let mut lo = DVec3::ZERO;
+        let mut hi = DVec3::ZERO;
         for o in &scene.objects {
             for p in [o.start_pose.translation, o.authored_pose.translation] {
                 lo = lo.min(p);
@@ -48,13 +49,14 @@ impl Camera {
             }
         }
         if !(lo.is_finite() && hi.is_finite()) {
-            lo = DVec3::new(scene.table.center_m[0], scene.table.center_m[1], 0.0);
-            hi = lo;
+            lo = DVec3::ZERO;
+            hi = DVec3::new(scene.table.center_m[0], scene.table.center_m[1], 0.0);
         }
-        let target = (lo + hi) / 2.0;
-        let extent = (hi - lo).length().max(0.2);
-        let direction = DVec3::new(0.55, -0.75, 0.6).normalize();
-        Camera { position_m: target + direction * (1.1 * extent + 0.15), look_target_m: target }
+        let mut target = (lo + hi) / 2.0;
+        target.z = 0.15;
+        let extent = (hi - lo).truncate().length().max(0.4);
+        let direction = DVec3::new(0.62, -0.62, 0.48).normalize();
+        Camera { position_m: target + direction * (2.2 * extent + 0.35), look_target_m: target }
     }
 }
 

@@ -40,6 +40,7 @@
 
 pub mod blueprint;
 pub mod hulls;
+pub mod live;
 pub mod paths;
 pub mod replay;
 mod style;
@@ -58,6 +59,7 @@ use tandem_xr::{ControllerFrame, FrameOutput, Hand};
 
 pub use blueprint::{send_blueprint, Camera};
 pub use hulls::{intruders, Intruder, SceneHulls};
+pub use live::{AckIn, FrameIn, GroupHullIn, LiveCounters, LiveViz};
 pub use replay::{replay_journal, PlanOutcome, ReplayOptions, ReplayReport};
 
 /// Timeline of journal events.
@@ -508,11 +510,13 @@ impl VizLogger {
 
     /// Logs one journal event as a TextLog at `events` (timeline `seq` = the event's seq).
     pub fn log_event(&self, event: &EditEvent) -> Result<(), VizError> {
-        self.at_seq(event.seq, event.time_ns);
-        self.rec.log(
-            paths::EVENTS,
-            &rerun::TextLog::new(format!("#{} {}", event.seq, event.edit)).with_level(rerun::TextLogLevel::INFO),
-        )?;
+        self.log_event_text(event.seq, event.time_ns, &format!("#{} {}", event.seq, event.edit))
+    }
+
+    /// Logs a journal event's text (as [`VizLogger::log_event`] writes it) at `events`.
+    pub fn log_event_text(&self, seq: u64, time_ns: u64, text: &str) -> Result<(), VizError> {
+        self.at_seq(seq, time_ns);
+        self.rec.log(paths::EVENTS, &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::INFO))?;
         Ok(())
     }
 

@@ -141,3 +141,120 @@ fn the_replay_logs_every_event_and_reports_the_plan_outcome() {
     assert_eq!(r.last_seq, 9);
     assert!(matches!(r.plan, PlanOutcome::NotExported));
 }
+
+mod live {
+    use std::path::PathBuf;
+
+    use tandem_journal::{Journal, State};
+    use tandem_xr::session::META_GRAMMAR_SETTINGS;
+    use tandem_xr::{FrameRecord, Grammar, GrammarSettings, SceneGeometry};
+
+    use crate::{recording_in_memory, AckIn, FrameIn, GroupHullIn, LiveViz, SceneHulls};
+
+    fn script_journal() -> Journal {
+        let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/journals/script-gear-train.mcap");
+        Journal::open(&p).expect("the scripted gear-train journal opens")
+    }
+
+    fn wire_hulls(hulls: &mut SceneHulls, s: &State) -> Vec<GroupHullIn> {
+        let set = hulls.try_update(s).expect("hulls");
+        set.hulls
+            .values()
+            .map(|g| GroupHullIn { group: g.group, version: g.version, vertices_m: g.hull.vertices.clone() })
+            .collect()
+    }
+
+    /// The session as the processes would deliver it: xr's frames (through the grammar), the
+    /// hierarchy's acknowledgements and states, the hull process's sets.
+    #[test]
+    fn the_live_logger_logs_every_state_event_and_the_latest_frame_of_a_batch() {
+        let j = script_journal();
+        let settings: GrammarSettings =
+            serde_json::from_str(j.meta.get(META_GRAMMAR_SETTINGS).expect("grammar settings")).expect("settings");
+        let mut grammar = Grammar::new(SceneGeometry::try_new(&j.scene).expect("geometry"), settings.clone());
+        let (rec, _storage) = recording_in_memory("tandem-test").expect("memory recording");
+        let mut live = LiveViz::try_new(rec, &j.scene).expect("live");
+        live.set_grammar_settings(settings);
+        let mut hulls = SceneHulls::try_new(&j.scene).expect("hulls");
+        let mut state = j.initial_state();
+        live.on_state(state.clone()).expect("state");
+        live.on_hulls(0, &state.hash_hex(), &wire_hulls(&mut hulls, &state)).expect("hulls");
+        let mut batch: Vec<(FrameIn, AckIn)> = Vec::new();
+        let mut refused = 0;
+        for (k, m) in j.frames().iter().enumerate() {
+            let record: FrameRecord = serde_json::from_slice(j.message_bytes(m)).expect("record");
+            assert_eq!(record.state_seq, state.seq, "frame {k} was interpreted against the state before it");
+            let out = grammar.step(&record.frame, &state);
+            let commands: Vec<_> = out.commands.iter().map(|c| c.command.clone()).collect();
+            let before = state.seq;
+            let mut results = Vec::new();
+            for issued in &out.commands {
+                match state.try_command(&issued.command) {
+                    Ok((_, next)) => {
+                        state = next;
+                        grammar.report(issued, Ok(()));
+                        results.push(Ok(state.seq));
+                    }
+                    Err(r) => {
+                        grammar.report(issued, Err(&r));
+                        refused += 1;
+                        results.push(Err(r.to_string()));
+                    }
+                }
+            }
+            let frame = FrameIn { frame_index: k as u64 + 1, state_seq: record.state_seq, frame: record.frame, commands };
+            let ack = AckIn { frame_index: k as u64 + 1, state_seq: state.seq, results };
+            batch.push((frame, ack));
+            // frames without edits pile up (a backlog); a frame with edits flushes the batch
+            if state.seq != before || batch.len() == 10 {
+                let (frames, acks): (Vec<_>, Vec<_>) = batch.drain(..).unzip();
+                live.on_frames_and_acks(frames, acks).expect("frames");
+                if state.seq != before {
+                    live.on_state(state.clone()).expect("state");
+                    live.on_hulls(state.seq, &state.hash_hex(), &wire_hulls(&mut hulls, &state)).expect("hulls");
+                }
+            }
+        }
+        let (frames, acks): (Vec<_>, Vec<_>) = batch.drain(..).unzip();
+        live.on_frames_and_acks(frames, acks).expect("frames");
+        let c = live.counters();
+        assert_eq!(state.hash_hex(), j.replay().expect("replay").hash_hex());
+        assert_eq!(c.events_logged, j.len(), "{c:?}");
+        assert_eq!(c.states_logged, j.len() + 1, "{c:?}");
+        assert_eq!(c.rejections_logged, refused, "{c:?}");
+        assert_eq!(c.frames_received, j.frames().len() as u64, "{c:?}");
+        assert_eq!(c.frames_logged + c.frames_skipped, c.frames_received, "{c:?}");
+        assert!(c.frames_skipped > 0 && c.frames_logged < c.frames_received, "{c:?}");
+        assert_eq!(c.resyncs, 0, "the replica followed the acknowledgements: {c:?}");
+        let shown: Vec<&str> = live.logger().shown_paths().collect();
+        assert!(shown.iter().any(|p| p.ends_with("/hull")), "{shown:?}");
+    }
+
+    #[test]
+    fn states_wait_for_their_hull_sets_and_a_stale_hull_set_logs_nothing() {
+        let j = script_journal();
+        let (rec, _storage) = recording_in_memory("tandem-test").expect("memory recording");
+        let mut live = LiveViz::try_new(rec, &j.scene).expect("live");
+        let mut hulls = SceneHulls::try_new(&j.scene).expect("hulls");
+        let states: Vec<State> = (0..=3).map(|s| j.state_at(s).expect("state")).collect();
+        for s in &states {
+            live.on_state(s.clone()).expect("state");
+        }
+        assert_eq!(live.counters().states_logged, 0, "no hull set yet");
+        // a hull set whose hash does not match its state's is not logged
+        live.on_hulls(1, "not-the-hash", &wire_hulls(&mut hulls, &states[1])).expect("hulls");
+        assert_eq!(live.counters().states_logged, 0);
+        for s in &states[..2] {
+            live.on_hulls(s.seq, &s.hash_hex(), &wire_hulls(&mut hulls, s)).expect("hulls");
+        }
+        assert_eq!(live.counters().states_logged, 2);
+        // the hull process skipped state 2: it is logged with local hulls before state 3
+        live.on_hulls(3, &states[3].hash_hex(), &wire_hulls(&mut hulls, &states[3])).expect("hulls");
+        assert_eq!(live.counters().states_logged, 4);
+        assert_eq!(live.counters().states_with_local_hulls, 1);
+        // the same state again (a restarted hierarchy republishes it) is not logged twice
+        live.on_state(states[3].clone()).expect("state");
+        live.on_hulls(3, &states[3].hash_hex(), &wire_hulls(&mut hulls, &states[3])).expect("hulls");
+        assert_eq!(live.counters().states_logged, 4);
+    }
+}

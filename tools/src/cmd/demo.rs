@@ -1,9 +1,10 @@
 //! `tandem demo [--out DIR]`: the main job on the built-in defaults. The bundled gear-train
 //! script runs through every process (xr → hierarchy → hull, planner, sim) under the
-//! supervisor; the demo writes DIR/journal.mcap (by the hierarchy process), DIR/report.json
+//! supervisor, with tandem-viz recording the live session; the demo writes DIR/journal.mcap
+//! (by the hierarchy process), DIR/recording.rrd (by tandem-viz: hierarchy, hulls, frames,
+//! events, the plan, and the UR5 and object motion from the sim states), DIR/report.json
 //! (journal summary, plan: placements, order, segments; `sim`: the simulator's report) and
-//! prints a short summary; DIR/recording.rrd is the session logged through the viz library
-//! after it (see [`write_recording`]). Exit status: 0 when the plan executed successfully in simulation,
+//! prints a short summary. Exit status: 0 when the plan executed successfully in simulation,
 //! 2 when the session ran but planning or execution failed (the report says why), 1 on errors.
 
 use std::ffi::OsString;
@@ -22,7 +23,7 @@ use tandem_journal::Journal;
 use tandem_xr::script::Script;
 
 use super::config::Config;
-use super::supervise::{locate_binaries, session_specs, Supervisor, PROCESSES};
+use super::supervise::{locate_binaries, session_specs, viz_spec, with_viz, RerunSink, Supervisor, PROCESSES, VIZ};
 
 /// The bundled script.
 const GEAR_TRAIN_SCRIPT: &str = include_str!("../../../tests/scripts/gear-train.script");
@@ -53,13 +54,8 @@ struct Seen {
     plan: Option<(PlanHeader, PlanPayload)>,
     sim_states: u64,
     sim_time_s: f64,
-    /// Every sim state received: simulated time, joints, object poses (scene index, pose).
-    sim_log: Vec<SimSample>,
     report: Option<(SimReportHeader, Value)>,
 }
-
-/// One received sim state: simulated time (s), joint positions (rad), object poses.
-type SimSample = (f64, [f64; 6], Vec<(u32, tandem_journal::Pose)>);
 
 impl Seen {
     fn finished(&self) -> bool {
@@ -83,36 +79,6 @@ impl Seen {
             None => false,
         }
     }
-}
-
-/// DIR/recording.rrd: the journal replayed through the viz library (hierarchy, hulls, frames,
-/// the plan re-planned from the journal with the session's seed), then the sim states the
-/// demo received, on `sim_time`. (The live tandem-viz process is not wired yet; this is the
-/// same logging core, fed after the session instead of during it.)
-fn write_recording(journal: &Journal, rrd: &std::path::Path, seed: u64, sim_log: &[SimSample]) -> anyhow::Result<String> {
-    let rec = tandem_viz::recording_to_file("tandem", rrd).with_context(|| format!("creating {}", rrd.display()))?;
-    let mut viz = tandem_viz::VizLogger::try_new(rec, &journal.scene)?;
-    let opts = tandem_viz::ReplayOptions { until: None, skip_plan: false, plan_seed: seed };
-    let replayed = tandem_viz::replay_journal(journal, &mut viz, &opts, &mut |_, _| {})?;
-    for (t, q, poses) in sim_log {
-        let named: Vec<(&str, tandem_planner::Pose)> = poses
-            .iter()
-            .filter_map(|(i, p)| {
-                journal.scene.objects.get(*i as usize).map(|o| {
-                    (o.name.as_str(), tandem_planner::Pose { translation_m: p.translation, rotation: p.rotation })
-                })
-            })
-            .collect();
-        viz.log_sim_state(*t, q, &named)?;
-    }
-    viz.flush()?;
-    let plan = match &replayed.plan {
-        tandem_viz::PlanOutcome::Planned(p) => format!("plan of {} segments", p.segments.len()),
-        tandem_viz::PlanOutcome::Failed(r) => format!("planning failed ({r})"),
-        tandem_viz::PlanOutcome::NotExported => "no plan (not exported)".into(),
-        tandem_viz::PlanOutcome::Skipped => "plan skipped".into(),
-    };
-    Ok(format!("{} events, {} frames, {plan}, {} sim states (open it with `rerun FILE`)", replayed.last_seq, replayed.frames, sim_log.len()))
 }
 
 fn plan_summary(plan: &Value) -> Value {
@@ -168,9 +134,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let reference = tandem_xr::session::run_script(&script, &reference_dir.path().join("one-process.mcap"))
         .context("running the script in one process")?;
 
-    let bin = locate_binaries(&PROCESSES)?;
+    let mut names = PROCESSES.to_vec();
+    names.push(VIZ);
+    let bin = locate_binaries(&names)?;
     let xr: Vec<OsString> = vec!["--script".into(), script_path.clone().into_os_string()];
-    let specs = session_specs(&bin, &config, &journal, xr, &[]);
+    let rrd = out.join("recording.rrd");
+    let specs = with_viz(session_specs(&bin, &config, &journal, xr, &[]), viz_spec(&bin, &config, &RerunSink::Save(rrd.clone())));
     let services = Services::new(&config.session.prefix)?;
     let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
     let state_in = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
@@ -179,7 +148,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let sim_in = slice_inlet::<ObjectPoseWire, SimStateHeader>(&node, &services, Topic::Sim)?;
     let report_in = json_inlet::<SimReportHeader>(&node, &services, Topic::SimReport)?;
     let mut sup = Supervisor::new(specs, &out.join("logs"), &config)?;
-    println!("tandem demo: script {} on scene {} through 5 processes (prefix {}, logs in {})", script.name, script.scene.name, config.session.prefix, out.join("logs").display());
+    println!("tandem demo: script {} on scene {} through 6 processes (prefix {}, logs in {})", script.name, script.scene.name, config.session.prefix, out.join("logs").display());
 
     let bar = ProgressBar::new(reference.frames + 1);
     bar.set_style(ProgressStyle::with_template("{spinner} {msg:<28} [{bar:30}] {pos}/{len}").unwrap_or_else(|_| ProgressStyle::default_bar()));
@@ -234,10 +203,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         while let Some(s) = sim_in.subscriber.receive().context("receiving a sim state")? {
             seen.sim_states += 1;
-            let h = *s.user_header();
-            seen.sim_time_s = h.sim_time_ns as f64 * 1e-9;
-            let poses = s.payload().iter().map(|o| (o.object, tandem_ipc_types::convert::pose_from_wire(&o.pose))).collect();
-            seen.sim_log.push((seen.sim_time_s, h.joint_positions_rad, poses));
+            seen.sim_time_s = s.user_header().sim_time_ns as f64 * 1e-9;
         }
         while let Some(s) = report_in.subscriber.receive().context("receiving the sim report")? {
             let v: Value = serde_json::from_slice(s.payload()).context("decoding the sim report")?;
@@ -282,6 +248,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     });
     bar.finish_and_clear();
+    // the viz first, while the others still run: it logs what is pending and closes the recording
+    let viz_exit = sup.stop_one("viz");
     let killed = sup.stop_all();
     if let Some(e) = failure {
         return Err(e);
@@ -328,6 +296,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "plan": plan_json,
         "sim": sim_json,
         "sim_states_received": seen.sim_states,
+        "recording": { "path": rrd.display().to_string(), "viz_exit": viz_exit },
         "restarts": restarts,
         "killed_on_stop": killed,
         "wall_secs": started.elapsed().as_secs_f64(),
@@ -375,11 +344,20 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         None => println!("sim       not run (no plan)"),
     }
     println!("report    {}", report_path.display());
-    let rrd = out.join("recording.rrd");
-    match write_recording(&j, &rrd, config.planner.seed, &seen.sim_log) {
-        Ok(what) => println!("recording {} — {what}", rrd.display()),
-        Err(e) => {
-            println!("recording FAILED: {e:#}");
+    match (&viz_exit, std::fs::metadata(&rrd)) {
+        (Some(how), Ok(m)) if how == "status 0" && m.len() > 0 => println!(
+            "recording {} — {:.1} MiB, logged live by tandem-viz (open it with `rerun FILE`; counts in {})",
+            rrd.display(),
+            m.len() as f64 / (1024.0 * 1024.0),
+            out.join("logs/viz.log").display()
+        ),
+        (how, meta) => {
+            println!(
+                "recording FAILED: tandem-viz {}; {} ({})",
+                how.as_deref().map_or("was not running at the end".to_string(), |h| format!("ended with {h}")),
+                rrd.display(),
+                meta.map_or_else(|e| e.to_string(), |m| format!("{} bytes", m.len()))
+            );
             code = ExitCode::from(1);
         }
     }

@@ -1,6 +1,8 @@
-//! `tandem replay JOURNAL --rrd OUT.rrd [--until SEQ] [--no-plan] [--seed N]`: rebuilds the
-//! session from a journal (hierarchy, hulls, controller frames through the grammar, and the
-//! plan of an exported hierarchy) and writes it as a Rerun recording on the `seq` timeline.
+//! `tandem replay JOURNAL --rrd OUT.rrd [--until SEQ] [--no-plan] [--no-sim] [--seed N]`:
+//! rebuilds the session from a journal (hierarchy, hulls, controller frames through the
+//! grammar, the plan of an exported hierarchy, and its execution in the simulator: UR5 and
+//! object poses at the sim's state rate) and writes it as a Rerun recording on the `seq` and
+//! `sim_time` timelines.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -24,6 +26,12 @@ pub struct Args {
     /// Do not plan an exported hierarchy.
     #[arg(long)]
     pub no_plan: bool,
+    /// Do not simulate the plan (faster; the recording then has no `sim_time` motion).
+    #[arg(long)]
+    pub no_sim: bool,
+    /// Simulation states logged per simulated second.
+    #[arg(long, default_value_t = 60.0)]
+    pub sim_state_hz: f64,
     /// Seed of the planner's random choices.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -50,6 +58,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             bar.set_message("planning / writing");
         }
     })?;
+    let sim = match (&report.plan, args.no_sim) {
+        (PlanOutcome::Planned(plan), false) => {
+            bar.set_message("simulating");
+            Some(simulate_into(&mut viz, &journal, &report.state, plan, args.sim_state_hz, &bar)?)
+        }
+        _ => None,
+    };
     viz.flush()?;
     bar.finish_and_clear();
     println!(
@@ -64,12 +79,95 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         PlanOutcome::NotExported => println!("plan: none (the hierarchy was not exported by seq {})", report.last_seq),
         PlanOutcome::Skipped => println!("plan: skipped (--no-plan)"),
         PlanOutcome::Planned(p) => println!(
-            "plan: order {} ({} segments, {:.1} s of motion); simulation is not replayed yet",
+            "plan: order {} ({} segments, {:.1} s of motion)",
             p.order.join(" → "),
             p.segments.len(),
             p.total_duration_secs
         ),
         PlanOutcome::Failed(reason) => println!("plan: failed, logged as an error in the recording: {reason}"),
     }
+    match sim {
+        Some((Ok(r), states)) => println!(
+            "sim: {} — {:.2} s simulated, {} robot collisions, {states} states logged",
+            if r.success { "success" } else { "FAILED (objects off target or collisions)" },
+            r.sim_time_s,
+            r.robot_collisions
+        ),
+        Some((Err(reason), _)) => println!("sim: not run, logged as an error in the recording: {reason}"),
+        None if args.no_sim && matches!(report.plan, PlanOutcome::Planned(_)) => println!("sim: skipped (--no-sim)"),
+        None => {}
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Executes `plan` for the exported `state` in the simulator (as tandem-sim does) and logs its
+/// states on `sim_time` (UR5 joints and object poses) and its report at `events/sim`. Returns
+/// the report (or why the simulation could not run, also logged) and the states logged.
+fn simulate_into(
+    viz: &mut VizLogger,
+    journal: &Journal,
+    state: &tandem_journal::State,
+    plan: &tandem_planner::plan::Plan,
+    state_rate_hz: f64,
+    bar: &ProgressBar,
+) -> anyhow::Result<(Result<tandem_sim::SimReport, String>, u64)> {
+    anyhow::ensure!(state_rate_hz.is_finite() && state_rate_hz > 0.0, "--sim-state-hz must be positive, got {state_rate_hz}");
+    let robot = tandem_planner::RobotModel::try_ur5()?;
+    let setup = tandem_planner::spec::try_problem(&journal.scene, state)
+        .map_err(|e| format!("the exported state is not a planning problem: {e}"))
+        .and_then(|problem| {
+            tandem_sim::SimScene::try_from_problem_and_scene(&problem, &journal.scene).map_err(|e| format!("the simulated scene: {e}"))
+        });
+    let sim_scene = match setup {
+        Ok(s) => s,
+        Err(reason) => {
+            viz.log_sim_message(0.0, &format!("no simulation: {reason}"), false)?;
+            return Ok((Err(reason), 0));
+        }
+    };
+    let mut opts = tandem_sim::SimOptions::default();
+    opts.driver.state_rate_hz = state_rate_hz;
+    bar.set_length((plan.total_duration_secs * 1e3).max(1.0) as u64);
+    bar.set_position(0);
+    let names: Vec<String> = sim_scene.objects.iter().map(|o| o.name.clone()).collect();
+    let mut t0: Option<f64> = None;
+    let mut logged = 0u64;
+    let mut log_error: Option<tandem_viz::VizError> = None;
+    let result = tandem_sim::try_simulate_observed(&sim_scene, &robot, plan, None, &opts, &mut |j, poses| {
+        // the same clock as tandem-sim's states: seconds since the plan started
+        let start = *t0.get_or_insert(j.time_s - 1.0 / state_rate_hz);
+        let since_s = (j.time_s - start).max(0.0);
+        let named: Vec<(&str, tandem_planner::Pose)> = names.iter().map(String::as_str).zip(poses.iter().copied()).collect();
+        if log_error.is_none() {
+            match viz.log_sim_state(since_s, &j.positions_rad, &named) {
+                Ok(()) => logged += 1,
+                Err(e) => log_error = Some(e),
+            }
+        }
+        bar.set_position((since_s * 1e3) as u64);
+    });
+    if let Some(e) = log_error {
+        return Err(e.into());
+    }
+    let end_s = t0.map_or(0.0, |_| logged as f64 / state_rate_hz);
+    match result {
+        Ok(r) => {
+            viz.log_sim_message(
+                end_s,
+                &format!(
+                    "simulation {}: {:.2} s simulated, {} robot collisions",
+                    if r.success { "succeeded" } else { "FAILED (objects off target or collisions)" },
+                    r.sim_time_s,
+                    r.robot_collisions
+                ),
+                r.success,
+            )?;
+            Ok((Ok(r), logged))
+        }
+        Err(e) => {
+            let reason = format!("executing the plan failed: {e}");
+            viz.log_sim_message(end_s, &reason, false)?;
+            Ok((Err(reason), logged))
+        }
+    }
 }

@@ -17,6 +17,8 @@ use super::config::Config;
 
 /// The process binaries of a session, in start order.
 pub const PROCESSES: [&str; 5] = ["tandem-hierarchy", "tandem-hull", "tandem-planner", "tandem-sim", "tandem-xr"];
+/// The visualisation process (started when a Rerun output is asked for).
+pub const VIZ: &str = "tandem-viz";
 
 /// How a process is started.
 #[derive(Clone, Debug)]
@@ -193,6 +195,34 @@ impl Supervisor {
             .collect()
     }
 
+    /// Stops the process `name` (SIGTERM, then SIGKILL after the grace period) and waits for it;
+    /// it is not restarted. Returns how it ended, or `None` if it was not running.
+    pub fn stop_one(&mut self, name: &str) -> Option<String> {
+        let grace = self.grace;
+        let p = self.procs.iter_mut().find(|p| p.spec.name == name)?;
+        let Run::Running { child, .. } = &mut p.run else {
+            p.run = Run::Done;
+            return None;
+        };
+        let _ = kill(Pid::from_raw(child.id() as i32), Signal::SIGTERM);
+        let deadline = Instant::now() + grace;
+        let how = loop {
+            match child.try_wait() {
+                Ok(Some(st)) => break describe(st),
+                Err(e) => break format!("unknown ({e})"),
+                Ok(None) if Instant::now() >= deadline => {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    break "killed after the grace period".to_string();
+                }
+                // shutting down: a short poll for the exit, bounded by the grace period
+                Ok(None) => std::thread::sleep(Duration::from_millis(10)),
+            }
+        };
+        p.run = Run::Done;
+        Some(how)
+    }
+
     /// Stops every process: SIGTERM, then SIGKILL after the grace period. Returns the names
     /// of those that had to be killed.
     pub fn stop_all(&mut self) -> Vec<String> {
@@ -299,4 +329,32 @@ pub fn session_specs(bin: &Path, config: &Config, journal: &Path, xr_args: Vec<O
         spec("sim", "tandem-sim", sim, false),
         spec("xr", "tandem-xr", xr, true),
     ]
+}
+
+/// How tandem-viz records: to an .rrd file, or streamed to a viewer.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RerunSink {
+    /// `--save FILE`.
+    Save(PathBuf),
+    /// `--connect [URL]` (Rerun's default local viewer when `None`).
+    Connect(Option<String>),
+}
+
+/// The tandem-viz process of a session under `config`, recording to `sink`; it goes before
+/// xr in the start order (see [`with_viz`]).
+pub fn viz_spec(bin: &Path, config: &Config, sink: &RerunSink) -> ProcessSpec {
+    let mut args: Vec<OsString> = vec!["--prefix".into(), config.session.prefix.clone().into()];
+    match sink {
+        RerunSink::Save(path) => args.extend(["--save".into(), path.as_os_str().to_owned()]),
+        RerunSink::Connect(Some(url)) => args.extend(["--connect".into(), url.into()]),
+        RerunSink::Connect(None) => args.push("--connect".into()),
+    }
+    ProcessSpec { name: "viz".to_string(), program: bin.join(VIZ), args, done_on_success: false }
+}
+
+/// `specs` with tandem-viz started just before xr (so that it sees the session from its start).
+pub fn with_viz(mut specs: Vec<ProcessSpec>, viz: ProcessSpec) -> Vec<ProcessSpec> {
+    let at = specs.iter().position(|s| s.name == "xr").unwrap_or(specs.len());
+    specs.insert(at, viz);
+    specs
 }

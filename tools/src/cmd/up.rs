@@ -1,5 +1,7 @@
-//! `tandem up [--script FILE | --xr openxr] [--rerun save FILE | --rerun connect URL]`: starts
-//! every process of a session (hierarchy, hull, planner, sim, xr), shows their status,
+//! `tandem up [--script FILE | --xr openxr] [--rerun save FILE | --rerun connect [URL]]`: starts
+//! every process of a session (hierarchy, hull, planner, sim, xr, and tandem-viz when a Rerun
+//! output is asked for: `save FILE` writes an .rrd, `connect [URL]` streams to a running
+//! viewer, by default Rerun's local one), shows their status,
 //! restarts one that crashed (with back-off) and stops all on Ctrl-C (or SIGTERM).
 
 use std::ffi::OsString;
@@ -11,7 +13,7 @@ use anyhow::Context;
 use iceoryx2::prelude::*;
 
 use super::config::Config;
-use super::supervise::{locate_binaries, session_specs, Supervisor, PROCESSES};
+use super::supervise::{locate_binaries, session_specs, viz_spec, with_viz, RerunSink, Supervisor, PROCESSES, VIZ};
 
 /// Arguments of `tandem up`.
 #[derive(Debug, clap::Args)]
@@ -22,8 +24,9 @@ pub struct Args {
     /// Live controllers through this runtime (`openxr`), passed on to tandem-xr.
     #[arg(long, value_name = "RUNTIME")]
     pub xr: Option<String>,
-    /// Rerun output: `save FILE` or `connect URL` (for tandem-viz).
-    #[arg(long, num_args = 2, value_names = ["MODE", "TARGET"])]
+    /// Rerun output through tandem-viz: `save FILE` (.rrd) or `connect [URL]` (a running
+    /// viewer; default rerun+http://127.0.0.1:9876/proxy).
+    #[arg(long, num_args = 1..=2, value_names = ["MODE", "TARGET"])]
     pub rerun: Option<Vec<String>>,
     /// Configuration file over the built-in defaults (assets/config/tandem.toml).
     #[arg(long)]
@@ -51,12 +54,18 @@ pub fn xr_args(script: Option<&PathBuf>, xr: Option<&String>) -> anyhow::Result<
     }
 }
 
-/// Checks `--rerun MODE TARGET`.
-pub fn rerun_args(rerun: Option<&Vec<String>>) -> anyhow::Result<Option<(String, String)>> {
+/// Checks `--rerun save FILE | --rerun connect [URL]`.
+pub fn rerun_args(rerun: Option<&Vec<String>>) -> anyhow::Result<Option<RerunSink>> {
     match rerun.map(Vec::as_slice) {
         None => Ok(None),
-        Some([mode, target]) if mode == "save" || mode == "connect" => Ok(Some((mode.clone(), target.clone()))),
-        Some(other) => anyhow::bail!("--rerun takes `save FILE` or `connect URL`, not {:?}", other.join(" ")),
+        Some([mode, file]) if mode == "save" => {
+            let path = PathBuf::from(file);
+            let path = if path.is_absolute() { path } else { std::env::current_dir().context("the current folder")?.join(path) };
+            Ok(Some(RerunSink::Save(path)))
+        }
+        Some([mode]) if mode == "connect" => Ok(Some(RerunSink::Connect(None))),
+        Some([mode, url]) if mode == "connect" => Ok(Some(RerunSink::Connect(Some(url.clone())))),
+        Some(other) => anyhow::bail!("--rerun takes `save FILE` or `connect [URL]`, not {:?}", other.join(" ")),
     }
 }
 
@@ -70,9 +79,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         config.session.journal_dir = d.clone();
     }
     let xr = xr_args(args.script.as_ref(), args.xr.as_ref())?;
-    if let Some((mode, target)) = rerun_args(args.rerun.as_ref())? {
-        println!("tandem up: --rerun {mode} {target}: the viz process is not built yet (issue 6); no recording is made");
-    }
+    let sink = rerun_args(args.rerun.as_ref())?;
     let dir = &config.session.journal_dir;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let dir = std::fs::canonicalize(dir)?;
@@ -80,8 +87,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if journal.exists() && !args.resume {
         anyhow::bail!("{} exists: pass --resume to continue that session, or choose another --journal-dir", journal.display());
     }
-    let bin = locate_binaries(&PROCESSES)?;
-    let specs = session_specs(&bin, &config, &journal, xr, &[]);
+    let mut names = PROCESSES.to_vec();
+    if sink.is_some() {
+        names.push(VIZ);
+    }
+    let bin = locate_binaries(&names)?;
+    let mut specs = session_specs(&bin, &config, &journal, xr, &[]);
+    if let Some(sink) = &sink {
+        specs = with_viz(specs, viz_spec(&bin, &config, sink));
+        match sink {
+            RerunSink::Save(p) => println!("tandem up: recording to {}", p.display()),
+            RerunSink::Connect(url) => println!("tandem up: streaming to the Rerun viewer at {}", url.as_deref().unwrap_or("rerun+http://127.0.0.1:9876/proxy")),
+        }
+    }
     let mut sup = Supervisor::new(specs, &dir.join("logs"), &config)?;
     println!("tandem up: prefix {}, journal {}, logs {}", config.session.prefix, journal.display(), dir.join("logs").display());
     let waitset = WaitSetBuilder::new().create::<ipc::Service>().context("creating the wait set")?;
@@ -110,6 +128,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     });
     println!("tandem up: stopping all processes");
+    if sink.is_some() {
+        // the viz first, while the others still run: it logs what is pending and closes the recording
+        if let Some(how) = sup.stop_one("viz") {
+            println!("tandem up: viz stopped ({how})");
+        }
+    }
     let killed = sup.stop_all();
     if !killed.is_empty() {
         println!("tandem up: killed after the grace period: {}", killed.join(", "));

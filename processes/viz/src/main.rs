@@ -1,0 +1,315 @@
+//! `tandem-viz`: logs a running session to Rerun. Subscribes to the session spec (grammar
+//! settings), the hierarchy's scene and state, xr's frames, the hierarchy's acknowledgements,
+//! the hull sets, the plan, and the simulator's states and report, and logs them through
+//! [`tandem_viz::LiveViz`] on the `seq` and `sim_time` timelines to a recording saved as
+//! `--save FILE` (.rrd) or streamed to a viewer with `--connect [URL]`. A late joiner starts
+//! from the latest sample of each topic. Blocks on a wait set and drains every pending sample
+//! per wake-up; stops cleanly on SIGINT or SIGTERM (pending samples are logged, the recording
+//! is flushed and closed, so the .rrd is complete).
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::Parser;
+use iceoryx2::prelude::*;
+use tandem_ipc_types::convert::{command_from_wire, pose_from_wire};
+use tandem_ipc_types::port::{fixed_inlet, json_inlet, slice_inlet, Inlet, JsonInlet, SliceInlet};
+use tandem_ipc_types::spec::PlanPayload;
+use tandem_ipc_types::{
+    EditAckMsg, FrameMsg, HullItem, HullSetHeader, Ipc, ObjectPoseWire, PlanHeader, SceneHeader, Services, SessionHeader,
+    SessionSpec, SimReportHeader, SimStateHeader, StateHeader, Topic, LAYOUT_VERSION,
+};
+use tandem_journal::{Scene, State};
+use tandem_viz::{AckIn, FrameIn, GroupHullIn, LiveViz};
+use tandem_xr::session::META_GRAMMAR_SETTINGS;
+use tandem_xr::{FrameRecord, GrammarSettings};
+
+/// Command-line arguments.
+#[derive(Debug, Parser)]
+#[command(name = "tandem-viz", version, about)]
+#[command(group(clap::ArgGroup::new("sink").required(true).args(["save", "connect"])))]
+struct Args {
+    /// Service prefix of the session.
+    #[arg(long, default_value = "tandem")]
+    prefix: String,
+    /// Write the recording to this .rrd file.
+    #[arg(long, value_name = "FILE")]
+    save: Option<PathBuf>,
+    /// Stream to a running viewer (`rerun`) at URL (default: Rerun's local viewer,
+    /// rerun+http://127.0.0.1:9876/proxy).
+    #[arg(long, value_name = "URL", num_args = 0..=1)]
+    connect: Option<Option<String>>,
+    /// How often a status line is logged (debug level), in milliseconds.
+    #[arg(long, default_value_t = 1000)]
+    status_interval_ms: u64,
+}
+
+struct Inlets {
+    session: JsonInlet<SessionHeader>,
+    scene: JsonInlet<SceneHeader>,
+    state: JsonInlet<StateHeader>,
+    hulls: SliceInlet<HullItem, HullSetHeader>,
+    frames: Inlet<FrameMsg, ()>,
+    acks: Inlet<EditAckMsg, ()>,
+    plan: JsonInlet<PlanHeader>,
+    sim: SliceInlet<ObjectPoseWire, SimStateHeader>,
+    report: JsonInlet<SimReportHeader>,
+}
+
+fn check_layout(what: &str, v: u64) -> anyhow::Result<()> {
+    anyhow::ensure!(v == LAYOUT_VERSION, "{what} speaks layout version {v}, this viz {LAYOUT_VERSION}: start all processes from the same build");
+    Ok(())
+}
+
+/// The shell: the inlets, the recording, and (once the scene is known) the live logger.
+struct Shell<'a> {
+    inlets: &'a Inlets,
+    rec: rerun::RecordingStream,
+    live: Option<LiveViz>,
+    scene_json: Option<String>,
+    settings: Option<GrammarSettings>,
+}
+
+impl Shell<'_> {
+    fn drain_wakeups(&self) -> anyhow::Result<()> {
+        let i = &self.inlets;
+        i.session.drain_wakeups()?;
+        i.scene.drain_wakeups()?;
+        i.state.drain_wakeups()?;
+        i.hulls.drain_wakeups()?;
+        i.frames.drain_wakeups()?;
+        i.acks.drain_wakeups()?;
+        i.plan.drain_wakeups()?;
+        i.sim.drain_wakeups()?;
+        i.report.drain_wakeups()?;
+        Ok(())
+    }
+
+    /// Receives and logs everything pending, topic by topic in the order the data depends on.
+    fn drain(&mut self) -> anyhow::Result<()> {
+        while let Some(s) = self.inlets.session.subscriber.receive().context("receiving the session")? {
+            check_layout("xr", s.user_header().layout_version)?;
+            let spec: SessionSpec = serde_json::from_slice(s.payload()).context("decoding the session spec")?;
+            if let Some(json) = spec.extra_metadata.get(META_GRAMMAR_SETTINGS) {
+                self.settings = Some(serde_json::from_str(json).context("decoding the grammar settings")?);
+            }
+        }
+        while let Some(s) = self.inlets.scene.subscriber.receive().context("receiving the scene")? {
+            check_layout("the hierarchy", s.user_header().layout_version)?;
+            let json = std::str::from_utf8(s.payload()).context("the scene is not UTF-8")?;
+            match &self.scene_json {
+                Some(j) if j == json => {}
+                Some(_) => tracing::warn!("another scene was published; this recording stays with the first (restart tandem-viz for a new session)"),
+                None => {
+                    let scene = Scene::try_from_json(json).context("decoding the scene")?;
+                    tracing::info!(scene = %scene.name, objects = scene.objects.len(), "scene received: logging");
+                    self.live = Some(LiveViz::try_new(self.rec.clone(), &scene)?);
+                    self.scene_json = Some(json.to_string());
+                }
+            }
+        }
+        let Some(live) = self.live.as_mut() else { return Ok(()) };
+        if let Some(settings) = self.settings.take() {
+            live.set_grammar_settings(settings);
+        }
+        while let Some(s) = self.inlets.state.subscriber.receive().context("receiving the state")? {
+            check_layout("the hierarchy", s.user_header().layout_version)?;
+            let mut state: State = serde_json::from_slice(s.payload()).context("decoding the state")?;
+            state.rebuild_name_index();
+            live.on_state(state)?;
+        }
+        while let Some(s) = self.inlets.hulls.subscriber.receive().context("receiving a hull set")? {
+            let h = *s.user_header();
+            check_layout("the hull process", h.layout_version)?;
+            let groups: Vec<GroupHullIn> = tandem_ipc_types::hullset::decode(s.payload())
+                .context("decoding a hull set")?
+                .into_iter()
+                .map(|g| GroupHullIn {
+                    group: g.group,
+                    version: g.version,
+                    vertices_m: g.vertices_m.iter().map(|&p| glam::DVec3::from_array(p)).collect(),
+                })
+                .collect();
+            if let Err(e) = live.on_hulls(h.state_seq, h.state_hash.as_str().unwrap_or_default(), &groups) {
+                tracing::error!(seq = h.state_seq, "this hull set is not logged: {e}");
+            }
+        }
+        let mut frames = Vec::new();
+        while let Some(s) = self.inlets.frames.subscriber.receive().context("receiving a frame")? {
+            let m = *s.payload();
+            check_layout("xr", m.layout_version)?;
+            if m.kind != tandem_ipc_types::frame_kind::FRAME {
+                continue;
+            }
+            let record: FrameRecord = match m.record.as_str().map(serde_json::from_str) {
+                Some(Ok(r)) => r,
+                _ => {
+                    tracing::warn!(frame = m.frame_index, "a frame record does not decode; frame not logged");
+                    continue;
+                }
+            };
+            let mut commands = Vec::with_capacity(m.command_count as usize);
+            for w in m.commands.iter().take(m.command_count as usize) {
+                commands.push(command_from_wire(w).with_context(|| format!("frame {}: a command does not decode", m.frame_index))?);
+            }
+            frames.push(FrameIn { frame_index: m.frame_index, state_seq: m.state_seq, frame: record.frame, commands });
+        }
+        let mut acks = Vec::new();
+        while let Some(s) = self.inlets.acks.subscriber.receive().context("receiving an acknowledgement")? {
+            let a = *s.payload();
+            check_layout("the hierarchy", a.layout_version)?;
+            let results = a
+                .results
+                .iter()
+                .take(a.result_count as usize)
+                .map(|r| if r.accepted == 1 { Ok(r.seq) } else { Err(r.reason.as_str().unwrap_or("(reason not readable)").to_string()) })
+                .collect();
+            acks.push(AckIn { frame_index: a.frame_index, state_seq: a.state_seq, results });
+        }
+        if !frames.is_empty() || !acks.is_empty() {
+            live.on_frames_and_acks(frames, acks)?;
+        }
+        while let Some(s) = self.inlets.plan.subscriber.receive().context("receiving the plan")? {
+            let h = *s.user_header();
+            check_layout("the planner", h.layout_version)?;
+            match serde_json::from_slice::<PlanPayload>(s.payload()).context("decoding the plan")? {
+                PlanPayload::Plan(v) => match serde_json::from_value::<tandem_planner::plan::Plan>(v) {
+                    Ok(p) => {
+                        tracing::info!(seq = h.spec_seq, segments = p.segments.len(), "plan logged");
+                        live.on_plan(h.spec_seq, Ok(&p))?;
+                    }
+                    Err(e) => live.on_plan(h.spec_seq, Err(&format!("the plan does not decode: {e}")))?,
+                },
+                PlanPayload::Failed(reason) => live.on_plan(h.spec_seq, Err(&reason))?,
+            }
+        }
+        while let Some(s) = self.inlets.sim.subscriber.receive().context("receiving a sim state")? {
+            let h = *s.user_header();
+            check_layout("the simulator", h.layout_version)?;
+            let poses: Vec<(u32, tandem_planner::Pose)> = s
+                .payload()
+                .iter()
+                .map(|o| {
+                    let p = pose_from_wire(&o.pose);
+                    (o.object, tandem_planner::Pose { translation_m: p.translation, rotation: p.rotation })
+                })
+                .collect();
+            live.on_sim_state(h.sim_time_ns as f64 * 1e-9, &h.joint_positions_rad, &poses)?;
+        }
+        while let Some(s) = self.inlets.report.subscriber.receive().context("receiving the sim report")? {
+            let h = *s.user_header();
+            check_layout("the simulator", h.layout_version)?;
+            let v: serde_json::Value = serde_json::from_slice(s.payload()).context("decoding the sim report")?;
+            let sim_time_s = v["sim_time_s"].as_f64().unwrap_or(0.0);
+            let text = if h.ok == 1 {
+                format!(
+                    "simulation {}: {:.2} s simulated, {} robot collisions",
+                    if h.success == 1 { "succeeded" } else { "FAILED (objects off target or collisions)" },
+                    sim_time_s,
+                    v["robot_collisions"]
+                )
+            } else {
+                format!("no simulation: {}", v["error"].as_str().unwrap_or("unknown"))
+            };
+            live.on_sim_report(sim_time_s, &text, h.ok == 1 && h.success == 1)?;
+        }
+        Ok(())
+    }
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")))
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+    let services = Services::new(&args.prefix)?;
+    let rec = match (&args.save, &args.connect) {
+        (Some(path), _) => tandem_viz::recording_to_file("tandem", path).with_context(|| format!("creating {}", path.display()))?,
+        (None, Some(url)) => tandem_viz::recording_connected("tandem", url.as_deref()).context("connecting to the viewer")?,
+        (None, None) => anyhow::bail!("give --save FILE or --connect [URL]"),
+    };
+    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let inlets = Inlets {
+        session: json_inlet(&node, &services, Topic::Session)?,
+        scene: json_inlet(&node, &services, Topic::Scene)?,
+        state: json_inlet(&node, &services, Topic::State)?,
+        hulls: slice_inlet(&node, &services, Topic::Hulls)?,
+        frames: fixed_inlet(&node, &services, Topic::Frames)?,
+        acks: fixed_inlet(&node, &services, Topic::Acks)?,
+        plan: json_inlet(&node, &services, Topic::Plan)?,
+        sim: slice_inlet(&node, &services, Topic::Sim)?,
+        report: json_inlet(&node, &services, Topic::SimReport)?,
+    };
+    let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
+    let i = &inlets;
+    let guards = [
+        waitset.attach_notification(&i.session.listener).context("attaching")?,
+        waitset.attach_notification(&i.scene.listener).context("attaching")?,
+        waitset.attach_notification(&i.state.listener).context("attaching")?,
+        waitset.attach_notification(&i.hulls.listener).context("attaching")?,
+        waitset.attach_notification(&i.frames.listener).context("attaching")?,
+        waitset.attach_notification(&i.acks.listener).context("attaching")?,
+        waitset.attach_notification(&i.plan.listener).context("attaching")?,
+        waitset.attach_notification(&i.sim.listener).context("attaching")?,
+        waitset.attach_notification(&i.report.listener).context("attaching")?,
+    ];
+    let tick = waitset.attach_interval(Duration::from_millis(args.status_interval_ms.max(1))).context("attaching")?;
+    tracing::info!(prefix = services.prefix(), "waiting for the session's scene on {}", services.text(Topic::Scene));
+    let mut shell = Shell { inlets: &inlets, rec, live: None, scene_json: None, settings: None };
+    let mut failure: Option<anyhow::Error> = None;
+    let step = |id: WaitSetAttachmentId<Ipc>, shell: &mut Shell<'_>| -> anyhow::Result<()> {
+        if id.has_event_from(&tick) {
+            if let Some(l) = &shell.live {
+                tracing::debug!(counters = ?l.counters(), "status");
+            }
+            return Ok(());
+        }
+        if guards.iter().any(|g| id.has_event_from(g)) {
+            shell.drain_wakeups()?;
+            shell.drain()?;
+        }
+        Ok(())
+    };
+    let result = waitset.wait_and_process(|id| match step(id, &mut shell) {
+        Ok(()) => CallbackProgression::Continue,
+        Err(e) => {
+            failure = Some(e);
+            CallbackProgression::Stop
+        }
+    });
+    // what arrived before the stop is still logged, then the recording is closed
+    if failure.is_none() {
+        if let Err(e) = shell.drain() {
+            failure = Some(e);
+        }
+    }
+    if let Some(l) = &shell.live {
+        let c = l.counters();
+        tracing::info!(
+            states = c.states_logged,
+            states_with_local_hulls = c.states_with_local_hulls,
+            frames_received = c.frames_received,
+            frames_logged = c.frames_logged,
+            frames_skipped = c.frames_skipped,
+            events = c.events_logged,
+            rejections = c.rejections_logged,
+            plans = c.plans_logged,
+            sim_states = c.sim_states_logged,
+            resyncs = c.resyncs,
+            "logged"
+        );
+    }
+    match shell.rec.flush_with_timeout(Duration::from_secs(10)) {
+        Ok(()) => tracing::info!("recording flushed and closed"),
+        Err(e) => tracing::error!("the recording could not be flushed: {e}"),
+    }
+    drop(shell);
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
+    tracing::info!("stopping ({why:?})");
+    Ok(())
+}
