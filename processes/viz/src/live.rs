@@ -251,7 +251,7 @@ impl LiveViz {
                         }
                         _ => (None, Vec::new()),
                     };
-                    latest = Some((f.state_seq, f.frame.clone(), output));
+                    latest = Some((f.state_seq, f.frame, output));
                     self.pending.insert(f.frame_index, (*f, issued));
                     while self.pending.len() > MAX_PENDING_FRAMES {
                         self.pending.pop_first();

@@ -15,10 +15,11 @@ use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_ipc_types::convert::{command_from_wire, pose_from_wire};
 use tandem_ipc_types::port::{fixed_inlet, json_inlet, slice_inlet, Inlet, JsonInlet, SliceInlet};
+use tandem_ipc_types::runtime::{check_layout, init_tracing, run_wait_set};
 use tandem_ipc_types::spec::PlanPayload;
 use tandem_ipc_types::{
     EditAckMsg, FrameMsg, HullItem, HullSetHeader, Ipc, ObjectPoseWire, PlanHeader, SceneHeader, Services, SessionHeader,
-    SessionSpec, SimReportHeader, SimStateHeader, StateHeader, Topic, LAYOUT_VERSION,
+    SessionSpec, SimReportHeader, SimStateHeader, StateHeader, Topic,
 };
 use tandem_journal::{Scene, State};
 use tandem_viz::{AckIn, FrameIn, GroupHullIn, LiveViz};
@@ -55,11 +56,6 @@ struct Inlets {
     plan: JsonInlet<PlanHeader>,
     sim: SliceInlet<ObjectPoseWire, SimStateHeader>,
     report: JsonInlet<SimReportHeader>,
-}
-
-fn check_layout(what: &str, v: u64) -> anyhow::Result<()> {
-    anyhow::ensure!(v == LAYOUT_VERSION, "{what} speaks layout version {v}, this viz {LAYOUT_VERSION}: start all processes from the same build");
-    Ok(())
 }
 
 /// The shell: the inlets, the recording, and (once the scene is known) the live logger.
@@ -219,10 +215,7 @@ impl Shell<'_> {
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")))
-        .with_writer(std::io::stderr)
-        .init();
+    init_tracing();
     let args = Args::parse();
     let services = Services::new(&args.prefix)?;
     let rec = match (&args.save, &args.connect) {
@@ -258,8 +251,7 @@ fn main() -> anyhow::Result<()> {
     let tick = waitset.attach_interval(Duration::from_millis(args.status_interval_ms.max(1))).context("attaching")?;
     tracing::info!(prefix = services.prefix(), "waiting for the session's scene on {}", services.text(Topic::Scene));
     let mut shell = Shell { inlets: &inlets, rec, live: None, scene_json: None, settings: None };
-    let mut failure: Option<anyhow::Error> = None;
-    let step = |id: WaitSetAttachmentId<Ipc>, shell: &mut Shell<'_>| -> anyhow::Result<()> {
+    let result = run_wait_set(&waitset, |id| -> anyhow::Result<()> {
         if id.has_event_from(&tick) {
             if let Some(l) = &shell.live {
                 tracing::debug!(counters = ?l.counters(), "status");
@@ -271,20 +263,9 @@ fn main() -> anyhow::Result<()> {
             shell.drain()?;
         }
         Ok(())
-    };
-    let result = waitset.wait_and_process(|id| match step(id, &mut shell) {
-        Ok(()) => CallbackProgression::Continue,
-        Err(e) => {
-            failure = Some(e);
-            CallbackProgression::Stop
-        }
     });
     // what arrived before the stop is still logged, then the recording is closed
-    if failure.is_none() {
-        if let Err(e) = shell.drain() {
-            failure = Some(e);
-        }
-    }
+    let result = result.and_then(|why| shell.drain().map(|()| why));
     if let Some(l) = &shell.live {
         let c = l.counters();
         tracing::info!(
@@ -306,10 +287,5 @@ fn main() -> anyhow::Result<()> {
         Err(e) => tracing::error!("the recording could not be flushed: {e}"),
     }
     drop(shell);
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
-    tracing::info!("stopping ({why:?})");
-    Ok(())
+    result.map(|_| ())
 }
