@@ -56,7 +56,7 @@ impl Camera {
         target.z = 0.15;
         let extent = (hi - lo).truncate().length().max(0.4);
         let direction = DVec3::new(0.62, -0.62, 0.48).normalize();
-        Camera { position_m: target + direction * (2.2 * extent + 0.35), look_target_m: target }
+        Camera { position_m: target + direction * (1.5 * extent + 0.3), look_target_m: target }
     }
 }
 
