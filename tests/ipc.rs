@@ -88,6 +88,10 @@ fn the_demo_runs_every_process_and_reports() {
     if plan_ok {
         assert!(report["plan"]["segments"].as_array().is_some_and(|s| !s.is_empty()), "{report}");
         assert!(report["sim"]["success"].is_boolean(), "{report}");
+        // the plan was made for the simulator's settled targets, and the report lists them
+        let settle = report["sim"]["settle"].as_array().expect("sim.settle");
+        assert_eq!(settle.len(), 5, "one settling entry per gear-train object: {report}");
+        assert!(settle.iter().all(|e| e["displacement_mm"].as_f64().is_some_and(f64::is_finite)), "{report}");
     } else {
         assert!(report["plan"]["reason"].as_str().is_some_and(|r| !r.is_empty()), "{report}");
         assert_eq!(out.status.code(), Some(2), "a failed plan is not a success");

@@ -90,6 +90,9 @@ pub enum Topic {
     Hulls,
     /// hierarchy → planner: [`crate::AssemblySpecHeader`] + JSON.
     Spec,
+    /// sim → planner: [`crate::TargetsHeader`] + JSON [`crate::spec::TargetsPayload`] (the
+    /// settled poses the planner plans to).
+    Targets,
     /// planner → sim, viz: [`crate::PlanHeader`] + JSON.
     Plan,
     /// sim → viz: [`crate::SimStateHeader`] + [`crate::ObjectPoseWire`]s.
@@ -109,6 +112,7 @@ impl Topic {
             Topic::Scene => "hierarchy/scene",
             Topic::Hulls => "hull/sets",
             Topic::Spec => "hierarchy/spec",
+            Topic::Targets => "sim/targets",
             Topic::Plan => "planner/plan",
             Topic::Sim => "sim/state",
             Topic::SimReport => "sim/report",

@@ -46,6 +46,24 @@ pub enum PlanPayload {
     Failed(String),
 }
 
+/// The settled targets of an assembly spec (sim → planner): authored poses, then gravity and
+/// contact, then rest; the planner plans to these poses.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetsPayload {
+    /// Settling ran.
+    Settled {
+        /// Each object's settled world pose, in scene order.
+        poses: Vec<tandem_journal::Pose>,
+        /// Each object's distance from its authored position, in millimetres, in scene order.
+        displacement_mm: Vec<f64>,
+        /// Whether every object came to rest within the settling time.
+        rested: bool,
+    },
+    /// Settling failed: the reason in plain words.
+    Failed(String),
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

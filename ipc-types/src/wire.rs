@@ -4,7 +4,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The version of every layout in this module; bump it when any of them changes.
-pub const LAYOUT_VERSION: u64 = 2;
+pub const LAYOUT_VERSION: u64 = 3;
 /// The most commands the grammar issues in one frame (two hands, with room to spare).
 pub const MAX_COMMANDS_PER_FRAME: usize = 4;
 /// The longest object name on the wire, in bytes.
@@ -366,6 +366,22 @@ pub struct AssemblySpecHeader {
     pub seq: u64,
     /// The state hash at export.
     pub state_hash: HashText,
+}
+
+/// sim → planner: the header of the settled targets of an assembly spec (payload: JSON
+/// [`crate::spec::TargetsPayload`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.TargetsHeader.v1")]
+#[repr(C)]
+pub struct TargetsHeader {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+    /// The seq of the export the targets are for.
+    pub spec_seq: u64,
+    /// 1 if settling succeeded; 0 if the payload is the reason it failed.
+    pub ok: u32,
+    /// Padding (zero).
+    pub reserved: u32,
 }
 
 /// planner → sim, viz: the header of a plan (payload: the plan as JSON).

@@ -1,6 +1,7 @@
 //! `tandem-planner`: on export, builds the planning problem from the assembly spec (the scene
-//! and the exported hierarchy), plans it for the UR5 and publishes the plan, or the reason
-//! planning failed in plain words (kept for late joiners). Blocks on a wait set; stops
+//! and the exported hierarchy) with the targets the simulator settled for it (tandem-sim
+//! publishes them), plans it for the UR5 and publishes the plan, or the reason planning failed
+//! in plain words (kept for late joiners). Blocks on a wait set; stops
 //! cleanly on SIGINT or SIGTERM (a plan under way is finished first).
 
 use std::time::{Duration, Instant};
@@ -9,8 +10,8 @@ use anyhow::Context;
 use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_ipc_types::port::{json_inlet, json_outlet};
-use tandem_ipc_types::spec::{decode_spec, PlanPayload};
-use tandem_ipc_types::{AssemblySpecHeader, Ipc, PlanHeader, Services, Topic, LAYOUT_VERSION};
+use tandem_ipc_types::spec::{decode_spec, PlanPayload, TargetsPayload};
+use tandem_ipc_types::{AssemblySpecHeader, Ipc, PlanHeader, Services, TargetsHeader, Topic, LAYOUT_VERSION};
 use tandem_planner::plan::{try_plan, PlanOptions};
 use tandem_planner::spec::try_problem;
 use tandem_planner::RobotModel;
@@ -30,9 +31,20 @@ struct Args {
     connect_interval_ms: u64,
 }
 
-fn plan(bytes: &[u8], seed: u64) -> Result<serde_json::Value, String> {
+fn plan(bytes: &[u8], targets: &[u8], seed: u64) -> Result<serde_json::Value, String> {
     let (scene, state) = decode_spec(bytes).map_err(|e| e.to_string())?;
-    let problem = try_problem(&scene, &state).map_err(|e| format!("the assembly spec is not a planning problem: {e}"))?;
+    let mut problem = try_problem(&scene, &state).map_err(|e| format!("the assembly spec is not a planning problem: {e}"))?;
+    match serde_json::from_slice::<TargetsPayload>(targets).map_err(|e| format!("the settled targets do not decode: {e}"))? {
+        TargetsPayload::Failed(reason) => return Err(format!("no settled targets: {reason}")),
+        TargetsPayload::Settled { poses, .. } => {
+            if poses.len() != problem.objects.len() {
+                return Err(format!("{} settled poses for {} objects", poses.len(), problem.objects.len()));
+            }
+            for (o, p) in problem.objects.iter_mut().zip(&poses) {
+                o.authored_pose = tandem_planner::Pose::new(p.translation, p.rotation);
+            }
+        }
+    }
     let robot = RobotModel::try_ur5().map_err(|e| format!("the UR5 description: {e}"))?;
     let plan = try_plan(&problem, &robot, &PlanOptions { seed, ..PlanOptions::default() }).map_err(|e| format!("planning failed: {e}"))?;
     serde_json::to_value(&plan).map_err(|e| e.to_string())
@@ -44,12 +56,16 @@ fn main() -> anyhow::Result<()> {
     let services = Services::new(&args.prefix)?;
     let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
     let spec_in = json_inlet::<AssemblySpecHeader>(&node, &services, Topic::Spec)?;
+    let targets_in = json_inlet::<TargetsHeader>(&node, &services, Topic::Targets)?;
     let out = json_outlet::<PlanHeader>(&node, &services, Topic::Plan)?;
     let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
     let spec_guard = waitset.attach_notification(&spec_in.listener).context("attaching")?;
+    let targets_guard = waitset.attach_notification(&targets_in.listener).context("attaching")?;
     let tick = waitset.attach_interval(Duration::from_millis(args.connect_interval_ms)).context("attaching")?;
-    tracing::info!("waiting for an export on {}", services.text(Topic::Spec));
+    tracing::info!("waiting for an export on {} and its settled targets on {}", services.text(Topic::Spec), services.text(Topic::Targets));
     let mut last: Option<(u64, String)> = None;
+    let mut spec: Option<(AssemblySpecHeader, Vec<u8>)> = None;
+    let mut targets: Option<(TargetsHeader, Vec<u8>)> = None;
     let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
         if id.has_event_from(&tick) {
             out.refresh()?;
@@ -57,19 +73,29 @@ fn main() -> anyhow::Result<()> {
         if id.has_event_from(&spec_guard) {
             spec_in.drain_wakeups()?;
         }
-        let mut latest = None;
-        while let Some(sample) = spec_in.subscriber.receive().context("receiving the assembly spec")? {
-            latest = Some((*sample.user_header(), sample.payload().to_vec()));
+        if id.has_event_from(&targets_guard) {
+            targets_in.drain_wakeups()?;
         }
-        let Some((h, bytes)) = latest else { return Ok(()) };
+        while let Some(sample) = spec_in.subscriber.receive().context("receiving the assembly spec")? {
+            spec = Some((*sample.user_header(), sample.payload().to_vec()));
+        }
+        while let Some(sample) = targets_in.subscriber.receive().context("receiving the settled targets")? {
+            targets = Some((*sample.user_header(), sample.payload().to_vec()));
+        }
+        let (Some((h, bytes)), Some((th, tbytes))) = (&spec, &targets) else { return Ok(()) };
         tandem_ipc_types::runtime::check_layout("hierarchy", h.layout_version)?;
+        tandem_ipc_types::runtime::check_layout("sim", th.layout_version)?;
+        if th.spec_seq != h.seq {
+            // the simulator has not settled this spec yet
+            return Ok(());
+        }
         let key = (h.seq, h.state_hash.as_str().unwrap_or_default().to_string());
         if last.as_ref() == Some(&key) {
             return Ok(());
         }
-        tracing::info!(seq = h.seq, "assembly spec received: planning");
+        tracing::info!(seq = h.seq, "assembly spec and settled targets received: planning");
         let start = Instant::now();
-        let (ok, payload) = match plan(&bytes, args.seed) {
+        let (ok, payload) = match plan(bytes, tbytes, args.seed) {
             Ok(p) => (1, PlanPayload::Plan(p)),
             Err(reason) => (0, PlanPayload::Failed(reason)),
         };

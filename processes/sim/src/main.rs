@@ -1,6 +1,8 @@
-//! `tandem-sim`: executes the planner's plan in MuJoCo. Publishes the simulation state (joint
-//! states and every object's pose) at the driver's state rate (60 Hz of simulated time) while
-//! it runs, then the report (or the reason the plan could not be executed); the latest of each
+//! `tandem-sim`: settles every assembly spec (authored poses, then gravity and contact, then
+//! rest) and publishes the settled poses as the planner's targets; then executes the planner's
+//! plan in MuJoCo. Publishes the simulation state (joint states and every object's pose) at the
+//! driver's state rate (60 Hz of simulated time) while it runs, then the report (with the
+//! settling displacements, or the reason the plan could not be executed); the latest of each
 //! is kept for late joiners. Blocks on a wait set; stops cleanly on SIGINT or SIGTERM (a run
 //! under way is finished first).
 
@@ -11,14 +13,15 @@ use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_ipc_types::convert::pose_to_wire;
 use tandem_ipc_types::port::{json_inlet, json_outlet, slice_outlet};
-use tandem_ipc_types::spec::{decode_spec, PlanPayload};
+use tandem_ipc_types::spec::{decode_spec, PlanPayload, TargetsPayload};
 use tandem_ipc_types::{
-    AssemblySpecHeader, Ipc, ObjectPoseWire, PlanHeader, Services, SimReportHeader, SimStateHeader, Topic, LAYOUT_VERSION,
+    AssemblySpecHeader, Ipc, ObjectPoseWire, PlanHeader, Services, SimReportHeader, SimStateHeader, TargetsHeader, Topic,
+    LAYOUT_VERSION,
 };
 use tandem_planner::plan::Plan;
 use tandem_planner::spec::try_problem;
 use tandem_planner::RobotModel;
-use tandem_sim::{try_simulate_observed, SimOptions, SimReport, SimScene};
+use tandem_sim::{try_settle, try_simulate_observed, SettleResult, SimOptions, SimReport, SimScene};
 
 /// Command-line arguments.
 #[derive(Debug, Parser)]
@@ -41,9 +44,24 @@ fn journal_pose(p: &tandem_planner::Pose) -> tandem_journal::Pose {
     tandem_journal::Pose { translation: p.translation_m, rotation: p.rotation }
 }
 
-fn run(spec: &[u8], plan: &Plan, spec_seq: u64, rate_hz: f64, out: &StateOut) -> Result<SimReport, String> {
+/// Settles the spec's authored poses (the planner's targets).
+fn settle(spec: &[u8]) -> Result<SettleResult, String> {
     let (scene, state) = decode_spec(spec).map_err(|e| e.to_string())?;
     let problem = try_problem(&scene, &state).map_err(|e| format!("the assembly spec is not a planning problem: {e}"))?;
+    let sim_scene = SimScene::try_from_problem_and_scene(&problem, &scene).map_err(|e| format!("the simulated scene: {e}"))?;
+    try_settle(&sim_scene, &SimOptions::default()).map_err(|e| format!("settling failed: {e}"))
+}
+
+fn run(spec: &[u8], settled: &SettleResult, plan: &Plan, spec_seq: u64, rate_hz: f64, out: &StateOut) -> Result<SimReport, String> {
+    let (scene, state) = decode_spec(spec).map_err(|e| e.to_string())?;
+    let mut problem = try_problem(&scene, &state).map_err(|e| format!("the assembly spec is not a planning problem: {e}"))?;
+    if settled.poses.len() != problem.objects.len() {
+        return Err(format!("settling gave {} poses for {} objects", settled.poses.len(), problem.objects.len()));
+    }
+    // the settled poses are the targets the plan was made for
+    for (o, p) in problem.objects.iter_mut().zip(&settled.poses) {
+        o.authored_pose = *p;
+    }
     let sim_scene = SimScene::try_from_problem_and_scene(&problem, &scene).map_err(|e| format!("the simulated scene: {e}"))?;
     let robot = RobotModel::try_ur5().map_err(|e| format!("the UR5 description: {e}"))?;
     let mut opts = SimOptions::default();
@@ -59,7 +77,7 @@ fn run(spec: &[u8], plan: &Plan, spec_seq: u64, rate_hz: f64, out: &StateOut) ->
     let mut items: Vec<ObjectPoseWire> = Vec::new();
     let mut send_error: Option<String> = None;
     let mut last: Option<SimStateHeader> = None;
-    let report = try_simulate_observed(&sim_scene, &robot, plan, None, &opts, &mut |j, poses| {
+    let report = try_simulate_observed(&sim_scene, &robot, plan, Some(settled), &opts, &mut |j, poses| {
         let start = *t0.get_or_insert(j.time_s - 1.0 / rate_hz);
         let since_s = (j.time_s - start).max(0.0);
         items.clear();
@@ -103,6 +121,7 @@ fn main() -> anyhow::Result<()> {
     let plan_in = json_inlet::<PlanHeader>(&node, &services, Topic::Plan)?;
     let states = slice_outlet::<ObjectPoseWire, SimStateHeader>(&node, &services, Topic::Sim)?;
     let reports = json_outlet::<SimReportHeader>(&node, &services, Topic::SimReport)?;
+    let targets = json_outlet::<TargetsHeader>(&node, &services, Topic::Targets)?;
     let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
     let spec_guard = waitset.attach_notification(&spec_in.listener).context("attaching")?;
     let plan_guard = waitset.attach_notification(&plan_in.listener).context("attaching")?;
@@ -111,10 +130,12 @@ fn main() -> anyhow::Result<()> {
     let mut spec: Option<(AssemblySpecHeader, Vec<u8>)> = None;
     let mut plan: Option<(PlanHeader, Vec<u8>)> = None;
     let mut done: Option<(u64, Vec<u8>)> = None;
+    let mut settled: Option<(u64, Result<SettleResult, String>)> = None;
     let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
         if id.has_event_from(&tick) {
             states.refresh()?;
             reports.refresh()?;
+            targets.refresh()?;
         }
         if id.has_event_from(&spec_guard) {
             spec_in.drain_wakeups()?;
@@ -128,8 +149,31 @@ fn main() -> anyhow::Result<()> {
         while let Some(s) = plan_in.subscriber.receive().context("receiving the plan")? {
             plan = Some((*s.user_header(), s.payload().to_vec()));
         }
-        let (Some((sh, sbytes)), Some((ph, pbytes))) = (&spec, &plan) else { return Ok(()) };
+        let Some((sh, sbytes)) = &spec else { return Ok(()) };
         tandem_ipc_types::runtime::check_layout("hierarchy", sh.layout_version)?;
+        if settled.as_ref().map(|(seq, _)| *seq) != Some(sh.seq) {
+            tracing::info!(seq = sh.seq, "assembly spec received: settling");
+            let result = settle(sbytes);
+            let (ok, payload) = match &result {
+                Ok(r) => {
+                    let max_mm = r.entries.iter().map(|e| e.displacement_mm).fold(0.0, f64::max);
+                    tracing::info!(seq = sh.seq, rested = r.rested, sim_time_s = r.time_s, max_displacement_mm = max_mm, "settled targets published");
+                    (1, TargetsPayload::Settled {
+                        poses: r.poses.iter().map(journal_pose).collect(),
+                        displacement_mm: r.entries.iter().map(|e| e.displacement_mm).collect(),
+                        rested: r.rested,
+                    })
+                }
+                Err(reason) => {
+                    tracing::warn!(seq = sh.seq, "no settled targets: {reason}");
+                    (0, TargetsPayload::Failed(reason.clone()))
+                }
+            };
+            let header = TargetsHeader { layout_version: LAYOUT_VERSION, spec_seq: sh.seq, ok, reserved: 0 };
+            targets.send_bytes(header, &serde_json::to_vec(&payload)?)?;
+            settled = Some((sh.seq, result));
+        }
+        let Some((ph, pbytes)) = &plan else { return Ok(()) };
         tandem_ipc_types::runtime::check_layout("planner", ph.layout_version)?;
         if sh.seq != ph.spec_seq || done.as_ref().is_some_and(|(s, b)| *s == ph.spec_seq && b == pbytes) {
             return Ok(());
@@ -139,10 +183,14 @@ fn main() -> anyhow::Result<()> {
             PlanPayload::Failed(reason) => Err(format!("nothing to execute: the planner found no plan ({reason})")),
             PlanPayload::Plan(v) => match serde_json::from_value::<Plan>(v) {
                 Err(e) => Err(format!("the plan does not decode: {e}")),
-                Ok(p) => {
-                    tracing::info!(seq = ph.spec_seq, segments = p.segments.len(), "plan received: executing");
-                    run(sbytes, &p, ph.spec_seq, args.state_rate_hz, &states)
-                }
+                Ok(p) => match &settled {
+                    Some((seq, Ok(settle))) if *seq == ph.spec_seq => {
+                        tracing::info!(seq = ph.spec_seq, segments = p.segments.len(), "plan received: executing");
+                        run(sbytes, settle, &p, ph.spec_seq, args.state_rate_hz, &states)
+                    }
+                    Some((_, Err(reason))) => Err(format!("nothing to execute: {reason}")),
+                    _ => Err("the plan is for another assembly spec than the settled one".to_string()),
+                },
             },
         };
         let (header, body) = match &result {

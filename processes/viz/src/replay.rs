@@ -20,6 +20,10 @@ pub struct ReplayOptions {
     pub skip_plan: bool,
     /// Seed of the planner.
     pub plan_seed: u64,
+    /// The poses the plan is made for, in scene order: the simulator's settled poses, as in the
+    /// live pipeline (tandem-sim settles, tandem-planner plans to them). `None`: the authored
+    /// poses.
+    pub targets: Option<Vec<tandem_journal::Pose>>,
 }
 
 /// What became of planning.
@@ -147,7 +151,15 @@ pub fn replay_journal(
     } else {
         let attempt = tandem_planner::spec::try_problem(&journal.scene, &state)
             .map_err(|e| e.to_string())
-            .and_then(|problem| {
+            .and_then(|mut problem| {
+                if let Some(targets) = &opts.targets {
+                    if targets.len() != problem.objects.len() {
+                        return Err(format!("{} target poses for {} objects", targets.len(), problem.objects.len()));
+                    }
+                    for (o, p) in problem.objects.iter_mut().zip(targets) {
+                        o.authored_pose = tandem_planner::Pose::new(p.translation, p.rotation);
+                    }
+                }
                 let robot = RobotModel::try_ur5().map_err(|e| e.to_string())?;
                 let po = PlanOptions { seed: opts.plan_seed, ..PlanOptions::default() };
                 try_plan(&problem, &robot, &po).map_err(|e| e.to_string())

@@ -50,7 +50,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             .progress_chars("=> "),
     );
     bar.set_message("replaying");
-    let opts = ReplayOptions { until: args.until, skip_plan: args.no_plan, plan_seed: args.seed };
+    // As in the live pipeline, the plan is made for the simulator's settled poses.
+    let settled = if args.no_plan { None } else { settle_exported(&journal, args.until)? };
+    let targets = settled.as_ref().and_then(|s| s.as_ref().ok()).map(|s| {
+        s.poses.iter().map(|p| tandem_journal::Pose { translation: p.translation_m, rotation: p.rotation }).collect()
+    });
+    if let Some(Err(reason)) = &settled {
+        println!("settling failed, planning for the authored poses: {reason}");
+    }
+    let opts = ReplayOptions { until: args.until, skip_plan: args.no_plan, plan_seed: args.seed, targets };
     let report = replay_journal(&journal, &mut viz, &opts, &mut |done, total| {
         bar.set_length(total);
         bar.set_position(done);
@@ -61,7 +69,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let sim = match (&report.plan, args.no_sim) {
         (PlanOutcome::Planned(plan), false) => {
             bar.set_message("simulating");
-            Some(simulate_into(&mut viz, &journal, &report.state, plan, args.sim_state_hz, &bar)?)
+            let settle = settled.as_ref().and_then(|s| s.as_ref().ok());
+            Some(simulate_into(&mut viz, &journal, &report.state, settle, plan, args.sim_state_hz, &bar)?)
         }
         _ => None,
     };
@@ -100,6 +109,25 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Settles the hierarchy exported by `until` (the last event by default), as tandem-sim does
+/// for an assembly spec. `None`: not exported (nothing to plan).
+fn settle_exported(journal: &Journal, until: Option<u64>) -> anyhow::Result<Option<Result<tandem_sim::SettleResult, String>>> {
+    let state = match until {
+        Some(seq) => journal.state_at(seq.min(journal.len()))?,
+        None => journal.replay()?,
+    };
+    if !state.is_exported() {
+        return Ok(None);
+    }
+    let result = tandem_planner::spec::try_problem(&journal.scene, &state)
+        .map_err(|e| format!("the exported state is not a planning problem: {e}"))
+        .and_then(|problem| {
+            tandem_sim::SimScene::try_from_problem_and_scene(&problem, &journal.scene).map_err(|e| format!("the simulated scene: {e}"))
+        })
+        .and_then(|scene| tandem_sim::try_settle(&scene, &tandem_sim::SimOptions::default()).map_err(|e| format!("settling failed: {e}")));
+    Ok(Some(result))
+}
+
 /// Executes `plan` for the exported `state` in the simulator (as tandem-sim does) and logs its
 /// states on `sim_time` (UR5 joints and object poses) and its report at `events/sim`. Returns
 /// the report (or why the simulation could not run, also logged) and the states logged.
@@ -107,6 +135,7 @@ fn simulate_into(
     viz: &mut VizLogger,
     journal: &Journal,
     state: &tandem_journal::State,
+    settled: Option<&tandem_sim::SettleResult>,
     plan: &tandem_planner::plan::Plan,
     state_rate_hz: f64,
     bar: &ProgressBar,
@@ -115,7 +144,13 @@ fn simulate_into(
     let robot = tandem_planner::RobotModel::try_ur5()?;
     let setup = tandem_planner::spec::try_problem(&journal.scene, state)
         .map_err(|e| format!("the exported state is not a planning problem: {e}"))
-        .and_then(|problem| {
+        .and_then(|mut problem| {
+            // the targets the plan was made for
+            if let Some(s) = settled {
+                for (o, p) in problem.objects.iter_mut().zip(&s.poses) {
+                    o.authored_pose = *p;
+                }
+            }
             tandem_sim::SimScene::try_from_problem_and_scene(&problem, &journal.scene).map_err(|e| format!("the simulated scene: {e}"))
         });
     let sim_scene = match setup {
@@ -133,7 +168,7 @@ fn simulate_into(
     let mut t0: Option<f64> = None;
     let mut logged = 0u64;
     let mut log_error: Option<tandem_viz::VizError> = None;
-    let result = tandem_sim::try_simulate_observed(&sim_scene, &robot, plan, None, &opts, &mut |j, poses| {
+    let result = tandem_sim::try_simulate_observed(&sim_scene, &robot, plan, settled, &opts, &mut |j, poses| {
         // the same clock as tandem-sim's states: seconds since the plan started
         let start = *t0.get_or_insert(j.time_s - 1.0 / state_rate_hz);
         let since_s = (j.time_s - start).max(0.0);
