@@ -1,7 +1,6 @@
 //! Where the time of the gear-train plan execution goes: MuJoCo's stage timers, contacts and
 //! solver iterations per step, for model settings from the environment (`TOL`, `ITER`, `DT`).
 //! The plan (seed 7, targets from default settling) is cached in `/tmp/tandem-gear-plan.json`.
-#![allow(clippy::unwrap_used)]
 use std::time::Instant;
 
 use tandem_planner::plan::{try_plan, Plan, PlanOptions};
@@ -13,22 +12,22 @@ fn env<T: std::str::FromStr>(k: &str) -> Option<T> {
     std::env::var(k).ok().and_then(|v| v.parse().ok())
 }
 
-fn main() {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     tandem_sim::profile::install_mujoco_clock();
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../tests/journals/gear-train.mcap");
-    let j = tandem_journal::Journal::open(&path).unwrap();
-    let state = j.replay().unwrap();
-    let mut problem = try_problem(&j.scene, &state).unwrap();
-    let robot = RobotModel::try_ur5().unwrap();
-    let scene0 = SimScene::try_from_problem_and_scene(&problem, &j.scene).unwrap();
-    let settled0 = try_settle(&scene0, &SimOptions::default()).unwrap();
+    let j = tandem_journal::Journal::open(&path)?;
+    let state = j.replay()?;
+    let mut problem = try_problem(&j.scene, &state)?;
+    let robot = RobotModel::try_ur5()?;
+    let scene0 = SimScene::try_from_problem_and_scene(&problem, &j.scene)?;
+    let settled0 = try_settle(&scene0, &SimOptions::default())?;
     for (o, p) in problem.objects.iter_mut().zip(&settled0.poses) {
         o.authored_pose = *p;
     }
     let cache = "/tmp/tandem-gear-plan.json";
     let plan: Plan = match std::fs::read_to_string(cache) {
-        Ok(s) => serde_json::from_str(&s).unwrap(),
+        Ok(s) => serde_json::from_str(&s)?,
         Err(_) => {
             let p = try_plan(
                 &problem,
@@ -38,8 +37,8 @@ fn main() {
                     ..PlanOptions::default()
                 },
             )
-            .unwrap();
-            std::fs::write(cache, serde_json::to_string(&p).unwrap()).unwrap();
+            ?;
+            std::fs::write(cache, serde_json::to_string(&p)?)?;
             p
         }
     };
@@ -66,16 +65,16 @@ fn main() {
     }
     eprintln!("{:?}", opts.driver.model);
     let w = Instant::now();
-    let s = try_settle(&scene0, &opts).unwrap();
+    let s = try_settle(&scene0, &opts)?;
     eprintln!(
         "settle: rested {} after {:.3} s sim in {:.3} s wall",
         s.rested,
         s.time_s,
         w.elapsed().as_secs_f64()
     );
-    let scene = SimScene::try_from_problem_and_scene(&problem, &j.scene).unwrap();
+    let scene = SimScene::try_from_problem_and_scene(&problem, &j.scene)?;
     let w = Instant::now();
-    let (r, d) = try_simulate_profiled(&scene, &robot, &plan, None, &opts, &mut |_, _| {}).unwrap();
+    let (r, d) = try_simulate_profiled(&scene, &robot, &plan, None, &opts, &mut |_, _| {})?;
     let wall = w.elapsed().as_secs_f64();
     let st = d.stats();
     let worst_mm = r
@@ -143,4 +142,5 @@ fn main() {
             100.0 * secs / total
         );
     }
+    Ok(())
 }
