@@ -83,6 +83,13 @@ fn the_demo_runs_every_process_and_reports() {
     let size = std::fs::metadata(&rrd).expect("recording.rrd").len();
     assert!(size > 0, "empty recording.rrd\n{stdout}");
     assert_eq!(report["recording"]["viz_exit"], "status 0", "tandem-viz did not stop cleanly: {report}");
+    // every journal event is in the live recording, although the scripted source runs far
+    // faster than 90 Hz (events have their own deep topic; frames may be skipped)
+    let status = &report["recording"]["status"];
+    assert_eq!(status["closed"], true, "tandem-viz's final status (after its flush) did not arrive: {report}");
+    assert_eq!(status["events_logged"], report["journal"]["events"], "the recording misses events: {report}");
+    assert_eq!(status["events_missed"], 0, "{report}");
+    assert_eq!(status["flush_failed"], false, "{report}");
     assert!(report["hulls"]["sets_received"].as_u64().unwrap_or(0) > 0, "{report}");
     let plan_ok = report["plan"]["ok"].as_bool().expect("plan.ok");
     if plan_ok {

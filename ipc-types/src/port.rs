@@ -28,6 +28,15 @@ pub const BUFFER: usize = 16;
 pub const FIXED_BUFFER: usize = 128;
 /// The first payload size reserved for JSON topics; it grows in powers of two.
 pub const INITIAL_JSON_BYTES: usize = 1 << 16;
+/// Queue depth and history of the journal-event topic ([`Topic::Events`]): every subscriber
+/// keeps this many events it has not read yet, and a late joiner gets the latest this many.
+/// Events are human edits (a few per second at most), so an observer loses one only if it
+/// stalls for this many edits; it then sees the gap in the seqs.
+pub const EVENT_QUEUE: usize = 512;
+/// The first payload size reserved for one event (it grows in powers of two).
+const INITIAL_EVENT_BYTES: usize = 1 << 11;
+/// Subscribers of the journal-event topic at most (viz, the supervisor, tools).
+const EVENT_SUBSCRIBERS: usize = 4;
 
 /// The scene and journal settings of a session, as xr hands them to the hierarchy.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -72,6 +81,52 @@ pub fn slice_topic<T: Debug + ZeroCopySend + Copy + 'static, H: Debug + ZeroCopy
         .max_subscribers(16)
         .open_or_create_with_attributes(&layout_verifier()?)
         .map_err(|e| IpcError::open(&services.text(topic), e))
+}
+
+/// The journal-event topic: JSON after a header, like [`json_topic`], but with a deep queue and
+/// history ([`EVENT_QUEUE`]) so that no event is dropped for a subscriber that falls behind.
+pub fn event_topic<H: Debug + ZeroCopySend + Default + 'static + Copy>(
+    node: &Node<Ipc>,
+    services: &Services,
+) -> Result<PortFactory<Ipc, [u8], H>, IpcError> {
+    let topic = Topic::Events;
+    node.service_builder(&services.name(topic)?)
+        .publish_subscribe::<[u8]>()
+        .user_header::<H>()
+        .history_size(EVENT_QUEUE)
+        .subscriber_max_buffer_size(EVENT_QUEUE)
+        .max_publishers(2)
+        .max_subscribers(EVENT_SUBSCRIBERS)
+        .open_or_create_with_attributes(&layout_verifier()?)
+        .map_err(|e| IpcError::open(&services.text(topic), e))
+}
+
+/// Opens the journal-event outlet (the hierarchy's).
+pub fn event_outlet<H: Debug + ZeroCopySend + Default + 'static + Copy>(
+    node: &Node<Ipc>,
+    services: &Services,
+) -> Result<JsonOutlet<H>, IpcError> {
+    let topic = Topic::Events;
+    let publisher = event_topic::<H>(node, services)?
+        .publisher_builder()
+        .initial_max_slice_len(INITIAL_EVENT_BYTES)
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .create()
+        .map_err(|e| IpcError::other(format!("publishing on {}", services.text(topic)), e))?;
+    Ok(SliceOutlet { publisher, notifier: notifier(node, services, topic)? })
+}
+
+/// Opens a journal-event inlet.
+pub fn event_inlet<H: Debug + ZeroCopySend + Default + 'static + Copy>(
+    node: &Node<Ipc>,
+    services: &Services,
+) -> Result<JsonInlet<H>, IpcError> {
+    let topic = Topic::Events;
+    let subscriber = event_topic::<H>(node, services)?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| IpcError::other(format!("subscribing to {}", services.text(topic)), e))?;
+    Ok(SliceInlet { subscriber, listener: listener(node, services, topic)? })
 }
 
 /// A topic with one fixed-size `#[repr(C)]` message.

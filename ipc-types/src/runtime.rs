@@ -1,5 +1,6 @@
 //! What every process's `main` shares: logging set-up, the layout check on received headers,
-//! and the wait-set loop that runs a step per wake-up until SIGINT/SIGTERM or the first error.
+//! the wait-set loop that runs a step per wake-up until SIGINT/SIGTERM or the first error, and
+//! the short poll a lockstep peer makes for the reply it expects before it blocks again.
 
 use iceoryx2::prelude::{CallbackProgression, WaitSet, WaitSetAttachmentId};
 use iceoryx2::waitset::WaitSetRunResult;
@@ -76,6 +77,25 @@ where
     Ok(Some(why))
 }
 
+/// Polls `ready` until it says yes or `budget` has passed, yielding the CPU between polls;
+/// `true` if it said yes. A lockstep peer (xr waiting for its acknowledgement, the hierarchy
+/// waiting for the next frame of a scripted source) usually gets its answer within a few
+/// microseconds, far sooner than a wake-up through the wait set; past the budget the caller
+/// blocks on its wait set as usual, so an idle process never spins. A zero budget polls once.
+pub fn poll_briefly<E>(budget: std::time::Duration, mut ready: impl FnMut() -> Result<bool, E>) -> Result<bool, E> {
+    let start = std::time::Instant::now();
+    loop {
+        if ready()? {
+            return Ok(true);
+        }
+        if start.elapsed() >= budget {
+            return Ok(false);
+        }
+        // on two cores the peer we wait for may need this one
+        std::thread::yield_now();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -85,6 +105,26 @@ mod tests {
         assert!(check_layout("hierarchy", LAYOUT_VERSION).is_ok());
         let e = check_layout("hierarchy", LAYOUT_VERSION + 1).err().map(|e| e.to_string()).unwrap_or_default();
         assert!(e.contains("hierarchy") && e.contains(&(LAYOUT_VERSION + 1).to_string()) && e.contains(&LAYOUT_VERSION.to_string()), "{e}");
+    }
+
+    #[test]
+    fn a_brief_poll_returns_when_ready_and_gives_up_after_its_budget() {
+        let mut n = 0;
+        let r: Result<bool, IpcError> = poll_briefly(std::time::Duration::from_secs(60), || {
+            n += 1;
+            Ok(n == 5)
+        });
+        assert!(matches!(r, Ok(true)));
+        assert_eq!(n, 5);
+        let mut n = 0;
+        let r: Result<bool, IpcError> = poll_briefly(std::time::Duration::ZERO, || {
+            n += 1;
+            Ok(false)
+        });
+        assert!(matches!(r, Ok(false)));
+        assert_eq!(n, 1, "a zero budget polls once");
+        let r = poll_briefly(std::time::Duration::from_secs(60), || Err(IpcError::other("poll", "boom")));
+        assert!(r.is_err());
     }
 
     #[test]

@@ -82,6 +82,11 @@ pub enum Topic {
     Frames,
     /// hierarchy → xr: [`crate::EditAckMsg`].
     Acks,
+    /// hierarchy → all: [`crate::EventHeader`] + JSON `tandem_journal::EditEvent`: every
+    /// accepted edit, in seq order, with a deep queue and history (see
+    /// [`crate::port::EVENT_QUEUE`]), so that an observer that falls behind a fast source, or
+    /// joins late, still gets each event.
+    Events,
     /// hierarchy → all: [`crate::StateHeader`] + JSON.
     State,
     /// hierarchy → all: [`crate::SceneHeader`] + JSON.
@@ -99,6 +104,8 @@ pub enum Topic {
     Sim,
     /// sim → all: [`crate::SimReportHeader`] + JSON.
     SimReport,
+    /// viz → supervisor: [`crate::VizStatusMsg`] (what the recording holds so far).
+    VizStatus,
 }
 
 impl Topic {
@@ -108,6 +115,7 @@ impl Topic {
             Topic::Session => "xr/session",
             Topic::Frames => "xr/frames",
             Topic::Acks => "hierarchy/acks",
+            Topic::Events => "hierarchy/events",
             Topic::State => "hierarchy/state",
             Topic::Scene => "hierarchy/scene",
             Topic::Hulls => "hull/sets",
@@ -116,6 +124,7 @@ impl Topic {
             Topic::Plan => "planner/plan",
             Topic::Sim => "sim/state",
             Topic::SimReport => "sim/report",
+            Topic::VizStatus => "viz/status",
         }
     }
 }

@@ -4,7 +4,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The version of every layout in this module; bump it when any of them changes.
-pub const LAYOUT_VERSION: u64 = 3;
+pub const LAYOUT_VERSION: u64 = 4;
 /// The most commands the grammar issues in one frame (two hands, with room to spare).
 pub const MAX_COMMANDS_PER_FRAME: usize = 4;
 /// The longest object name on the wire, in bytes.
@@ -289,6 +289,52 @@ pub struct StateHeader {
     pub exported: u32,
     /// The state hash.
     pub state_hash: HashText,
+}
+
+/// hierarchy → all: the header of one journal event (payload: the event's JSON, as in the
+/// journal's edit channel).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.EventHeader.v1")]
+#[repr(C)]
+pub struct EventHeader {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+    /// The hierarchy instance (its process id).
+    pub epoch: u64,
+    /// The event's seq (1 for the session's first accepted edit, then consecutive).
+    pub seq: u64,
+    /// The frame whose command it was.
+    pub frame_index: u64,
+}
+
+/// viz → supervisor: what the live recording holds so far; published on every status tick
+/// and once more, with `closed` = 1, after the recording is flushed and closed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.VizStatusMsg.v1")]
+#[repr(C)]
+pub struct VizStatusMsg {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+    /// Hierarchy states logged (with their hulls).
+    pub states_logged: u64,
+    /// Journal events logged.
+    pub events_logged: u64,
+    /// Journal events that never arrived (a gap in their seqs).
+    pub events_missed: u64,
+    /// Rejections logged.
+    pub rejections_logged: u64,
+    /// Controller frames received.
+    pub frames_received: u64,
+    /// Controller frames logged (the latest of each wake-up).
+    pub frames_logged: u64,
+    /// Plans (or planning failures) logged.
+    pub plans_logged: u64,
+    /// Simulator states logged.
+    pub sim_states_logged: u64,
+    /// 1 once the recording is flushed and closed (the process is stopping).
+    pub closed: u32,
+    /// 1 if the final flush failed.
+    pub flush_failed: u32,
 }
 
 /// hierarchy → all: the header of the scene (payload: the scene's canonical JSON).

@@ -18,7 +18,7 @@ use tandem_ipc_types::{
 };
 use tandem_journal::journal::{resume_backup_path, resume_committed_frames};
 use tandem_journal::journal::Durability;
-use tandem_journal::{Edit, JournalError, JournalOptions, JournalWriter, Scene, State};
+use tandem_journal::{Edit, EditEvent, JournalError, JournalOptions, JournalWriter, Scene, State};
 
 /// What the core could not do.
 #[derive(Debug, thiserror::Error)]
@@ -48,6 +48,8 @@ pub struct Handled {
     pub state_changed: bool,
     /// Whether an accepted edit was the export (publish the assembly spec).
     pub exported: bool,
+    /// The events the frame's accepted commands became, in seq order (publish them).
+    pub events: Vec<EditEvent>,
 }
 
 /// The journal owner.
@@ -58,12 +60,25 @@ pub struct HierarchyCore {
     writer: Option<JournalWriter>,
     scene: Option<Scene>,
     finished: Option<State>,
+    /// The latest events of a resumed journal, for the event topic's history.
+    resumed_events: Vec<EditEvent>,
+    /// The hex hash of the current state, computed once per change (every acknowledgement
+    /// carries it, and most frames change nothing).
+    hash: Option<(u64, String)>,
 }
 
 impl HierarchyCore {
     /// A core for the journal at `path`; `epoch` names this instance in its messages.
     pub fn new(path: &Path, epoch: u64) -> HierarchyCore {
-        HierarchyCore { path: path.to_path_buf(), epoch, writer: None, scene: None, finished: None }
+        HierarchyCore {
+            path: path.to_path_buf(),
+            epoch,
+            writer: None,
+            scene: None,
+            finished: None,
+            resumed_events: Vec::new(),
+            hash: None,
+        }
     }
 
     /// Whether a journal (or an interrupted resume of one) is already at the path.
@@ -76,6 +91,12 @@ impl HierarchyCore {
         let options = JournalOptions { durability: Durability::Buffered, ..JournalOptions::default() };
         let (writer, report) = resume_committed_frames(&self.path, options)?;
         let j = tandem_journal::Journal::open_with(&self.path, tandem_journal::journal::Completeness::AllowTruncated)?;
+        // the kept events only: those after the last frame record were dropped by the resume
+        let kept = writer.state().seq;
+        let events: Vec<EditEvent> =
+            j.events().iter().map(|e| e.event.clone()).filter(|e| e.seq <= kept).collect();
+        let from = events.len().saturating_sub(tandem_ipc_types::port::EVENT_QUEUE);
+        self.resumed_events = events[from..].to_vec();
         self.scene = Some(j.scene);
         self.writer = Some(writer);
         Ok(report)
@@ -123,8 +144,29 @@ impl HierarchyCore {
         }
     }
 
+    /// The latest events of the journal this core resumed (at most
+    /// [`tandem_ipc_types::port::EVENT_QUEUE`], in seq order), to publish again after a
+    /// restart: an observer that missed the ones accepted just before the crash gets them.
+    pub fn resumed_events(&self) -> &[EditEvent] {
+        &self.resumed_events
+    }
+
+    /// The current state's hash (hex), computed once per state.
+    fn state_hash_hex(&mut self) -> Option<String> {
+        let s = self.writer.as_ref().map(JournalWriter::state).or(self.finished.as_ref())?;
+        match &self.hash {
+            Some((seq, h)) if *seq == s.seq => Some(h.clone()),
+            _ => {
+                let h = s.hash_hex();
+                self.hash = Some((s.seq, h.clone()));
+                Some(h)
+            }
+        }
+    }
+
     /// The header of the current state.
-    pub fn state_header(&self) -> Option<StateHeader> {
+    pub fn state_header(&mut self) -> Option<StateHeader> {
+        let hash = self.state_hash_hex()?;
         let s = self.state()?;
         Some(StateHeader {
             layout_version: LAYOUT_VERSION,
@@ -133,7 +175,7 @@ impl HierarchyCore {
             frames_journaled: self.frames_journaled(),
             finished: u32::from(self.finished.is_some()),
             exported: u32::from(s.is_exported()),
-            state_hash: HashText::lossy(&s.hash_hex()),
+            state_hash: HashText::lossy(&hash),
         })
     }
 
@@ -151,6 +193,7 @@ impl HierarchyCore {
         let mut ack = EditAckMsg { layout_version: LAYOUT_VERSION, epoch: self.epoch, frame_index: msg.frame_index, ..EditAckMsg::default() };
         let mut changed = false;
         let mut exported = false;
+        let mut events = Vec::new();
         if msg.kind == frame_kind::END {
             if let Some(w) = self.writer.take() {
                 self.finished = Some(w.finish()?);
@@ -171,7 +214,9 @@ impl HierarchyCore {
                     Ok(ev) => {
                         changed = true;
                         exported |= ev.edit == Edit::Export;
-                        CommandResultWire { accepted: 1, seq: ev.seq, ..CommandResultWire::default() }
+                        let seq = ev.seq;
+                        events.push(ev);
+                        CommandResultWire { accepted: 1, seq, ..CommandResultWire::default() }
                     }
                     Err(JournalError::Rejected(r)) => {
                         CommandResultWire { accepted: 0, reason: ReasonText::lossy(&r.to_string()), ..CommandResultWire::default() }
@@ -186,11 +231,15 @@ impl HierarchyCore {
             }
             ack.result_count = n as u32;
         }
-        if let Some(s) = self.state() {
-            ack.state_seq = s.seq;
-            ack.state_hash = HashText::lossy(&s.hash_hex());
+        if let Some(e) = events.last() {
+            // the journal writer hashed the new state for the event already
+            self.hash = Some((e.seq, e.state_hash.clone()));
         }
-        Ok(Some(Handled { ack, state_changed: changed, exported }))
+        if let Some(hash) = self.state_hash_hex() {
+            ack.state_seq = self.state().map_or(0, |s| s.seq);
+            ack.state_hash = HashText::lossy(&hash);
+        }
+        Ok(Some(Handled { ack, state_changed: changed, exported, events }))
     }
 
     /// Flushes buffered frames to disk (on a clean stop; the journal stays open for a resume).

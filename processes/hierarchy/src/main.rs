@@ -4,17 +4,19 @@
 //! on SIGINT or SIGTERM.
 
 use std::path::PathBuf;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_hierarchy::HierarchyCore;
-use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet, JsonOutlet, Outlet};
+use tandem_ipc_types::runtime::poll_briefly;
+use tandem_ipc_types::port::{event_outlet, fixed_inlet, fixed_outlet, json_inlet, json_outlet, JsonOutlet, Outlet};
 use tandem_ipc_types::{
-    AssemblySpecHeader, EditAckMsg, FrameMsg, Ipc, SceneHeader, Services, SessionHeader, SessionSpec, StateHeader, Topic,
-    LAYOUT_VERSION,
+    AssemblySpecHeader, EditAckMsg, EventHeader, FrameMsg, Ipc, SceneHeader, Services, SessionHeader, SessionSpec,
+    StateHeader, Topic, LAYOUT_VERSION,
 };
+use tandem_journal::EditEvent;
 
 /// Command-line arguments.
 #[derive(Debug, Parser)]
@@ -29,16 +31,32 @@ struct Args {
     /// How often late joiners are connected, in milliseconds.
     #[arg(long, default_value_t = 100)]
     connect_interval_ms: u64,
+    /// After answering a frame, how long to poll for the next one before blocking again
+    /// (microseconds; 0: block at once). A lockstep source answers within microseconds.
+    #[arg(long, default_value_t = 50)]
+    poll_us: u64,
 }
+
+/// The longest a step keeps handling frames before it returns to the wait set.
+const MAX_STEP: Duration = Duration::from_millis(20);
 
 struct Outlets {
     acks: Outlet<EditAckMsg, ()>,
+    events: JsonOutlet<EventHeader>,
     state: JsonOutlet<StateHeader>,
     scene: JsonOutlet<SceneHeader>,
     spec: JsonOutlet<AssemblySpecHeader>,
 }
 
-fn publish_state(core: &HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
+fn publish_events(out: &Outlets, epoch: u64, frame_index: u64, events: &[EditEvent]) -> anyhow::Result<()> {
+    for e in events {
+        let header = EventHeader { layout_version: LAYOUT_VERSION, epoch, seq: e.seq, frame_index };
+        out.events.send_bytes(header, &serde_json::to_vec(e)?)?;
+    }
+    Ok(())
+}
+
+fn publish_state(core: &mut HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
     if let (Some(h), Some(s)) = (core.state_header(), core.state()) {
         out.state.send_bytes(h, &serde_json::to_vec(s)?)?;
     }
@@ -52,7 +70,7 @@ fn publish_scene(core: &HierarchyCore, out: &Outlets, epoch: u64) -> anyhow::Res
     Ok(())
 }
 
-fn publish_spec(core: &HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
+fn publish_spec(core: &mut HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
     if let (Some(h), Some(s), Some(scene)) = (core.state_header(), core.state(), core.scene()) {
         let header = AssemblySpecHeader { layout_version: LAYOUT_VERSION, seq: h.seq, state_hash: h.state_hash };
         out.spec.send_bytes(header, &tandem_ipc_types::spec::encode_spec(scene, s)?)?;
@@ -70,6 +88,7 @@ fn main() -> anyhow::Result<()> {
     let frames = fixed_inlet::<FrameMsg>(&node, &services, Topic::Frames)?;
     let out = Outlets {
         acks: fixed_outlet::<EditAckMsg>(&node, &services, Topic::Acks)?,
+        events: event_outlet::<EventHeader>(&node, &services)?,
         state: json_outlet::<StateHeader>(&node, &services, Topic::State)?,
         scene: json_outlet::<SceneHeader>(&node, &services, Topic::Scene)?,
         spec: json_outlet::<AssemblySpecHeader>(&node, &services, Topic::Spec)?,
@@ -85,9 +104,12 @@ fn main() -> anyhow::Result<()> {
             args.journal.display()
         );
         publish_scene(&core, &out, epoch)?;
-        publish_state(&core, &out)?;
+        // the events before the crash again (frame 0: republished), for observers that missed
+        // the last ones; they skip the seqs they already have
+        publish_events(&out, epoch, 0, core.resumed_events())?;
+        publish_state(&mut core, &out)?;
         if core.state().is_some_and(|s| s.is_exported()) {
-            publish_spec(&core, &out)?;
+            publish_spec(&mut core, &out)?;
         }
     } else {
         tracing::info!("waiting for a session on {}", services.text(Topic::Session));
@@ -96,9 +118,11 @@ fn main() -> anyhow::Result<()> {
     let session_guard = waitset.attach_notification(&session.listener).context("attaching")?;
     let frames_guard = waitset.attach_notification(&frames.listener).context("attaching")?;
     let tick = waitset.attach_interval(Duration::from_millis(args.connect_interval_ms)).context("attaching")?;
+    let poll = Duration::from_micros(args.poll_us);
     let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
         if id.has_event_from(&tick) {
             out.acks.refresh()?;
+            out.events.refresh()?;
             out.state.refresh()?;
             out.scene.refresh()?;
             out.spec.refresh()?;
@@ -116,30 +140,42 @@ fn main() -> anyhow::Result<()> {
                 core.start(&spec)?;
                 tracing::info!("journal {} created", args.journal.display());
                 publish_scene(&core, &out, epoch)?;
-                publish_state(&core, &out)?;
+                publish_state(&mut core, &out)?;
             }
         }
-        while let Some(sample) = frames.subscriber.receive().context("receiving a frame")? {
-            let msg = *sample.payload();
-            match core.handle(&msg)? {
-                Some(h) => {
-                    out.acks.send_value(h.ack)?;
-                    if h.state_changed {
-                        publish_state(&core, &out)?;
-                        tracing::debug!(frame = msg.frame_index, seq = h.ack.state_seq, "state published");
+        // a lockstep source sends its next frame right after our acknowledgement: poll for it
+        // briefly instead of sleeping until the wake-up; back to the wait set after a while so
+        // that ticks and signals are served
+        let step_start = Instant::now();
+        loop {
+            let mut handled = false;
+            while let Some(sample) = frames.subscriber.receive().context("receiving a frame")? {
+                let msg = *sample.payload();
+                handled = true;
+                match core.handle(&msg)? {
+                    Some(h) => {
+                        out.acks.send_value(h.ack)?;
+                        publish_events(&out, epoch, msg.frame_index, &h.events)?;
+                        if h.state_changed {
+                            publish_state(&mut core, &out)?;
+                            tracing::debug!(frame = msg.frame_index, seq = h.ack.state_seq, "state published");
+                        }
+                        if h.exported {
+                            publish_spec(&mut core, &out)?;
+                            tracing::info!(seq = h.ack.state_seq, "exported: assembly spec published");
+                        }
+                        if h.ack.finished == 1 {
+                            tracing::info!(seq = h.ack.state_seq, "journal finished");
+                        }
                     }
-                    if h.exported {
-                        publish_spec(&core, &out)?;
-                        tracing::info!(seq = h.ack.state_seq, "exported: assembly spec published");
-                    }
-                    if h.ack.finished == 1 {
-                        tracing::info!(seq = h.ack.state_seq, "journal finished");
+                    None => {
+                        tracing::debug!(frame = msg.frame_index, expected = core.frames_journaled() + 1, "out-of-sequence frame ignored");
+                        publish_state(&mut core, &out)?;
                     }
                 }
-                None => {
-                    tracing::debug!(frame = msg.frame_index, expected = core.frames_journaled() + 1, "out-of-sequence frame ignored");
-                    publish_state(&core, &out)?;
-                }
+            }
+            if !handled || step_start.elapsed() >= MAX_STEP || !poll_briefly(poll, || frames.subscriber.has_samples())? {
+                break;
             }
         }
         Ok(())

@@ -37,9 +37,17 @@ fn a_frame_cut_between_its_commands_is_dropped_whole_and_replayed() {
     let full = dir.path().join("full.mcap");
     let mut core = HierarchyCore::new(&full, 1);
     core.start(&spec).expect("start");
+    let mut published = Vec::new();
     for f in &frames {
         let h = core.handle(f).expect("handle").expect("in sequence");
         assert!(h.ack.results[..f.command_count as usize].iter().all(|r| r.accepted == 1));
+        // one event per accepted command, with the ack's seq and state hash
+        assert_eq!(h.events.len(), f.command_count as usize);
+        assert_eq!(h.events.last().map(|e| e.seq), (f.command_count > 0).then_some(h.ack.state_seq));
+        if let Some(e) = h.events.last() {
+            assert_eq!(Some(e.state_hash.as_str()), h.ack.state_hash.as_str());
+        }
+        published.extend(h.events);
     }
     let want = core.state().expect("state").clone();
     core.sync().expect("sync");
@@ -48,6 +56,8 @@ fn a_frame_cut_between_its_commands_is_dropped_whole_and_replayed() {
     // the journal as a kill after frame 3's first event left it
     let j = Journal::open_with(&full, Completeness::AllowTruncated).expect("open");
     assert_eq!(j.events().len(), 3);
+    // what the event topic carried is what the journal holds
+    assert_eq!(published, j.events().iter().map(|e| e.event.clone()).collect::<Vec<_>>());
     let cut_at = j.events()[2].offset as usize;
     assert!(j.events()[1].offset < cut_at as u64 && j.frames()[2].offset > cut_at as u64, "events come before their frame");
     let bytes = std::fs::read(&full).expect("read");
@@ -59,6 +69,8 @@ fn a_frame_cut_between_its_commands_is_dropped_whole_and_replayed() {
     assert_eq!((report.events_kept, report.frames_kept, report.events_dropped), (1, 2, 1));
     assert_eq!(core.frames_journaled(), 2, "frame 3 is not in the journal");
     assert_eq!(core.state().expect("state").seq, 1, "none of frame 3's edits survived");
+    // the kept events are published again after the restart; the dropped one is not
+    assert_eq!(core.resumed_events(), &published[..1]);
     // a duplicate of an old frame is ignored; the resent frame 3 is applied whole
     assert!(core.handle(&frames[1]).expect("dup").is_none());
     let h = core.handle(&frames[2]).expect("handle").expect("in sequence");

@@ -6,12 +6,17 @@
 //! - A state is logged once the hull set computed from it (same seq and hash) has arrived;
 //!   states the hull process skipped (it works on the latest state it has) are logged with
 //!   hulls computed here when a later hull set arrives.
+//! - Journal events come from the hierarchy's event topic ([`LiveViz::on_event`]), which keeps
+//!   a deep queue and history: each is logged once (TextLog at `events`), in seq order; a gap in
+//!   the seqs (events that never arrived) is counted in [`LiveCounters::events_missed`].
 //! - Frames and acknowledgements are handled in frame order ([`LiveViz::on_frames_and_acks`]):
 //!   each frame goes through the interaction grammar (when the session's grammar settings are
-//!   known), each acknowledged command is re-applied to a replica of the state, which yields the
-//!   journal event (TextLog at `events`) or the rejection (`events/rejections`). Of the frames
-//!   of one batch only the latest is logged; the others are counted in
-//!   [`LiveCounters::frames_skipped`] (a backlog never grows: the logger catches up).
+//!   known), each acknowledged command is re-applied to a replica of the state (what the next
+//!   frame is interpreted against), and a refused one is logged at `events/rejections`. Of the
+//!   frames of one batch only the latest is logged; the others are counted in
+//!   [`LiveCounters::frames_skipped`] (a backlog never grows: the logger catches up). Frames and
+//!   acknowledgements may be dropped when a source runs far faster than the logger; events
+//!   are not.
 //! - A late joiner starts from whatever the publishers kept (the latest scene, state, hull set,
 //!   plan and sim state); events before it joined are not in its recording.
 
@@ -76,8 +81,10 @@ pub struct LiveCounters {
     pub frames_logged: u64,
     /// Frames received but not logged because a newer one was pending (backlog).
     pub frames_skipped: u64,
-    /// Journal events logged (from acknowledgements).
+    /// Journal events logged (from the event topic).
     pub events_logged: u64,
+    /// Journal events below the latest logged seq that never arrived (not in the recording).
+    pub events_missed: u64,
     /// Rejections logged.
     pub rejections_logged: u64,
     /// Plans (or planning failures) logged.
@@ -107,6 +114,8 @@ pub struct LiveViz {
     /// Frames whose acknowledgement has not arrived yet: the grammar's issued commands.
     pending: BTreeMap<u64, (FrameIn, Vec<tandem_xr::IssuedCommand>)>,
     plan_logged: Option<(u64, String)>,
+    /// The seq of the latest event logged (0: none yet).
+    last_event_seq: u64,
     time_ns: u64,
     counters: LiveCounters,
 }
@@ -133,6 +142,7 @@ impl LiveViz {
             logged: None,
             pending: BTreeMap::new(),
             plan_logged: None,
+            last_event_seq: 0,
             time_ns: 0,
             counters: LiveCounters::default(),
         })
@@ -223,6 +233,20 @@ impl LiveViz {
         Ok(())
     }
 
+    /// One journal event from the hierarchy's event topic. An event already logged (the
+    /// topic's history after a restart of either side) is ignored; a gap before it is counted
+    /// in [`LiveCounters::events_missed`].
+    pub fn on_event(&mut self, event: &tandem_journal::EditEvent) -> Result<(), VizError> {
+        if event.seq <= self.last_event_seq {
+            return Ok(());
+        }
+        self.counters.events_missed += event.seq - self.last_event_seq - 1;
+        self.viz.log_event(event)?;
+        self.last_event_seq = event.seq;
+        self.counters.events_logged += 1;
+        Ok(())
+    }
+
     /// The frames and acknowledgements received since the last call, handled in frame order;
     /// the latest frame is logged.
     pub fn on_frames_and_acks(&mut self, frames: Vec<FrameIn>, acks: Vec<AckIn>) -> Result<(), VizError> {
@@ -281,23 +305,15 @@ impl LiveViz {
             };
             match result {
                 Ok(seq) => {
-                    let text = match &decided {
-                        Some(Ok((edit, next))) if next.seq == *seq => {
-                            let text = format!("#{seq} {edit}");
-                            self.replica = Some(next.clone());
-                            text
-                        }
-                        _ => {
-                            // the replica is behind or disagrees: the next published state resyncs it
-                            self.replica = None;
-                            format!("#{seq} accepted (frame {})", ack.frame_index)
-                        }
-                    };
+                    // the event itself is logged from the event topic ([`Self::on_event`])
+                    match &decided {
+                        Some(Ok((_, next))) if next.seq == *seq => self.replica = Some(next.clone()),
+                        // the replica is behind or disagrees: the next published state resyncs it
+                        _ => self.replica = None,
+                    }
                     if let (Some(g), Some(is)) = (&mut self.grammar, issued) {
                         g.report(is, Ok(()));
                     }
-                    self.viz.log_event_text(*seq, self.time_ns, &text)?;
-                    self.counters.events_logged += 1;
                 }
                 Err(reason) => {
                     if let (Some(g), Some(is), Some(Err(r))) = (&mut self.grammar, issued, &decided) {

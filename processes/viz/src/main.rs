@@ -14,12 +14,14 @@ use anyhow::Context;
 use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_ipc_types::convert::{command_from_wire, pose_from_wire};
-use tandem_ipc_types::port::{fixed_inlet, json_inlet, slice_inlet, Inlet, JsonInlet, SliceInlet};
+use tandem_ipc_types::port::{
+    event_inlet, fixed_inlet, fixed_outlet, json_inlet, slice_inlet, Inlet, JsonInlet, SliceInlet,
+};
 use tandem_ipc_types::runtime::{check_layout, init_tracing, run_wait_set};
 use tandem_ipc_types::spec::PlanPayload;
 use tandem_ipc_types::{
-    EditAckMsg, FrameMsg, HullItem, HullSetHeader, Ipc, ObjectPoseWire, PlanHeader, SceneHeader, Services, SessionHeader,
-    SessionSpec, SimReportHeader, SimStateHeader, StateHeader, Topic,
+    EditAckMsg, EventHeader, FrameMsg, HullItem, HullSetHeader, Ipc, ObjectPoseWire, PlanHeader, SceneHeader, Services, SessionHeader,
+    SessionSpec, SimReportHeader, SimStateHeader, StateHeader, Topic, VizStatusMsg, LAYOUT_VERSION,
 };
 use tandem_journal::{Scene, State};
 use tandem_viz::{AckIn, FrameIn, GroupHullIn, LiveViz};
@@ -50,6 +52,7 @@ struct Inlets {
     session: JsonInlet<SessionHeader>,
     scene: JsonInlet<SceneHeader>,
     state: JsonInlet<StateHeader>,
+    events: JsonInlet<EventHeader>,
     hulls: SliceInlet<HullItem, HullSetHeader>,
     frames: Inlet<FrameMsg, ()>,
     acks: Inlet<EditAckMsg, ()>,
@@ -73,6 +76,7 @@ impl Shell<'_> {
         i.session.drain_wakeups()?;
         i.scene.drain_wakeups()?;
         i.state.drain_wakeups()?;
+        i.events.drain_wakeups()?;
         i.hulls.drain_wakeups()?;
         i.frames.drain_wakeups()?;
         i.acks.drain_wakeups()?;
@@ -114,6 +118,12 @@ impl Shell<'_> {
             let mut state: State = serde_json::from_slice(s.payload()).context("decoding the state")?;
             state.rebuild_name_index();
             live.on_state(state)?;
+        }
+        while let Some(s) = self.inlets.events.subscriber.receive().context("receiving a journal event")? {
+            check_layout("the hierarchy", s.user_header().layout_version)?;
+            let event: tandem_journal::EditEvent =
+                serde_json::from_slice(s.payload()).context("decoding a journal event")?;
+            live.on_event(&event)?;
         }
         while let Some(s) = self.inlets.hulls.subscriber.receive().context("receiving a hull set")? {
             let h = *s.user_header();
@@ -228,6 +238,7 @@ fn main() -> anyhow::Result<()> {
         session: json_inlet(&node, &services, Topic::Session)?,
         scene: json_inlet(&node, &services, Topic::Scene)?,
         state: json_inlet(&node, &services, Topic::State)?,
+        events: event_inlet(&node, &services)?,
         hulls: slice_inlet(&node, &services, Topic::Hulls)?,
         frames: fixed_inlet(&node, &services, Topic::Frames)?,
         acks: fixed_inlet(&node, &services, Topic::Acks)?,
@@ -241,6 +252,7 @@ fn main() -> anyhow::Result<()> {
         waitset.attach_notification(&i.session.listener).context("attaching")?,
         waitset.attach_notification(&i.scene.listener).context("attaching")?,
         waitset.attach_notification(&i.state.listener).context("attaching")?,
+        waitset.attach_notification(&i.events.listener).context("attaching")?,
         waitset.attach_notification(&i.hulls.listener).context("attaching")?,
         waitset.attach_notification(&i.frames.listener).context("attaching")?,
         waitset.attach_notification(&i.acks.listener).context("attaching")?,
@@ -248,13 +260,16 @@ fn main() -> anyhow::Result<()> {
         waitset.attach_notification(&i.sim.listener).context("attaching")?,
         waitset.attach_notification(&i.report.listener).context("attaching")?,
     ];
+    let status = fixed_outlet::<VizStatusMsg>(&node, &services, Topic::VizStatus)?;
     let tick = waitset.attach_interval(Duration::from_millis(args.status_interval_ms.max(1))).context("attaching")?;
     tracing::info!(prefix = services.prefix(), "waiting for the session's scene on {}", services.text(Topic::Scene));
     let mut shell = Shell { inlets: &inlets, rec, live: None, scene_json: None, settings: None };
     let result = run_wait_set(&waitset, |id| -> anyhow::Result<()> {
         if id.has_event_from(&tick) {
+            status.refresh()?;
             if let Some(l) = &shell.live {
                 tracing::debug!(counters = ?l.counters(), "status");
+                status.send_value(status_msg(l, false, false))?;
             }
             return Ok(());
         }
@@ -275,6 +290,7 @@ fn main() -> anyhow::Result<()> {
             frames_logged = c.frames_logged,
             frames_skipped = c.frames_skipped,
             events = c.events_logged,
+            events_missed = c.events_missed,
             rejections = c.rejections_logged,
             plans = c.plans_logged,
             sim_states = c.sim_states_logged,
@@ -282,10 +298,40 @@ fn main() -> anyhow::Result<()> {
             "logged"
         );
     }
-    match shell.rec.flush_with_timeout(Duration::from_secs(10)) {
-        Ok(()) => tracing::info!("recording flushed and closed"),
-        Err(e) => tracing::error!("the recording could not be flushed: {e}"),
+    let flushed = match shell.rec.flush_with_timeout(Duration::from_secs(10)) {
+        Ok(()) => {
+            tracing::info!("recording flushed and closed");
+            true
+        }
+        Err(e) => {
+            tracing::error!("the recording could not be flushed: {e}");
+            false
+        }
+    };
+    if let Some(l) = &shell.live {
+        // the supervisor (`tandem demo`) reads what the closed recording holds
+        if let Err(e) = status.send_value(status_msg(l, true, !flushed)) {
+            tracing::warn!("the final status could not be sent: {e}");
+        }
     }
     drop(shell);
     result.map(|_| ())
+}
+
+/// What the recording holds, for the supervisor.
+fn status_msg(live: &LiveViz, closed: bool, flush_failed: bool) -> VizStatusMsg {
+    let c = live.counters();
+    VizStatusMsg {
+        layout_version: LAYOUT_VERSION,
+        states_logged: c.states_logged,
+        events_logged: c.events_logged,
+        events_missed: c.events_missed,
+        rejections_logged: c.rejections_logged,
+        frames_received: c.frames_received,
+        frames_logged: c.frames_logged,
+        plans_logged: c.plans_logged,
+        sim_states_logged: c.sim_states_logged,
+        closed: u32::from(closed),
+        flush_failed: u32::from(flush_failed),
+    }
 }

@@ -145,7 +145,7 @@ fn the_replay_logs_every_event_and_reports_the_plan_outcome() {
 mod live {
     use std::path::PathBuf;
 
-    use tandem_journal::{Journal, State};
+    use tandem_journal::{EditEvent, Journal, State};
     use tandem_xr::session::META_GRAMMAR_SETTINGS;
     use tandem_xr::{FrameRecord, Grammar, GrammarSettings, SceneGeometry};
 
@@ -180,6 +180,7 @@ mod live {
         live.on_state(state.clone()).expect("state");
         live.on_hulls(0, &state.hash_hex(), &wire_hulls(&mut hulls, &state)).expect("hulls");
         let mut batch: Vec<(FrameIn, AckIn)> = Vec::new();
+        let mut events: Vec<EditEvent> = Vec::new();
         let mut refused = 0;
         for (k, m) in j.frames().iter().enumerate() {
             let record: FrameRecord = serde_json::from_slice(j.message_bytes(m)).expect("record");
@@ -190,7 +191,8 @@ mod live {
             let mut results = Vec::new();
             for issued in &out.commands {
                 match state.try_command(&issued.command) {
-                    Ok((_, next)) => {
+                    Ok((edit, next)) => {
+                        events.push(EditEvent { seq: next.seq, time_ns: record.frame.time_ns, edit, state_hash: next.hash_hex() });
                         state = next;
                         grammar.report(issued, Ok(()));
                         results.push(Ok(state.seq));
@@ -209,6 +211,9 @@ mod live {
             if state.seq != before || batch.len() == 10 {
                 let (frames, acks): (Vec<_>, Vec<_>) = batch.drain(..).unzip();
                 live.on_frames_and_acks(frames, acks).expect("frames");
+                for e in events.drain(..) {
+                    live.on_event(&e).expect("event");
+                }
                 if state.seq != before {
                     live.on_state(state.clone()).expect("state");
                     live.on_hulls(state.seq, &state.hash_hex(), &wire_hulls(&mut hulls, &state)).expect("hulls");
@@ -220,6 +225,7 @@ mod live {
         let c = live.counters();
         assert_eq!(state.hash_hex(), j.replay().expect("replay").hash_hex());
         assert_eq!(c.events_logged, j.len(), "{c:?}");
+        assert_eq!(c.events_missed, 0, "{c:?}");
         assert_eq!(c.states_logged, j.len() + 1, "{c:?}");
         assert_eq!(c.rejections_logged, refused, "{c:?}");
         assert_eq!(c.frames_received, j.frames().len() as u64, "{c:?}");
@@ -228,6 +234,27 @@ mod live {
         assert_eq!(c.resyncs, 0, "the replica followed the acknowledgements: {c:?}");
         let shown: Vec<&str> = live.logger().shown_paths().collect();
         assert!(shown.iter().any(|p| p.ends_with("/hull")), "{shown:?}");
+    }
+
+    #[test]
+    fn each_event_is_logged_once_and_a_gap_is_counted() {
+        let j = script_journal();
+        let (rec, _storage) = recording_in_memory("tandem-test").expect("memory recording");
+        let mut live = LiveViz::try_new(rec, &j.scene).expect("live");
+        let events: Vec<EditEvent> = j.events().iter().map(|e| e.event.clone()).collect();
+        assert!(events.len() >= 4, "the scripted journal has events");
+        live.on_event(&events[0]).expect("event");
+        live.on_event(&events[1]).expect("event");
+        // a restarted hierarchy publishes its latest events again: nothing is logged twice
+        live.on_event(&events[0]).expect("event");
+        live.on_event(&events[1]).expect("event");
+        assert_eq!((live.counters().events_logged, live.counters().events_missed), (2, 0));
+        // events[2] never arrives
+        live.on_event(&events[3]).expect("event");
+        assert_eq!((live.counters().events_logged, live.counters().events_missed), (3, 1));
+        // it comes late (after a later one): it is not logged out of order
+        live.on_event(&events[2]).expect("event");
+        assert_eq!((live.counters().events_logged, live.counters().events_missed), (3, 1));
     }
 
     #[test]

@@ -5,13 +5,14 @@
 //! Blocks on a wait set; stops cleanly on SIGINT or SIGTERM; exits 0 when the journal is finished.
 
 use std::path::PathBuf;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet};
 use tandem_ipc_types::{EditAckMsg, FrameMsg, Ipc, Services, SessionHeader, StateHeader, Topic, LAYOUT_VERSION};
+use tandem_ipc_types::runtime::poll_briefly;
 use tandem_xr::script::Script;
 use tandem_journal::Scene;
 use tandem_xr::openxr_input::{OpenXrSettings, OpenXrSource};
@@ -49,7 +50,14 @@ struct Args {
     /// Tick of the connection upkeep, in milliseconds.
     #[arg(long, default_value_t = 100)]
     tick_ms: u64,
+    /// After sending a frame, how long to poll for its acknowledgement before blocking
+    /// (microseconds; 0: block at once).
+    #[arg(long, default_value_t = 50)]
+    poll_us: u64,
 }
+
+/// The longest a step keeps polling for acknowledgements before it returns to the wait set.
+const MAX_STEP: Duration = Duration::from_millis(20);
 
 fn main() -> anyhow::Result<()> {
     tandem_ipc_types::runtime::init_tracing();
@@ -96,7 +104,9 @@ fn main() -> anyhow::Result<()> {
     let tick = waitset.attach_interval(Duration::from_millis(args.tick_ms)).context("attaching")?;
     let mut epoch: Option<u64> = None;
     let mut idle_ticks = 0u32;
+    let poll = Duration::from_micros(args.poll_us);
     let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<bool> {
+        let step_start = Instant::now();
         if id.has_event_from(&tick) {
             session.refresh()?;
             frames.refresh()?;
@@ -129,6 +139,12 @@ fn main() -> anyhow::Result<()> {
             }
             if let Some(msg) = source.next_message()? {
                 frames.send_value(msg)?;
+                // the hierarchy answers within microseconds: poll for the acknowledgement
+                // briefly instead of sleeping until the wake-up (back to the wait set after a
+                // while, so that ticks and signals are served)
+                if step_start.elapsed() < MAX_STEP {
+                    poll_briefly(poll, || acks.subscriber.has_samples())?;
+                }
             }
         }
         while let Some(sample) = state.subscriber.receive().context("receiving the state")? {

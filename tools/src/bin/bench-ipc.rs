@@ -1,8 +1,12 @@
-//! `bench-ipc [--frames N] [--journal-dir DIR]`: controller frame → edit acknowledgement and
+//! `bench-ipc [--frames N] [--journal-dir DIR] [--poll-us US]`: controller frame → edit acknowledgement and
 //! controller frame → hull set received, p50/p99/max, over iceoryx2 (the real tandem-hierarchy
 //! and tandem-hull processes) and over Unix-domain sockets carrying JSON lines (the same
 //! hierarchy and hull cores in two processes: what a quick implementation would do), side by
 //! side in one run.
+//!
+//! iceoryx2 runs twice: as the processes run by default (the sender polls up to `--poll-us`,
+//! default 50 µs, for the answer before blocking on its wake-up, and so does the hierarchy for
+//! the next frame: `[rates] lockstep_poll_us`), and blocking at once (poll 0).
 //!
 //! Three measurements per transport, N frames each, lockstep (one frame in flight):
 //! - `ack, no edit`: frames whose grammar issued no command (the common case: most frames
@@ -79,12 +83,17 @@ fn ns(d: Duration) -> u64 {
 
 // ---------------------------------------------------------------- iceoryx2
 
-fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64) -> Result<Samples> {
+fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64, poll_us: u64) -> Result<Samples> {
     let scene = scene()?;
-    let prefix = format!("tandem-bench-ipc-{}", std::process::id());
-    let journal = dir.join("iceoryx2.mcap");
+    let prefix = format!("tandem-bench-ipc-{}-{poll_us}", std::process::id());
+    let journal = dir.join(format!("iceoryx2-{poll_us}.mcap"));
     let _ = std::fs::remove_file(&journal);
-    let mut hierarchy = spawn(Proc::new(bin.join("tandem-hierarchy")).args(["--prefix", &prefix, "--journal"]).arg(&journal))?;
+    let poll = Duration::from_micros(poll_us);
+    let mut hierarchy = spawn(
+        Proc::new(bin.join("tandem-hierarchy"))
+            .args(["--prefix", &prefix, "--poll-us", &poll_us.to_string(), "--journal"])
+            .arg(&journal),
+    )?;
     let mut hull = spawn(Proc::new(bin.join("tandem-hull")).args(["--prefix", &prefix]))?;
     let result = (|| -> Result<Samples> {
         let services = Services::new(&prefix)?;
@@ -131,6 +140,10 @@ fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64) -> Result<Samples> {
                         break EditAckMsg::default();
                     }
                     bail!("no acknowledgement of frame {i}");
+                }
+                // as tandem-xr does: poll briefly for the answer, then block on the wake-up
+                if tandem_ipc_types::runtime::poll_briefly(poll, || acks.subscriber.has_samples())? {
+                    continue;
                 }
                 acks.listener.timed_wait(|_| {}, Duration::from_millis(100)).map_err(|e| anyhow::anyhow!("{e:?}"))?;
             };
@@ -374,12 +387,14 @@ fn main() -> Result<()> {
     let mut n: u64 = 100_000;
     let mut dir = PathBuf::from("/dev/shm");
     let mut role: Option<String> = None;
+    let mut poll_us: u64 = 50;
     while let Some(a) = args.next() {
         match a.as_str() {
             "--frames" => n = args.next().context("--frames N")?.parse()?,
             "--journal-dir" => dir = args.next().context("--journal-dir DIR")?.into(),
+            "--poll-us" => poll_us = args.next().context("--poll-us MICROSECONDS")?.parse()?,
             "--role" => role = args.next(),
-            other => bail!("unknown argument {other:?}; usage: bench-ipc [--frames N] [--journal-dir DIR]"),
+            other => bail!("unknown argument {other:?}; usage: bench-ipc [--frames N] [--journal-dir DIR] [--poll-us MICROSECONDS]"),
         }
     }
     match role.as_deref() {
@@ -397,24 +412,31 @@ fn main() -> Result<()> {
             bail!("{b} is not next to bench-ipc: cargo build --release --bins -p tandem-hierarchy -p tandem-hull");
         }
     }
-    eprintln!("bench-ipc: {n} frames per measurement, journals in {}", work.display());
+    eprintln!("bench-ipc: {n} frames per measurement, journals in {}; iceoryx2 polls {poll_us} µs", work.display());
     let t = Instant::now();
-    let mut ice = bench_iceoryx2(&bin, &work, n)?;
-    eprintln!("  iceoryx2 done in {:.1} s", t.elapsed().as_secs_f64());
+    let mut ice = bench_iceoryx2(&bin, &work, n, poll_us)?;
+    eprintln!("  iceoryx2 (poll {poll_us} µs, then block) done in {:.1} s", t.elapsed().as_secs_f64());
+    let t = Instant::now();
+    let mut ice_block = bench_iceoryx2(&bin, &work, n, 0)?;
+    eprintln!("  iceoryx2 (block at once) done in {:.1} s", t.elapsed().as_secs_f64());
     let t = Instant::now();
     let mut uds = bench_uds(&work, n)?;
     eprintln!("  unix socket + JSON done in {:.1} s", t.elapsed().as_secs_f64());
     let _ = std::fs::remove_dir_all(&work);
-    println!("| measurement ({n} frames each) | iceoryx2 p50 / p99 / max (µs) | Unix socket + JSON p50 / p99 / max (µs) | p99 ratio |");
-    println!("|---|---|---|---|");
-    for (name, a, b) in [
-        ("frame → ack, no edit", &mut ice.ack_plain_ns, &mut uds.ack_plain_ns),
-        ("frame → ack, edit (fsync on tmpfs)", &mut ice.ack_edit_ns, &mut uds.ack_edit_ns),
-        ("frame → hull set received (edit)", &mut ice.hull_ns, &mut uds.hull_ns),
+    println!("| measurement ({n} frames each) | iceoryx2, poll {poll_us} µs then block: p50 / p99 / max (µs) | iceoryx2, block at once: p50 / p99 / max (µs) | Unix socket + JSON: p50 / p99 / max (µs) | p99 socket / iceoryx2 (poll) |");
+    println!("|---|---|---|---|---|");
+    for (name, a, b, c) in [
+        ("frame → ack, no edit", &mut ice.ack_plain_ns, &mut ice_block.ack_plain_ns, &mut uds.ack_plain_ns),
+        ("frame → ack, edit (fsync on tmpfs)", &mut ice.ack_edit_ns, &mut ice_block.ack_edit_ns, &mut uds.ack_edit_ns),
+        ("frame → hull set received (edit)", &mut ice.hull_ns, &mut ice_block.hull_ns, &mut uds.hull_ns),
     ] {
         let (a50, a99, amax) = pct(a);
         let (b50, b99, bmax) = pct(b);
-        println!("| {name} | {a50:.1} / {a99:.1} / {amax:.0} | {b50:.1} / {b99:.1} / {bmax:.0} | {:.1}× |", b99 / a99);
+        let (c50, c99, cmax) = pct(c);
+        println!(
+            "| {name} | {a50:.1} / {a99:.1} / {amax:.0} | {b50:.1} / {b99:.1} / {bmax:.0} | {c50:.1} / {c99:.1} / {cmax:.0} | {:.1}× |",
+            c99 / a99
+        );
     }
     Ok(())
 }

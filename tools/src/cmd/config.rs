@@ -27,6 +27,9 @@ pub struct RatesConfig {
     pub connect_interval_ms: u64,
     /// Simulation states per simulated second.
     pub sim_state_hz: f64,
+    /// How long a lockstep peer (xr, the hierarchy) polls for the reply it expects before it
+    /// blocks on its wait set (microseconds; 0: block at once).
+    pub lockstep_poll_us: u64,
 }
 
 /// `[hull]`.
@@ -103,6 +106,11 @@ impl Config {
         })?;
         anyhow::ensure!(config.rates.connect_interval_ms > 0, "rates.connect_interval_ms must be positive");
         anyhow::ensure!(config.rates.sim_state_hz > 0.0, "rates.sim_state_hz must be positive");
+        anyhow::ensure!(
+            config.rates.lockstep_poll_us <= 10_000,
+            "rates.lockstep_poll_us is {} µs; at most 10000 (10 ms): past that, block on the wait set",
+            config.rates.lockstep_poll_us
+        );
         Ok(config)
     }
 }

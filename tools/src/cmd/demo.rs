@@ -16,9 +16,12 @@ use anyhow::Context;
 use iceoryx2::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{json, Value};
-use tandem_ipc_types::port::{json_inlet, slice_inlet};
+use tandem_ipc_types::port::{fixed_inlet, json_inlet, slice_inlet};
 use tandem_ipc_types::spec::PlanPayload;
-use tandem_ipc_types::{HullItem, HullSetHeader, Ipc, ObjectPoseWire, PlanHeader, Services, SimReportHeader, SimStateHeader, StateHeader, Topic};
+use tandem_ipc_types::{
+    HullItem, HullSetHeader, Ipc, ObjectPoseWire, PlanHeader, Services, SimReportHeader, SimStateHeader, StateHeader, Topic,
+    VizStatusMsg,
+};
 use tandem_journal::Journal;
 use tandem_xr::script::Script;
 
@@ -55,6 +58,8 @@ struct Seen {
     sim_states: u64,
     sim_time_s: f64,
     report: Option<(SimReportHeader, Value)>,
+    /// tandem-viz's latest status (what the recording holds).
+    viz: Option<VizStatusMsg>,
 }
 
 impl Seen {
@@ -147,6 +152,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let plan_in = json_inlet::<PlanHeader>(&node, &services, Topic::Plan)?;
     let sim_in = slice_inlet::<ObjectPoseWire, SimStateHeader>(&node, &services, Topic::Sim)?;
     let report_in = json_inlet::<SimReportHeader>(&node, &services, Topic::SimReport)?;
+    let viz_in = fixed_inlet::<VizStatusMsg>(&node, &services, Topic::VizStatus)?;
     let mut sup = Supervisor::new(specs, &out.join("logs"), &config)?;
     println!("tandem demo: script {} on scene {} through 6 processes (prefix {}, logs in {})", script.name, script.scene.name, config.session.prefix, out.join("logs").display());
 
@@ -209,6 +215,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             let v: Value = serde_json::from_slice(s.payload()).context("decoding the sim report")?;
             seen.report = Some((*s.user_header(), v));
         }
+        while let Some(s) = viz_in.subscriber.receive().context("receiving the viz status")? {
+            seen.viz = Some(*s.payload());
+        }
         if let Some(st) = seen.state {
             if phase == 0 {
                 bar.set_position(if st.finished == 1 { reference.frames + 1 } else { st.frames_journaled.min(reference.frames) });
@@ -250,6 +259,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     bar.finish_and_clear();
     // the viz first, while the others still run: it logs what is pending and closes the recording
     let viz_exit = sup.stop_one("viz");
+    // its last status, sent after the recording was flushed and closed
+    while let Some(s) = viz_in.subscriber.receive().context("receiving the viz status")? {
+        seen.viz = Some(*s.payload());
+    }
     let killed = sup.stop_all();
     if let Some(e) = failure {
         return Err(e);
@@ -296,7 +309,24 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "plan": plan_json,
         "sim": sim_json,
         "sim_states_received": seen.sim_states,
-        "recording": { "path": rrd.display().to_string(), "viz_exit": viz_exit },
+        "recording": {
+            "path": rrd.display().to_string(),
+            "viz_exit": viz_exit,
+            // what tandem-viz says the recording holds (its last status; `closed`: after the
+            // final flush)
+            "status": seen.viz.map(|v| json!({
+                "closed": v.closed == 1,
+                "flush_failed": v.flush_failed == 1,
+                "states_logged": v.states_logged,
+                "events_logged": v.events_logged,
+                "events_missed": v.events_missed,
+                "rejections_logged": v.rejections_logged,
+                "frames_received": v.frames_received,
+                "frames_logged": v.frames_logged,
+                "plans_logged": v.plans_logged,
+                "sim_states_logged": v.sim_states_logged,
+            })),
+        },
         "restarts": restarts,
         "killed_on_stop": killed,
         "wall_secs": started.elapsed().as_secs_f64(),
@@ -345,12 +375,32 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     println!("report    {}", report_path.display());
     match (&viz_exit, std::fs::metadata(&rrd)) {
-        (Some(how), Ok(m)) if how == "status 0" && m.len() > 0 => println!(
-            "recording {} — {:.1} MiB, logged live by tandem-viz (open it with `rerun FILE`; counts in {})",
-            rrd.display(),
-            m.len() as f64 / (1024.0 * 1024.0),
-            out.join("logs/viz.log").display()
-        ),
+        (Some(how), Ok(m)) if how == "status 0" && m.len() > 0 => {
+            println!(
+                "recording {} — {:.1} MiB, logged live by tandem-viz (open it with `rerun FILE`)",
+                rrd.display(),
+                m.len() as f64 / (1024.0 * 1024.0),
+            );
+            match seen.viz {
+                Some(v) => {
+                    println!(
+                        "          {} of {} events, {} states, {} of {} frames, {} sim states{}",
+                        v.events_logged,
+                        events.len(),
+                        v.states_logged,
+                        v.frames_logged,
+                        v.frames_received,
+                        v.sim_states_logged,
+                        if v.closed == 1 { "" } else { " (tandem-viz's final status did not arrive: counts from before it stopped)" }
+                    );
+                    if v.events_logged != events.len() as u64 {
+                        println!("          the recording MISSES {} events (see {})", events.len() as u64 - v.events_logged.min(events.len() as u64), out.join("logs/viz.log").display());
+                        code = ExitCode::from(1);
+                    }
+                }
+                None => println!("          tandem-viz sent no status: see {}", out.join("logs/viz.log").display()),
+            }
+        }
         (how, meta) => {
             println!(
                 "recording FAILED: tandem-viz {}; {} ({})",

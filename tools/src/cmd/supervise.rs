@@ -308,7 +308,8 @@ pub fn session_specs(bin: &Path, config: &Config, journal: &Path, xr_args: Vec<O
         ProcessSpec { name: name.to_string(), program: bin.join(program), args, done_on_success }
     };
     let mut hierarchy = common("--connect-interval-ms");
-    hierarchy.extend(["--journal".into(), journal.as_os_str().to_owned()]);
+    let poll: OsString = config.rates.lockstep_poll_us.to_string().into();
+    hierarchy.extend(["--journal".into(), journal.as_os_str().to_owned(), "--poll-us".into(), poll.clone()]);
     let mut hull = common("--connect-interval-ms");
     hull.extend([
         "--member-radius-m".into(),
@@ -321,6 +322,7 @@ pub fn session_specs(bin: &Path, config: &Config, journal: &Path, xr_args: Vec<O
     let mut sim = common("--connect-interval-ms");
     sim.extend(["--state-rate-hz".into(), config.rates.sim_state_hz.to_string().into()]);
     let mut xr = common("--tick-ms");
+    xr.extend(["--poll-us".into(), poll]);
     xr.extend(xr_args);
     vec![
         spec("hierarchy", "tandem-hierarchy", hierarchy, false),
