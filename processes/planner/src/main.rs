@@ -11,7 +11,9 @@ use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_ipc_types::port::{json_inlet, json_outlet};
 use tandem_ipc_types::spec::{decode_spec, PlanPayload, TargetsPayload};
-use tandem_ipc_types::{AssemblySpecHeader, Ipc, PlanHeader, Services, TargetsHeader, Topic, LAYOUT_VERSION};
+use tandem_ipc_types::{
+    AssemblySpecHeader, Ipc, PlanHeader, Services, TargetsHeader, Topic, LAYOUT_VERSION,
+};
 use tandem_planner::plan::{try_plan, PlanOptions};
 use tandem_planner::spec::try_problem;
 use tandem_planner::RobotModel;
@@ -33,12 +35,19 @@ struct Args {
 
 fn plan(bytes: &[u8], targets: &[u8], seed: u64) -> Result<serde_json::Value, String> {
     let (scene, state) = decode_spec(bytes).map_err(|e| e.to_string())?;
-    let mut problem = try_problem(&scene, &state).map_err(|e| format!("the assembly spec is not a planning problem: {e}"))?;
-    match serde_json::from_slice::<TargetsPayload>(targets).map_err(|e| format!("the settled targets do not decode: {e}"))? {
+    let mut problem = try_problem(&scene, &state)
+        .map_err(|e| format!("the assembly spec is not a planning problem: {e}"))?;
+    match serde_json::from_slice::<TargetsPayload>(targets)
+        .map_err(|e| format!("the settled targets do not decode: {e}"))?
+    {
         TargetsPayload::Failed(reason) => return Err(format!("no settled targets: {reason}")),
         TargetsPayload::Settled { poses, .. } => {
             if poses.len() != problem.objects.len() {
-                return Err(format!("{} settled poses for {} objects", poses.len(), problem.objects.len()));
+                return Err(format!(
+                    "{} settled poses for {} objects",
+                    poses.len(),
+                    problem.objects.len()
+                ));
             }
             for (o, p) in problem.objects.iter_mut().zip(&poses) {
                 o.authored_pose = tandem_planner::Pose::new(p.translation, p.rotation);
@@ -46,7 +55,15 @@ fn plan(bytes: &[u8], targets: &[u8], seed: u64) -> Result<serde_json::Value, St
         }
     }
     let robot = RobotModel::try_ur5().map_err(|e| format!("the UR5 description: {e}"))?;
-    let plan = try_plan(&problem, &robot, &PlanOptions { seed, ..PlanOptions::default() }).map_err(|e| format!("planning failed: {e}"))?;
+    let plan = try_plan(
+        &problem,
+        &robot,
+        &PlanOptions {
+            seed,
+            ..PlanOptions::default()
+        },
+    )
+    .map_err(|e| format!("planning failed: {e}"))?;
     serde_json::to_value(&plan).map_err(|e| e.to_string())
 }
 
@@ -54,15 +71,29 @@ fn main() -> anyhow::Result<()> {
     tandem_ipc_types::runtime::init_tracing();
     let args = Args::parse();
     let services = Services::new(&args.prefix)?;
-    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let node = NodeBuilder::new()
+        .create::<Ipc>()
+        .context("creating the iceoryx2 node")?;
     let spec_in = json_inlet::<AssemblySpecHeader>(&node, &services, Topic::Spec)?;
     let targets_in = json_inlet::<TargetsHeader>(&node, &services, Topic::Targets)?;
     let out = json_outlet::<PlanHeader>(&node, &services, Topic::Plan)?;
-    let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
-    let spec_guard = waitset.attach_notification(&spec_in.listener).context("attaching")?;
-    let targets_guard = waitset.attach_notification(&targets_in.listener).context("attaching")?;
-    let tick = waitset.attach_interval(Duration::from_millis(args.connect_interval_ms)).context("attaching")?;
-    tracing::info!("waiting for an export on {} and its settled targets on {}", services.text(Topic::Spec), services.text(Topic::Targets));
+    let waitset = WaitSetBuilder::new()
+        .create::<Ipc>()
+        .context("creating the wait set")?;
+    let spec_guard = waitset
+        .attach_notification(&spec_in.listener)
+        .context("attaching")?;
+    let targets_guard = waitset
+        .attach_notification(&targets_in.listener)
+        .context("attaching")?;
+    let tick = waitset
+        .attach_interval(Duration::from_millis(args.connect_interval_ms))
+        .context("attaching")?;
+    tracing::info!(
+        "waiting for an export on {} and its settled targets on {}",
+        services.text(Topic::Spec),
+        services.text(Topic::Targets)
+    );
     let mut last: Option<(u64, String)> = None;
     let mut spec: Option<(AssemblySpecHeader, Vec<u8>)> = None;
     let mut targets: Option<(TargetsHeader, Vec<u8>)> = None;
@@ -76,13 +107,23 @@ fn main() -> anyhow::Result<()> {
         if id.has_event_from(&targets_guard) {
             targets_in.drain_wakeups()?;
         }
-        while let Some(sample) = spec_in.subscriber.receive().context("receiving the assembly spec")? {
+        while let Some(sample) = spec_in
+            .subscriber
+            .receive()
+            .context("receiving the assembly spec")?
+        {
             spec = Some((*sample.user_header(), sample.payload().to_vec()));
         }
-        while let Some(sample) = targets_in.subscriber.receive().context("receiving the settled targets")? {
+        while let Some(sample) = targets_in
+            .subscriber
+            .receive()
+            .context("receiving the settled targets")?
+        {
             targets = Some((*sample.user_header(), sample.payload().to_vec()));
         }
-        let (Some((h, bytes)), Some((th, tbytes))) = (&spec, &targets) else { return Ok(()) };
+        let (Some((h, bytes)), Some((th, tbytes))) = (&spec, &targets) else {
+            return Ok(());
+        };
         tandem_ipc_types::runtime::check_layout("hierarchy", h.layout_version)?;
         tandem_ipc_types::runtime::check_layout("sim", th.layout_version)?;
         if th.spec_seq != h.seq {
@@ -93,17 +134,29 @@ fn main() -> anyhow::Result<()> {
         if last.as_ref() == Some(&key) {
             return Ok(());
         }
-        tracing::info!(seq = h.seq, "assembly spec and settled targets received: planning");
+        tracing::info!(
+            seq = h.seq,
+            "assembly spec and settled targets received: planning"
+        );
         let start = Instant::now();
         let (ok, payload) = match plan(bytes, tbytes, args.seed) {
             Ok(p) => (1, PlanPayload::Plan(p)),
             Err(reason) => (0, PlanPayload::Failed(reason)),
         };
         match &payload {
-            PlanPayload::Plan(_) => tracing::info!(seq = h.seq, secs = start.elapsed().as_secs_f64(), "plan published"),
+            PlanPayload::Plan(_) => tracing::info!(
+                seq = h.seq,
+                secs = start.elapsed().as_secs_f64(),
+                "plan published"
+            ),
             PlanPayload::Failed(r) => tracing::warn!(seq = h.seq, "no plan: {r}"),
         }
-        let header = PlanHeader { layout_version: LAYOUT_VERSION, spec_seq: h.seq, ok, reserved: 0 };
+        let header = PlanHeader {
+            layout_version: LAYOUT_VERSION,
+            spec_seq: h.seq,
+            ok,
+            reserved: 0,
+        };
         out.send_bytes(header, &serde_json::to_vec(&payload)?)?;
         last = Some(key);
         Ok(())

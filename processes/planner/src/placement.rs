@@ -219,13 +219,6 @@ impl PlacementModel {
         apply_chain(&m.chain, v, m.authored_m)
     }
 
-    fn circle(&self, c: &Circle, v: &[f64]) -> DVec2 {
-        match *c {
-            Circle::Moving(i) => self.center(i, v),
-            Circle::Fixed(p) => p,
-        }
-    }
-
     /// Centre and its Jacobian (2 × num_variables, sparse: (column, d/dcol)).
     fn center_jac(&self, i: usize, v: &[f64]) -> (DVec2, Vec<(usize, DVec2)>) {
         let c = self.center(i, v);
@@ -246,32 +239,52 @@ impl PlacementModel {
         (c, jac)
     }
 
+    /// Every moving circle centre at `v`.
+    fn centers(&self, v: &[f64]) -> Vec<DVec2> {
+        (0..self.moving.len()).map(|i| self.center(i, v)).collect()
+    }
+
     /// Objective: travel plus reach comfort (m²).
     pub fn objective(&self, v: &[f64]) -> f64 {
-        (0..self.moving.len())
-            .map(|i| {
-                let c = self.center(i, v);
+        self.objective_at(&self.centers(v))
+    }
+
+    /// The objective from precomputed centres.
+    fn objective_at(&self, centers: &[DVec2]) -> f64 {
+        centers
+            .iter()
+            .zip(&self.moving)
+            .map(|(&c, m)| {
                 let r = (c - self.base_m).length() - self.comfort_radius_m;
-                (c - self.moving[i].start_m).length_squared() + self.comfort_weight * r * r
+                (c - m.start_m).length_squared() + self.comfort_weight * r * r
             })
             .sum()
     }
 
     /// Every constraint value `g ≤ 0`, in a fixed order (see [`Self::constraint_label`]).
     fn constraint_values(&self, v: &[f64]) -> Vec<f64> {
+        self.constraint_values_at(&self.centers(v))
+    }
+
+    /// The constraint values from precomputed centres.
+    fn constraint_values_at(&self, centers: &[DVec2]) -> Vec<f64> {
+        let at = |c: &Circle| match *c {
+            Circle::Moving(i) => centers[i],
+            Circle::Fixed(p) => p,
+        };
         let mut out = Vec::with_capacity(
             self.separations.len() + self.containments.len() + 5 * self.moving.len(),
         );
         for s in &self.separations {
-            let d = (self.circle(&s.a, v) - self.circle(&s.b, v)).length();
+            let d = (at(&s.a) - at(&s.b)).length();
             out.push(s.distance_m - d);
         }
         for k in &self.containments {
-            let d = (self.center(k.object, v) - self.circle(&k.support, v)).length();
+            let d = (centers[k.object] - at(&k.support)).length();
             out.push(d - k.radius_m);
         }
         for (i, m) in self.moving.iter().enumerate() {
-            let c = self.center(i, v);
+            let c = centers[i];
             out.push((c - self.base_m).length() - self.reach_max_m);
             let lo = self.table_min_m + DVec2::splat(m.radius_m);
             let hi = self.table_max_m - DVec2::splat(m.radius_m);
@@ -301,26 +314,37 @@ impl PlacementModel {
 
     /// Largest constraint violation at `v` (metres) and its label.
     pub fn max_violation(&self, v: &[f64]) -> (f64, String) {
-        let worst = self
-            .constraint_values(v)
-            .into_iter()
-            .enumerate()
-            .fold((0.0, None), |acc, (k, g)| {
-                if g > acc.0 {
-                    (g, Some(k))
-                } else {
-                    acc
-                }
-            });
+        let worst =
+            self.constraint_values(v)
+                .into_iter()
+                .enumerate()
+                .fold(
+                    (0.0, None),
+                    |acc, (k, g)| {
+                        if g > acc.0 {
+                            (g, Some(k))
+                        } else {
+                            acc
+                        }
+                    },
+                );
         (
             worst.0,
-            worst.1.map(|k| self.constraint_label(k)).unwrap_or_default(),
+            worst
+                .1
+                .map(|k| self.constraint_label(k))
+                .unwrap_or_default(),
         )
     }
 
     fn merit(&self, v: &[f64], mu: f64) -> f64 {
-        let pen: f64 = self.constraint_values(v).iter().map(|g| g.max(0.0)).sum();
-        self.objective(v) + mu * pen
+        let centers = self.centers(v);
+        let pen: f64 = self
+            .constraint_values_at(&centers)
+            .iter()
+            .map(|g| g.max(0.0))
+            .sum();
+        self.objective_at(&centers) + mu * pen
     }
 }
 
@@ -715,24 +739,52 @@ fn initial_guess(
 }
 
 /// An accepted SCP step that improves the merit by less than this fraction of it is a stall.
-const STALL_RELATIVE: f64 = 1e-7;
+const STALL_RELATIVE: f64 = 1e-5;
 
 /// After this many stalled steps in a row SCP counts as converged for its penalty.
 const STALL_STEPS: usize = 3;
+
+/// A subproblem whose predicted merit decrease is below this fraction of the merit counts as
+/// converged for its penalty.
+const PREDICTED_RELATIVE: f64 = 1e-7;
+
+/// SCP gives up on a start when its trust region shrinks below this (metres).
+const TRUST_MIN_M: f64 = 1e-5;
+
+/// Initial L1 penalty weight and the largest one SCP raises it to (×10 per raise).
+const PENALTY_START: f64 = 10.0;
+const PENALTY_MAX: f64 = 1e3;
+
+/// Penalty-stationary points violating a constraint by this much (metres) or more count as
+/// locally infeasible: the penalty is not raised, the next start is tried.
+const HOPELESS_VIOLATION_M: f64 = 0.01;
+
+/// Accepted steps whose actual merit decrease is at least this fraction of the predicted one
+/// are extended (doubled up to `EXTEND_DOUBLINGS` times while the merit keeps falling).
+const EXTEND_RHO: f64 = 0.9;
+const EXTEND_DOUBLINGS: usize = 6;
 
 /// Solves the placement program from its initial guess.
 pub fn try_solve_model(
     model: &PlacementModel,
     opts: &PlacementOptions,
 ) -> Result<(Vec<f64>, usize), PlacementError> {
+    solve_from(model, model.initial.clone(), opts)
+}
+
+/// SCP from `v`: trust-region steps on the L1 merit `objective + μ Σ violations`.
+fn solve_from(
+    model: &PlacementModel,
+    mut v: Vec<f64>,
+    opts: &PlacementOptions,
+) -> Result<(Vec<f64>, usize), PlacementError> {
     let nv = model.num_variables;
-    let mut v = model.initial.clone();
     if nv == 0 {
         return Ok((v, 0));
     }
     let mut tr_xy = 0.05;
     let mut tr_yaw = 0.2;
-    let mut mu = 10.0;
+    let mut mu = PENALTY_START;
     let mut iterations = 0;
     // Accepted steps in a row that improved the merit by less than STALL_RELATIVE of it.
     let mut stalled = 0;
@@ -740,29 +792,47 @@ pub fn try_solve_model(
         iterations += 1;
         let (step, predicted) = solve_subproblem(model, &v, tr_xy, tr_yaw, mu)?;
         let cur = model.merit(&v, mu);
-        let cand: Vec<f64> = v.iter().zip(&step).map(|(a, b)| a + b).collect();
-        let new = model.merit(&cand, mu);
+        let mut cand: Vec<f64> = v.iter().zip(&step).map(|(a, b)| a + b).collect();
+        let mut new = model.merit(&cand, mu);
         let pred = cur - predicted;
-        let act = cur - new;
         let step_norm = step.iter().fold(0.0f64, |m, s| m.max(s.abs()));
-        if pred <= 1e-12 || step_norm < 1e-8 || stalled >= STALL_STEPS {
+        if pred <= 1e-12f64.max(PREDICTED_RELATIVE * cur.abs())
+            || step_norm < 1e-8
+            || stalled >= STALL_STEPS
+        {
             // Model sees no progress, or steps no longer improve: converged for this penalty.
             let (viol, _) = model.max_violation(&v);
-            if viol > opts.tolerance_m * 0.1 && mu < 1e5 {
+            if viol > opts.tolerance_m * 0.1 && viol < HOPELESS_VIOLATION_M && mu < PENALTY_MAX {
                 mu *= 10.0;
                 stalled = 0;
                 continue;
             }
             break;
         }
-        let rho = act / pred;
+        let rho = (cur - new) / pred;
         if rho > 0.1 {
-            v = cand;
-            if act <= STALL_RELATIVE * cur.abs().max(1e-9) {
+            if rho > EXTEND_RHO {
+                // The model undershoots (it leaves out the constraints' curvature, so it is
+                // stiffer than the problem along active constraints): go on along the step
+                // while the true merit keeps falling. Merit evaluations are cheap next to a
+                // subproblem.
+                let mut alpha = 1.0;
+                for _ in 0..EXTEND_DOUBLINGS {
+                    alpha *= 2.0;
+                    let far: Vec<f64> = v.iter().zip(&step).map(|(a, b)| a + alpha * b).collect();
+                    let m = model.merit(&far, mu);
+                    if m >= new {
+                        break;
+                    }
+                    (cand, new) = (far, m);
+                }
+            }
+            if cur - new <= STALL_RELATIVE * cur.abs().max(1e-9) {
                 stalled += 1;
             } else {
                 stalled = 0;
             }
+            v = cand;
             if rho > 0.75 {
                 tr_xy = (tr_xy * 2.0).min(0.2);
                 tr_yaw = (tr_yaw * 2.0).min(0.8);
@@ -770,7 +840,7 @@ pub fn try_solve_model(
         } else {
             tr_xy *= 0.5;
             tr_yaw *= 0.5;
-            if tr_xy < 1e-7 {
+            if tr_xy < TRUST_MIN_M {
                 break;
             }
         }
@@ -816,52 +886,80 @@ fn solve_subproblem(
             }
         }
     }
+    {
+        // The positive part of the objective's curvature in each yaw that Gauss–Newton leaves
+        // out: Σ 2 w e · ∂²c/∂θ² (travel term), so that the model does not overshoot turns.
+        let h = 1e-4;
+        let mut extra = vec![0.0; nv];
+        let mut w = v.to_vec();
+        for (i, (c, _)) in centers.iter().enumerate() {
+            let e = *c - model.moving[i].start_m;
+            for &(k, _) in &model.moving[i].chain {
+                let col = k + 2;
+                let x0 = w[col];
+                w[col] = x0 + h;
+                let p = model.center(i, &w);
+                w[col] = x0 - h;
+                let m = model.center(i, &w);
+                w[col] = x0;
+                let c2 = (p - 2.0 * *c + m) / (h * h);
+                extra[col] += 2.0 * e.dot(c2);
+            }
+        }
+        for col in 0..nv {
+            if extra[col] > 0.0 {
+                pd[col * nv + col] += extra[col];
+            }
+        }
+    }
     for a in 0..nv {
         pd[a * nv + a] += 1e-6;
     }
     // Linearised constraints g + ∇g·Δ ≤ σ, only those that are near active.
     let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new(); // (∇g sparse, g)
-    let circ = |c: &Circle| -> (DVec2, Vec<(usize, DVec2)>) {
+    let circle_at = |c: &Circle| match *c {
+        Circle::Moving(i) => centers[i].0,
+        Circle::Fixed(p) => p,
+    };
+    let circ_jac = |c: &Circle| -> &[(usize, DVec2)] {
         match *c {
-            Circle::Moving(i) => centers[i].clone(),
-            Circle::Fixed(p) => (p, vec![]),
+            Circle::Moving(i) => &centers[i].1,
+            Circle::Fixed(_) => &[],
         }
     };
+    // How far the linearised centre of each moving circle can move within the trust region:
+    // a bound on |J Δ|. A linearised row whose value plus the motions of its circles stays
+    // negative cannot become active in this subproblem and is left out (the merit and the
+    // final check still see every constraint).
+    let reach_m: Vec<f64> = centers
+        .iter()
+        .map(|(_, jac)| {
+            jac.iter()
+                .map(|&(col, d)| d.length() * if col % 3 == 2 { tr_yaw } else { tr_xy })
+                .sum()
+        })
+        .collect();
+    let motion = |c: &Circle| match *c {
+        Circle::Moving(i) => reach_m[i],
+        Circle::Fixed(_) => 0.0,
+    };
     for s in &model.separations {
-        let (ca, ja) = circ(&s.a);
-        let (cb, jb) = circ(&s.b);
+        let (ca, cb) = (circle_at(&s.a), circle_at(&s.b));
         let diff = ca - cb;
         let dist = diff.length();
-        if dist > s.distance_m + 0.4 {
+        if dist > s.distance_m + 0.4f64.min(motion(&s.a) + motion(&s.b)) {
             continue;
         }
+        let (ja, jb) = (circ_jac(&s.a), circ_jac(&s.b));
         let nrm = if dist > 1e-9 { diff / dist } else { DVec2::X };
         let mut grad: Vec<(usize, f64)> = Vec::new();
-        for &(col, d) in &ja {
+        for &(col, d) in ja {
             grad.push((col, -nrm.dot(d)));
         }
-        for &(col, d) in &jb {
+        for &(col, d) in jb {
             grad.push((col, nrm.dot(d)));
         }
         rows.push((grad, s.distance_m - dist));
-    }
-    for k in &model.containments {
-        let (ca, ja) = centers[k.object].clone();
-        let (cb, jb) = circ(&k.support);
-        let diff = ca - cb;
-        let dist = diff.length();
-        if dist < 1e-9 {
-            continue;
-        }
-        let nrm = diff / dist;
-        let mut grad: Vec<(usize, f64)> = Vec::new();
-        for &(col, d) in &ja {
-            grad.push((col, nrm.dot(d)));
-        }
-        for &(col, d) in &jb {
-            grad.push((col, -nrm.dot(d)));
-        }
-        rows.push((grad, dist - k.radius_m));
     }
     for (i, (c, jac)) in centers.iter().enumerate() {
         let r = model.moving[i].radius_m;
@@ -875,20 +973,52 @@ fn solve_subproblem(
         ] {
             let cv = if axis == 0 { c.x } else { c.y };
             let g = sign * (cv - bound);
-            if g < -0.3 {
+            if g < -(0.3f64.min(reach_m[i])) {
                 continue;
             }
-            let grad = jac
+            let grad: Vec<(usize, f64)> = jac
                 .iter()
                 .map(|&(col, d)| (col, sign * if axis == 0 { d.x } else { d.y }))
                 .collect();
             rows.push((grad, g));
         }
     }
-    let nl = rows.len();
-    let nm = model.moving.len();
-    // Variables: Δ (nv), σ (nl), τ (nm reach slacks).
-    let nx = nv + nl + nm;
+    // Disks as second-order cones `|d + J_d Δ| ≤ r + τ` on the linearised centres (exact in
+    // the centres, so steps along a circle's edge are not misjudged): reach of every moving
+    // circle, and each containment that can become active.
+    let mut disks: Vec<(DVec2, Vec<(usize, DVec2)>, f64)> = Vec::new(); // (d, J_d, r)
+    for (c, jac) in &centers {
+        disks.push((*c - model.base_m, jac.clone(), model.reach_max_m));
+    }
+    for k in &model.containments {
+        let (ca, ja) = (centers[k.object].0, &centers[k.object].1);
+        let (cb, jb) = (circle_at(&k.support), circ_jac(&k.support));
+        let dist = (ca - cb).length();
+        if dist - k.radius_m + reach_m[k.object] + motion(&k.support) < 0.0 {
+            continue;
+        }
+        let mut jd: Vec<(usize, DVec2)> = ja.to_vec();
+        for &(col, d) in jb {
+            match jd.iter_mut().find(|e| e.0 == col) {
+                Some(e) => e.1 -= d,
+                None => jd.push((col, -d)),
+            }
+        }
+        disks.push((ca - cb, jd, k.radius_m));
+    }
+    // Only rows that are violated at Δ = 0 get an L1 slack; the others are kept exactly (the
+    // subproblem stays feasible: Δ = 0 meets them).
+    let mut slack_of = vec![None; rows.len()];
+    let mut nl = 0;
+    for (k, (_, g)) in rows.iter().enumerate() {
+        if *g > 0.0 {
+            slack_of[k] = Some(nl);
+            nl += 1;
+        }
+    }
+    let nd = disks.len();
+    // Variables: Δ (nv), σ (nl), τ (nd disk slacks).
+    let nx = nv + nl + nd;
     let (mut ti, mut tj, mut tv) = (Vec::new(), Vec::new(), Vec::new());
     for a in 0..nv {
         for b in a..nv {
@@ -902,7 +1032,7 @@ fn solve_subproblem(
     }
     let p_mat = CscMatrix::new_from_triplets(nx, nx, ti, tj, tv);
     let mut qv = q.clone();
-    qv.extend(std::iter::repeat_n(mu, nl + nm));
+    qv.extend(std::iter::repeat_n(mu, nl + nd));
     let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut row = 0;
     for (k, (grad, g)) in rows.iter().enumerate() {
@@ -911,13 +1041,15 @@ fn solve_subproblem(
             aj.push(col);
             av.push(val);
         }
-        ai.push(row);
-        aj.push(nv + k);
-        av.push(-1.0);
+        if let Some(j) = slack_of[k] {
+            ai.push(row);
+            aj.push(nv + j);
+            av.push(-1.0);
+        }
         b.push(-g);
         row += 1;
     }
-    for k in 0..(nl + nm) {
+    for k in 0..(nl + nd) {
         ai.push(row);
         aj.push(nv + k);
         av.push(-1.0);
@@ -939,19 +1071,18 @@ fn solve_subproblem(
     }
     let n_nonneg = row;
     let mut cones: Vec<SupportedConeT<f64>> = vec![NonnegativeConeT(n_nonneg)];
-    for (i, (c, jac)) in centers.iter().enumerate() {
-        // (R + τ, c + JΔ − base) ∈ SOC
+    for (k, (d, jd, r)) in disks.iter().enumerate() {
+        // (r + τ, d + J_d Δ) ∈ SOC
         ai.push(row);
-        aj.push(nv + nl + i);
+        aj.push(nv + nl + k);
         av.push(-1.0);
-        b.push(model.reach_max_m);
+        b.push(*r);
         row += 1;
-        let rel = *c - model.base_m;
-        for (axis, val) in [(0, rel.x), (1, rel.y)] {
-            for &(col, d) in jac {
+        for (axis, val) in [(0, d.x), (1, d.y)] {
+            for &(col, j) in jd {
                 ai.push(row);
                 aj.push(col);
-                av.push(-(if axis == 0 { d.x } else { d.y }));
+                av.push(-(if axis == 0 { j.x } else { j.y }));
             }
             b.push(val);
             row += 1;
@@ -959,21 +1090,55 @@ fn solve_subproblem(
         cones.push(SecondOrderConeT(3));
     }
     let a_mat = CscMatrix::new_from_triplets(row, nx, ai, aj, av);
-    let settings = DefaultSettings::<f64> {
+    // Loose tolerances and no iterative refinement first (the step only has to be good, its
+    // merit is evaluated exactly below); Clarabel's defaults if that does not solve.
+    let fast = DefaultSettings::<f64> {
+        verbose: false,
+        tol_gap_abs: 1e-6,
+        tol_gap_rel: 1e-6,
+        tol_feas: 1e-6,
+        iterative_refinement_enable: false,
+        ..DefaultSettings::default()
+    };
+    let careful = DefaultSettings::<f64> {
         verbose: false,
         ..DefaultSettings::default()
     };
-    let mut solver = DefaultSolver::new(&p_mat, &qv, &a_mat, &b, &cones, settings)
-        .map_err(|e| PlacementError::Solver(format!("{e:?}")))?;
-    solver.solve();
-    match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-        s => return Err(PlacementError::Solver(format!("Clarabel status {s:?}"))),
+    let mut solved = None;
+    let mut status = SolverStatus::Unsolved;
+    for settings in [fast, careful] {
+        let mut solver = DefaultSolver::new(&p_mat, &qv, &a_mat, &b, &cones, settings)
+            .map_err(|e| PlacementError::Solver(format!("{e:?}")))?;
+        solver.solve();
+        status = solver.solution.status;
+        if matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+            solved = Some(std::mem::take(&mut solver.solution.x));
+            break;
+        }
     }
-    let x = &solver.solution.x;
+    let Some(x) = solved else {
+        return Err(PlacementError::Solver(format!(
+            "Clarabel status {status:?}"
+        )));
+    };
     let step = x[..nv].to_vec();
-    // Model merit: objective model + μ Σ slack (slacks are at least the linearised violations).
-    let model_merit = solver.solution.obj_val + constant;
+    // Model merit at the step, evaluated exactly (not from the solver's objective, which is only
+    // as accurate as its tolerances): objective model + μ Σ linearised violations.
+    let mut model_merit = constant;
+    for a in 0..nv {
+        model_merit += q[a] * step[a];
+        for b in 0..nv {
+            model_merit += 0.5 * step[a] * pd[a * nv + b] * step[b];
+        }
+    }
+    for (grad, g) in &rows {
+        let lin = g + grad.iter().map(|&(c, x)| x * step[c]).sum::<f64>();
+        model_merit += mu * lin.max(0.0);
+    }
+    for (d, jd, r) in &disks {
+        let moved = *d + jd.iter().map(|&(c, j)| j * step[c]).sum::<DVec2>();
+        model_merit += mu * (moved.length() - r).max(0.0);
+    }
     Ok((step, model_merit))
 }
 
@@ -990,9 +1155,7 @@ pub fn try_place(
     let (mut v, mut viol) = (model.initial.clone(), f64::INFINITY);
     let (mut label, mut iterations) = (String::new(), 0);
     for k in 0..START_GUESSES {
-        let mut m2 = model.clone();
-        m2.initial = start_guess(&model, k);
-        let (v2, it2) = try_solve_model(&m2, opts)?;
+        let (v2, it2) = solve_from(&model, start_guess(&model, k), opts)?;
         iterations += it2;
         let (viol2, label2) = model.max_violation(&v2);
         if viol2 < viol {
@@ -1049,29 +1212,73 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
         .min(model.reach_max_m);
     for &outer in &outers {
         let members: Vec<usize> = (0..nm).filter(|&i| outer_of(i) == Some(outer)).collect();
+        let local = |i: usize| members.iter().position(|&m| m == i);
+        // Translating the outermost group moves every member by the same vector, so each
+        // candidate spot is the members' centres at one of four turns plus a shift. The
+        // constraints a spot must meet are gathered once per group: (member, other circle,
+        // distance), the other circle a fixed or placed centre or another member.
+        let centers = model.centers(&v);
+        let mut pairs: Vec<(usize, Result<DVec2, usize>, f64)> = Vec::new();
+        for (li, &i) in members.iter().enumerate() {
+            for &k in &seps_of[i] {
+                let s = &model.separations[k];
+                let other = if s.a == Circle::Moving(i) { &s.b } else { &s.a };
+                let other = match *other {
+                    Circle::Fixed(p) => Ok(p),
+                    Circle::Moving(j) if placed[j] => Ok(centers[j]),
+                    Circle::Moving(j) => match local(j) {
+                        // Each pair of members once (from the first of the two).
+                        Some(lj) if lj > li => Err(lj),
+                        _ => continue,
+                    },
+                };
+                pairs.push((li, other, s.distance_m));
+            }
+        }
         let base_v = v.clone();
-        let mut best: Option<(f64, f64, Vec<f64>)> = None; // (violation, travel, v)
+        let turned: Vec<(Vec<f64>, Vec<DVec2>, DVec2)> = (0..4)
+            .map(|turn| {
+                let mut w = base_v.clone();
+                w[outer + 2] += turn as f64 * std::f64::consts::FRAC_PI_2;
+                let cs: Vec<DVec2> = members.iter().map(|&i| model.center(i, &w)).collect();
+                let mean = cs.iter().sum::<DVec2>() / members.len() as f64;
+                (w, cs, mean)
+            })
+            .collect();
+        let mut best: Option<(f64, f64, usize, DVec2)> = None; // (violation, travel, turn, spot)
+        let mut moved = vec![DVec2::ZERO; members.len()];
         let mut r = r_lo.max(step_m);
         while r <= model.reach_max_m + 1e-9 {
             let count = ((std::f64::consts::TAU * r / step_m).ceil() as usize).max(8);
             for b in 0..count {
                 let bearing = std::f64::consts::TAU * b as f64 / count as f64;
                 let target = model.base_m + r * DVec2::new(bearing.cos(), bearing.sin());
-                for turn in 0..4 {
-                    let mut w = base_v.clone();
-                    w[outer + 2] += turn as f64 * std::f64::consts::FRAC_PI_2;
-                    let mean = members.iter().map(|&i| model.center(i, &w)).sum::<DVec2>()
-                        / members.len() as f64;
-                    w[outer] += target.x - mean.x;
-                    w[outer + 1] += target.y - mean.y;
-                    let viol = greedy_violation(model, &w, &members, &placed, &seps_of);
+                for (turn, (_, cs, mean)) in turned.iter().enumerate() {
+                    let shift = target - *mean;
+                    for (m, c) in moved.iter_mut().zip(cs) {
+                        *m = *c + shift;
+                    }
                     let travel: f64 = members
                         .iter()
-                        .map(|&i| (model.center(i, &w) - model.moving[i].start_m).length_squared())
+                        .zip(&moved)
+                        .map(|(&i, c)| (*c - model.moving[i].start_m).length_squared())
                         .sum();
+                    // A spot can only beat a feasible best with less travel, and an
+                    // infeasible best with less violation: stop checking once it cannot.
+                    let limit = match &best {
+                        None => f64::INFINITY,
+                        Some((bv, bt, _, _)) if *bv <= 1e-9 => {
+                            if travel >= *bt {
+                                continue;
+                            }
+                            1e-9
+                        }
+                        Some((bv, _, _, _)) => *bv,
+                    };
+                    let viol = greedy_violation(model, &members, &moved, &pairs, limit);
                     let better = match &best {
                         None => true,
-                        Some((bv, bt, _)) => {
+                        Some((bv, bt, _, _)) => {
                             if viol <= 1e-9 && *bv <= 1e-9 {
                                 travel < *bt
                             } else {
@@ -1080,14 +1287,17 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
                         }
                     };
                     if better {
-                        best = Some((viol, travel, w));
+                        best = Some((viol, travel, turn, target));
                     }
                 }
             }
             r += step_m;
         }
-        if let Some((_, _, w)) = best {
-            v = w;
+        if let Some((_, _, turn, target)) = best {
+            let (w, _, mean) = &turned[turn];
+            v = w.clone();
+            v[outer] += target.x - mean.x;
+            v[outer + 1] += target.y - mean.y;
         }
         for &i in &members {
             placed[i] = true;
@@ -1096,31 +1306,19 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
     v
 }
 
-/// Largest violation of the constraints that involve `members` and only fixed circles, other
-/// members or `placed` moving circles (`seps_of[i]`: the separations that involve moving `i`).
+/// Largest violation of the separations in `pairs` (member, other circle: a centre or another
+/// member, distance) and of the reach and table constraints of `members` at their centres
+/// `moved`; it returns as soon as the violation exceeds `limit`.
 fn greedy_violation(
     model: &PlacementModel,
-    v: &[f64],
     members: &[usize],
-    placed: &[bool],
-    seps_of: &[Vec<usize>],
+    moved: &[DVec2],
+    pairs: &[(usize, Result<DVec2, usize>, f64)],
+    limit: f64,
 ) -> f64 {
-    let known = |c: &Circle| match *c {
-        Circle::Fixed(_) => true,
-        Circle::Moving(i) => placed[i] || members.contains(&i),
-    };
     let mut worst = 0.0f64;
-    for &i in members {
-        for &k in &seps_of[i] {
-            let s = &model.separations[k];
-            if known(&s.a) && known(&s.b) {
-                let d = (model.circle(&s.a, v) - model.circle(&s.b, v)).length();
-                worst = worst.max(s.distance_m - d);
-            }
-        }
-    }
-    for &i in members {
-        let c = model.center(i, v);
+    for (li, &i) in members.iter().enumerate() {
+        let c = moved[li];
         let r = model.moving[i].radius_m;
         worst = worst.max((c - model.base_m).length() - model.reach_max_m);
         let lo = model.table_min_m + DVec2::splat(r);
@@ -1130,6 +1328,19 @@ fn greedy_violation(
             .max(c.x - hi.x)
             .max(lo.y - c.y)
             .max(c.y - hi.y);
+    }
+    if worst > limit {
+        return worst;
+    }
+    for &(li, other, dist) in pairs {
+        let o = match other {
+            Ok(p) => p,
+            Err(lj) => moved[lj],
+        };
+        worst = worst.max(dist - (moved[li] - o).length());
+        if worst > limit {
+            return worst;
+        }
     }
     worst
 }
