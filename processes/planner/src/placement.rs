@@ -6,8 +6,12 @@
 //! bounded by horizontal circles (exact under yaw); pairs whose vertical extents overlap must not
 //! overlap. Each SCP iteration solves a convex QP/SOCP in Clarabel: a Gauss–Newton model of
 //! `Σ |c − start|² + λ Σ (|c − base| − r_comfort)²` (the comfort term majorised by the distance to
-//! the comfort circle), separations and table bounds linearised with L1 slack, reach as a
-//! second-order cone, and a box trust region.
+//! the comfort circle; the positive part of each yaw's curvature added), separations and table
+//! bounds linearised (hard where met, with an L1 slack where violated), reach and containment as
+//! second-order cones on the linearised centres, and a box trust region. A subproblem holds only
+//! the rows that can become active within its trust region (gap below the largest motion of both
+//! circles); the merit and the final check see every constraint. Accepted steps on which the
+//! model undershoots are extended along the step while the true merit falls.
 
 #![allow(clippy::needless_range_loop, clippy::type_complexity)] // index loops over parallel arrays read more clearly here
 
@@ -931,7 +935,7 @@ fn solve_subproblem(
     // a bound on |J Δ|. A linearised row whose value plus the motions of its circles stays
     // negative cannot become active in this subproblem and is left out (the merit and the
     // final check still see every constraint).
-    let reach_m: Vec<f64> = centers
+    let motion_m: Vec<f64> = centers
         .iter()
         .map(|(_, jac)| {
             jac.iter()
@@ -940,7 +944,7 @@ fn solve_subproblem(
         })
         .collect();
     let motion = |c: &Circle| match *c {
-        Circle::Moving(i) => reach_m[i],
+        Circle::Moving(i) => motion_m[i],
         Circle::Fixed(_) => 0.0,
     };
     for s in &model.separations {
@@ -973,7 +977,7 @@ fn solve_subproblem(
         ] {
             let cv = if axis == 0 { c.x } else { c.y };
             let g = sign * (cv - bound);
-            if g < -(0.3f64.min(reach_m[i])) {
+            if g < -(0.3f64.min(motion_m[i])) {
                 continue;
             }
             let grad: Vec<(usize, f64)> = jac
@@ -994,7 +998,7 @@ fn solve_subproblem(
         let (ca, ja) = (centers[k.object].0, &centers[k.object].1);
         let (cb, jb) = (circle_at(&k.support), circ_jac(&k.support));
         let dist = (ca - cb).length();
-        if dist - k.radius_m + reach_m[k.object] + motion(&k.support) < 0.0 {
+        if dist - k.radius_m + motion_m[k.object] + motion(&k.support) < 0.0 {
             continue;
         }
         let mut jd: Vec<(usize, DVec2)> = ja.to_vec();
