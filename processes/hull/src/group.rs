@@ -201,7 +201,7 @@ impl Base {
                 candidates
                     .get(i as usize)
                     .copied()
-                    .ok_or(HullError::Internal("hull vertex without a candidate"))
+                    .ok_or_else(|| HullError::Internal("hull vertex without a candidate"))
             })
             .collect::<Result<Vec<_>, _>>()?;
         let padded = Arc::new(PaddedBase {
@@ -239,6 +239,12 @@ pub struct HullCache {
     groups: BTreeMap<u32, CachedGroup>,
     /// Exact hull vertices of each member geometry (object frame), by BLAKE3 of its points.
     geometries: BTreeMap<[u8; 32], Arc<Base>>,
+    /// BLAKE3 keys of the geometry allocations seen in the last update, by address and
+    /// length. The cache holds a clone of each `Arc`, so the (immutable) allocation cannot
+    /// be freed and its address reused by other points while the entry exists.
+    keys_by_address: BTreeMap<(usize, usize), ([u8; 32], Arc<[DVec3]>)>,
+    /// The sphere polyhedron of the last update, by direction count.
+    sphere: Option<Arc<SpherePolyhedron>>,
 }
 
 fn hash_f64(h: &mut blake3::Hasher, x: f64) {
@@ -300,7 +306,12 @@ impl HullCache {
             }
         }
         let order = topological_order(inputs)?;
-        let sphere = SpherePolyhedron::try_new(padding.sphere_directions)?;
+        let sphere = match &self.sphere {
+            Some(s) if s.vertices.len() == padding.sphere_directions => s.clone(),
+            _ => Arc::new(SpherePolyhedron::try_new(padding.sphere_directions)?),
+        };
+        self.sphere = Some(sphere.clone());
+        let mut keys_seen: BTreeMap<(usize, usize), ([u8; 32], Arc<[DVec3]>)> = BTreeMap::new();
         let mut fresh: BTreeMap<u32, CachedGroup> = BTreeMap::new();
         let mut used_geometries: BTreeSet<[u8; 32]> = BTreeSet::new();
         let mut recomputed = Vec::new();
@@ -324,7 +335,12 @@ impl HullCache {
                         input.group, m.pose
                     )));
                 }
-                let key = geometry_key(&m.points_m);
+                let address = (Arc::as_ptr(&m.points_m).cast::<u8>() as usize, m.points_m.len());
+                let key = match self.keys_by_address.get(&address) {
+                    Some((k, _)) => *k,
+                    None => geometry_key(&m.points_m),
+                };
+                keys_seen.insert(address, (key, m.points_m.clone()));
                 h.update(&key);
                 for c in [r.x, r.y, r.z, r.w, t.x, t.y, t.z] {
                     hash_f64(&mut h, c);
@@ -342,7 +358,7 @@ impl HullCache {
             for c in &children {
                 let child = fresh
                     .get(c)
-                    .ok_or(HullError::Internal("child hull missing in order"))?;
+                    .ok_or_else(|| HullError::Internal("child hull missing in order"))?;
                 h.update(&c.to_le_bytes());
                 h.update(&child.hull.fingerprint);
             }
@@ -405,6 +421,7 @@ impl HullCache {
         }
         recomputed.sort_unstable();
         self.geometries.retain(|k, _| used_geometries.contains(k));
+        self.keys_by_address = keys_seen;
         let hulls = fresh.iter().map(|(&id, g)| (id, g.hull.clone())).collect();
         self.groups = fresh;
         Ok(HullSet { hulls, recomputed })

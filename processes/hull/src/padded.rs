@@ -79,6 +79,38 @@ pub struct SpherePolyhedron {
     pub vertices: Vec<DVec3>,
     /// Upper bound on the angular radius of each vertex's normal cone, in radians.
     pub cone_radius_rad: f64,
+    /// The normal fan of the polyhedron, for the exact-cone pruning of Minkowski candidates
+    /// (`None` when its hull has sliver faces, whose float normals are unreliable).
+    fan: Option<NormalFan>,
+}
+
+/// Per vertex `s` of the sphere polyhedron: the unit normals of its faces (they span its
+/// normal cone) and the unit edge directions `s - s'` to its neighbours (the cone lies in
+/// `d·(s - s') ≥ 0` for each).
+#[derive(Debug, Clone)]
+struct NormalFan {
+    corners: Vec<Vec<DVec3>>,
+    edges: Vec<Vec<DVec3>>,
+}
+
+impl NormalFan {
+    fn of(hull: &Hull) -> Option<Self> {
+        if hull.sliver.iter().any(|&s| s) {
+            return None;
+        }
+        let n = hull.vertices.len();
+        let mut corners = vec![Vec::new(); n];
+        let mut edges = vec![Vec::new(); n];
+        for (f, pl) in hull.faces.iter().zip(&hull.planes) {
+            for k in 0..3 {
+                let (a, b) = (f[k] as usize, f[(k + 1) % 3] as usize);
+                corners[a].push(pl.normal);
+                // Each edge a→b appears once per orientation over the closed mesh.
+                edges[a].push((hull.vertices[a] - hull.vertices[b]).try_normalize()?);
+            }
+        }
+        Some(Self { corners, edges })
+    }
 }
 
 impl SpherePolyhedron {
@@ -119,9 +151,14 @@ impl SpherePolyhedron {
             return Err(HullError::Internal("sphere polyhedron is degenerate"));
         }
         let scale = (1.0 + 1e-12) / inradius;
+        // Vertex `i` of the hull is `dirs[i]` (all are vertices, in input order).
+        let fan = (hull.input_index.iter().enumerate().all(|(i, &k)| k as usize == i))
+            .then(|| NormalFan::of(&hull))
+            .flatten();
         Ok(Self {
             vertices: dirs.iter().map(|&d| d * scale).collect(),
             cone_radius_rad: cone + 1e-9,
+            fan,
         })
     }
 }
@@ -368,11 +405,15 @@ pub(crate) fn minkowski_of_hull(base: &Hull, sphere: &SpherePolyhedron, radius: 
         .collect()
 }
 
+/// Sine of the angle by which two normal cones must be apart for a Minkowski pair to be
+/// dropped (covers the rounding of the float normals and edge directions with a wide margin).
+const CONE_MARGIN: f64 = 1e-6;
+
 /// The `(vertex of base, vertex of S)` pairs that [`minkowski_of_hull`] keeps, in the order
 /// it emits them. The pairs do not depend on the radius: the normal fan of
 /// `base ⊕ λ·conv(S)` is the same for every `λ > 0`.
 pub(crate) fn minkowski_pairs(base: &Hull, sphere: &SpherePolyhedron) -> Vec<(u32, u32)> {
-    let mut out = Vec::new();
+    let mut out = Vec::with_capacity(base.vertices.len() * 4);
     // Incident face normals per vertex.
     let nv = base.vertices.len();
     let mut start = vec![0usize; nv + 1];
@@ -399,14 +440,25 @@ pub(crate) fn minkowski_pairs(base: &Hull, sphere: &SpherePolyhedron) -> Vec<(u3
     let (cos_cone, sin_cone) = (cone.cos(), cone.sin());
     let mut normals: Vec<DVec3> = Vec::new();
     let mut arcs: Vec<(DVec3, DVec3, DVec3)> = Vec::new();
+    let mut edges: Vec<DVec3> = Vec::new();
     for v in 0..nv {
         let incident = &inc[start[v]..start[v + 1]];
         // A sliver's normal is only approximate: such vertices take every direction.
         let near_sliver = incident.iter().any(|&f| base.sliver[f as usize]);
         normals.clear();
         arcs.clear();
+        edges.clear();
+        let p = base.vertices[v];
         for &f in incident {
             normals.push(base.planes[f as usize].normal);
+            // The edge leaving `v` in this face: every neighbour once over the closed mesh.
+            let face = base.faces[f as usize];
+            if let Some(k) = face.iter().position(|&x| x as usize == v) {
+                let w = base.vertices[face[(k + 1) % 3] as usize];
+                if let Some(e) = (p - w).try_normalize() {
+                    edges.push(e);
+                }
+            }
         }
         // The vertex's normal cone is spanned by its faces' normals; its boundary arcs join
         // the normals of faces that share an edge at the vertex.
@@ -466,11 +518,125 @@ pub(crate) fn minkowski_pairs(base: &Hull, sphere: &SpherePolyhedron) -> Vec<(u3
             }
             inside
         };
+        // Exact-cone test: `v + s` is a vertex of the sum only if the normal cones of `v` and
+        // `s` share interior directions. They certainly do not when a plane through the origin
+        // separates them with margin; for two cones in a common hemisphere such a plane, if any,
+        // is a boundary plane of one of them (`d·(v - w) = 0` for an edge `v w`, or
+        // `d·(s - s') = 0` for an edge `s s'` of the polyhedron). Pairs whose cones touch
+        // within the margin are kept.
+        let separated = |s: usize| -> bool {
+            let Some(fan) = &sphere.fan else {
+                return false;
+            };
+            fan.edges[s]
+                .iter()
+                .any(|e| normals.iter().all(|n| n.dot(*e) < -CONE_MARGIN))
+                || edges
+                    .iter()
+                    .any(|e| fan.corners[s].iter().all(|m| m.dot(*e) < -CONE_MARGIN))
+        };
+        let cheap_reject = |d: DVec3| matches!(prefilter_cos, Some((c, cos_alpha)) if c.dot(d) < cos_alpha);
         for (s, d) in dirs.iter().enumerate() {
-            if near_sliver || arcs.is_empty() || needed(*d) {
+            let keep = near_sliver
+                || arcs.is_empty()
+                || match sphere.fan {
+                    // The exact-cone test decides alone (the cap tests keep a superset).
+                    Some(_) => !cheap_reject(*d) && !separated(s),
+                    None => needed(*d),
+                };
+            if keep {
                 out.push((v as u32, s as u32));
             }
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Sorted coordinates of a hull's vertices, bit for bit.
+    fn vertex_set(h: &Hull) -> Vec<[u64; 3]> {
+        let mut v: Vec<[u64; 3]> = h
+            .vertices
+            .iter()
+            .map(|p| p.to_array().map(f64::to_bits))
+            .collect();
+        v.sort_unstable();
+        v
+    }
+
+    /// A gear-like prism (flat faces, teeth on the rim), turned and moved off the axes.
+    fn gear(teeth: usize, radius_m: f64, turn: DQuat) -> Vec<DVec3> {
+        let n = teeth * 4;
+        let mut v = Vec::new();
+        for i in 0..n {
+            let a = std::f64::consts::TAU * i as f64 / n as f64;
+            let r = if (i / 2) % 2 == 0 { radius_m } else { radius_m * 0.85 };
+            for z in [-0.004, 0.006] {
+                v.push(turn * DVec3::new(r * a.cos(), r * a.sin(), z) + DVec3::new(0.31, -0.12, 0.05));
+            }
+        }
+        v
+    }
+
+    use glam::DQuat;
+
+    #[test]
+    fn pruned_minkowski_candidates_give_the_hull_of_all_pairs() {
+        // Pseudo-random cloud (deterministic LCG), a box with faces parallel to nothing in
+        // particular, and gears (large flat faces, many nearly parallel rim faces).
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let cloud: Vec<DVec3> = (0..300).map(|_| DVec3::new(next(), next(), next())).collect();
+        let boxy: Vec<DVec3> = (0..8)
+            .map(|k| {
+                DVec3::new(
+                    if k & 1 == 0 { -0.1 } else { 0.2 },
+                    if k & 2 == 0 { -0.05 } else { 0.05 },
+                    if k & 4 == 0 { 0.0 } else { 0.3 },
+                )
+            })
+            .collect();
+        let bases = [
+            cloud,
+            boxy,
+            gear(20, 0.03, DQuat::IDENTITY),
+            gear(16, 0.05, DQuat::from_rotation_x(1.2) * DQuat::from_rotation_z(0.3)),
+        ];
+        for n in [12, 32, 48] {
+            let sphere = SpherePolyhedron::try_new(n).unwrap_or_else(|e| panic!("{e}"));
+            assert!(sphere.fan.is_some(), "{n} directions: no normal fan");
+            for (b, pts) in bases.iter().enumerate() {
+                let base = try_convex_hull(pts).unwrap_or_else(|e| panic!("{e}"));
+                let radius = 0.01;
+                let pruned = minkowski_of_hull(&base, &sphere, radius);
+                let all: Vec<DVec3> = base
+                    .vertices
+                    .iter()
+                    .flat_map(|&v| sphere.vertices.iter().map(move |&s| v + s * radius))
+                    .collect();
+                let ours = try_convex_hull(&pruned).unwrap_or_else(|e| panic!("{e}"));
+                let reference = try_convex_hull(&all).unwrap_or_else(|e| panic!("{e}"));
+                assert_eq!(
+                    vertex_set(&ours),
+                    vertex_set(&reference),
+                    "base {b}, {n} directions: {} of {} candidates kept",
+                    pruned.len(),
+                    all.len()
+                );
+                // The exact-cone test keeps few more candidates than there are vertices.
+                assert!(
+                    pruned.len() <= 2 * reference.vertices.len() + 8 * base.vertices.len(),
+                    "base {b}, {n} directions: {} candidates for {} vertices",
+                    pruned.len(),
+                    reference.vertices.len()
+                );
+            }
+        }
+    }
 }

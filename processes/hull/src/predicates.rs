@@ -82,22 +82,27 @@ impl PlaneFilter {
     pub fn eval(&self, p: DVec3) -> f64 {
         self.normal.dot(p - self.a)
     }
+
+    /// The float value `normal · (p - a)` and whether its sign is certain (the exact
+    /// orientation has the same sign; never certain for a zero).
+    #[inline]
+    pub fn filtered(&self, p: DVec3) -> (f64, bool) {
+        let w = p - self.a;
+        let d = self.normal.dot(w);
+        // The bound scales with |p - a|₁; `MIN_POSITIVE` keeps it nonzero for underflow safety.
+        let err = self.err_per_l1 * l1(w) + f64::MIN_POSITIVE;
+        (d, d.abs() > err)
+    }
 }
 
 /// Exact sign of the orientation of `p` against the triangle `a b c` whose filter is `f`,
 /// together with the float value (for ranking distances).
 #[inline]
 pub fn side(f: &PlaneFilter, b: DVec3, c: DVec3, p: DVec3) -> (Ordering, f64) {
-    let w = p - f.a;
-    let d = f.normal.dot(w);
-    // The bound scales with |p - a|₁; `MIN_POSITIVE` keeps it nonzero for underflow safety.
-    let err = f.err_per_l1 * l1(w) + f64::MIN_POSITIVE;
-    if d > err {
-        (Ordering::Greater, d)
-    } else if d < -err {
-        (Ordering::Less, d)
-    } else {
-        (orient3d(f.a, b, c, p), d)
+    match f.filtered(p) {
+        (d, true) if d > 0.0 => (Ordering::Greater, d),
+        (d, true) => (Ordering::Less, d),
+        (d, false) => (orient3d(f.a, b, c, p), d),
     }
 }
 

@@ -275,21 +275,42 @@ impl<'a> Builder<'a> {
         )
     }
 
-    /// Assigns point `q` to the first face of `candidates` that sees it strictly.
+    /// Assigns point `q` to a face of `new_faces[candidates_from..]` that sees it strictly:
+    /// the first one that certainly does by the float filter, else the first one that does by
+    /// the exact predicate (most points never need it).
     #[inline]
     fn assign(&mut self, q: u32, p: DVec3, candidates_from: usize) {
+        let mut uncertain = false;
         for k in candidates_from..self.new_faces.len() {
             let f = self.new_faces[k];
+            match self.faces[f as usize].plane.filtered(p) {
+                (d, true) if d > 0.0 => return self.push_conflict(f, q, p, d),
+                (_, true) => {}
+                (_, false) => uncertain = true,
+            }
+        }
+        if !uncertain {
+            return;
+        }
+        for k in candidates_from..self.new_faces.len() {
+            let f = self.new_faces[k];
+            if self.faces[f as usize].plane.filtered(p).1 {
+                continue;
+            }
             let (s, d) = self.side(f, p);
             if s == Ordering::Greater {
-                let face = &mut self.faces[f as usize];
-                face.conflict.push((p, q));
-                if face.furthest == NONE || d > face.furthest_d {
-                    face.furthest = q;
-                    face.furthest_d = d;
-                }
-                return;
+                return self.push_conflict(f, q, p, d);
             }
+        }
+    }
+
+    #[inline]
+    fn push_conflict(&mut self, f: u32, q: u32, p: DVec3, d: f64) {
+        let face = &mut self.faces[f as usize];
+        face.conflict.push((p, q));
+        if face.furthest == NONE || d > face.furthest_d {
+            face.furthest = q;
+            face.furthest_d = d;
         }
     }
 
@@ -452,7 +473,7 @@ impl<'a> Builder<'a> {
             let gv = self.faces[g as usize].v;
             let ge = (0..3)
                 .find(|&j| gv[j] == b && gv[(j + 1) % 3] == a)
-                .ok_or(HullError::Internal("horizon edge without twin"))?;
+                .ok_or_else(|| HullError::Internal("horizon edge without twin"))?;
             self.link(g, ge, nf);
             self.new_faces.push(nf);
         }
@@ -662,9 +683,30 @@ fn non_extreme_vertices(pts: &[DVec3], faces: &[[u32; 3]], extent_l1: f64) -> Ve
                 .0 == Ordering::Equal
         })
     };
+    // Float-certain test first: `g` is certainly off the plane of `r` when one of its
+    // vertices is outside the filter's error bound (no exact predicate needed).
+    let certainly_apart =
+        |r: usize, g: usize| faces[g].iter().any(|&x| planes[r].filtered(pts[x as usize]).1);
     for v in 0..n {
         let (s, e) = (start[v] as usize, start[v + 1] as usize);
         if s == e {
+            continue;
+        }
+        // Three incident faces on certainly distinct planes make `v` extreme; most vertices
+        // are settled here without exact predicates.
+        let mut reps = [0usize; 3];
+        let mut count = 0;
+        for &g in &inc[s..e] {
+            let g = g as usize;
+            if reps[..count].iter().all(|&r| certainly_apart(r, g)) {
+                reps[count] = g;
+                count += 1;
+                if count == 3 {
+                    break;
+                }
+            }
+        }
+        if count == 3 {
             continue;
         }
         let mut reps = [0usize; 3];
