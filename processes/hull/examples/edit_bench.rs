@@ -1,7 +1,7 @@
 //! Times all hulls of the gear-train scene after one edit, as `bench-hull --edit-only` does,
 //! without building tandem-tools (development aid; the benchmark of record is bench-hull).
 //!
-//! Usage: `edit_bench [EDITS] [--dump]`: median, p90 and max of the update after moving gear c
+//! Usage: `edit_bench [EDITS] [--dump] [--parallel]`: median, p90 and max of the update after moving gear c
 //! by ±1 mm, plus the vertex count of every group hull; `--dump` also prints a digest of every
 //! hull (vertices and faces, bit for bit) so that two builds can be compared.
 use anyhow::{bail, Context, Result};
@@ -75,9 +75,12 @@ fn digest(set: &tandem_hull::HullSet) -> String {
 fn main() -> Result<()> {
     let mut edits = 200usize;
     let mut dump = false;
+    let mut parallel = false;
     for a in std::env::args().skip(1) {
         if a == "--dump" {
             dump = true;
+        } else if a == "--parallel" {
+            parallel = true;
         } else {
             edits = a.parse().context("EDITS must be a number")?;
         }
@@ -89,6 +92,7 @@ fn main() -> Result<()> {
         sphere_directions: 32,
     };
     let mut cache = HullCache::new();
+    cache.set_parallel(parallel);
     let t = Instant::now();
     let set = cache.try_update(&groups, &pad)?;
     let first_ms = t.elapsed().as_secs_f64() * 1e3;

@@ -13,7 +13,10 @@
 //!   directions `s` of a polyhedron circumscribing the unit sphere (pruned by normal cones).
 //!   Since `a·K ⊕ b·K = (a + b)·K` for a convex `K`, padding a child's *unpadded* layers by one
 //!   more step contains the child's padded hull plus a ball of one step: the parent never pads
-//!   an already padded hull, which keeps its point set small.
+//!   an already padded hull, which keeps its point set small. A parent takes its children's
+//!   layers' candidate pairs (radius independent), never their hulls, so the hulls of all
+//!   groups an update recomputes are independent and are computed together at the end (on two
+//!   threads with [`HullCache::set_parallel`]).
 //!
 //! # Guarantee
 //! With `p` a member point transformed by [`RigidPose::transform_point`] (the float result),
@@ -129,21 +132,9 @@ pub struct HullSet {
 struct Base {
     vertices: Vec<DVec3>,
     hull: Option<Hull>,
-    /// The first padding computed for this base (see [`Base::try_padded`]).
-    padded: OnceLock<Arc<PaddedBase>>,
-}
-
-/// A base's hull padded at one radius, and the `(base vertex, sphere vertex)` pairs whose sums
-/// are its vertices. The pairs are the vertices of `base ⊕ λ·conv(S)` for *every* `λ > 0`
-/// (the normal fan of a Minkowski sum does not depend on `λ`), so another radius reuses them
-/// instead of the whole candidate set. Rounding can only drop a pair that lies within a few
-/// ulps of the other vertices' hull; the radius margin (`1e-9` relative) covers that.
-#[derive(Debug)]
-struct PaddedBase {
-    directions: usize,
-    radius_bits: u64,
-    pairs: Vec<(u32, u32)>,
-    hull: Arc<Hull>,
+    /// The Minkowski candidate pairs of this base's hull (see [`Base::padded_points`]), with
+    /// the number of sphere directions they were computed for.
+    candidates: OnceLock<(usize, Vec<(u32, u32)>)>,
 }
 
 impl Base {
@@ -152,7 +143,7 @@ impl Base {
             Ok(h) => Ok(Self {
                 vertices: h.vertices.clone(),
                 hull: Some(h),
-                padded: OnceLock::new(),
+                candidates: OnceLock::new(),
             }),
             Err(HullError::Degenerate(_)) => {
                 let mut v = points.to_vec();
@@ -165,56 +156,47 @@ impl Base {
                 Ok(Self {
                     vertices: v,
                     hull: None,
-                    padded: OnceLock::new(),
+                    candidates: OnceLock::new(),
                 })
             }
             Err(e) => Err(e),
         }
     }
 
-    /// The padding of this base's hull (`None` without a 3D hull). The first radius asked for
-    /// is kept; it is deterministic (a base is always first padded by the group that made it,
-    /// at that group's radius for it), so results do not depend on the cache's history.
-    fn try_padded(
-        &self,
-        sphere: &SpherePolyhedron,
-        radius: f64,
-    ) -> Result<Option<Arc<PaddedBase>>, HullError> {
+    /// The padded points of this base at `radius`: `v + radius·s` for its Minkowski candidate
+    /// pairs `(v, s)` (see [`minkowski_pairs`]), or every vertex with every direction without
+    /// a 3D hull. The pairs do not depend on the radius (the normal fan of
+    /// `base ⊕ λ·conv(S)` is the same for every `λ > 0`), so a parent pads a child's layer at
+    /// its own radius from the same pairs, without the child's padded hull; they are a pure
+    /// function of the base and the direction count, so caching them cannot make a result
+    /// depend on the cache's history.
+    fn padded_points(&self, sphere: &SpherePolyhedron, radius: f64, out: &mut Vec<DVec3>) {
         let Some(hull) = &self.hull else {
-            return Ok(None);
-        };
-        if let Some(p) = self.padded.get() {
-            if p.directions == sphere.vertices.len() {
-                return Ok(Some(p.clone()));
+            for &v in &self.vertices {
+                out.extend(sphere.vertices.iter().map(|&s| v + s * radius));
             }
-        }
-        let candidates = minkowski_pairs(hull, sphere);
-        let points: Vec<DVec3> = candidates
-            .iter()
-            .map(|&(v, d)| hull.vertices[v as usize] + sphere.vertices[d as usize] * radius)
-            .collect();
-        let padded_hull = try_convex_hull(&points)?;
-        let pairs = padded_hull
-            .input_index
-            .iter()
-            .map(|&i| {
-                candidates
-                    .get(i as usize)
-                    .copied()
-                    .ok_or_else(|| HullError::Internal("hull vertex without a candidate"))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let padded = Arc::new(PaddedBase {
-            directions: sphere.vertices.len(),
-            radius_bits: radius.to_bits(),
-            pairs,
-            hull: Arc::new(padded_hull),
-        });
-        if self.padded.get().is_none() {
-            // Only the first padding is kept (see above); a racing set loses harmlessly.
-            let _ = self.padded.set(padded.clone());
-        }
-        Ok(Some(padded))
+            return;
+        };
+        let directions = sphere.vertices.len();
+        let computed;
+        let pairs: &[(u32, u32)] = match self.candidates.get() {
+            Some((n, pairs)) if *n == directions => pairs,
+            Some(_) => {
+                computed = minkowski_pairs(hull, sphere);
+                &computed
+            }
+            None => {
+                &self
+                    .candidates
+                    .get_or_init(|| (directions, minkowski_pairs(hull, sphere)))
+                    .1
+            }
+        };
+        out.extend(
+            pairs
+                .iter()
+                .map(|&(v, d)| hull.vertices[v as usize] + sphere.vertices[d as usize] * radius),
+        );
     }
 }
 
@@ -233,6 +215,29 @@ struct CachedGroup {
     layers: Vec<Option<Layer>>,
 }
 
+/// A recomputed group during an update, before its hull is computed.
+#[derive(Debug)]
+struct Pending {
+    fingerprint: [u8; 32],
+    member_fingerprint: [u8; 32],
+    layers: Vec<Option<Layer>>,
+    version: u64,
+}
+
+/// Fingerprint and layers of a group already handled in this update.
+fn group_state<'a>(
+    fresh: &'a BTreeMap<u32, CachedGroup>,
+    pending: &'a BTreeMap<u32, Pending>,
+    group: u32,
+) -> Option<(&'a [u8; 32], &'a [Option<Layer>])> {
+    match fresh.get(&group) {
+        Some(g) => Some((&g.hull.fingerprint, g.layers.as_slice())),
+        None => pending
+            .get(&group)
+            .map(|p| (&p.fingerprint, p.layers.as_slice())),
+    }
+}
+
 /// Incremental group-hull cache.
 #[derive(Debug, Default, Clone)]
 pub struct HullCache {
@@ -245,6 +250,8 @@ pub struct HullCache {
     keys_by_address: BTreeMap<(usize, usize), ([u8; 32], Arc<[DVec3]>)>,
     /// The sphere polyhedron of the last update, by direction count.
     sphere: Option<Arc<SpherePolyhedron>>,
+    /// Whether an update splits its hulls over two threads (see [`HullCache::set_parallel`]).
+    parallel: bool,
 }
 
 fn hash_f64(h: &mut blake3::Hasher, x: f64) {
@@ -273,6 +280,14 @@ impl HullCache {
     /// An empty cache.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Computes the hulls an update recomputes on two threads when there are two or more
+    /// (results are the same either way). Off by default: it shortens an update on an idle
+    /// multi-core machine, but on a loaded one waiting for the second thread to be scheduled
+    /// costs more than it saves.
+    pub fn set_parallel(&mut self, parallel: bool) {
+        self.parallel = parallel;
     }
 
     /// The cached hull of `group`, if any.
@@ -313,6 +328,9 @@ impl HullCache {
         self.sphere = Some(sphere.clone());
         let mut keys_seen: BTreeMap<(usize, usize), ([u8; 32], Arc<[DVec3]>)> = BTreeMap::new();
         let mut fresh: BTreeMap<u32, CachedGroup> = BTreeMap::new();
+        // Recomputed groups whose hulls are still to be computed (`jobs`, same order).
+        let mut pending: BTreeMap<u32, Pending> = BTreeMap::new();
+        let mut jobs: Vec<Vec<DVec3>> = Vec::new();
         let mut used_geometries: BTreeSet<[u8; 32]> = BTreeSet::new();
         let mut recomputed = Vec::new();
         for &i in &order {
@@ -335,7 +353,10 @@ impl HullCache {
                         input.group, m.pose
                     )));
                 }
-                let address = (Arc::as_ptr(&m.points_m).cast::<u8>() as usize, m.points_m.len());
+                let address = (
+                    Arc::as_ptr(&m.points_m).cast::<u8>() as usize,
+                    m.points_m.len(),
+                );
                 let key = match self.keys_by_address.get(&address) {
                     Some((k, _)) => *k,
                     None => geometry_key(&m.points_m),
@@ -356,11 +377,10 @@ impl HullCache {
             h.update(&member_fingerprint);
             h.update(&(children.len() as u64).to_le_bytes());
             for c in &children {
-                let child = fresh
-                    .get(c)
+                let (child_fingerprint, _) = group_state(&fresh, &pending, *c)
                     .ok_or_else(|| HullError::Internal("child hull missing in order"))?;
                 h.update(&c.to_le_bytes());
-                h.update(&child.hull.fingerprint);
+                h.update(child_fingerprint);
             }
             let fingerprint = *h.finalize().as_bytes();
             let previous = self.groups.get(&input.group);
@@ -379,7 +399,7 @@ impl HullCache {
             let mut layers = vec![own];
             let child_layers: Vec<&[Option<Layer>]> = children
                 .iter()
-                .filter_map(|c| fresh.get(c).map(|g| g.layers.as_slice()))
+                .filter_map(|c| group_state(&fresh, &pending, *c).map(|(_, l)| l))
                 .collect();
             let depth = child_layers.iter().map(|l| l.len()).max().unwrap_or(0);
             for k in 0..depth {
@@ -402,22 +422,37 @@ impl HullCache {
                     }
                 });
             }
-            let hull = padded_layers(input.group, &layers, padding, &sphere)?;
-            let version = previous.map_or(1, |p| p.hull.version + 1);
-            fresh.insert(
+            // The hull itself needs only the points: parents use the layers, not the hull, so
+            // the hulls of all recomputed groups are computed together below.
+            jobs.push(layer_points(input.group, &layers, padding, &sphere)?);
+            pending.insert(
                 input.group,
-                CachedGroup {
-                    hull: GroupHull {
-                        group: input.group,
-                        hull,
-                        fingerprint,
-                        version,
-                    },
+                Pending {
+                    fingerprint,
                     member_fingerprint,
                     layers,
+                    version: previous.map_or(1, |p| p.hull.version + 1),
                 },
             );
             recomputed.push(input.group);
+        }
+        for (group, hull) in recomputed.iter().zip(hulls_of(&jobs, self.parallel)?) {
+            let p = pending
+                .remove(group)
+                .ok_or_else(|| HullError::Internal("recomputed group not pending"))?;
+            fresh.insert(
+                *group,
+                CachedGroup {
+                    hull: GroupHull {
+                        group: *group,
+                        hull,
+                        fingerprint: p.fingerprint,
+                        version: p.version,
+                    },
+                    member_fingerprint: p.member_fingerprint,
+                    layers: p.layers,
+                },
+            );
         }
         recomputed.sort_unstable();
         self.geometries.retain(|k, _| used_geometries.contains(k));
@@ -468,15 +503,14 @@ fn member_layer(
     }))
 }
 
-/// The hull of a group's layers, each padded by its radius.
-fn padded_layers(
+/// The points whose exact hull is a group's hull: each layer's padded points at its radius.
+fn layer_points(
     group: u32,
     layers: &[Option<Layer>],
     padding: &GroupPadding,
     sphere: &SpherePolyhedron,
-) -> Result<Arc<Hull>, HullError> {
+) -> Result<Vec<DVec3>, HullError> {
     let mut points: Vec<DVec3> = Vec::new();
-    let present = layers.iter().filter(|l| l.is_some()).count();
     for (k, layer) in layers.iter().enumerate() {
         let Some(layer) = layer else { continue };
         let max_abs = layer
@@ -487,31 +521,68 @@ fn padded_layers(
         let nominal = padding.member_radius_m + k as f64 * padding.level_step_m;
         // Margin for the rounding of `v + R·s` (each coordinate off by at most ~2 ulps).
         let radius = nominal * (1.0 + 1e-9) + layer.margin_m + 8.0 * f64::EPSILON * max_abs;
-        match (&layer.base.hull, layer.base.try_padded(sphere, radius)?) {
-            (Some(h), Some(padded)) => {
-                if present == 1 && padded.radius_bits == radius.to_bits() {
-                    return Ok(padded.hull.clone());
-                }
-                points.extend(
-                    padded
-                        .pairs
-                        .iter()
-                        .map(|&(v, d)| h.vertices[v as usize] + sphere.vertices[d as usize] * radius),
-                );
-            }
-            _ => {
-                for &v in &layer.base.vertices {
-                    points.extend(sphere.vertices.iter().map(|&s| v + s * radius));
-                }
-            }
-        }
+        layer.base.padded_points(sphere, radius, &mut points);
     }
     if points.is_empty() {
         return Err(HullError::GroupTree(format!(
             "group {group} has neither members nor children"
         )));
     }
-    Ok(Arc::new(try_convex_hull(&points)?))
+    Ok(points)
+}
+
+/// The exact hulls of the point sets of `jobs`, in order. With `parallel`, two or more jobs
+/// and two or more cores they are split over two threads (each hull is a pure function of its
+/// points, so the split cannot change a result); the first error in job order is returned.
+fn hulls_of(jobs: &[Vec<DVec3>], parallel: bool) -> Result<Vec<Arc<Hull>>, HullError> {
+    let one = |p: &Vec<DVec3>| try_convex_hull(p).map(Arc::new);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if !parallel || jobs.len() < 2 || cores < 2 {
+        return jobs.iter().map(one).collect();
+    }
+    // Balance by point count: largest first, each to the lighter side.
+    let mut order: Vec<usize> = (0..jobs.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(jobs[i].len()));
+    let (mut mine, mut theirs) = (Vec::new(), Vec::new());
+    let (mut load_mine, mut load_theirs) = (0usize, 0usize);
+    for i in order {
+        if load_theirs <= load_mine {
+            load_theirs += jobs[i].len();
+            theirs.push(i);
+        } else {
+            load_mine += jobs[i].len();
+            mine.push(i);
+        }
+    }
+    let mut results: Vec<Option<Result<Arc<Hull>, HullError>>> =
+        (0..jobs.len()).map(|_| None).collect();
+    std::thread::scope(|scope| {
+        let worker = scope.spawn(|| {
+            theirs
+                .iter()
+                .map(|&i| (i, one(&jobs[i])))
+                .collect::<Vec<_>>()
+        });
+        for &i in &mine {
+            results[i] = Some(one(&jobs[i]));
+        }
+        match worker.join() {
+            Ok(done) => {
+                for (i, r) in done {
+                    results[i] = Some(r);
+                }
+            }
+            Err(_) => {
+                for &i in &theirs {
+                    results[i] = Some(Err(HullError::Internal("hull worker thread panicked")));
+                }
+            }
+        }
+    });
+    results
+        .into_iter()
+        .map(|r| r.unwrap_or_else(|| Err(HullError::Internal("hull job not run"))))
+        .collect()
 }
 
 /// Indices of `inputs` with children before parents; validates the forest.

@@ -15,8 +15,9 @@
 //!    and every `B(p, r)` lies in `B(v_p, r + δ)` for the kept point `v_p` nearest to `p`.
 //!
 //! Directions `s` that cannot contribute a vertex at `v` (their normal cone in `conv(S)` misses
-//! the normal cone of `v` in `H`, tested conservatively) are skipped; this keeps the padded
-//! point count near `|V|` on smooth inputs.
+//! the normal cone of `v` in `H`, tested conservatively: a boundary plane of one cone separates
+//! them with a margin) are skipped; this keeps the padded point count near the number of
+//! vertices of the sum (on the gear-train groups, every candidate kept is a vertex).
 //!
 //! The result is over-padded by at most `δ` plus the polyhedron's excess
 //! (`R·(circumradius/inradius - 1)` at the polyhedron's corners).
@@ -152,9 +153,13 @@ impl SpherePolyhedron {
         }
         let scale = (1.0 + 1e-12) / inradius;
         // Vertex `i` of the hull is `dirs[i]` (all are vertices, in input order).
-        let fan = (hull.input_index.iter().enumerate().all(|(i, &k)| k as usize == i))
-            .then(|| NormalFan::of(&hull))
-            .flatten();
+        let fan = (hull
+            .input_index
+            .iter()
+            .enumerate()
+            .all(|(i, &k)| k as usize == i))
+        .then(|| NormalFan::of(&hull))
+        .flatten();
         Ok(Self {
             vertices: dirs.iter().map(|&d| d * scale).collect(),
             cone_radius_rad: cone + 1e-9,
@@ -395,9 +400,9 @@ fn minkowski_points(
 }
 
 /// Points whose hull is `hull ⊕ radius·conv(S)` (see [`minkowski_points`]): each vertex `v`
-/// takes the directions whose normal cone (inside a cap around the direction) can meet `v`'s
-/// normal cone, the cone spanned by its faces' normals, bounded by arcs between the normals of
-/// faces that share an edge at `v`.
+/// takes the directions whose normal cone can meet `v`'s normal cone (the cone spanned by its
+/// faces' normals): not separated by a boundary plane of either cone with a margin, or, when
+/// the polyhedron's normal fan is unavailable, within a cap around the direction.
 pub(crate) fn minkowski_of_hull(base: &Hull, sphere: &SpherePolyhedron, radius: f64) -> Vec<DVec3> {
     minkowski_pairs(base, sphere)
         .into_iter()
@@ -535,7 +540,8 @@ pub(crate) fn minkowski_pairs(base: &Hull, sphere: &SpherePolyhedron) -> Vec<(u3
                     .iter()
                     .any(|e| fan.corners[s].iter().all(|m| m.dot(*e) < -CONE_MARGIN))
         };
-        let cheap_reject = |d: DVec3| matches!(prefilter_cos, Some((c, cos_alpha)) if c.dot(d) < cos_alpha);
+        let cheap_reject =
+            |d: DVec3| matches!(prefilter_cos, Some((c, cos_alpha)) if c.dot(d) < cos_alpha);
         for (s, d) in dirs.iter().enumerate() {
             let keep = near_sliver
                 || arcs.is_empty()
@@ -573,9 +579,15 @@ mod tests {
         let mut v = Vec::new();
         for i in 0..n {
             let a = std::f64::consts::TAU * i as f64 / n as f64;
-            let r = if (i / 2) % 2 == 0 { radius_m } else { radius_m * 0.85 };
+            let r = if (i / 2) % 2 == 0 {
+                radius_m
+            } else {
+                radius_m * 0.85
+            };
             for z in [-0.004, 0.006] {
-                v.push(turn * DVec3::new(r * a.cos(), r * a.sin(), z) + DVec3::new(0.31, -0.12, 0.05));
+                v.push(
+                    turn * DVec3::new(r * a.cos(), r * a.sin(), z) + DVec3::new(0.31, -0.12, 0.05),
+                );
             }
         }
         v
@@ -589,10 +601,14 @@ mod tests {
         // particular, and gears (large flat faces, many nearly parallel rim faces).
         let mut state = 0x2545_f491_4f6c_dd1du64;
         let mut next = || {
-            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1);
             (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
-        let cloud: Vec<DVec3> = (0..300).map(|_| DVec3::new(next(), next(), next())).collect();
+        let cloud: Vec<DVec3> = (0..300)
+            .map(|_| DVec3::new(next(), next(), next()))
+            .collect();
         let boxy: Vec<DVec3> = (0..8)
             .map(|k| {
                 DVec3::new(
@@ -606,7 +622,11 @@ mod tests {
             cloud,
             boxy,
             gear(20, 0.03, DQuat::IDENTITY),
-            gear(16, 0.05, DQuat::from_rotation_x(1.2) * DQuat::from_rotation_z(0.3)),
+            gear(
+                16,
+                0.05,
+                DQuat::from_rotation_x(1.2) * DQuat::from_rotation_z(0.3),
+            ),
         ];
         for n in [12, 32, 48] {
             let sphere = SpherePolyhedron::try_new(n).unwrap_or_else(|e| panic!("{e}"));

@@ -97,8 +97,9 @@ impl Hull {
                 (a - c, b - c)
             };
             let n = u.cross(v);
-            let sine = n.length() / (u.length() * v.length());
-            sliver[fi] = sine.is_nan() || sine < SLIVER_SINE;
+            // Sine of the corner's angle, squared (NaN for a zero edge).
+            let sine2 = n.length_squared() / (u.length_squared() * v.length_squared());
+            sliver[fi] = sine2.is_nan() || sine2 < SLIVER_SINE * SLIVER_SINE;
             let normal = n.normalize_or_zero();
             // Offset from the vertex farthest along the normal, so that every vertex of this
             // face is on or inside the plane despite rounding.
@@ -201,7 +202,9 @@ struct Face {
     v: [u32; 3],
     nb: [u32; 3],
     plane: PlaneFilter,
-    conflict: Vec<(DVec3, u32)>,
+    /// First and last point of the face's conflict list (linked through `Builder::next`).
+    head: u32,
+    tail: u32,
     furthest: u32,
     furthest_d: f64,
     alive: bool,
@@ -213,7 +216,8 @@ struct Builder<'a> {
     extent_l1: f64,
     faces: Vec<Face>,
     free: Vec<u32>,
-    pool: Vec<Vec<(DVec3, u32)>>,
+    /// Next point in the same conflict list, per point (`NONE` ends a list).
+    next: Vec<u32>,
     stack: Vec<u32>,
     epoch: u64,
     visible: Vec<u32>,
@@ -227,9 +231,9 @@ impl<'a> Builder<'a> {
         Self {
             pts,
             extent_l1,
-            faces: Vec::new(),
+            faces: Vec::with_capacity((2 * pts.len() + 8).min(1 << 16)),
             free: Vec::new(),
-            pool: Vec::new(),
+            next: vec![NONE; pts.len()],
             stack: Vec::new(),
             epoch: 0,
             visible: Vec::new(),
@@ -244,12 +248,12 @@ impl<'a> Builder<'a> {
         let b = self.pts[v[1] as usize];
         let c = self.pts[v[2] as usize];
         let plane = PlaneFilter::new(a, b, c, self.extent_l1);
-        let conflict = self.pool.pop().unwrap_or_default();
         let face = Face {
             v,
             nb: [NONE; 3],
             plane,
-            conflict,
+            head: NONE,
+            tail: NONE,
             furthest: NONE,
             furthest_d: 0.0,
             alive: true,
@@ -284,7 +288,7 @@ impl<'a> Builder<'a> {
         for k in candidates_from..self.new_faces.len() {
             let f = self.new_faces[k];
             match self.faces[f as usize].plane.filtered(p) {
-                (d, true) if d > 0.0 => return self.push_conflict(f, q, p, d),
+                (d, true) if d > 0.0 => return self.push_conflict(f, q, d),
                 (_, true) => {}
                 (_, false) => uncertain = true,
             }
@@ -299,15 +303,21 @@ impl<'a> Builder<'a> {
             }
             let (s, d) = self.side(f, p);
             if s == Ordering::Greater {
-                return self.push_conflict(f, q, p, d);
+                return self.push_conflict(f, q, d);
             }
         }
     }
 
     #[inline]
-    fn push_conflict(&mut self, f: u32, q: u32, p: DVec3, d: f64) {
+    fn push_conflict(&mut self, f: u32, q: u32, d: f64) {
+        self.next[q as usize] = NONE;
         let face = &mut self.faces[f as usize];
-        face.conflict.push((p, q));
+        if face.head == NONE {
+            face.head = q;
+        } else {
+            self.next[face.tail as usize] = q;
+        }
+        face.tail = q;
         if face.furthest == NONE || d > face.furthest_d {
             face.furthest = q;
             face.furthest_d = d;
@@ -352,7 +362,7 @@ impl<'a> Builder<'a> {
         }
         for k in 0..4 {
             let f = self.new_faces[k];
-            if !self.faces[f as usize].conflict.is_empty() {
+            if self.faces[f as usize].head != NONE {
                 self.stack.push(f);
             }
         }
@@ -362,7 +372,7 @@ impl<'a> Builder<'a> {
     fn run(&mut self) -> Result<(), HullError> {
         while let Some(fi) = self.stack.pop() {
             let face = &self.faces[fi as usize];
-            if !face.alive || face.conflict.is_empty() {
+            if !face.alive || face.head == NONE {
                 continue;
             }
             let apex = face.furthest;
@@ -530,20 +540,20 @@ impl<'a> Builder<'a> {
         // Redistribute the conflict points of the replaced faces.
         for k in 0..self.visible.len() {
             let f = self.visible[k];
-            let mut list = std::mem::take(&mut self.faces[f as usize].conflict);
-            for &(p, q) in &list {
+            let mut q = std::mem::replace(&mut self.faces[f as usize].head, NONE);
+            while q != NONE {
+                let after = self.next[q as usize];
                 if q != apex {
-                    self.assign(q, p, 0);
+                    self.assign(q, self.pts[q as usize], 0);
                 }
+                q = after;
             }
-            list.clear();
-            self.pool.push(list);
             self.faces[f as usize].alive = false;
             self.free.push(f);
         }
         for k in 0..self.new_faces.len() {
             let nf = self.new_faces[k];
-            if !self.faces[nf as usize].conflict.is_empty() {
+            if self.faces[nf as usize].head != NONE {
                 self.stack.push(nf);
             }
         }
@@ -632,14 +642,19 @@ fn initial_simplex(pts: &[DVec3]) -> Result<[u32; 4], HullError> {
     Ok([i0, i1, i2, i3])
 }
 
-/// Alive faces of a finished builder.
-fn alive_faces(b: &Builder<'_>) -> Vec<[u32; 3]> {
-    b.faces.iter().filter(|f| f.alive).map(|f| f.v).collect()
+/// Alive faces of a finished builder, with their plane filters.
+fn alive_faces(b: &Builder<'_>) -> (Vec<[u32; 3]>, Vec<PlaneFilter>) {
+    b.faces
+        .iter()
+        .filter(|f| f.alive)
+        .map(|f| (f.v, f.plane))
+        .unzip()
 }
 
 /// Input indices of hull vertices that are not extreme points (they lie inside a flat facet
 /// or on a straight edge): their incident triangles span fewer than three distinct planes.
-fn non_extreme_vertices(pts: &[DVec3], faces: &[[u32; 3]], extent_l1: f64) -> Vec<bool> {
+/// `planes` are the faces' filters, as the builder made them.
+fn non_extreme_vertices(pts: &[DVec3], faces: &[[u32; 3]], planes: &[PlaneFilter]) -> Vec<bool> {
     let n = pts.len();
     let mut start = vec![0u32; n + 1];
     for f in faces {
@@ -659,17 +674,6 @@ fn non_extreme_vertices(pts: &[DVec3], faces: &[[u32; 3]], extent_l1: f64) -> Ve
         }
     }
     let mut flat = vec![false; n];
-    let planes: Vec<PlaneFilter> = faces
-        .iter()
-        .map(|f| {
-            PlaneFilter::new(
-                pts[f[0] as usize],
-                pts[f[1] as usize],
-                pts[f[2] as usize],
-                extent_l1,
-            )
-        })
-        .collect();
     let coplanar = |r: usize, g: usize| {
         let fr = faces[r];
         faces[g].iter().all(|&x| {
@@ -685,8 +689,11 @@ fn non_extreme_vertices(pts: &[DVec3], faces: &[[u32; 3]], extent_l1: f64) -> Ve
     };
     // Float-certain test first: `g` is certainly off the plane of `r` when one of its
     // vertices is outside the filter's error bound (no exact predicate needed).
-    let certainly_apart =
-        |r: usize, g: usize| faces[g].iter().any(|&x| planes[r].filtered(pts[x as usize]).1);
+    let certainly_apart = |r: usize, g: usize| {
+        faces[g]
+            .iter()
+            .any(|&x| planes[r].filtered(pts[x as usize]).1)
+    };
     for v in 0..n {
         let (s, e) = (start[v] as usize, start[v + 1] as usize);
         if s == e {
@@ -979,9 +986,9 @@ pub(crate) fn hull_of_subset(
         let mut b = Builder::new(pts, extent_l1);
         b.init(simplex)?;
         b.run()?;
-        let faces = alive_faces(&b);
+        let (faces, planes) = alive_faces(&b);
         drop(b);
-        let flat = non_extreme_vertices(pts, &faces, extent_l1);
+        let flat = non_extreme_vertices(pts, &faces, &planes);
         let to_input = |i: u32| match &subset {
             Some(s) => s[i as usize],
             None => i,

@@ -390,6 +390,39 @@ fn main() -> Result<()> {
         unchanged_ms,
         set.hulls.values().map(|g| g.hull.vertices.len().to_string()).collect::<Vec<_>>().join(" / "),
     );
+    // The same edits with the recomputed hulls split over two threads; the hulls must be the
+    // sequential ones.
+    let mut parallel = HullCache::new();
+    parallel.set_parallel(true);
+    parallel.try_update(&groups, &pad)?;
+    let mut edited = groups.clone();
+    let mut times = Vec::new();
+    for k in 0..200 {
+        let dx = if k % 2 == 0 { 0.001 } else { -0.001 };
+        let m = edited[leaf]
+            .members
+            .last_mut()
+            .context("leaf group has no member")?;
+        m.pose.translation_m.x += dx;
+        let t = Instant::now();
+        let s = parallel.try_update(&edited, &pad)?;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        let sequential = cache.try_update(&edited, &pad)?;
+        if s.hulls
+            .iter()
+            .any(|(id, g)| sequential.hulls.get(id).map(|h| &h.hull) != Some(&g.hull))
+        {
+            bail!("two-thread hulls differ from the sequential ones after edit {k}");
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    println!(
+        "same edits, hulls on two threads (HullCache::set_parallel): median {:.3} ms, p90 {:.3} ms, max {:.3} ms over {} edits",
+        times[times.len() / 2],
+        times[times.len() * 9 / 10],
+        times[times.len() - 1],
+        times.len(),
+    );
     Ok(())
 }
 
