@@ -238,6 +238,9 @@ fn group_state<'a>(
     }
 }
 
+/// Geometry keys by `(address, length)` of the points' allocation, with the `Arc` held.
+type KeysByAddress = BTreeMap<(usize, usize), ([u8; 32], Arc<[DVec3]>)>;
+
 /// Incremental group-hull cache.
 #[derive(Debug, Default, Clone)]
 pub struct HullCache {
@@ -247,7 +250,7 @@ pub struct HullCache {
     /// BLAKE3 keys of the geometry allocations seen in the last update, by address and
     /// length. The cache holds a clone of each `Arc`, so the (immutable) allocation cannot
     /// be freed and its address reused by other points while the entry exists.
-    keys_by_address: BTreeMap<(usize, usize), ([u8; 32], Arc<[DVec3]>)>,
+    keys_by_address: KeysByAddress,
     /// The sphere polyhedron of the last update, by direction count.
     sphere: Option<Arc<SpherePolyhedron>>,
     /// Whether an update splits its hulls over two threads (see [`HullCache::set_parallel`]).
@@ -326,7 +329,7 @@ impl HullCache {
             _ => Arc::new(SpherePolyhedron::try_new(padding.sphere_directions)?),
         };
         self.sphere = Some(sphere.clone());
-        let mut keys_seen: BTreeMap<(usize, usize), ([u8; 32], Arc<[DVec3]>)> = BTreeMap::new();
+        let mut keys_seen = KeysByAddress::new();
         let mut fresh: BTreeMap<u32, CachedGroup> = BTreeMap::new();
         // Recomputed groups whose hulls are still to be computed (`jobs`, same order).
         let mut pending: BTreeMap<u32, Pending> = BTreeMap::new();
@@ -378,7 +381,7 @@ impl HullCache {
             h.update(&(children.len() as u64).to_le_bytes());
             for c in &children {
                 let (child_fingerprint, _) = group_state(&fresh, &pending, *c)
-                    .ok_or_else(|| HullError::Internal("child hull missing in order"))?;
+                    .ok_or(HullError::Internal("child hull missing in order"))?;
                 h.update(&c.to_le_bytes());
                 h.update(child_fingerprint);
             }
@@ -439,7 +442,7 @@ impl HullCache {
         for (group, hull) in recomputed.iter().zip(hulls_of(&jobs, self.parallel)?) {
             let p = pending
                 .remove(group)
-                .ok_or_else(|| HullError::Internal("recomputed group not pending"))?;
+                .ok_or(HullError::Internal("recomputed group not pending"))?;
             fresh.insert(
                 *group,
                 CachedGroup {
@@ -581,7 +584,7 @@ fn hulls_of(jobs: &[Vec<DVec3>], parallel: bool) -> Result<Vec<Arc<Hull>>, HullE
     });
     results
         .into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(HullError::Internal("hull job not run"))))
+        .map(|r| r.unwrap_or(Err(HullError::Internal("hull job not run"))))
         .collect()
 }
 

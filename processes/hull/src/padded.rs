@@ -649,9 +649,10 @@ mod tests {
                     pruned.len(),
                     all.len()
                 );
-                // The exact-cone test keeps few more candidates than there are vertices.
+                // The exact-cone test keeps few more candidates than there are vertices (the
+                // cap test alone kept ≈5 times as many on the gear-train groups).
                 assert!(
-                    pruned.len() <= 2 * reference.vertices.len() + 8 * base.vertices.len(),
+                    pruned.len() < 2 * reference.vertices.len(),
                     "base {b}, {n} directions: {} candidates for {} vertices",
                     pruned.len(),
                     reference.vertices.len()

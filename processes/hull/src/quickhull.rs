@@ -483,7 +483,7 @@ impl<'a> Builder<'a> {
             let gv = self.faces[g as usize].v;
             let ge = (0..3)
                 .find(|&j| gv[j] == b && gv[(j + 1) % 3] == a)
-                .ok_or_else(|| HullError::Internal("horizon edge without twin"))?;
+                .ok_or(HullError::Internal("horizon edge without twin"))?;
             self.link(g, ge, nf);
             self.new_faces.push(nf);
         }
