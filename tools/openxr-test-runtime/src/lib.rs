@@ -4,17 +4,20 @@
 //! ([`session_file`], named by `TANDEM_XR_TEST_SESSION`). So an OpenXR application (tandem-xr)
 //! runs end to end in CI without a headset.
 //!
-//! Implemented: loader negotiation, instance (API 1.0, extension `XR_MND_headless`), system,
-//! headless session and its state machine (IDLE → READY → SYNCHRONIZED → VISIBLE → FOCUSED at
+//! Implemented: loader negotiation, instance (API 1.0, extensions `XR_MND_headless` and
+//! `XR_KHR_vulkan_enable2`), system, headless or Vulkan-bound session and its state machine (IDLE → READY → SYNCHRONIZED → VISIBLE → FOCUSED at
 //! `xrBeginSession`; STOPPING after the last frame or `xrRequestExitSession`; IDLE → EXITING at
 //! `xrEndSession`), frame timing (`xrWaitFrame` hands out the file's frames one by one, without
-//! sleeping; `xrBeginFrame`, `xrEndFrame` with any layers ignored), paths, action sets,
+//! sleeping; `xrBeginFrame`, `xrEndFrame`), paths, action sets,
 //! actions, suggested bindings for `oculus/touch_controller` and `khr/simple_controller`,
 //! attach, sync, boolean/float/vector2/pose action states, reference spaces (VIEW, LOCAL,
-//! STAGE; LOCAL and STAGE coincide), action spaces and `xrLocateSpace`.
-//! Every other OpenXR 1.0 core function returns `XR_ERROR_FUNCTION_UNSUPPORTED` (the openxr
-//! crate resolves them all at instance creation). There is no graphics, no swapchain, no
-//! haptics and no pacing to a clock.
+//! STAGE; LOCAL and STAGE coincide), action spaces and `xrLocateSpace`; for Vulkan sessions
+//! ([`vulkan`]): Vulkan instance and device creation through the app's `vkGetInstanceProcAddr`,
+//! the stereo view configuration, `xrLocateViews` (eyes ±32 mm from the file's head pose),
+//! swapchains of linear host-visible `VkImage`s on the app's device, and checked projection
+//! layers at `xrEndFrame`, optionally captured to files. Every other OpenXR 1.0 core function
+//! returns `XR_ERROR_FUNCTION_UNSUPPORTED` (the openxr crate resolves them all at instance
+//! creation). There is no compositor, no haptics and no pacing to a clock.
 
 // FFI: this crate is a C-ABI shared library called by the OpenXR loader; every entry point
 // takes raw pointers from C. The unsafe code is confined to reading and writing through those
@@ -73,6 +76,12 @@ struct Inst {
     file: SessionFile,
     suggested: BTreeMap<u64, Vec<(u64, u64)>>,
     events: VecDeque<Event>,
+    /// `XR_KHR_vulkan_enable2` enabled.
+    vulkan: bool,
+    requirements_queried: bool,
+    /// The app's `vkGetInstanceProcAddr` and the `VkInstance` created through it.
+    vk: Option<(ash::vk::PFN_vkGetInstanceProcAddr, u64)>,
+    vk_physical: Option<u64>,
 }
 
 #[derive(Debug, Default, Clone, Copy)]
@@ -94,6 +103,10 @@ struct Sess {
     bound: BTreeMap<u64, Vec<(usize, Src)>>,
     synced: BTreeMap<u64, [Synced; 2]>,
     stop_queued: bool,
+    /// The Vulkan binding (None: headless).
+    gfx: Option<vulkan::Gfx>,
+    begun: bool,
+    frames_ended: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -130,6 +143,7 @@ struct Runtime {
     spaces: BTreeMap<u64, Spc>,
     sets: BTreeMap<u64, ASet>,
     actions: BTreeMap<u64, Act>,
+    swapchains: BTreeMap<u64, vulkan::Swch>,
 }
 
 impl Runtime {
@@ -141,6 +155,7 @@ impl Runtime {
             spaces: BTreeMap::new(),
             sets: BTreeMap::new(),
             actions: BTreeMap::new(),
+            swapchains: BTreeMap::new(),
         }
     }
     fn handle(&mut self) -> u64 {
@@ -183,6 +198,9 @@ macro_rules! get_mut {
         }
     };
 }
+
+// after the macros it uses
+pub mod vulkan;
 
 fn put_str(dst: &mut [c_char], s: &str) {
     let n = s.len().min(dst.len().saturating_sub(1));
@@ -423,18 +441,6 @@ unsafe extern "system" fn unsupported() -> xr::Result {
 /// OpenXR 1.0 core functions this runtime answers with `XR_ERROR_FUNCTION_UNSUPPORTED`.
 const UNSUPPORTED: &[&str] = &[
     "xrEnumerateApiLayerProperties",
-    "xrEnumerateSwapchainFormats",
-    "xrCreateSwapchain",
-    "xrDestroySwapchain",
-    "xrEnumerateSwapchainImages",
-    "xrAcquireSwapchainImage",
-    "xrWaitSwapchainImage",
-    "xrReleaseSwapchainImage",
-    "xrEnumerateViewConfigurations",
-    "xrEnumerateEnvironmentBlendModes",
-    "xrGetViewConfigurationProperties",
-    "xrEnumerateViewConfigurationViews",
-    "xrLocateViews",
     "xrApplyHapticFeedback",
     "xrStopHapticFeedback",
     "xrGetReferenceSpaceBoundsRect",
@@ -491,6 +497,22 @@ fn lookup(name: &str) -> Option<xr::pfn::VoidFunction> {
         "xrGetActionStateFloat" => pfn!(p::GetActionStateFloat, get_action_state_float),
         "xrGetActionStateVector2f" => pfn!(p::GetActionStateVector2f, get_action_state_vector2f),
         "xrGetActionStatePose" => pfn!(p::GetActionStatePose, get_action_state_pose),
+        "xrEnumerateSwapchainFormats" => pfn!(p::EnumerateSwapchainFormats, vulkan::enumerate_swapchain_formats),
+        "xrCreateSwapchain" => pfn!(p::CreateSwapchain, vulkan::create_swapchain),
+        "xrDestroySwapchain" => pfn!(p::DestroySwapchain, vulkan::destroy_swapchain),
+        "xrEnumerateSwapchainImages" => pfn!(p::EnumerateSwapchainImages, vulkan::enumerate_swapchain_images),
+        "xrAcquireSwapchainImage" => pfn!(p::AcquireSwapchainImage, vulkan::acquire_swapchain_image),
+        "xrWaitSwapchainImage" => pfn!(p::WaitSwapchainImage, vulkan::wait_swapchain_image),
+        "xrReleaseSwapchainImage" => pfn!(p::ReleaseSwapchainImage, vulkan::release_swapchain_image),
+        "xrEnumerateViewConfigurations" => pfn!(p::EnumerateViewConfigurations, vulkan::enumerate_view_configurations),
+        "xrGetViewConfigurationProperties" => pfn!(p::GetViewConfigurationProperties, vulkan::get_view_configuration_properties),
+        "xrEnumerateViewConfigurationViews" => pfn!(p::EnumerateViewConfigurationViews, vulkan::enumerate_view_configuration_views),
+        "xrEnumerateEnvironmentBlendModes" => pfn!(p::EnumerateEnvironmentBlendModes, vulkan::enumerate_environment_blend_modes),
+        "xrLocateViews" => pfn!(p::LocateViews, vulkan::locate_views),
+        "xrGetVulkanGraphicsRequirements2KHR" => pfn!(p::GetVulkanGraphicsRequirements2KHR, vulkan::get_requirements2),
+        "xrCreateVulkanInstanceKHR" => pfn!(p::CreateVulkanInstanceKHR, vulkan::create_vulkan_instance),
+        "xrGetVulkanGraphicsDevice2KHR" => pfn!(p::GetVulkanGraphicsDevice2KHR, vulkan::get_vulkan_graphics_device2),
+        "xrCreateVulkanDeviceKHR" => pfn!(p::CreateVulkanDeviceKHR, vulkan::create_vulkan_device),
         n if UNSUPPORTED.contains(&n) => {
             // SAFETY: on the C ABIs OpenXR runs on (x86-64 System V and Windows, AArch64) a
             // callee that takes no arguments may be called with any; it only returns a code.
@@ -524,14 +546,18 @@ unsafe extern "system" fn enumerate_instance_extension_properties(
 ) -> xr::Result {
     check!(layer.is_null(), ERROR_API_LAYER_NOT_PRESENT);
     check!(!count.is_null(), ERROR_VALIDATION_FAILURE);
-    unsafe { *count = 1 };
+    let offered = [(HEADLESS_EXT, HEADLESS_EXT_VERSION), (vulkan::VULKAN_EXT, vulkan::VULKAN_EXT_VERSION)];
+    unsafe { *count = offered.len() as u32 };
     if capacity == 0 {
         return xr::Result::SUCCESS;
     }
+    check!(capacity as usize >= offered.len(), ERROR_SIZE_INSUFFICIENT);
     check!(!props.is_null(), ERROR_VALIDATION_FAILURE);
-    let p = unsafe { &mut *props };
-    put_str(&mut p.extension_name, HEADLESS_EXT);
-    p.extension_version = HEADLESS_EXT_VERSION;
+    for (k, (name, version)) in offered.iter().enumerate() {
+        let p = unsafe { &mut *props.add(k) };
+        put_str(&mut p.extension_name, name);
+        p.extension_version = *version;
+    }
     xr::Result::SUCCESS
 }
 
@@ -540,11 +566,12 @@ unsafe extern "system" fn create_instance(info: *const xr::InstanceCreateInfo, o
     let info = unsafe { &*info };
     let v = info.application_info.api_version;
     check!(v.major() == 1 && v.minor() == 0, ERROR_API_VERSION_UNSUPPORTED);
-    let mut headless = false;
+    let (mut headless, mut vulkan) = (false, false);
     for k in 0..info.enabled_extension_count as usize {
         let name = unsafe { CStr::from_ptr(*info.enabled_extension_names.add(k)) };
         match name.to_str() {
             Ok(HEADLESS_EXT) => headless = true,
+            Ok(vulkan::VULKAN_EXT) => vulkan = true,
             _ => return xr::Result::ERROR_EXTENSION_NOT_PRESENT,
         }
     }
@@ -563,7 +590,17 @@ unsafe extern "system" fn create_instance(info: *const xr::InstanceCreateInfo, o
     };
     with_rt(|rt| {
         let h = rt.handle();
-        rt.instances.insert(h, Inst { paths: Vec::new(), headless, file, suggested: BTreeMap::new(), events: VecDeque::new() });
+        rt.instances.insert(h, Inst {
+                paths: Vec::new(),
+                headless,
+                file,
+                suggested: BTreeMap::new(),
+                events: VecDeque::new(),
+                vulkan,
+                requirements_queried: false,
+                vk: None,
+                vk_physical: None,
+            });
         unsafe { *out = xr::Instance::from_raw(h) };
         xr::Result::SUCCESS
     })
@@ -575,6 +612,7 @@ unsafe extern "system" fn destroy_instance(instance: xr::Instance) -> xr::Result
         check!(rt.instances.remove(&i).is_some(), ERROR_HANDLE_INVALID);
         let sessions: Vec<u64> = rt.sessions.iter().filter(|(_, s)| s.instance == i).map(|(k, _)| *k).collect();
         for s in sessions {
+            vulkan::destroy_swapchains_of(rt, s);
             rt.sessions.remove(&s);
             rt.spaces.retain(|_, sp| sp.session != s);
         }
@@ -663,8 +701,21 @@ unsafe extern "system" fn create_session(instance: xr::Instance, info: *const xr
         let h = rt.handle();
         let inst = get_mut!(rt.instances, i);
         check!(info.system_id.into_raw() == SYSTEM_ID, ERROR_SYSTEM_INVALID);
-        // headless only: a graphics binding in `next`, or no XR_MND_headless, is refused
-        check!(info.next.is_null() && inst.headless, ERROR_GRAPHICS_DEVICE_INVALID);
+        // a Vulkan binding (XR_KHR_vulkan_enable2), or none with XR_MND_headless
+        let gfx = match unsafe { vulkan::find_binding(info.next) } {
+            Some(b) => {
+                check!(inst.vulkan, ERROR_GRAPHICS_DEVICE_INVALID);
+                check!(inst.requirements_queried, ERROR_GRAPHICS_REQUIREMENTS_CALL_MISSING);
+                match vulkan::bind(inst, &b) {
+                    Ok(g) => Some(g),
+                    Err(e) => return e,
+                }
+            }
+            None => {
+                check!(info.next.is_null() && inst.headless, ERROR_GRAPHICS_DEVICE_INVALID);
+                None
+            }
+        };
         let mut sess = Sess {
             instance: i,
             state: xr::SessionState::UNKNOWN,
@@ -676,6 +727,9 @@ unsafe extern "system" fn create_session(instance: xr::Instance, info: *const xr
             bound: BTreeMap::new(),
             synced: BTreeMap::new(),
             stop_queued: false,
+            gfx,
+            begun: false,
+            frames_ended: 0,
         };
         queue_state(inst, &mut sess, h, xr::SessionState::IDLE, 0);
         queue_state(inst, &mut sess, h, xr::SessionState::READY, 0);
@@ -688,7 +742,9 @@ unsafe extern "system" fn create_session(instance: xr::Instance, info: *const xr
 unsafe extern "system" fn destroy_session(session: xr::Session) -> xr::Result {
     with_rt(|rt| {
         let s = session.into_raw();
-        check!(rt.sessions.remove(&s).is_some(), ERROR_HANDLE_INVALID);
+        check!(rt.sessions.contains_key(&s), ERROR_HANDLE_INVALID);
+        vulkan::destroy_swapchains_of(rt, s);
+        rt.sessions.remove(&s);
         rt.spaces.retain(|_, sp| sp.session != s);
         xr::Result::SUCCESS
     })
@@ -799,7 +855,9 @@ unsafe extern "system" fn wait_frame(session: xr::Session, _info: *const xr::Fra
         let st = unsafe { &mut *state };
         st.predicted_display_time = xr::Time::from_nanos(time_ns);
         st.predicted_display_period = xr::Duration::from_nanos(file.display_period_ns);
-        st.should_render = xr::FALSE;
+        // a Vulkan session renders while VISIBLE or FOCUSED; a headless one never
+        let visible = matches!(sess.state, xr::SessionState::VISIBLE | xr::SessionState::FOCUSED);
+        st.should_render = (sess.gfx.is_some() && visible).into();
         xr::Result::SUCCESS
     })
 }
@@ -810,16 +868,40 @@ unsafe extern "system" fn begin_frame(session: xr::Session, _info: *const xr::Fr
         check!(sess.running, ERROR_SESSION_NOT_RUNNING);
         check!(sess.waited, ERROR_CALL_ORDER_INVALID);
         sess.waited = false;
-        xr::Result::SUCCESS
+        let discarded = sess.begun;
+        sess.begun = true;
+        if discarded {
+            xr::Result::FRAME_DISCARDED
+        } else {
+            xr::Result::SUCCESS
+        }
     })
 }
 
 unsafe extern "system" fn end_frame(session: xr::Session, info: *const xr::FrameEndInfo) -> xr::Result {
     check!(!info.is_null(), ERROR_VALIDATION_FAILURE);
+    let info = unsafe { &*info };
     with_rt(|rt| {
         let s = session.into_raw();
-        let sess = get_mut!(rt.sessions, s);
+        let sess = get!(rt.sessions, s);
         check!(sess.running, ERROR_SESSION_NOT_RUNNING);
+        check!(info.ty == xr::FrameEndInfo::TYPE, ERROR_VALIDATION_FAILURE);
+        check!(info.display_time.as_nanos() > 0, ERROR_TIME_INVALID);
+        let frame = sess.frames_ended;
+        if sess.gfx.is_some() {
+            check!(sess.begun, ERROR_CALL_ORDER_INVALID);
+            let layers = match unsafe { vulkan::check_layers(rt, s, info) } {
+                Ok(l) => l,
+                Err(e) => return e,
+            };
+            let record = vulkan::CapturedFrame { frame, display_time_ns: info.display_time.as_nanos(), layers };
+            if let Err(e) = vulkan::record_frame(&record) {
+                return e;
+            }
+        }
+        let sess = get_mut!(rt.sessions, s);
+        sess.begun = false;
+        sess.frames_ended += 1;
         let inst = get_mut!(rt.instances, sess.instance);
         if sess.next_frame >= inst.file.frames.len() && !sess.stop_queued {
             sess.stop_queued = true;
@@ -1305,6 +1387,9 @@ mod tests {
         for n in UNSUPPORTED.iter().chain(["xrCreateInstance", "xrLocateSpace", "xrSyncActions"].iter()) {
             assert!(lookup(n).is_some(), "{n}");
         }
-        assert!(lookup("xrCreateVulkanInstanceKHR").is_none());
+        for n in ["xrCreateVulkanInstanceKHR", "xrCreateVulkanDeviceKHR", "xrGetVulkanGraphicsDevice2KHR", "xrGetVulkanGraphicsRequirements2KHR", "xrLocateViews", "xrCreateSwapchain"] {
+            assert!(lookup(n).is_some(), "{n}");
+        }
+        assert!(lookup("xrCreateSwapchainAndroidSurfaceKHR").is_none());
     }
 }

@@ -89,7 +89,8 @@ impl Image {
     }
 }
 
-const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+/// The colour format of every target (swapchains included).
+pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 const SAMPLES: u32 = 4;
 
@@ -99,10 +100,7 @@ pub struct StereoRenderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
     info: wgpu::AdapterInfo,
-    layout: wgpu::BindGroupLayout,
-    opaque: wgpu::RenderPipeline,
-    translucent: wgpu::RenderPipeline,
-    lines: wgpu::RenderPipeline,
+    pipelines: ScenePipelines,
     msaa: wgpu::Texture,
     resolve: wgpu::Texture,
     depth: wgpu::Texture,
@@ -162,6 +160,101 @@ impl StereoRenderer {
             })
             .await
             .map_err(gpu_err)?;
+        let pipelines = ScenePipelines::new(&device);
+        let size = wgpu::Extent3d { width: eye_width * 2, height, depth_or_array_layers: 1 };
+        let texture = |label: &str, format, samples, usage| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size,
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let msaa = texture("msaa", COLOR_FORMAT, SAMPLES, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let resolve = texture("resolve", COLOR_FORMAT, 1, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
+        let depth = texture("depth", DEPTH_FORMAT, SAMPLES, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: u64::from(padded_row(eye_width * 2)) * u64::from(height),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Ok(StereoRenderer { device, queue, info, pipelines, msaa, resolve, depth, readback, eye_width, height })
+    }
+
+    /// The adapter's name and type (e.g. "llvmpipe (LLVM 15.0.6, 256 bits)", Cpu).
+    pub fn adapter(&self) -> String {
+        format!("{} ({:?}, {:?})", self.info.name, self.info.device_type, self.info.backend)
+    }
+
+    /// Whether the adapter is a CPU rasteriser (lavapipe).
+    pub fn is_cpu(&self) -> bool {
+        self.info.device_type == wgpu::DeviceType::Cpu
+    }
+
+    /// Renders both eyes (left half, right half) and waits until the GPU has finished.
+    pub fn render(&self, list: &DrawList, eyes: &[EyeView; 2]) -> Result<(), RenderError> {
+        let d = &self.device;
+        let msaa_view = self.msaa.create_view(&Default::default());
+        let resolve_view = self.resolve.create_view(&Default::default());
+        let depth_view = self.depth.create_view(&Default::default());
+        let mut encoder = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("stereo frame") });
+        let (w, h) = (self.eye_width as f32, self.height as f32);
+        let viewports = [[0.0, 0.0, w, h], [w, 0.0, w, h]];
+        self.pipelines.encode(d, &mut encoder, list, eyes, viewports, &msaa_view, &depth_view, &resolve_view);
+        encoder.copy_texture_to_buffer(
+            self.resolve.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback,
+                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(padded_row(self.eye_width * 2)), rows_per_image: Some(self.height) },
+            },
+            wgpu::Extent3d { width: self.eye_width * 2, height: self.height, depth_or_array_layers: 1 },
+        );
+        self.queue.submit([encoder.finish()]);
+        d.poll(wgpu::PollType::Wait { submission_index: None, timeout: None }).map_err(gpu_err)?;
+        Ok(())
+    }
+
+    /// Renders and reads the frame back.
+    pub fn render_image(&self, list: &DrawList, eyes: &[EyeView; 2]) -> Result<Image, RenderError> {
+        self.render(list, eyes)?;
+        let slice = self.readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device.poll(wgpu::PollType::Wait { submission_index: None, timeout: None }).map_err(gpu_err)?;
+        rx.recv().map_err(|_| RenderError::Gpu("buffer mapping was dropped".into()))?.map_err(gpu_err)?;
+        let width = self.eye_width * 2;
+        let row = padded_row(width) as usize;
+        let mut rgba = Vec::with_capacity((width * self.height * 4) as usize);
+        {
+            let view = slice.get_mapped_range().map_err(gpu_err)?;
+            for y in 0..self.height as usize {
+                rgba.extend_from_slice(&view[y * row..y * row + width as usize * 4]);
+            }
+        }
+        self.readback.unmap();
+        Ok(Image { width, height: self.height, rgba })
+    }
+}
+
+/// The scene's pipelines on one device (colour [`COLOR_FORMAT`], depth, 4× MSAA): shared by the
+/// offscreen renderer and the headset renderer, so both draw a draw list the same way.
+#[derive(Debug)]
+pub(crate) struct ScenePipelines {
+    layout: wgpu::BindGroupLayout,
+    opaque: wgpu::RenderPipeline,
+    translucent: wgpu::RenderPipeline,
+    lines: wgpu::RenderPipeline,
+}
+
+impl ScenePipelines {
+    pub(crate) fn new(device: &wgpu::Device) -> ScenePipelines {
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("shader.wgsl"),
             source: wgpu::ShaderSource::Wgsl(include_str!("shader.wgsl").into()),
@@ -216,44 +309,42 @@ impl StereoRenderer {
         let opaque = pipeline("opaque", "vs_mesh", "fs_mesh", mesh_stride, &mesh_attrs, tri, None, true);
         let translucent = pipeline("translucent", "vs_mesh", "fs_mesh", mesh_stride, &mesh_attrs, tri, Some(wgpu::BlendState::ALPHA_BLENDING), false);
         let lines = pipeline("lines", "vs_line", "fs_line", std::mem::size_of::<LineVertex>(), &line_attrs, wgpu::PrimitiveTopology::LineList, None, true);
-        let size = wgpu::Extent3d { width: eye_width * 2, height, depth_or_array_layers: 1 };
-        let texture = |label: &str, format, samples, usage| {
+        ScenePipelines { layout, opaque, translucent, lines }
+    }
+
+    /// The 4× MSAA colour and depth targets of a size.
+    pub(crate) fn targets(device: &wgpu::Device, width: u32, height: u32) -> (wgpu::Texture, wgpu::Texture) {
+        let size = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
+        let texture = |label: &str, format| {
             device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
                 size,
                 mip_level_count: 1,
-                sample_count: samples,
+                sample_count: SAMPLES,
                 dimension: wgpu::TextureDimension::D2,
                 format,
-                usage,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
                 view_formats: &[],
             })
         };
-        let msaa = texture("msaa", COLOR_FORMAT, SAMPLES, wgpu::TextureUsages::RENDER_ATTACHMENT);
-        let resolve = texture("resolve", COLOR_FORMAT, 1, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
-        let depth = texture("depth", DEPTH_FORMAT, SAMPLES, wgpu::TextureUsages::RENDER_ATTACHMENT);
-        let readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: u64::from(padded_row(eye_width * 2)) * u64::from(height),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        Ok(StereoRenderer { device, queue, info, layout, opaque, translucent, lines, msaa, resolve, depth, readback, eye_width, height })
+        (texture("msaa", COLOR_FORMAT), texture("depth", DEPTH_FORMAT))
     }
 
-    /// The adapter's name and type (e.g. "llvmpipe (LLVM 15.0.6, 256 bits)", Cpu).
-    pub fn adapter(&self) -> String {
-        format!("{} ({:?}, {:?})", self.info.name, self.info.device_type, self.info.backend)
-    }
-
-    /// Whether the adapter is a CPU rasteriser (lavapipe).
-    pub fn is_cpu(&self) -> bool {
-        self.info.device_type == wgpu::DeviceType::Cpu
-    }
-
-    /// Renders both eyes (left half, right half) and waits until the GPU has finished.
-    pub fn render(&self, list: &DrawList, eyes: &[EyeView; 2]) -> Result<(), RenderError> {
-        let d = &self.device;
+    /// Encodes the stereo pass: each eye into its viewport (`[x, y, width, height]`, pixels) of
+    /// the MSAA target, resolved into `resolve_view`.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn encode(
+        &self,
+        device: &wgpu::Device,
+        encoder: &mut wgpu::CommandEncoder,
+        list: &DrawList,
+        eyes: &[EyeView; 2],
+        viewports: [[f32; 4]; 2],
+        msaa_view: &wgpu::TextureView,
+        depth_view: &wgpu::TextureView,
+        resolve_view: &wgpu::TextureView,
+    ) {
+        let d = device;
         let buffer = |label: &str, bytes: &[u8], usage| d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents: bytes, usage });
         let vb = wgpu::BufferUsages::VERTEX;
         // empty buffers are not allowed: pad with one unused vertex
@@ -275,21 +366,17 @@ impl StereoRenderer {
                 })
             })
             .collect();
-        let msaa_view = self.msaa.create_view(&Default::default());
-        let resolve_view = self.resolve.create_view(&Default::default());
-        let depth_view = self.depth.create_view(&Default::default());
-        let mut encoder = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("stereo frame") });
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("stereo"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &msaa_view,
-                    resolve_target: Some(&resolve_view),
+                    view: msaa_view,
+                    resolve_target: Some(resolve_view),
                     depth_slice: None,
                     ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color { r: 0.02, g: 0.025, b: 0.035, a: 1.0 }), store: wgpu::StoreOp::Discard },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &depth_view,
+                    view: depth_view,
                     depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
                     stencil_ops: None,
                 }),
@@ -298,8 +385,8 @@ impl StereoRenderer {
                 multiview_mask: None,
             });
             for (k, bind) in binds.iter().enumerate() {
-                let x = (k as u32 * self.eye_width) as f32;
-                pass.set_viewport(x, 0.0, self.eye_width as f32, self.height as f32, 0.0, 1.0);
+                let [x, y, w, h] = viewports[k];
+                pass.set_viewport(x, y, w, h, 0.0, 1.0);
                 pass.set_bind_group(0, bind, &[]);
                 if !list.opaque.is_empty() {
                     pass.set_pipeline(&self.opaque);
@@ -318,40 +405,6 @@ impl StereoRenderer {
                 }
             }
         }
-        encoder.copy_texture_to_buffer(
-            self.resolve.as_image_copy(),
-            wgpu::TexelCopyBufferInfo {
-                buffer: &self.readback,
-                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(padded_row(self.eye_width * 2)), rows_per_image: Some(self.height) },
-            },
-            wgpu::Extent3d { width: self.eye_width * 2, height: self.height, depth_or_array_layers: 1 },
-        );
-        self.queue.submit([encoder.finish()]);
-        d.poll(wgpu::PollType::Wait { submission_index: None, timeout: None }).map_err(gpu_err)?;
-        Ok(())
-    }
-
-    /// Renders and reads the frame back.
-    pub fn render_image(&self, list: &DrawList, eyes: &[EyeView; 2]) -> Result<Image, RenderError> {
-        self.render(list, eyes)?;
-        let slice = self.readback.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.device.poll(wgpu::PollType::Wait { submission_index: None, timeout: None }).map_err(gpu_err)?;
-        rx.recv().map_err(|_| RenderError::Gpu("buffer mapping was dropped".into()))?.map_err(gpu_err)?;
-        let width = self.eye_width * 2;
-        let row = padded_row(width) as usize;
-        let mut rgba = Vec::with_capacity((width * self.height * 4) as usize);
-        {
-            let view = slice.get_mapped_range().map_err(gpu_err)?;
-            for y in 0..self.height as usize {
-                rgba.extend_from_slice(&view[y * row..y * row + width as usize * 4]);
-            }
-        }
-        self.readback.unmap();
-        Ok(Image { width, height: self.height, rgba })
     }
 }
 

@@ -10,6 +10,7 @@
 //! Refusal *text* is not drawn (no text rendering is built); the marker stands for it.
 
 pub mod gpu;
+pub mod headset;
 
 use std::collections::BTreeMap;
 
@@ -245,6 +246,34 @@ pub struct EyeView {
     pub view_proj: Mat4,
 }
 
+/// The near and far planes of every eye's projection, metres.
+pub const NEAR_FAR_M: [f32; 2] = [0.02, 20.0];
+
+/// The projection of an OpenXR field of view (tangent angles left, right, up, down, radians;
+/// left and down negative) for a right-handed eye looking along −z, into wgpu's clip space
+/// (y up, depth 0 at the near plane and 1 at the far plane).
+pub fn xr_projection(fov_rad: [f32; 4]) -> Mat4 {
+    let [l, r, u, d] = fov_rad.map(f32::tan);
+    let [n, f] = NEAR_FAR_M;
+    Mat4::from_cols(
+        glam::Vec4::new(2.0 / (r - l), 0.0, 0.0, 0.0),
+        glam::Vec4::new(0.0, 2.0 / (u - d), 0.0, 0.0),
+        glam::Vec4::new((r + l) / (r - l), (u + d) / (u - d), f / (n - f), -1.0),
+        glam::Vec4::new(0.0, 0.0, n * f / (n - f), 0.0),
+    )
+}
+
+/// The camera of an OpenXR view: its pose in stage space (OpenXR axes: x right, y up, −z
+/// forward) brought into the world by the calibration, and its field of view.
+pub fn eye_view_from_xr(calibration: &crate::openxr_space::Calibration, pose_stage: &tandem_openxr_test_runtime::session_file::PoseF32, fov_rad: [f32; 4]) -> EyeView {
+    let world = calibration.to_world(pose_stage);
+    let t = world.translation;
+    let q = world.rotation;
+    let world_from_eye = glam::DMat4::from_rotation_translation(q, t);
+    let view = world_from_eye.inverse().as_mat4();
+    EyeView { eye_m: Vec3::from_array(v3(t)), view_proj: xr_projection(fov_rad) * view }
+}
+
 /// Interpupillary distance of the stereo views, metres.
 pub const IPD_M: f32 = 0.064;
 
@@ -258,7 +287,7 @@ pub fn stereo_look_at(head_m: DVec3, target_m: DVec3, fov_y_rad: f32, aspect: f3
     let target = Vec3::from_array(v3(target_m));
     let forward = (target - head).normalize_or_zero();
     let right = forward.cross(Vec3::Z).normalize_or_zero();
-    let proj = Mat4::perspective_rh(fov_y_rad, aspect, 0.02, 20.0);
+    let proj = Mat4::perspective_rh(fov_y_rad, aspect, NEAR_FAR_M[0], NEAR_FAR_M[1]);
     [-0.5f32, 0.5].map(|s| {
         let eye = head + right * (s * IPD_M);
         EyeView { eye_m: eye, view_proj: proj * Mat4::look_at_rh(eye, eye + forward, Vec3::Z) }
@@ -296,13 +325,52 @@ pub fn script_moments(
     Ok(found.into_iter().flatten().collect())
 }
 
+/// The draw list of a moment (its hulls computed from its state).
+pub fn moment_draw_list(geometry: &SceneGeometry, m: &Moment) -> DrawList {
+    let mut colliders = Colliders::new(geometry);
+    colliders.update(&m.state, geometry);
+    draw_list(geometry, &m.state, &colliders, &m.output, &m.frame)
+}
+
 /// The draw list and the two eyes of a moment: the head of the frame looking at the centre of
 /// the scene's objects.
 pub fn frame_view(geometry: &SceneGeometry, m: &Moment, fov_y_rad: f32, aspect: f32) -> (DrawList, [EyeView; 2]) {
-    let mut colliders = Colliders::new(geometry);
-    colliders.update(&m.state, geometry);
-    let list = draw_list(geometry, &m.state, &colliders, &m.output, &m.frame);
+    let list = moment_draw_list(geometry, m);
     let objects = m.state.objects();
     let centre = objects.iter().map(|o| o.pose.translation).sum::<DVec3>() / (objects.len().max(1) as f64);
     (list, stereo_look_at(m.frame.head.translation, centre, fov_y_rad, aspect))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    #[allow(deprecated)]
+    fn a_symmetric_xr_projection_is_the_usual_perspective() {
+        let (fov_y, aspect) = (0.9f32, 1.25f32);
+        let ty = (fov_y / 2.0).tan();
+        let tx = ty * aspect;
+        let p = xr_projection([-tx.atan(), tx.atan(), ty.atan(), -ty.atan()]);
+        let q = Mat4::perspective_rh(fov_y, aspect, NEAR_FAR_M[0], NEAR_FAR_M[1]);
+        assert!(p.abs_diff_eq(q, 1e-5), "{p} vs {q}");
+    }
+
+    #[test]
+    fn an_xr_eye_looks_along_its_minus_z() {
+        use crate::openxr_space::Calibration;
+        use tandem_openxr_test_runtime::session_file::PoseF32;
+        // identity stage pose at 1.2 m height: looking along stage −z, i.e. world +y
+        let cal = Calibration::default();
+        let pose = PoseF32 { position: [0.0, 1.2, 0.0], orientation: [0.0, 0.0, 0.0, 1.0] };
+        let e = eye_view_from_xr(&cal, &pose, [-0.5, 0.5, 0.5, -0.5]);
+        let ahead = e.eye_m + Vec3::Y * 2.0;
+        let c = e.view_proj * ahead.extend(1.0);
+        let ndc = c.truncate() / c.w;
+        assert!(ndc.x.abs() < 1e-5 && ndc.y.abs() < 1e-5 && ndc.z > 0.0 && ndc.z < 1.0, "{ndc}");
+        // world up is screen up; world +x (stage +x) is screen right
+        let up = e.view_proj * (ahead + Vec3::Z * 0.1).extend(1.0);
+        let right = e.view_proj * (ahead + Vec3::X * 0.1).extend(1.0);
+        assert!(up.y / up.w > 0.01 && right.x / right.w > 0.01);
+    }
 }
