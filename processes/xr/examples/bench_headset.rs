@@ -35,7 +35,10 @@ fn runtime_library() -> anyhow::Result<PathBuf> {
             return Ok(p);
         }
     }
-    bail!("libtandem_openxr_test_runtime.so not found under {}", profile.display())
+    bail!(
+        "libtandem_openxr_test_runtime.so not found under {}",
+        profile.display()
+    )
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -45,17 +48,33 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 fn main() -> anyhow::Result<()> {
     let sizes: Vec<String> = std::env::args().skip(1).collect();
-    let sizes = if sizes.is_empty() { vec!["512x384".to_string(), "1024x1024".to_string()] } else { sizes };
+    let sizes = if sizes.is_empty() {
+        vec!["512x384".to_string(), "1024x1024".to_string()]
+    } else {
+        sizes
+    };
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let script = Script::try_load(&root.join("tests/scripts/gear-train.script"))?;
     let geometry = SceneGeometry::try_new(&script.scene)?;
     let dir = tempfile::tempdir()?;
     let (_, mut session) = record_openxr_session(&script, &dir.path().join("rec.mcap"))?;
     let mut moments: Vec<Moment> = Vec::new();
-    run_script_with(&script, &dir.path().join("run.mcap"), GrammarSettings::default(), |rec, out, state| {
-        moments.push(Moment { frame: rec.frame, output: out.clone(), state: state.clone() });
-    })?;
-    let first = moments.iter().position(|m| m.frame.time_ns >= FROM_NS).context("script too short")?;
+    run_script_with(
+        &script,
+        &dir.path().join("run.mcap"),
+        GrammarSettings::default(),
+        |rec, out, state| {
+            moments.push(Moment {
+                frame: rec.frame,
+                output: out.clone(),
+                state: state.clone(),
+            });
+        },
+    )?;
+    let first = moments
+        .iter()
+        .position(|m| m.frame.time_ns >= FROM_NS)
+        .context("script too short")?;
     let n = FRAMES.min(moments.len() - first);
     let moments: Vec<Moment> = moments.drain(first..first + n).collect();
     session.frames = session.frames[first..first + n].to_vec();
@@ -76,7 +95,10 @@ fn main() -> anyhow::Result<()> {
     std::fs::write(&manifest, json.to_string())?;
     std::env::set_var("XR_RUNTIME_JSON", &manifest);
     std::env::set_var(SESSION_ENV, &file);
-    println!("bench_headset: {n} frames of the gear-train scene from {:.1} s", FROM_NS as f64 * 1e-9);
+    println!(
+        "bench_headset: {n} frames of the gear-train scene from {:.1} s",
+        FROM_NS as f64 * 1e-9
+    );
     for size in sizes {
         std::env::set_var(VIEW_SIZE_ENV, &size);
         let mut headset = HeadsetRenderer::connect(&HeadsetSettings::default())?;
@@ -87,7 +109,11 @@ fn main() -> anyhow::Result<()> {
             let mut list_time = 0.0;
             let step = headset.frame(|t, _| {
                 let s = Instant::now();
-                let k = session.frames.iter().position(|f| f.display_time_ns == t).unwrap_or(0);
+                let k = session
+                    .frames
+                    .iter()
+                    .position(|f| f.display_time_ns == t)
+                    .unwrap_or(0);
                 let list = moment_draw_list(&geometry, &moments[k]);
                 list_time = s.elapsed().as_secs_f64() * 1e3;
                 list

@@ -13,7 +13,9 @@ use std::sync::Mutex;
 
 use common::repo_root;
 use tandem_openxr_test_runtime::session_file::SESSION_ENV;
-use tandem_openxr_test_runtime::vulkan::{eye_poses, read_captured_frames, CAPTURE_ENV, EYE_FOV_RAD, VIEW_SIZE_ENV};
+use tandem_openxr_test_runtime::vulkan::{
+    eye_poses, read_captured_frames, CAPTURE_ENV, EYE_FOV_RAD, VIEW_SIZE_ENV,
+};
 use tandem_xr::render::gpu::{Image, StereoRenderer};
 use tandem_xr::render::headset::{FrameStep, HeadsetRenderer, HeadsetSettings};
 use tandem_xr::render::{moment_draw_list, DrawList, Moment};
@@ -60,7 +62,11 @@ fn crop(img: &Image, x0: u32, w: u32) -> Image {
         let start = ((y * img.width + x0) * 4) as usize;
         rgba.extend_from_slice(&img.rgba[start..start + (w * 4) as usize]);
     }
-    Image { width: w, height: img.height, rgba }
+    Image {
+        width: w,
+        height: img.height,
+        rgba,
+    }
 }
 
 #[test]
@@ -72,12 +78,24 @@ fn the_gear_train_is_rendered_into_the_runtime_swapchain() {
     // the script's frames, as the runtime will report them, and the grammar's view of each
     let (_, mut session) = record_openxr_session(&script, &dir.path().join("rec.mcap")).unwrap();
     let mut moments: Vec<Moment> = Vec::new();
-    run_script_with(&script, &dir.path().join("run.mcap"), GrammarSettings::default(), |rec, out, state| {
-        moments.push(Moment { frame: rec.frame, output: out.clone(), state: state.clone() });
-    })
+    run_script_with(
+        &script,
+        &dir.path().join("run.mcap"),
+        GrammarSettings::default(),
+        |rec, out, state| {
+            moments.push(Moment {
+                frame: rec.frame,
+                output: out.clone(),
+                state: state.clone(),
+            });
+        },
+    )
     .unwrap();
     assert_eq!(moments.len(), session.frames.len());
-    let first = moments.iter().position(|m| m.frame.time_ns >= FROM_NS).unwrap();
+    let first = moments
+        .iter()
+        .position(|m| m.frame.time_ns >= FROM_NS)
+        .unwrap();
     let moments: Vec<Moment> = moments.drain(first..first + FRAMES).collect();
     session.frames = session.frames[first..first + FRAMES].to_vec();
     // the operator looks down at the table (the scripts' head looks level): pitch each head
@@ -98,15 +116,26 @@ fn the_gear_train_is_rendered_into_the_runtime_swapchain() {
     std::env::set_var(VIEW_SIZE_ENV, format!("{}x{}", EYE[0], EYE[1]));
 
     let mut headset = HeadsetRenderer::connect(&HeadsetSettings::default()).unwrap();
-    eprintln!("runtime: {}, adapter: {}", headset.runtime_name(), headset.adapter());
-    assert_eq!(headset.runtime_name(), tandem_openxr_test_runtime::RUNTIME_NAME);
+    eprintln!(
+        "runtime: {}, adapter: {}",
+        headset.runtime_name(),
+        headset.adapter()
+    );
+    assert_eq!(
+        headset.runtime_name(),
+        tandem_openxr_test_runtime::RUNTIME_NAME
+    );
     assert_eq!(headset.eye_size(), EYE);
     let mut rendered = Vec::new();
     let mut lists: Vec<DrawList> = Vec::new();
     for _ in 0..100 {
         let step = headset
             .frame(|t, _eyes| {
-                let k = session.frames.iter().position(|f| f.display_time_ns == t).unwrap();
+                let k = session
+                    .frames
+                    .iter()
+                    .position(|f| f.display_time_ns == t)
+                    .unwrap();
                 let list = moment_draw_list(&geometry, &moments[k]);
                 lists.push(list.clone());
                 list
@@ -114,9 +143,14 @@ fn the_gear_train_is_rendered_into_the_runtime_swapchain() {
             .unwrap();
         match step {
             FrameStep::Finished => break,
-            FrameStep::Rendered { display_time_ns, eyes } => rendered.push((display_time_ns, eyes)),
+            FrameStep::Rendered {
+                display_time_ns,
+                eyes,
+            } => rendered.push((display_time_ns, eyes)),
             FrameStep::Idle => {}
-            FrameStep::Skipped { display_time_ns } => panic!("frame at {display_time_ns} ns skipped"),
+            FrameStep::Skipped { display_time_ns } => {
+                panic!("frame at {display_time_ns} ns skipped")
+            }
         }
     }
     assert_eq!(headset.frames_rendered(), FRAMES as u64);
@@ -128,7 +162,13 @@ fn the_gear_train_is_rendered_into_the_runtime_swapchain() {
     if let Some(d) = std::env::var_os("TANDEM_XR_DUMP") {
         for v in 0..2 {
             let rgba = std::fs::read(capture.join(&frames[0].layers[0][v].file)).unwrap();
-            Image { width: EYE[0], height: EYE[1], rgba }.write_png(&Path::new(&d).join(format!("view-{v}.png"))).unwrap();
+            Image {
+                width: EYE[0],
+                height: EYE[1],
+                rgba,
+            }
+            .write_png(&Path::new(&d).join(format!("view-{v}.png")))
+            .unwrap();
         }
     }
     assert_eq!(frames.len(), FRAMES);
@@ -141,13 +181,26 @@ fn the_gear_train_is_rendered_into_the_runtime_swapchain() {
         assert_eq!(views.len(), 2);
         let located = eye_poses(&session.frames[k].head);
         for (v, view) in views.iter().enumerate() {
-            assert_eq!(view.pose, located[v], "frame {k} view {v}: the pose submitted is the pose located");
+            assert_eq!(
+                view.pose, located[v],
+                "frame {k} view {v}: the pose submitted is the pose located"
+            );
             assert_eq!(view.pose, eyes[v].pose_stage);
             assert_eq!(view.fov, EYE_FOV_RAD);
-            assert_eq!(view.rect, [v as i32 * EYE[0] as i32, 0, EYE[0] as i32, EYE[1] as i32]);
-            assert!(view.non_background > 0.01, "frame {k} view {v}: only {:.1}% of the image is not background", view.non_background * 100.0);
+            assert_eq!(
+                view.rect,
+                [v as i32 * EYE[0] as i32, 0, EYE[0] as i32, EYE[1] as i32]
+            );
+            assert!(
+                view.non_background > 0.01,
+                "frame {k} view {v}: only {:.1}% of the image is not background",
+                view.non_background * 100.0
+            );
         }
-        assert_ne!(views[0].checksum, views[1].checksum, "frame {k}: both eyes show the same image");
+        assert_ne!(
+            views[0].checksum, views[1].checksum,
+            "frame {k}: both eyes show the same image"
+        );
     }
     // three images per swapchain, used in turn
     let indices: Vec<u32> = frames.iter().map(|f| f.layers[0][0].image_index).collect();
@@ -156,20 +209,37 @@ fn the_gear_train_is_rendered_into_the_runtime_swapchain() {
     // the offscreen renderer, given the same draw list and the same eyes, draws the same pixels
     let offscreen = StereoRenderer::try_new(EYE[0], EYE[1]).unwrap();
     for k in [0, FRAMES - 1] {
-        let eyes = rendered[k].1;
-        let reference = offscreen.render_image(&lists[k], &[eyes[0].view, eyes[1].view]).unwrap();
+        let eyes = &rendered[k].1;
+        let reference = offscreen
+            .render_image(&lists[k], &[eyes[0].view, eyes[1].view])
+            .unwrap();
         for v in 0..2 {
             let view = &frames[k].layers[0][v];
             let rgba = std::fs::read(capture.join(&view.file)).unwrap();
-            let got = Image { width: EYE[0], height: EYE[1], rgba };
+            let got = Image {
+                width: EYE[0],
+                height: EYE[1],
+                rgba,
+            };
             let want = crop(&reference, v as u32 * EYE[0], EYE[0]);
             let (over, mean) = got.difference(&want, 16);
             eprintln!("frame {k} view {v}: {:.3}% of pixels differ by more than 16 levels, mean difference {mean:.3}", over * 100.0);
-            assert!(over < 0.01 && mean < 1.0, "frame {k} view {v}: {:.2}% of pixels differ by more than 16, mean {mean:.2}", over * 100.0);
+            assert!(
+                over < 0.01 && mean < 1.0,
+                "frame {k} view {v}: {:.2}% of pixels differ by more than 16, mean {mean:.2}",
+                over * 100.0
+            );
             if k == 0 && v == 0 {
                 // the relative hull is there: clearly orange pixels
-                let orange = got.rgba.chunks_exact(4).filter(|p| p[0] > p[2].saturating_add(60) && p[1] > p[2]).count();
-                assert!(orange > 100, "{orange} orange pixels in the submitted left eye");
+                let orange = got
+                    .rgba
+                    .chunks_exact(4)
+                    .filter(|p| p[0] > p[2].saturating_add(60) && p[1] > p[2])
+                    .count();
+                assert!(
+                    orange > 100,
+                    "{orange} orange pixels in the submitted left eye"
+                );
                 got.write_png(&dir.path().join("left.png")).unwrap();
             }
         }

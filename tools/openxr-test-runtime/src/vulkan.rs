@@ -45,7 +45,11 @@ pub const HALF_IPD_M: f32 = 0.032;
 /// The field of view of each eye (tangent angles, radians): left, right, up, down.
 pub const EYE_FOV_RAD: [f32; 4] = [-0.80, 0.75, 0.70, -0.75];
 /// Swapchain formats offered, sRGB first.
-const FORMATS: [vk::Format; 3] = [vk::Format::R8G8B8A8_SRGB, vk::Format::B8G8R8A8_SRGB, vk::Format::R8G8B8A8_UNORM];
+const FORMATS: [vk::Format; 3] = [
+    vk::Format::R8G8B8A8_SRGB,
+    vk::Format::B8G8R8A8_SRGB,
+    vk::Format::R8G8B8A8_UNORM,
+];
 
 /// One projection view of one submitted frame, as written to `frames.jsonl`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -91,7 +95,10 @@ pub(crate) struct Gfx {
 
 impl std::fmt::Debug for Gfx {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Gfx").field("device", &self.device.handle()).field("queue", &self.queue).finish_non_exhaustive()
+        f.debug_struct("Gfx")
+            .field("device", &self.device.handle())
+            .field("queue", &self.queue)
+            .finish_non_exhaustive()
     }
 }
 
@@ -130,22 +137,31 @@ fn view_size() -> [u32; 2] {
         let (w, h) = (w.trim().parse().ok()?, h.trim().parse().ok()?);
         (w > 0 && h > 0 && w <= MAX_IMAGE_SIDE && h <= MAX_IMAGE_SIDE).then_some([w, h])
     };
-    std::env::var(VIEW_SIZE_ENV).ok().and_then(|s| parse(&s)).unwrap_or(DEFAULT_VIEW_SIZE)
+    std::env::var(VIEW_SIZE_ENV)
+        .ok()
+        .and_then(|s| parse(&s))
+        .unwrap_or(DEFAULT_VIEW_SIZE)
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3))
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 /// The app's `vkGetInstanceProcAddr` as ash's type (same C signature).
 fn as_vk_gipa(f: xr::platform::VkGetInstanceProcAddr) -> vk::PFN_vkGetInstanceProcAddr {
     // SAFETY: both types are `PFN_vkGetInstanceProcAddr` of the Vulkan C API:
     // (VkInstance, const char*) -> PFN_vkVoidFunction, with pointer-sized handles.
-    unsafe { std::mem::transmute::<xr::platform::VkGetInstanceProcAddr, vk::PFN_vkGetInstanceProcAddr>(f) }
+    unsafe {
+        std::mem::transmute::<xr::platform::VkGetInstanceProcAddr, vk::PFN_vkGetInstanceProcAddr>(f)
+    }
 }
 
 fn load_instance(gipa: vk::PFN_vkGetInstanceProcAddr, instance: vk::Instance) -> ash::Instance {
-    let static_fn = ash::StaticFn { get_instance_proc_addr: gipa };
+    let static_fn = ash::StaticFn {
+        get_instance_proc_addr: gipa,
+    };
     // SAFETY: `instance` was created through `gipa` by this runtime.
     unsafe { ash::Instance::load(&static_fn, instance) }
 }
@@ -153,14 +169,21 @@ fn load_instance(gipa: vk::PFN_vkGetInstanceProcAddr, instance: vk::Instance) ->
 // ---------------------------------------------------------------------------------------------
 // XR_KHR_vulkan_enable2
 
-pub(crate) unsafe extern "system" fn get_requirements2(instance: xr::Instance, system: xr::SystemId, out: *mut xr::GraphicsRequirementsVulkanKHR) -> xr::Result {
+pub(crate) unsafe extern "system" fn get_requirements2(
+    instance: xr::Instance,
+    system: xr::SystemId,
+    out: *mut xr::GraphicsRequirementsVulkanKHR,
+) -> xr::Result {
     check!(!out.is_null(), ERROR_VALIDATION_FAILURE);
     with_rt(|rt| {
         let inst = get_mut!(rt.instances, instance.into_raw());
         check!(inst.vulkan, ERROR_FUNCTION_UNSUPPORTED);
         check!(system.into_raw() == SYSTEM_ID, ERROR_SYSTEM_INVALID);
         let o = unsafe { &mut *out };
-        check!(o.ty == xr::GraphicsRequirementsVulkanKHR::TYPE, ERROR_VALIDATION_FAILURE);
+        check!(
+            o.ty == xr::GraphicsRequirementsVulkanKHR::TYPE,
+            ERROR_VALIDATION_FAILURE
+        );
         o.min_api_version_supported = xr::Version::new(1, 0, 0);
         o.max_api_version_supported = xr::Version::new(1, 3, 0);
         inst.requirements_queried = true;
@@ -174,27 +197,46 @@ pub(crate) unsafe extern "system" fn create_vulkan_instance(
     out: *mut xr::platform::VkInstance,
     vk_result: *mut xr::platform::VkResult,
 ) -> xr::Result {
-    check!(!info.is_null() && !out.is_null() && !vk_result.is_null(), ERROR_VALIDATION_FAILURE);
+    check!(
+        !info.is_null() && !out.is_null() && !vk_result.is_null(),
+        ERROR_VALIDATION_FAILURE
+    );
     let info = unsafe { &*info };
-    check!(info.ty == xr::VulkanInstanceCreateInfoKHR::TYPE, ERROR_VALIDATION_FAILURE);
+    check!(
+        info.ty == xr::VulkanInstanceCreateInfoKHR::TYPE,
+        ERROR_VALIDATION_FAILURE
+    );
     check!(!info.vulkan_create_info.is_null(), ERROR_VALIDATION_FAILURE);
-    let Some(app_gipa) = info.pfn_get_instance_proc_addr else { return xr::Result::ERROR_VALIDATION_FAILURE };
+    let Some(app_gipa) = info.pfn_get_instance_proc_addr else {
+        return xr::Result::ERROR_VALIDATION_FAILURE;
+    };
     with_rt(|rt| {
         let inst = get_mut!(rt.instances, instance.into_raw());
         check!(inst.vulkan, ERROR_FUNCTION_UNSUPPORTED);
         check!(info.system_id.into_raw() == SYSTEM_ID, ERROR_SYSTEM_INVALID);
-        check!(inst.requirements_queried, ERROR_GRAPHICS_REQUIREMENTS_CALL_MISSING);
+        check!(
+            inst.requirements_queried,
+            ERROR_GRAPHICS_REQUIREMENTS_CALL_MISSING
+        );
         let gipa = as_vk_gipa(app_gipa);
         let name = c"vkCreateInstance";
         // SAFETY: a global command is looked up with a null instance.
-        let Some(f) = (unsafe { gipa(vk::Instance::null(), name.as_ptr()) }) else { return xr::Result::ERROR_RUNTIME_FAILURE };
+        let Some(f) = (unsafe { gipa(vk::Instance::null(), name.as_ptr()) }) else {
+            return xr::Result::ERROR_RUNTIME_FAILURE;
+        };
         // SAFETY: the loader returned vkCreateInstance for this name.
-        let create: vk::PFN_vkCreateInstance = unsafe { std::mem::transmute::<unsafe extern "system" fn(), vk::PFN_vkCreateInstance>(f) };
+        let create: vk::PFN_vkCreateInstance = unsafe {
+            std::mem::transmute::<unsafe extern "system" fn(), vk::PFN_vkCreateInstance>(f)
+        };
         let mut raw = vk::Instance::null();
         // SAFETY: the app's create info and allocator are passed through unchanged, as the
         // extension prescribes; `raw` is a valid out-pointer.
         let r = unsafe {
-            create(info.vulkan_create_info.cast::<vk::InstanceCreateInfo>(), info.vulkan_allocator.cast::<vk::AllocationCallbacks>(), &mut raw)
+            create(
+                info.vulkan_create_info.cast::<vk::InstanceCreateInfo>(),
+                info.vulkan_allocator.cast::<vk::AllocationCallbacks>(),
+                &mut raw,
+            )
         };
         unsafe { *vk_result = r.as_raw() };
         if r == vk::Result::SUCCESS {
@@ -212,17 +254,26 @@ pub(crate) unsafe extern "system" fn get_vulkan_graphics_device2(
 ) -> xr::Result {
     check!(!info.is_null() && !out.is_null(), ERROR_VALIDATION_FAILURE);
     let info = unsafe { &*info };
-    check!(info.ty == xr::VulkanGraphicsDeviceGetInfoKHR::TYPE, ERROR_VALIDATION_FAILURE);
+    check!(
+        info.ty == xr::VulkanGraphicsDeviceGetInfoKHR::TYPE,
+        ERROR_VALIDATION_FAILURE
+    );
     with_rt(|rt| {
         let inst = get_mut!(rt.instances, instance.into_raw());
         check!(inst.vulkan, ERROR_FUNCTION_UNSUPPORTED);
         check!(info.system_id.into_raw() == SYSTEM_ID, ERROR_SYSTEM_INVALID);
-        let Some((gipa, raw)) = inst.vk else { return xr::Result::ERROR_VALIDATION_FAILURE };
+        let Some((gipa, raw)) = inst.vk else {
+            return xr::Result::ERROR_VALIDATION_FAILURE;
+        };
         check!(raw == info.vulkan_instance as u64, ERROR_HANDLE_INVALID);
         let vki = load_instance(gipa, vk::Instance::from_raw(raw));
         // SAFETY: a live instance created by this runtime.
-        let Ok(devices) = (unsafe { vki.enumerate_physical_devices() }) else { return xr::Result::ERROR_RUNTIME_FAILURE };
-        let Some(phd) = devices.first() else { return xr::Result::ERROR_RUNTIME_FAILURE };
+        let Ok(devices) = (unsafe { vki.enumerate_physical_devices() }) else {
+            return xr::Result::ERROR_RUNTIME_FAILURE;
+        };
+        let Some(phd) = devices.first() else {
+            return xr::Result::ERROR_RUNTIME_FAILURE;
+        };
         inst.vk_physical = Some(phd.as_raw());
         unsafe { *out = phd.as_raw() as xr::platform::VkPhysicalDevice };
         xr::Result::SUCCESS
@@ -235,25 +286,41 @@ pub(crate) unsafe extern "system" fn create_vulkan_device(
     out: *mut xr::platform::VkDevice,
     vk_result: *mut xr::platform::VkResult,
 ) -> xr::Result {
-    check!(!info.is_null() && !out.is_null() && !vk_result.is_null(), ERROR_VALIDATION_FAILURE);
+    check!(
+        !info.is_null() && !out.is_null() && !vk_result.is_null(),
+        ERROR_VALIDATION_FAILURE
+    );
     let info = unsafe { &*info };
-    check!(info.ty == xr::VulkanDeviceCreateInfoKHR::TYPE, ERROR_VALIDATION_FAILURE);
+    check!(
+        info.ty == xr::VulkanDeviceCreateInfoKHR::TYPE,
+        ERROR_VALIDATION_FAILURE
+    );
     check!(!info.vulkan_create_info.is_null(), ERROR_VALIDATION_FAILURE);
-    let Some(app_gipa) = info.pfn_get_instance_proc_addr else { return xr::Result::ERROR_VALIDATION_FAILURE };
+    let Some(app_gipa) = info.pfn_get_instance_proc_addr else {
+        return xr::Result::ERROR_VALIDATION_FAILURE;
+    };
     with_rt(|rt| {
         let inst = get_mut!(rt.instances, instance.into_raw());
         check!(inst.vulkan, ERROR_FUNCTION_UNSUPPORTED);
         check!(info.system_id.into_raw() == SYSTEM_ID, ERROR_SYSTEM_INVALID);
-        let (Some((_, raw)), Some(phd)) = (inst.vk, inst.vk_physical) else { return xr::Result::ERROR_VALIDATION_FAILURE };
+        let (Some((_, raw)), Some(phd)) = (inst.vk, inst.vk_physical) else {
+            return xr::Result::ERROR_VALIDATION_FAILURE;
+        };
         // the device must be created on the physical device xrGetVulkanGraphicsDevice2KHR chose
-        check!(phd == info.vulkan_physical_device as u64, ERROR_HANDLE_INVALID);
+        check!(
+            phd == info.vulkan_physical_device as u64,
+            ERROR_HANDLE_INVALID
+        );
         let gipa = as_vk_gipa(app_gipa);
         // SAFETY: looks up vkCreateDevice on the instance this runtime created.
-        let Some(f) = (unsafe { gipa(vk::Instance::from_raw(raw), c"vkCreateDevice".as_ptr()) }) else {
+        let Some(f) = (unsafe { gipa(vk::Instance::from_raw(raw), c"vkCreateDevice".as_ptr()) })
+        else {
             return xr::Result::ERROR_RUNTIME_FAILURE;
         };
         // SAFETY: the loader returned vkCreateDevice for this name.
-        let create: vk::PFN_vkCreateDevice = unsafe { std::mem::transmute::<unsafe extern "system" fn(), vk::PFN_vkCreateDevice>(f) };
+        let create: vk::PFN_vkCreateDevice = unsafe {
+            std::mem::transmute::<unsafe extern "system" fn(), vk::PFN_vkCreateDevice>(f)
+        };
         let mut dev = vk::Device::null();
         // SAFETY: the app's create info and allocator are passed through unchanged.
         let r = unsafe {
@@ -275,7 +342,9 @@ pub(crate) unsafe extern "system" fn create_vulkan_device(
 /// The Vulkan objects of a session's graphics binding, checked against what the runtime
 /// created.
 pub(crate) fn bind(inst: &Inst, b: &xr::GraphicsBindingVulkanKHR) -> Result<Gfx, xr::Result> {
-    let (Some((gipa, raw)), Some(phd)) = (inst.vk, inst.vk_physical) else { return Err(xr::Result::ERROR_GRAPHICS_DEVICE_INVALID) };
+    let (Some((gipa, raw)), Some(phd)) = (inst.vk, inst.vk_physical) else {
+        return Err(xr::Result::ERROR_GRAPHICS_DEVICE_INVALID);
+    };
     if b.instance as u64 != raw || b.physical_device as u64 != phd || b.device.is_null() {
         return Err(xr::Result::ERROR_GRAPHICS_DEVICE_INVALID);
     }
@@ -283,15 +352,23 @@ pub(crate) fn bind(inst: &Inst, b: &xr::GraphicsBindingVulkanKHR) -> Result<Gfx,
     let physical = vk::PhysicalDevice::from_raw(phd);
     // SAFETY: a live physical device of this instance.
     let families = unsafe { instance.get_physical_device_queue_family_properties(physical) };
-    let fam = families.get(b.queue_family_index as usize).ok_or(xr::Result::ERROR_GRAPHICS_DEVICE_INVALID)?;
+    let fam = families
+        .get(b.queue_family_index as usize)
+        .ok_or(xr::Result::ERROR_GRAPHICS_DEVICE_INVALID)?;
     if b.queue_index >= fam.queue_count || !fam.queue_flags.contains(vk::QueueFlags::GRAPHICS) {
         return Err(xr::Result::ERROR_GRAPHICS_DEVICE_INVALID);
     }
     // SAFETY: the app's device, created through xrCreateVulkanDeviceKHR on `physical`.
-    let device = unsafe { ash::Device::load(instance.fp_v1_0(), vk::Device::from_raw(b.device as u64)) };
+    let device =
+        unsafe { ash::Device::load(instance.fp_v1_0(), vk::Device::from_raw(b.device as u64)) };
     // SAFETY: the queue (family, index) was checked against the family's queue count.
     let queue = unsafe { device.get_device_queue(b.queue_family_index, b.queue_index) };
-    Ok(Gfx { instance, device, physical, queue })
+    Ok(Gfx {
+        instance,
+        device,
+        physical,
+        queue,
+    })
 }
 
 /// The graphics binding in a session create info's `next` chain, if any.
@@ -313,7 +390,10 @@ pub(crate) unsafe fn find_binding(mut next: *const c_void) -> Option<xr::Graphic
 // views
 
 fn gfx_session(rt: &Runtime, session: u64) -> Result<&Sess, xr::Result> {
-    let sess = rt.sessions.get(&session).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+    let sess = rt
+        .sessions
+        .get(&session)
+        .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
     Ok(sess)
 }
 
@@ -325,9 +405,19 @@ pub(crate) unsafe extern "system" fn enumerate_view_configurations(
     out: *mut xr::ViewConfigurationType,
 ) -> xr::Result {
     with_rt(|rt| {
-        check!(rt.instances.contains_key(&instance.into_raw()), ERROR_HANDLE_INVALID);
+        check!(
+            rt.instances.contains_key(&instance.into_raw()),
+            ERROR_HANDLE_INVALID
+        );
         check!(system.into_raw() == SYSTEM_ID, ERROR_SYSTEM_INVALID);
-        unsafe { two_call(&[xr::ViewConfigurationType::PRIMARY_STEREO], capacity, count, out) }
+        unsafe {
+            two_call(
+                &[xr::ViewConfigurationType::PRIMARY_STEREO],
+                capacity,
+                count,
+                out,
+            )
+        }
     })
 }
 
@@ -339,9 +429,15 @@ pub(crate) unsafe extern "system" fn get_view_configuration_properties(
 ) -> xr::Result {
     check!(!out.is_null(), ERROR_VALIDATION_FAILURE);
     with_rt(|rt| {
-        check!(rt.instances.contains_key(&instance.into_raw()), ERROR_HANDLE_INVALID);
+        check!(
+            rt.instances.contains_key(&instance.into_raw()),
+            ERROR_HANDLE_INVALID
+        );
         check!(system.into_raw() == SYSTEM_ID, ERROR_SYSTEM_INVALID);
-        check!(ty == xr::ViewConfigurationType::PRIMARY_STEREO, ERROR_VIEW_CONFIGURATION_TYPE_UNSUPPORTED);
+        check!(
+            ty == xr::ViewConfigurationType::PRIMARY_STEREO,
+            ERROR_VIEW_CONFIGURATION_TYPE_UNSUPPORTED
+        );
         let o = unsafe { &mut *out };
         o.view_configuration_type = ty;
         o.fov_mutable = xr::FALSE;
@@ -358,9 +454,15 @@ pub(crate) unsafe extern "system" fn enumerate_view_configuration_views(
     out: *mut xr::ViewConfigurationView,
 ) -> xr::Result {
     with_rt(|rt| {
-        check!(rt.instances.contains_key(&instance.into_raw()), ERROR_HANDLE_INVALID);
+        check!(
+            rt.instances.contains_key(&instance.into_raw()),
+            ERROR_HANDLE_INVALID
+        );
         check!(system.into_raw() == SYSTEM_ID, ERROR_SYSTEM_INVALID);
-        check!(ty == xr::ViewConfigurationType::PRIMARY_STEREO, ERROR_VIEW_CONFIGURATION_TYPE_UNSUPPORTED);
+        check!(
+            ty == xr::ViewConfigurationType::PRIMARY_STEREO,
+            ERROR_VIEW_CONFIGURATION_TYPE_UNSUPPORTED
+        );
         let [w, h] = view_size();
         let v = xr::ViewConfigurationView {
             ty: xr::ViewConfigurationView::TYPE,
@@ -385,16 +487,30 @@ pub(crate) unsafe extern "system" fn enumerate_environment_blend_modes(
     out: *mut xr::EnvironmentBlendMode,
 ) -> xr::Result {
     with_rt(|rt| {
-        check!(rt.instances.contains_key(&instance.into_raw()), ERROR_HANDLE_INVALID);
+        check!(
+            rt.instances.contains_key(&instance.into_raw()),
+            ERROR_HANDLE_INVALID
+        );
         check!(system.into_raw() == SYSTEM_ID, ERROR_SYSTEM_INVALID);
-        check!(ty == xr::ViewConfigurationType::PRIMARY_STEREO, ERROR_VIEW_CONFIGURATION_TYPE_UNSUPPORTED);
+        check!(
+            ty == xr::ViewConfigurationType::PRIMARY_STEREO,
+            ERROR_VIEW_CONFIGURATION_TYPE_UNSUPPORTED
+        );
         unsafe { two_call(&[xr::EnvironmentBlendMode::OPAQUE], capacity, count, out) }
     })
 }
 
 /// The two eye poses of a head pose (stage space): ±[`HALF_IPD_M`] along the head's x axis.
 pub fn eye_poses(head: &PoseF32) -> [PoseF32; 2] {
-    [-HALF_IPD_M, HALF_IPD_M].map(|dx| compose(head, &PoseF32 { position: [dx, 0.0, 0.0], orientation: [0.0, 0.0, 0.0, 1.0] }))
+    [-HALF_IPD_M, HALF_IPD_M].map(|dx| {
+        compose(
+            head,
+            &PoseF32 {
+                position: [dx, 0.0, 0.0],
+                orientation: [0.0, 0.0, 0.0, 1.0],
+            },
+        )
+    })
 }
 
 pub(crate) unsafe extern "system" fn locate_views(
@@ -405,19 +521,32 @@ pub(crate) unsafe extern "system" fn locate_views(
     count: *mut u32,
     views: *mut xr::View,
 ) -> xr::Result {
-    check!(!info.is_null() && !state.is_null(), ERROR_VALIDATION_FAILURE);
+    check!(
+        !info.is_null() && !state.is_null(),
+        ERROR_VALIDATION_FAILURE
+    );
     let info = unsafe { &*info };
-    check!(info.ty == xr::ViewLocateInfo::TYPE, ERROR_VALIDATION_FAILURE);
+    check!(
+        info.ty == xr::ViewLocateInfo::TYPE,
+        ERROR_VALIDATION_FAILURE
+    );
     with_rt(|rt| {
         let s = session.into_raw();
         if let Err(e) = gfx_session(rt, s) {
             return e;
         }
-        check!(info.view_configuration_type == xr::ViewConfigurationType::PRIMARY_STEREO, ERROR_VIEW_CONFIGURATION_TYPE_UNSUPPORTED);
+        check!(
+            info.view_configuration_type == xr::ViewConfigurationType::PRIMARY_STEREO,
+            ERROR_VIEW_CONFIGURATION_TYPE_UNSUPPORTED
+        );
         check!(info.display_time.as_nanos() > 0, ERROR_TIME_INVALID);
         let base = get!(rt.spaces, info.space.into_raw());
         check!(base.session == s, ERROR_HANDLE_INVALID);
-        let view_space = Spc { session: s, kind: SpaceKind::Ref(xr::ReferenceSpaceType::VIEW), pose: PoseF32::IDENTITY };
+        let view_space = Spc {
+            session: s,
+            kind: SpaceKind::Ref(xr::ReferenceSpaceType::VIEW),
+            pose: PoseF32::IDENTITY,
+        };
         let t = info.display_time.as_nanos();
         let located = match (rt.stage_pose(&view_space, t), rt.stage_pose(base, t)) {
             (Some(head), Some(b)) => Some(eye_poses(&head).map(|e| compose(&inverse(&b), &e))),
@@ -425,18 +554,38 @@ pub(crate) unsafe extern "system" fn locate_views(
         };
         let st = unsafe { &mut *state };
         let [l, r, u, d] = EYE_FOV_RAD;
-        let fov = xr::Fovf { angle_left: l, angle_right: r, angle_up: u, angle_down: d };
+        let fov = xr::Fovf {
+            angle_left: l,
+            angle_right: r,
+            angle_up: u,
+            angle_down: d,
+        };
         let out: Vec<xr::View> = match located {
             Some(eyes) => {
                 st.view_state_flags = xr::ViewStateFlags::ORIENTATION_VALID
                     | xr::ViewStateFlags::POSITION_VALID
                     | xr::ViewStateFlags::ORIENTATION_TRACKED
                     | xr::ViewStateFlags::POSITION_TRACKED;
-                eyes.iter().map(|e| xr::View { ty: xr::View::TYPE, next: std::ptr::null_mut(), pose: to_posef(e), fov }).collect()
+                eyes.iter()
+                    .map(|e| xr::View {
+                        ty: xr::View::TYPE,
+                        next: std::ptr::null_mut(),
+                        pose: to_posef(e),
+                        fov,
+                    })
+                    .collect()
             }
             None => {
                 st.view_state_flags = xr::ViewStateFlags::EMPTY;
-                vec![xr::View { ty: xr::View::TYPE, next: std::ptr::null_mut(), pose: to_posef(&PoseF32::IDENTITY), fov }; 2]
+                vec![
+                    xr::View {
+                        ty: xr::View::TYPE,
+                        next: std::ptr::null_mut(),
+                        pose: to_posef(&PoseF32::IDENTITY),
+                        fov
+                    };
+                    2
+                ]
             }
         };
         unsafe { two_call(&out, capacity, count, views) }
@@ -446,7 +595,12 @@ pub(crate) unsafe extern "system" fn locate_views(
 // ---------------------------------------------------------------------------------------------
 // swapchains
 
-pub(crate) unsafe extern "system" fn enumerate_swapchain_formats(session: xr::Session, capacity: u32, count: *mut u32, out: *mut i64) -> xr::Result {
+pub(crate) unsafe extern "system" fn enumerate_swapchain_formats(
+    session: xr::Session,
+    capacity: u32,
+    count: *mut u32,
+    out: *mut i64,
+) -> xr::Result {
     with_rt(|rt| {
         let sess = get!(rt.sessions, session.into_raw());
         check!(sess.gfx.is_some(), ERROR_VALIDATION_FAILURE);
@@ -458,11 +612,26 @@ pub(crate) unsafe extern "system" fn enumerate_swapchain_formats(session: xr::Se
 fn image_usage(flags: xr::SwapchainUsageFlags) -> vk::ImageUsageFlags {
     let mut u = vk::ImageUsageFlags::TRANSFER_SRC;
     for (x, v) in [
-        (xr::SwapchainUsageFlags::COLOR_ATTACHMENT, vk::ImageUsageFlags::COLOR_ATTACHMENT),
-        (xr::SwapchainUsageFlags::SAMPLED, vk::ImageUsageFlags::SAMPLED),
-        (xr::SwapchainUsageFlags::TRANSFER_SRC, vk::ImageUsageFlags::TRANSFER_SRC),
-        (xr::SwapchainUsageFlags::TRANSFER_DST, vk::ImageUsageFlags::TRANSFER_DST),
-        (xr::SwapchainUsageFlags::UNORDERED_ACCESS, vk::ImageUsageFlags::STORAGE),
+        (
+            xr::SwapchainUsageFlags::COLOR_ATTACHMENT,
+            vk::ImageUsageFlags::COLOR_ATTACHMENT,
+        ),
+        (
+            xr::SwapchainUsageFlags::SAMPLED,
+            vk::ImageUsageFlags::SAMPLED,
+        ),
+        (
+            xr::SwapchainUsageFlags::TRANSFER_SRC,
+            vk::ImageUsageFlags::TRANSFER_SRC,
+        ),
+        (
+            xr::SwapchainUsageFlags::TRANSFER_DST,
+            vk::ImageUsageFlags::TRANSFER_DST,
+        ),
+        (
+            xr::SwapchainUsageFlags::UNORDERED_ACCESS,
+            vk::ImageUsageFlags::STORAGE,
+        ),
     ] {
         if flags.contains(x) {
             u |= v;
@@ -481,11 +650,22 @@ fn destroy_image(g: &Gfx, img: &SwapImage) {
     }
 }
 
-fn create_image(g: &Gfx, format: vk::Format, w: u32, h: u32, layers: u32, usage: vk::ImageUsageFlags) -> Result<SwapImage, xr::Result> {
+fn create_image(
+    g: &Gfx,
+    format: vk::Format,
+    w: u32,
+    h: u32,
+    layers: u32,
+    usage: vk::ImageUsageFlags,
+) -> Result<SwapImage, xr::Result> {
     let info = vk::ImageCreateInfo::default()
         .image_type(vk::ImageType::TYPE_2D)
         .format(format)
-        .extent(vk::Extent3D { width: w, height: h, depth: 1 })
+        .extent(vk::Extent3D {
+            width: w,
+            height: h,
+            depth: 1,
+        })
         .mip_levels(1)
         .array_layers(layers)
         .samples(vk::SampleCountFlags::TYPE_1)
@@ -500,13 +680,16 @@ fn create_image(g: &Gfx, format: vk::Format, w: u32, h: u32, layers: u32, usage:
     let req = unsafe { g.device.get_image_memory_requirements(image) };
     let props = unsafe { g.instance.get_physical_device_memory_properties(g.physical) };
     let want = vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT;
-    let Some(type_index) = (0..props.memory_type_count)
-        .find(|&k| req.memory_type_bits & (1 << k) != 0 && props.memory_types[k as usize].property_flags.contains(want))
-    else {
+    let Some(type_index) = (0..props.memory_type_count).find(|&k| {
+        req.memory_type_bits & (1 << k) != 0
+            && props.memory_types[k as usize].property_flags.contains(want)
+    }) else {
         unsafe { g.device.destroy_image(image, None) };
         return Err(xr::Result::ERROR_RUNTIME_FAILURE);
     };
-    let alloc = vk::MemoryAllocateInfo::default().allocation_size(req.size).memory_type_index(type_index);
+    let alloc = vk::MemoryAllocateInfo::default()
+        .allocation_size(req.size)
+        .memory_type_index(type_index);
     let memory = match unsafe { g.device.allocate_memory(&alloc, None) } {
         Ok(m) => m,
         Err(_) => {
@@ -516,9 +699,10 @@ fn create_image(g: &Gfx, format: vk::Format, w: u32, h: u32, layers: u32, usage:
     };
     // SAFETY: fresh memory of a host-visible type, bound once and mapped whole.
     let mapped = unsafe {
-        g.device
-            .bind_image_memory(image, memory, 0)
-            .and_then(|()| g.device.map_memory(memory, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty()))
+        g.device.bind_image_memory(image, memory, 0).and_then(|()| {
+            g.device
+                .map_memory(memory, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty())
+        })
     };
     let mapped = match mapped {
         Ok(p) => p as usize,
@@ -532,35 +716,80 @@ fn create_image(g: &Gfx, format: vk::Format, w: u32, h: u32, layers: u32, usage:
     };
     let layers = (0..layers)
         .map(|layer| {
-            let sub = vk::ImageSubresource { aspect_mask: vk::ImageAspectFlags::COLOR, mip_level: 0, array_layer: layer };
+            let sub = vk::ImageSubresource {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                array_layer: layer,
+            };
             // SAFETY: a linear image, its colour aspect, mip 0 and an existing layer.
             let l = unsafe { g.device.get_image_subresource_layout(image, sub) };
             (l.offset, l.row_pitch)
         })
         .collect();
-    Ok(SwapImage { image, memory, mapped, layers, released: Vec::new() })
+    Ok(SwapImage {
+        image,
+        memory,
+        mapped,
+        layers,
+        released: Vec::new(),
+    })
 }
 
-pub(crate) unsafe extern "system" fn create_swapchain(session: xr::Session, info: *const xr::SwapchainCreateInfo, out: *mut xr::Swapchain) -> xr::Result {
+pub(crate) unsafe extern "system" fn create_swapchain(
+    session: xr::Session,
+    info: *const xr::SwapchainCreateInfo,
+    out: *mut xr::Swapchain,
+) -> xr::Result {
     check!(!info.is_null() && !out.is_null(), ERROR_VALIDATION_FAILURE);
     let info = unsafe { &*info };
-    check!(info.ty == xr::SwapchainCreateInfo::TYPE, ERROR_VALIDATION_FAILURE);
+    check!(
+        info.ty == xr::SwapchainCreateInfo::TYPE,
+        ERROR_VALIDATION_FAILURE
+    );
     with_rt(|rt| {
         let s = session.into_raw();
         let sess = get!(rt.sessions, s);
-        let Some(g) = &sess.gfx else { return xr::Result::ERROR_VALIDATION_FAILURE };
-        let Some(format) = FORMATS.iter().copied().find(|f| i64::from(f.as_raw()) == info.format) else {
+        let Some(g) = &sess.gfx else {
+            return xr::Result::ERROR_VALIDATION_FAILURE;
+        };
+        let Some(format) = FORMATS
+            .iter()
+            .copied()
+            .find(|f| i64::from(f.as_raw()) == info.format)
+        else {
             return xr::Result::ERROR_SWAPCHAIN_FORMAT_UNSUPPORTED;
         };
         check!(info.create_flags.is_empty(), ERROR_FEATURE_UNSUPPORTED);
-        check!(info.sample_count == 1 && info.face_count == 1 && info.mip_count == 1, ERROR_FEATURE_UNSUPPORTED);
-        check!(info.array_size >= 1 && info.array_size <= 2, ERROR_FEATURE_UNSUPPORTED);
-        check!(info.width >= 1 && info.height >= 1 && info.width <= MAX_IMAGE_SIDE && info.height <= MAX_IMAGE_SIDE, ERROR_SIZE_INSUFFICIENT);
+        check!(
+            info.sample_count == 1 && info.face_count == 1 && info.mip_count == 1,
+            ERROR_FEATURE_UNSUPPORTED
+        );
+        check!(
+            info.array_size >= 1 && info.array_size <= 2,
+            ERROR_FEATURE_UNSUPPORTED
+        );
+        check!(
+            info.width >= 1
+                && info.height >= 1
+                && info.width <= MAX_IMAGE_SIDE
+                && info.height <= MAX_IMAGE_SIDE,
+            ERROR_SIZE_INSUFFICIENT
+        );
         let usage = image_usage(info.usage_flags);
         // SAFETY: a live physical device.
-        let fp = unsafe { g.instance.get_physical_device_format_properties(g.physical, format) };
-        let need = if usage.contains(vk::ImageUsageFlags::COLOR_ATTACHMENT) { vk::FormatFeatureFlags::COLOR_ATTACHMENT } else { vk::FormatFeatureFlags::empty() };
-        check!(fp.linear_tiling_features.contains(need), ERROR_SWAPCHAIN_FORMAT_UNSUPPORTED);
+        let fp = unsafe {
+            g.instance
+                .get_physical_device_format_properties(g.physical, format)
+        };
+        let need = if usage.contains(vk::ImageUsageFlags::COLOR_ATTACHMENT) {
+            vk::FormatFeatureFlags::COLOR_ATTACHMENT
+        } else {
+            vk::FormatFeatureFlags::empty()
+        };
+        check!(
+            fp.linear_tiling_features.contains(need),
+            ERROR_SWAPCHAIN_FORMAT_UNSUPPORTED
+        );
         let mut images = Vec::new();
         for _ in 0..SWAPCHAIN_IMAGES {
             match create_image(g, format, info.width, info.height, info.array_size, usage) {
@@ -595,7 +824,12 @@ pub(crate) unsafe extern "system" fn create_swapchain(session: xr::Session, info
 }
 
 pub(crate) fn destroy_swapchains_of(rt: &mut Runtime, session: u64) {
-    let ids: Vec<u64> = rt.swapchains.iter().filter(|(_, c)| c.session == session).map(|(k, _)| *k).collect();
+    let ids: Vec<u64> = rt
+        .swapchains
+        .iter()
+        .filter(|(_, c)| c.session == session)
+        .map(|(k, _)| *k)
+        .collect();
     for id in ids {
         if let Some(c) = rt.swapchains.remove(&id) {
             if let Some(g) = rt.sessions.get(&session).and_then(|s| s.gfx.as_ref()) {
@@ -609,7 +843,9 @@ pub(crate) fn destroy_swapchains_of(rt: &mut Runtime, session: u64) {
 
 pub(crate) unsafe extern "system" fn destroy_swapchain(swapchain: xr::Swapchain) -> xr::Result {
     with_rt(|rt| {
-        let Some(c) = rt.swapchains.remove(&swapchain.into_raw()) else { return xr::Result::ERROR_HANDLE_INVALID };
+        let Some(c) = rt.swapchains.remove(&swapchain.into_raw()) else {
+            return xr::Result::ERROR_HANDLE_INVALID;
+        };
         if let Some(g) = rt.sessions.get(&c.session).and_then(|s| s.gfx.as_ref()) {
             // SAFETY: the device is live; waiting makes sure no submitted work uses the images.
             let _ = unsafe { g.device.device_wait_idle() };
@@ -639,14 +875,21 @@ pub(crate) unsafe extern "system" fn enumerate_swapchain_images(
         let out = out.cast::<xr::SwapchainImageVulkanKHR>();
         for (k, img) in c.images.iter().enumerate() {
             let o = unsafe { &mut *out.add(k) };
-            check!(o.ty == xr::SwapchainImageVulkanKHR::TYPE, ERROR_VALIDATION_FAILURE);
+            check!(
+                o.ty == xr::SwapchainImageVulkanKHR::TYPE,
+                ERROR_VALIDATION_FAILURE
+            );
             o.image = img.image.as_raw();
         }
         xr::Result::SUCCESS
     })
 }
 
-pub(crate) unsafe extern "system" fn acquire_swapchain_image(swapchain: xr::Swapchain, _info: *const xr::SwapchainImageAcquireInfo, index: *mut u32) -> xr::Result {
+pub(crate) unsafe extern "system" fn acquire_swapchain_image(
+    swapchain: xr::Swapchain,
+    _info: *const xr::SwapchainImageAcquireInfo,
+    index: *mut u32,
+) -> xr::Result {
     check!(!index.is_null(), ERROR_VALIDATION_FAILURE);
     with_rt(|rt| {
         let c = get_mut!(rt.swapchains, swapchain.into_raw());
@@ -659,24 +902,36 @@ pub(crate) unsafe extern "system" fn acquire_swapchain_image(swapchain: xr::Swap
     })
 }
 
-pub(crate) unsafe extern "system" fn wait_swapchain_image(swapchain: xr::Swapchain, info: *const xr::SwapchainImageWaitInfo) -> xr::Result {
+pub(crate) unsafe extern "system" fn wait_swapchain_image(
+    swapchain: xr::Swapchain,
+    info: *const xr::SwapchainImageWaitInfo,
+) -> xr::Result {
     check!(!info.is_null(), ERROR_VALIDATION_FAILURE);
     with_rt(|rt| {
         let c = get_mut!(rt.swapchains, swapchain.into_raw());
         check!(c.waited.is_none(), ERROR_CALL_ORDER_INVALID);
-        let Some(k) = c.acquired.front().copied() else { return xr::Result::ERROR_CALL_ORDER_INVALID };
+        let Some(k) = c.acquired.front().copied() else {
+            return xr::Result::ERROR_CALL_ORDER_INVALID;
+        };
         c.waited = Some(k);
         xr::Result::SUCCESS
     })
 }
 
-pub(crate) unsafe extern "system" fn release_swapchain_image(swapchain: xr::Swapchain, _info: *const xr::SwapchainImageReleaseInfo) -> xr::Result {
+pub(crate) unsafe extern "system" fn release_swapchain_image(
+    swapchain: xr::Swapchain,
+    _info: *const xr::SwapchainImageReleaseInfo,
+) -> xr::Result {
     let capture = capture_dir().is_some();
     with_rt(|rt| {
         let id = swapchain.into_raw();
         let c = get!(rt.swapchains, id);
-        let Some(k) = c.waited else { return xr::Result::ERROR_CALL_ORDER_INVALID };
-        let Some(g) = rt.sessions.get(&c.session).and_then(|s| s.gfx.as_ref()) else { return xr::Result::ERROR_HANDLE_INVALID };
+        let Some(k) = c.waited else {
+            return xr::Result::ERROR_CALL_ORDER_INVALID;
+        };
+        let Some(g) = rt.sessions.get(&c.session).and_then(|s| s.gfx.as_ref()) else {
+            return xr::Result::ERROR_HANDLE_INVALID;
+        };
         // the app's rendering was submitted before the release: wait for it, as a compositor
         // waits before reading the image
         // SAFETY: the app's queue; the app is inside this call, so it does not submit meanwhile.
@@ -694,7 +949,9 @@ pub(crate) unsafe extern "system" fn release_swapchain_image(swapchain: xr::Swap
                         let start = img.mapped + offset as usize + y * pitch as usize;
                         // SAFETY: the whole allocation is mapped; a row of a linear image lies
                         // at offset + y·rowPitch and holds width·4 bytes for these 4-byte formats.
-                        v.extend_from_slice(unsafe { std::slice::from_raw_parts(start as *const u8, row) });
+                        v.extend_from_slice(unsafe {
+                            std::slice::from_raw_parts(start as *const u8, row)
+                        });
                     }
                     v
                 })
@@ -723,7 +980,11 @@ fn unit_quat(q: &xr::Quaternionf) -> bool {
 ///
 /// # Safety
 /// `info` must be a valid `XrFrameEndInfo` whose layer pointers the app keeps valid.
-pub(crate) unsafe fn check_layers(rt: &Runtime, session: u64, info: &xr::FrameEndInfo) -> Result<Vec<Vec<CapturedView>>, xr::Result> {
+pub(crate) unsafe fn check_layers(
+    rt: &Runtime,
+    session: u64,
+    info: &xr::FrameEndInfo,
+) -> Result<Vec<Vec<CapturedView>>, xr::Result> {
     if info.environment_blend_mode != xr::EnvironmentBlendMode::OPAQUE {
         return Err(xr::Result::ERROR_ENVIRONMENT_BLEND_MODE_UNSUPPORTED);
     }
@@ -745,7 +1006,10 @@ pub(crate) unsafe fn check_layers(rt: &Runtime, session: u64, info: &xr::FrameEn
             return Err(xr::Result::ERROR_LAYER_INVALID);
         }
         let layer = unsafe { &*p.cast::<xr::CompositionLayerProjection>() };
-        let space = rt.spaces.get(&layer.space.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let space = rt
+            .spaces
+            .get(&layer.space.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         if space.session != session {
             return Err(xr::Result::ERROR_HANDLE_INVALID);
         }
@@ -766,14 +1030,25 @@ pub(crate) unsafe fn check_layers(rt: &Runtime, session: u64, info: &xr::FrameEn
                 return Err(xr::Result::ERROR_VALIDATION_FAILURE);
             }
             let sub = view.sub_image;
-            let c = rt.swapchains.get(&sub.swapchain.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+            let c = rt
+                .swapchains
+                .get(&sub.swapchain.into_raw())
+                .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
             if c.session != session {
                 return Err(xr::Result::ERROR_HANDLE_INVALID);
             }
-            let Some(image_index) = c.last_released else { return Err(xr::Result::ERROR_LAYER_INVALID) };
+            let Some(image_index) = c.last_released else {
+                return Err(xr::Result::ERROR_LAYER_INVALID);
+            };
             let r = sub.image_rect;
             let (x, y, w, h) = (r.offset.x, r.offset.y, r.extent.width, r.extent.height);
-            if x < 0 || y < 0 || w <= 0 || h <= 0 || (x + w) as u32 > c.width || (y + h) as u32 > c.height {
+            if x < 0
+                || y < 0
+                || w <= 0
+                || h <= 0
+                || (x + w) as u32 > c.width
+                || (y + h) as u32 > c.height
+            {
                 return Err(xr::Result::ERROR_SWAPCHAIN_RECT_INVALID);
             }
             if sub.image_array_index >= c.array_size {
@@ -781,7 +1056,10 @@ pub(crate) unsafe fn check_layers(rt: &Runtime, session: u64, info: &xr::FrameEn
             }
             // the rectangle's pixels from the copy taken at release (capture only)
             let mut rgba = Vec::new();
-            if let Some(src) = c.images[image_index].released.get(sub.image_array_index as usize) {
+            if let Some(src) = c.images[image_index]
+                .released
+                .get(sub.image_array_index as usize)
+            {
                 let row = c.width as usize * 4;
                 for yy in y as usize..(y + h) as usize {
                     let start = yy * row + x as usize * 4;
@@ -789,7 +1067,10 @@ pub(crate) unsafe fn check_layers(rt: &Runtime, session: u64, info: &xr::FrameEn
                 }
             }
             let first = rgba.get(..4).map(<[u8]>::to_vec).unwrap_or_default();
-            let differing = rgba.chunks_exact(4).filter(|p| *p != first.as_slice()).count();
+            let differing = rgba
+                .chunks_exact(4)
+                .filter(|p| *p != first.as_slice())
+                .count();
             let n = (rgba.len() / 4).max(1);
             views.push((
                 CapturedView {
@@ -831,7 +1112,9 @@ pub(crate) unsafe fn check_layers(rt: &Runtime, session: u64, info: &xr::FrameEn
 
 /// Appends a frame to `frames.jsonl` in the capture directory, if one is set.
 pub(crate) fn record_frame(frame: &CapturedFrame) -> Result<(), xr::Result> {
-    let Some(d) = capture_dir() else { return Ok(()) };
+    let Some(d) = capture_dir() else {
+        return Ok(());
+    };
     use std::io::Write as _;
     let line = serde_json::to_string(frame).map_err(|_| xr::Result::ERROR_RUNTIME_FAILURE)?;
     let mut f = std::fs::OpenOptions::new()
@@ -847,6 +1130,9 @@ pub fn read_captured_frames(dir: &std::path::Path) -> std::io::Result<Vec<Captur
     let text = std::fs::read_to_string(dir.join("frames.jsonl"))?;
     text.lines()
         .filter(|l| !l.trim().is_empty())
-        .map(|l| serde_json::from_str(l).map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e)))
+        .map(|l| {
+            serde_json::from_str(l)
+                .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))
+        })
         .collect()
 }

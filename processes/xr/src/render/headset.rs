@@ -93,7 +93,10 @@ pub struct HeadsetSettings {
 
 impl Default for HeadsetSettings {
     fn default() -> Self {
-        HeadsetSettings { application_name: "tandem".into(), calibration: Calibration::default() }
+        HeadsetSettings {
+            application_name: "tandem".into(),
+            calibration: Calibration::default(),
+        }
     }
 }
 
@@ -116,7 +119,7 @@ pub enum FrameStep {
         /// The predicted display time (runtime clock, ns).
         display_time_ns: i64,
         /// Left, then right.
-        eyes: [EyeFrame; 2],
+        eyes: Box<[EyeFrame; 2]>,
     },
     /// A frame was submitted without layers (the runtime said not to render, or the views were
     /// not tracked).
@@ -177,12 +180,19 @@ impl Drop for HeadsetRenderer {
     fn drop(&mut self) {
         // let the GPU finish with the swapchain images before the runtime destroys them
         self.textures.clear();
-        let _ = self.device.poll(wgpu::PollType::Wait { submission_index: None, timeout: None });
+        let _ = self.device.poll(wgpu::PollType::Wait {
+            submission_index: None,
+            timeout: None,
+        });
     }
 }
 
 /// The instance extensions wgpu-hal wants, as owned names for the create info.
-fn instance_extensions(entry: &ash::Entry, api_version: u32, flags: wgpu::InstanceFlags) -> Result<Vec<&'static CStr>, HeadsetError> {
+fn instance_extensions(
+    entry: &ash::Entry,
+    api_version: u32,
+    flags: wgpu::InstanceFlags,
+) -> Result<Vec<&'static CStr>, HeadsetError> {
     hal::vulkan::Instance::desired_extensions(entry, api_version, flags).map_err(wgpu_err)
 }
 
@@ -192,10 +202,15 @@ impl HeadsetRenderer {
     /// session, the reference space and the swapchain at the runtime's recommended eye size.
     pub fn connect(settings: &HeadsetSettings) -> Result<HeadsetRenderer, HeadsetError> {
         // SAFETY: loads the system loader, which implements the OpenXR loader ABI.
-        let entry = unsafe { xr::Entry::load(&()) }.map_err(|e| HeadsetError::Loader(e.to_string()))?;
-        let available = entry.enumerate_extensions().ctx("xrEnumerateInstanceExtensionProperties")?;
+        let entry =
+            unsafe { xr::Entry::load(&()) }.map_err(|e| HeadsetError::Loader(e.to_string()))?;
+        let available = entry
+            .enumerate_extensions()
+            .ctx("xrEnumerateInstanceExtensionProperties")?;
         if !available.khr_vulkan_enable2 {
-            return Err(HeadsetError::Missing("has no XR_KHR_vulkan_enable2 (Vulkan rendering)".into()));
+            return Err(HeadsetError::Missing(
+                "has no XR_KHR_vulkan_enable2 (Vulkan rendering)".into(),
+            ));
         }
         let mut exts = xr::ExtensionSet::default();
         exts.khr_vulkan_enable2 = true;
@@ -206,19 +221,33 @@ impl HeadsetRenderer {
             engine_version: 1,
             api_version: xr::Version::new(1, 0, 0),
         };
-        let instance = entry.create_instance(&app, &exts, &[], &()).ctx("xrCreateInstance")?;
-        let runtime_name = instance.properties().map(|p| p.runtime_name).unwrap_or_default();
-        let system = instance.system(xr::FormFactor::HEAD_MOUNTED_DISPLAY).ctx("xrGetSystem")?;
-        let reqs = instance.graphics_requirements::<xr::Vulkan>(system).ctx("xrGetVulkanGraphicsRequirements2KHR")?;
+        let instance = entry
+            .create_instance(&app, &exts, &[], &())
+            .ctx("xrCreateInstance")?;
+        let runtime_name = instance
+            .properties()
+            .map(|p| p.runtime_name)
+            .unwrap_or_default();
+        let system = instance
+            .system(xr::FormFactor::HEAD_MOUNTED_DISPLAY)
+            .ctx("xrGetSystem")?;
+        let reqs = instance
+            .graphics_requirements::<xr::Vulkan>(system)
+            .ctx("xrGetVulkanGraphicsRequirements2KHR")?;
         let views = instance
             .enumerate_view_configuration_views(system, xr::ViewConfigurationType::PRIMARY_STEREO)
             .ctx("xrEnumerateViewConfigurationViews")?;
         let [left, right] = views.as_slice() else {
-            return Err(HeadsetError::Missing(format!("offers {} stereo views, not 2", views.len())));
+            return Err(HeadsetError::Missing(format!(
+                "offers {} stereo views, not 2",
+                views.len()
+            )));
         };
         let eye_size = [
-            left.recommended_image_rect_width.max(right.recommended_image_rect_width),
-            left.recommended_image_rect_height.max(right.recommended_image_rect_height),
+            left.recommended_image_rect_width
+                .max(right.recommended_image_rect_width),
+            left.recommended_image_rect_height
+                .max(right.recommended_image_rect_height),
         ];
         let blend_mode = instance
             .enumerate_environment_blend_modes(system, xr::ViewConfigurationType::PRIMARY_STEREO)
@@ -229,17 +258,34 @@ impl HeadsetRenderer {
 
         // Vulkan through the runtime
         // SAFETY: loads the system Vulkan loader (libvulkan.so.1).
-        let vk_entry = unsafe { ash::Entry::load() }.map_err(|e| HeadsetError::Missing(format!("no Vulkan loader: {e}")))?;
+        let vk_entry = unsafe { ash::Entry::load() }
+            .map_err(|e| HeadsetError::Missing(format!("no Vulkan loader: {e}")))?;
         // the instance's API version: what the loader offers, at least 1.1, at most 1.3 and at
         // most what the runtime accepts (wgpu-hal uses Vulkan 1.2 core functions when the
         // instance and device are 1.2 or later)
         // SAFETY: a global query of the loaded entry.
-        let loader_version = unsafe { vk_entry.try_enumerate_instance_version() }.ok().flatten().unwrap_or(vk::API_VERSION_1_0);
+        let loader_version = unsafe { vk_entry.try_enumerate_instance_version() }
+            .ok()
+            .flatten()
+            .unwrap_or(vk::API_VERSION_1_0);
         let runtime_max = reqs.max_api_version_supported;
-        let runtime_max = vk::make_api_version(0, u32::from(runtime_max.major()), u32::from(runtime_max.minor()), 0);
+        let runtime_max = vk::make_api_version(
+            0,
+            u32::from(runtime_max.major()),
+            u32::from(runtime_max.minor()),
+            0,
+        );
         let api_version = loader_version.min(vk::API_VERSION_1_3).min(runtime_max);
         let runtime_min = reqs.min_api_version_supported;
-        if api_version < vk::API_VERSION_1_1 || api_version < vk::make_api_version(0, u32::from(runtime_min.major()), u32::from(runtime_min.minor()), 0) {
+        if api_version < vk::API_VERSION_1_1
+            || api_version
+                < vk::make_api_version(
+                    0,
+                    u32::from(runtime_min.major()),
+                    u32::from(runtime_min.minor()),
+                    0,
+                )
+        {
             return Err(HeadsetError::Missing(format!(
                 "accepts Vulkan {runtime_min}..{runtime_max_v}, the loader offers {}.{}; this renderer needs Vulkan 1.1 or later",
                 vk::api_version_major(loader_version),
@@ -249,21 +295,33 @@ impl HeadsetRenderer {
         }
         let flags = wgpu::InstanceFlags::empty();
         let extensions = instance_extensions(&vk_entry, api_version, flags)?;
-        let ext_ptrs: Vec<*const std::ffi::c_char> = extensions.iter().map(|e| e.as_ptr()).collect();
-        let app_info = vk::ApplicationInfo::default().application_name(c"tandem").engine_name(c"tandem").api_version(api_version);
-        let create_info = vk::InstanceCreateInfo::default().application_info(&app_info).enabled_extension_names(&ext_ptrs);
+        let ext_ptrs: Vec<*const std::ffi::c_char> =
+            extensions.iter().map(|e| e.as_ptr()).collect();
+        let app_info = vk::ApplicationInfo::default()
+            .application_name(c"tandem")
+            .engine_name(c"tandem")
+            .api_version(api_version);
+        let create_info = vk::InstanceCreateInfo::default()
+            .application_info(&app_info)
+            .enabled_extension_names(&ext_ptrs);
         let gipa = vk_entry.static_fn().get_instance_proc_addr;
         // SAFETY: the two function-pointer types are the same C signature
         // (PFN_vkGetInstanceProcAddr); `create_info` outlives the call.
         let raw_instance = unsafe {
             instance.create_vulkan_instance(
                 system,
-                std::mem::transmute::<vk::PFN_vkGetInstanceProcAddr, xr::sys::platform::VkGetInstanceProcAddr>(gipa),
+                std::mem::transmute::<
+                    vk::PFN_vkGetInstanceProcAddr,
+                    xr::sys::platform::VkGetInstanceProcAddr,
+                >(gipa),
                 std::ptr::from_ref(&create_info).cast(),
             )
         }
         .ctx("xrCreateVulkanInstanceKHR")?
-        .map_err(|r| HeadsetError::Vulkan { call: "vkCreateInstance", result: vk::Result::from_raw(r) })?;
+        .map_err(|r| HeadsetError::Vulkan {
+            call: "vkCreateInstance",
+            result: vk::Result::from_raw(r),
+        })?;
         let vk_instance_handle = vk::Instance::from_raw(raw_instance as u64);
         // SAFETY: the instance was created from `vk_entry` just now.
         let vk_instance = unsafe { ash::Instance::load(vk_entry.static_fn(), vk_instance_handle) };
@@ -285,41 +343,73 @@ impl HeadsetRenderer {
         }
         .map_err(wgpu_err)?;
         // SAFETY: the runtime's instance handle, live.
-        let raw_phd = unsafe { instance.vulkan_graphics_device(system, raw_instance) }.ctx("xrGetVulkanGraphicsDevice2KHR")?;
+        let raw_phd = unsafe { instance.vulkan_graphics_device(system, raw_instance) }
+            .ctx("xrGetVulkanGraphicsDevice2KHR")?;
         let phd = vk::PhysicalDevice::from_raw(raw_phd as u64);
-        let exposed = hal_instance.expose_adapter(phd).ok_or_else(|| HeadsetError::Wgpu("wgpu cannot use the runtime's Vulkan device".into()))?;
+        let exposed = hal_instance.expose_adapter(phd).ok_or_else(|| {
+            HeadsetError::Wgpu("wgpu cannot use the runtime's Vulkan device".into())
+        })?;
         let features = wgpu::Features::empty();
         let device_extensions = exposed.adapter.required_device_extensions(features);
-        let mut phd_features = exposed.adapter.physical_device_features(&device_extensions, features);
+        let mut phd_features = exposed
+            .adapter
+            .physical_device_features(&device_extensions, features);
         // SAFETY: a live physical device of this instance.
         let families = unsafe { vk_instance.get_physical_device_queue_family_properties(phd) };
         let family = families
             .iter()
             .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))
-            .ok_or_else(|| HeadsetError::Missing("'s Vulkan device has no graphics queue".into()))? as u32;
+            .ok_or_else(|| HeadsetError::Missing("'s Vulkan device has no graphics queue".into()))?
+            as u32;
         let priorities = [1.0f32];
-        let queue_infos = [vk::DeviceQueueCreateInfo::default().queue_family_index(family).queue_priorities(&priorities)];
-        let dev_ext_ptrs: Vec<*const std::ffi::c_char> = device_extensions.iter().map(|e| e.as_ptr()).collect();
-        let pre_info = vk::DeviceCreateInfo::default().queue_create_infos(&queue_infos).enabled_extension_names(&dev_ext_ptrs);
+        let queue_infos = [vk::DeviceQueueCreateInfo::default()
+            .queue_family_index(family)
+            .queue_priorities(&priorities)];
+        let dev_ext_ptrs: Vec<*const std::ffi::c_char> =
+            device_extensions.iter().map(|e| e.as_ptr()).collect();
+        let pre_info = vk::DeviceCreateInfo::default()
+            .queue_create_infos(&queue_infos)
+            .enabled_extension_names(&dev_ext_ptrs);
         let device_info = phd_features.add_to_device_create(pre_info);
         // SAFETY: as for the instance; `device_info` and what it points to outlive the call.
         let raw_device = unsafe {
             instance.create_vulkan_device(
                 system,
-                std::mem::transmute::<vk::PFN_vkGetInstanceProcAddr, xr::sys::platform::VkGetInstanceProcAddr>(gipa),
+                std::mem::transmute::<
+                    vk::PFN_vkGetInstanceProcAddr,
+                    xr::sys::platform::VkGetInstanceProcAddr,
+                >(gipa),
                 raw_phd,
                 std::ptr::from_ref(&device_info).cast(),
             )
         }
         .ctx("xrCreateVulkanDeviceKHR")?
-        .map_err(|r| HeadsetError::Vulkan { call: "vkCreateDevice", result: vk::Result::from_raw(r) })?;
+        .map_err(|r| HeadsetError::Vulkan {
+            call: "vkCreateDevice",
+            result: vk::Result::from_raw(r),
+        })?;
         // SAFETY: the device was created on `phd` of `vk_instance`.
-        let vk_device = unsafe { ash::Device::load(vk_instance.fp_v1_0(), vk::Device::from_raw(raw_device as u64)) };
-        let limits = wgpu::Limits::downlevel_defaults().using_resolution(exposed.capabilities.limits.clone());
+        let vk_device = unsafe {
+            ash::Device::load(
+                vk_instance.fp_v1_0(),
+                vk::Device::from_raw(raw_device as u64),
+            )
+        };
+        let limits = wgpu::Limits::downlevel_defaults()
+            .using_resolution(exposed.capabilities.limits.clone());
         // SAFETY: created from this adapter with `family`, `device_extensions` and the features
         // wgpu-hal chose; wgpu-hal takes ownership of the device.
         let open = unsafe {
-            exposed.adapter.device_from_raw(vk_device, None, &device_extensions, features, &limits, &wgpu::MemoryHints::Performance, family, 0)
+            exposed.adapter.device_from_raw(
+                vk_device,
+                None,
+                &device_extensions,
+                features,
+                &limits,
+                &wgpu::MemoryHints::Performance,
+                family,
+                0,
+            )
         }
         .map_err(wgpu_err)?;
         // SAFETY: the hal instance is valid and wgpu takes it over.
@@ -331,7 +421,12 @@ impl HeadsetRenderer {
         let (device, queue) = unsafe {
             adapter.create_device_from_hal(
                 open,
-                &wgpu::DeviceDescriptor { label: Some("tandem-xr headset"), required_features: features, required_limits: limits, ..Default::default() },
+                &wgpu::DeviceDescriptor {
+                    label: Some("tandem-xr headset"),
+                    required_features: features,
+                    required_limits: limits,
+                    ..Default::default()
+                },
             )
         }
         .map_err(wgpu_err)?;
@@ -346,21 +441,33 @@ impl HeadsetRenderer {
         };
         // SAFETY: the handles are the live instance, physical device and device above; wgpu
         // keeps them alive for as long as the session (field order).
-        let (session, waiter, stream) = unsafe { instance.create_session::<xr::Vulkan>(system, &binding) }.ctx("xrCreateSession")?;
-        let spaces = session.enumerate_reference_spaces().ctx("xrEnumerateReferenceSpaces")?;
+        let (session, waiter, stream) =
+            unsafe { instance.create_session::<xr::Vulkan>(system, &binding) }
+                .ctx("xrCreateSession")?;
+        let spaces = session
+            .enumerate_reference_spaces()
+            .ctx("xrEnumerateReferenceSpaces")?;
         let base_kind = if spaces.contains(&xr::ReferenceSpaceType::STAGE) {
             xr::ReferenceSpaceType::STAGE
         } else if spaces.contains(&xr::ReferenceSpaceType::LOCAL) {
             tracing::warn!("the runtime has no STAGE space; rendering in LOCAL");
             xr::ReferenceSpaceType::LOCAL
         } else {
-            return Err(HeadsetError::Missing("offers neither a STAGE nor a LOCAL reference space".into()));
+            return Err(HeadsetError::Missing(
+                "offers neither a STAGE nor a LOCAL reference space".into(),
+            ));
         };
-        let base = session.create_reference_space(base_kind, xr::Posef::IDENTITY).ctx("xrCreateReferenceSpace")?;
+        let base = session
+            .create_reference_space(base_kind, xr::Posef::IDENTITY)
+            .ctx("xrCreateReferenceSpace")?;
         let format = vk::Format::R8G8B8A8_SRGB.as_raw() as u32;
-        let formats = session.enumerate_swapchain_formats().ctx("xrEnumerateSwapchainFormats")?;
+        let formats = session
+            .enumerate_swapchain_formats()
+            .ctx("xrEnumerateSwapchainFormats")?;
         if !formats.contains(&format) {
-            return Err(HeadsetError::Missing(format!("offers no R8G8B8A8_SRGB swapchain (formats {formats:?})")));
+            return Err(HeadsetError::Missing(format!(
+                "offers no R8G8B8A8_SRGB swapchain (formats {formats:?})"
+            )));
         }
         let (width, height) = (eye_size[0] * 2, eye_size[1]);
         let swapchain = session
@@ -376,8 +483,14 @@ impl HeadsetRenderer {
                 mip_count: 1,
             })
             .ctx("xrCreateSwapchain")?;
-        let images = swapchain.enumerate_images().ctx("xrEnumerateSwapchainImages")?;
-        let size = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
+        let images = swapchain
+            .enumerate_images()
+            .ctx("xrEnumerateSwapchainImages")?;
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
         let desc = wgpu::TextureDescriptor {
             label: Some("xr swapchain"),
             size,
@@ -406,12 +519,26 @@ impl HeadsetRenderer {
             // owns it and its memory (drop callback, external memory) until the swapchain is
             // destroyed, which happens after these textures are dropped and the GPU is idle.
             let hal_texture = {
-                let hal_device = unsafe { device.as_hal::<hal::api::Vulkan>() }.ok_or_else(|| HeadsetError::Wgpu("not a Vulkan device".into()))?;
-                unsafe { hal_device.texture_from_raw(vk::Image::from_raw(raw), &hal_desc, Some(Box::new(|| {})), hal::vulkan::TextureMemory::External) }
+                let hal_device = unsafe { device.as_hal::<hal::api::Vulkan>() }
+                    .ok_or_else(|| HeadsetError::Wgpu("not a Vulkan device".into()))?;
+                unsafe {
+                    hal_device.texture_from_raw(
+                        vk::Image::from_raw(raw),
+                        &hal_desc,
+                        Some(Box::new(|| {})),
+                        hal::vulkan::TextureMemory::External,
+                    )
+                }
             };
             // UNINITIALIZED: wgpu's first use transitions from UNDEFINED, which is valid
             // whatever layout the runtime left the image in
-            let texture = unsafe { device.create_texture_from_hal::<hal::api::Vulkan>(hal_texture, &desc, wgpu::TextureUses::UNINITIALIZED) };
+            let texture = unsafe {
+                device.create_texture_from_hal::<hal::api::Vulkan>(
+                    hal_texture,
+                    &desc,
+                    wgpu::TextureUses::UNINITIALIZED,
+                )
+            };
             textures.push(texture);
         }
         let (msaa, depth) = ScenePipelines::targets(&device, width, height);
@@ -450,7 +577,10 @@ impl HeadsetRenderer {
 
     /// The adapter wgpu runs on (the runtime's Vulkan device).
     pub fn adapter(&self) -> String {
-        format!("{} ({:?}, {:?})", self.adapter_info.name, self.adapter_info.device_type, self.adapter_info.backend)
+        format!(
+            "{} ({:?}, {:?})",
+            self.adapter_info.name, self.adapter_info.device_type, self.adapter_info.backend
+        )
     }
 
     /// Each eye's image size in pixels (the swapchain is twice as wide).
@@ -472,7 +602,9 @@ impl HeadsetRenderer {
                     self.state = e.state();
                     match e.state() {
                         xr::SessionState::READY => {
-                            self.session.begin(xr::ViewConfigurationType::PRIMARY_STEREO).ctx("xrBeginSession")?;
+                            self.session
+                                .begin(xr::ViewConfigurationType::PRIMARY_STEREO)
+                                .ctx("xrBeginSession")?;
                             self.running = true;
                         }
                         xr::SessionState::STOPPING => {
@@ -499,7 +631,10 @@ impl HeadsetRenderer {
     /// Runs one frame: handles events, waits for the runtime's frame, asks `draw` for the draw
     /// list at the predicted display time (with the located eyes), renders both eyes into the
     /// swapchain and submits them as a projection layer.
-    pub fn frame(&mut self, draw: impl FnOnce(i64, &[EyeFrame; 2]) -> DrawList) -> Result<FrameStep, HeadsetError> {
+    pub fn frame(
+        &mut self,
+        draw: impl FnOnce(i64, &[EyeFrame; 2]) -> DrawList,
+    ) -> Result<FrameStep, HeadsetError> {
         self.poll_events()?;
         if self.finished {
             return Ok(FrameStep::Finished);
@@ -518,52 +653,119 @@ impl HeadsetRenderer {
         if !state.should_render {
             return skip(self);
         }
-        let (flags, views) = self.session.locate_views(xr::ViewConfigurationType::PRIMARY_STEREO, t, &self.base).ctx("xrLocateViews")?;
+        let (flags, views) = self
+            .session
+            .locate_views(xr::ViewConfigurationType::PRIMARY_STEREO, t, &self.base)
+            .ctx("xrLocateViews")?;
         let valid = xr::ViewStateFlags::POSITION_VALID | xr::ViewStateFlags::ORIENTATION_VALID;
-        let [l, r] = views.as_slice() else { return skip(self) };
+        let [l, r] = views.as_slice() else {
+            return skip(self);
+        };
         if !flags.contains(valid) {
             return skip(self);
         }
         let eye = |v: &xr::View| {
             let pose_stage = PoseF32 {
                 position: [v.pose.position.x, v.pose.position.y, v.pose.position.z],
-                orientation: [v.pose.orientation.x, v.pose.orientation.y, v.pose.orientation.z, v.pose.orientation.w],
+                orientation: [
+                    v.pose.orientation.x,
+                    v.pose.orientation.y,
+                    v.pose.orientation.z,
+                    v.pose.orientation.w,
+                ],
             };
-            let fov_rad = [v.fov.angle_left, v.fov.angle_right, v.fov.angle_up, v.fov.angle_down];
-            EyeFrame { pose_stage, fov_rad, view: eye_view_from_xr(&self.calibration, &pose_stage, fov_rad) }
+            let fov_rad = [
+                v.fov.angle_left,
+                v.fov.angle_right,
+                v.fov.angle_up,
+                v.fov.angle_down,
+            ];
+            EyeFrame {
+                pose_stage,
+                fov_rad,
+                view: eye_view_from_xr(&self.calibration, &pose_stage, fov_rad),
+            }
         };
         let eyes = [eye(l), eye(r)];
         let list = draw(display_time_ns, &eyes);
-        let index = self.swapchain.acquire_image().ctx("xrAcquireSwapchainImage")? as usize;
-        self.swapchain.wait_image(xr::Duration::INFINITE).ctx("xrWaitSwapchainImage")?;
-        let target = self.textures.get(index).ok_or_else(|| HeadsetError::Missing(format!("returned swapchain image {index} of {}", self.textures.len())))?;
+        let index = self
+            .swapchain
+            .acquire_image()
+            .ctx("xrAcquireSwapchainImage")? as usize;
+        self.swapchain
+            .wait_image(xr::Duration::INFINITE)
+            .ctx("xrWaitSwapchainImage")?;
+        let target = self.textures.get(index).ok_or_else(|| {
+            HeadsetError::Missing(format!(
+                "returned swapchain image {index} of {}",
+                self.textures.len()
+            ))
+        })?;
         let resolve_view = target.create_view(&Default::default());
         let msaa_view = self.msaa.create_view(&Default::default());
         let depth_view = self.depth.create_view(&Default::default());
-        let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("headset frame") });
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("headset frame"),
+            });
         let (w, h) = (self.eye_size[0] as f32, self.eye_size[1] as f32);
         let viewports = [[0.0, 0.0, w, h], [w, 0.0, w, h]];
-        self.pipelines.encode(&self.device, &mut encoder, &list, &[eyes[0].view, eyes[1].view], viewports, &msaa_view, &depth_view, &resolve_view);
+        self.pipelines.encode(
+            &self.device,
+            &mut encoder,
+            &list,
+            &[eyes[0].view, eyes[1].view],
+            viewports,
+            &msaa_view,
+            &depth_view,
+            &resolve_view,
+        );
         self.queue.submit([encoder.finish()]);
         // the work must be on the queue before the image is released (OpenXR's rule)
         self.device.poll(wgpu::PollType::Poll).map_err(wgpu_err)?;
-        self.swapchain.release_image().ctx("xrReleaseSwapchainImage")?;
+        self.swapchain
+            .release_image()
+            .ctx("xrReleaseSwapchainImage")?;
         let (ew, eh) = (self.eye_size[0] as i32, self.eye_size[1] as i32);
-        let rect = |x: i32| xr::Rect2Di { offset: xr::Offset2Di { x, y: 0 }, extent: xr::Extent2Di { width: ew, height: eh } };
+        let rect = |x: i32| xr::Rect2Di {
+            offset: xr::Offset2Di { x, y: 0 },
+            extent: xr::Extent2Di {
+                width: ew,
+                height: eh,
+            },
+        };
         let proj_views = [
             xr::CompositionLayerProjectionView::new()
                 .pose(l.pose)
                 .fov(l.fov)
-                .sub_image(xr::SwapchainSubImage::new().swapchain(&self.swapchain).image_array_index(0).image_rect(rect(0))),
+                .sub_image(
+                    xr::SwapchainSubImage::new()
+                        .swapchain(&self.swapchain)
+                        .image_array_index(0)
+                        .image_rect(rect(0)),
+                ),
             xr::CompositionLayerProjectionView::new()
                 .pose(r.pose)
                 .fov(r.fov)
-                .sub_image(xr::SwapchainSubImage::new().swapchain(&self.swapchain).image_array_index(0).image_rect(rect(ew))),
+                .sub_image(
+                    xr::SwapchainSubImage::new()
+                        .swapchain(&self.swapchain)
+                        .image_array_index(0)
+                        .image_rect(rect(ew)),
+                ),
         ];
-        let layer = xr::CompositionLayerProjection::new().space(&self.base).views(&proj_views);
-        self.stream.end(t, self.blend_mode, &[&layer]).ctx("xrEndFrame")?;
+        let layer = xr::CompositionLayerProjection::new()
+            .space(&self.base)
+            .views(&proj_views);
+        self.stream
+            .end(t, self.blend_mode, &[&layer])
+            .ctx("xrEndFrame")?;
         self.frames += 1;
-        Ok(FrameStep::Rendered { display_time_ns, eyes })
+        Ok(FrameStep::Rendered {
+            display_time_ns,
+            eyes: Box::new(eyes),
+        })
     }
 
     /// Asks the runtime to end the session (it then goes through STOPPING).
