@@ -159,6 +159,7 @@ fn the_gear_train_is_rendered_into_the_runtime_swapchain() {
     // what the runtime received: one projection layer of two views per frame, at the
     // predicted display times, with the poses it located and non-empty images
     let frames = read_captured_frames(&capture).unwrap();
+    // TANDEM_XR_DUMP=DIR writes frame 0's two submitted views as PNG (to look at them)
     if let Some(d) = std::env::var_os("TANDEM_XR_DUMP") {
         for v in 0..2 {
             let rgba = std::fs::read(capture.join(&frames[0].layers[0][v].file)).unwrap();
@@ -244,4 +245,61 @@ fn the_gear_train_is_rendered_into_the_runtime_swapchain() {
             }
         }
     }
+}
+
+#[test]
+// FFI: calls the OpenXR API directly (loading the loader, a raw Vulkan create call)
+#[allow(unsafe_code)]
+fn the_runtime_refuses_a_vulkan_instance_before_the_graphics_requirements() {
+    use openxr as xr;
+    let _guard = ENV.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let script = Script::try_load(&repo_root().join("tests/scripts/gear-train.script")).unwrap();
+    let (_, mut session) = record_openxr_session(&script, &dir.path().join("rec.mcap")).unwrap();
+    session.frames.truncate(2);
+    let file = dir.path().join("session.json");
+    session.write(&file).unwrap();
+    std::env::set_var("XR_RUNTIME_JSON", manifest(dir.path()));
+    std::env::set_var(SESSION_ENV, &file);
+    // SAFETY: loads the system OpenXR loader
+    let entry = unsafe { xr::Entry::load(&()) }.unwrap();
+    let available = entry.enumerate_extensions().unwrap();
+    assert!(available.khr_vulkan_enable2 && available.mnd_headless);
+    let mut exts = xr::ExtensionSet::default();
+    exts.khr_vulkan_enable2 = true;
+    let app = xr::ApplicationInfo {
+        application_name: "t",
+        application_version: 1,
+        engine_name: "t",
+        engine_version: 1,
+        api_version: xr::Version::new(1, 0, 0),
+    };
+    let instance = entry.create_instance(&app, &exts, &[], &()).unwrap();
+    let system = instance
+        .system(xr::FormFactor::HEAD_MOUNTED_DISPLAY)
+        .unwrap();
+    // SAFETY: the runtime must refuse before it touches the (null) create info or the function
+    let r = unsafe {
+        unsafe extern "system" fn no_gipa(
+            _: xr::sys::platform::VkInstance,
+            _: *const std::ffi::c_char,
+        ) -> Option<unsafe extern "system" fn()> {
+            None
+        }
+        let info = [0u8; 64];
+        instance.create_vulkan_instance(system, no_gipa, info.as_ptr().cast())
+    };
+    assert_eq!(
+        r.err(),
+        Some(xr::sys::Result::ERROR_GRAPHICS_REQUIREMENTS_CALL_MISSING)
+    );
+    // and a headless session is refused when XR_MND_headless was not enabled
+    // SAFETY: a headless session has no graphics binding
+    let headless = unsafe {
+        instance.create_session::<xr::Headless>(system, &xr::headless::SessionCreateInfo {})
+    };
+    assert_eq!(
+        headless.err(),
+        Some(xr::sys::Result::ERROR_GRAPHICS_DEVICE_INVALID)
+    );
 }
