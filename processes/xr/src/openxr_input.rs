@@ -161,7 +161,7 @@ impl OpenXrSource {
         let entry = unsafe { xr::Entry::load(&()) }.map_err(|e| OpenXrError::Loader(e.to_string()))?;
         let available = entry.enumerate_extensions().ctx("xrEnumerateInstanceExtensionProperties")?;
         if !available.mnd_headless {
-            return Err(OpenXrError::Missing("has no XR_MND_headless (input-only sessions); this build has no headset rendering path yet (docs/xr.md)".into()));
+            return Err(OpenXrError::Missing("has no XR_MND_headless (input-only sessions); this build takes input only from a headless session: the headset renderer is not yet joined to input (docs/xr.md)".into()));
         }
         let mut exts = xr::ExtensionSet::default();
         exts.mnd_headless = true;
