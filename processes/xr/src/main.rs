@@ -1,5 +1,7 @@
 //! `tandem-xr`: the frame source of a multi-process session, from a script (`--script`) or a
-//! live OpenXR runtime (`--xr openxr --scene NAME`, docs/xr.md). Hands the session to the
+//! live OpenXR runtime (`--xr openxr --scene NAME`, docs/xr.md: one Vulkan-bound session that
+//! renders the current state to the headset and gives the controller frames; `--headless` for
+//! input only). Hands the session to the
 //! hierarchy, then sends one frame at a time and waits for its acknowledgement (lockstep).
 //! After its own restart or the hierarchy's, it resynchronises from the published state.
 //! Blocks on a wait set; stops cleanly on SIGINT or SIGTERM; exits 0 when the journal is finished.
@@ -14,7 +16,10 @@ use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet}
 use tandem_ipc_types::{EditAckMsg, FrameMsg, Ipc, Services, SessionHeader, StateHeader, Topic, LAYOUT_VERSION};
 use tandem_xr::script::Script;
 use tandem_journal::Scene;
-use tandem_xr::openxr_input::{OpenXrSettings, OpenXrSource};
+use tandem_xr::openxr_input::{runtime_offers, OpenXrSettings, OpenXrSource};
+use tandem_xr::render::headset::HeadsetSettings;
+use tandem_xr::render::live::{MomentSlot, RenderingSource};
+use tandem_xr::render::Moment;
 use tandem_xr::source::LockstepSource;
 use tandem_xr::GrammarSettings;
 
@@ -23,7 +28,9 @@ use tandem_xr::GrammarSettings;
 enum XrMode {
     /// A script (`--script`).
     Script,
-    /// A live OpenXR runtime through the system loader (headless session: input only).
+    /// A live OpenXR runtime through the system loader: a Vulkan-bound session that renders and
+    /// gives input (XR_KHR_vulkan_enable2), or a headless one for input only (`--headless`, or
+    /// when the runtime offers only XR_MND_headless).
     Openxr,
 }
 
@@ -46,6 +53,9 @@ struct Args {
     /// The name recorded in the journal of a live session.
     #[arg(long, default_value = "openxr-live")]
     name: String,
+    /// With `--xr openxr`: input only (a headless session), no rendering.
+    #[arg(long)]
+    headless: bool,
     /// Tick of the connection upkeep, in milliseconds.
     #[arg(long, default_value_t = 100)]
     tick_ms: u64,
@@ -70,15 +80,33 @@ fn main() -> anyhow::Result<()> {
             (args.name.clone(), scene, None)
         }
     };
-    let fresh = || -> anyhow::Result<LockstepSource> {
+    let fresh = || -> anyhow::Result<(LockstepSource, Option<MomentSlot>)> {
         Ok(match &script {
-            Some(script) => LockstepSource::try_new(script, GrammarSettings::default())?,
+            Some(script) => (LockstepSource::try_new(script, GrammarSettings::default())?, None),
             None => {
-                let xr = OpenXrSource::connect(&OpenXrSettings::default())?;
-                tracing::info!(runtime = xr.runtime_name(), space = xr.reference_space(), "OpenXR session");
-                LockstepSource::with_frames(&name, &scene, Box::new(xr), GrammarSettings::default())?
+                let (headless, vulkan) = runtime_offers()?;
+                if vulkan && !args.headless {
+                    let geometry = tandem_xr::SceneGeometry::try_new(&scene)?;
+                    let xr = RenderingSource::spawn(&HeadsetSettings::default(), geometry, &tandem_journal::State::new(&scene))?;
+                    tracing::info!(runtime = xr.runtime_name(), adapter = xr.adapter(), eye = ?xr.eye_size(), "OpenXR session (Vulkan: rendering and input)");
+                    let slot = xr.slot();
+                    (LockstepSource::with_frames(&name, &scene, Box::new(xr), GrammarSettings::default())?, Some(slot))
+                } else {
+                    if !args.headless && headless {
+                        tracing::warn!("the runtime offers no XR_KHR_vulkan_enable2: input only, nothing is rendered");
+                    }
+                    let xr = OpenXrSource::connect(&OpenXrSettings::default())?;
+                    tracing::info!(runtime = xr.runtime_name(), space = xr.reference_space(), "OpenXR session (headless: input only)");
+                    (LockstepSource::with_frames(&name, &scene, Box::new(xr), GrammarSettings::default())?, None)
+                }
             }
         })
+    };
+    // the headset draws the frame that was just sent, against the replica it was interpreted on
+    let publish = |source: &LockstepSource, slot: &Option<MomentSlot>| {
+        if let (Some(slot), Some((frame, out))) = (slot, source.pending_view()) {
+            slot.publish(Moment { frame: *frame, output: out.clone(), state: source.state().clone() });
+        }
     };
     let services = Services::new(&args.prefix)?;
     let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
@@ -86,7 +114,7 @@ fn main() -> anyhow::Result<()> {
     let frames = fixed_outlet::<FrameMsg>(&node, &services, Topic::Frames)?;
     let acks = fixed_inlet::<EditAckMsg>(&node, &services, Topic::Acks)?;
     let state = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
-    let mut source = fresh()?;
+    let (mut source, mut slot) = fresh()?;
     let spec = serde_json::to_vec(&source.session_spec()?)?;
     session.send_bytes(SessionHeader { layout_version: LAYOUT_VERSION }, &spec)?;
     tracing::info!(session = %name, "session offered on {}", services.text(Topic::Session));
@@ -106,6 +134,7 @@ fn main() -> anyhow::Result<()> {
                 // hierarchy listened; sending it again is harmless (it ignores duplicates)
                 if let Some(msg) = source.next_message()? {
                     frames.send_value(msg)?;
+                    publish(&source, &slot);
                 }
                 idle_ticks = 0;
             }
@@ -129,6 +158,7 @@ fn main() -> anyhow::Result<()> {
             }
             if let Some(msg) = source.next_message()? {
                 frames.send_value(msg)?;
+                publish(&source, &slot);
             }
         }
         while let Some(sample) = state.subscriber.receive().context("receiving the state")? {
@@ -145,7 +175,7 @@ fn main() -> anyhow::Result<()> {
                     anyhow::bail!("a live OpenXR session cannot resume after a restart (its frames cannot be replayed); start a new journal");
                 }
                 if script.is_some() {
-                    source = fresh()?;
+                    (source, slot) = fresh()?;
                     source.fast_forward(h.frames_journaled)?;
                 }
                 let local = source.state().hash_hex();
@@ -156,6 +186,7 @@ fn main() -> anyhow::Result<()> {
                 idle_ticks = 0;
                 if let Some(msg) = source.next_message()? {
                     frames.send_value(msg)?;
+                    publish(&source, &slot);
                 }
             }
         }

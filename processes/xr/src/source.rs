@@ -78,6 +78,7 @@ pub struct LockstepSource {
     state: State,
     sent: u64,
     pending: Option<(FrameMsg, FrameOutput)>,
+    pending_frame: Option<ControllerFrame>,
     ended: bool,
 }
 
@@ -101,6 +102,7 @@ impl LockstepSource {
             settings,
             sent: 0,
             pending: None,
+            pending_frame: None,
             ended: false,
         })
     }
@@ -120,6 +122,16 @@ impl LockstepSource {
     /// The local replica of the state.
     pub fn state(&self) -> &State {
         &self.state
+    }
+
+    /// The frame awaiting its acknowledgement and the grammar's output for it (interpreted
+    /// against [`LockstepSource::state`]): what a headset shows now. `None` before the first
+    /// frame and at END.
+    pub fn pending_view(&self) -> Option<(&ControllerFrame, &FrameOutput)> {
+        match (&self.pending, &self.pending_frame) {
+            (Some((msg, out)), Some(frame)) if msg.kind == frame_kind::FRAME => Some((frame, out)),
+            _ => None,
+        }
     }
 
     /// Whether the END message has been handed out.
@@ -161,6 +173,7 @@ impl LockstepSource {
         msg.command_count = out.commands.len() as u32;
         self.sent = index;
         self.pending = Some((msg, out));
+        self.pending_frame = Some(frame);
         Ok(Some(msg))
     }
 

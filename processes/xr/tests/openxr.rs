@@ -1,7 +1,8 @@
 //! End to end through OpenXR: the system loader (libopenxr-loader1) loads the test runtime
 //! (tools/openxr-test-runtime) through XR_RUNTIME_JSON; the runtime plays a session file
 //! recorded from a script; the OpenXR source turns it back into controller frames, which run
-//! through the grammar into a journal. It must be the journal `tandem run` writes.
+//! through the grammar into a journal. It must be the journal `tandem run` writes, from a
+//! headless session and from a Vulkan-bound one that renders every frame as well.
 #![allow(clippy::unwrap_used)]
 
 mod common;
@@ -15,7 +16,11 @@ use tandem_openxr_test_runtime::session_file::{FrameSample, HandSample, PoseF32,
 use tandem_xr::openxr_input::{OpenXrSettings, OpenXrSource};
 use tandem_xr::script::Script;
 use tandem_xr::session::{record_openxr_session, run_script, run_session};
-use tandem_xr::{GrammarSettings, Hand};
+use tandem_openxr_test_runtime::vulkan::{read_captured_frames, CAPTURE_ENV, VIEW_SIZE_ENV};
+use tandem_xr::render::headset::HeadsetSettings;
+use tandem_xr::render::live::RenderingSource;
+use tandem_xr::render::Moment;
+use tandem_xr::{GrammarSettings, Hand, SceneGeometry};
 
 /// The environment is process-wide: one OpenXR test at a time.
 static ENV: Mutex<()> = Mutex::new(());
@@ -77,6 +82,55 @@ fn the_gear_train_script_through_openxr_gives_the_tandem_run_journal() {
     assert!(std::fs::read(&xr).unwrap() == std::fs::read(&run).unwrap(), "the OpenXR journal differs from tandem run's");
     let j = Journal::open(&xr).unwrap();
     assert_eq!(tandem_xr::replay::check_frames(&j).unwrap().events, j.len());
+}
+
+/// The same session through one Vulkan-bound OpenXR session that renders (lavapipe here) and
+/// gives the input: the journal is again `tandem run`'s, and the runtime checked a valid
+/// projection layer (two views, each its half of the swapchain image) at every frame.
+#[test]
+fn the_gear_train_through_a_rendering_session_gives_the_tandem_run_journal() {
+    let _guard = ENV.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let script = Script::try_load(&repo_root().join("tests/scripts/gear-train.script")).unwrap();
+    let run = dir.path().join("run.mcap");
+    let expected = run_script(&script, &run).unwrap();
+    let (_, session) = record_openxr_session(&script, &dir.path().join("rec.mcap")).unwrap();
+    use_runtime(dir.path(), &session);
+    let capture = dir.path().join("capture");
+    std::fs::create_dir_all(&capture).unwrap();
+    std::env::set_var(CAPTURE_ENV, &capture);
+    std::env::set_var(VIEW_SIZE_ENV, "64x48");
+    let geometry = SceneGeometry::try_new(&script.scene).unwrap();
+    let mut source = RenderingSource::spawn(&HeadsetSettings::default(), geometry, &tandem_journal::State::new(&script.scene)).unwrap();
+    assert_eq!(source.runtime_name(), tandem_openxr_test_runtime::RUNTIME_NAME);
+    assert_eq!(source.eye_size(), [64, 48]);
+    let slot = source.slot();
+    let xr = dir.path().join("openxr.mcap");
+    let got = run_session(&mut source, &script.scene, &script.name, &xr, GrammarSettings::default(), |rec, out, state| {
+        slot.publish(Moment { frame: rec.frame, output: out.clone(), state: state.clone() });
+    })
+    .unwrap();
+    let stats = source.stats().unwrap();
+    drop(source);
+    std::env::remove_var(CAPTURE_ENV);
+    std::env::remove_var(VIEW_SIZE_ENV);
+    assert_eq!(got.frames, expected.frames);
+    assert_eq!(got.final_state.hash_hex(), expected.final_state.hash_hex());
+    assert!(std::fs::read(&xr).unwrap() == std::fs::read(&run).unwrap(), "the rendering session's journal differs from tandem run's");
+    assert_eq!(stats.input_frames, expected.frames);
+    // every frame the runtime played was rendered and checked at xrEndFrame
+    let captured = read_captured_frames(&capture).unwrap();
+    assert_eq!(stats.skipped, 0);
+    assert_eq!(captured.len() as u64, stats.rendered);
+    assert!(stats.rendered >= expected.frames, "{} frames rendered, {} played", stats.rendered, expected.frames);
+    for (k, f) in captured.iter().enumerate() {
+        assert_eq!(f.frame, k as u64);
+        let [layer] = f.layers.as_slice() else { panic!("frame {k}: {} layers", f.layers.len()) };
+        let [l, r] = layer.as_slice() else { panic!("frame {k}: {} views", layer.len()) };
+        assert_eq!((l.rect, r.rect), ([0, 0, 64, 48], [64, 0, 64, 48]), "frame {k}");
+    }
+    // something of the scene is in view in some frame
+    assert!(captured.iter().any(|f| f.layers[0].iter().any(|v| v.non_background > 0.0)));
 }
 
 fn hand(trigger: f32) -> HandSample {

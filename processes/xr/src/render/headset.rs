@@ -36,14 +36,13 @@ use wgpu::hal;
 
 use super::gpu::{ScenePipelines, COLOR_FORMAT};
 use super::{eye_view_from_xr, DrawList, EyeView};
+use crate::frame::ControllerFrame;
+use crate::openxr_input::{base_space, create_instance, load_entry, Actions, Input, Lifecycle, OpenXrError};
 use crate::openxr_space::Calibration;
 
 /// What went wrong setting up or running the headset session.
 #[derive(Debug, thiserror::Error)]
 pub enum HeadsetError {
-    /// The OpenXR loader could not be loaded.
-    #[error("could not load the OpenXR loader (libopenxr_loader.so.1): {0}")]
-    Loader(String),
     /// An OpenXR call failed.
     #[error("OpenXR {call}: {result}")]
     Xr {
@@ -66,6 +65,9 @@ pub enum HeadsetError {
     /// The runtime lacks something rendering needs.
     #[error("the OpenXR runtime {0}")]
     Missing(String),
+    /// The shared OpenXR setup or the input failed.
+    #[error(transparent)]
+    Input(#[from] OpenXrError),
 }
 
 trait Ctx<T> {
@@ -89,6 +91,10 @@ pub struct HeadsetSettings {
     pub application_name: String,
     /// Where the stage is in the world.
     pub calibration: Calibration,
+    /// Whether the session also takes controller input (the action set of
+    /// [`crate::openxr_input`], attached to this session; see
+    /// [`HeadsetRenderer::take_controller_frame`]).
+    pub input: bool,
 }
 
 impl Default for HeadsetSettings {
@@ -96,6 +102,7 @@ impl Default for HeadsetSettings {
         HeadsetSettings {
             application_name: "tandem".into(),
             calibration: Calibration::default(),
+            input: false,
         }
     }
 }
@@ -140,6 +147,7 @@ pub struct HeadsetRenderer {
     // the swapchain images, the swapchain, spaces and session, then wgpu's device and instance
     // (which own the Vulkan device and instance), then the OpenXR instance
     textures: Vec<wgpu::Texture>,
+    input: Option<Input>,
     msaa: wgpu::Texture,
     depth: wgpu::Texture,
     swapchain: xr::Swapchain<xr::Vulkan>,
@@ -158,9 +166,8 @@ pub struct HeadsetRenderer {
     eye_size: [u32; 2],
     blend_mode: xr::EnvironmentBlendMode,
     calibration: Calibration,
-    state: xr::SessionState,
-    running: bool,
-    finished: bool,
+    life: Lifecycle,
+    pending_input: Option<ControllerFrame>,
     frames: u64,
 }
 
@@ -170,7 +177,7 @@ impl std::fmt::Debug for HeadsetRenderer {
             .field("runtime", &self.runtime_name)
             .field("adapter", &self.adapter_info.name)
             .field("eye_size", &self.eye_size)
-            .field("state", &self.state)
+            .field("state", &self.life.state)
             .field("frames", &self.frames)
             .finish_non_exhaustive()
     }
@@ -201,9 +208,7 @@ impl HeadsetRenderer {
     /// creates the Vulkan instance and device through it, wgpu over them, a Vulkan-bound
     /// session, the reference space and the swapchain at the runtime's recommended eye size.
     pub fn connect(settings: &HeadsetSettings) -> Result<HeadsetRenderer, HeadsetError> {
-        // SAFETY: loads the system loader, which implements the OpenXR loader ABI.
-        let entry =
-            unsafe { xr::Entry::load(&()) }.map_err(|e| HeadsetError::Loader(e.to_string()))?;
+        let entry = load_entry()?;
         let available = entry
             .enumerate_extensions()
             .ctx("xrEnumerateInstanceExtensionProperties")?;
@@ -214,23 +219,14 @@ impl HeadsetRenderer {
         }
         let mut exts = xr::ExtensionSet::default();
         exts.khr_vulkan_enable2 = true;
-        let app = xr::ApplicationInfo {
-            application_name: &settings.application_name,
-            application_version: 1,
-            engine_name: "tandem",
-            engine_version: 1,
-            api_version: xr::Version::new(1, 0, 0),
+        let (instance, system, runtime_name) =
+            create_instance(&entry, &settings.application_name, &exts)?;
+        // the action set exists before the session it is attached to
+        let actions: Option<Actions> = if settings.input {
+            Some(Input::create_actions(&instance)?)
+        } else {
+            None
         };
-        let instance = entry
-            .create_instance(&app, &exts, &[], &())
-            .ctx("xrCreateInstance")?;
-        let runtime_name = instance
-            .properties()
-            .map(|p| p.runtime_name)
-            .unwrap_or_default();
-        let system = instance
-            .system(xr::FormFactor::HEAD_MOUNTED_DISPLAY)
-            .ctx("xrGetSystem")?;
         let reqs = instance
             .graphics_requirements::<xr::Vulkan>(system)
             .ctx("xrGetVulkanGraphicsRequirements2KHR")?;
@@ -444,22 +440,10 @@ impl HeadsetRenderer {
         let (session, waiter, stream) =
             unsafe { instance.create_session::<xr::Vulkan>(system, &binding) }
                 .ctx("xrCreateSession")?;
-        let spaces = session
-            .enumerate_reference_spaces()
-            .ctx("xrEnumerateReferenceSpaces")?;
-        let base_kind = if spaces.contains(&xr::ReferenceSpaceType::STAGE) {
-            xr::ReferenceSpaceType::STAGE
-        } else if spaces.contains(&xr::ReferenceSpaceType::LOCAL) {
-            tracing::warn!("the runtime has no STAGE space; rendering in LOCAL");
-            xr::ReferenceSpaceType::LOCAL
-        } else {
-            return Err(HeadsetError::Missing(
-                "offers neither a STAGE nor a LOCAL reference space".into(),
-            ));
-        };
-        let base = session
-            .create_reference_space(base_kind, xr::Posef::IDENTITY)
-            .ctx("xrCreateReferenceSpace")?;
+        let input = actions
+            .map(|a| Input::attach(a, &instance, &session, settings.calibration))
+            .transpose()?;
+        let (base, _) = base_space(&session)?;
         let format = vk::Format::R8G8B8A8_SRGB.as_raw() as u32;
         let formats = session
             .enumerate_swapchain_formats()
@@ -545,6 +529,7 @@ impl HeadsetRenderer {
         let pipelines = ScenePipelines::new(&device);
         Ok(HeadsetRenderer {
             textures,
+            input,
             msaa,
             depth,
             swapchain,
@@ -563,9 +548,8 @@ impl HeadsetRenderer {
             eye_size,
             blend_mode,
             calibration: settings.calibration,
-            state: xr::SessionState::UNKNOWN,
-            running: false,
-            finished: false,
+            life: Lifecycle::new(),
+            pending_input: None,
             frames: 0,
         })
     }
@@ -593,39 +577,17 @@ impl HeadsetRenderer {
         self.frames
     }
 
-    /// Handles pending events: begins the session at READY, ends it at STOPPING.
-    fn poll_events(&mut self) -> Result<(), HeadsetError> {
-        let mut buf = xr::EventDataBuffer::new();
-        while let Some(ev) = self.instance.poll_event(&mut buf).ctx("xrPollEvent")? {
-            match ev {
-                xr::Event::SessionStateChanged(e) => {
-                    self.state = e.state();
-                    match e.state() {
-                        xr::SessionState::READY => {
-                            self.session
-                                .begin(xr::ViewConfigurationType::PRIMARY_STEREO)
-                                .ctx("xrBeginSession")?;
-                            self.running = true;
-                        }
-                        xr::SessionState::STOPPING => {
-                            self.session.end().ctx("xrEndSession")?;
-                            self.running = false;
-                        }
-                        xr::SessionState::EXITING | xr::SessionState::LOSS_PENDING => {
-                            self.running = false;
-                            self.finished = true;
-                        }
-                        _ => {}
-                    }
-                }
-                xr::Event::InstanceLossPending(_) => {
-                    self.running = false;
-                    self.finished = true;
-                }
-                _ => {}
-            }
-        }
-        Ok(())
+    /// The controller frame read at the last frame (sessions with input, while FOCUSED), taken
+    /// once.
+    pub fn take_controller_frame(&mut self) -> Option<ControllerFrame> {
+        self.pending_input.take()
+    }
+
+    /// The interaction profile the runtime bound for a hand (sessions with input), if any.
+    pub fn interaction_profile(&self, hand: crate::Hand) -> Option<String> {
+        self.input
+            .as_ref()?
+            .interaction_profile(&self.instance, &self.session, hand)
     }
 
     /// Runs one frame: handles events, waits for the runtime's frame, asks `draw` for the draw
@@ -635,17 +597,23 @@ impl HeadsetRenderer {
         &mut self,
         draw: impl FnOnce(i64, &[EyeFrame; 2]) -> DrawList,
     ) -> Result<FrameStep, HeadsetError> {
-        self.poll_events()?;
-        if self.finished {
+        self.life.poll(&self.instance, &self.session)?;
+        if self.life.finished {
             return Ok(FrameStep::Finished);
         }
-        if !self.running {
+        if !self.life.running {
             return Ok(FrameStep::Idle);
         }
         let state = self.waiter.wait().ctx("xrWaitFrame")?;
         self.stream.begin().ctx("xrBeginFrame")?;
         let t = state.predicted_display_time;
         let display_time_ns = t.as_nanos();
+        // input at the same predicted display time, whether or not this frame is rendered
+        if let Some(input) = &mut self.input {
+            if self.life.state == xr::SessionState::FOCUSED {
+                self.pending_input = Some(input.read(&self.session, &self.base, t)?);
+            }
+        }
         let skip = |s: &mut Self| -> Result<FrameStep, HeadsetError> {
             s.stream.end(t, s.blend_mode, &[]).ctx("xrEndFrame")?;
             Ok(FrameStep::Skipped { display_time_ns })
@@ -770,7 +738,7 @@ impl HeadsetRenderer {
 
     /// Asks the runtime to end the session (it then goes through STOPPING).
     pub fn request_exit(&mut self) -> Result<(), HeadsetError> {
-        if self.running {
+        if self.life.running {
             self.session.request_exit().ctx("xrRequestExitSession")?;
         }
         Ok(())

@@ -11,6 +11,7 @@
 
 pub mod gpu;
 pub mod headset;
+pub mod live;
 
 use std::collections::BTreeMap;
 
