@@ -93,6 +93,8 @@ fn render_loop(
         match headset.frame(|_, _| list.clone())? {
             FrameStep::Rendered { .. } => stats.rendered += 1,
             FrameStep::Skipped { .. } => stats.skipped += 1,
+            // asked to stop and not (or no longer) running: nothing more will come
+            FrameStep::Idle if exit_requested => return Ok(stats),
             FrameStep::Idle => std::thread::sleep(std::time::Duration::from_millis(10)),
             FrameStep::Finished => return Ok(stats),
         }
