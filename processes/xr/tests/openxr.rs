@@ -111,6 +111,7 @@ fn the_gear_train_through_a_rendering_session_gives_the_tandem_run_journal() {
     })
     .unwrap();
     let stats = source.stats().unwrap();
+    eprintln!("rendering session: {stats:?}, adapter {}", source.adapter());
     drop(source);
     std::env::remove_var(CAPTURE_ENV);
     std::env::remove_var(VIEW_SIZE_ENV);
