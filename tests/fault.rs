@@ -82,7 +82,7 @@ impl Watch<'_> {
 
 #[test]
 fn killing_each_process_in_turn_loses_no_acknowledged_edit() {
-    build_bins(&["tandem-xr", "tandem-hierarchy", "tandem-hull", "tandem-planner", "tandem-sim", "tandem-tools"]);
+    build_bins();
     let dir = tempfile::tempdir().expect("tempdir");
     let prefix = format!("tandem-test-fault-{}", std::process::id());
     let services = Services::new(&prefix).expect("prefix");

@@ -1,24 +1,13 @@
 //! End to end over iceoryx2: the real tandem-hierarchy and tandem-xr binaries play a script
 //! and write the same journal events (and frames) as `run_script` in one process.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 
 use tandem_journal::Journal;
 
-fn bin_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("test exe");
-    exe.parent().and_then(Path::parent).expect("target dir").to_path_buf()
-}
-
-fn build_bins() {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let ok = Command::new(cargo)
-        .args(["build", "--bins", "-p", "tandem-xr", "-p", "tandem-hierarchy"])
-        .status()
-        .expect("cargo build");
-    assert!(ok.success(), "building the process binaries failed");
-}
+mod support;
+use support::{bin_dir, build_bins};
 
 #[test]
 fn multi_process_session_writes_the_one_process_journal() {
@@ -61,12 +50,7 @@ fn multi_process_session_writes_the_one_process_journal() {
 /// under the supervisor) gives the one-process journal, hull sets, and a plan outcome.
 #[test]
 fn the_demo_runs_every_process_and_reports() {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let ok = Command::new(cargo)
-        .args(["build", "--bins", "-p", "tandem-xr", "-p", "tandem-hierarchy", "-p", "tandem-hull", "-p", "tandem-planner", "-p", "tandem-sim", "-p", "tandem-viz", "-p", "tandem-tools"])
-        .status()
-        .expect("cargo build");
-    assert!(ok.success(), "building the binaries failed");
+    build_bins();
     let dir = tempfile::tempdir().expect("tempdir");
     let prefix = format!("tandem-test-demo-{}", std::process::id());
     let out = Command::new(bin_dir().join("tandem"))

@@ -18,15 +18,17 @@ pub fn bin_dir() -> PathBuf {
     exe.parent().and_then(Path::parent).expect("target dir").to_path_buf()
 }
 
-/// Builds the binaries of `packages` (same profile and target folder as the tests).
-pub fn build_bins(packages: &[&str]) {
+/// Builds every binary of the workspace with the feature set of `cargo test --workspace`.
+///
+/// `--tests` makes cargo resolve features with dev-dependencies, as the outer `cargo test` does;
+/// `cargo build --bins -p …` would resolve another feature set and recompile wgpu, naga and
+/// others a second time. After `cargo test --workspace` this is a freshness check of seconds.
+pub fn build_bins() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let mut cmd = Command::new(cargo);
-    cmd.args(["build", "--bins"]);
-    for p in packages {
-        cmd.args(["-p", p]);
-    }
-    let ok = cmd.status().expect("cargo build");
+    let ok = Command::new(cargo)
+        .args(["build", "--workspace", "--bins", "--tests"])
+        .status()
+        .expect("cargo build");
     assert!(ok.success(), "building the process binaries failed");
 }
 

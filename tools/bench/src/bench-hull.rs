@@ -173,7 +173,7 @@ fn bench_file(
 /// Figure 1: the output shaft with gears b and c nested in the input shaft's group): member
 /// geometry in the object frame (tessellated once, shared) with each object's pose.
 fn gear_train_groups() -> Result<(Vec<GroupHullInput>, Vec<String>)> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/journals/gear-train.mcap");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/journals/gear-train.mcap");
     let journal = tandem_journal::Journal::open(&path)?;
     let state = journal.replay()?;
     let scene = &journal.scene;

@@ -14,7 +14,7 @@
 //! random precedence DAG; ours (`try_tsp_order`: Held–Karp up to 12, heuristic beyond) against
 //! the CP-SAT optimum (`tools/peers/ortools_order.py`) on the same cost matrix and precedence.
 //!
-//! `cargo run --release -p tandem-tools --bin bench-placement -- [--seeds N] [--out DIR]`
+//! `cargo run --release -p tandem-bench --bin bench-placement -- [--seeds N] [--out DIR]`
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -313,7 +313,7 @@ fn main() -> Result<()> {
             tmp.path().to_path_buf()
         }
     };
-    let peers = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("peers");
+    let peers = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../peers");
     let ours_p = placement_instances(&args, &dir)?;
     let ours_o = order_instances(&args, &dir)?;
     eprintln!("running Drake on {} instances ...", ours_p.len());

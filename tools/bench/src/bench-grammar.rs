@@ -5,7 +5,7 @@
 //! as the session drivers do; that is timed separately, per accepted edit. Prints p50 / p99 /
 //! max in microseconds.
 //!
-//! `cargo run --release -p tandem-tools --bin bench-grammar [-- --repeats N]`
+//! `cargo run --release -p tandem-bench --bin bench-grammar [-- --repeats N]`
 
 use std::path::Path;
 use std::time::Instant;
@@ -25,7 +25,7 @@ fn main() -> anyhow::Result<()> {
             other => anyhow::bail!("unknown argument {other:?} (use --repeats N)"),
         }
     }
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/scripts/gear-train.script");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/scripts/gear-train.script");
     let script = Script::try_load(&path)?;
     let geometry = SceneGeometry::try_new(&script.scene)?;
     let mut all_ns: Vec<u64> = Vec::new();

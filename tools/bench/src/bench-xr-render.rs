@@ -34,7 +34,7 @@ fn pct(v: &mut [f64], p: f64) -> f64 {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let script = Script::try_load(&root.join("tests/scripts/gear-train.script"))?;
     let geometry = SceneGeometry::try_new(&script.scene)?;
     let dir = tempfile::tempdir()?;

@@ -7,7 +7,7 @@
 //! (wall clock of RRT-Connect with shortcutting for that segment; placement, order and IK are
 //! not included). Prints one JSON line per scene and one for all scenes together.
 //!
-//! `cargo run --release -p tandem-tools --bin bench-planner [runs]`
+//! `cargo run --release -p tandem-bench --bin bench-planner [runs]`
 //!
 //! The placement comparison against Drake and the order comparison against OR-Tools are
 //! `bench-placement`.
@@ -34,7 +34,7 @@ fn main() -> Result<()> {
         .transpose()?
         .unwrap_or(20);
     let robot = RobotModel::try_ur5()?;
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/journals");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/journals");
     let mut all = Vec::new();
     let (mut ok_all, mut tried_all) = (0u64, 0u64);
     for name in ["gear-train", "plates-and-screw", "fixture"] {

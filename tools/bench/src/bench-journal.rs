@@ -1,7 +1,7 @@
 //! Journal benchmarks: append 1M events (buffered, and fsync'd per event), rebuild the state
 //! from a 1M-event journal, and `state_at` at random seqs; with Python's `mcap` reading the
 //! same file as the peer. Usage:
-//! `cargo run --release -p tandem-tools --bin bench-journal -- [--events N] [--durable-events N]`
+//! `cargo run --release -p tandem-bench --bin bench-journal -- [--events N] [--durable-events N]`
 
 use std::path::Path;
 use std::process::Command as Proc;

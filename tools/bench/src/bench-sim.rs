@@ -13,7 +13,7 @@
 //! trajectory through eight configurations above the same scene (`"trajectory":"scripted"`).
 //! Prints one JSON line per run, and the load average (`/proc/loadavg`) before and after.
 //!
-//! `cargo run --release -p tandem-tools --bin bench-sim [runs] [journal.mcap]` (runs per setting)
+//! `cargo run --release -p tandem-bench --bin bench-sim [runs] [journal.mcap]` (runs per setting)
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -66,7 +66,7 @@ fn main() -> Result<()> {
         .transpose()?
         .unwrap_or(3);
     let path = std::env::args().nth(2).map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/journals/gear-train.mcap"),
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/journals/gear-train.mcap"),
         PathBuf::from,
     );
     let journal = Journal::open(&path).with_context(|| format!("open {}", path.display()))?;
