@@ -96,6 +96,91 @@ pub fn poll_briefly<E>(budget: std::time::Duration, mut ready: impl FnMut() -> R
     }
 }
 
+/// How a lockstep peer waits for its answer: poll briefly (see [`poll_briefly`]), then block.
+///
+/// A peer that answers within the budget (xr's acknowledgement from the hierarchy, the next
+/// frame of a scripted source) is polled every time. A peer that does not (a live headset at
+/// 72 Hz, an edit whose fsync outlasts the budget, a client waiting on the hull process) would
+/// cost a whole budget of spinning per message for nothing, so after each poll that runs out the
+/// next ones are skipped, twice as many each time up to [`LockstepPoll::MAX_SKIP`]; the first
+/// poll that is answered again restores polling at once. A step of the event loop stops polling
+/// after `max_step`, so that ticks and signals are served.
+#[derive(Debug, Clone)]
+pub struct LockstepPoll {
+    budget: std::time::Duration,
+    max_step: std::time::Duration,
+    step_start: std::time::Instant,
+    /// Polls that ran out in a row.
+    misses_in_row: u32,
+    /// Polls still to skip before polling again.
+    skip: u32,
+    stats: PollStats,
+}
+
+/// What a [`LockstepPoll`] did, for logs and benchmarks.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PollStats {
+    /// Polls answered within the budget.
+    pub answered: u64,
+    /// Polls that ran out of budget.
+    pub ran_out: u64,
+    /// Waits that did not poll (backing off, past the step's limit, or a zero budget).
+    pub skipped: u64,
+}
+
+impl LockstepPoll {
+    /// The most waits skipped after polls that ran out.
+    pub const MAX_SKIP: u32 = 64;
+    /// The longest a step of an event loop polls before it returns to its wait set.
+    pub const STEP_LIMIT: std::time::Duration = std::time::Duration::from_millis(20);
+
+    /// Polls for up to `budget` per wait (zero: never poll), for at most `max_step` per step
+    /// (usually [`Self::STEP_LIMIT`]).
+    pub fn new(budget: std::time::Duration, max_step: std::time::Duration) -> LockstepPoll {
+        LockstepPoll {
+            budget,
+            max_step,
+            step_start: std::time::Instant::now(),
+            misses_in_row: 0,
+            skip: 0,
+            stats: PollStats::default(),
+        }
+    }
+
+    /// Marks the start of a step of the event loop (a wake-up from the wait set).
+    pub fn begin_step(&mut self) {
+        self.step_start = std::time::Instant::now();
+    }
+
+    /// Waits for `ready` by polling, or looks once when polling is not worth it now; `true`
+    /// if it is ready (the caller then receives without blocking), `false`: block on the wait
+    /// set.
+    pub fn wait<E>(&mut self, mut ready: impl FnMut() -> Result<bool, E>) -> Result<bool, E> {
+        let polling = !self.budget.is_zero() && self.skip == 0 && self.step_start.elapsed() < self.max_step;
+        if !polling {
+            self.skip = self.skip.saturating_sub(1);
+            self.stats.skipped += 1;
+            return ready();
+        }
+        if poll_briefly(self.budget, ready)? {
+            self.misses_in_row = 0;
+            self.stats.answered += 1;
+            Ok(true)
+        } else {
+            self.misses_in_row = self.misses_in_row.saturating_add(1);
+            // 1, 2, 4, … waits without polling after 1, 2, 3, … polls that ran out in a row
+            self.skip = 1u32.checked_shl(self.misses_in_row - 1).unwrap_or(u32::MAX).min(Self::MAX_SKIP);
+            self.stats.ran_out += 1;
+            Ok(false)
+        }
+    }
+
+    /// What it did so far.
+    pub fn stats(&self) -> PollStats {
+        self.stats
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -163,5 +248,55 @@ mod tests {
         });
         assert_eq!(calls, 2);
         assert!(matches!(r, Ok(None)));
+    }
+
+    fn never() -> Result<bool, IpcError> {
+        Ok(false)
+    }
+
+    #[test]
+    fn a_lockstep_poll_backs_off_after_polls_that_run_out_and_recovers_at_once() {
+        let budget = std::time::Duration::from_nanos(1);
+        let mut p = LockstepPoll::new(budget, std::time::Duration::from_secs(3600));
+        // a peer that never answers: poll, skip 1, poll, skip 2, poll, skip 4, …
+        let mut polled = Vec::new();
+        for _ in 0..200 {
+            let before = p.stats().ran_out;
+            assert!(matches!(p.wait(never), Ok(false)));
+            polled.push(p.stats().ran_out > before);
+        }
+        let polls: Vec<usize> = polled.iter().enumerate().filter(|(_, &x)| x).map(|(i, _)| i).collect();
+        assert_eq!(&polls[..6], &[0, 2, 5, 10, 19, 36]);
+        let gaps: Vec<usize> = polls.windows(2).map(|w| w[1] - w[0] - 1).collect();
+        assert!(gaps.iter().all(|&g| g as u32 <= LockstepPoll::MAX_SKIP), "{gaps:?}");
+        assert_eq!(gaps.last().copied(), Some(LockstepPoll::MAX_SKIP as usize));
+        assert_eq!(p.stats().ran_out + p.stats().skipped, 200);
+        // skipped waits still look once: a ready peer is seen without polling
+        assert!(matches!(p.wait(|| Ok::<_, IpcError>(true)), Ok(true)));
+        // once the skips are used up, an answered poll restores polling every time
+        while p.stats().skipped > 0 && p.skip > 0 {
+            let _ = p.wait(|| Ok::<_, IpcError>(true));
+        }
+        let answered = p.stats().answered;
+        assert!(matches!(p.wait(|| Ok::<_, IpcError>(true)), Ok(true)));
+        assert_eq!(p.stats().answered, answered + 1);
+        assert!(matches!(p.wait(never), Ok(false)));
+        assert_eq!(p.skip, 1, "one run-out after an answer skips one wait, not 64");
+    }
+
+    #[test]
+    fn a_lockstep_poll_does_not_poll_past_its_step_or_with_a_zero_budget() {
+        let mut zero = LockstepPoll::new(std::time::Duration::ZERO, std::time::Duration::from_secs(3600));
+        let mut looks = 0;
+        assert!(matches!(zero.wait(|| { looks += 1; Ok::<_, IpcError>(false) }), Ok(false)));
+        assert_eq!((looks, zero.stats().skipped, zero.stats().ran_out), (1, 1, 0));
+        let mut ended = LockstepPoll::new(std::time::Duration::from_secs(3600), std::time::Duration::ZERO);
+        ended.begin_step();
+        // a step limit of zero: looks once instead of polling for an hour
+        assert!(matches!(ended.wait(never), Ok(false)));
+        assert_eq!(ended.stats().skipped, 1);
+        let r = LockstepPoll::new(std::time::Duration::from_secs(3600), std::time::Duration::from_secs(3600))
+            .wait(|| Err::<bool, _>(IpcError::other("poll", "boom")));
+        assert!(r.is_err());
     }
 }

@@ -54,6 +54,8 @@ pub struct JournalWriter {
     writer: Option<Writer<BufWriter<File>>>,
     sync: File,
     state: State,
+    /// The hex hash of `state`, computed once per change (with the event that made it).
+    state_hash: String,
     options: JournalOptions,
     edit_channel: u16,
     frame_channel: u16,
@@ -109,11 +111,13 @@ impl JournalWriter {
         let snap_schema =
             w.add_schema(SNAPSHOT_SCHEMA_NAME, "jsonschema", SNAPSHOT_SCHEMA.as_bytes()).map_err(&merr)?;
         let snapshot_channel = w.add_channel(snap_schema, SNAPSHOT_TOPIC, "json", &BTreeMap::new()).map_err(&merr)?;
+        let state = State::new(scene);
         let mut jw = JournalWriter {
             path: path.to_path_buf(),
             writer: Some(w),
             sync,
-            state: State::new(scene),
+            state_hash: state.hash_hex(),
+            state,
             options,
             edit_channel,
             frame_channel,
@@ -128,6 +132,11 @@ impl JournalWriter {
     /// The state after everything written so far.
     pub fn state(&self) -> &State {
         &self.state
+    }
+
+    /// The hex hash of [`Self::state`] (the one its last event carries), without hashing again.
+    pub fn state_hash_hex(&self) -> &str {
+        &self.state_hash
     }
 
     /// Where the journal is.
@@ -186,7 +195,8 @@ impl JournalWriter {
     /// Writes the event for an edit already applied to the state. If writing fails the state
     /// is ahead of the file, so the writer refuses all further appends.
     fn commit(&mut self, time_ns: u64, edit: Edit) -> Result<EditEvent, JournalError> {
-        let event = EditEvent { seq: self.state.seq, time_ns, edit, state_hash: self.state.hash_hex() };
+        self.state_hash = self.state.hash_hex();
+        let event = EditEvent { seq: self.state.seq, time_ns, edit, state_hash: self.state_hash.clone() };
         let result = self.write_event(time_ns, &event);
         if let Err(e) = &result {
             self.failed = Some(e.to_string());
@@ -210,7 +220,7 @@ impl JournalWriter {
 
     /// Writes a snapshot of the current state now.
     pub fn write_snapshot(&mut self, time_ns: u64) -> Result<(), JournalError> {
-        let snap = super::Snapshot { seq: self.state.seq, state_hash: self.state.hash_hex(), state: self.state.clone() };
+        let snap = super::Snapshot { seq: self.state.seq, state_hash: self.state_hash.clone(), state: self.state.clone() };
         let data = serde_json::to_vec(&snap)
             .map_err(|e| JournalError::Write { path: self.path.display().to_string(), reason: e.to_string() })?;
         self.write_message(self.snapshot_channel, time_ns, self.state.seq as u32, &data)

@@ -59,12 +59,10 @@ pub struct HierarchyCore {
     epoch: u64,
     writer: Option<JournalWriter>,
     scene: Option<Scene>,
-    finished: Option<State>,
+    /// The final state and its hex hash, once the journal is finished.
+    finished: Option<(State, String)>,
     /// The latest events of a resumed journal, for the event topic's history.
     resumed_events: Vec<EditEvent>,
-    /// The hex hash of the current state, computed once per change (every acknowledgement
-    /// carries it, and most frames change nothing).
-    hash: Option<(u64, String)>,
 }
 
 impl HierarchyCore {
@@ -77,7 +75,6 @@ impl HierarchyCore {
             scene: None,
             finished: None,
             resumed_events: Vec::new(),
-            hash: None,
         }
     }
 
@@ -132,7 +129,7 @@ impl HierarchyCore {
 
     /// The current state, once started.
     pub fn state(&self) -> Option<&State> {
-        self.writer.as_ref().map(JournalWriter::state).or(self.finished.as_ref())
+        self.writer.as_ref().map(JournalWriter::state).or(self.finished.as_ref().map(|(s, _)| s))
     }
 
     /// Frames in the journal.
@@ -151,21 +148,18 @@ impl HierarchyCore {
         &self.resumed_events
     }
 
-    /// The current state's hash (hex), computed once per state.
-    fn state_hash_hex(&mut self) -> Option<String> {
-        let s = self.writer.as_ref().map(JournalWriter::state).or(self.finished.as_ref())?;
-        match &self.hash {
-            Some((seq, h)) if *seq == s.seq => Some(h.clone()),
-            _ => {
-                let h = s.hash_hex();
-                self.hash = Some((s.seq, h.clone()));
-                Some(h)
-            }
+    /// The current state's hash (hex): the journal writer keeps it (every acknowledgement
+    /// carries it, and most frames change nothing, so it is never hashed again here).
+    fn state_hash_hex(&self) -> Option<&str> {
+        match (&self.writer, &self.finished) {
+            (Some(w), _) => Some(w.state_hash_hex()),
+            (None, Some((_, h))) => Some(h),
+            _ => None,
         }
     }
 
     /// The header of the current state.
-    pub fn state_header(&mut self) -> Option<StateHeader> {
+    pub fn state_header(&self) -> Option<StateHeader> {
         let hash = self.state_hash_hex()?;
         let s = self.state()?;
         Some(StateHeader {
@@ -175,7 +169,7 @@ impl HierarchyCore {
             frames_journaled: self.frames_journaled(),
             finished: u32::from(self.finished.is_some()),
             exported: u32::from(s.is_exported()),
-            state_hash: HashText::lossy(&hash),
+            state_hash: HashText::lossy(hash),
         })
     }
 
@@ -196,7 +190,8 @@ impl HierarchyCore {
         let mut events = Vec::new();
         if msg.kind == frame_kind::END {
             if let Some(w) = self.writer.take() {
-                self.finished = Some(w.finish()?);
+                let hash = w.state_hash_hex().to_owned();
+                self.finished = Some((w.finish()?, hash));
             }
             ack.finished = 1;
             changed = true;
@@ -231,13 +226,9 @@ impl HierarchyCore {
             }
             ack.result_count = n as u32;
         }
-        if let Some(e) = events.last() {
-            // the journal writer hashed the new state for the event already
-            self.hash = Some((e.seq, e.state_hash.clone()));
-        }
         if let Some(hash) = self.state_hash_hex() {
+            ack.state_hash = HashText::lossy(hash);
             ack.state_seq = self.state().map_or(0, |s| s.seq);
-            ack.state_hash = HashText::lossy(&hash);
         }
         Ok(Some(Handled { ack, state_changed: changed, exported, events }))
     }

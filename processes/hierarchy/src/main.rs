@@ -4,13 +4,13 @@
 //! on SIGINT or SIGTERM.
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_hierarchy::HierarchyCore;
-use tandem_ipc_types::runtime::poll_briefly;
+use tandem_ipc_types::runtime::LockstepPoll;
 use tandem_ipc_types::port::{event_outlet, fixed_inlet, fixed_outlet, json_inlet, json_outlet, JsonOutlet, Outlet};
 use tandem_ipc_types::{
     AssemblySpecHeader, EditAckMsg, EventHeader, FrameMsg, Ipc, SceneHeader, Services, SessionHeader, SessionSpec,
@@ -37,8 +37,6 @@ struct Args {
     poll_us: u64,
 }
 
-/// The longest a step keeps handling frames before it returns to the wait set.
-const MAX_STEP: Duration = Duration::from_millis(20);
 
 struct Outlets {
     acks: Outlet<EditAckMsg, ()>,
@@ -56,7 +54,7 @@ fn publish_events(out: &Outlets, epoch: u64, frame_index: u64, events: &[EditEve
     Ok(())
 }
 
-fn publish_state(core: &mut HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
+fn publish_state(core: &HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
     if let (Some(h), Some(s)) = (core.state_header(), core.state()) {
         out.state.send_bytes(h, &serde_json::to_vec(s)?)?;
     }
@@ -70,7 +68,7 @@ fn publish_scene(core: &HierarchyCore, out: &Outlets, epoch: u64) -> anyhow::Res
     Ok(())
 }
 
-fn publish_spec(core: &mut HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
+fn publish_spec(core: &HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
     if let (Some(h), Some(s), Some(scene)) = (core.state_header(), core.state(), core.scene()) {
         let header = AssemblySpecHeader { layout_version: LAYOUT_VERSION, seq: h.seq, state_hash: h.state_hash };
         out.spec.send_bytes(header, &tandem_ipc_types::spec::encode_spec(scene, s)?)?;
@@ -107,9 +105,9 @@ fn main() -> anyhow::Result<()> {
         // the events before the crash again (frame 0: republished), for observers that missed
         // the last ones; they skip the seqs they already have
         publish_events(&out, epoch, 0, core.resumed_events())?;
-        publish_state(&mut core, &out)?;
+        publish_state(&core, &out)?;
         if core.state().is_some_and(|s| s.is_exported()) {
-            publish_spec(&mut core, &out)?;
+            publish_spec(&core, &out)?;
         }
     } else {
         tracing::info!("waiting for a session on {}", services.text(Topic::Session));
@@ -118,7 +116,7 @@ fn main() -> anyhow::Result<()> {
     let session_guard = waitset.attach_notification(&session.listener).context("attaching")?;
     let frames_guard = waitset.attach_notification(&frames.listener).context("attaching")?;
     let tick = waitset.attach_interval(Duration::from_millis(args.connect_interval_ms)).context("attaching")?;
-    let poll = Duration::from_micros(args.poll_us);
+    let mut lockstep = LockstepPoll::new(Duration::from_micros(args.poll_us), LockstepPoll::STEP_LIMIT);
     let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
         if id.has_event_from(&tick) {
             out.acks.refresh()?;
@@ -140,13 +138,13 @@ fn main() -> anyhow::Result<()> {
                 core.start(&spec)?;
                 tracing::info!("journal {} created", args.journal.display());
                 publish_scene(&core, &out, epoch)?;
-                publish_state(&mut core, &out)?;
+                publish_state(&core, &out)?;
             }
         }
         // a lockstep source sends its next frame right after our acknowledgement: poll for it
-        // briefly instead of sleeping until the wake-up; back to the wait set after a while so
-        // that ticks and signals are served
-        let step_start = Instant::now();
+        // briefly instead of sleeping until the wake-up (LockstepPoll backs off from a source
+        // that does not answer that fast, and returns to the wait set after its step limit)
+        lockstep.begin_step();
         loop {
             let mut handled = false;
             while let Some(sample) = frames.subscriber.receive().context("receiving a frame")? {
@@ -157,11 +155,11 @@ fn main() -> anyhow::Result<()> {
                         out.acks.send_value(h.ack)?;
                         publish_events(&out, epoch, msg.frame_index, &h.events)?;
                         if h.state_changed {
-                            publish_state(&mut core, &out)?;
+                            publish_state(&core, &out)?;
                             tracing::debug!(frame = msg.frame_index, seq = h.ack.state_seq, "state published");
                         }
                         if h.exported {
-                            publish_spec(&mut core, &out)?;
+                            publish_spec(&core, &out)?;
                             tracing::info!(seq = h.ack.state_seq, "exported: assembly spec published");
                         }
                         if h.ack.finished == 1 {
@@ -170,17 +168,19 @@ fn main() -> anyhow::Result<()> {
                     }
                     None => {
                         tracing::debug!(frame = msg.frame_index, expected = core.frames_journaled() + 1, "out-of-sequence frame ignored");
-                        publish_state(&mut core, &out)?;
+                        publish_state(&core, &out)?;
                     }
                 }
             }
-            if !handled || step_start.elapsed() >= MAX_STEP || !poll_briefly(poll, || frames.subscriber.has_samples())? {
+            if !handled || !lockstep.wait(|| frames.subscriber.has_samples())? {
                 break;
             }
         }
         Ok(())
     };
     let result = tandem_ipc_types::runtime::run_wait_set(&waitset, step);
+    let polls = lockstep.stats();
+    tracing::info!(answered = polls.answered, ran_out = polls.ran_out, skipped = polls.skipped, "lockstep polls for the next frame");
     // what was journaled reaches the disk whether the loop stopped on a signal or an error
     core.sync()?;
     result?;

@@ -46,6 +46,40 @@ pub struct WireHullSet {
     pub items: Vec<HullItem>,
 }
 
+/// Every object of `scene` tessellated once, in its object frame, by object index.
+pub fn try_tessellate_scene(scene: &Scene) -> Result<Vec<Arc<[DVec3]>>, HullProcessError> {
+    let mut geometry = Vec::with_capacity(scene.objects.len());
+    for o in &scene.objects {
+        let mesh = o
+            .geometry
+            .try_tessellate()
+            .map_err(|e| HullProcessError::Geometry { name: o.name.clone(), reason: e.to_string() })?;
+        geometry.push(Arc::from(mesh.vertices));
+    }
+    Ok(geometry)
+}
+
+/// The hull inputs of `state`'s groups (in the state's group order): each member's geometry
+/// (from [`try_tessellate_scene`], shared) at its pose, and the group's children. Objects
+/// outside `geometry` are left out.
+pub fn group_inputs(state: &State, geometry: &[Arc<[DVec3]>]) -> Vec<GroupHullInput> {
+    state
+        .groups()
+        .map(|g| {
+            let members = g
+                .objects
+                .iter()
+                .filter_map(|&o| {
+                    let points = geometry.get(o as usize)?.clone();
+                    let pose = state.objects().get(o as usize)?.pose;
+                    Some(MemberGeometry { points_m: points, pose: RigidPose { rotation: pose.rotation, translation_m: pose.translation } })
+                })
+                .collect();
+            GroupHullInput { group: g.id.0, members, children: g.children.iter().map(|c| c.0).collect() }
+        })
+        .collect()
+}
+
 /// The hulls of one scene's states, kept incrementally.
 #[derive(Debug)]
 pub struct StateHulls {
@@ -57,15 +91,7 @@ pub struct StateHulls {
 impl StateHulls {
     /// Tessellates every object of `scene` once.
     pub fn try_new(scene: &Scene, padding: GroupPadding) -> Result<StateHulls, HullProcessError> {
-        let mut geometry = Vec::with_capacity(scene.objects.len());
-        for o in &scene.objects {
-            let mesh = o
-                .geometry
-                .try_tessellate()
-                .map_err(|e| HullProcessError::Geometry { name: o.name.clone(), reason: e.to_string() })?;
-            geometry.push(Arc::from(mesh.vertices));
-        }
-        Ok(StateHulls { geometry, cache: HullCache::new(), padding })
+        Ok(StateHulls { geometry: try_tessellate_scene(scene)?, cache: HullCache::new(), padding })
     }
 
     /// The group hulls of `state`: only groups whose inputs changed are recomputed.
@@ -73,19 +99,7 @@ impl StateHulls {
         if state.objects().len() != self.geometry.len() {
             return Err(HullProcessError::SceneMismatch { state: state.objects().len(), scene: self.geometry.len() });
         }
-        let mut inputs = Vec::new();
-        for g in state.groups() {
-            let members = g
-                .objects
-                .iter()
-                .filter_map(|&o| {
-                    let points = self.geometry.get(o as usize)?.clone();
-                    let pose = state.objects().get(o as usize)?.pose;
-                    Some(MemberGeometry { points_m: points, pose: RigidPose { rotation: pose.rotation, translation_m: pose.translation } })
-                })
-                .collect();
-            inputs.push(GroupHullInput { group: g.id.0, members, children: g.children.iter().map(|c| c.0).collect() });
-        }
+        let inputs = group_inputs(state, &self.geometry);
         let set = self.cache.try_update(&inputs, &self.padding)?;
         let recomputed: BTreeSet<u32> = set.recomputed.iter().copied().collect();
         let mut items = Vec::new();

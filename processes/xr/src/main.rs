@@ -7,14 +7,14 @@
 //! Blocks on a wait set; stops cleanly on SIGINT or SIGTERM; exits 0 when the journal is finished.
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet};
 use tandem_ipc_types::{EditAckMsg, FrameMsg, Ipc, Services, SessionHeader, StateHeader, Topic, LAYOUT_VERSION};
-use tandem_ipc_types::runtime::poll_briefly;
+use tandem_ipc_types::runtime::LockstepPoll;
 use tandem_xr::script::Script;
 use tandem_journal::Scene;
 use tandem_xr::openxr_input::{runtime_offers, OpenXrSettings, OpenXrSource};
@@ -66,8 +66,6 @@ struct Args {
     poll_us: u64,
 }
 
-/// The longest a step keeps polling for acknowledgements before it returns to the wait set.
-const MAX_STEP: Duration = Duration::from_millis(20);
 
 fn main() -> anyhow::Result<()> {
     tandem_ipc_types::runtime::init_tracing();
@@ -132,9 +130,9 @@ fn main() -> anyhow::Result<()> {
     let tick = waitset.attach_interval(Duration::from_millis(args.tick_ms)).context("attaching")?;
     let mut epoch: Option<u64> = None;
     let mut idle_ticks = 0u32;
-    let poll = Duration::from_micros(args.poll_us);
+    let mut lockstep = LockstepPoll::new(Duration::from_micros(args.poll_us), LockstepPoll::STEP_LIMIT);
     let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<bool> {
-        let step_start = Instant::now();
+        lockstep.begin_step();
         if id.has_event_from(&tick) {
             session.refresh()?;
             frames.refresh()?;
@@ -170,11 +168,9 @@ fn main() -> anyhow::Result<()> {
                 frames.send_value(msg)?;
                 publish(&source, &slot);
                 // the hierarchy answers within microseconds: poll for the acknowledgement
-                // briefly instead of sleeping until the wake-up (back to the wait set after a
-                // while, so that ticks and signals are served)
-                if step_start.elapsed() < MAX_STEP {
-                    poll_briefly(poll, || acks.subscriber.has_samples())?;
-                }
+                // briefly instead of sleeping until the wake-up (LockstepPoll backs off when
+                // answers take longer, and returns to the wait set after its step limit)
+                lockstep.wait(|| acks.subscriber.has_samples())?;
             }
         }
         while let Some(sample) = state.subscriber.receive().context("receiving the state")? {
@@ -208,6 +204,9 @@ fn main() -> anyhow::Result<()> {
         }
         Ok(false)
     };
-    tandem_ipc_types::runtime::run_wait_set_until(&waitset, step)?;
+    let result = tandem_ipc_types::runtime::run_wait_set_until(&waitset, step);
+    let polls = lockstep.stats();
+    tracing::info!(answered = polls.answered, ran_out = polls.ran_out, skipped = polls.skipped, "lockstep polls for acknowledgements");
+    result?;
     Ok(())
 }

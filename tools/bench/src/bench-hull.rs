@@ -15,7 +15,7 @@ use std::time::Instant;
 use tandem_hull::pointfile::{try_read_points, try_write_ply};
 use tandem_hull::{
     try_convex_hull, try_padded_hull, try_padded_hull_gpu, GpuContext, GroupHullInput,
-    GroupPadding, HullCache, MemberGeometry, PaddingParams, RigidPose,
+    GroupPadding, HullCache, PaddingParams,
 };
 
 const QHULL_SCRIPT: &str = r#"
@@ -170,43 +170,18 @@ fn bench_file(
 }
 
 /// The gear-train scene's groups as recorded in tests/journals/gear-train.mcap (the paper's
-/// Figure 1: the output shaft with gears b and c nested in the input shaft's group): member
-/// geometry in the object frame (tessellated once, shared) with each object's pose.
-fn gear_train_groups() -> Result<(Vec<GroupHullInput>, Vec<String>)> {
+/// Figure 1: the output shaft with gears b and c nested in the input shaft's group), built as
+/// tandem-hull builds them: member geometry tessellated once, shared, at each object's pose.
+fn gear_train_groups() -> Result<Vec<GroupHullInput>> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/journals/gear-train.mcap");
     let journal = tandem_journal::Journal::open(&path)?;
     let state = journal.replay()?;
-    let scene = &journal.scene;
-    let mut inputs = Vec::new();
-    let mut names = Vec::new();
-    for g in state.groups() {
-        let mut members = Vec::new();
-        for &o in &g.objects {
-            let object = scene
-                .objects
-                .get(o as usize)
-                .with_context(|| format!("no object {o}"))?;
-            let mesh = object.geometry.try_tessellate()?;
-            let pose = state.objects()[o as usize].pose;
-            members.push(MemberGeometry {
-                points_m: mesh.vertices.into(),
-                pose: RigidPose {
-                    rotation: pose.rotation,
-                    translation_m: pose.translation,
-                },
-            });
-            names.push(object.name.clone());
-        }
-        inputs.push(GroupHullInput {
-            group: g.id.0,
-            members,
-            children: g.children.iter().map(|c| c.0).collect(),
-        });
-    }
+    let geometry = tandem_hull::process::try_tessellate_scene(&journal.scene)?;
+    let inputs = tandem_hull::process::group_inputs(&state, &geometry);
     if inputs.is_empty() {
         bail!("the gear-train journal has no groups");
     }
-    Ok((inputs, names))
+    Ok(inputs)
 }
 
 /// A group's member points in the world frame.
@@ -283,7 +258,7 @@ fn main() -> Result<()> {
             )?);
         }
     }
-    let (groups, _) = gear_train_groups()?;
+    let groups = gear_train_groups()?;
     for g in groups.iter().filter(|_| !edit_only) {
         let path = dir.join(format!("gear-train-g{}.ply", g.group));
         try_write_ply(&path, &world_points(g))?;

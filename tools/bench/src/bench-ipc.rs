@@ -118,6 +118,7 @@ fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64, poll_us: u64) -> Result<Sample
         }
         // the hull process has connected once it answers the first edit with a hull set
         let mut s = Samples::default();
+        let mut lockstep = tandem_ipc_types::runtime::LockstepPoll::new(poll, Duration::MAX);
         let total = 1 + 2 * n;
         let mut i = 1;
         while i <= total {
@@ -141,8 +142,9 @@ fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64, poll_us: u64) -> Result<Sample
                     }
                     bail!("no acknowledgement of frame {i}");
                 }
-                // as tandem-xr does: poll briefly for the answer, then block on the wake-up
-                if tandem_ipc_types::runtime::poll_briefly(poll, || acks.subscriber.has_samples())? {
+                // as tandem-xr does: poll briefly for the answer (backing off when answers take
+                // longer than that), then block on the wake-up
+                if lockstep.wait(|| acks.subscriber.has_samples())? {
                     continue;
                 }
                 acks.listener.timed_wait(|_| {}, Duration::from_millis(100)).map_err(|e| anyhow::anyhow!("{e:?}"))?;

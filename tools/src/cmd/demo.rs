@@ -393,9 +393,20 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                         v.sim_states_logged,
                         if v.closed == 1 { "" } else { " (tandem-viz's final status did not arrive: counts from before it stopped)" }
                     );
-                    if v.events_logged != events.len() as u64 {
-                        println!("          the recording MISSES {} events (see {})", events.len() as u64 - v.events_logged.min(events.len() as u64), out.join("logs/viz.log").display());
-                        code = ExitCode::from(1);
+                    match check_recording(&v, events.len() as u64) {
+                        RecordingCheck::Complete => {}
+                        RecordingCheck::Missing { events: n } => {
+                            println!("          the recording MISSES {n} events (see {})", out.join("logs/viz.log").display());
+                            code = ExitCode::from(1);
+                        }
+                        RecordingCheck::Extra { events: n } => {
+                            println!("          the recording holds {n} events more than the journal (see {})", out.join("logs/viz.log").display());
+                            code = ExitCode::from(1);
+                        }
+                        RecordingCheck::FlushFailed => {
+                            println!("          tandem-viz could not flush the recording (see {})", out.join("logs/viz.log").display());
+                            code = ExitCode::from(1);
+                        }
                     }
                 }
                 None => println!("          tandem-viz sent no status: see {}", out.join("logs/viz.log").display()),
@@ -415,4 +426,52 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         anyhow::bail!("the multi-process journal differs from the one-process run of the same script");
     }
     Ok(code)
+}
+
+/// Whether tandem-viz's last status says the recording holds the journal's events.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RecordingCheck {
+    /// Every journal event, each once.
+    Complete,
+    /// Events of the journal that the recording lacks (missed or never received).
+    Missing { events: u64 },
+    /// More events logged than the journal has (a bug in the deduplication).
+    Extra { events: u64 },
+    /// The recording could not be written out.
+    FlushFailed,
+}
+
+fn check_recording(status: &VizStatusMsg, journal_events: u64) -> RecordingCheck {
+    if status.flush_failed != 0 {
+        return RecordingCheck::FlushFailed;
+    }
+    if status.events_logged > journal_events {
+        return RecordingCheck::Extra { events: status.events_logged - journal_events };
+    }
+    let missing = (journal_events - status.events_logged).max(status.events_missed);
+    if missing > 0 {
+        return RecordingCheck::Missing { events: missing };
+    }
+    RecordingCheck::Complete
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn status(logged: u64, missed: u64) -> VizStatusMsg {
+        VizStatusMsg { events_logged: logged, events_missed: missed, closed: 1, ..VizStatusMsg::default() }
+    }
+
+    #[test]
+    fn the_recording_check_counts_missing_and_extra_events() {
+        assert_eq!(check_recording(&status(10, 0), 10), RecordingCheck::Complete);
+        assert_eq!(check_recording(&status(8, 0), 10), RecordingCheck::Missing { events: 2 });
+        // a gap seen by viz counts even when a republished event filled the tally
+        assert_eq!(check_recording(&status(10, 1), 10), RecordingCheck::Missing { events: 1 });
+        assert_eq!(check_recording(&status(12, 0), 10), RecordingCheck::Extra { events: 2 });
+        let failed = VizStatusMsg { flush_failed: 1, ..status(10, 0) };
+        assert_eq!(check_recording(&failed, 10), RecordingCheck::FlushFailed);
+        assert_eq!(check_recording(&status(0, 0), 0), RecordingCheck::Complete);
+    }
 }
