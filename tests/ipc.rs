@@ -83,6 +83,9 @@ fn the_demo_runs_every_process_and_reports() {
         let settle = report["sim"]["settle"].as_array().expect("sim.settle");
         assert_eq!(settle.len(), 5, "one settling entry per gear-train object: {report}");
         assert!(settle.iter().all(|e| e["displacement_mm"].as_f64().is_some_and(f64::is_finite)), "{report}");
+        // the simulator's states have a deep queue: the recording has every one of them
+        assert_eq!(status["sim_states_missed"], 0, "{report}");
+        assert_eq!(status["sim_states_logged"], report["sim_states_received"], "{report}");
     } else {
         assert!(report["plan"]["reason"].as_str().is_some_and(|r| !r.is_empty()), "{report}");
         assert_eq!(out.status.code(), Some(2), "a failed plan is not a success");

@@ -38,6 +38,24 @@ const INITIAL_EVENT_BYTES: usize = 1 << 11;
 /// Subscribers of the journal-event topic at most (viz, the supervisor, tools).
 const EVENT_SUBSCRIBERS: usize = 4;
 
+/// Queue depth of the simulator-state topic ([`Topic::Sim`]): the simulator runs far faster
+/// than real time and publishes a state every few milliseconds of simulated time, in a burst
+/// that a subscriber logging each one (tandem-viz) falls behind; this many states (a plan of
+/// about 30 s at 60 states per simulated second) wait in its queue instead of being dropped.
+pub const SIM_STATE_QUEUE: usize = 2048;
+/// Subscribers of the simulator-state topic at most (viz, the supervisor, tools).
+const SIM_STATE_SUBSCRIBERS: usize = 4;
+/// The first number of objects reserved in a simulator-state sample (it grows in powers of two).
+const INITIAL_SIM_OBJECTS: usize = 64;
+
+/// Queue depth and most subscribers of a slice topic.
+fn slice_queue(topic: Topic) -> (usize, usize) {
+    match topic {
+        Topic::Sim => (SIM_STATE_QUEUE, SIM_STATE_SUBSCRIBERS),
+        _ => (BUFFER, 16),
+    }
+}
+
 /// The scene and journal settings of a session, as xr hands them to the hierarchy.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SessionSpec {
@@ -72,13 +90,14 @@ pub fn slice_topic<T: Debug + ZeroCopySend + Copy + 'static, H: Debug + ZeroCopy
     services: &Services,
     topic: Topic,
 ) -> Result<PortFactory<Ipc, [T], H>, IpcError> {
+    let (buffer, subscribers) = slice_queue(topic);
     node.service_builder(&services.name(topic)?)
         .publish_subscribe::<[T]>()
         .user_header::<H>()
         .history_size(HISTORY)
-        .subscriber_max_buffer_size(BUFFER)
+        .subscriber_max_buffer_size(buffer)
         .max_publishers(4)
-        .max_subscribers(16)
+        .max_subscribers(subscribers)
         .open_or_create_with_attributes(&layout_verifier()?)
         .map_err(|e| IpcError::open(&services.text(topic), e))
 }
@@ -215,9 +234,10 @@ pub fn slice_outlet<T: Debug + ZeroCopySend + Copy + 'static, H: Debug + ZeroCop
     services: &Services,
     topic: Topic,
 ) -> Result<SliceOutlet<T, H>, IpcError> {
+    let initial = if topic == Topic::Sim { INITIAL_SIM_OBJECTS } else { INITIAL_JSON_BYTES };
     let publisher = slice_topic::<T, H>(node, services, topic)?
         .publisher_builder()
-        .initial_max_slice_len(INITIAL_JSON_BYTES)
+        .initial_max_slice_len(initial)
         .allocation_strategy(AllocationStrategy::PowerOfTwo)
         .create()
         .map_err(|e| IpcError::other(format!("publishing on {}", services.text(topic)), e))?;

@@ -82,6 +82,7 @@ where
 /// waiting for the next frame of a scripted source) usually gets its answer within a few
 /// microseconds, far sooner than a wake-up through the wait set; past the budget the caller
 /// blocks on its wait set as usual, so an idle process never spins. A zero budget polls once.
+/// (Spinning without yielding for the first 10 µs measured no better here: bench-ipc, 2026-12-18.)
 pub fn poll_briefly<E>(budget: std::time::Duration, mut ready: impl FnMut() -> Result<bool, E>) -> Result<bool, E> {
     let start = std::time::Instant::now();
     loop {

@@ -100,7 +100,8 @@ pub enum Topic {
     Targets,
     /// planner → sim, viz: [`crate::PlanHeader`] + JSON.
     Plan,
-    /// sim → viz: [`crate::SimStateHeader`] + [`crate::ObjectPoseWire`]s.
+    /// sim → viz: [`crate::SimStateHeader`] + [`crate::ObjectPoseWire`]s, with a deep queue
+    /// ([`crate::port::SIM_STATE_QUEUE`]) so that a subscriber logging every state keeps them.
     Sim,
     /// sim → all: [`crate::SimReportHeader`] + JSON.
     SimReport,

@@ -4,7 +4,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The version of every layout in this module; bump it when any of them changes.
-pub const LAYOUT_VERSION: u64 = 4;
+pub const LAYOUT_VERSION: u64 = 5;
 /// The most commands the grammar issues in one frame (two hands, with room to spare).
 pub const MAX_COMMANDS_PER_FRAME: usize = 4;
 /// The longest object name on the wire, in bytes.
@@ -331,6 +331,8 @@ pub struct VizStatusMsg {
     pub plans_logged: u64,
     /// Simulator states logged.
     pub sim_states_logged: u64,
+    /// Simulator states of a run that never arrived (gaps in `state_index`).
+    pub sim_states_missed: u64,
     /// 1 once the recording is flushed and closed (the process is stopping).
     pub closed: u32,
     /// 1 if the final flush failed.
@@ -481,6 +483,9 @@ pub struct SimStateHeader {
     pub segment: u32,
     /// 1 on the last state of the run.
     pub done: u32,
+    /// Index of this state in its run (0, 1, 2, …; the final `done` state repeats the last
+    /// index), so that a subscriber can count states it missed.
+    pub state_index: u64,
 }
 
 /// sim → all: the header of the simulation report (payload: JSON, the sim's report or the

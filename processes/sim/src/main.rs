@@ -77,6 +77,7 @@ fn run(spec: &[u8], settled: &SettleResult, plan: &Plan, spec_seq: u64, rate_hz:
     let mut items: Vec<ObjectPoseWire> = Vec::new();
     let mut send_error: Option<String> = None;
     let mut last: Option<SimStateHeader> = None;
+    let mut state_index = 0u64;
     let report = try_simulate_observed(&sim_scene, &robot, plan, Some(settled), &opts, &mut |j, poses| {
         let start = *t0.get_or_insert(j.time_s - 1.0 / rate_hz);
         let since_s = (j.time_s - start).max(0.0);
@@ -90,7 +91,9 @@ fn run(spec: &[u8], settled: &SettleResult, plan: &Plan, spec_seq: u64, rate_hz:
             joint_velocities_rad_per_s: j.velocities_rad_per_s,
             segment: ends.partition_point(|&e| e < since_s).min(ends.len().saturating_sub(1)) as u32,
             done: 0,
+            state_index,
         };
+        state_index += 1;
         if let Err(e) = out.send_slice(header, &items) {
             send_error.get_or_insert(e.to_string());
         }

@@ -91,6 +91,8 @@ pub struct LiveCounters {
     pub plans_logged: u64,
     /// Simulator states logged.
     pub sim_states_logged: u64,
+    /// Simulator states of a run that never arrived (gaps in their indices).
+    pub sim_states_missed: u64,
     /// Times the state replica disagreed with the hierarchy's state of the same seq and was
     /// replaced by it.
     pub resyncs: u64,
@@ -116,6 +118,8 @@ pub struct LiveViz {
     plan_logged: Option<(u64, String)>,
     /// The seq of the latest event logged (0: none yet).
     last_event_seq: u64,
+    /// The export seq and index of the latest simulator state logged.
+    last_sim_state: Option<(u64, u64)>,
     time_ns: u64,
     counters: LiveCounters,
 }
@@ -143,6 +147,7 @@ impl LiveViz {
             pending: BTreeMap::new(),
             plan_logged: None,
             last_event_seq: 0,
+            last_sim_state: None,
             time_ns: 0,
             counters: LiveCounters::default(),
         })
@@ -347,9 +352,13 @@ impl LiveViz {
         Ok(())
     }
 
-    /// One simulator state: simulated time, the UR5's joints, object poses by scene index.
+    /// One simulator state of the run for export `spec_seq` (its `state_index`-th): simulated
+    /// time, the UR5's joints, object poses by scene index. Indices skipped since the previous
+    /// state of the same run (or from the start of a run joined late) count as missed.
     pub fn on_sim_state(
         &mut self,
+        spec_seq: u64,
+        state_index: u64,
         sim_time_secs: f64,
         joints_rad: &[f64; 6],
         poses: &[(u32, tandem_planner::Pose)],
@@ -363,6 +372,12 @@ impl LiveViz {
         }
         self.viz.log_sim_state(sim_time_secs, joints_rad, &named)?;
         self.counters.sim_states_logged += 1;
+        let expected = match self.last_sim_state {
+            Some((seq, last)) if seq == spec_seq => last + 1,
+            _ => 0,
+        };
+        self.counters.sim_states_missed += state_index.saturating_sub(expected);
+        self.last_sim_state = Some((spec_seq, state_index));
         Ok(())
     }
 

@@ -201,7 +201,7 @@ impl Shell<'_> {
                     (o.object, tandem_planner::Pose { translation_m: p.translation, rotation: p.rotation })
                 })
                 .collect();
-            live.on_sim_state(h.sim_time_ns as f64 * 1e-9, &h.joint_positions_rad, &poses)?;
+            live.on_sim_state(h.spec_seq, h.state_index, h.sim_time_ns as f64 * 1e-9, &h.joint_positions_rad, &poses)?;
         }
         while let Some(s) = self.inlets.report.subscriber.receive().context("receiving the sim report")? {
             let h = *s.user_header();
@@ -294,6 +294,7 @@ fn main() -> anyhow::Result<()> {
             rejections = c.rejections_logged,
             plans = c.plans_logged,
             sim_states = c.sim_states_logged,
+            sim_states_missed = c.sim_states_missed,
             resyncs = c.resyncs,
             "logged"
         );
@@ -331,6 +332,7 @@ fn status_msg(live: &LiveViz, closed: bool, flush_failed: bool) -> VizStatusMsg 
         frames_logged: c.frames_logged,
         plans_logged: c.plans_logged,
         sim_states_logged: c.sim_states_logged,
+        sim_states_missed: c.sim_states_missed,
         closed: u32::from(closed),
         flush_failed: u32::from(flush_failed),
     }

@@ -258,6 +258,27 @@ mod live {
     }
 
     #[test]
+    fn simulator_states_skipped_in_a_run_are_counted_as_missed() {
+        let j = script_journal();
+        let (rec, _storage) = recording_in_memory("tandem-test").expect("memory recording");
+        let mut live = LiveViz::try_new(rec, &j.scene).expect("live");
+        let joints = [0.0; 6];
+        let pose = tandem_planner::Pose { translation_m: glam::DVec3::ZERO, rotation: glam::DQuat::IDENTITY };
+        let poses = [(0u32, pose)];
+        let missed = |live: &LiveViz| (live.counters().sim_states_logged, live.counters().sim_states_missed);
+        for (i, t) in [(0u64, 0.0), (1, 0.01), (4, 0.04), (4, 0.04)] {
+            live.on_sim_state(7, i, t, &joints, &poses).expect("state");
+        }
+        // 2 and 3 never came; the final state repeats the last index
+        assert_eq!(missed(&live), (4, 2));
+        // a new run (another export) starts at 0; joining one late misses its first states
+        live.on_sim_state(9, 0, 0.0, &joints, &poses).expect("state");
+        assert_eq!(missed(&live), (5, 2));
+        live.on_sim_state(11, 3, 0.03, &joints, &poses).expect("state");
+        assert_eq!(missed(&live), (6, 5));
+    }
+
+    #[test]
     fn states_wait_for_their_hull_sets_and_a_stale_hull_set_logs_nothing() {
         let j = script_journal();
         let (rec, _storage) = recording_in_memory("tandem-test").expect("memory recording");

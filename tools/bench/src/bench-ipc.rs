@@ -89,12 +89,16 @@ fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64, poll_us: u64) -> Result<Sample
     let journal = dir.join(format!("iceoryx2-{poll_us}.mcap"));
     let _ = std::fs::remove_file(&journal);
     let poll = Duration::from_micros(poll_us);
+    // its log (lockstep poll counts at the end) next to the journal
+    let log = std::fs::File::create(dir.join(format!("hierarchy-{poll_us}.log")))?;
     let mut hierarchy = spawn(
         Proc::new(bin.join("tandem-hierarchy"))
             .args(["--prefix", &prefix, "--poll-us", &poll_us.to_string(), "--journal"])
-            .arg(&journal),
+            .arg(&journal)
+            .env("RUST_LOG", "info")
+            .stderr(log),
     )?;
-    let mut hull = spawn(Proc::new(bin.join("tandem-hull")).args(["--prefix", &prefix]))?;
+    let mut hull = spawn(Proc::new(bin.join("tandem-hull")).args(["--prefix", &prefix]).stderr(Stdio::null()))?;
     let result = (|| -> Result<Samples> {
         let services = Services::new(&prefix)?;
         let node = NodeBuilder::new().create::<Ipc>()?;
@@ -169,6 +173,10 @@ fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64, poll_us: u64) -> Result<Sample
                 }
             }
             let t_hull = t0.elapsed();
+            if i == 1 + n || i == total {
+                let p = lockstep.stats();
+                eprintln!("    client's lockstep polls after frame {i}: answered {}, ran out {}, skipped {}", p.answered, p.ran_out, p.skipped);
+            }
             if i > 1 && i <= 1 + n {
                 s.ack_plain_ns.push(ns(t_ack));
             } else if i > 1 + n {
@@ -181,11 +189,16 @@ fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64, poll_us: u64) -> Result<Sample
     })();
     stop(&mut hierarchy);
     stop(&mut hull);
+    let log = std::fs::read_to_string(dir.join(format!("hierarchy-{poll_us}.log"))).unwrap_or_default();
+    for line in log.lines().filter(|l| l.contains("lockstep polls")) {
+        eprintln!("    tandem-hierarchy: {}", line.trim());
+    }
     result
 }
 
+/// Starts a peer with no input and no output (stderr where the command already sends it).
 fn spawn(cmd: &mut Proc) -> Result<Child> {
-    cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::null()).spawn().context("starting a peer process")
+    cmd.stdin(Stdio::null()).stdout(Stdio::null()).spawn().context("starting a peer process")
 }
 
 fn stop(child: &mut Child) {
@@ -320,8 +333,8 @@ fn bench_uds(dir: &Path, n: u64) -> Result<Samples> {
     let _ = std::fs::remove_dir_all(&sockets);
     std::fs::create_dir_all(&sockets)?;
     let exe = std::env::current_exe()?;
-    let mut hull = spawn(Proc::new(&exe).arg("--role").arg("hull").arg("--journal-dir").arg(&sockets))?;
-    let mut hierarchy = spawn(Proc::new(&exe).arg("--role").arg("hierarchy").arg("--journal-dir").arg(&sockets))?;
+    let mut hull = spawn(Proc::new(&exe).arg("--role").arg("hull").arg("--journal-dir").arg(&sockets).stderr(Stdio::null()))?;
+    let mut hierarchy = spawn(Proc::new(&exe).arg("--role").arg("hierarchy").arg("--journal-dir").arg(&sockets).stderr(Stdio::null()))?;
     let result = (|| -> Result<Samples> {
         let hier = connect(&sockets.join("hierarchy.sock"))?;
         let hull_out = connect(&sockets.join("hull-out.sock"))?;

@@ -325,6 +325,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 "frames_logged": v.frames_logged,
                 "plans_logged": v.plans_logged,
                 "sim_states_logged": v.sim_states_logged,
+                "sim_states_missed": v.sim_states_missed,
             })),
         },
         "restarts": restarts,
@@ -384,13 +385,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             match seen.viz {
                 Some(v) => {
                     println!(
-                        "          {} of {} events, {} states, {} of {} frames, {} sim states{}",
+                        "          {} of {} events, {} states, {} of {} frames, {} sim states ({} missed){}",
                         v.events_logged,
                         events.len(),
                         v.states_logged,
                         v.frames_logged,
                         v.frames_received,
                         v.sim_states_logged,
+                        v.sim_states_missed,
                         if v.closed == 1 { "" } else { " (tandem-viz's final status did not arrive: counts from before it stopped)" }
                     );
                     match check_recording(&v, events.len() as u64) {
@@ -401,6 +403,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                         }
                         RecordingCheck::Extra { events: n } => {
                             println!("          the recording holds {n} events more than the journal (see {})", out.join("logs/viz.log").display());
+                            code = ExitCode::from(1);
+                        }
+                        RecordingCheck::MissingSimStates { states: n } => {
+                            println!("          the recording MISSES {n} simulator states (see {})", out.join("logs/viz.log").display());
                             code = ExitCode::from(1);
                         }
                         RecordingCheck::FlushFailed => {
@@ -437,6 +443,8 @@ enum RecordingCheck {
     Missing { events: u64 },
     /// More events logged than the journal has (a bug in the deduplication).
     Extra { events: u64 },
+    /// Simulator states of a run that never reached the recording.
+    MissingSimStates { states: u64 },
     /// The recording could not be written out.
     FlushFailed,
 }
@@ -451,6 +459,9 @@ fn check_recording(status: &VizStatusMsg, journal_events: u64) -> RecordingCheck
     let missing = (journal_events - status.events_logged).max(status.events_missed);
     if missing > 0 {
         return RecordingCheck::Missing { events: missing };
+    }
+    if status.sim_states_missed > 0 {
+        return RecordingCheck::MissingSimStates { states: status.sim_states_missed };
     }
     RecordingCheck::Complete
 }
@@ -472,6 +483,8 @@ mod tests {
         assert_eq!(check_recording(&status(12, 0), 10), RecordingCheck::Extra { events: 2 });
         let failed = VizStatusMsg { flush_failed: 1, ..status(10, 0) };
         assert_eq!(check_recording(&failed, 10), RecordingCheck::FlushFailed);
+        let gaps = VizStatusMsg { sim_states_missed: 3, ..status(10, 0) };
+        assert_eq!(check_recording(&gaps, 10), RecordingCheck::MissingSimStates { states: 3 });
         assert_eq!(check_recording(&status(0, 0), 0), RecordingCheck::Complete);
     }
 }
