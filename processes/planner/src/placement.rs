@@ -9,9 +9,12 @@
 //! the comfort circle; the positive part of each yaw's curvature added), separations and table
 //! bounds linearised (hard where met, with an L1 slack where violated), reach and containment as
 //! second-order cones on the linearised centres, and a box trust region. A subproblem holds only
-//! the rows that can become active within its trust region (gap below the largest motion of both
-//! circles); the merit and the final check see every constraint. Accepted steps on which the
-//! model undershoots are extended along the step while the true merit falls.
+//! the rows and cones that can become active within its trust region (gap below the largest
+//! motion of its circles), and slacks only for those violated where it is linearised; the merit
+//! and the final check see every constraint. Accepted steps on which the model undershoots are
+//! extended along the step while the true merit falls; after a step inside it, the trust region
+//! follows the motion, so it stays near the size of the steps the active constraints allow.
+//! A start that stays hopelessly infeasible is given up early ([`PLATEAU_STEPS`]).
 
 #![allow(clippy::needless_range_loop, clippy::type_complexity)] // index loops over parallel arrays read more clearly here
 
@@ -512,6 +515,13 @@ pub fn try_build_model(
     let mut containments = Vec::new();
     for (i, m) in moving.iter().enumerate() {
         for &s in &supports[m.object] {
+            // A part and its support that move as one rigid set (an absolute child on its
+            // relative parent's plate) keep their authored distance: the containment holds
+            // identically. As a row it would be active at every point, and its linearisation
+            // (|d + d⊥ Δθ| ≤ |d|) would forbid turning the set at all.
+            if moving_of[s].is_some() && d.rigid[s] == d.rigid[m.object] {
+                continue;
+            }
             let (a, b) = (&d.authored[m.object], &d.authored[s]);
             let inscribed = p.objects[s]
                 .parts
@@ -763,6 +773,14 @@ const PENALTY_MAX: f64 = 1e3;
 /// locally infeasible: the penalty is not raised, the next start is tried.
 const HOPELESS_VIOLATION_M: f64 = 0.01;
 
+/// A start is given up when its largest violation is at least [`HOPELESS_VIOLATION_M`] and has
+/// fallen by less than [`PLATEAU_RELATIVE`] of itself over this many accepted steps: it would
+/// end at a locally infeasible point, only later.
+pub const PLATEAU_STEPS: usize = 2;
+
+/// See [`PLATEAU_STEPS`].
+const PLATEAU_RELATIVE: f64 = 0.01;
+
 /// Accepted steps whose actual merit decrease is at least this fraction of the predicted one
 /// are extended (doubled up to `EXTEND_DOUBLINGS` times while the merit keeps falling).
 const EXTEND_RHO: f64 = 0.9;
@@ -792,6 +810,8 @@ fn solve_from(
     let mut iterations = 0;
     // Accepted steps in a row that improved the merit by less than STALL_RELATIVE of it.
     let mut stalled = 0;
+    // The largest violation after each accepted step.
+    let mut violations: Vec<f64> = Vec::new();
     while iterations < opts.max_iterations {
         iterations += 1;
         let (step, predicted) = solve_subproblem(model, &v, tr_xy, tr_yaw, mu)?;
@@ -815,6 +835,8 @@ fn solve_from(
         }
         let rho = (cur - new) / pred;
         if rho > 0.1 {
+            // How far the accepted point is from `v` (the step times its extension).
+            let mut taken = 1.0;
             if rho > EXTEND_RHO {
                 // The model undershoots (it leaves out the constraints' curvature, so it is
                 // stiffer than the problem along active constraints): go on along the step
@@ -829,6 +851,7 @@ fn solve_from(
                         break;
                     }
                     (cand, new) = (far, m);
+                    taken = alpha;
                 }
             }
             if cur - new <= STALL_RELATIVE * cur.abs().max(1e-9) {
@@ -837,10 +860,20 @@ fn solve_from(
                 stalled = 0;
             }
             v = cand;
-            if rho > 0.75 {
-                tr_xy = (tr_xy * 2.0).min(0.2);
-                tr_yaw = (tr_yaw * 2.0).min(0.8);
+            violations.push(model.max_violation(&v).0);
+            if hopeless_plateau(&violations) {
+                break;
             }
+            let (moved_xy, moved_yaw) = step.iter().enumerate().fold((0.0f64, 0.0f64), |m, (k, s)| {
+                let s = taken * s.abs();
+                if k % 3 == 2 {
+                    (m.0, m.1.max(s))
+                } else {
+                    (m.0.max(s), m.1)
+                }
+            });
+            let (tr_xy_new, tr_yaw_new) = next_trust_region(tr_xy, tr_yaw, rho, moved_xy, moved_yaw);
+            (tr_xy, tr_yaw) = (tr_xy_new, tr_yaw_new);
         } else {
             tr_xy *= 0.5;
             tr_yaw *= 0.5;
@@ -850,6 +883,44 @@ fn solve_from(
         }
     }
     Ok((v, iterations))
+}
+
+/// Whether the violations after the accepted steps so far (in order) show a start stuck
+/// hopelessly infeasible ([`PLATEAU_STEPS`]).
+fn hopeless_plateau(violations: &[f64]) -> bool {
+    let n = violations.len();
+    if n <= PLATEAU_STEPS {
+        return false;
+    }
+    let (now, then) = (violations[n - 1], violations[n - 1 - PLATEAU_STEPS]);
+    now >= HOPELESS_VIOLATION_M && then - now < PLATEAU_RELATIVE * now
+}
+
+/// Largest trust region (metres in x and y, radians in yaw).
+const TRUST_MAX: (f64, f64) = (0.2, 0.8);
+
+/// The trust region after a step taken interior to it follows the motion, this many times the
+/// largest component moved, down to [`TRUST_FOLLOW_MIN`]: a subproblem holds only the rows that
+/// can become active within its trust region, so a region much larger than the steps SCP takes
+/// (which the active constraints limit, not the region) costs rows and solver time for nothing.
+const TRUST_FOLLOW: f64 = 4.0;
+
+/// The smallest trust region the following rule sets (metres, radians).
+const TRUST_FOLLOW_MIN: (f64, f64) = (0.01, 0.04);
+
+/// The trust region after an accepted step with ratio `rho` (actual over predicted merit
+/// decrease) that moved the variables by at most `moved_xy` (metres) and `moved_yaw` (radians),
+/// extension included: doubled when the step was good and reached half the region in either
+/// component, otherwise it follows the motion ([`TRUST_FOLLOW`]) but never grows.
+fn next_trust_region(tr_xy: f64, tr_yaw: f64, rho: f64, moved_xy: f64, moved_yaw: f64) -> (f64, f64) {
+    if rho > 0.75 && (moved_xy >= 0.5 * tr_xy || moved_yaw >= 0.5 * tr_yaw) {
+        return ((tr_xy * 2.0).min(TRUST_MAX.0), (tr_yaw * 2.0).min(TRUST_MAX.1));
+    }
+    let follow = |tr: f64, moved: f64, min: f64| tr.min((TRUST_FOLLOW * moved).max(min));
+    (
+        follow(tr_xy, moved_xy, TRUST_FOLLOW_MIN.0),
+        follow(tr_yaw, moved_yaw, TRUST_FOLLOW_MIN.1),
+    )
 }
 
 /// One convex subproblem: returns the step and the model merit at that step.
@@ -987,12 +1058,16 @@ fn solve_subproblem(
             rows.push((grad, g));
         }
     }
-    // Disks as second-order cones `|d + J_d Δ| ≤ r + τ` on the linearised centres (exact in
-    // the centres, so steps along a circle's edge are not misjudged): reach of every moving
-    // circle, and each containment that can become active.
+    // Disks as second-order cones `|d + J_d Δ| ≤ r (+ τ)` on the linearised centres (exact in
+    // the centres, so steps along a circle's edge are not misjudged): reach of each moving
+    // circle and each containment that can become active within the trust region.
     let mut disks: Vec<(DVec2, Vec<(usize, DVec2)>, f64)> = Vec::new(); // (d, J_d, r)
-    for (c, jac) in &centers {
-        disks.push((*c - model.base_m, jac.clone(), model.reach_max_m));
+    for (i, (c, jac)) in centers.iter().enumerate() {
+        let d = *c - model.base_m;
+        if d.length() + motion_m[i] < model.reach_max_m {
+            continue;
+        }
+        disks.push((d, jac.clone(), model.reach_max_m));
     }
     for k in &model.containments {
         let (ca, ja) = (centers[k.object].0, &centers[k.object].1);
@@ -1020,7 +1095,15 @@ fn solve_subproblem(
             nl += 1;
         }
     }
-    let nd = disks.len();
+    // Likewise only disks violated at Δ = 0 get a slack τ.
+    let mut tau_of = vec![None; disks.len()];
+    let mut nd = 0;
+    for (k, (d, _, r)) in disks.iter().enumerate() {
+        if d.length() > *r {
+            tau_of[k] = Some(nl + nd);
+            nd += 1;
+        }
+    }
     // Variables: Δ (nv), σ (nl), τ (nd disk slacks).
     let nx = nv + nl + nd;
     let (mut ti, mut tj, mut tv) = (Vec::new(), Vec::new(), Vec::new());
@@ -1077,9 +1160,11 @@ fn solve_subproblem(
     let mut cones: Vec<SupportedConeT<f64>> = vec![NonnegativeConeT(n_nonneg)];
     for (k, (d, jd, r)) in disks.iter().enumerate() {
         // (r + τ, d + J_d Δ) ∈ SOC
-        ai.push(row);
-        aj.push(nv + nl + k);
-        av.push(-1.0);
+        if let Some(t) = tau_of[k] {
+            ai.push(row);
+            aj.push(nv + t);
+            av.push(-1.0);
+        }
         b.push(*r);
         row += 1;
         for (axis, val) in [(0, d.x), (1, d.y)] {
@@ -1249,8 +1334,8 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
                 (w, cs, mean)
             })
             .collect();
-        let mut best: Option<(f64, f64, usize, DVec2)> = None; // (violation, travel, turn, spot)
-        let mut moved = vec![DVec2::ZERO; members.len()];
+        // Every candidate spot (polar grid × four turns) in grid order, with its travel.
+        let mut spots: Vec<(f64, usize, DVec2)> = Vec::new(); // (travel, turn, spot)
         let mut r = r_lo.max(step_m);
         while r <= model.reach_max_m + 1e-9 {
             let count = ((std::f64::consts::TAU * r / step_m).ceil() as usize).max(8);
@@ -1259,45 +1344,52 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
                 let target = model.base_m + r * DVec2::new(bearing.cos(), bearing.sin());
                 for (turn, (_, cs, mean)) in turned.iter().enumerate() {
                     let shift = target - *mean;
-                    for (m, c) in moved.iter_mut().zip(cs) {
-                        *m = *c + shift;
-                    }
                     let travel: f64 = members
                         .iter()
-                        .zip(&moved)
-                        .map(|(&i, c)| (*c - model.moving[i].start_m).length_squared())
+                        .zip(cs)
+                        .map(|(&i, c)| (*c + shift - model.moving[i].start_m).length_squared())
                         .sum();
-                    // A spot can only beat a feasible best with less travel, and an
-                    // infeasible best with less violation: stop checking once it cannot.
-                    let limit = match &best {
-                        None => f64::INFINITY,
-                        Some((bv, bt, _, _)) if *bv <= 1e-9 => {
-                            if travel >= *bt {
-                                continue;
-                            }
-                            1e-9
-                        }
-                        Some((bv, _, _, _)) => *bv,
-                    };
-                    let viol = greedy_violation(model, &members, &moved, &pairs, limit);
-                    let better = match &best {
-                        None => true,
-                        Some((bv, bt, _, _)) => {
-                            if viol <= 1e-9 && *bv <= 1e-9 {
-                                travel < *bt
-                            } else {
-                                viol < *bv
-                            }
-                        }
-                    };
-                    if better {
-                        best = Some((viol, travel, turn, target));
-                    }
+                    spots.push((travel, turn, target));
                 }
             }
             r += step_m;
         }
-        if let Some((_, _, turn, target)) = best {
+        let mut moved = vec![DVec2::ZERO; members.len()];
+        let mut violation_at = |turn: usize, target: DVec2, limit: f64| {
+            let (_, cs, mean) = &turned[turn];
+            let shift = target - *mean;
+            for (m, c) in moved.iter_mut().zip(cs) {
+                *m = *c + shift;
+            }
+            greedy_violation(model, &members, &moved, &pairs, limit)
+        };
+        // The feasible spot with the least travel (the first in grid order among equals): the
+        // first feasible one in order of (travel, grid index), taken from a min-heap so that
+        // only the spots nearer than it are ordered.
+        let mut heap: std::collections::BinaryHeap<std::cmp::Reverse<ByTravel>> = spots
+            .iter()
+            .enumerate()
+            .map(|(k, s)| std::cmp::Reverse(ByTravel(s.0, k)))
+            .collect();
+        let mut best: Option<(usize, DVec2)> = None;
+        while let Some(std::cmp::Reverse(ByTravel(_, k))) = heap.pop() {
+            let (_, turn, target) = spots[k];
+            if violation_at(turn, target, 1e-9) <= 1e-9 {
+                best = Some((turn, target));
+                break;
+            }
+        }
+        if best.is_none() {
+            // No feasible spot: the least violating one (the first in grid order among equals).
+            let mut least = f64::INFINITY;
+            for &(_, turn, target) in &spots {
+                let viol = violation_at(turn, target, least);
+                if viol < least {
+                    (least, best) = (viol, Some((turn, target)));
+                }
+            }
+        }
+        if let Some((turn, target)) = best {
             let (w, _, mean) = &turned[turn];
             v = w.clone();
             v[outer] += target.x - mean.x;
@@ -1308,6 +1400,29 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
         }
     }
     v
+}
+
+/// A candidate spot of [`greedy_guess`] ordered by (travel, grid index).
+struct ByTravel(f64, usize);
+
+impl PartialEq for ByTravel {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == std::cmp::Ordering::Equal
+    }
+}
+
+impl Eq for ByTravel {}
+
+impl PartialOrd for ByTravel {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for ByTravel {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0).then(self.1.cmp(&other.1))
+    }
 }
 
 /// Largest violation of the separations in `pairs` (member, other circle: a centre or another
@@ -1357,8 +1472,17 @@ const RESTARTS: usize = 8;
 pub const START_GUESSES: usize = RESTARTS + 2;
 
 /// The `k`-th initial guess of [`try_place`]: 0 is the model's own (Procrustes fit onto the
-/// start poses), 1 a greedy overlap-free arrangement, 2.. the Procrustes guess moved onto the
-/// comfort circle at rotated bearings. Exported so that benchmark peers start where we do.
+/// start poses), 1 a greedy overlap-free arrangement (each group where it travels least without
+/// overlapping what is placed), 2.. the Procrustes guess moved onto the comfort circle at
+/// rotated bearings. Exported so that benchmark peers start where we do.
+///
+/// The Procrustes fit is infeasible whenever a group's members start on different sides of the
+/// robot: the centroid of their start centres, where the fit puts the group, lies near the base
+/// axis, inside the base keep-out. SCP gets out of it on small specs, but from 10 groups up it
+/// mostly stalls tens of millimetres infeasible; SCP gives such a start up as soon
+/// as its violation stops falling ([`PLATEAU_STEPS`]). The greedy arrangement, which would
+/// avoid that, is second: as the first start it changes placements on which the motion
+/// planner then finds no grasp (one of the 100 random specs of tests/random_specs.rs).
 pub fn start_guess(model: &PlacementModel, k: usize) -> Vec<f64> {
     match k {
         0 => model.initial.clone(),
@@ -1577,4 +1701,89 @@ fn rest_nested_groups(
         }
     }
     poses
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::placement_bench_problem;
+
+    #[test]
+    fn trust_region_grows_on_good_steps_at_its_edge_and_follows_steps_inside_it() {
+        // A good step that used half the region or more in x/y or in yaw doubles it, capped.
+        assert_eq!(next_trust_region(0.05, 0.2, 0.9, 0.03, 0.0), (0.1, 0.4));
+        assert_eq!(next_trust_region(0.05, 0.2, 0.9, 0.0, 0.1), (0.1, 0.4));
+        assert_eq!(next_trust_region(0.2, 0.8, 0.9, 0.2, 0.0), TRUST_MAX);
+        // A step inside the region: it follows the motion (4×), never grows, not below the floor.
+        assert_eq!(next_trust_region(0.2, 0.8, 0.9, 0.01, 0.02), (0.04, 0.08));
+        assert_eq!(next_trust_region(0.2, 0.8, 0.5, 1e-6, 1e-6), TRUST_FOLLOW_MIN);
+        assert_eq!(next_trust_region(0.005, 0.02, 0.5, 1e-6, 1e-6), (0.005, 0.02));
+        // A step that reached the edge with a mediocre ratio does not grow it.
+        assert_eq!(next_trust_region(0.05, 0.2, 0.5, 0.05, 0.2), (0.05, 0.2));
+    }
+
+    #[test]
+    fn the_greedy_start_is_overlap_free_and_deterministic() {
+        let opts = PlacementOptions::default();
+        for (groups, seed) in [(5, 0), (5, 1), (10, 2), (15, 1)] {
+            let model = try_build_model(&placement_bench_problem(groups, seed), &opts)
+                .expect("model");
+            assert_eq!(start_guess(&model, 0), model.initial);
+            let greedy = start_guess(&model, 1);
+            let (viol, label) = model.max_violation(&greedy);
+            assert!(viol <= 1e-9, "g{groups}-s{seed}: {label} violated by {viol} m");
+            assert_eq!(greedy, start_guess(&model, 1), "deterministic");
+        }
+    }
+
+    #[test]
+    fn a_start_is_given_up_when_a_large_violation_stops_falling() {
+        // Falling by 1 % or more over the last two accepted steps: go on.
+        assert!(!hopeless_plateau(&[0.2, 0.1, 0.06]));
+        assert!(!hopeless_plateau(&[0.0600, 0.0595, 0.0590]));
+        // Below 1 % over two steps at ≥ 10 mm: give up.
+        assert!(hopeless_plateau(&[0.2, 0.05955, 0.05955, 0.05955]));
+        assert!(hopeless_plateau(&[0.0600, 0.0599, 0.0598]));
+        // Small violations are left to the penalty; too few steps say nothing.
+        assert!(!hopeless_plateau(&[0.005, 0.005, 0.005]));
+        assert!(!hopeless_plateau(&[0.05, 0.05]));
+    }
+
+    #[test]
+    fn the_procrustes_fit_puts_scattered_groups_into_the_base_keep_out() {
+        // Why the Procrustes fit is not the first start: on the benchmark instances it is
+        // infeasible, most often against the robot base.
+        let opts = PlacementOptions::default();
+        let model = try_build_model(&placement_bench_problem(10, 0), &opts).expect("model");
+        let (viol, label) = model.max_violation(&model.initial);
+        assert!(viol > 0.1, "{label}: {viol}");
+        assert!(label.contains("robot base"), "{label}");
+    }
+
+    #[test]
+    fn parts_moving_rigidly_with_their_support_get_no_containment() {
+        // Even seeds carry the plate (relative) with the absolute pegs a, b and the relative
+        // peg c on it: a and b turn with the plate, only c can leave it.
+        let opts = PlacementOptions::default();
+        let model = try_build_model(&placement_bench_problem(5, 0), &opts).expect("model");
+        let labels: Vec<&str> = model.containments.iter().map(|c| c.label.as_str()).collect();
+        assert_eq!(labels, vec!["\"peg_c\" on its support \"plate\""]);
+        for c in &model.containments {
+            if let Circle::Moving(j) = c.support {
+                assert_ne!(model.moving[c.object].chain, model.moving[j].chain);
+            }
+        }
+    }
+
+    #[test]
+    fn bench_instances_of_five_groups_reach_drakes_objective() {
+        // Drake's (SNOPT's) objective on the same instances from the same starts
+        // (docs/benchmarks.md): ours within 1 %, every constraint within 1 mm.
+        let opts = PlacementOptions::default();
+        for (seed, drake) in [(0, 1.47896), (1, 1.15953), (2, 0.92869)] {
+            let p = try_place(&placement_bench_problem(5, seed), &opts).expect("placed");
+            assert!(p.max_violation_m <= opts.tolerance_m, "{}", p.max_violation_m);
+            assert!(p.objective <= 1.01 * drake, "seed {seed}: {} vs {drake}", p.objective);
+        }
+    }
 }

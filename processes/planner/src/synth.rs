@@ -252,3 +252,54 @@ pub fn random_problem(seed: u64, opts: &SynthOptions) -> PlanningProblem {
         robot_base: Pose::IDENTITY,
     }
 }
+
+/// Root relative-group counts of the placement benchmark of record (`bench-placement` in
+/// tools/bench: ours against Drake on the same instances).
+pub const PLACEMENT_BENCH_SIZES: [usize; 5] = [5, 10, 15, 20, 30];
+
+/// One instance of the placement benchmark: `relative_groups` root relative groups (plus, on
+/// even seeds, the nested plate hierarchy: two more relative groups), two absolute groups and
+/// one obstacle, drawn by [`random_problem`] with seed `1000 · relative_groups + seed`. The one
+/// definition of these instances, so that every tool measuring placement measures the same.
+pub fn placement_bench_problem(relative_groups: usize, seed: u64) -> PlanningProblem {
+    random_problem(
+        1000 * relative_groups as u64 + seed,
+        &SynthOptions {
+            relative_groups,
+            nested: seed.is_multiple_of(2),
+            absolute_groups: 2,
+            obstacles: 1,
+        },
+    )
+}
+
+/// The name of a [`placement_bench_problem`] instance in benchmark tables and files
+/// (`place-g{relative_groups}-s{seed}`).
+pub fn placement_bench_name(relative_groups: usize, seed: u64) -> String {
+    format!("place-g{relative_groups}-s{seed}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn placement_bench_problem_is_the_seeded_random_problem() {
+        let p = placement_bench_problem(5, 2);
+        let q = random_problem(
+            5002,
+            &SynthOptions {
+                relative_groups: 5,
+                nested: true,
+                absolute_groups: 2,
+                obstacles: 1,
+            },
+        );
+        assert_eq!(p, q);
+        assert_eq!(placement_bench_name(5, 2), "place-g5-s2");
+        // Odd seeds have no nested plate hierarchy.
+        let odd = placement_bench_problem(5, 1);
+        assert!(odd.groups.iter().all(|g| g.parent.is_none()));
+        assert!(p.groups.iter().any(|g| g.parent.is_some()));
+    }
+}

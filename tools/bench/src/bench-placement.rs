@@ -1,8 +1,8 @@
 //! Placement against Drake and group order against OR-Tools, side by side on the same instances.
 //!
-//! Placement: seeded random specs (`tandem_planner::synth::random_problem`) with 5, 10, 15, 20
-//! and 30 root relative groups (plus, on even seeds, the nested plate hierarchy: two more
-//! relative groups), two absolute groups and one obstacle. Each instance's [`PlacementModel`]
+//! Placement: the seeded instances of `tandem_planner::synth::placement_bench_problem` with 5,
+//! 10, 15, 20 and 30 root relative groups (plus, on even seeds, the nested plate hierarchy: two
+//! more relative groups), two absolute groups and one obstacle. Each instance's [`PlacementModel`]
 //! (variables, chains, start and authored centres, every separation / containment / reach /
 //! table constraint, comfort radius and weight, initial guess) is written as JSON; ours
 //! (`try_place`, timed end to end) runs here, then `tools/peers/drake_placement.py` poses the
@@ -14,7 +14,8 @@
 //! random precedence DAG; ours (`try_tsp_order`: Held–Karp up to 12, heuristic beyond) against
 //! the CP-SAT optimum (`tools/peers/ortools_order.py`) on the same cost matrix and precedence.
 //!
-//! `cargo run --release -p tandem-bench --bin bench-placement -- [--seeds N] [--out DIR]`
+//! `cargo run --release -p tandem-bench --bin bench-placement -- [--seeds N] [--sizes 5,10]
+//! [--out DIR] [--ours-only]` (`--ours-only`: time ours and print its table, no peers).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -32,7 +33,7 @@ use tandem_planner::order::{path_length_m, respects, try_tsp_order, EXACT_TSP_MA
 use tandem_planner::placement::{
     start_guess, try_build_model, try_place, PlacementModel, PlacementOptions, START_GUESSES,
 };
-use tandem_planner::synth::{random_problem, SynthOptions};
+use tandem_planner::synth::{placement_bench_name, placement_bench_problem, PLACEMENT_BENCH_SIZES};
 use tandem_planner::{Kinematics, RobotModel};
 
 #[derive(Parser)]
@@ -53,9 +54,13 @@ struct Args {
     /// Timed repetitions of ours per placement instance (the median is reported).
     #[arg(long, default_value_t = 3)]
     reps: usize,
+    /// Root relative-group counts of the placement instances.
+    #[arg(long, value_delimiter = ',', default_values_t = PLACEMENT_BENCH_SIZES)]
+    sizes: Vec<usize>,
+    /// Time ours only (placement and order) and print its placement table; run no peer.
+    #[arg(long)]
+    ours_only: bool,
 }
-
-const PLACEMENT_SIZES: [usize; 5] = [5, 10, 15, 20, 30];
 const ORDER_SIZES: [usize; 7] = [4, 6, 8, 10, 12, 14, 16];
 
 /// One placement instance as the Drake peer reads it.
@@ -145,22 +150,14 @@ struct OursPlacement {
 
 fn placement_instances(args: &Args, dir: &Path) -> Result<Vec<OursPlacement>> {
     let opts = PlacementOptions::default();
-    let total = PLACEMENT_SIZES.len() as u64 * args.seeds;
+    let total = args.sizes.len() as u64 * args.seeds;
     let pb = bar(total, "placement (ours)");
     let mut out = Vec::new();
-    for &groups in &PLACEMENT_SIZES {
+    for &groups in &args.sizes {
         for seed in 0..args.seeds {
-            let problem = random_problem(
-                1000 * groups as u64 + seed,
-                &SynthOptions {
-                    relative_groups: groups,
-                    nested: seed % 2 == 0,
-                    absolute_groups: 2,
-                    obstacles: 1,
-                },
-            );
+            let problem = placement_bench_problem(groups, seed);
             let model = try_build_model(&problem, &opts)?;
-            let name = format!("place-g{groups}-s{seed}");
+            let name = placement_bench_name(groups, seed);
             let inst = PlacementInstance {
                 name: name.clone(),
                 relative_groups: model.variable_groups.len(),
@@ -300,6 +297,42 @@ fn read_results<T: for<'de> Deserialize<'de>>(
     Ok(list.into_iter().map(|r| (key(&r), r)).collect())
 }
 
+/// The placement table without a peer (`--ours-only`), and the order totals.
+fn print_ours_only(ours_p: &[OursPlacement], ours_o: &[OursOrder]) {
+    let tol = PlacementOptions::default().tolerance_m;
+    println!("## Placement: ours (SCP + Clarabel), no peer");
+    println!("| instance | rel. groups | seps | ours obj (m²) | ours ms | ours viol (mm) | SCP iterations |");
+    println!("|---|---|---|---|---|---|---|");
+    let mut ok = 0;
+    for o in ours_p {
+        match &o.result {
+            Ok((v, iterations)) => {
+                let viol = o.model.max_violation(v).0;
+                ok += usize::from(viol <= tol);
+                println!(
+                    "| {} | {} | {} | {:.5} | {:.2} | {:.3} | {iterations} |",
+                    o.name,
+                    o.groups,
+                    o.model.separations.len(),
+                    o.model.objective(v),
+                    o.ms,
+                    viol * 1e3,
+                );
+            }
+            Err(e) => println!(
+                "| {} | {} | {} | NaN | {:.2} | NaN | (failed: {e}) |",
+                o.name,
+                o.groups,
+                o.model.separations.len(),
+                o.ms
+            ),
+        }
+    }
+    println!("\nfeasible (viol ≤ {:.0} mm): {ok}/{}", tol * 1e3, ours_p.len());
+    let order_ms: f64 = ours_o.iter().map(|o| o.ms).sum();
+    println!("order: {} instances in {order_ms:.3} ms", ours_o.len());
+}
+
 fn main() -> Result<()> {
     let args = Args::parse();
     let tmp;
@@ -316,6 +349,10 @@ fn main() -> Result<()> {
     let peers = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../peers");
     let ours_p = placement_instances(&args, &dir)?;
     let ours_o = order_instances(&args, &dir)?;
+    if args.ours_only {
+        print_ours_only(&ours_p, &ours_o);
+        return Ok(());
+    }
     eprintln!("running Drake on {} instances ...", ours_p.len());
     run_peer(&args.python, &peers.join("drake_placement.py"), &dir)?;
     eprintln!("running OR-Tools on {} instances ...", ours_o.len());
