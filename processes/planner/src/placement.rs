@@ -864,15 +864,17 @@ fn solve_from(
             if hopeless_plateau(&violations) {
                 break;
             }
-            let (moved_xy, moved_yaw) = step.iter().enumerate().fold((0.0f64, 0.0f64), |m, (k, s)| {
-                let s = taken * s.abs();
-                if k % 3 == 2 {
-                    (m.0, m.1.max(s))
-                } else {
-                    (m.0.max(s), m.1)
-                }
-            });
-            let (tr_xy_new, tr_yaw_new) = next_trust_region(tr_xy, tr_yaw, rho, moved_xy, moved_yaw);
+            let (moved_xy, moved_yaw) =
+                step.iter().enumerate().fold((0.0f64, 0.0f64), |m, (k, s)| {
+                    let s = taken * s.abs();
+                    if k % 3 == 2 {
+                        (m.0, m.1.max(s))
+                    } else {
+                        (m.0.max(s), m.1)
+                    }
+                });
+            let (tr_xy_new, tr_yaw_new) =
+                next_trust_region(tr_xy, tr_yaw, rho, moved_xy, moved_yaw);
             (tr_xy, tr_yaw) = (tr_xy_new, tr_yaw_new);
         } else {
             tr_xy *= 0.5;
@@ -912,9 +914,18 @@ const TRUST_FOLLOW_MIN: (f64, f64) = (0.01, 0.04);
 /// decrease) that moved the variables by at most `moved_xy` (metres) and `moved_yaw` (radians),
 /// extension included: doubled when the step was good and reached half the region in either
 /// component, otherwise it follows the motion ([`TRUST_FOLLOW`]) but never grows.
-fn next_trust_region(tr_xy: f64, tr_yaw: f64, rho: f64, moved_xy: f64, moved_yaw: f64) -> (f64, f64) {
+fn next_trust_region(
+    tr_xy: f64,
+    tr_yaw: f64,
+    rho: f64,
+    moved_xy: f64,
+    moved_yaw: f64,
+) -> (f64, f64) {
     if rho > 0.75 && (moved_xy >= 0.5 * tr_xy || moved_yaw >= 0.5 * tr_yaw) {
-        return ((tr_xy * 2.0).min(TRUST_MAX.0), (tr_yaw * 2.0).min(TRUST_MAX.1));
+        return (
+            (tr_xy * 2.0).min(TRUST_MAX.0),
+            (tr_yaw * 2.0).min(TRUST_MAX.1),
+        );
     }
     let follow = |tr: f64, moved: f64, min: f64| tr.min((TRUST_FOLLOW * moved).max(min));
     (
@@ -1716,8 +1727,14 @@ mod tests {
         assert_eq!(next_trust_region(0.2, 0.8, 0.9, 0.2, 0.0), TRUST_MAX);
         // A step inside the region: it follows the motion (4×), never grows, not below the floor.
         assert_eq!(next_trust_region(0.2, 0.8, 0.9, 0.01, 0.02), (0.04, 0.08));
-        assert_eq!(next_trust_region(0.2, 0.8, 0.5, 1e-6, 1e-6), TRUST_FOLLOW_MIN);
-        assert_eq!(next_trust_region(0.005, 0.02, 0.5, 1e-6, 1e-6), (0.005, 0.02));
+        assert_eq!(
+            next_trust_region(0.2, 0.8, 0.5, 1e-6, 1e-6),
+            TRUST_FOLLOW_MIN
+        );
+        assert_eq!(
+            next_trust_region(0.005, 0.02, 0.5, 1e-6, 1e-6),
+            (0.005, 0.02)
+        );
         // A step that reached the edge with a mediocre ratio does not grow it.
         assert_eq!(next_trust_region(0.05, 0.2, 0.5, 0.05, 0.2), (0.05, 0.2));
     }
@@ -1726,12 +1743,15 @@ mod tests {
     fn the_greedy_start_is_overlap_free_and_deterministic() {
         let opts = PlacementOptions::default();
         for (groups, seed) in [(5, 0), (5, 1), (10, 2), (15, 1)] {
-            let model = try_build_model(&placement_bench_problem(groups, seed), &opts)
-                .expect("model");
+            let model =
+                try_build_model(&placement_bench_problem(groups, seed), &opts).expect("model");
             assert_eq!(start_guess(&model, 0), model.initial);
             let greedy = start_guess(&model, 1);
             let (viol, label) = model.max_violation(&greedy);
-            assert!(viol <= 1e-9, "g{groups}-s{seed}: {label} violated by {viol} m");
+            assert!(
+                viol <= 1e-9,
+                "g{groups}-s{seed}: {label} violated by {viol} m"
+            );
             assert_eq!(greedy, start_guess(&model, 1), "deterministic");
         }
     }
@@ -1766,7 +1786,11 @@ mod tests {
         // peg c on it: a and b turn with the plate, only c can leave it.
         let opts = PlacementOptions::default();
         let model = try_build_model(&placement_bench_problem(5, 0), &opts).expect("model");
-        let labels: Vec<&str> = model.containments.iter().map(|c| c.label.as_str()).collect();
+        let labels: Vec<&str> = model
+            .containments
+            .iter()
+            .map(|c| c.label.as_str())
+            .collect();
         assert_eq!(labels, vec!["\"peg_c\" on its support \"plate\""]);
         for c in &model.containments {
             if let Circle::Moving(j) = c.support {
@@ -1782,8 +1806,16 @@ mod tests {
         let opts = PlacementOptions::default();
         for (seed, drake) in [(0, 1.47896), (1, 1.15953), (2, 0.92869)] {
             let p = try_place(&placement_bench_problem(5, seed), &opts).expect("placed");
-            assert!(p.max_violation_m <= opts.tolerance_m, "{}", p.max_violation_m);
-            assert!(p.objective <= 1.01 * drake, "seed {seed}: {} vs {drake}", p.objective);
+            assert!(
+                p.max_violation_m <= opts.tolerance_m,
+                "{}",
+                p.max_violation_m
+            );
+            assert!(
+                p.objective <= 1.01 * drake,
+                "seed {seed}: {} vs {drake}",
+                p.objective
+            );
         }
     }
 }

@@ -293,7 +293,8 @@ fn read_results<T: for<'de> Deserialize<'de>>(
     key: impl Fn(&T) -> String,
 ) -> Result<BTreeMap<String, T>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
-    let list: Vec<T> = serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
+    let list: Vec<T> =
+        serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
     Ok(list.into_iter().map(|r| (key(&r), r)).collect())
 }
 
@@ -328,7 +329,11 @@ fn print_ours_only(ours_p: &[OursPlacement], ours_o: &[OursOrder]) {
             ),
         }
     }
-    println!("\nfeasible (viol ≤ {:.0} mm): {ok}/{}", tol * 1e3, ours_p.len());
+    println!(
+        "\nfeasible (viol ≤ {:.0} mm): {ok}/{}",
+        tol * 1e3,
+        ours_p.len()
+    );
     let order_ms: f64 = ours_o.iter().map(|o| o.ms).sum();
     println!("order: {} instances in {order_ms:.3} ms", ours_o.len());
 }
@@ -407,9 +412,7 @@ fn main() -> Result<()> {
         let pick = scored
             .iter()
             .position(|s| s.1 <= tol)
-            .or_else(|| {
-                (0..scored.len()).min_by(|&a, &b| scored[a].1.total_cmp(&scored[b].1))
-            })
+            .or_else(|| (0..scored.len()).min_by(|&a, &b| scored[a].1.total_cmp(&scored[b].1)))
             .unwrap_or(0);
         let (dob, dv) = scored.get(pick).copied().unwrap_or((f64::NAN, f64::NAN));
         let d_status = d
@@ -477,7 +480,10 @@ fn main() -> Result<()> {
             bail!("OR-Tools wrote no result for {}", o.name);
         };
         if !respects(&r.order, &o.before) || r.order.len() != o.n {
-            bail!("{}: the OR-Tools order is not a precedence-respecting tour", o.name);
+            bail!(
+                "{}: the OR-Tools order is not a precedence-respecting tour",
+                o.name
+            );
         }
         let theirs = matrix_length(&o.cost, &r.order);
         let ours = o.length_m;
