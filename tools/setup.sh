@@ -8,7 +8,10 @@ cd "$(dirname "$0")/.."
 say() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 
 # --- system packages ---------------------------------------------------------
-apt_packages=(python3-pip mesa-vulkan-drivers libvulkan1 libopenxr-loader1)
+# xvfb and the X client libraries winit loads at run time: the mirror window's test (processes/xr/tests/mirror.rs)
+# starts its own X server
+apt_packages=(python3-pip mesa-vulkan-drivers libvulkan1 libopenxr-loader1
+    xvfb libx11-6 libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

@@ -1,7 +1,7 @@
 //! `tandem-xr`: the frame source of a multi-process session, from a script (`--script`) or a
 //! live OpenXR runtime (`--xr openxr --scene NAME`, docs/xr.md: one Vulkan-bound session that
 //! renders the current state to the headset and gives the controller frames; `--headless` for
-//! input only). Hands the session to the
+//! input only; `--mirror` for a desktop window showing the left eye). Hands the session to the
 //! hierarchy, then sends one frame at a time and waits for its acknowledgement (lockstep).
 //! After its own restart or the hierarchy's, it resynchronises from the published state.
 //! Blocks on a wait set; stops cleanly on SIGINT or SIGTERM; exits 0 when the journal is finished.
@@ -19,7 +19,8 @@ use tandem_xr::script::Script;
 use tandem_journal::Scene;
 use tandem_xr::openxr_input::{runtime_offers, OpenXrSettings, OpenXrSource};
 use tandem_xr::render::headset::HeadsetSettings;
-use tandem_xr::render::live::{MomentSlot, RenderingSource};
+use tandem_xr::render::live::{InputQueue, MomentSlot, RenderingSource};
+use tandem_xr::render::mirror::MirrorSettings;
 use tandem_xr::render::Moment;
 use tandem_xr::source::LockstepSource;
 use tandem_xr::GrammarSettings;
@@ -57,6 +58,18 @@ struct Args {
     /// With `--xr openxr`: input only (a headless session), no rendering.
     #[arg(long)]
     headless: bool,
+    /// With `--xr openxr` (rendering): a desktop window mirroring the left eye (X11: needs
+    /// DISPLAY; without one the session runs without the mirror).
+    #[arg(long, conflicts_with = "headless")]
+    mirror: bool,
+    /// With `--xr openxr` (rendering): how many controller frames may wait for the hierarchy
+    /// before the oldest is dropped (bounds how far the drawn state lags behind the display).
+    #[arg(long, default_value_t = tandem_xr::render::live::DEFAULT_MAX_QUEUED_FRAMES)]
+    max_lag_frames: usize,
+    /// With `--xr openxr` (rendering): never drop a controller frame, however far the drawn
+    /// state lags (playback through a test runtime that does not pace its frames).
+    #[arg(long)]
+    lossless_input: bool,
     /// Tick of the connection upkeep, in milliseconds.
     #[arg(long, default_value_t = 100)]
     tick_ms: u64,
@@ -95,13 +108,22 @@ fn main() -> anyhow::Result<()> {
                 let (headless, vulkan) = runtime_offers()?;
                 if vulkan && !args.headless {
                     let geometry = tandem_xr::SceneGeometry::try_new(&scene)?;
-                    let xr = RenderingSource::spawn(&HeadsetSettings::default(), geometry, &tandem_journal::State::new(&scene))?;
-                    tracing::info!(runtime = xr.runtime_name(), adapter = xr.adapter(), eye = ?xr.eye_size(), "OpenXR session (Vulkan: rendering and input)");
+                    let settings = HeadsetSettings { mirror: args.mirror.then(MirrorSettings::default), ..HeadsetSettings::default() };
+                    let queue = if args.lossless_input {
+                        InputQueue::Lossless
+                    } else {
+                        InputQueue::Bounded(args.max_lag_frames.max(1))
+                    };
+                    let xr = RenderingSource::spawn(&settings, geometry, &tandem_journal::State::new(&scene), queue)?;
+                    tracing::info!(runtime = xr.runtime_name(), adapter = xr.adapter(), eye = ?xr.eye_size(), input = ?queue, mirror = xr.mirror().is_some(), "OpenXR session (Vulkan: rendering and input)");
                     let slot = xr.slot();
                     (LockstepSource::with_frames(&name, &scene, Box::new(xr), GrammarSettings::default())?, Some(slot))
                 } else {
                     if !args.headless && headless {
                         tracing::warn!("the runtime offers no XR_KHR_vulkan_enable2: input only, nothing is rendered");
+                    }
+                    if args.mirror {
+                        tracing::warn!("--mirror: a headless session renders nothing to mirror");
                     }
                     let xr = OpenXrSource::connect(&OpenXrSettings::default())?;
                     tracing::info!(runtime = xr.runtime_name(), space = xr.reference_space(), "OpenXR session (headless: input only)");

@@ -18,7 +18,7 @@ use tandem_xr::script::Script;
 use tandem_xr::session::{record_openxr_session, run_script, run_session};
 use tandem_openxr_test_runtime::vulkan::{read_captured_frames, CAPTURE_ENV, VIEW_SIZE_ENV};
 use tandem_xr::render::headset::HeadsetSettings;
-use tandem_xr::render::live::RenderingSource;
+use tandem_xr::render::live::{InputQueue, RenderingSource};
 use tandem_xr::render::Moment;
 use tandem_xr::{GrammarSettings, Hand, SceneGeometry};
 
@@ -101,7 +101,7 @@ fn the_gear_train_through_a_rendering_session_gives_the_tandem_run_journal() {
     std::env::set_var(CAPTURE_ENV, &capture);
     std::env::set_var(VIEW_SIZE_ENV, "64x48");
     let geometry = SceneGeometry::try_new(&script.scene).unwrap();
-    let mut source = RenderingSource::spawn(&HeadsetSettings::default(), geometry, &tandem_journal::State::new(&script.scene)).unwrap();
+    let mut source = RenderingSource::spawn(&HeadsetSettings::default(), geometry, &tandem_journal::State::new(&script.scene), InputQueue::Lossless).unwrap();
     assert_eq!(source.runtime_name(), tandem_openxr_test_runtime::RUNTIME_NAME);
     assert_eq!(source.eye_size(), [64, 48]);
     let slot = source.slot();
@@ -132,6 +132,39 @@ fn the_gear_train_through_a_rendering_session_gives_the_tandem_run_journal() {
     }
     // something of the scene is in view in some frame
     assert!(captured.iter().any(|f| f.layers[0].iter().any(|v| v.non_background > 0.0)));
+}
+
+/// A frame source side that falls behind: it takes nothing until the session has ended. With
+/// a bound of 4 the render thread keeps only the 4 newest controller frames, drops and counts
+/// the others, and has rendered every frame the runtime gave (it never waits for the consumer).
+#[test]
+fn a_consumer_that_falls_behind_gets_the_newest_frames_and_the_drops_are_counted() {
+    let _guard = ENV.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let script = Script::try_load(&repo_root().join("tests/scripts/gear-train.script")).unwrap();
+    let (_, mut session) = record_openxr_session(&script, &dir.path().join("rec.mcap")).unwrap();
+    const FRAMES: usize = 40;
+    const BOUND: usize = 4;
+    session.frames.truncate(FRAMES);
+    use_runtime(dir.path(), &session);
+    std::env::set_var(VIEW_SIZE_ENV, "32x24");
+    let geometry = SceneGeometry::try_new(&script.scene).unwrap();
+    let mut source = RenderingSource::spawn(&HeadsetSettings::default(), geometry, &tandem_journal::State::new(&script.scene), InputQueue::Bounded(BOUND)).unwrap();
+    let stats = source.wait_finished().unwrap();
+    std::env::remove_var(VIEW_SIZE_ENV);
+    eprintln!("falling behind: {stats:?}");
+    assert_eq!(stats.input_frames, FRAMES as u64);
+    assert_eq!(stats.dropped_input, (FRAMES - BOUND) as u64);
+    assert_eq!(stats.max_queued, BOUND as u64);
+    assert!(stats.rendered >= FRAMES as u64, "the display never waited: {stats:?}");
+    let mut got = Vec::new();
+    while let Some(f) = source.next_xr_frame().unwrap() {
+        got.push(f.time_ns);
+    }
+    // the newest frames, in order: session time is the display time since the first frame
+    let t0 = session.frames[0].display_time_ns;
+    let want: Vec<u64> = session.frames[FRAMES - BOUND..].iter().map(|f| (f.display_time_ns - t0) as u64).collect();
+    assert_eq!(got, want);
 }
 
 fn hand(trigger: f32) -> HandSample {

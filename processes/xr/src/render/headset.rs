@@ -35,6 +35,7 @@ use tandem_openxr_test_runtime::session_file::PoseF32;
 use wgpu::hal;
 
 use super::gpu::{ScenePipelines, COLOR_FORMAT};
+use super::mirror::{Mirror, MirrorGpu, MirrorObserver, MirrorSettings, MirrorStats};
 use super::{eye_view_from_xr, DrawList, EyeView};
 use crate::frame::ControllerFrame;
 use crate::openxr_input::{base_space, create_instance, load_entry, Actions, Input, Lifecycle, OpenXrError};
@@ -95,6 +96,9 @@ pub struct HeadsetSettings {
     /// [`crate::openxr_input`], attached to this session; see
     /// [`HeadsetRenderer::take_controller_frame`]).
     pub input: bool,
+    /// A desktop mirror window showing the left eye ([`super::mirror`]); when it cannot be
+    /// opened the session runs without it ([`HeadsetRenderer::mirror_error`]).
+    pub mirror: Option<MirrorSettings>,
 }
 
 impl Default for HeadsetSettings {
@@ -103,6 +107,7 @@ impl Default for HeadsetSettings {
             application_name: "tandem".into(),
             calibration: Calibration::default(),
             input: false,
+            mirror: None,
         }
     }
 }
@@ -145,7 +150,10 @@ pub enum FrameStep {
 pub struct HeadsetRenderer {
     // field order is drop order (after `Drop::drop` waits for the GPU): the wgpu textures over
     // the swapchain images, the swapchain, spaces and session, then wgpu's device and instance
-    // (which own the Vulkan device and instance), then the OpenXR instance
+    // (which own the Vulkan device and instance), then the OpenXR instance; the mirror first of
+    // all (its window thread finishes what it was offered and lets the surface go)
+    mirror: Option<Mirror>,
+    mirror_error: Option<String>,
     textures: Vec<wgpu::Texture>,
     input: Option<Input>,
     msaa: wgpu::Texture,
@@ -185,6 +193,7 @@ impl std::fmt::Debug for HeadsetRenderer {
 
 impl Drop for HeadsetRenderer {
     fn drop(&mut self) {
+        self.mirror = None;
         // let the GPU finish with the swapchain images before the runtime destroys them
         self.textures.clear();
         let _ = self.device.poll(wgpu::PollType::Wait {
@@ -454,10 +463,20 @@ impl HeadsetRenderer {
             )));
         }
         let (width, height) = (eye_size[0] * 2, eye_size[1]);
+        // the mirror copies the left eye out of the swapchain image
+        let mirrored = settings.mirror.is_some();
+        let mut usage_flags = xr::SwapchainUsageFlags::COLOR_ATTACHMENT;
+        let mut usage = wgpu::TextureUsages::RENDER_ATTACHMENT;
+        let mut hal_usage = wgpu::TextureUses::COLOR_TARGET;
+        if mirrored {
+            usage_flags |= xr::SwapchainUsageFlags::TRANSFER_SRC;
+            usage |= wgpu::TextureUsages::COPY_SRC;
+            hal_usage |= wgpu::TextureUses::COPY_SRC;
+        }
         let swapchain = session
             .create_swapchain(&xr::SwapchainCreateInfo {
                 create_flags: xr::SwapchainCreateFlags::EMPTY,
-                usage_flags: xr::SwapchainUsageFlags::COLOR_ATTACHMENT,
+                usage_flags,
                 format,
                 sample_count: 1,
                 width,
@@ -482,7 +501,7 @@ impl HeadsetRenderer {
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
             format: COLOR_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            usage,
             view_formats: &[],
         };
         let hal_desc = hal::TextureDescriptor {
@@ -492,7 +511,7 @@ impl HeadsetRenderer {
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
             format: COLOR_FORMAT,
-            usage: wgpu::TextureUses::COLOR_TARGET,
+            usage: hal_usage,
             memory_flags: hal::MemoryFlags::empty(),
             view_formats: Vec::new(),
         };
@@ -527,7 +546,27 @@ impl HeadsetRenderer {
         }
         let (msaa, depth) = ScenePipelines::targets(&device, width, height);
         let pipelines = ScenePipelines::new(&device);
+        let (mirror, mirror_error) = match &settings.mirror {
+            None => (None, None),
+            Some(mirror_settings) => {
+                let gpu = MirrorGpu {
+                    instance: wgpu_instance.clone(),
+                    adapter: adapter.clone(),
+                    device: device.clone(),
+                    queue: queue.clone(),
+                };
+                match Mirror::open(&gpu, eye_size, mirror_settings) {
+                    Ok(m) => (Some(m), None),
+                    Err(e) => {
+                        tracing::warn!("{e}; the headset session goes on without the mirror");
+                        (None, Some(e.to_string()))
+                    }
+                }
+            }
+        };
         Ok(HeadsetRenderer {
+            mirror,
+            mirror_error,
             textures,
             input,
             msaa,
@@ -575,6 +614,21 @@ impl HeadsetRenderer {
     /// Frames submitted with a projection layer so far.
     pub fn frames_rendered(&self) -> u64 {
         self.frames
+    }
+
+    /// Why the mirror window requested in the settings is not there, if it could not be opened.
+    pub fn mirror_error(&self) -> Option<&str> {
+        self.mirror_error.as_deref()
+    }
+
+    /// What the mirror window did so far (`None` without a mirror).
+    pub fn mirror_stats(&self) -> Option<MirrorStats> {
+        self.mirror.as_ref().map(Mirror::stats)
+    }
+
+    /// A handle on the mirror's counters and captures that outlives this renderer.
+    pub fn mirror_observer(&self) -> Option<MirrorObserver> {
+        self.mirror.as_ref().map(Mirror::observer)
     }
 
     /// The controller frame read at the last frame (sessions with input, while FOCUSED), taken
@@ -689,9 +743,19 @@ impl HeadsetRenderer {
             &depth_view,
             &resolve_view,
         );
+        // the mirror's copy of the left eye, in the same submission (before the release)
+        let mirrored = self
+            .mirror
+            .as_ref()
+            .is_some_and(|m| m.encode_copy(&mut encoder, target));
         self.queue.submit([encoder.finish()]);
         // the work must be on the queue before the image is released (OpenXR's rule)
         self.device.poll(wgpu::PollType::Poll).map_err(wgpu_err)?;
+        if mirrored {
+            if let Some(m) = &self.mirror {
+                m.offer(display_time_ns);
+            }
+        }
         self.swapchain
             .release_image()
             .ctx("xrReleaseSwapchainImage")?;

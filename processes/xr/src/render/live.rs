@@ -3,20 +3,26 @@
 //! thread at the runtime's pace (`xrWaitFrame`). Each frame it renders the latest published
 //! moment (the state, the grammar's output and the controller frame it was computed from) and
 //! hands the controller frame read at that frame's predicted display time to the frame source
-//! side through an unbounded channel. The consumer (the lockstep source, or [`run_session`]
-//! in tests) takes frames in order and publishes each moment back with [`MomentSlot::publish`];
-//! it never holds the render loop up, and the render loop never drops a frame: when the
-//! consumer is slower than the display, frames queue and what is drawn lags behind.
+//! side through a queue. The consumer (the lockstep source, or [`run_session`] in tests) takes
+//! frames in order and publishes each moment back with [`MomentSlot::publish`]; it never holds
+//! the render loop up. When the consumer is slower than the display, frames wait in the queue
+//! and what is drawn lags behind by as many frames as wait: [`InputQueue::Bounded`] (the
+//! default of tandem-xr) bounds that lag by dropping the oldest waiting frame when the queue is
+//! full (the consumer then gets the newest frames, so the state drawn catches up), counts the
+//! dropped frames in [`RenderStats`] and logs them; [`InputQueue::Lossless`] keeps every frame
+//! (playback and the tests that compare journals).
 //!
 //! [`run_session`]: crate::session::run_session
 
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{mpsc, Arc, Mutex};
+use std::sync::{mpsc, Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 
 use tandem_journal::State;
 
 use super::headset::{FrameStep, HeadsetError, HeadsetRenderer, HeadsetSettings};
+use super::mirror::MirrorObserver;
 use super::{moment_draw_list, DrawList, Moment};
 use crate::collider::Colliders;
 use crate::frame::ControllerFrame;
@@ -47,8 +53,99 @@ pub struct RenderStats {
     pub rendered: u64,
     /// Frames submitted without layers (the runtime said not to render).
     pub skipped: u64,
-    /// Controller frames handed to the frame source side.
+    /// Controller frames handed to the frame source side (including those dropped later).
     pub input_frames: u64,
+    /// Controller frames dropped unread because the frame source side fell behind by more than
+    /// the bound ([`InputQueue::Bounded`]).
+    pub dropped_input: u64,
+    /// The most controller frames that waited for the frame source side at once.
+    pub max_queued: u64,
+}
+
+/// How controller frames wait for the frame source side.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InputQueue {
+    /// Every frame waits until it is taken: nothing is lost, and the state drawn may lag behind
+    /// the controllers without bound (playback, tests that compare journals).
+    Lossless,
+    /// At most this many frames (at least 1) wait; a new frame arriving at a full queue drops
+    /// the oldest waiting one. A press and release that both fall into dropped frames are lost;
+    /// any other button change reaches the grammar at the next frame kept.
+    Bounded(usize),
+}
+
+/// tandem-xr's default bound: 8 frames (89 ms at 90 Hz, 67 ms at 120 Hz).
+pub const DEFAULT_MAX_QUEUED_FRAMES: usize = 8;
+
+impl Default for InputQueue {
+    fn default() -> Self {
+        InputQueue::Bounded(DEFAULT_MAX_QUEUED_FRAMES)
+    }
+}
+
+#[derive(Debug, Default)]
+struct QueueState {
+    frames: VecDeque<ControllerFrame>,
+    closed: bool,
+}
+
+/// The controller frames between the render thread and the frame source side.
+#[derive(Debug, Default)]
+struct FrameQueue {
+    state: Mutex<QueueState>,
+    ready: Condvar,
+}
+
+impl FrameQueue {
+    fn lock(&self) -> std::sync::MutexGuard<'_, QueueState> {
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Adds a frame; returns whether the oldest waiting frame was dropped, and the length.
+    fn push(&self, frame: ControllerFrame, policy: InputQueue) -> (bool, usize) {
+        let mut q = self.lock();
+        let mut dropped = false;
+        if let InputQueue::Bounded(n) = policy {
+            if q.frames.len() >= n.max(1) {
+                q.frames.pop_front();
+                dropped = true;
+            }
+        }
+        q.frames.push_back(frame);
+        let len = q.frames.len();
+        drop(q);
+        self.ready.notify_one();
+        (dropped, len)
+    }
+
+    /// No more frames will come.
+    fn close(&self) {
+        self.lock().closed = true;
+        self.ready.notify_all();
+    }
+
+    /// The oldest waiting frame; waits for one; `None` once closed and empty.
+    fn pop(&self) -> Option<ControllerFrame> {
+        let mut q = self.lock();
+        loop {
+            if let Some(f) = q.frames.pop_front() {
+                return Some(f);
+            }
+            if q.closed {
+                return None;
+            }
+            q = self.ready.wait(q).unwrap_or_else(|e| e.into_inner());
+        }
+    }
+}
+
+/// Closes the queue when the render thread ends, however it ends.
+struct CloseOnDrop(Arc<FrameQueue>);
+
+impl Drop for CloseOnDrop {
+    fn drop(&mut self) {
+        self.0.close();
+    }
 }
 
 /// What the render thread reports once it is set up.
@@ -56,12 +153,14 @@ struct Ready {
     runtime_name: String,
     adapter: String,
     eye_size: [u32; 2],
+    mirror: Option<MirrorObserver>,
+    mirror_error: Option<String>,
 }
 
 /// A frame source on a Vulkan-bound OpenXR session that also renders.
 #[derive(Debug)]
 pub struct RenderingSource {
-    frames: mpsc::Receiver<ControllerFrame>,
+    frames: Arc<FrameQueue>,
     slot: MomentSlot,
     exit: Arc<AtomicBool>,
     thread: Option<JoinHandle<Result<RenderStats, HeadsetError>>>,
@@ -69,6 +168,8 @@ pub struct RenderingSource {
     runtime_name: String,
     adapter: String,
     eye_size: [u32; 2],
+    mirror: Option<MirrorObserver>,
+    mirror_error: Option<String>,
 }
 
 fn render_loop(
@@ -77,9 +178,33 @@ fn render_loop(
     initial: DrawList,
     slot: &MomentSlot,
     exit: &AtomicBool,
-    frames: &mpsc::Sender<ControllerFrame>,
+    frames: &FrameQueue,
+    policy: InputQueue,
 ) -> Result<RenderStats, HeadsetError> {
     let mut stats = RenderStats::default();
+    let result = frame_loop(&mut headset, geometry, initial, slot, exit, frames, policy, &mut stats);
+    if stats.dropped_input > 0 {
+        tracing::warn!(
+            dropped = stats.dropped_input,
+            of = stats.input_frames,
+            bound = ?policy,
+            "the session dropped controller frames: the journal fell behind the display"
+        );
+    }
+    result.map(|()| stats)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn frame_loop(
+    headset: &mut HeadsetRenderer,
+    geometry: &SceneGeometry,
+    initial: DrawList,
+    slot: &MomentSlot,
+    exit: &AtomicBool,
+    frames: &FrameQueue,
+    policy: InputQueue,
+    stats: &mut RenderStats,
+) -> Result<(), HeadsetError> {
     let mut list = initial;
     let mut exit_requested = false;
     loop {
@@ -94,16 +219,25 @@ fn render_loop(
             FrameStep::Rendered { .. } => stats.rendered += 1,
             FrameStep::Skipped { .. } => stats.skipped += 1,
             // asked to stop and not (or no longer) running: nothing more will come
-            FrameStep::Idle if exit_requested => return Ok(stats),
+            FrameStep::Idle if exit_requested => return Ok(()),
             FrameStep::Idle => std::thread::sleep(std::time::Duration::from_millis(10)),
-            FrameStep::Finished => return Ok(stats),
+            FrameStep::Finished => return Ok(()),
         }
         if let Some(f) = headset.take_controller_frame() {
-            // the receiver gone means nobody wants frames: end the session
-            if frames.send(f).is_ok() {
-                stats.input_frames += 1;
-            } else {
-                exit.store(true, Ordering::Release);
+            let (dropped, queued) = frames.push(f, policy);
+            stats.input_frames += 1;
+            stats.max_queued = stats.max_queued.max(queued as u64);
+            if dropped {
+                stats.dropped_input += 1;
+                // the first drop, then at powers of two: a few lines for a long backlog
+                if stats.dropped_input.is_power_of_two() {
+                    tracing::warn!(
+                        dropped = stats.dropped_input,
+                        of = stats.input_frames,
+                        waiting = queued,
+                        "the journal falls behind the display: the oldest waiting controller frame was dropped (the drawn state lags at most {queued} frames)"
+                    );
+                }
             }
         }
     }
@@ -113,10 +247,12 @@ impl RenderingSource {
     /// Connects to the runtime on a new thread (a Vulkan-bound session with input, see
     /// [`HeadsetRenderer::connect`]) and starts its frame loop, drawing the scene's initial
     /// state until the first moment is published.
+    /// `queue` says how controller frames wait for the frame source side.
     pub fn spawn(
         settings: &HeadsetSettings,
         geometry: SceneGeometry,
         initial: &State,
+        queue: InputQueue,
     ) -> Result<RenderingSource, HeadsetError> {
         let settings = HeadsetSettings {
             input: true,
@@ -134,11 +270,12 @@ impl RenderingSource {
         let slot = MomentSlot::default();
         let exit = Arc::new(AtomicBool::new(false));
         let (ready_tx, ready_rx) = mpsc::sync_channel::<Result<Ready, HeadsetError>>(1);
-        let (frames_tx, frames_rx) = mpsc::channel();
-        let (slot2, exit2) = (slot.clone(), exit.clone());
+        let frames = Arc::new(FrameQueue::default());
+        let (slot2, exit2, frames2) = (slot.clone(), exit.clone(), frames.clone());
         let thread = std::thread::Builder::new()
             .name("tandem-xr-headset".into())
             .spawn(move || {
+                let _close = CloseOnDrop(frames2.clone());
                 let headset = match HeadsetRenderer::connect(&settings) {
                     Ok(h) => h,
                     Err(e) => {
@@ -151,11 +288,13 @@ impl RenderingSource {
                     runtime_name: headset.runtime_name().to_string(),
                     adapter: headset.adapter(),
                     eye_size: headset.eye_size(),
+                    mirror: headset.mirror_observer(),
+                    mirror_error: headset.mirror_error().map(str::to_string),
                 };
                 if ready_tx.send(Ok(ready)).is_err() {
                     return Ok(RenderStats::default());
                 }
-                render_loop(headset, &geometry, initial_list, &slot2, &exit2, &frames_tx)
+                render_loop(headset, &geometry, initial_list, &slot2, &exit2, &frames2, queue)
             })
             .map_err(|e| HeadsetError::Wgpu(format!("starting the render thread: {e}")))?;
         let ready = match ready_rx.recv() {
@@ -168,7 +307,7 @@ impl RenderingSource {
             }
         };
         Ok(RenderingSource {
-            frames: frames_rx,
+            frames,
             slot,
             exit,
             thread: Some(thread),
@@ -176,7 +315,37 @@ impl RenderingSource {
             runtime_name: ready.runtime_name,
             adapter: ready.adapter,
             eye_size: ready.eye_size,
+            mirror: ready.mirror,
+            mirror_error: ready.mirror_error,
         })
+    }
+
+    /// The mirror window's counters and captures (with a mirror that opened).
+    pub fn mirror(&self) -> Option<&MirrorObserver> {
+        self.mirror.as_ref()
+    }
+
+    /// Why the mirror window asked for could not be opened (the session runs without it).
+    pub fn mirror_error(&self) -> Option<&str> {
+        self.mirror_error.as_deref()
+    }
+
+    /// Waits until the session has ended and the render thread is done, leaving the frames it
+    /// handed over for [`RenderingSource::next_xr_frame`]; returns what the thread did.
+    pub fn wait_finished(&mut self) -> Result<RenderStats, HeadsetError> {
+        self.join()?;
+        self.stats
+            .ok_or_else(|| HeadsetError::Wgpu("the render thread has already been joined with an error".into()))
+    }
+
+    fn join(&mut self) -> Result<(), HeadsetError> {
+        if let Some(thread) = self.thread.take() {
+            let stats = thread
+                .join()
+                .map_err(|_| HeadsetError::Wgpu("the render thread panicked".into()))??;
+            self.stats = Some(stats);
+        }
+        Ok(())
     }
 
     /// The runtime's name.
@@ -207,15 +376,10 @@ impl RenderingSource {
     /// The next controller frame, or `None` once the session has ended (the render thread's
     /// error, if any, is returned then).
     pub fn next_xr_frame(&mut self) -> Result<Option<ControllerFrame>, HeadsetError> {
-        if let Ok(f) = self.frames.recv() {
+        if let Some(f) = self.frames.pop() {
             return Ok(Some(f));
         }
-        if let Some(thread) = self.thread.take() {
-            let stats = thread
-                .join()
-                .map_err(|_| HeadsetError::Wgpu("the render thread panicked".into()))??;
-            self.stats = Some(stats);
-        }
+        self.join()?;
         Ok(None)
     }
 }
@@ -234,5 +398,40 @@ impl Drop for RenderingSource {
         if let Some(thread) = self.thread.take() {
             let _ = thread.join();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(t: u64) -> ControllerFrame {
+        ControllerFrame { time_ns: t, ..ControllerFrame::default() }
+    }
+
+    #[test]
+    fn a_bounded_queue_keeps_the_newest_frames_in_order() {
+        let q = FrameQueue::default();
+        let pushed: Vec<(bool, usize)> = (0..6).map(|t| q.push(frame(t), InputQueue::Bounded(3))).collect();
+        assert_eq!(pushed, [(false, 1), (false, 2), (false, 3), (true, 3), (true, 3), (true, 3)]);
+        q.close();
+        let got: Vec<u64> = std::iter::from_fn(|| q.pop()).map(|f| f.time_ns).collect();
+        assert_eq!(got, [3, 4, 5]);
+    }
+
+    #[test]
+    fn a_lossless_queue_keeps_every_frame_and_a_bound_of_zero_keeps_one() {
+        let q = FrameQueue::default();
+        for t in 0..100 {
+            assert!(!q.push(frame(t), InputQueue::Lossless).0);
+        }
+        q.close();
+        assert_eq!(std::iter::from_fn(|| q.pop()).count(), 100);
+        let q = FrameQueue::default();
+        q.push(frame(1), InputQueue::Bounded(0));
+        assert_eq!(q.push(frame(2), InputQueue::Bounded(0)), (true, 1));
+        q.close();
+        assert_eq!(q.pop().map(|f| f.time_ns), Some(2));
+        assert!(q.pop().is_none());
     }
 }

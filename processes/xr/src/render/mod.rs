@@ -12,6 +12,7 @@
 pub mod gpu;
 pub mod headset;
 pub mod live;
+pub mod mirror;
 
 use std::collections::BTreeMap;
 

@@ -80,3 +80,61 @@ pub fn strings(v: &[&str]) -> Vec<String> {
 pub fn repo_root() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
+
+/// The OpenXR test runtime's shared library, built by cargo next to the test binary (it is a
+/// dependency with crate-type cdylib).
+pub fn runtime_library() -> std::path::PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let deps = exe.parent().unwrap();
+    for dir in [deps, deps.parent().unwrap()] {
+        let p = dir.join("libtandem_openxr_test_runtime.so");
+        if p.exists() {
+            return p;
+        }
+    }
+    panic!("libtandem_openxr_test_runtime.so is not built next to {}; run `cargo build -p tandem-openxr-test-runtime`", deps.display());
+}
+
+/// Writes a loader manifest for the test runtime into `dir` and returns its path (for
+/// `XR_RUNTIME_JSON`).
+pub fn runtime_manifest(dir: &Path) -> std::path::PathBuf {
+    let manifest = dir.join("runtime.json");
+    let json = serde_json::json!({
+        "file_format_version": "1.0.0",
+        "runtime": { "name": "tandem-openxr-test-runtime", "library_path": runtime_library() }
+    });
+    std::fs::write(&manifest, json.to_string()).unwrap();
+    manifest
+}
+
+/// The gear-train script's session as the test runtime plays it, cut to `frames` frames from
+/// the first at or after `from_ns`, each head pose pitched down by `look_down_rad` about its
+/// own x axis (the scripts' head looks level; a headset's field of view is wide). Returns the
+/// script, the session and the moment of the first frame kept (what the grammar made of it).
+pub fn gear_train_session_from(
+    dir: &Path,
+    from_ns: u64,
+    frames: usize,
+    look_down_rad: f32,
+) -> (Script, tandem_openxr_test_runtime::session_file::SessionFile, tandem_xr::render::Moment) {
+    let script = Script::try_load(&repo_root().join("tests/scripts/gear-train.script")).unwrap();
+    let (_, mut session) = tandem_xr::session::record_openxr_session(&script, &dir.join("rec.mcap")).unwrap();
+    let mut moment: Option<(usize, tandem_xr::render::Moment)> = None;
+    let mut k = 0;
+    tandem_xr::session::run_script_with(&script, &dir.join("run.mcap"), GrammarSettings::default(), |rec, out, state| {
+        if moment.is_none() && rec.frame.time_ns >= from_ns {
+            moment = Some((k, tandem_xr::render::Moment { frame: rec.frame, output: out.clone(), state: state.clone() }));
+        }
+        k += 1;
+    })
+    .unwrap();
+    let (first, moment) = moment.unwrap();
+    assert_eq!(k, session.frames.len());
+    session.frames = session.frames[first..first + frames].to_vec();
+    for f in &mut session.frames {
+        let [x, y, z, w] = f.head.orientation;
+        let q = glam::Quat::from_xyzw(x, y, z, w) * glam::Quat::from_rotation_x(-look_down_rad);
+        f.head.orientation = q.to_array();
+    }
+    (script, session, moment)
+}
