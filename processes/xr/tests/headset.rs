@@ -8,10 +8,10 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Mutex;
 
-use common::repo_root;
+use common::{crop, repo_root, runtime_manifest};
 use tandem_openxr_test_runtime::session_file::SESSION_ENV;
 use tandem_openxr_test_runtime::vulkan::{
     eye_poses, read_captured_frames, CAPTURE_ENV, EYE_FOV_RAD, VIEW_SIZE_ENV,
@@ -33,41 +33,6 @@ const FROM_NS: u64 = 4_800_000_000;
 /// How far the head looks down, radians.
 const LOOK_DOWN_RAD: f32 = 0.5;
 const FRAMES: usize = 5;
-
-fn runtime_library() -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let deps = exe.parent().unwrap();
-    for dir in [deps, deps.parent().unwrap()] {
-        let p = dir.join("libtandem_openxr_test_runtime.so");
-        if p.exists() {
-            return p;
-        }
-    }
-    panic!("libtandem_openxr_test_runtime.so is not built next to {}; run `cargo build -p tandem-openxr-test-runtime`", deps.display());
-}
-
-fn manifest(dir: &Path) -> PathBuf {
-    let manifest = dir.join("runtime.json");
-    let json = serde_json::json!({
-        "file_format_version": "1.0.0",
-        "runtime": { "name": "tandem-openxr-test-runtime", "library_path": runtime_library() }
-    });
-    std::fs::write(&manifest, json.to_string()).unwrap();
-    manifest
-}
-
-fn crop(img: &Image, x0: u32, w: u32) -> Image {
-    let mut rgba = Vec::with_capacity((w * img.height * 4) as usize);
-    for y in 0..img.height {
-        let start = ((y * img.width + x0) * 4) as usize;
-        rgba.extend_from_slice(&img.rgba[start..start + (w * 4) as usize]);
-    }
-    Image {
-        width: w,
-        height: img.height,
-        rgba,
-    }
-}
 
 #[test]
 fn the_gear_train_is_rendered_into_the_runtime_swapchain() {
@@ -110,7 +75,7 @@ fn the_gear_train_is_rendered_into_the_runtime_swapchain() {
     let capture = dir.path().join("capture");
     std::fs::create_dir_all(&capture).unwrap();
     // SAFETY (edition 2021: safe fn): guarded by ENV; nothing else here reads the environment
-    std::env::set_var("XR_RUNTIME_JSON", manifest(dir.path()));
+    std::env::set_var("XR_RUNTIME_JSON", runtime_manifest(dir.path()));
     std::env::set_var(SESSION_ENV, &file);
     std::env::set_var(CAPTURE_ENV, &capture);
     std::env::set_var(VIEW_SIZE_ENV, format!("{}x{}", EYE[0], EYE[1]));
@@ -259,7 +224,7 @@ fn the_runtime_refuses_a_vulkan_instance_before_the_graphics_requirements() {
     session.frames.truncate(2);
     let file = dir.path().join("session.json");
     session.write(&file).unwrap();
-    std::env::set_var("XR_RUNTIME_JSON", manifest(dir.path()));
+    std::env::set_var("XR_RUNTIME_JSON", runtime_manifest(dir.path()));
     std::env::set_var(SESSION_ENV, &file);
     // SAFETY: loads the system OpenXR loader
     let entry = unsafe { xr::Entry::load(&()) }.unwrap();

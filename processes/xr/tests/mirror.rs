@@ -13,6 +13,7 @@ use std::process::{Command, Stdio};
 use std::sync::{mpsc, Mutex, OnceLock};
 use std::time::Duration;
 
+use common::crop;
 use tandem_journal::State;
 use tandem_openxr_test_runtime::session_file::SESSION_ENV;
 use tandem_openxr_test_runtime::vulkan::{read_captured_frames, CapturedFrame, CAPTURE_ENV, VIEW_SIZE_ENV};
@@ -53,6 +54,8 @@ fn xvfb() -> &'static (String, x11rb::rust_connection::RustConnection) {
                 .spawn()
                 .expect("cannot start Xvfb: install it (tools/setup.sh installs the apt package xvfb)");
             let out = child.stdout.take().unwrap();
+            // reaps Xvfb when it ends (with this process, or early if it fails)
+            std::thread::spawn(move || child.wait());
             let (tx, rx) = mpsc::channel();
             std::thread::spawn(move || {
                 let mut line = String::new();
@@ -125,15 +128,6 @@ fn mirror_settings(title: &str) -> HeadsetSettings {
 fn assert_same(got: &Image, want: &Image, what: &str) {
     let (over, mean) = got.difference(want, 16);
     assert!(over < 0.01 && mean < 1.0, "{what}: {:.2}% of pixels differ by more than 16 levels, mean {mean:.2}", over * 100.0);
-}
-
-fn crop(img: &Image, x0: u32, w: u32) -> Image {
-    let mut rgba = Vec::with_capacity((w * img.height * 4) as usize);
-    for y in 0..img.height {
-        let start = ((y * img.width + x0) * 4) as usize;
-        rgba.extend_from_slice(&img.rgba[start..start + (w * 4) as usize]);
-    }
-    Image { width: w, height: img.height, rgba }
 }
 
 #[test]

@@ -7,10 +7,10 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Mutex;
 
-use common::repo_root;
+use common::{repo_root, runtime_manifest};
 use tandem_journal::Journal;
 use tandem_openxr_test_runtime::session_file::{FrameSample, HandSample, PoseF32, SessionFile, FORMAT, SESSION_ENV, SIMPLE_PROFILE};
 use tandem_xr::openxr_input::{OpenXrSettings, OpenXrSource};
@@ -25,27 +25,8 @@ use tandem_xr::{GrammarSettings, Hand, SceneGeometry};
 /// The environment is process-wide: one OpenXR test at a time.
 static ENV: Mutex<()> = Mutex::new(());
 
-/// The runtime's shared library, built by cargo next to this test (it is a dev-dependency
-/// with crate-type cdylib).
-fn runtime_library() -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let deps = exe.parent().unwrap();
-    for dir in [deps, deps.parent().unwrap()] {
-        let p = dir.join("libtandem_openxr_test_runtime.so");
-        if p.exists() {
-            return p;
-        }
-    }
-    panic!("libtandem_openxr_test_runtime.so is not built next to {}; run `cargo build -p tandem-openxr-test-runtime`", deps.display());
-}
-
 fn use_runtime(dir: &Path, session: &SessionFile) {
-    let manifest = dir.join("runtime.json");
-    let json = serde_json::json!({
-        "file_format_version": "1.0.0",
-        "runtime": { "name": "tandem-openxr-test-runtime", "library_path": runtime_library() }
-    });
-    std::fs::write(&manifest, json.to_string()).unwrap();
+    let manifest = runtime_manifest(dir);
     let file = dir.join("session.json");
     session.write(&file).unwrap();
     // SAFETY (edition 2021: safe fn): guarded by ENV; nothing else here reads the environment

@@ -64,6 +64,21 @@ pub struct SupervisorConfig {
     pub stop_grace_ms: u64,
 }
 
+/// `[xr]`: the live OpenXR session of `tandem up --xr openxr`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct XrConfig {
+    /// Input only, nothing rendered (tandem-xr --headless).
+    pub headless: bool,
+    /// A desktop window mirroring the left eye (tandem-xr --mirror).
+    pub mirror: bool,
+    /// How many controller frames may wait for the hierarchy before the oldest is dropped
+    /// (tandem-xr --max-lag-frames).
+    pub max_lag_frames: u64,
+    /// Never drop a controller frame (tandem-xr --lossless-input).
+    pub lossless_input: bool,
+}
+
 /// The whole configuration.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -78,6 +93,8 @@ pub struct Config {
     pub planner: PlannerConfig,
     /// `[supervisor]`.
     pub supervisor: SupervisorConfig,
+    /// `[xr]`.
+    pub xr: XrConfig,
 }
 
 fn merge(base: &mut toml::Table, over: toml::Table) {
@@ -111,6 +128,7 @@ impl Config {
             "rates.lockstep_poll_us is {} µs; at most 10000 (10 ms): past that, block on the wait set",
             config.rates.lockstep_poll_us
         );
+        anyhow::ensure!(config.xr.max_lag_frames >= 1, "xr.max_lag_frames must be at least 1 (xr.lossless_input = true keeps every frame)");
         Ok(config)
     }
 }

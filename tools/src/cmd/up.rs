@@ -1,4 +1,5 @@
-//! `tandem up [--script FILE | --xr openxr] [--rerun save FILE | --rerun connect [URL]]`: starts
+//! `tandem up [--script FILE | --xr openxr [--headless | --mirror] [--lossless-input]]
+//! [--rerun save FILE | --rerun connect [URL]]`: starts
 //! every process of a session (hierarchy, hull, planner, sim, xr, and tandem-viz when a Rerun
 //! output is asked for: `save FILE` writes an .rrd, `connect [URL]` streams to a running
 //! viewer, by default Rerun's local one), shows their status,
@@ -12,7 +13,7 @@ use std::time::Duration;
 use anyhow::Context;
 use iceoryx2::prelude::*;
 
-use super::config::Config;
+use super::config::{Config, XrConfig};
 use super::supervise::{locate_binaries, session_specs, viz_spec, with_viz, RerunSink, Supervisor, PROCESSES, VIZ};
 
 /// Arguments of `tandem up`.
@@ -22,8 +23,27 @@ pub struct Args {
     #[arg(long, conflicts_with = "xr")]
     pub script: Option<PathBuf>,
     /// Live controllers through this runtime (`openxr`), passed on to tandem-xr.
-    #[arg(long, value_name = "RUNTIME")]
+    #[arg(long, value_name = "RUNTIME", requires = "scene")]
     pub xr: Option<String>,
+    /// With `--xr openxr`: the scene of the live session (a bundled name or a .toml path).
+    #[arg(long, requires = "xr")]
+    pub scene: Option<String>,
+    /// With `--xr openxr`: the session name recorded in the journal (tandem-xr's default:
+    /// openxr-live).
+    #[arg(long, requires = "xr")]
+    pub name: Option<String>,
+    /// With `--xr openxr`: input only, nothing rendered (tandem-xr --headless; or xr.headless
+    /// in the configuration).
+    #[arg(long, requires = "xr")]
+    pub headless: bool,
+    /// With `--xr openxr`: a desktop window mirroring the headset's left eye (tandem-xr
+    /// --mirror; or xr.mirror in the configuration). Needs an X11 display (DISPLAY).
+    #[arg(long, requires = "xr", conflicts_with = "headless")]
+    pub mirror: bool,
+    /// With `--xr openxr`: never drop a controller frame, however far the drawn state lags
+    /// (tandem-xr --lossless-input; otherwise xr.max_lag_frames bounds the lag).
+    #[arg(long, requires = "xr")]
+    pub lossless_input: bool,
     /// Rerun output through tandem-viz: `save FILE` (.rrd) or `connect [URL]` (a running
     /// viewer; default rerun+http://127.0.0.1:9876/proxy).
     #[arg(long, num_args = 1..=2, value_names = ["MODE", "TARGET"])]
@@ -42,14 +62,51 @@ pub struct Args {
     pub resume: bool,
 }
 
-/// The controller source's arguments for tandem-xr.
-pub fn xr_args(script: Option<&PathBuf>, xr: Option<&String>) -> anyhow::Result<Vec<OsString>> {
-    match (script, xr) {
+/// What names a live session (`--xr`): its scene and journal name.
+#[derive(Clone, Debug, Default)]
+pub struct LiveArgs {
+    /// `--scene`.
+    pub scene: Option<String>,
+    /// `--name`.
+    pub name: Option<String>,
+}
+
+/// The controller source's arguments for tandem-xr: a script, or a live runtime with the
+/// options of `xr` (the configuration's `[xr]` with the flags of `tandem up` over it).
+pub fn xr_args(script: Option<&PathBuf>, runtime: Option<&String>, live: &LiveArgs, xr: &XrConfig) -> anyhow::Result<Vec<OsString>> {
+    match (script, runtime) {
         (Some(s), None) => {
             let s = std::fs::canonicalize(s).with_context(|| format!("the script {}", s.display()))?;
             Ok(vec!["--script".into(), s.into_os_string()])
         }
-        (None, Some(rt)) => Ok(vec!["--xr".into(), rt.into()]),
+        (None, Some(rt)) => {
+            anyhow::ensure!(
+                !(xr.headless && xr.mirror),
+                "a headless session renders nothing to mirror: choose --headless or --mirror (xr.headless and xr.mirror in the configuration)"
+            );
+            let scene = live.scene.as_deref().context("--xr needs --scene NAME (a bundled scene or a .toml path)")?;
+            let scene = if scene.ends_with(".toml") {
+                std::fs::canonicalize(scene).with_context(|| format!("the scene {scene}"))?.into_os_string()
+            } else {
+                scene.into()
+            };
+            let mut args: Vec<OsString> = vec!["--xr".into(), rt.into(), "--scene".into(), scene];
+            if let Some(name) = &live.name {
+                args.extend(["--name".into(), name.into()]);
+            }
+            if xr.headless {
+                args.push("--headless".into());
+            }
+            if xr.mirror {
+                args.push("--mirror".into());
+            }
+            if xr.lossless_input {
+                args.push("--lossless-input".into());
+            } else {
+                args.extend(["--max-lag-frames".into(), xr.max_lag_frames.to_string().into()]);
+            }
+            Ok(args)
+        }
         _ => anyhow::bail!("give the controller source: --script FILE or --xr openxr"),
     }
 }
@@ -78,7 +135,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if let Some(d) = &args.journal_dir {
         config.session.journal_dir = d.clone();
     }
-    let xr = xr_args(args.script.as_ref(), args.xr.as_ref())?;
+    config.xr.headless |= args.headless;
+    config.xr.mirror |= args.mirror;
+    config.xr.lossless_input |= args.lossless_input;
+    let live = LiveArgs { scene: args.scene.clone(), name: args.name.clone() };
+    let xr = xr_args(args.script.as_ref(), args.xr.as_ref(), &live, &config.xr)?;
     let sink = rerun_args(args.rerun.as_ref())?;
     let dir = &config.session.journal_dir;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -144,4 +205,34 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
     println!("tandem up: stopped");
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn strings(v: &[OsString]) -> Vec<&str> {
+        v.iter().map(|s| s.to_str().expect("utf-8")).collect()
+    }
+
+    #[test]
+    fn the_live_options_reach_tandem_xr() {
+        let rt = "openxr".to_string();
+        let live = LiveArgs { scene: Some("gear-train".into()), name: Some("s".into()) };
+        let mut xr = Config::load(None).expect("defaults").xr;
+        let args = xr_args(None, Some(&rt), &live, &xr).expect("args");
+        assert_eq!(strings(&args), ["--xr", "openxr", "--scene", "gear-train", "--name", "s", "--max-lag-frames", "8"]);
+        xr.mirror = true;
+        xr.lossless_input = true;
+        let args = xr_args(None, Some(&rt), &live, &xr).expect("args");
+        assert_eq!(strings(&args)[6..], ["--mirror", "--lossless-input"]);
+        xr.headless = true;
+        let e = xr_args(None, Some(&rt), &live, &xr).expect_err("headless and mirror");
+        assert!(e.to_string().contains("--headless or --mirror"), "{e}");
+        xr.mirror = false;
+        let args = xr_args(None, Some(&rt), &live, &xr).expect("args");
+        assert_eq!(strings(&args)[6..], ["--headless", "--lossless-input"]);
+        let e = xr_args(None, Some(&rt), &LiveArgs::default(), &xr).expect_err("no scene");
+        assert!(e.to_string().contains("--scene"), "{e}");
+    }
 }

@@ -172,30 +172,8 @@ pub struct RenderingSource {
     mirror_error: Option<String>,
 }
 
-fn render_loop(
-    mut headset: HeadsetRenderer,
-    geometry: &SceneGeometry,
-    initial: DrawList,
-    slot: &MomentSlot,
-    exit: &AtomicBool,
-    frames: &FrameQueue,
-    policy: InputQueue,
-) -> Result<RenderStats, HeadsetError> {
-    let mut stats = RenderStats::default();
-    let result = frame_loop(&mut headset, geometry, initial, slot, exit, frames, policy, &mut stats);
-    if stats.dropped_input > 0 {
-        tracing::warn!(
-            dropped = stats.dropped_input,
-            of = stats.input_frames,
-            bound = ?policy,
-            "the session dropped controller frames: the journal fell behind the display"
-        );
-    }
-    result.map(|()| stats)
-}
-
 #[allow(clippy::too_many_arguments)]
-fn frame_loop(
+fn render_loop(
     headset: &mut HeadsetRenderer,
     geometry: &SceneGeometry,
     initial: DrawList,
@@ -294,7 +272,18 @@ impl RenderingSource {
                 if ready_tx.send(Ok(ready)).is_err() {
                     return Ok(RenderStats::default());
                 }
-                render_loop(headset, &geometry, initial_list, &slot2, &exit2, &frames2, queue)
+                let mut headset = headset;
+                let mut stats = RenderStats::default();
+                let result = render_loop(&mut headset, &geometry, initial_list, &slot2, &exit2, &frames2, queue, &mut stats);
+                if stats.dropped_input > 0 {
+                    tracing::warn!(
+                        dropped = stats.dropped_input,
+                        of = stats.input_frames,
+                        bound = ?queue,
+                        "the session dropped controller frames: the journal fell behind the display"
+                    );
+                }
+                result.map(|()| stats)
             })
             .map_err(|e| HeadsetError::Wgpu(format!("starting the render thread: {e}")))?;
         let ready = match ready_rx.recv() {

@@ -138,3 +138,13 @@ pub fn gear_train_session_from(
     }
     (script, session, moment)
 }
+
+/// The columns `x0..x0 + w` of an image.
+pub fn crop(img: &tandem_xr::render::gpu::Image, x0: u32, w: u32) -> tandem_xr::render::gpu::Image {
+    let mut rgba = Vec::with_capacity((w * img.height * 4) as usize);
+    for y in 0..img.height {
+        let start = ((y * img.width + x0) * 4) as usize;
+        rgba.extend_from_slice(&img.rgba[start..start + (w * 4) as usize]);
+    }
+    tandem_xr::render::gpu::Image { width: w, height: img.height, rgba }
+}
