@@ -209,7 +209,9 @@ fn main() -> anyhow::Result<()> {
             let awaited = source.next_message()?.map(|m| m.frame_index).unwrap_or(u64::MAX);
             if Some(h.epoch) != epoch || h.frames_journaled >= awaited {
                 tracing::info!(epoch = h.epoch, frames = h.frames_journaled, seq = h.seq, "synchronising with the hierarchy");
-                if script.is_none() && (h.frames_journaled > 0 || source.frames_sent() > 0) {
+                // (a live source has already taken its first frame from the runtime here, for
+                // `awaited`: what tells a restart is a journal with frames or an earlier epoch)
+                if script.is_none() && (h.frames_journaled > 0 || epoch.is_some()) {
                     anyhow::bail!("a live OpenXR session cannot resume after a restart (its frames cannot be replayed); start a new journal");
                 }
                 if script.is_some() {
