@@ -7,10 +7,10 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Mutex;
 
-use common::repo_root;
+use common::{repo_root, runtime_manifest};
 use tandem_journal::Journal;
 use tandem_openxr_test_runtime::session_file::{FrameSample, HandSample, PoseF32, SessionFile, FORMAT, SESSION_ENV, SIMPLE_PROFILE};
 use tandem_xr::openxr_input::{OpenXrSettings, OpenXrSource};
@@ -18,34 +18,15 @@ use tandem_xr::script::Script;
 use tandem_xr::session::{record_openxr_session, run_script, run_session};
 use tandem_openxr_test_runtime::vulkan::{read_captured_frames, CAPTURE_ENV, VIEW_SIZE_ENV};
 use tandem_xr::render::headset::HeadsetSettings;
-use tandem_xr::render::live::RenderingSource;
+use tandem_xr::render::live::{InputQueue, RenderingSource};
 use tandem_xr::render::Moment;
 use tandem_xr::{GrammarSettings, Hand, SceneGeometry};
 
 /// The environment is process-wide: one OpenXR test at a time.
 static ENV: Mutex<()> = Mutex::new(());
 
-/// The runtime's shared library, built by cargo next to this test (it is a dev-dependency
-/// with crate-type cdylib).
-fn runtime_library() -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let deps = exe.parent().unwrap();
-    for dir in [deps, deps.parent().unwrap()] {
-        let p = dir.join("libtandem_openxr_test_runtime.so");
-        if p.exists() {
-            return p;
-        }
-    }
-    panic!("libtandem_openxr_test_runtime.so is not built next to {}; run `cargo build -p tandem-openxr-test-runtime`", deps.display());
-}
-
 fn use_runtime(dir: &Path, session: &SessionFile) {
-    let manifest = dir.join("runtime.json");
-    let json = serde_json::json!({
-        "file_format_version": "1.0.0",
-        "runtime": { "name": "tandem-openxr-test-runtime", "library_path": runtime_library() }
-    });
-    std::fs::write(&manifest, json.to_string()).unwrap();
+    let manifest = runtime_manifest(dir);
     let file = dir.join("session.json");
     session.write(&file).unwrap();
     // SAFETY (edition 2021: safe fn): guarded by ENV; nothing else here reads the environment
@@ -101,7 +82,7 @@ fn the_gear_train_through_a_rendering_session_gives_the_tandem_run_journal() {
     std::env::set_var(CAPTURE_ENV, &capture);
     std::env::set_var(VIEW_SIZE_ENV, "64x48");
     let geometry = SceneGeometry::try_new(&script.scene).unwrap();
-    let mut source = RenderingSource::spawn(&HeadsetSettings::default(), geometry, &tandem_journal::State::new(&script.scene)).unwrap();
+    let mut source = RenderingSource::spawn(&HeadsetSettings::default(), geometry, &tandem_journal::State::new(&script.scene), InputQueue::Lossless).unwrap();
     assert_eq!(source.runtime_name(), tandem_openxr_test_runtime::RUNTIME_NAME);
     assert_eq!(source.eye_size(), [64, 48]);
     let slot = source.slot();
@@ -132,6 +113,39 @@ fn the_gear_train_through_a_rendering_session_gives_the_tandem_run_journal() {
     }
     // something of the scene is in view in some frame
     assert!(captured.iter().any(|f| f.layers[0].iter().any(|v| v.non_background > 0.0)));
+}
+
+/// A frame source side that falls behind: it takes nothing until the session has ended. With
+/// a bound of 4 the render thread keeps only the 4 newest controller frames, drops and counts
+/// the others, and has rendered every frame the runtime gave (it never waits for the consumer).
+#[test]
+fn a_consumer_that_falls_behind_gets_the_newest_frames_and_the_drops_are_counted() {
+    let _guard = ENV.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let script = Script::try_load(&repo_root().join("tests/scripts/gear-train.script")).unwrap();
+    let (_, mut session) = record_openxr_session(&script, &dir.path().join("rec.mcap")).unwrap();
+    const FRAMES: usize = 40;
+    const BOUND: usize = 4;
+    session.frames.truncate(FRAMES);
+    use_runtime(dir.path(), &session);
+    std::env::set_var(VIEW_SIZE_ENV, "32x24");
+    let geometry = SceneGeometry::try_new(&script.scene).unwrap();
+    let mut source = RenderingSource::spawn(&HeadsetSettings::default(), geometry, &tandem_journal::State::new(&script.scene), InputQueue::Bounded(BOUND)).unwrap();
+    let stats = source.wait_finished().unwrap();
+    std::env::remove_var(VIEW_SIZE_ENV);
+    eprintln!("falling behind: {stats:?}");
+    assert_eq!(stats.input_frames, FRAMES as u64);
+    assert_eq!(stats.dropped_input, (FRAMES - BOUND) as u64);
+    assert_eq!(stats.max_queued, BOUND as u64);
+    assert!(stats.rendered >= FRAMES as u64, "the display never waited: {stats:?}");
+    let mut got = Vec::new();
+    while let Some(f) = source.next_xr_frame().unwrap() {
+        got.push(f.time_ns);
+    }
+    // the newest frames, in order: session time is the display time since the first frame
+    let t0 = session.frames[0].display_time_ns;
+    let want: Vec<u64> = session.frames[FRAMES - BOUND..].iter().map(|f| (f.display_time_ns - t0) as u64).collect();
+    assert_eq!(got, want);
 }
 
 fn hand(trigger: f32) -> HandSample {
