@@ -18,7 +18,7 @@ use tandem_xr::script::Script;
 use tandem_xr::session::{record_openxr_session, run_script, run_session};
 use tandem_openxr_test_runtime::vulkan::{read_captured_frames, CAPTURE_ENV, VIEW_SIZE_ENV};
 use tandem_xr::render::headset::HeadsetSettings;
-use tandem_xr::render::live::{InputQueue, RenderingSource};
+use tandem_xr::render::live::{InputQueue, RenderingSource, INPUT_CHANGE_BACKLOG};
 use tandem_xr::render::Moment;
 use tandem_xr::{GrammarSettings, Hand, SceneGeometry};
 
@@ -135,17 +135,24 @@ fn a_consumer_that_falls_behind_gets_the_newest_frames_and_the_drops_are_counted
     std::env::remove_var(VIEW_SIZE_ENV);
     eprintln!("falling behind: {stats:?}");
     assert_eq!(stats.input_frames, FRAMES as u64);
-    assert_eq!(stats.dropped_input, (FRAMES - BOUND) as u64);
-    assert_eq!(stats.max_queued, BOUND as u64);
     assert!(stats.rendered >= FRAMES as u64, "the display never waited: {stats:?}");
     let mut got = Vec::new();
     while let Some(f) = source.next_xr_frame().unwrap() {
         got.push(f.time_ns);
     }
-    // the newest frames, in order: session time is the display time since the first frame
+    // every frame was either taken or dropped; the lag stayed bounded: frames that only move
+    // poses went first, input changes are kept (a backlog of them alone is bounded too)
+    assert_eq!(got.len() as u64 + stats.dropped_input, FRAMES as u64, "{stats:?}");
+    assert!(stats.dropped_input > 0 && got.len() < FRAMES, "the consumer fell behind: {stats:?}");
+    assert!(stats.max_queued <= (INPUT_CHANGE_BACKLOG * BOUND + 1) as u64, "{stats:?}");
+    assert_eq!(stats.dropped_input_changes, 0, "a few input changes in 40 frames fit the backlog: {stats:?}");
+    // in order, from the first frame (nothing before it to compare with) to the newest; session
+    // time is the display time since the first frame
     let t0 = session.frames[0].display_time_ns;
-    let want: Vec<u64> = session.frames[FRAMES - BOUND..].iter().map(|f| (f.display_time_ns - t0) as u64).collect();
-    assert_eq!(got, want);
+    let time = |i: usize| (session.frames[i].display_time_ns - t0) as u64;
+    assert!(got.windows(2).all(|w| w[0] < w[1]), "{got:?}");
+    assert_eq!(got.first().copied(), Some(time(0)));
+    assert_eq!(got.last().copied(), Some(time(FRAMES - 1)));
 }
 
 fn hand(trigger: f32) -> HandSample {

@@ -7,10 +7,12 @@
 //! frames in order and publishes each moment back with [`MomentSlot::publish`]; it never holds
 //! the render loop up. When the consumer is slower than the display, frames wait in the queue
 //! and what is drawn lags behind by as many frames as wait: [`InputQueue::Bounded`] (the
-//! default of tandem-xr) bounds that lag by dropping the oldest waiting frame when the queue is
-//! full (the consumer then gets the newest frames, so the state drawn catches up), counts the
-//! dropped frames in [`RenderStats`] and logs them; [`InputQueue::Lossless`] keeps every frame
-//! (playback and the tests that compare journals).
+//! default of tandem-xr) bounds that lag by dropping, when the queue is full, the oldest waiting
+//! frame whose inputs (buttons, triggers, squeezes, thumbsticks, tracking) are those of the frame
+//! before it: only its poses are lost, and every press, release and stick move still reaches the
+//! grammar at the frame it happened. Only a backlog of input changes alone, four times the bound,
+//! loses one (counted apart). Drops are counted in [`RenderStats`] and logged;
+//! [`InputQueue::Lossless`] keeps every frame (playback and the tests that compare journals).
 //!
 //! [`run_session`]: crate::session::run_session
 
@@ -56,8 +58,11 @@ pub struct RenderStats {
     /// Controller frames handed to the frame source side (including those dropped later).
     pub input_frames: u64,
     /// Controller frames dropped unread because the frame source side fell behind by more than
-    /// the bound ([`InputQueue::Bounded`]).
+    /// the bound ([`InputQueue::Bounded`]), all kinds.
     pub dropped_input: u64,
+    /// Of those, frames whose inputs differed from the frame before (a press, release or stick
+    /// move the grammar did not see): only when input changes alone filled four bounds.
+    pub dropped_input_changes: u64,
     /// The most controller frames that waited for the frame source side at once.
     pub max_queued: u64,
 }
@@ -68,10 +73,39 @@ pub enum InputQueue {
     /// Every frame waits until it is taken: nothing is lost, and the state drawn may lag behind
     /// the controllers without bound (playback, tests that compare journals).
     Lossless,
-    /// At most this many frames (at least 1) wait; a new frame arriving at a full queue drops
-    /// the oldest waiting one. A press and release that both fall into dropped frames are lost;
-    /// any other button change reaches the grammar at the next frame kept.
+    /// About this many frames (at least 1) wait: a new frame arriving at a full queue drops the
+    /// oldest waiting frame whose inputs equal those of the frame before it (a pose-only
+    /// frame). Frames that change an input are kept beyond the bound, up to
+    /// [`INPUT_CHANGE_BACKLOG`] times it; past that the oldest frame is dropped whatever it holds.
     Bounded(usize),
+}
+
+/// How many bounds of frames that all change an input may wait before one is dropped anyway.
+pub const INPUT_CHANGE_BACKLOG: usize = 4;
+
+/// What pushing a frame into a full queue dropped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Dropped {
+    /// Nothing.
+    None,
+    /// A frame that only moved poses.
+    PoseOnly,
+    /// A frame that changed an input (the backlog of input changes was full).
+    InputChange,
+}
+
+/// Whether the grammar reads the same inputs in both frames (poses and time aside): buttons,
+/// analog values (bit for bit), thumbsticks and tracking of both hands.
+fn same_inputs(a: &ControllerFrame, b: &ControllerFrame) -> bool {
+    let hand = |x: &crate::frame::HandFrame, y: &crate::frame::HandFrame| {
+        x.buttons == y.buttons
+            && x.tracking == y.tracking
+            && x.trigger.to_bits() == y.trigger.to_bits()
+            && x.squeeze.to_bits() == y.squeeze.to_bits()
+            && x.thumbstick[0].to_bits() == y.thumbstick[0].to_bits()
+            && x.thumbstick[1].to_bits() == y.thumbstick[1].to_bits()
+    };
+    hand(&a.left, &b.left) && hand(&a.right, &b.right)
 }
 
 /// tandem-xr's default bound: 8 frames (89 ms at 90 Hz, 67 ms at 120 Hz).
@@ -86,6 +120,8 @@ impl Default for InputQueue {
 #[derive(Debug, Default)]
 struct QueueState {
     frames: VecDeque<ControllerFrame>,
+    /// The frame taken last: what the oldest waiting frame's inputs are compared with.
+    last_taken: Option<ControllerFrame>,
     closed: bool,
 }
 
@@ -101,14 +137,25 @@ impl FrameQueue {
         self.state.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    /// Adds a frame; returns whether the oldest waiting frame was dropped, and the length.
-    fn push(&self, frame: ControllerFrame, policy: InputQueue) -> (bool, usize) {
+    /// Adds a frame; returns what was dropped to make room, and the length.
+    fn push(&self, frame: ControllerFrame, policy: InputQueue) -> (Dropped, usize) {
         let mut q = self.lock();
-        let mut dropped = false;
+        let mut dropped = Dropped::None;
         if let InputQueue::Bounded(n) = policy {
-            if q.frames.len() >= n.max(1) {
-                q.frames.pop_front();
-                dropped = true;
+            let n = n.max(1);
+            if q.frames.len() >= n {
+                let q = &mut *q;
+                let pose_only = (0..q.frames.len()).find(|&i| {
+                    let before = if i == 0 { q.last_taken.as_ref() } else { q.frames.get(i - 1) };
+                    before.is_some_and(|b| same_inputs(b, &q.frames[i]))
+                });
+                if let Some(i) = pose_only {
+                    q.frames.remove(i);
+                    dropped = Dropped::PoseOnly;
+                } else if q.frames.len() >= INPUT_CHANGE_BACKLOG * n {
+                    q.frames.pop_front();
+                    dropped = Dropped::InputChange;
+                }
             }
         }
         q.frames.push_back(frame);
@@ -129,6 +176,7 @@ impl FrameQueue {
         let mut q = self.lock();
         loop {
             if let Some(f) = q.frames.pop_front() {
+                q.last_taken = Some(f);
                 return Some(f);
             }
             if q.closed {
@@ -205,7 +253,17 @@ fn render_loop(
             let (dropped, queued) = frames.push(f, policy);
             stats.input_frames += 1;
             stats.max_queued = stats.max_queued.max(queued as u64);
-            if dropped {
+            if dropped == Dropped::InputChange {
+                stats.dropped_input_changes += 1;
+                if stats.dropped_input_changes.is_power_of_two() {
+                    tracing::warn!(
+                        dropped = stats.dropped_input_changes,
+                        waiting = queued,
+                        "the journal falls far behind the display: a controller frame with an input change was dropped (a press or release may be lost)"
+                    );
+                }
+            }
+            if dropped != Dropped::None {
                 stats.dropped_input += 1;
                 // the first drop, then at powers of two: a few lines for a long backlog
                 if stats.dropped_input.is_power_of_two() {
@@ -213,7 +271,7 @@ fn render_loop(
                         dropped = stats.dropped_input,
                         of = stats.input_frames,
                         waiting = queued,
-                        "the journal falls behind the display: the oldest waiting controller frame was dropped (the drawn state lags at most {queued} frames)"
+                        "the journal falls behind the display: a waiting controller frame that only moved poses was dropped (the drawn state lags {queued} frames)"
                     );
                 }
             }
@@ -278,6 +336,7 @@ impl RenderingSource {
                 if stats.dropped_input > 0 {
                     tracing::warn!(
                         dropped = stats.dropped_input,
+                        input_changes_lost = stats.dropped_input_changes,
                         of = stats.input_frames,
                         bound = ?queue,
                         "the session dropped controller frames: the journal fell behind the display"
@@ -398,29 +457,77 @@ mod tests {
         ControllerFrame { time_ns: t, ..ControllerFrame::default() }
     }
 
-    #[test]
-    fn a_bounded_queue_keeps_the_newest_frames_in_order() {
-        let q = FrameQueue::default();
-        let pushed: Vec<(bool, usize)> = (0..6).map(|t| q.push(frame(t), InputQueue::Bounded(3))).collect();
-        assert_eq!(pushed, [(false, 1), (false, 2), (false, 3), (true, 3), (true, 3), (true, 3)]);
+    fn trigger(t: u64, value: f64) -> ControllerFrame {
+        let mut f = frame(t);
+        f.right.trigger = value;
+        f
+    }
+
+    fn drain(q: &FrameQueue) -> Vec<u64> {
         q.close();
-        let got: Vec<u64> = std::iter::from_fn(|| q.pop()).map(|f| f.time_ns).collect();
-        assert_eq!(got, [3, 4, 5]);
+        std::iter::from_fn(|| q.pop()).map(|f| f.time_ns).collect()
+    }
+
+    #[test]
+    fn a_bounded_queue_drops_frames_that_only_move_poses() {
+        let q = FrameQueue::default();
+        let pushed: Vec<(Dropped, usize)> = (0..6).map(|t| q.push(frame(t), InputQueue::Bounded(3))).collect();
+        use Dropped::{None as Kept, PoseOnly};
+        assert_eq!(pushed, [(Kept, 1), (Kept, 2), (Kept, 3), (PoseOnly, 3), (PoseOnly, 3), (PoseOnly, 3)]);
+        // the first frame has nothing before it to compare with: it stays; the newest stay
+        assert_eq!(drain(&q), [0, 4, 5]);
+    }
+
+    #[test]
+    fn a_bounded_queue_keeps_every_press_and_release() {
+        let q = FrameQueue::default();
+        // released, released, pressed, pressed, released, released, released
+        let values = [0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0];
+        for (t, v) in values.iter().enumerate() {
+            q.push(trigger(t as u64, *v), InputQueue::Bounded(2));
+        }
+        // the press (2) and the release (4) arrive at the frames they happened
+        assert_eq!(drain(&q), [0, 2, 4, 6]);
+        // a frame taken is what the next waiting frame is compared with
+        let q = FrameQueue::default();
+        q.push(trigger(0, 1.0), InputQueue::Bounded(1));
+        assert_eq!(q.pop().map(|f| f.time_ns), Some(0));
+        q.push(trigger(1, 1.0), InputQueue::Bounded(1));
+        assert_eq!(q.push(trigger(2, 1.0), InputQueue::Bounded(1)), (Dropped::PoseOnly, 1));
+        assert_eq!(drain(&q), [2]);
+    }
+
+    #[test]
+    fn a_backlog_of_input_changes_alone_is_bounded_too() {
+        let q = FrameQueue::default();
+        let bound = 2;
+        let mut dropped = Vec::new();
+        for t in 0..20u64 {
+            let (d, len) = q.push(trigger(t, (t % 2) as f64), InputQueue::Bounded(bound));
+            assert!(len <= INPUT_CHANGE_BACKLOG * bound + 1, "{len}");
+            dropped.push(d);
+        }
+        let forced = dropped.iter().filter(|d| **d == Dropped::InputChange).count();
+        assert_eq!(forced, 20 - INPUT_CHANGE_BACKLOG * bound);
+        assert!(!dropped.contains(&Dropped::PoseOnly));
+        let got = drain(&q);
+        assert_eq!(got.len(), INPUT_CHANGE_BACKLOG * bound);
+        assert_eq!(got.last(), Some(&19));
     }
 
     #[test]
     fn a_lossless_queue_keeps_every_frame_and_a_bound_of_zero_keeps_one() {
         let q = FrameQueue::default();
         for t in 0..100 {
-            assert!(!q.push(frame(t), InputQueue::Lossless).0);
+            assert_eq!(q.push(frame(t), InputQueue::Lossless).0, Dropped::None);
         }
         q.close();
         assert_eq!(std::iter::from_fn(|| q.pop()).count(), 100);
+        // a bound of zero is a bound of one
         let q = FrameQueue::default();
         q.push(frame(1), InputQueue::Bounded(0));
-        assert_eq!(q.push(frame(2), InputQueue::Bounded(0)), (true, 1));
-        q.close();
-        assert_eq!(q.pop().map(|f| f.time_ns), Some(2));
-        assert!(q.pop().is_none());
+        assert_eq!(q.push(frame(2), InputQueue::Bounded(0)), (Dropped::None, 2));
+        assert_eq!(q.push(frame(3), InputQueue::Bounded(0)), (Dropped::PoseOnly, 2));
+        assert_eq!(drain(&q), [1, 3]);
     }
 }
