@@ -380,8 +380,9 @@ impl HullCache {
             h.update(&member_fingerprint);
             h.update(&(children.len() as u64).to_le_bytes());
             for c in &children {
-                let (child_fingerprint, _) = group_state(&fresh, &pending, *c)
-                    .ok_or(HullError::Internal("child hull missing in order"))?;
+                let Some((child_fingerprint, _)) = group_state(&fresh, &pending, *c) else {
+                    return Err(HullError::Internal("child hull missing in order"));
+                };
                 h.update(&c.to_le_bytes());
                 h.update(child_fingerprint);
             }
@@ -539,8 +540,11 @@ fn layer_points(
 /// points, so the split cannot change a result); the first error in job order is returned.
 fn hulls_of(jobs: &[Vec<DVec3>], parallel: bool) -> Result<Vec<Arc<Hull>>, HullError> {
     let one = |p: &Vec<DVec3>| try_convex_hull(p).map(Arc::new);
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if !parallel || jobs.len() < 2 || cores < 2 {
+    // `available_parallelism` reads cgroup files on Linux: asked only when it matters.
+    if !parallel
+        || jobs.len() < 2
+        || std::thread::available_parallelism().map_or(1, |n| n.get()) < 2
+    {
         return jobs.iter().map(one).collect();
     }
     // Balance by point count: largest first, each to the lighter side.

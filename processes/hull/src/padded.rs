@@ -466,8 +466,11 @@ pub(crate) fn minkowski_pairs(base: &Hull, sphere: &SpherePolyhedron) -> Vec<(u3
             }
         }
         // The vertex's normal cone is spanned by its faces' normals; its boundary arcs join
-        // the normals of faces that share an edge at the vertex.
-        for (i, &f) in incident.iter().enumerate() {
+        // the normals of faces that share an edge at the vertex. With the polyhedron's normal
+        // fan only whether there is an arc matters (the exact-cone test decides), so the
+        // search stops at the first.
+        let only_any = sphere.fan.is_some();
+        'arcs: for (i, &f) in incident.iter().enumerate() {
             let face = base.faces[f as usize];
             let Some(k) = face.iter().position(|&x| x as usize == v) else {
                 continue;
@@ -482,6 +485,9 @@ pub(crate) fn minkowski_pairs(base: &Hull, sphere: &SpherePolyhedron) -> Vec<(u3
                     let len = n.length();
                     if len > 1e-12 {
                         arcs.push((a, b, n / len));
+                        if only_any {
+                            break 'arcs;
+                        }
                     }
                 }
             }

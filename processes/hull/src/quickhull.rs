@@ -1,7 +1,8 @@
 //! Exact 3D Quickhull with conflict lists.
 //!
 //! Every visibility decision goes through the exact orientation predicate (a float filter with
-//! a proven error bound in front of Shewchuk's adaptive `orient3d`), so the result is the exact
+//! a proven error bound, then exact parallelograms and a bounded double-double evaluation, in
+//! front of Shewchuk's adaptive `orient3d`; see `predicates`), so the result is the exact
 //! convex hull of the f64 input: its vertices are exactly the extreme points of the input (one
 //! representative for duplicates), its triangles are outward oriented and non-degenerate, and
 //! it is a closed 2-manifold. Faces seen edge-on by a new apex are replaced together with the
@@ -271,12 +272,20 @@ impl<'a> Builder<'a> {
     #[inline]
     fn side(&self, f: u32, p: DVec3) -> (Ordering, f64) {
         let face = &self.faces[f as usize];
-        side(
-            &face.plane,
-            self.pts[face.v[1] as usize],
-            self.pts[face.v[2] as usize],
-            p,
-        )
+        // The float filter first: the face's other corners are loaded only when it fails.
+        match face.plane.filtered(p) {
+            (d, true) if d > 0.0 => (Ordering::Greater, d),
+            (d, true) => (Ordering::Less, d),
+            (d, false) => (
+                orient3d(
+                    face.plane.a,
+                    self.pts[face.v[1] as usize],
+                    self.pts[face.v[2] as usize],
+                    p,
+                ),
+                d,
+            ),
+        }
     }
 
     /// Assigns point `q` to a face of `new_faces[candidates_from..]` that sees it strictly:
@@ -481,9 +490,10 @@ impl<'a> Builder<'a> {
             let nf = self.add_face([a, b, apex]);
             self.link(nf, 0, g);
             let gv = self.faces[g as usize].v;
-            let ge = (0..3)
-                .find(|&j| gv[j] == b && gv[(j + 1) % 3] == a)
-                .ok_or(HullError::Internal("horizon edge without twin"))?;
+            // (No `ok_or`: building the unused error on every call is measurable here.)
+            let Some(ge) = (0..3).find(|&j| gv[j] == b && gv[(j + 1) % 3] == a) else {
+                return Err(HullError::Internal("horizon edge without twin"));
+            };
             self.link(g, ge, nf);
             self.new_faces.push(nf);
         }
@@ -644,11 +654,14 @@ fn initial_simplex(pts: &[DVec3]) -> Result<[u32; 4], HullError> {
 
 /// Alive faces of a finished builder, with their plane filters.
 fn alive_faces(b: &Builder<'_>) -> (Vec<[u32; 3]>, Vec<PlaneFilter>) {
-    b.faces
-        .iter()
-        .filter(|f| f.alive)
-        .map(|f| (f.v, f.plane))
-        .unzip()
+    let n = b.faces.len().saturating_sub(b.free.len());
+    let mut faces = Vec::with_capacity(n);
+    let mut planes = Vec::with_capacity(n);
+    for f in b.faces.iter().filter(|f| f.alive) {
+        faces.push(f.v);
+        planes.push(f.plane);
+    }
+    (faces, planes)
 }
 
 /// Input indices of hull vertices that are not extreme points (they lie inside a flat facet

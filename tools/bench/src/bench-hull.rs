@@ -2,7 +2,7 @@
 //! (scipy.spatial.ConvexHull, timed around the call only, in a Python subprocess) on the same
 //! point files, plus the gear-train scene's group hulls after one edit.
 //!
-//! Usage: `bench-hull [--sizes 10000,100000,1000000] [--reps N] [--skip-parry-above N] [--edit-only]`
+//! Usage: `bench-hull [--sizes 10000,100000,1000000] [--reps N] [--skip-parry-above N] [--edit-only] [--edits N]`
 //! (`--skip-parry-above` skips parry3d on sphere clouds larger than N points; it takes minutes
 //! there).
 
@@ -197,6 +197,7 @@ fn main() -> Result<()> {
     let mut reps = 3usize;
     let mut skip_parry_above = usize::MAX;
     let mut edit_only = false;
+    let mut edits = 200usize;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -211,26 +212,32 @@ fn main() -> Result<()> {
             "--reps" => reps = args.next().context("--reps needs N")?.parse()?,
             "--skip-parry-above" => skip_parry_above = args.next().context("needs N")?.parse()?,
             "--edit-only" => edit_only = true,
+            "--edits" => edits = args.next().context("--edits needs N")?.parse()?,
             _ => bail!("unknown argument {a}"),
         }
     }
     let dir = tempfile_dir()?;
-    let gpu = match GpuContext::try_new() {
-        Ok(g) => {
-            eprintln!(
-                "GPU adapter: {}{}",
-                g.adapter_name(),
-                if g.is_software() {
-                    " (a CPU emulation: its times are not GPU figures)"
-                } else {
-                    ""
-                }
-            );
-            Some(g)
-        }
-        Err(e) => {
-            eprintln!("no GPU column: {e}");
-            None
+    // The edit benchmark uses no GPU: --edit-only does not open an adapter.
+    let gpu = if edit_only {
+        None
+    } else {
+        match GpuContext::try_new() {
+            Ok(g) => {
+                eprintln!(
+                    "GPU adapter: {}{}",
+                    g.adapter_name(),
+                    if g.is_software() {
+                        " (a CPU emulation: its times are not GPU figures)"
+                    } else {
+                        ""
+                    }
+                );
+                Some(g)
+            }
+            Err(e) => {
+                eprintln!("no GPU column: {e}");
+                None
+            }
         }
     };
     let padding = PaddingParams {
@@ -328,7 +335,7 @@ fn main() -> Result<()> {
     let mut edited = groups.clone();
     let mut times = Vec::new();
     let mut recomputed = 0;
-    for k in 0..200 {
+    for k in 0..edits {
         let dx = if k % 2 == 0 { 0.001 } else { -0.001 };
         let m = edited[leaf]
             .members
@@ -372,7 +379,7 @@ fn main() -> Result<()> {
     parallel.try_update(&groups, &pad)?;
     let mut edited = groups.clone();
     let mut times = Vec::new();
-    for k in 0..200 {
+    for k in 0..edits {
         let dx = if k % 2 == 0 { 0.001 } else { -0.001 };
         let m = edited[leaf]
             .members
