@@ -132,7 +132,7 @@ fn orient3d_double_double(a: DVec3, b: DVec3, c: DVec3, p: DVec3) -> Option<Orde
     let lo = t1 + t2 + f1 + f2 + f3 + ux * mxl + uy * myl + uz * mzl + tail_u + tail_vw;
     let det = hi + lo;
     let bound = 256.0 * EPS * EPS * perm;
-    if !(det.abs() > bound) {
+    if !det.is_finite() || det.abs() <= bound {
         return None;
     }
     Some(if det > 0.0 {
@@ -299,7 +299,10 @@ mod tests {
                 assert_eq!(s, reference, "{a} {b} {c} {p}");
             }
         }
-        assert!(answered > 10_000, "fast path answered only {answered} times");
+        assert!(
+            answered > 10_000,
+            "fast path answered only {answered} times"
+        );
     }
 
     #[test]
