@@ -5,7 +5,7 @@ use std::collections::BTreeSet;
 use std::sync::Arc;
 
 use glam::DVec3;
-use tandem_hull::{contains_point, GroupHullInput, GroupPadding, HullCache, HullSet, MemberGeometry, RigidPose};
+use tandem_hull::{contains_point, GroupHullInput, GroupPadding, HullCache, HullSet};
 use tandem_journal::{GroupId, Scene, State};
 
 use crate::VizError;
@@ -32,16 +32,12 @@ pub struct SceneHulls {
 }
 
 impl SceneHulls {
-    /// Tessellates every object of `scene` once.
+    /// Tessellates every object of `scene` once (as tandem-hull does).
     pub fn try_new(scene: &Scene) -> Result<SceneHulls, VizError> {
-        let mut points = Vec::with_capacity(scene.objects.len());
-        for o in &scene.objects {
-            let mesh = o
-                .geometry
-                .try_tessellate()
-                .map_err(|e| VizError::Geometry { object: o.name.clone(), reason: e.to_string() })?;
-            points.push(Arc::from(mesh.vertices));
-        }
+        let points = tandem_hull::process::try_tessellate_scene(scene).map_err(|e| match e {
+            tandem_hull::process::HullProcessError::Geometry { name, reason } => VizError::Geometry { object: name, reason },
+            other => VizError::Input(other.to_string()),
+        })?;
         Ok(SceneHulls { cache: HullCache::new(), points, padding: scene_padding(scene) })
     }
 
@@ -53,24 +49,7 @@ impl SceneHulls {
     /// The hull inputs of a state: each group's members (object-frame points, world pose) and
     /// children.
     pub fn inputs(&self, state: &State) -> Vec<GroupHullInput> {
-        state
-            .groups()
-            .map(|g| GroupHullInput {
-                group: g.id.0,
-                members: g
-                    .objects
-                    .iter()
-                    .filter_map(|&o| {
-                        let pose = state.objects().get(o as usize)?.pose;
-                        Some(MemberGeometry {
-                            points_m: self.points.get(o as usize)?.clone(),
-                            pose: RigidPose { rotation: pose.rotation, translation_m: pose.translation },
-                        })
-                    })
-                    .collect(),
-                children: g.children.iter().map(|c| c.0).collect(),
-            })
-            .collect()
+        tandem_hull::process::group_inputs(state, &self.points)
     }
 
     /// The hulls of every group of `state` (unchanged groups keep their hull).
