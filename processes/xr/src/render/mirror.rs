@@ -298,8 +298,19 @@ impl Mirror {
 
     /// Hands the copied frame (submitted) to the window thread to present.
     pub fn offer(&self, display_time_ns: i64) {
+        // counted under the lock that records a close: once `closed` is seen, nothing more is
+        // offered (the window may close between the copy and this call)
+        let mut open = false;
+        self.shared.count(|s| {
+            if !s.closed {
+                s.offered += 1;
+                open = true;
+            }
+        });
+        if !open {
+            return;
+        }
         self.shared.busy.store(true, Ordering::Release);
-        self.shared.count(|s| s.offered += 1);
         if self.proxy.send_event(Command::Present { id: self.id, display_time_ns }).is_err() {
             self.shared.busy.store(false, Ordering::Release);
             self.shared.closed.store(true, Ordering::Release);
