@@ -184,6 +184,22 @@ fn gear_train_groups() -> Result<Vec<GroupHullInput>> {
     Ok(inputs)
 }
 
+/// Edit `k` of the benchmark: the leaf group's last member moves by +1 mm in x on even edits,
+/// back on odd ones.
+fn edit_leaf(groups: &mut [GroupHullInput], leaf: usize, k: usize) -> Result<()> {
+    let dx = if k % 2 == 0 { 0.001 } else { -0.001 };
+    let m = groups[leaf].members.last_mut().context("leaf group has no member")?;
+    m.pose.translation_m.x += dx;
+    Ok(())
+}
+
+/// Median, p90 and max of `times_ms` (sorted in place; not empty).
+fn spread_ms(times_ms: &mut [f64]) -> (f64, f64, f64) {
+    times_ms.sort_by(f64::total_cmp);
+    let n = times_ms.len();
+    (times_ms[n / 2], times_ms[n * 9 / 10], times_ms[n - 1])
+}
+
 /// A group's member points in the world frame.
 fn world_points(g: &GroupHullInput) -> Vec<DVec3> {
     g.members
@@ -215,6 +231,9 @@ fn main() -> Result<()> {
             "--edits" => edits = args.next().context("--edits needs N")?.parse()?,
             _ => bail!("unknown argument {a}"),
         }
+    }
+    if edits == 0 {
+        bail!("--edits needs at least 1");
     }
     let dir = tempfile_dir()?;
     // The edit benchmark uses no GPU: --edit-only does not open an adapter.
@@ -336,18 +355,13 @@ fn main() -> Result<()> {
     let mut times = Vec::new();
     let mut recomputed = 0;
     for k in 0..edits {
-        let dx = if k % 2 == 0 { 0.001 } else { -0.001 };
-        let m = edited[leaf]
-            .members
-            .last_mut()
-            .context("leaf group has no member")?;
-        m.pose.translation_m.x += dx;
+        edit_leaf(&mut edited, leaf, k)?;
         let t = Instant::now();
         let s = cache.try_update(&edited, &pad)?;
         times.push(t.elapsed().as_secs_f64() * 1e3);
         recomputed = s.recomputed.len();
     }
-    times.sort_by(f64::total_cmp);
+    let (p50, p90, max) = spread_ms(&mut times);
     let unchanged_ms = {
         let t = Instant::now();
         let s = cache.try_update(&edited, &pad)?;
@@ -365,9 +379,9 @@ fn main() -> Result<()> {
         full_ms,
         groups[leaf].group,
         recomputed,
-        times[times.len() / 2],
-        times[times.len() * 9 / 10],
-        times[times.len() - 1],
+        p50,
+        p90,
+        max,
         times.len(),
         unchanged_ms,
         set.hulls.values().map(|g| g.hull.vertices.len().to_string()).collect::<Vec<_>>().join(" / "),
@@ -380,12 +394,7 @@ fn main() -> Result<()> {
     let mut edited = groups.clone();
     let mut times = Vec::new();
     for k in 0..edits {
-        let dx = if k % 2 == 0 { 0.001 } else { -0.001 };
-        let m = edited[leaf]
-            .members
-            .last_mut()
-            .context("leaf group has no member")?;
-        m.pose.translation_m.x += dx;
+        edit_leaf(&mut edited, leaf, k)?;
         let t = Instant::now();
         let s = parallel.try_update(&edited, &pad)?;
         times.push(t.elapsed().as_secs_f64() * 1e3);
@@ -397,12 +406,9 @@ fn main() -> Result<()> {
             bail!("two-thread hulls differ from the sequential ones after edit {k}");
         }
     }
-    times.sort_by(f64::total_cmp);
+    let (p50, p90, max) = spread_ms(&mut times);
     println!(
-        "same edits, hulls on two threads (HullCache::set_parallel): median {:.3} ms, p90 {:.3} ms, max {:.3} ms over {} edits",
-        times[times.len() / 2],
-        times[times.len() * 9 / 10],
-        times[times.len() - 1],
+        "same edits, hulls on two threads (HullCache::set_parallel): median {p50:.3} ms, p90 {p90:.3} ms, max {max:.3} ms over {} edits",
         times.len(),
     );
     Ok(())
