@@ -187,7 +187,7 @@ fn gear_train_groups() -> Result<Vec<GroupHullInput>> {
 /// Edit `k` of the benchmark: the leaf group's last member moves by +1 mm in x on even edits,
 /// back on odd ones.
 fn edit_leaf(groups: &mut [GroupHullInput], leaf: usize, k: usize) -> Result<()> {
-    let dx = if k % 2 == 0 { 0.001 } else { -0.001 };
+    let dx = if k.is_multiple_of(2) { 0.001 } else { -0.001 };
     let m = groups[leaf].members.last_mut().context("leaf group has no member")?;
     m.pose.translation_m.x += dx;
     Ok(())
