@@ -77,23 +77,92 @@ where
     Ok(Some(why))
 }
 
-/// Polls `ready` until it says yes or `budget` has passed, yielding the CPU between polls;
-/// `true` if it said yes. A lockstep peer (xr waiting for its acknowledgement, the hierarchy
-/// waiting for the next frame of a scripted source) usually gets its answer within a few
-/// microseconds, far sooner than a wake-up through the wait set; past the budget the caller
-/// blocks on its wait set as usual, so an idle process never spins. A zero budget polls once.
-/// (Spinning without yielding for the first 10 µs measured no better here: bench-ipc, 2026-12-18.)
-pub fn poll_briefly<E>(budget: std::time::Duration, mut ready: impl FnMut() -> Result<bool, E>) -> Result<bool, E> {
+/// How long [`poll_briefly`] spins on the CPU (a pause instruction between looks) before it
+/// starts yielding between looks: a lockstep answer through shared memory takes 1–3 µs here
+/// when the peer runs on another CPU, and each yield is a system call that delays seeing it.
+pub const SPIN_BEFORE_YIELD: std::time::Duration = std::time::Duration::from_micros(5);
+
+/// The CPU the calling thread runs on, plus one; 0 where the system cannot tell. Lockstep
+/// peers put it in their messages ([`crate::FrameMsg::sender_cpu`],
+/// [`crate::EditAckMsg::sender_cpu`]) so that the one waiting can tell whether spinning can
+/// help (see [`LockstepPoll::set_peer_cpu`]).
+pub fn current_cpu() -> u32 {
+    #[cfg(target_os = "linux")]
+    {
+        nix::sched::sched_getcpu().ok().and_then(|c| u32::try_from(c).ok()).map_or(0, |c| c.saturating_add(1))
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        0
+    }
+}
+
+/// Polls `ready` until it says yes or `budget` has passed; `true` if it said yes. For the first
+/// `spin` (at most the budget) it only pauses between looks, then it yields the CPU between
+/// them. A lockstep peer (xr waiting for its acknowledgement, the hierarchy waiting for the next
+/// frame of a scripted source) usually gets its answer within a few microseconds, far sooner
+/// than a wake-up through the wait set; past the budget the caller blocks on its wait set as
+/// usual, so an idle process never spins. A zero budget polls once.
+pub fn poll_briefly<E>(
+    budget: std::time::Duration,
+    spin: std::time::Duration,
+    mut ready: impl FnMut() -> Result<bool, E>,
+) -> Result<bool, E> {
     let start = std::time::Instant::now();
+    let spin = budget.min(spin);
     loop {
         if ready()? {
             return Ok(true);
         }
-        if start.elapsed() >= budget {
+        let elapsed = start.elapsed();
+        if elapsed >= budget {
             return Ok(false);
         }
-        // on two cores the peer we wait for may need this one
-        std::thread::yield_now();
+        if elapsed < spin {
+            std::hint::spin_loop();
+        } else {
+            // on two cores the peer we wait for may need this one
+            std::thread::yield_now();
+        }
+    }
+}
+
+/// Moves the calling thread off the CPU it runs on (`own_cpu`, in [`current_cpu`]'s
+/// encoding) onto another one it may run on, and leaves it free to run anywhere it could
+/// before; `true` if it moved. The affinity is narrowed for the move only and restored at once
+/// (the scheduler does not move a thread back for that), so a user's or cgroup's CPU set is
+/// kept. Does nothing where there is no other allowed CPU or the system cannot tell.
+fn move_off_cpu(own_cpu: u32) -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        use nix::sched::{sched_getaffinity, sched_setaffinity};
+        use nix::unistd::Pid;
+        let Some(cpu) = own_cpu.checked_sub(1).map(|c| c as usize) else { return false };
+        let me = Pid::from_raw(0);
+        let Ok(allowed) = sched_getaffinity(me) else { return false };
+        let mut others = allowed;
+        if others.unset(cpu).is_err() || !(0..nix::sched::CpuSet::count()).any(|c| others.is_set(c).unwrap_or(false)) {
+            return false;
+        }
+        let moved = sched_setaffinity(me, &others).is_ok();
+        // a failed restore would leave the thread off one CPU, which is harmless
+        let _ = sched_setaffinity(me, &allowed);
+        moved
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = own_cpu;
+        false
+    }
+}
+
+/// How long a poll spins before it yields, for a peer on `peer_cpu` polled from `own_cpu`
+/// (both in [`current_cpu`]'s encoding): not at all when both are the same known CPU.
+fn spin_before_yield(peer_cpu: u32, own_cpu: u32) -> std::time::Duration {
+    if peer_cpu != 0 && peer_cpu == own_cpu {
+        std::time::Duration::ZERO
+    } else {
+        SPIN_BEFORE_YIELD
     }
 }
 
@@ -106,6 +175,12 @@ pub fn poll_briefly<E>(budget: std::time::Duration, mut ready: impl FnMut() -> R
 /// next ones are skipped, twice as many each time up to [`LockstepPoll::MAX_SKIP`]; the first
 /// poll that is answered again restores polling at once. A step of the event loop stops polling
 /// after `max_step`, so that ticks and signals are served.
+///
+/// A poll spins for [`SPIN_BEFORE_YIELD`] before it yields between looks, unless the peer said
+/// (its last message's `sender_cpu`, given to [`LockstepPoll::set_peer_cpu`]) that it runs on
+/// this very CPU: then spinning only delays it, and the poll yields from the first look. On two
+/// cores the scheduler keeps a lockstep pair on one CPU for a while now and then; a round trip
+/// then costs two context switches (≈ 7 µs here) with yielding, and ≈ 17 µs with spinning.
 #[derive(Debug, Clone)]
 pub struct LockstepPoll {
     budget: std::time::Duration,
@@ -115,6 +190,10 @@ pub struct LockstepPoll {
     misses_in_row: u32,
     /// Polls still to skip before polling again.
     skip: u32,
+    /// Where the peer last said it runs ([`current_cpu`]'s encoding; 0: unknown).
+    peer_cpu: u32,
+    /// When this thread last moved off the peer's CPU.
+    last_move: Option<std::time::Instant>,
     stats: PollStats,
 }
 
@@ -127,11 +206,18 @@ pub struct PollStats {
     pub ran_out: u64,
     /// Waits that did not poll (backing off, past the step's limit, or a zero budget).
     pub skipped: u64,
+    /// Polls that found the peer on the same CPU.
+    pub shared_cpu: u64,
+    /// Of those, the ones that moved this thread to another CPU first (see
+    /// [`LockstepPoll::MOVE_INTERVAL`]); the others yielded from the first look.
+    pub moved: u64,
 }
 
 impl LockstepPoll {
     /// The most waits skipped after polls that ran out.
     pub const MAX_SKIP: u32 = 64;
+    /// The least time between two moves off the peer's CPU.
+    pub const MOVE_INTERVAL: std::time::Duration = std::time::Duration::from_millis(1);
     /// The longest a step of an event loop polls before it returns to its wait set.
     pub const STEP_LIMIT: std::time::Duration = std::time::Duration::from_millis(20);
 
@@ -144,8 +230,15 @@ impl LockstepPoll {
             step_start: std::time::Instant::now(),
             misses_in_row: 0,
             skip: 0,
+            peer_cpu: 0,
+            last_move: None,
             stats: PollStats::default(),
         }
+    }
+
+    /// Records where the peer runs, from the `sender_cpu` of its latest message (0: unknown).
+    pub fn set_peer_cpu(&mut self, cpu: u32) {
+        self.peer_cpu = cpu;
     }
 
     /// Marks the start of a step of the event loop (a wake-up from the wait set).
@@ -163,7 +256,23 @@ impl LockstepPoll {
             self.stats.skipped += 1;
             return ready();
         }
-        if poll_briefly(self.budget, ready)? {
+        let own_cpu = current_cpu();
+        let mut spin = spin_before_yield(self.peer_cpu, own_cpu);
+        if spin.is_zero() {
+            self.stats.shared_cpu += 1;
+            // the peer is (or will be woken) on this CPU: move to another, if the peer has
+            // been answering within the budget (moving is for a fast lockstep pair, not for a
+            // peer that takes longer anyway), and at most once per MOVE_INTERVAL so that a
+            // busy machine does not make it hop back and forth
+            if self.misses_in_row == 0 && self.last_move.is_none_or(|t| t.elapsed() >= Self::MOVE_INTERVAL) {
+                self.last_move = Some(std::time::Instant::now());
+                if move_off_cpu(own_cpu) {
+                    self.stats.moved += 1;
+                    spin = SPIN_BEFORE_YIELD;
+                }
+            }
+        }
+        if poll_briefly(self.budget, spin, ready)? {
             self.misses_in_row = 0;
             self.stats.answered += 1;
             Ok(true)
@@ -196,20 +305,20 @@ mod tests {
     #[test]
     fn a_brief_poll_returns_when_ready_and_gives_up_after_its_budget() {
         let mut n = 0;
-        let r: Result<bool, IpcError> = poll_briefly(std::time::Duration::from_secs(60), || {
+        let r: Result<bool, IpcError> = poll_briefly(std::time::Duration::from_secs(60), SPIN_BEFORE_YIELD, || {
             n += 1;
             Ok(n == 5)
         });
         assert!(matches!(r, Ok(true)));
         assert_eq!(n, 5);
         let mut n = 0;
-        let r: Result<bool, IpcError> = poll_briefly(std::time::Duration::ZERO, || {
+        let r: Result<bool, IpcError> = poll_briefly(std::time::Duration::ZERO, SPIN_BEFORE_YIELD, || {
             n += 1;
             Ok(false)
         });
         assert!(matches!(r, Ok(false)));
         assert_eq!(n, 1, "a zero budget polls once");
-        let r = poll_briefly(std::time::Duration::from_secs(60), || Err(IpcError::other("poll", "boom")));
+        let r = poll_briefly(std::time::Duration::from_secs(60), std::time::Duration::ZERO, || Err(IpcError::other("poll", "boom")));
         assert!(r.is_err());
     }
 
@@ -283,6 +392,20 @@ mod tests {
         assert_eq!(p.stats().answered, answered + 1);
         assert!(matches!(p.wait(never), Ok(false)));
         assert_eq!(p.skip, 1, "one run-out after an answer skips one wait, not 64");
+    }
+
+    #[test]
+    fn a_poll_spins_unless_the_peer_said_it_runs_on_this_cpu() {
+        assert_eq!(spin_before_yield(3, 3), std::time::Duration::ZERO);
+        assert_eq!(spin_before_yield(2, 3), SPIN_BEFORE_YIELD);
+        assert_eq!(spin_before_yield(0, 3), SPIN_BEFORE_YIELD, "a peer that did not say");
+        assert_eq!(spin_before_yield(0, 0), SPIN_BEFORE_YIELD, "neither side can tell");
+        #[cfg(target_os = "linux")]
+        assert!(current_cpu() >= 1, "Linux tells the CPU");
+        // an unknown peer never counts as sharing the CPU
+        let mut p = LockstepPoll::new(std::time::Duration::from_secs(60), std::time::Duration::from_secs(3600));
+        assert!(matches!(p.wait(|| Ok::<_, IpcError>(true)), Ok(true)));
+        assert_eq!((p.stats().answered, p.stats().shared_cpu), (1, 0));
     }
 
     #[test]

@@ -4,7 +4,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The version of every layout in this module; bump it when any of them changes.
-pub const LAYOUT_VERSION: u64 = 5;
+pub const LAYOUT_VERSION: u64 = 6;
 /// The most commands the grammar issues in one frame (two hands, with room to spare).
 pub const MAX_COMMANDS_PER_FRAME: usize = 4;
 /// The longest object name on the wire, in bytes.
@@ -223,6 +223,11 @@ pub struct FrameMsg {
     pub frame_index: u64,
     /// The state version the frame was interpreted against.
     pub state_seq: u64,
+    /// The CPU the sender ran on as it sent, plus one (0: unknown); see
+    /// [`crate::runtime::current_cpu`].
+    pub sender_cpu: u32,
+    /// Padding (zero).
+    pub reserved: u32,
     /// The frame.
     pub frame: ControllerFrameWire,
     /// The commands.
@@ -265,6 +270,11 @@ pub struct EditAckMsg {
     pub result_count: u32,
     /// 1 if this acknowledges [`frame_kind::END`] (the journal is finished).
     pub finished: u32,
+    /// The CPU the hierarchy ran on as it sent this, plus one (0: unknown); see
+    /// [`crate::runtime::current_cpu`].
+    pub sender_cpu: u32,
+    /// Padding (zero).
+    pub reserved: u32,
     /// One result per command, in order.
     pub results: [CommandResultWire; MAX_COMMANDS_PER_FRAME],
 }

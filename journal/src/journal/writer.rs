@@ -149,21 +149,28 @@ impl JournalWriter {
         self.frames
     }
 
-    fn writer(&mut self) -> Result<&mut Writer<BufWriter<File>>, JournalError> {
-        let path = self.path.display().to_string();
-        self.writer.as_mut().ok_or(JournalError::Write { path, reason: "the journal is already finished".into() })
+    /// The open writer and the journal's path (for errors), borrowed apart; nothing is
+    /// allocated unless it fails (this runs once per frame).
+    fn writer(&mut self) -> Result<(&mut Writer<BufWriter<File>>, &Path), JournalError> {
+        match self.writer.as_mut() {
+            Some(w) => Ok((w, &self.path)),
+            None => Err(JournalError::Write {
+                path: self.path.display().to_string(),
+                reason: "the journal is already finished".into(),
+            }),
+        }
     }
 
     fn sync_to_disk(&mut self) -> Result<(), JournalError> {
-        let path = self.path.clone();
-        self.writer()?.flush().map_err(mcap_err(&path))?;
-        self.sync.sync_data().map_err(|e| JournalError::Io { path: path.display().to_string(), source: e })
+        let (w, path) = self.writer()?;
+        w.flush().map_err(mcap_err(path))?;
+        self.sync.sync_data().map_err(|e| JournalError::Io { path: self.path.display().to_string(), source: e })
     }
 
     fn write_message(&mut self, channel: u16, time_ns: u64, sequence: u32, data: &[u8]) -> Result<(), JournalError> {
-        let path = self.path.clone();
         let header = MessageHeader { channel_id: channel, sequence, log_time: time_ns, publish_time: time_ns };
-        self.writer()?.write_to_known_channel(&header, data).map_err(mcap_err(&path))
+        let (w, path) = self.writer()?;
+        w.write_to_known_channel(&header, data).map_err(mcap_err(path))
     }
 
     /// Validates an edit against the state and, if accepted, appends it; with

@@ -10,7 +10,7 @@ use anyhow::Context;
 use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_hierarchy::HierarchyCore;
-use tandem_ipc_types::runtime::LockstepPoll;
+use tandem_ipc_types::runtime::{current_cpu, LockstepPoll};
 use tandem_ipc_types::port::{event_outlet, fixed_inlet, fixed_outlet, json_inlet, json_outlet, JsonOutlet, Outlet};
 use tandem_ipc_types::{
     AssemblySpecHeader, EditAckMsg, EventHeader, FrameMsg, Ipc, SceneHeader, Services, SessionHeader, SessionSpec,
@@ -148,10 +148,13 @@ fn main() -> anyhow::Result<()> {
         loop {
             let mut handled = false;
             while let Some(sample) = frames.subscriber.receive().context("receiving a frame")? {
-                let msg = *sample.payload();
+                // handled where it lies in shared memory: only the parts used are read
+                let msg = sample.payload();
                 handled = true;
-                match core.handle(&msg)? {
-                    Some(h) => {
+                lockstep.set_peer_cpu(msg.sender_cpu);
+                match core.handle(msg)? {
+                    Some(mut h) => {
+                        h.ack.sender_cpu = current_cpu();
                         out.acks.send_value(h.ack)?;
                         publish_events(&out, epoch, msg.frame_index, &h.events)?;
                         if h.state_changed {
@@ -180,7 +183,7 @@ fn main() -> anyhow::Result<()> {
     };
     let result = tandem_ipc_types::runtime::run_wait_set(&waitset, step);
     let polls = lockstep.stats();
-    tracing::info!(answered = polls.answered, ran_out = polls.ran_out, skipped = polls.skipped, "lockstep polls for the next frame");
+    tracing::info!(answered = polls.answered, ran_out = polls.ran_out, skipped = polls.skipped, shared_cpu = polls.shared_cpu, moved = polls.moved, "lockstep polls for the next frame");
     // what was journaled reaches the disk whether the loop stopped on a signal or an error
     core.sync()?;
     result?;

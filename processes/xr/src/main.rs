@@ -14,7 +14,7 @@ use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet};
 use tandem_ipc_types::{EditAckMsg, FrameMsg, Ipc, Services, SessionHeader, StateHeader, Topic, LAYOUT_VERSION};
-use tandem_ipc_types::runtime::LockstepPoll;
+use tandem_ipc_types::runtime::{current_cpu, LockstepPoll};
 use tandem_xr::script::Script;
 use tandem_journal::Scene;
 use tandem_xr::openxr_input::{runtime_offers, OpenXrSettings, OpenXrSource};
@@ -162,7 +162,8 @@ fn main() -> anyhow::Result<()> {
             if epoch.is_some() && idle_ticks >= 10 {
                 // no acknowledgement for a while: the frame may have gone out before the
                 // hierarchy listened; sending it again is harmless (it ignores duplicates)
-                if let Some(msg) = source.next_message()? {
+                if let Some(mut msg) = source.next_message()? {
+                    msg.sender_cpu = current_cpu();
                     frames.send_value(msg)?;
                     publish(&source, &slot);
                 }
@@ -176,17 +177,19 @@ fn main() -> anyhow::Result<()> {
             state.drain_wakeups()?;
         }
         while let Some(sample) = acks.subscriber.receive().context("receiving an acknowledgement")? {
-            let ack = *sample.payload();
+            let ack = sample.payload();
             let Some(pending) = source.next_message()? else { continue };
             if Some(ack.epoch) != epoch || ack.frame_index != pending.frame_index {
                 continue;
             }
             idle_ticks = 0;
-            if source.acknowledge(Some(&ack))? {
+            lockstep.set_peer_cpu(ack.sender_cpu);
+            if source.acknowledge(Some(ack))? {
                 tracing::info!(seq = ack.state_seq, frames = ack.frame_index, "session complete: journal finished");
                 return Ok(true);
             }
-            if let Some(msg) = source.next_message()? {
+            if let Some(mut msg) = source.next_message()? {
+                msg.sender_cpu = current_cpu();
                 frames.send_value(msg)?;
                 publish(&source, &slot);
                 // the hierarchy answers within microseconds: poll for the acknowledgement
@@ -220,7 +223,8 @@ fn main() -> anyhow::Result<()> {
                 }
                 epoch = Some(h.epoch);
                 idle_ticks = 0;
-                if let Some(msg) = source.next_message()? {
+                if let Some(mut msg) = source.next_message()? {
+                    msg.sender_cpu = current_cpu();
                     frames.send_value(msg)?;
                     publish(&source, &slot);
                 }
@@ -230,7 +234,7 @@ fn main() -> anyhow::Result<()> {
     };
     let result = tandem_ipc_types::runtime::run_wait_set_until(&waitset, step);
     let polls = lockstep.stats();
-    tracing::info!(answered = polls.answered, ran_out = polls.ran_out, skipped = polls.skipped, "lockstep polls for acknowledgements");
+    tracing::info!(answered = polls.answered, ran_out = polls.ran_out, skipped = polls.skipped, shared_cpu = polls.shared_cpu, moved = polls.moved, "lockstep polls for acknowledgements");
     result?;
     Ok(())
 }

@@ -83,6 +83,11 @@ fn ns(d: Duration) -> u64 {
 
 // ---------------------------------------------------------------- iceoryx2
 
+/// What the client keeps of an acknowledgement.
+struct AckSeen {
+    state_seq: u64,
+}
+
 fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64, poll_us: u64) -> Result<Samples> {
     let scene = scene()?;
     let prefix = format!("tandem-bench-ipc-{}-{poll_us}", std::process::id());
@@ -127,13 +132,18 @@ fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64, poll_us: u64) -> Result<Sample
         let mut i = 1;
         while i <= total {
             let cmds = commands(&scene, i, n);
-            let msg = frame_msg(i, &cmds)?;
+            let mut msg = frame_msg(i, &cmds)?;
             let t0 = Instant::now();
+            // as tandem-xr does: where this frame leaves from, for the hierarchy's poll
+            msg.sender_cpu = tandem_ipc_types::runtime::current_cpu();
             frames.send_value(msg)?;
             let ack = loop {
                 if let Some(a) = acks.subscriber.receive()? {
-                    if a.payload().frame_index == i {
-                        break *a.payload();
+                    // as tandem-xr does: the fields it needs, read where the sample lies
+                    let ack = a.payload();
+                    lockstep.set_peer_cpu(ack.sender_cpu);
+                    if ack.frame_index == i {
+                        break AckSeen { state_seq: ack.state_seq };
                     }
                     continue;
                 }
@@ -142,7 +152,7 @@ fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64, poll_us: u64) -> Result<Sample
                         // the frame may have gone out before the hierarchy listened: again
                         frames.refresh()?;
                         i = 0;
-                        break EditAckMsg::default();
+                        break AckSeen { state_seq: 0 };
                     }
                     bail!("no acknowledgement of frame {i}");
                 }
@@ -175,7 +185,7 @@ fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64, poll_us: u64) -> Result<Sample
             let t_hull = t0.elapsed();
             if i == 1 + n || i == total {
                 let p = lockstep.stats();
-                eprintln!("    client's lockstep polls after frame {i}: answered {}, ran out {}, skipped {}", p.answered, p.ran_out, p.skipped);
+                eprintln!("    client's lockstep polls after frame {i}: answered {}, ran out {}, skipped {}, peer on the same CPU {} (moved off it {})", p.answered, p.ran_out, p.skipped, p.shared_cpu, p.moved);
             }
             if i > 1 && i <= 1 + n {
                 s.ack_plain_ns.push(ns(t_ack));
