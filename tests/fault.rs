@@ -86,7 +86,7 @@ fn killing_each_process_in_turn_loses_no_acknowledged_edit() {
     let dir = tempfile::tempdir().expect("tempdir");
     let prefix = format!("tandem-test-fault-{}", std::process::id());
     let services = Services::new(&prefix).expect("prefix");
-    let node = NodeBuilder::new().create::<Ipc>().expect("node");
+    let node = tandem_ipc_types::node::create_node().expect("node");
     let acks = fixed_inlet::<EditAckMsg>(&node, &services, Topic::Acks).expect("acks");
     let state = json_inlet::<StateHeader>(&node, &services, Topic::State).expect("state");
     let waitset = WaitSetBuilder::new().create::<Ipc>().expect("waitset");

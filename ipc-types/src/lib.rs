@@ -10,6 +10,7 @@
 
 pub mod convert;
 pub mod hullset;
+pub mod node;
 pub mod port;
 pub mod runtime;
 pub mod service;

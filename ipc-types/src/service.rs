@@ -15,6 +15,9 @@ pub const DEFAULT_PREFIX: &str = "tandem";
 /// What went wrong connecting to the other processes.
 #[derive(Debug, thiserror::Error)]
 pub enum IpcError {
+    /// The iceoryx2 configuration named by [`crate::node::CONFIG_ENV`] is unusable.
+    #[error("{0}")]
+    Config(String),
     /// The prefix or a name built from it is not a valid service name.
     #[error("{0:?} is not a valid iceoryx2 service name")]
     BadName(String),

@@ -3,12 +3,12 @@
 use iceoryx2::prelude::*;
 use iceoryx2::service::attribute::{AttributeKey, AttributeSpecifier, AttributeValue};
 use tandem_ipc_types::port::{fixed_inlet, json_inlet};
-use tandem_ipc_types::{EditAckMsg, IpcError, Ipc, Services, StateHeader, Topic, LAYOUT_ATTRIBUTE};
+use tandem_ipc_types::{EditAckMsg, IpcError, Services, StateHeader, Topic, LAYOUT_ATTRIBUTE};
 
 #[test]
 fn a_service_of_another_layout_version_is_refused() {
     let services = Services::new(&format!("tandem-test-layout-{}", std::process::id())).expect("prefix");
-    let node = NodeBuilder::new().create::<Ipc>().expect("node");
+    let node = tandem_ipc_types::node::create_node().expect("node");
     // an "older build" creates the acks service with layout version 1
     let key = AttributeKey::new(LAYOUT_ATTRIBUTE.as_bytes()).expect("key");
     let old = AttributeValue::new(b"1").expect("value");

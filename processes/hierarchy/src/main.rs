@@ -81,7 +81,7 @@ fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     let services = Services::new(&args.prefix)?;
     let epoch = u64::from(std::process::id());
-    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let node = tandem_ipc_types::node::create_node()?;
     let session = json_inlet::<SessionHeader>(&node, &services, Topic::Session)?;
     let frames = fixed_inlet::<FrameMsg>(&node, &services, Topic::Frames)?;
     let out = Outlets {

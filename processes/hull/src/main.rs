@@ -37,7 +37,7 @@ fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     let padding = GroupPadding { member_radius_m: args.member_radius_m, level_step_m: args.level_step_m, ..GroupPadding::default() };
     let services = Services::new(&args.prefix)?;
-    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let node = tandem_ipc_types::node::create_node()?;
     let scene_in = json_inlet::<SceneHeader>(&node, &services, Topic::Scene)?;
     let state_in = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
     let out = slice_outlet::<HullItem, HullSetHeader>(&node, &services, Topic::Hulls)?;

@@ -71,9 +71,7 @@ fn main() -> anyhow::Result<()> {
     tandem_ipc_types::runtime::init_tracing();
     let args = Args::parse();
     let services = Services::new(&args.prefix)?;
-    let node = NodeBuilder::new()
-        .create::<Ipc>()
-        .context("creating the iceoryx2 node")?;
+    let node = tandem_ipc_types::node::create_node()?;
     let spec_in = json_inlet::<AssemblySpecHeader>(&node, &services, Topic::Spec)?;
     let targets_in = json_inlet::<TargetsHeader>(&node, &services, Topic::Targets)?;
     let out = json_outlet::<PlanHeader>(&node, &services, Topic::Plan)?;

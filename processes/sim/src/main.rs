@@ -119,7 +119,7 @@ fn main() -> anyhow::Result<()> {
         anyhow::bail!("--state-rate-hz must be positive, got {}", args.state_rate_hz);
     }
     let services = Services::new(&args.prefix)?;
-    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let node = tandem_ipc_types::node::create_node()?;
     let spec_in = json_inlet::<AssemblySpecHeader>(&node, &services, Topic::Spec)?;
     let plan_in = json_inlet::<PlanHeader>(&node, &services, Topic::Plan)?;
     let states = slice_outlet::<ObjectPoseWire, SimStateHeader>(&node, &services, Topic::Sim)?;

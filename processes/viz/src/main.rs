@@ -233,7 +233,7 @@ fn main() -> anyhow::Result<()> {
         (None, Some(url)) => tandem_viz::recording_connected("tandem", url.as_deref()).context("connecting to the viewer")?,
         (None, None) => anyhow::bail!("give --save FILE or --connect [URL]"),
     };
-    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let node = tandem_ipc_types::node::create_node()?;
     let inlets = Inlets {
         session: json_inlet(&node, &services, Topic::Session)?,
         scene: json_inlet(&node, &services, Topic::Scene)?,

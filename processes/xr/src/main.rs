@@ -137,7 +137,7 @@ fn main() -> anyhow::Result<()> {
         }
     };
     let services = Services::new(&args.prefix)?;
-    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let node = tandem_ipc_types::node::create_node()?;
     let session = json_outlet::<SessionHeader>(&node, &services, Topic::Session)?;
     let frames = fixed_outlet::<FrameMsg>(&node, &services, Topic::Frames)?;
     let acks = fixed_inlet::<EditAckMsg>(&node, &services, Topic::Acks)?;

@@ -25,14 +25,13 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use glam::DVec3;
-use iceoryx2::prelude::*;
 use serde::{Deserialize, Serialize};
 use tandem_hierarchy::HierarchyCore;
 use tandem_hull::process::StateHulls;
 use tandem_hull::GroupPadding;
 use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet, slice_inlet};
 use tandem_ipc_types::{
-    command_to_wire, frame_kind, EditAckMsg, FrameMsg, HullItem, HullSetHeader, Ipc, RecordText, Services, SessionHeader,
+    command_to_wire, frame_kind, EditAckMsg, FrameMsg, HullItem, HullSetHeader, RecordText, Services, SessionHeader,
     SessionSpec, StateHeader, Topic, LAYOUT_VERSION,
 };
 use tandem_journal::{Command, GroupId, Pose, Scene, State};
@@ -106,7 +105,7 @@ fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64, poll_us: u64) -> Result<Sample
     let mut hull = spawn(Proc::new(bin.join("tandem-hull")).args(["--prefix", &prefix]).stderr(Stdio::null()))?;
     let result = (|| -> Result<Samples> {
         let services = Services::new(&prefix)?;
-        let node = NodeBuilder::new().create::<Ipc>()?;
+        let node = tandem_ipc_types::node::create_node()?;
         let session = json_outlet::<SessionHeader>(&node, &services, Topic::Session)?;
         let frames = fixed_outlet::<FrameMsg>(&node, &services, Topic::Frames)?;
         let acks = fixed_inlet::<EditAckMsg>(&node, &services, Topic::Acks)?;

@@ -146,7 +146,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let rrd = out.join("recording.rrd");
     let specs = with_viz(session_specs(&bin, &config, &journal, xr, &[]), viz_spec(&bin, &config, &RerunSink::Save(rrd.clone())));
     let services = Services::new(&config.session.prefix)?;
-    let node = NodeBuilder::new().create::<Ipc>().context("creating the iceoryx2 node")?;
+    let node = tandem_ipc_types::node::create_node()?;
     let state_in = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
     let hulls_in = slice_inlet::<HullItem, HullSetHeader>(&node, &services, Topic::Hulls)?;
     let plan_in = json_inlet::<PlanHeader>(&node, &services, Topic::Plan)?;
