@@ -219,7 +219,7 @@ impl PlaneFilter {
 
     /// The float value `normal · (p - a)` and whether its sign is certain (the exact
     /// orientation has the same sign; never certain for a zero).
-    #[inline]
+    #[inline(always)]
     pub fn filtered(&self, p: DVec3) -> (f64, bool) {
         let w = p - self.a;
         let d = self.normal.dot(w);

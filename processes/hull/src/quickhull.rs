@@ -15,9 +15,6 @@ use std::cmp::Ordering;
 
 const NONE: u32 = u32::MAX;
 
-/// Horizons up to this many edges are linked by direct search instead of a vertex table.
-const SMALL_HORIZON: usize = 24;
-
 /// A face's outward unit normal and offset: `normal · x = offset_m` on the face's plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Plane {
@@ -199,17 +196,42 @@ fn repair_sliver_planes(work: &[DVec3], faces: &[[u32; 3]], sliver: &[bool], pla
     }
 }
 
+/// A face under construction. Aligned to a cache line and laid out so that the visibility
+/// tests (`plane`, `mark`) and the adjacency walk (`nb`) touch at most two lines.
+#[repr(C, align(64))]
 struct Face {
+    plane: PlaneFilter,
     v: [u32; 3],
     nb: [u32; 3],
-    plane: PlaneFilter,
     /// First and last point of the face's conflict list (linked through `Builder::next`).
     head: u32,
     tail: u32,
     furthest: u32,
+    mark: u64,
     furthest_d: f64,
     alive: bool,
-    mark: u64,
+}
+
+/// The buffers of a [`Builder`], kept per thread between hulls: the face pool stays allocated
+/// (and warm in cache) instead of being allocated and faulted in again for every hull. Every
+/// buffer is cleared or refilled when a builder takes it, so a hull never depends on what was
+/// computed before.
+#[derive(Default)]
+struct Workspace {
+    faces: Vec<Face>,
+    free: Vec<u32>,
+    next: Vec<u32>,
+    stack: Vec<u32>,
+    visible: Vec<u32>,
+    horizon: Vec<(u32, u8)>,
+    new_faces: Vec<u32>,
+    start_of: Vec<u32>,
+}
+
+thread_local! {
+    /// This thread's spare builder buffers (taken by a builder, given back when it is done;
+    /// a nested builder simply starts with empty ones).
+    static WORKSPACE: std::cell::Cell<Workspace> = std::cell::Cell::new(Workspace::default());
 }
 
 struct Builder<'a> {
@@ -224,41 +246,73 @@ struct Builder<'a> {
     visible: Vec<u32>,
     horizon: Vec<(u32, u8)>,
     new_faces: Vec<u32>,
+    /// Per point: `NONE`, or (transiently, while a horizon is linked) the new face starting
+    /// at it. All `NONE` between steps.
     start_of: Vec<u32>,
 }
 
 impl<'a> Builder<'a> {
+    /// A builder for `pts`, with this thread's spare buffers (cleared and refilled here).
     fn new(pts: &'a [DVec3], extent_l1: f64) -> Self {
+        let mut ws = WORKSPACE.with(std::cell::Cell::take);
+        ws.faces.clear();
+        ws.faces
+            .reserve((2 * pts.len() + 8).min(1 << 16));
+        ws.free.clear();
+        ws.next.clear();
+        ws.next.resize(pts.len(), NONE);
+        ws.stack.clear();
+        ws.visible.clear();
+        ws.horizon.clear();
+        ws.new_faces.clear();
+        ws.start_of.clear();
+        ws.start_of.resize(pts.len(), NONE);
         Self {
             pts,
             extent_l1,
-            faces: Vec::with_capacity((2 * pts.len() + 8).min(1 << 16)),
-            free: Vec::new(),
-            next: vec![NONE; pts.len()],
-            stack: Vec::new(),
+            faces: ws.faces,
+            free: ws.free,
+            next: ws.next,
+            stack: ws.stack,
             epoch: 0,
-            visible: Vec::new(),
-            horizon: Vec::new(),
-            new_faces: Vec::new(),
-            start_of: vec![NONE; pts.len()],
+            visible: ws.visible,
+            horizon: ws.horizon,
+            new_faces: ws.new_faces,
+            start_of: ws.start_of,
         }
     }
 
+    /// Gives the buffers back to this thread for the next builder.
+    fn recycle(self) {
+        let ws = Workspace {
+            faces: self.faces,
+            free: self.free,
+            next: self.next,
+            stack: self.stack,
+            visible: self.visible,
+            horizon: self.horizon,
+            new_faces: self.new_faces,
+            start_of: self.start_of,
+        };
+        WORKSPACE.with(|w| w.set(ws));
+    }
+
+    #[inline]
     fn add_face(&mut self, v: [u32; 3]) -> u32 {
         let a = self.pts[v[0] as usize];
         let b = self.pts[v[1] as usize];
         let c = self.pts[v[2] as usize];
         let plane = PlaneFilter::new(a, b, c, self.extent_l1);
         let face = Face {
+            plane,
             v,
             nb: [NONE; 3],
-            plane,
             head: NONE,
             tail: NONE,
             furthest: NONE,
+            mark: 0,
             furthest_d: 0.0,
             alive: true,
-            mark: 0,
         };
         if let Some(i) = self.free.pop() {
             self.faces[i as usize] = face;
@@ -269,29 +323,33 @@ impl<'a> Builder<'a> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn side(&self, f: u32, p: DVec3) -> (Ordering, f64) {
-        let face = &self.faces[f as usize];
         // The float filter first: the face's other corners are loaded only when it fails.
-        match face.plane.filtered(p) {
+        match self.faces[f as usize].plane.filtered(p) {
             (d, true) if d > 0.0 => (Ordering::Greater, d),
             (d, true) => (Ordering::Less, d),
-            (d, false) => (
-                orient3d(
-                    face.plane.a,
-                    self.pts[face.v[1] as usize],
-                    self.pts[face.v[2] as usize],
-                    p,
-                ),
-                d,
-            ),
+            (d, false) => (self.side_exact(f, p), d),
         }
+    }
+
+    /// The exact orientation of `p` against face `f` (out of line: rarely needed).
+    #[cold]
+    #[inline(never)]
+    fn side_exact(&self, f: u32, p: DVec3) -> Ordering {
+        let face = &self.faces[f as usize];
+        orient3d(
+            face.plane.a,
+            self.pts[face.v[1] as usize],
+            self.pts[face.v[2] as usize],
+            p,
+        )
     }
 
     /// Assigns point `q` to a face of `new_faces[candidates_from..]` that sees it strictly:
     /// the first one that certainly does by the float filter, else the first one that does by
     /// the exact predicate (most points never need it).
-    #[inline]
+    #[inline(always)]
     fn assign(&mut self, q: u32, p: DVec3, candidates_from: usize) {
         let mut uncertain = false;
         for k in candidates_from..self.new_faces.len() {
@@ -317,7 +375,7 @@ impl<'a> Builder<'a> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn push_conflict(&mut self, f: u32, q: u32, d: f64) {
         self.next[q as usize] = NONE;
         let face = &mut self.faces[f as usize];
@@ -446,27 +504,19 @@ impl<'a> Builder<'a> {
                 let (f, e) = b.horizon[i];
                 b.faces[f as usize].v[e as usize]
             };
-            if h <= SMALL_HORIZON {
-                'outer: for i in 0..h {
-                    for j in i + 1..h {
-                        if start(self, i) == start(self, j) {
-                            ok = false;
-                            break 'outer;
-                        }
-                    }
+            let mut i = 0;
+            while i < h {
+                let a = start(self, i) as usize;
+                if self.start_of[a] != NONE {
+                    ok = false;
+                    break;
                 }
-            } else {
-                for i in 0..h {
-                    let a = start(self, i) as usize;
-                    if self.start_of[a] != NONE {
-                        ok = false;
-                    }
-                    self.start_of[a] = 0;
-                }
-                for i in 0..h {
-                    let a = start(self, i) as usize;
-                    self.start_of[a] = NONE;
-                }
+                self.start_of[a] = 0;
+                i += 1;
+            }
+            for j in 0..i {
+                let a = start(self, j) as usize;
+                self.start_of[a] = NONE;
             }
         }
         Ok(ok)
@@ -497,56 +547,38 @@ impl<'a> Builder<'a> {
             self.link(g, ge, nf);
             self.new_faces.push(nf);
         }
-        // Link consecutive new faces: face (a, b, apex) meets the face that starts at b.
-        // Small horizons search the new faces directly (cache friendly); large ones use a
-        // per-vertex table.
+        // Link consecutive new faces: face (a, b, apex) meets the face that starts at b
+        // (found through a per-vertex table, O(1) per edge).
         let h = self.new_faces.len();
-        if h <= SMALL_HORIZON {
-            for k in 0..h {
-                let nf = self.new_faces[k];
-                let b = self.faces[nf as usize].v[1];
-                let mut found = NONE;
-                for &m in &self.new_faces[..h] {
-                    if self.faces[m as usize].v[0] == b {
-                        if found != NONE {
-                            return Err(HullError::Internal("horizon is not a simple loop"));
-                        }
-                        found = m;
-                    }
+        for k in 0..h {
+            let nf = self.new_faces[k];
+            let a = self.faces[nf as usize].v[0];
+            if self.start_of[a as usize] != NONE {
+                for j in 0..k {
+                    let a = self.faces[self.new_faces[j] as usize].v[0];
+                    self.start_of[a as usize] = NONE;
                 }
-                if found == NONE {
-                    return Err(HullError::Internal("horizon is not closed"));
-                }
-                self.link(nf, 1, found);
-                self.link(found, 2, nf);
+                return Err(HullError::Internal("horizon is not a simple loop"));
             }
-        } else {
-            for k in 0..h {
-                let nf = self.new_faces[k];
-                let a = self.faces[nf as usize].v[0];
-                if self.start_of[a as usize] != NONE {
-                    return Err(HullError::Internal("horizon is not a simple loop"));
-                }
-                self.start_of[a as usize] = nf;
-            }
-            let mut result = Ok(());
-            for k in 0..h {
-                let nf = self.new_faces[k];
-                let b = self.faces[nf as usize].v[1];
-                let m = self.start_of[b as usize];
-                if m == NONE {
-                    result = Err(HullError::Internal("horizon is not closed"));
-                    break;
-                }
-                self.link(nf, 1, m);
-                self.link(m, 2, nf);
-            }
-            for k in 0..h {
-                let a = self.faces[self.new_faces[k] as usize].v[0];
-                self.start_of[a as usize] = NONE;
-            }
-            result?;
+            self.start_of[a as usize] = nf;
         }
+        let mut result = Ok(());
+        for k in 0..h {
+            let nf = self.new_faces[k];
+            let b = self.faces[nf as usize].v[1];
+            let m = self.start_of[b as usize];
+            if m == NONE {
+                result = Err(HullError::Internal("horizon is not closed"));
+                break;
+            }
+            self.link(nf, 1, m);
+            self.link(m, 2, nf);
+        }
+        for k in 0..h {
+            let a = self.faces[self.new_faces[k] as usize].v[0];
+            self.start_of[a as usize] = NONE;
+        }
+        result?;
         // Redistribute the conflict points of the replaced faces.
         for k in 0..self.visible.len() {
             let f = self.visible[k];
@@ -1000,7 +1032,7 @@ pub(crate) fn hull_of_subset(
         b.init(simplex)?;
         b.run()?;
         let (faces, planes) = alive_faces(&b);
-        drop(b);
+        b.recycle();
         let flat = non_extreme_vertices(pts, &faces, &planes);
         let to_input = |i: u32| match &subset {
             Some(s) => s[i as usize],
