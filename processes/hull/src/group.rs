@@ -625,17 +625,18 @@ fn hulls_of(
     let Some(w) = &worker.0 else {
         return jobs.iter().map(one).collect();
     };
-    // Balance by point count: largest first, each to the lighter side.
+    // Balance by point count: largest first, each to the lighter side, ties to this thread
+    // (the worker starts late: it has to be woken, and is often first queued on this core).
     let mut order: Vec<usize> = (0..jobs.len()).collect();
     order.sort_by_key(|&i| std::cmp::Reverse(jobs[i].len()));
     let mut theirs = vec![false; jobs.len()];
     let (mut load_mine, mut load_theirs) = (0usize, 0usize);
     for i in order {
-        if load_theirs <= load_mine {
+        if load_mine <= load_theirs {
+            load_mine += jobs[i].len();
+        } else {
             load_theirs += jobs[i].len();
             theirs[i] = true;
-        } else {
-            load_mine += jobs[i].len();
         }
     }
     let mut results: Vec<Option<Result<Arc<Hull>, HullError>>> =
@@ -660,8 +661,8 @@ fn hulls_of(
         results[*i] = Some(one(points));
     }
     if let Some(w) = &worker.0 {
-        // Wait without parking first: the worker's jobs usually finish within the time a
-        // wake-up from a futex takes on a VM.
+        // Wait without parking first (yielding, in case the worker shares this core): the
+        // worker's jobs usually finish within the time a wake-up from a futex takes on a VM.
         let deadline = std::time::Instant::now() + std::time::Duration::from_millis(2);
         let reply = loop {
             match w.results.try_recv() {
@@ -676,7 +677,7 @@ fn hulls_of(
                             .recv()
                             .map_err(|_| HullError::Internal("hull worker thread ended"));
                     }
-                    std::hint::spin_loop();
+                    std::thread::yield_now();
                 }
             }
         };
