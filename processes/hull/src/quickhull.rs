@@ -228,6 +228,9 @@ struct Workspace {
     start_of: Vec<u32>,
 }
 
+/// Face pools up to this many faces (16 MiB) are kept for the thread's next hull.
+const MAX_KEPT_FACES: usize = 1 << 17;
+
 thread_local! {
     /// This thread's spare builder buffers (taken by a builder, given back when it is done;
     /// a nested builder simply starts with empty ones).
@@ -282,8 +285,12 @@ impl<'a> Builder<'a> {
         }
     }
 
-    /// Gives the buffers back to this thread for the next builder.
+    /// Gives the buffers back to this thread for the next builder (unless a very large hull
+    /// grew them: those are freed, so a thread does not hold hundreds of MB after one).
     fn recycle(self) {
+        if self.faces.capacity() > MAX_KEPT_FACES {
+            return;
+        }
         let ws = Workspace {
             faces: self.faces,
             free: self.free,
