@@ -30,6 +30,10 @@ struct Args {
     /// How often late joiners are connected, in milliseconds.
     #[arg(long, default_value_t = 100)]
     connect_interval_ms: u64,
+    /// Threads for the group hulls an edit recomputes: 1, or 2 (a parent and its child are
+    /// computed side by side; used only where the machine has two or more CPUs).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=2))]
+    threads: u8,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -67,7 +71,9 @@ fn main() -> anyhow::Result<()> {
             }
             let scene = Scene::try_from_json(json).context("decoding the scene")?;
             tracing::info!(scene = %scene.name, objects = scene.objects.len(), "scene received");
-            hulls = Some((json.to_string(), StateHulls::try_new(&scene, padding)?));
+            let mut state_hulls = StateHulls::try_new(&scene, padding)?;
+            state_hulls.set_parallel(args.threads > 1);
+            hulls = Some((json.to_string(), state_hulls));
             last_hash.clear();
         }
         while let Some(sample) = state_in.subscriber.receive().context("receiving the state")? {

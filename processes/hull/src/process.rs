@@ -94,6 +94,12 @@ impl StateHulls {
         Ok(StateHulls { geometry: try_tessellate_scene(scene)?, cache: HullCache::new(), padding })
     }
 
+    /// Computes the hulls an update recomputes on two threads (see [`HullCache::set_parallel`];
+    /// the hulls are the same either way).
+    pub fn set_parallel(&mut self, parallel: bool) {
+        self.cache.set_parallel(parallel);
+    }
+
     /// The group hulls of `state`: only groups whose inputs changed are recomputed.
     pub fn try_update(&mut self, state: &State) -> Result<WireHullSet, HullProcessError> {
         if state.objects().len() != self.geometry.len() {

@@ -40,6 +40,13 @@ pub struct HullConfig {
     pub member_radius_m: f64,
     /// Padding per nesting level (metres).
     pub level_step_m: f64,
+    /// Threads for the hulls an edit recomputes (1 or 2).
+    #[serde(default = "two_hull_threads")]
+    pub threads: u8,
+}
+
+fn two_hull_threads() -> u8 {
+    2
 }
 
 /// `[planner]`.
@@ -129,6 +136,7 @@ impl Config {
             config.rates.lockstep_poll_us
         );
         anyhow::ensure!(config.xr.max_lag_frames >= 1, "xr.max_lag_frames must be at least 1 (xr.lossless_input = true keeps every frame)");
+        anyhow::ensure!((1..=2).contains(&config.hull.threads), "hull.threads must be 1 or 2, got {}", config.hull.threads);
         Ok(config)
     }
 }
@@ -150,5 +158,9 @@ mod tests {
         std::fs::write(&f, "[session]\nprefx = \"typo\"\n").expect("write");
         let e = Config::load(Some(&f)).expect_err("unknown key");
         assert!(format!("{e:#}").contains("prefx"), "{e:#}");
+        assert_eq!(d.hull.threads, 2);
+        std::fs::write(&f, "[hull]\nthreads = 3\n").expect("write");
+        let e = Config::load(Some(&f)).expect_err("three hull threads");
+        assert!(format!("{e:#}").contains("hull.threads"), "{e:#}");
     }
 }

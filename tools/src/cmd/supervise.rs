@@ -316,6 +316,8 @@ pub fn session_specs(bin: &Path, config: &Config, journal: &Path, xr_args: Vec<O
         config.hull.member_radius_m.to_string().into(),
         "--level-step-m".into(),
         config.hull.level_step_m.to_string().into(),
+        "--threads".into(),
+        config.hull.threads.to_string().into(),
     ]);
     let mut planner = common("--connect-interval-ms");
     planner.extend(["--seed".into(), config.planner.seed.to_string().into()]);
