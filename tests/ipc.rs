@@ -7,7 +7,7 @@ use std::process::{Command, Stdio};
 use tandem_journal::Journal;
 
 mod support;
-use support::{bin_dir, build_bins};
+use support::{bin_dir, build_bins, lines, script, wait_exit, TIMEOUT};
 
 #[test]
 fn multi_process_session_writes_the_one_process_journal() {
@@ -98,6 +98,88 @@ fn the_demo_runs_every_process_and_reports() {
     assert_eq!(events, reference.events);
 }
 
+/// Whether the real viewer's CLI (`pip install rerun-sdk==0.36.3`, tools/setup.sh) is installed.
+fn rerun_cli() -> bool {
+    Command::new("rerun").arg("--version").output().is_ok_and(|o| o.status.success())
+}
+
+/// `tandem up --rerun connect URL`: tandem-viz streams the session to a running Rerun server
+/// (the real `rerun` CLI, saving what it receives to a file), and what arrived holds the
+/// session's entities, as `--rerun save` does.
+#[test]
+fn tandem_up_streams_the_session_to_a_rerun_server() {
+    if !rerun_cli() {
+        eprintln!("the `rerun` CLI is not installed (bash tools/setup.sh): --rerun connect not tested");
+        return;
+    }
+    build_bins();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let port = std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).expect("a free port").port();
+    let received = dir.path().join("received.rrd");
+    let mut server = Command::new("rerun")
+        .args(["--port", &port.to_string(), "--save"])
+        .arg(&received)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start the rerun server");
+    // its log (stderr) says when it listens; the reader thread keeps draining it to the end
+    let server_log = {
+        let err = server.stderr.take().expect("piped stderr");
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            use std::io::BufRead;
+            for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        rx
+    };
+    let mut said = Vec::new();
+    loop {
+        let line = server_log.recv_timeout(TIMEOUT).unwrap_or_else(|_| panic!("the rerun server did not listen:\n{}", said.join("\n")));
+        said.push(line.clone());
+        if line.contains("Listening for gRPC connections") {
+            break;
+        }
+    }
+    let prefix = format!("tandem-test-connect-{}", std::process::id());
+    let journal_dir = dir.path().join("session");
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let mut up = Command::new(bin_dir().join("tandem"))
+        .args(["up", "--prefix", &prefix, "--journal-dir"])
+        .arg(&journal_dir)
+        .arg("--script")
+        .arg(script("gear-train"))
+        .args(["--rerun", "connect", &url])
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("tandem up");
+    let up_lines = lines(&mut up);
+    let mut log = Vec::new();
+    loop {
+        let line = up_lines.recv_timeout(TIMEOUT).unwrap_or_else(|_| panic!("tandem up said nothing for a long time:\n{}", log.join("\n")));
+        log.push(line.clone());
+        if line.contains("xr exited") {
+            assert!(line.contains("status 0"), "{}", log.join("\n"));
+            break;
+        }
+    }
+    // the supervisor stops tandem-viz, which logs what arrived, flushes and closes the stream
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(up.id() as i32), nix::sys::signal::Signal::SIGINT).expect("stop tandem up");
+    let status = wait_exit(up);
+    assert!(status.success(), "tandem up: {status}\n{}", log.join("\n"));
+    let viz_log = std::fs::read_to_string(journal_dir.join("logs/viz.log")).unwrap_or_default();
+    assert!(viz_log.contains("recording flushed and closed"), "tandem-viz did not flush its stream:\n{viz_log}");
+    // the server writes what it received as it comes, and closes the file on SIGINT
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(server.id() as i32), nix::sys::signal::Signal::SIGINT).expect("stop the rerun server");
+    let server_status = wait_exit(server);
+    // (the CLI exits with 130 after Ctrl-C, as a shell would report it)
+    assert!(matches!(server_status.code(), Some(0 | 130)), "the rerun server: {server_status}\n{}", said.join("\n"));
+    check_recording(&received, false);
+}
+
 /// The names listed under a heading of `rerun rrd stats` (`NAME: COUNT` lines).
 fn stats_section(stats: &str, heading: &str) -> Vec<String> {
     let mut out = Vec::new();
@@ -111,10 +193,10 @@ fn stats_section(stats: &str, heading: &str) -> Vec<String> {
     out
 }
 
-/// The demo's live recording (written by tandem-viz, closed on SIGTERM) checked with the real
+/// A live recording (written by tandem-viz, closed on SIGTERM) checked with the real
 /// viewer's CLI (`pip install rerun-sdk==0.36.3`, tools/setup.sh), when it is installed.
 fn check_recording(rrd: &Path, planned: bool) {
-    if !Command::new("rerun").arg("--version").output().is_ok_and(|o| o.status.success()) {
+    if !rerun_cli() {
         eprintln!("the `rerun` CLI is not installed (bash tools/setup.sh): recording.rrd not checked with it");
         return;
     }
