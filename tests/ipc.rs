@@ -90,7 +90,7 @@ fn the_demo_runs_every_process_and_reports() {
         assert!(report["plan"]["reason"].as_str().is_some_and(|r| !r.is_empty()), "{report}");
         assert_eq!(out.status.code(), Some(2), "a failed plan is not a success");
     }
-    check_recording(&rrd, plan_ok);
+    check_recording(&rrd, plan_ok, Writer::Viz);
     let script = tandem_xr::script::Script::try_load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/gear-train.script")).expect("script");
     let reference = tandem_xr::session::run_script(&script, &dir.path().join("single.mcap")).expect("run_script");
     let j = Journal::open(&dir.path().join("journal.mcap")).expect("complete journal");
@@ -177,7 +177,7 @@ fn tandem_up_streams_the_session_to_a_rerun_server() {
     let server_status = wait_exit(server);
     // (the CLI exits with 130 after Ctrl-C, as a shell would report it)
     assert!(matches!(server_status.code(), Some(0 | 130)), "the rerun server: {server_status}\n{}", said.join("\n"));
-    check_recording(&received, false);
+    check_recording(&received, false, Writer::Server);
 }
 
 /// The names listed under a heading of `rerun rrd stats` (`NAME: COUNT` lines).
@@ -193,9 +193,19 @@ fn stats_section(stats: &str, heading: &str) -> Vec<String> {
     out
 }
 
-/// A live recording (written by tandem-viz, closed on SIGTERM) checked with the real
-/// viewer's CLI (`pip install rerun-sdk==0.36.3`, tools/setup.sh), when it is installed.
-fn check_recording(rrd: &Path, planned: bool) {
+/// Who wrote an .rrd file.
+#[derive(Clone, Copy, PartialEq)]
+enum Writer {
+    /// tandem-viz (`--save`): it closes the file with its footer.
+    Viz,
+    /// A Rerun server (`rerun --save`) that received tandem-viz's stream: it writes messages as
+    /// they come and leaves the footer out when it is stopped (rerun 0.36.3).
+    Server,
+}
+
+/// A live recording checked with the real viewer's CLI (`pip install rerun-sdk==0.36.3`,
+/// tools/setup.sh), when it is installed.
+fn check_recording(rrd: &Path, planned: bool, writer: Writer) {
     if !rerun_cli() {
         eprintln!("the `rerun` CLI is not installed (bash tools/setup.sh): recording.rrd not checked with it");
         return;
@@ -206,7 +216,17 @@ fn check_recording(rrd: &Path, planned: bool) {
         assert!(out.status.success(), "rerun {args:?} failed:\n{text}");
         text
     };
-    run(&["rrd", "verify"]);
+    if writer == Writer::Viz {
+        run(&["rrd", "verify"]);
+    } else {
+        // everything but the footer the server leaves out verifies
+        let out = Command::new("rerun").args(["rrd", "verify"]).arg(rrd).output().expect("rerun runs");
+        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success() || (text.contains("Missing RRD footer") && text.contains("Verification failed with 1 errors")),
+            "rerun rrd verify failed:\n{text}"
+        );
+    }
     let stats = run(&["rrd", "stats"]);
     let entities = stats_section(&stats, "Num chunks per entity");
     let timelines = stats_section(&stats, "Num chunks per index");
