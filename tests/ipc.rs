@@ -180,12 +180,14 @@ fn tandem_up_streams_the_session_to_a_rerun_server() {
     check_recording(&received, false, Writer::Server);
 }
 
-/// The names listed under a heading of `rerun rrd stats` (`NAME: COUNT` lines).
+/// The names listed under a heading of `rerun rrd stats` (`NAME: COUNT` lines; the CLI groups
+/// a count's digits by thousands with spaces: `seq: 1 267`).
 fn stats_section(stats: &str, heading: &str) -> Vec<String> {
     let mut out = Vec::new();
     for l in stats.lines().skip_while(|l| l.trim() != heading).skip(2) {
         let Some((name, count)) = l.rsplit_once(": ") else { break };
-        if count.trim().parse::<u64>().is_err() {
+        let digits: String = count.chars().filter(|c| !c.is_whitespace() && *c != ',').collect();
+        if digits.is_empty() || digits.parse::<u64>().is_err() {
             break;
         }
         out.push(name.trim().to_string());
