@@ -48,11 +48,24 @@ const SIM_STATE_SUBSCRIBERS: usize = 4;
 /// The first number of objects reserved in a simulator-state sample (it grows in powers of two).
 const INITIAL_SIM_OBJECTS: usize = 64;
 
-/// Queue depth and most subscribers of a slice topic.
-fn slice_queue(topic: Topic) -> (usize, usize) {
+/// How a slice topic is set up: every per-topic setting in one place.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct SliceSettings {
+    /// Slots in each subscriber's queue.
+    queue: usize,
+    /// Subscribers at most.
+    subscribers: usize,
+    /// The first slice length a publisher reserves (it grows in powers of two).
+    initial_len: usize,
+}
+
+/// The settings of a slice topic: the simulator's states queue deeply and start small (a few
+/// objects), the rest (JSON payloads, hull sets) queue [`BUFFER`] deep and start at
+/// [`INITIAL_JSON_BYTES`].
+fn slice_settings(topic: Topic) -> SliceSettings {
     match topic {
-        Topic::Sim => (SIM_STATE_QUEUE, SIM_STATE_SUBSCRIBERS),
-        _ => (BUFFER, 16),
+        Topic::Sim => SliceSettings { queue: SIM_STATE_QUEUE, subscribers: SIM_STATE_SUBSCRIBERS, initial_len: INITIAL_SIM_OBJECTS },
+        _ => SliceSettings { queue: BUFFER, subscribers: 16, initial_len: INITIAL_JSON_BYTES },
     }
 }
 
@@ -90,14 +103,14 @@ pub fn slice_topic<T: Debug + ZeroCopySend + Copy + 'static, H: Debug + ZeroCopy
     services: &Services,
     topic: Topic,
 ) -> Result<PortFactory<Ipc, [T], H>, IpcError> {
-    let (buffer, subscribers) = slice_queue(topic);
+    let settings = slice_settings(topic);
     node.service_builder(&services.name(topic)?)
         .publish_subscribe::<[T]>()
         .user_header::<H>()
         .history_size(HISTORY)
-        .subscriber_max_buffer_size(buffer)
+        .subscriber_max_buffer_size(settings.queue)
         .max_publishers(4)
-        .max_subscribers(subscribers)
+        .max_subscribers(settings.subscribers)
         .open_or_create_with_attributes(&layout_verifier()?)
         .map_err(|e| IpcError::open(&services.text(topic), e))
 }
@@ -234,10 +247,9 @@ pub fn slice_outlet<T: Debug + ZeroCopySend + Copy + 'static, H: Debug + ZeroCop
     services: &Services,
     topic: Topic,
 ) -> Result<SliceOutlet<T, H>, IpcError> {
-    let initial = if topic == Topic::Sim { INITIAL_SIM_OBJECTS } else { INITIAL_JSON_BYTES };
     let publisher = slice_topic::<T, H>(node, services, topic)?
         .publisher_builder()
-        .initial_max_slice_len(initial)
+        .initial_max_slice_len(slice_settings(topic).initial_len)
         .allocation_strategy(AllocationStrategy::PowerOfTwo)
         .create()
         .map_err(|e| IpcError::other(format!("publishing on {}", services.text(topic)), e))?;
