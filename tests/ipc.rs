@@ -212,24 +212,16 @@ fn check_recording(rrd: &Path, planned: bool, writer: Writer) {
         eprintln!("the `rerun` CLI is not installed (bash tools/setup.sh): recording.rrd not checked with it");
         return;
     }
-    let run = |args: &[&str]| {
+    let rerun = |args: &[&str]| {
         let out = Command::new("rerun").args(args).arg(rrd).output().expect("rerun runs");
-        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-        assert!(out.status.success(), "rerun {args:?} failed:\n{text}");
-        text
+        (out.status.success(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
     };
-    if writer == Writer::Viz {
-        run(&["rrd", "verify"]);
-    } else {
-        // everything but the footer the server leaves out verifies
-        let out = Command::new("rerun").args(["rrd", "verify"]).arg(rrd).output().expect("rerun runs");
-        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-        assert!(
-            out.status.success() || (text.contains("Missing RRD footer") && text.contains("Verification failed with 1 errors")),
-            "rerun rrd verify failed:\n{text}"
-        );
-    }
-    let stats = run(&["rrd", "stats"]);
+    let (verified, text) = rerun(&["rrd", "verify"]);
+    // a server's file verifies but for the footer it leaves out
+    let footer_only = writer == Writer::Server && text.contains("Missing RRD footer") && text.contains("Verification failed with 1 errors");
+    assert!(verified || footer_only, "rerun rrd verify failed:\n{text}");
+    let (ok, stats) = rerun(&["rrd", "stats"]);
+    assert!(ok, "rerun rrd stats failed:\n{stats}");
     let entities = stats_section(&stats, "Num chunks per entity");
     let timelines = stats_section(&stats, "Num chunks per index");
     // group 2's hull nested in group 1: shown while a controller is inside group 1, hidden otherwise

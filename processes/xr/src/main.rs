@@ -12,8 +12,8 @@ use std::time::Duration;
 use anyhow::Context;
 use clap::Parser;
 use iceoryx2::prelude::*;
-use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet};
-use tandem_ipc_types::{EditAckMsg, FrameMsg, Ipc, Services, SessionHeader, StateHeader, Topic, LAYOUT_VERSION};
+use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet, Outlet};
+use tandem_ipc_types::{EditAckMsg, FrameMsg, Ipc, IpcError, Services, SessionHeader, StateHeader, Topic, LAYOUT_VERSION};
 use tandem_ipc_types::runtime::{current_cpu, LockstepPoll};
 use tandem_xr::script::Script;
 use tandem_journal::Scene;
@@ -79,6 +79,12 @@ struct Args {
     poll_us: u64,
 }
 
+
+/// Sends a frame, saying which CPU it leaves from (for the hierarchy's [`LockstepPoll`]).
+fn send_frame(frames: &Outlet<FrameMsg, ()>, mut msg: FrameMsg) -> Result<(), IpcError> {
+    msg.sender_cpu = current_cpu();
+    frames.send_value(msg)
+}
 
 fn main() -> anyhow::Result<()> {
     tandem_ipc_types::runtime::init_tracing();
@@ -162,9 +168,8 @@ fn main() -> anyhow::Result<()> {
             if epoch.is_some() && idle_ticks >= 10 {
                 // no acknowledgement for a while: the frame may have gone out before the
                 // hierarchy listened; sending it again is harmless (it ignores duplicates)
-                if let Some(mut msg) = source.next_message()? {
-                    msg.sender_cpu = current_cpu();
-                    frames.send_value(msg)?;
+                if let Some(msg) = source.next_message()? {
+                    send_frame(&frames, msg)?;
                     publish(&source, &slot);
                 }
                 idle_ticks = 0;
@@ -188,9 +193,8 @@ fn main() -> anyhow::Result<()> {
                 tracing::info!(seq = ack.state_seq, frames = ack.frame_index, "session complete: journal finished");
                 return Ok(true);
             }
-            if let Some(mut msg) = source.next_message()? {
-                msg.sender_cpu = current_cpu();
-                frames.send_value(msg)?;
+            if let Some(msg) = source.next_message()? {
+                send_frame(&frames, msg)?;
                 publish(&source, &slot);
                 // the hierarchy answers within microseconds: poll for the acknowledgement
                 // briefly instead of sleeping until the wake-up (LockstepPoll backs off when
@@ -223,9 +227,8 @@ fn main() -> anyhow::Result<()> {
                 }
                 epoch = Some(h.epoch);
                 idle_ticks = 0;
-                if let Some(mut msg) = source.next_message()? {
-                    msg.sender_cpu = current_cpu();
-                    frames.send_value(msg)?;
+                if let Some(msg) = source.next_message()? {
+                    send_frame(&frames, msg)?;
                     publish(&source, &slot);
                 }
             }
