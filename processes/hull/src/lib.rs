@@ -13,6 +13,7 @@ pub mod predicates;
 pub mod process;
 pub mod query;
 pub mod quickhull;
+pub mod rule;
 
 pub use apex::ApexStats;
 pub use error::{Degeneracy, HullError};
@@ -25,3 +26,4 @@ pub use padded::{
 };
 pub use query::{contains_point, objects_inside, ray_hull, Inside, ObjectPoints, RayHit};
 pub use quickhull::{try_convex_hull, Hull, Plane};
+pub use rule::{padding_from_metadata, padding_metadata, scene_padding, HullDigest, PaddingOverrides};

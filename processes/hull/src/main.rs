@@ -9,7 +9,7 @@ use anyhow::Context;
 use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_hull::process::StateHulls;
-use tandem_hull::GroupPadding;
+use tandem_hull::{scene_padding, PaddingOverrides};
 use tandem_ipc_types::port::{json_inlet, slice_outlet};
 use tandem_ipc_types::{HullItem, HullSetHeader, Ipc, SceneHeader, Services, StateHeader, Topic};
 use tandem_journal::{Scene, State};
@@ -21,12 +21,12 @@ struct Args {
     /// Service prefix of the session.
     #[arg(long, default_value = "tandem")]
     prefix: String,
-    /// Padding radius around member geometry, in metres.
-    #[arg(long, default_value_t = 0.01)]
-    member_radius_m: f64,
-    /// Extra padding per nesting level, in metres.
-    #[arg(long, default_value_t = 0.01)]
-    level_step_m: f64,
+    /// Padding radius around member geometry, in metres (default: the scene's `hull_padding_m`).
+    #[arg(long)]
+    member_radius_m: Option<f64>,
+    /// Extra padding per nesting level, in metres (default: the scene's `hull_padding_m`).
+    #[arg(long)]
+    level_step_m: Option<f64>,
     /// How often late joiners are connected, in milliseconds.
     #[arg(long, default_value_t = 100)]
     connect_interval_ms: u64,
@@ -39,7 +39,7 @@ struct Args {
 fn main() -> anyhow::Result<()> {
     tandem_ipc_types::runtime::init_tracing();
     let args = Args::parse();
-    let padding = GroupPadding { member_radius_m: args.member_radius_m, level_step_m: args.level_step_m, ..GroupPadding::default() };
+    let overrides = PaddingOverrides { member_radius_m: args.member_radius_m, level_step_m: args.level_step_m };
     let services = Services::new(&args.prefix)?;
     let node = tandem_ipc_types::node::create_node()?;
     let scene_in = json_inlet::<SceneHeader>(&node, &services, Topic::Scene)?;
@@ -70,7 +70,14 @@ fn main() -> anyhow::Result<()> {
                 continue;
             }
             let scene = Scene::try_from_json(json).context("decoding the scene")?;
-            tracing::info!(scene = %scene.name, objects = scene.objects.len(), "scene received");
+            let padding = scene_padding(&scene, &overrides);
+            tracing::info!(
+                scene = %scene.name,
+                objects = scene.objects.len(),
+                member_radius_m = padding.member_radius_m,
+                level_step_m = padding.level_step_m,
+                "scene received"
+            );
             let mut state_hulls = StateHulls::try_new(&scene, padding)?;
             state_hulls.set_parallel(args.threads > 1);
             hulls = Some((json.to_string(), state_hulls));

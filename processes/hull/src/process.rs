@@ -11,7 +11,8 @@ use tandem_ipc_types::{HashText, HullItem, HullSetHeader, LAYOUT_VERSION};
 use tandem_journal::{Mode, Scene, State};
 
 use crate::error::HullError;
-use crate::group::{GroupHullInput, GroupPadding, HullCache, MemberGeometry, RigidPose};
+use crate::group::{GroupHullInput, GroupPadding, HullCache, HullSet, MemberGeometry, RigidPose};
+use crate::rule::HullDigest;
 
 /// What the hull process could not do.
 #[derive(Debug, thiserror::Error)]
@@ -35,6 +36,9 @@ pub enum HullProcessError {
     /// The hulls could not be computed.
     #[error(transparent)]
     Hull(#[from] HullError),
+    /// A hull set from the wire does not decode.
+    #[error("a hull set does not decode: {0}")]
+    Wire(String),
 }
 
 /// A hull set ready to publish.
@@ -80,8 +84,16 @@ pub fn group_inputs(state: &State, geometry: &[Arc<[DVec3]>]) -> Vec<GroupHullIn
         .collect()
 }
 
-/// The hulls of one scene's states, kept incrementally.
-#[derive(Debug)]
+/// The digest of a hull set as it travels on the wire (see [`HullDigest`]): equal to the
+/// digest of the [`HullSet`] it was made from.
+pub fn wire_digest(items: &[HullItem]) -> Result<HullDigest, HullProcessError> {
+    let groups = tandem_ipc_types::hullset::decode(items).map_err(|e| HullProcessError::Wire(e.to_string()))?;
+    Ok(HullDigest::of_groups(groups.iter().map(|g| (g.group, g.vertices_m.iter()))))
+}
+
+/// The hulls of one scene's states, kept incrementally: what tandem-hull publishes, xr selects
+/// with and draws, and viz logs (one computation, one padding rule).
+#[derive(Debug, Clone)]
 pub struct StateHulls {
     geometry: Vec<Arc<[DVec3]>>,
     cache: HullCache,
@@ -94,6 +106,26 @@ impl StateHulls {
         Ok(StateHulls { geometry: try_tessellate_scene(scene)?, cache: HullCache::new(), padding })
     }
 
+    /// Hulls of states whose objects have these object-frame points (by object index; from
+    /// [`try_tessellate_scene`] or the same tessellation).
+    pub fn from_points(geometry: Vec<Arc<[DVec3]>>, padding: GroupPadding) -> StateHulls {
+        StateHulls { geometry, cache: HullCache::new(), padding }
+    }
+
+    /// The padding in use.
+    pub fn padding(&self) -> &GroupPadding {
+        &self.padding
+    }
+
+    /// The group hulls of `state` (only groups whose inputs changed are recomputed).
+    pub fn try_hull_set(&mut self, state: &State) -> Result<HullSet, HullProcessError> {
+        if state.objects().len() != self.geometry.len() {
+            return Err(HullProcessError::SceneMismatch { state: state.objects().len(), scene: self.geometry.len() });
+        }
+        let inputs = group_inputs(state, &self.geometry);
+        Ok(self.cache.try_update(&inputs, &self.padding)?)
+    }
+
     /// Computes the hulls an update recomputes on two threads (see [`HullCache::set_parallel`];
     /// the hulls are the same either way).
     pub fn set_parallel(&mut self, parallel: bool) {
@@ -102,11 +134,7 @@ impl StateHulls {
 
     /// The group hulls of `state`: only groups whose inputs changed are recomputed.
     pub fn try_update(&mut self, state: &State) -> Result<WireHullSet, HullProcessError> {
-        if state.objects().len() != self.geometry.len() {
-            return Err(HullProcessError::SceneMismatch { state: state.objects().len(), scene: self.geometry.len() });
-        }
-        let inputs = group_inputs(state, &self.geometry);
-        let set = self.cache.try_update(&inputs, &self.padding)?;
+        let set = self.try_hull_set(state)?;
         let recomputed: BTreeSet<u32> = set.recomputed.iter().copied().collect();
         let mut items = Vec::new();
         for g in state.groups() {

@@ -3,6 +3,10 @@
 use crate::quickhull::Hull;
 use glam::DVec3;
 
+/// The tolerance of point-inside tests of selection, visibility and the empty-region flag
+/// (xr and viz alike), in metres.
+pub const INSIDE_TOLERANCE_M: f64 = 1e-9;
+
 /// Where a ray crosses a hull, as ray parameters `t` (point = origin + t·direction; metres
 /// when the direction is a unit vector).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -2,60 +2,45 @@
 //! objects that lie inside a hull they do not belong to.
 
 use std::collections::BTreeSet;
-use std::sync::Arc;
 
-use glam::DVec3;
-use tandem_hull::{contains_point, GroupHullInput, GroupPadding, HullCache, HullSet};
+use tandem_hull::process::{HullProcessError, StateHulls};
+use tandem_hull::{contains_point, GroupPadding, HullSet};
 use tandem_journal::{GroupId, Scene, State};
 
 use crate::VizError;
 
-/// Tolerance of the point-in-hull test for flagging, in metres.
-pub const INSIDE_TOLERANCE_M: f64 = 1e-9;
+pub use tandem_hull::query::INSIDE_TOLERANCE_M;
 
-/// The padding the viz uses for a scene: the scene's `hull_padding_m` for members and for each
-/// nesting level (the hull library's rule: a parent contains its children's hulls plus one step).
-pub fn scene_padding(scene: &Scene) -> GroupPadding {
-    GroupPadding {
-        member_radius_m: scene.hull_padding_m,
-        level_step_m: scene.hull_padding_m,
-        ..GroupPadding::default()
-    }
-}
-
-/// Hulls of the groups of a scene's states, recomputed incrementally.
+/// Hulls of the groups of a scene's states: tandem-hull's computation ([`StateHulls`]) with
+/// the session's padding, for the states the hull process did not publish a set for and in
+/// replay.
 #[derive(Debug, Clone)]
 pub struct SceneHulls {
-    cache: HullCache,
-    points: Vec<Arc<[DVec3]>>,
-    padding: GroupPadding,
+    hulls: StateHulls,
 }
 
 impl SceneHulls {
-    /// Tessellates every object of `scene` once (as tandem-hull does).
-    pub fn try_new(scene: &Scene) -> Result<SceneHulls, VizError> {
-        let points = tandem_hull::process::try_tessellate_scene(scene).map_err(|e| match e {
-            tandem_hull::process::HullProcessError::Geometry { name, reason } => VizError::Geometry { object: name, reason },
+    /// Tessellates every object of `scene` once (as tandem-hull does); hulls padded by
+    /// `padding` (the session's: `tandem_hull::padding_from_metadata` of its journal or spec).
+    pub fn try_new(scene: &Scene, padding: GroupPadding) -> Result<SceneHulls, VizError> {
+        let hulls = StateHulls::try_new(scene, padding).map_err(|e| match e {
+            HullProcessError::Geometry { name, reason } => VizError::Geometry { object: name, reason },
             other => VizError::Input(other.to_string()),
         })?;
-        Ok(SceneHulls { cache: HullCache::new(), points, padding: scene_padding(scene) })
+        Ok(SceneHulls { hulls })
     }
 
     /// The padding in use.
     pub fn padding(&self) -> &GroupPadding {
-        &self.padding
-    }
-
-    /// The hull inputs of a state: each group's members (object-frame points, world pose) and
-    /// children.
-    pub fn inputs(&self, state: &State) -> Vec<GroupHullInput> {
-        tandem_hull::process::group_inputs(state, &self.points)
+        self.hulls.padding()
     }
 
     /// The hulls of every group of `state` (unchanged groups keep their hull).
     pub fn try_update(&mut self, state: &State) -> Result<HullSet, VizError> {
-        let inputs = self.inputs(state);
-        Ok(self.cache.try_update(&inputs, &self.padding)?)
+        self.hulls.try_hull_set(state).map_err(|e| match e {
+            HullProcessError::Hull(h) => VizError::from(h),
+            other => VizError::Input(other.to_string()),
+        })
     }
 }
 

@@ -9,7 +9,8 @@
 //! # let state = tandem_journal::State::new(&scene);
 //! let rec = tandem_viz::recording_to_file("tandem", std::path::Path::new("out.rrd"))?;
 //! let mut viz = tandem_viz::VizLogger::try_new(rec, &scene)?; // static scene, robot, blueprint
-//! let mut hulls = tandem_viz::SceneHulls::try_new(&scene)?;
+//! let padding = tandem_hull::scene_padding(&scene, &Default::default());
+//! let mut hulls = tandem_viz::SceneHulls::try_new(&scene, padding)?;
 //! let set = hulls.try_update(&state)?;
 //! viz.log_state(state.seq, 0, &state, &set)?; // timeline `seq` (and `session_time`)
 //! viz.flush()?;
@@ -50,7 +51,7 @@ use std::path::Path;
 
 use glam::{DAffine3, DQuat, DVec3};
 use rerun::RecordingStream;
-use tandem_hull::{Hull, HullSet};
+use tandem_hull::{Hull, HullDigest, HullSet};
 use tandem_journal::{EditEvent, GroupId, Mode, Scene, State};
 use tandem_planner::plan::{Plan, SegmentKind};
 use tandem_planner::{Joints, Kinematics, RobotModel};
@@ -244,6 +245,8 @@ pub struct VizLogger {
     /// Feedback messages already logged (hand, message, until_ns).
     feedback_seen: BTreeSet<(usize, String, u64)>,
     sim_objects_logged: BTreeSet<String>,
+    /// The digest of the hulls logged for each state seq.
+    hull_digests: BTreeMap<u64, HullDigest>,
 }
 
 impl VizLogger {
@@ -276,6 +279,7 @@ impl VizLogger {
             frame_visible: BTreeSet::new(),
             feedback_seen: BTreeSet::new(),
             sim_objects_logged: BTreeSet::new(),
+            hull_digests: BTreeMap::new(),
         };
         send_blueprint(&viz.rec, &Camera::for_scene(scene))?;
         viz.log_static_scene()?;
@@ -290,6 +294,11 @@ impl VizLogger {
     /// The entity paths that currently hold hierarchy data (objects, hulls, flags), ascending.
     pub fn shown_paths(&self) -> impl Iterator<Item = &str> {
         self.logged.keys().map(String::as_str)
+    }
+
+    /// The [`HullDigest`] of the hulls logged for each state seq (the last set logged for it).
+    pub fn hull_digests(&self) -> &BTreeMap<u64, HullDigest> {
+        &self.hull_digests
     }
 
     /// The recording stream.
@@ -395,6 +404,7 @@ impl VizLogger {
                 self.scene.objects.len()
             )));
         }
+        self.hull_digests.insert(seq, HullDigest::of_set(hulls));
         self.current = Some(Current { seq, time_ns, state: state.clone(), hulls: hulls.clone() });
         self.sync()
     }

@@ -25,7 +25,7 @@ use std::sync::Arc;
 
 use glam::DVec3;
 use rerun::RecordingStream;
-use tandem_hull::{GroupHull, HullSet};
+use tandem_hull::{GroupHull, GroupPadding, HullSet};
 use tandem_journal::{Command, Scene, State};
 use tandem_planner::plan::Plan;
 use tandem_xr::{ControllerFrame, Grammar, GrammarSettings, SceneGeometry};
@@ -132,13 +132,16 @@ const MAX_PENDING_FRAMES: usize = 256;
 
 impl LiveViz {
     /// A live logger for `scene` on `rec` (logs the static scene, the robot and the blueprint).
+    /// Hulls it computes itself are padded by the scene's `hull_padding_m` until
+    /// [`LiveViz::set_hull_padding`] gives the session's.
     pub fn try_new(rec: RecordingStream, scene: &Scene) -> Result<LiveViz, VizError> {
         let geometry = SceneGeometry::try_new(scene).map_err(|e| VizError::Input(e.to_string()))?;
+        let padding = geometry.padding;
         Ok(LiveViz {
             viz: VizLogger::try_new(rec, scene)?,
             scene: scene.clone(),
             geometry,
-            local_hulls: SceneHulls::try_new(scene)?,
+            local_hulls: SceneHulls::try_new(scene, padding)?,
             grammar: None,
             replica: None,
             states: BTreeMap::new(),
@@ -166,6 +169,20 @@ impl LiveViz {
     /// The logger.
     pub fn logger(&self) -> &VizLogger {
         &self.viz
+    }
+
+    /// The session's hull padding (from the session spec's metadata, see
+    /// `tandem_hull::padding_from_metadata`): the hulls computed here and the grammar's use it.
+    pub fn set_hull_padding(&mut self, padding: GroupPadding) -> Result<(), VizError> {
+        if *self.local_hulls.padding() == padding {
+            return Ok(());
+        }
+        self.geometry = SceneGeometry::try_with_padding(&self.scene, padding).map_err(|e| VizError::Input(e.to_string()))?;
+        self.local_hulls = SceneHulls::try_new(&self.scene, padding)?;
+        if let Some(g) = &self.grammar {
+            self.grammar = Some(Grammar::new(self.geometry.clone(), g.settings().clone()));
+        }
+        Ok(())
     }
 
     /// The session's grammar settings (from the session spec): frames are interpreted with

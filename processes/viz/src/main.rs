@@ -68,6 +68,8 @@ struct Shell<'a> {
     live: Option<LiveViz>,
     scene_json: Option<String>,
     settings: Option<GrammarSettings>,
+    /// The session spec's metadata (its hull rule and padding), until the scene is known.
+    session_meta: Option<std::collections::BTreeMap<String, String>>,
 }
 
 impl Shell<'_> {
@@ -94,6 +96,7 @@ impl Shell<'_> {
             if let Some(json) = spec.extra_metadata.get(META_GRAMMAR_SETTINGS) {
                 self.settings = Some(serde_json::from_str(json).context("decoding the grammar settings")?);
             }
+            self.session_meta = Some(spec.extra_metadata.clone());
         }
         while let Some(s) = self.inlets.scene.subscriber.receive().context("receiving the scene")? {
             check_layout("the hierarchy", s.user_header().layout_version)?;
@@ -110,6 +113,10 @@ impl Shell<'_> {
             }
         }
         let Some(live) = self.live.as_mut() else { return Ok(()) };
+        if let Some(meta) = self.session_meta.take() {
+            let padding = tandem_hull::padding_from_metadata(&meta, live.scene()).context("the session's hull padding")?;
+            live.set_hull_padding(padding)?;
+        }
         if let Some(settings) = self.settings.take() {
             live.set_grammar_settings(settings);
         }
@@ -263,7 +270,7 @@ fn main() -> anyhow::Result<()> {
     let status = fixed_outlet::<VizStatusMsg>(&node, &services, Topic::VizStatus)?;
     let tick = waitset.attach_interval(Duration::from_millis(args.status_interval_ms.max(1))).context("attaching")?;
     tracing::info!(prefix = services.prefix(), "waiting for the session's scene on {}", services.text(Topic::Scene));
-    let mut shell = Shell { inlets: &inlets, rec, live: None, scene_json: None, settings: None };
+    let mut shell = Shell { inlets: &inlets, rec, live: None, scene_json: None, settings: None, session_meta: None };
     let result = run_wait_set(&waitset, |id| -> anyhow::Result<()> {
         if id.has_event_from(&tick) {
             status.refresh()?;

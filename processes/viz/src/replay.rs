@@ -75,7 +75,10 @@ pub fn replay_journal(
         None => last,
     };
     let events = journal.events();
-    let mut hulls = SceneHulls::try_new(&journal.scene)?;
+    // the session's hull rule and padding, as its journal records them
+    let padding = tandem_hull::padding_from_metadata(&journal.meta, &journal.scene)
+        .map_err(|e| VizError::Input(format!("{}: {e}", journal.name())))?;
+    let mut hulls = SceneHulls::try_new(&journal.scene, padding)?;
     let mut state = journal.initial_state();
     let mut time_ns = 0u64;
     let set = hulls.try_update(&state)?;
@@ -106,7 +109,7 @@ pub fn replay_journal(
         None => None,
     };
     if let (Some(settings), false) = (settings, journal.frames().is_empty()) {
-        let geometry = SceneGeometry::try_new(&journal.scene)
+        let geometry = SceneGeometry::try_with_padding(&journal.scene, padding)
             .map_err(|e| VizError::Input(format!("{}: {e}", journal.name())))?;
         let mut grammar = Grammar::new(geometry, settings);
         'frames: for (index, m) in journal.frames().iter().enumerate() {

@@ -25,7 +25,7 @@ fn shown(v: &VizLogger) -> Vec<String> {
 fn the_entity_tree_follows_the_hierarchy_through_the_session() {
     let j = gear_train();
     let (mut viz, _storage) = logger(&j);
-    let mut hulls = SceneHulls::try_new(&j.scene).expect("hulls");
+    let mut hulls = SceneHulls::try_new(&j.scene, tandem_hull::padding_from_metadata(&j.meta, &j.scene).expect("padding")).expect("hulls");
     // seq 0: nothing grouped.
     let s0 = j.state_at(0).expect("state");
     viz.log_state(0, 0, &s0, &hulls.try_update(&s0).expect("hulls")).expect("log");
@@ -64,7 +64,7 @@ fn the_entity_tree_follows_the_hierarchy_through_the_session() {
 fn a_nested_hull_lies_inside_its_parent() {
     let j = gear_train();
     let s = j.replay().expect("replay");
-    let mut hulls = SceneHulls::try_new(&j.scene).expect("hulls");
+    let mut hulls = SceneHulls::try_new(&j.scene, tandem_hull::padding_from_metadata(&j.meta, &j.scene).expect("padding")).expect("hulls");
     let set = hulls.try_update(&s).expect("hulls");
     let parent = &set.hulls[&1].hull;
     let child = &set.hulls[&2].hull;
@@ -78,7 +78,7 @@ fn an_object_inside_a_hull_it_does_not_belong_to_is_flagged() {
     let j = gear_train();
     // seq 3: group 1 = {shaft_in, gear_a}; shaft_out, gear_b, gear_c are ungrouped.
     let mut s = j.state_at(3).expect("state");
-    let mut hulls = SceneHulls::try_new(&j.scene).expect("hulls");
+    let mut hulls = SceneHulls::try_new(&j.scene, tandem_hull::padding_from_metadata(&j.meta, &j.scene).expect("padding")).expect("hulls");
     assert!(intruders(&s, &hulls.try_update(&s).expect("hulls")).is_empty());
     // Move gear_c to shaft_in's position: it lies inside group 1's hull without being in it.
     let at = s.object("shaft_in").expect("shaft_in").pose;
@@ -116,7 +116,7 @@ fn a_state_of_another_scene_is_refused() {
     let (mut viz, _storage) = logger(&j);
     let other = tandem_journal::scene::load_bundled_scene("fixture").expect("fixture scene");
     let s = tandem_journal::State::new(&other);
-    let mut hulls = SceneHulls::try_new(&other).expect("hulls");
+    let mut hulls = SceneHulls::try_new(&other, tandem_hull::scene_padding(&other, &Default::default())).expect("hulls");
     let err = viz.log_state(0, 0, &s, &hulls.try_update(&s).expect("hulls")).expect_err("refused");
     assert!(err.to_string().contains("not a state of this scene"), "{err}");
 }
@@ -175,7 +175,7 @@ mod live {
         let (rec, _storage) = recording_in_memory("tandem-test").expect("memory recording");
         let mut live = LiveViz::try_new(rec, &j.scene).expect("live");
         live.set_grammar_settings(settings);
-        let mut hulls = SceneHulls::try_new(&j.scene).expect("hulls");
+        let mut hulls = SceneHulls::try_new(&j.scene, tandem_hull::padding_from_metadata(&j.meta, &j.scene).expect("padding")).expect("hulls");
         let mut state = j.initial_state();
         live.on_state(state.clone()).expect("state");
         live.on_hulls(0, &state.hash_hex(), &wire_hulls(&mut hulls, &state)).expect("hulls");
@@ -283,7 +283,7 @@ mod live {
         let j = script_journal();
         let (rec, _storage) = recording_in_memory("tandem-test").expect("memory recording");
         let mut live = LiveViz::try_new(rec, &j.scene).expect("live");
-        let mut hulls = SceneHulls::try_new(&j.scene).expect("hulls");
+        let mut hulls = SceneHulls::try_new(&j.scene, tandem_hull::padding_from_metadata(&j.meta, &j.scene).expect("padding")).expect("hulls");
         let states: Vec<State> = (0..=3).map(|s| j.state_at(s).expect("state")).collect();
         for s in &states {
             live.on_state(s.clone()).expect("state");

@@ -14,7 +14,6 @@ use std::time::Instant;
 use anyhow::{bail, Context as _};
 use tandem_openxr_test_runtime::session_file::SESSION_ENV;
 use tandem_openxr_test_runtime::vulkan::VIEW_SIZE_ENV;
-use tandem_xr::collider::Colliders;
 use tandem_xr::render::headset::{FrameStep, HeadsetRenderer, HeadsetSettings};
 use tandem_xr::render::{draw_list, Moment};
 use tandem_xr::script::Script;
@@ -103,7 +102,6 @@ fn main() -> anyhow::Result<()> {
     for size in sizes {
         std::env::set_var(VIEW_SIZE_ENV, &size);
         let mut headset = HeadsetRenderer::connect(&HeadsetSettings::default())?;
-        let mut colliders = Colliders::new(&geometry);
         let mut frame_ms = Vec::new();
         let mut list_ms = Vec::new();
         for _ in 0..10 * n {
@@ -117,9 +115,8 @@ fn main() -> anyhow::Result<()> {
                     .position(|f| f.display_time_ns == t)
                     .unwrap_or(0);
                 let m = &moments[k];
-                // as the live app does: one collider set kept across frames, updated per frame
-                colliders.update(&m.state, &geometry);
-                let list = draw_list(&geometry, &m.state, &colliders, &m.output, &m.frame);
+                // as the live app does: the hulls the grammar used for the frame
+                let list = draw_list(&geometry, &m.state, &m.output, &m.frame);
                 list_time = s.elapsed().as_secs_f64() * 1e3;
                 list
             })?;

@@ -1,8 +1,12 @@
 //! The scene's geometry as the grammar needs it: each object's triangles in its own frame
-//! (for the trigger ray's exact hit test) and the extreme points of its shape (for hull
-//! colliders).
+//! (for the trigger ray's exact hit test), its points as the hull library takes them, and the
+//! session's hull padding (the group hulls themselves come from `tandem-hull`, see
+//! [`crate::hulls`]).
+
+use std::sync::Arc;
 
 use glam::DVec3;
+use tandem_hull::{scene_padding, GroupPadding, PaddingOverrides};
 use tandem_journal::{Pose, Scene, State};
 
 /// A ray: origin and unit direction, in metres.
@@ -38,8 +42,9 @@ pub struct ObjectShape {
     pub triangles: Vec<[u32; 3]>,
     /// Axis-aligned bounds of the mesh in the object frame (min, max).
     pub bounds: (DVec3, DVec3),
-    /// The vertices of the mesh's convex hull, in the object frame.
-    pub extreme_points: Vec<DVec3>,
+    /// The mesh's vertices shared with the hull library (the same points as
+    /// `tandem_hull::process::try_tessellate_scene` gives tandem-hull and viz).
+    pub hull_points: Arc<[DVec3]>,
     /// A bounding-volume hierarchy over `triangles`, for the ray test.
     pub bvh: TriangleBvh,
 }
@@ -162,18 +167,24 @@ pub enum GeometryPrepError {
     },
 }
 
-/// Every object's shape, in scene order, and the scene's hull padding.
+/// Every object's shape, in scene order, and the session's hull padding.
 #[derive(Clone, Debug)]
 pub struct SceneGeometry {
     /// Shapes in scene order (index = the object's index in the state).
     pub shapes: Vec<ObjectShape>,
-    /// Hull padding per nesting level, in metres.
-    pub hull_padding_m: f64,
+    /// The padding of group hulls (the scene's `hull_padding_m` unless the session overrides it).
+    pub padding: GroupPadding,
 }
 
 impl SceneGeometry {
-    /// Tessellates every object of the scene.
+    /// Tessellates every object of the scene; hulls padded by the scene's `hull_padding_m`.
     pub fn try_new(scene: &Scene) -> Result<SceneGeometry, GeometryPrepError> {
+        Self::try_with_padding(scene, scene_padding(scene, &PaddingOverrides::default()))
+    }
+
+    /// Tessellates every object of the scene; hulls padded by `padding` (the session's, e.g.
+    /// from `tandem_hull::scene_padding` or a journal's `tandem_hull::padding_from_metadata`).
+    pub fn try_with_padding(scene: &Scene, padding: GroupPadding) -> Result<SceneGeometry, GeometryPrepError> {
         let mut shapes = Vec::with_capacity(scene.objects.len());
         for o in &scene.objects {
             let mesh = o
@@ -186,11 +197,7 @@ impl SceneGeometry {
                 lo = lo.min(*v);
                 hi = hi.max(*v);
             }
-            let extreme_points = match tandem_hull::try_convex_hull(&mesh.vertices) {
-                Ok(h) => h.vertices,
-                // a flat or degenerate mesh: every vertex is a candidate extreme point
-                Err(_) => mesh.vertices.clone(),
-            };
+            let hull_points: Arc<[DVec3]> = Arc::from(mesh.vertices.clone());
             let bvh = TriangleBvh::new(&mesh.vertices, &mesh.triangles);
             shapes.push(ObjectShape {
                 bvh,
@@ -198,10 +205,10 @@ impl SceneGeometry {
                 vertices: mesh.vertices,
                 triangles: mesh.triangles,
                 bounds: (lo, hi),
-                extreme_points,
+                hull_points,
             });
         }
-        Ok(SceneGeometry { shapes, hull_padding_m: scene.hull_padding_m })
+        Ok(SceneGeometry { shapes, padding })
     }
 
     /// The index of the object with this name.
@@ -234,13 +241,9 @@ impl SceneGeometry {
         best
     }
 
-    /// The world-frame extreme points of an object at `pose`.
-    pub fn world_extreme_points(&self, index: usize, pose: &Pose) -> impl Iterator<Item = DVec3> + '_ {
-        let pose = *pose;
-        self.shapes
-            .get(index)
-            .into_iter()
-            .flat_map(move |s| s.extreme_points.iter().map(move |p| pose.transform_point(*p)))
+    /// Each object's points for the hull library, by object index.
+    pub fn hull_points(&self) -> Vec<Arc<[DVec3]>> {
+        self.shapes.iter().map(|s| s.hull_points.clone()).collect()
     }
 }
 

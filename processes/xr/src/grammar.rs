@@ -10,9 +10,9 @@
 use serde::{Deserialize, Serialize};
 use tandem_journal::{Command, GroupId, Pose, Rejection, State};
 
-use crate::collider::Colliders;
 use crate::frame::{ControllerFrame, Hand, HandFrame};
 use crate::geometry::{Ray, SceneGeometry};
+use crate::hulls::{FrameHulls, XrHulls};
 use crate::select::{flag_ungrouped_inside, pick_hull, visible_hulls, FlaggedObject};
 
 /// The grammar's tunable settings (recorded in the journal's metadata).
@@ -35,6 +35,14 @@ pub struct GrammarSettings {
     pub move_commit_min_rad: f64,
     /// How long a refusal message stays at the controller, in nanoseconds.
     pub feedback_duration_ns: u64,
+    /// A grip press this soon (ns) after the same hand's last grip press selects the parent of
+    /// the hull that press selected (gripping a parent through a visible child).
+    #[serde(default = "default_reselect_window_ns")]
+    pub reselect_window_ns: u64,
+}
+
+fn default_reselect_window_ns() -> u64 {
+    500_000_000
 }
 
 impl Default for GrammarSettings {
@@ -48,6 +56,7 @@ impl Default for GrammarSettings {
             move_commit_min_m: 0.002,
             move_commit_min_rad: 0.5f64.to_radians(),
             feedback_duration_ns: 2_000_000_000,
+            reselect_window_ns: default_reselect_window_ns(),
         }
     }
 }
@@ -178,6 +187,13 @@ pub struct FrameOutput {
     pub held: [HeldView; 2],
     /// What each hand's rays are over, left then right.
     pub hover: [Hover; 2],
+    /// Whether every hull is shown (toggled by a thumbstick click), not only the outermost
+    /// and those a controller opened.
+    pub show_all_hulls: bool,
+    /// The group hulls this frame selected with and draws (not serialized: the journal has
+    /// the frames, and the hulls follow from them and the states).
+    #[serde(skip)]
+    pub hulls: FrameHulls,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -235,6 +251,8 @@ struct HandState {
     menu_since_ns: Option<u64>,
     menu_fired: bool,
     hold: Hold,
+    /// The hull this hand's last grip press selected, and when (ns).
+    last_grip: Option<(GroupId, u64)>,
 }
 
 impl Default for HandState {
@@ -247,6 +265,7 @@ impl Default for HandState {
             menu_since_ns: None,
             menu_fired: false,
             hold: Hold::None,
+            last_grip: None,
         }
     }
 }
@@ -256,7 +275,8 @@ impl Default for HandState {
 pub struct Grammar {
     settings: GrammarSettings,
     geometry: SceneGeometry,
-    colliders: Colliders,
+    hulls: XrHulls,
+    show_all_hulls: bool,
     hands: [HandState; 2],
     feedback: Vec<Feedback>,
     last_time_ns: u64,
@@ -278,11 +298,12 @@ fn grip_of(h: &HandFrame) -> Option<Pose> {
 impl Grammar {
     /// A grammar for a scene's geometry.
     pub fn new(geometry: SceneGeometry, settings: GrammarSettings) -> Grammar {
-        let colliders = Colliders::new(&geometry);
+        let hulls = XrHulls::new(&geometry);
         Grammar {
             settings,
             geometry,
-            colliders,
+            hulls,
+            show_all_hulls: false,
             hands: [HandState::default(); 2],
             feedback: Vec::new(),
             last_time_ns: 0,
@@ -299,9 +320,9 @@ impl Grammar {
         &self.geometry
     }
 
-    /// The hull colliders as of the last step.
-    pub fn colliders(&self) -> &Colliders {
-        &self.colliders
+    /// The group hulls as of the last step (or [`Grammar::sync_hulls`]).
+    pub fn hulls(&self) -> &XrHulls {
+        &self.hulls
     }
 
     /// Records the outcome of a submitted command: a refusal becomes feedback at its hand.
@@ -316,18 +337,25 @@ impl Grammar {
         self.feedback.push(Feedback { hand, message, until_ns });
     }
 
-    /// Brings the hull colliders up to date with `state`. Drivers call it when a new state
-    /// arrives (after a frame's commands were applied), so that rebuilding hulls stays off the
-    /// next frame's path; [`Grammar::step`] only checks that they are current (and rebuilds
+    /// Brings the group hulls up to date with `state`. Drivers call it when a new state
+    /// arrives (after a frame's commands were applied), so that computing hulls stays off the
+    /// next frame's path; [`Grammar::step`] only checks that they are current (and computes
     /// them itself for a driver that did not call this).
     pub fn sync_hulls(&mut self, state: &State) {
-        self.colliders.update(state, &self.geometry);
+        self.hulls.update(state);
+    }
+
+    /// [`Grammar::sync_hulls`], and the frame's output then names the hulls to draw with the
+    /// state after its commands (those of that state; the preview if nothing was committed).
+    pub fn sync_output_hulls(&mut self, state: &State, out: &mut FrameOutput) {
+        self.hulls.update(state);
+        out.hulls = self.hulls.current().clone();
     }
 
     /// Interprets one frame against the hierarchy state.
     pub fn step(&mut self, frame: &ControllerFrame, state: &State) -> FrameOutput {
         self.last_time_ns = frame.time_ns;
-        self.colliders.update(state, &self.geometry);
+        self.hulls.update(state);
         let mut out = FrameOutput { time_ns: frame.time_ns, ..FrameOutput::default() };
 
         // holds on things that no longer exist end quietly (undo, delete)
@@ -341,7 +369,14 @@ impl Grammar {
 
         let positions: Vec<glam::DVec3> =
             Hand::BOTH.iter().filter_map(|&h| grip_of(frame.hand(h))).map(|p| p.translation).collect();
-        let visible = visible_hulls(&self.colliders, state, &positions);
+        // a thumbstick click (either hand) toggles show-all before this frame's selection
+        for h in Hand::BOTH {
+            let click = frame.hand(h).buttons.thumbstick_click;
+            if click && !self.hands[h.index()].prev_buttons.thumbstick_click {
+                self.show_all_hulls = !self.show_all_hulls;
+            }
+        }
+        let visible = visible_hulls(self.hulls.current(), state, &positions, self.show_all_hulls);
 
         // analog edges for both hands first, then releases, then presses (left before right)
         let mut edges = [(false, false, false, false); 2];
@@ -449,6 +484,18 @@ impl Grammar {
                 _ => {}
             }
         }
+        // the hulls follow what is moved (the state as the release would commit it)
+        let moved = out.previews.iter().find_map(|p| match &p.target {
+            PreviewTarget::Group { group } => Some(Command::SetGroupPose { group: *group, pose: p.pose }),
+            PreviewTarget::Object { name } => state
+                .object(name)
+                .is_some_and(|o| o.group.is_some())
+                .then(|| Command::SetObjectPose { object: name.clone(), pose: p.pose }),
+        });
+        match moved {
+            Some(command) => self.hulls.set_preview(state, &command),
+            None => self.hulls.clear_preview(),
+        }
 
         // outputs for the renderer
         let mut shown = visible;
@@ -471,12 +518,14 @@ impl Grammar {
             if let Some(ray) = ray_of(frame.hand(h)) {
                 out.hover[h.index()] = Hover {
                     object: self.geometry.pick_object(state, &ray).map(|(i, _)| state.objects()[i].name.clone()),
-                    hull: pick_hull(&self.colliders, &shown, state, &ray).map(|(g, _)| g),
+                    hull: pick_hull(self.hulls.current(), &shown, state, &ray).map(|(g, _)| g),
                 };
             }
         }
         out.visible_hulls = shown;
-        out.flagged_objects = flag_ungrouped_inside(&self.colliders, state);
+        out.flagged_objects = flag_ungrouped_inside(self.hulls.current(), state);
+        out.show_all_hulls = self.show_all_hulls;
+        out.hulls = self.hulls.current().clone();
         let now = frame.time_ns;
         self.feedback.retain(|f| f.until_ns > now);
         out.feedback = self.feedback.clone();
@@ -574,7 +623,20 @@ impl Grammar {
             return;
         }
         let Some(ray) = ray_of(frame.hand(h)) else { return };
-        let Some((hull, _)) = pick_hull(&self.colliders, visible, state, &ray) else { return };
+        let Some((picked, _)) = pick_hull(self.hulls.current(), visible, state, &ray) else { return };
+        // a second press soon after the last one selects the parent of what that one selected
+        let now = frame.time_ns;
+        let hull = match self.hands[i].last_grip {
+            Some((prev, at))
+                if now.saturating_sub(at) <= self.settings.reselect_window_ns
+                    && state.group(prev).is_some()
+                    && state.is_ancestor_or_self(prev, picked) =>
+            {
+                state.group(prev).and_then(|g| g.parent).unwrap_or(picked)
+            }
+            _ => picked,
+        };
+        self.hands[i].last_grip = Some((hull, now));
         let Some(g) = state.group(hull) else { return };
         let other = self.hands[h.other().index()].hold;
         let issued = match other {

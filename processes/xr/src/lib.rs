@@ -2,10 +2,10 @@
 //! visibility, the bimanual interaction grammar (the paper's section 3.1), scripted sessions
 //! and the replay check of recorded frames. No headset is needed to build or test it.
 
-pub mod collider;
 pub mod frame;
 pub mod geometry;
 pub mod grammar;
+pub mod hulls;
 pub mod openxr_input;
 pub mod render;
 pub mod openxr_space;

@@ -12,8 +12,10 @@ use std::time::Duration;
 use anyhow::Context;
 use clap::Parser;
 use iceoryx2::prelude::*;
-use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet, Outlet};
-use tandem_ipc_types::{EditAckMsg, FrameMsg, Ipc, IpcError, Services, SessionHeader, StateHeader, Topic, LAYOUT_VERSION};
+use tandem_hull::{scene_padding, PaddingOverrides};
+use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet, slice_inlet, Outlet};
+use tandem_ipc_types::{EditAckMsg, FrameMsg, HullItem, HullSetHeader, Ipc, IpcError, Services, SessionHeader, StateHeader, Topic, LAYOUT_VERSION};
+use tandem_xr::hulls::{HullAgreement, HullCheck};
 use tandem_ipc_types::runtime::{current_cpu, LockstepPoll};
 use tandem_xr::script::Script;
 use tandem_journal::Scene;
@@ -77,6 +79,14 @@ struct Args {
     /// (microseconds; 0: block at once).
     #[arg(long, default_value_t = 50)]
     poll_us: u64,
+    /// Padding radius of group hulls around member geometry, in metres (default: the scene's
+    /// `hull_padding_m`; give tandem-hull the same).
+    #[arg(long)]
+    member_radius_m: Option<f64>,
+    /// Extra padding of group hulls per nesting level, in metres (default: the scene's
+    /// `hull_padding_m`; give tandem-hull the same).
+    #[arg(long)]
+    level_step_m: Option<f64>,
 }
 
 
@@ -84,6 +94,30 @@ struct Args {
 fn send_frame(frames: &Outlet<FrameMsg, ()>, mut msg: FrameMsg) -> Result<(), IpcError> {
     msg.sender_cpu = current_cpu();
     frames.send_value(msg)
+}
+
+/// Remembers the digest of the hulls of the source's current state (for the live check) and
+/// logs the verdicts of the published sets that waited for it.
+fn remember_hulls(source: &LockstepSource, check: &mut HullCheck) {
+    let hulls = source.grammar().hulls().current();
+    if hulls.state_seq == source.state().seq && !check.knows(hulls.state_seq) {
+        for (seq, verdict) in check.record(hulls.state_seq, source.state().hash_hex(), hulls.selection_digest()) {
+            log_agreement(seq, &verdict);
+        }
+    }
+}
+
+fn log_agreement(seq: u64, verdict: &HullAgreement) {
+    match verdict {
+        HullAgreement::Agreed => tracing::debug!(seq, "tandem-hull's hulls agree with xr's"),
+        HullAgreement::Differed { ours, theirs } => tracing::error!(
+            seq,
+            %ours,
+            %theirs,
+            "tandem-hull's hulls differ from those xr selects with: are both given the same padding (--member-radius-m, --level-step-m)?"
+        ),
+        HullAgreement::Unmatched | HullAgreement::Waiting => {}
+    }
 }
 
 fn main() -> anyhow::Result<()> {
@@ -105,13 +139,15 @@ fn main() -> anyhow::Result<()> {
             (args.name.clone(), scene, None)
         }
     };
+    let padding = scene_padding(&scene, &PaddingOverrides { member_radius_m: args.member_radius_m, level_step_m: args.level_step_m });
+    tracing::info!(member_radius_m = padding.member_radius_m, level_step_m = padding.level_step_m, "group hull padding");
     let fresh = || -> anyhow::Result<(LockstepSource, Option<MomentSlot>)> {
         Ok(match &script {
-            Some(script) => (LockstepSource::try_new(script, GrammarSettings::default())?, None),
+            Some(script) => (LockstepSource::try_new(script, GrammarSettings::default(), padding)?, None),
             None => {
                 let (headless, vulkan) = runtime_offers()?;
                 if vulkan && !args.headless {
-                    let geometry = tandem_xr::SceneGeometry::try_new(&scene)?;
+                    let geometry = tandem_xr::SceneGeometry::try_with_padding(&scene, padding)?;
                     let settings = HeadsetSettings { mirror: args.mirror.then(MirrorSettings::default), ..HeadsetSettings::default() };
                     let queue = if args.lossless_input {
                         InputQueue::Lossless
@@ -121,7 +157,7 @@ fn main() -> anyhow::Result<()> {
                     let xr = RenderingSource::spawn(&settings, geometry, &tandem_journal::State::new(&scene), queue)?;
                     tracing::info!(runtime = xr.runtime_name(), adapter = xr.adapter(), eye = ?xr.eye_size(), input = ?queue, mirror = xr.mirror().is_some(), "OpenXR session (Vulkan: rendering and input)");
                     let slot = xr.slot();
-                    (LockstepSource::with_frames(&name, &scene, Box::new(xr), GrammarSettings::default())?, Some(slot))
+                    (LockstepSource::with_frames(&name, &scene, Box::new(xr), GrammarSettings::default(), padding)?, Some(slot))
                 } else {
                     if !args.headless && headless {
                         tracing::warn!("the runtime offers no XR_KHR_vulkan_enable2: input only, nothing is rendered");
@@ -131,7 +167,7 @@ fn main() -> anyhow::Result<()> {
                     }
                     let xr = OpenXrSource::connect(&OpenXrSettings::default())?;
                     tracing::info!(runtime = xr.runtime_name(), space = xr.reference_space(), "OpenXR session (headless: input only)");
-                    (LockstepSource::with_frames(&name, &scene, Box::new(xr), GrammarSettings::default())?, None)
+                    (LockstepSource::with_frames(&name, &scene, Box::new(xr), GrammarSettings::default(), padding)?, None)
                 }
             }
         })
@@ -148,6 +184,8 @@ fn main() -> anyhow::Result<()> {
     let frames = fixed_outlet::<FrameMsg>(&node, &services, Topic::Frames)?;
     let acks = fixed_inlet::<EditAckMsg>(&node, &services, Topic::Acks)?;
     let state = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
+    let hull_sets = slice_inlet::<HullItem, HullSetHeader>(&node, &services, Topic::Hulls)?;
+    let mut hull_check = HullCheck::default();
     let (mut source, mut slot) = fresh()?;
     let spec = serde_json::to_vec(&source.session_spec()?)?;
     session.send_bytes(SessionHeader { layout_version: LAYOUT_VERSION }, &spec)?;
@@ -155,6 +193,7 @@ fn main() -> anyhow::Result<()> {
     let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
     let acks_guard = waitset.attach_notification(&acks.listener).context("attaching")?;
     let state_guard = waitset.attach_notification(&state.listener).context("attaching")?;
+    let hulls_guard = waitset.attach_notification(&hull_sets.listener).context("attaching")?;
     let tick = waitset.attach_interval(Duration::from_millis(args.tick_ms)).context("attaching")?;
     let mut epoch: Option<u64> = None;
     let mut idle_ticks = 0u32;
@@ -180,6 +219,9 @@ fn main() -> anyhow::Result<()> {
         }
         if id.has_event_from(&state_guard) {
             state.drain_wakeups()?;
+        }
+        if id.has_event_from(&hulls_guard) {
+            hull_sets.drain_wakeups()?;
         }
         while let Some(sample) = acks.subscriber.receive().context("receiving an acknowledgement")? {
             let ack = sample.payload();
@@ -233,9 +275,19 @@ fn main() -> anyhow::Result<()> {
                 }
             }
         }
+        remember_hulls(&source, &mut hull_check);
+        while let Some(sample) = hull_sets.subscriber.receive().context("receiving a hull set")? {
+            let h = *sample.user_header();
+            tandem_ipc_types::runtime::check_layout("the hull process", h.layout_version)?;
+            let theirs = tandem_hull::process::wire_digest(sample.payload())?;
+            let hash = h.state_hash.as_str().unwrap_or_default();
+            let verdict = hull_check.check(h.state_seq, hash, theirs);
+            log_agreement(h.state_seq, &verdict);
+        }
         Ok(false)
     };
     let result = tandem_ipc_types::runtime::run_wait_set_until(&waitset, step);
+    tracing::info!(agreed = hull_check.agreed, differed = hull_check.differed, unmatched = hull_check.unmatched, "tandem-hull's hull sets checked against xr's");
     let polls = lockstep.stats();
     tracing::info!(answered = polls.answered, ran_out = polls.ran_out, skipped = polls.skipped, shared_cpu = polls.shared_cpu, moved = polls.moved, "lockstep polls for acknowledgements");
     result?;

@@ -106,7 +106,10 @@ pub fn check_frames(journal: &Journal) -> Result<FramesReport, ReplayError> {
             })
         }
     };
-    let geometry = SceneGeometry::try_new(&journal.scene)
+    // the session's hull rule and padding, as recorded
+    let padding = tandem_hull::padding_from_metadata(&journal.meta, &journal.scene)
+        .map_err(|e| ReplayError::Settings { path: path.clone(), reason: e.to_string() })?;
+    let geometry = SceneGeometry::try_with_padding(&journal.scene, padding)
         .map_err(|e| ReplayError::Geometry { path: path.clone(), reason: e.to_string() })?;
     let mut grammar = Grammar::new(geometry, settings);
     let recorded = journal.events();

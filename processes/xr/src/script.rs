@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use glam::{DQuat, DVec3, EulerRot};
 use tandem_journal::{GroupId, Pose, Scene, State};
 
-use crate::collider::Colliders;
 use crate::frame::{ControllerFrame, Hand, HandFrame, AIM_FORWARD};
 use crate::geometry::{Ray, SceneGeometry};
+use crate::hulls::XrHulls;
 use crate::openxr_space::{hold_untracked, quantize, Calibration, LastTracked};
 use tandem_openxr_test_runtime::session_file::FrameSample;
 use crate::select::{pick_hull, visible_hulls};
@@ -591,7 +591,9 @@ struct PlayerHand {
 pub struct ScriptPlayer {
     script: Script,
     geometry: SceneGeometry,
-    colliders: Colliders,
+    hulls: XrHulls,
+    /// Whether the grammar shows every hull (the player follows the thumbstick clicks it plays).
+    show_all_hulls: bool,
     hands: [PlayerHand; 2],
     head: DVec3,
     next_action: usize,
@@ -610,7 +612,7 @@ fn down() -> DQuat {
 impl ScriptPlayer {
     /// A player at the start of the script.
     pub fn new(script: Script, geometry: SceneGeometry) -> ScriptPlayer {
-        let colliders = Colliders::new(&geometry);
+        let hulls = XrHulls::new(&geometry);
         let hand = |p: DVec3| PlayerHand {
             position: p,
             rotation: down(),
@@ -625,7 +627,8 @@ impl ScriptPlayer {
         ScriptPlayer {
             script,
             geometry,
-            colliders,
+            hulls,
+            show_all_hulls: false,
             hands,
             head,
             next_action: 0,
@@ -655,7 +658,7 @@ impl ScriptPlayer {
         if self.ended || t > self.script.end_ns {
             return Ok(None);
         }
-        self.colliders.update(state, &self.geometry);
+        self.hulls.update(state);
         // timed releases first, then the actions that are due, in file order
         for ph in &mut self.hands {
             let due: Vec<Control> = ph.releases.iter().filter(|(at, _)| *at <= t).map(|(_, c)| *c).collect();
@@ -763,9 +766,13 @@ impl ScriptPlayer {
                     ph.turning = None;
                     ph.rotation = DQuat::from_rotation_arc(AIM_FORWARD, dir);
                 }
-                Action::Press(c) => set_control(&mut self.hands[h.index()].frame, *c, true),
+                Action::Press(c) => {
+                    self.follow_click(h, *c);
+                    set_control(&mut self.hands[h.index()].frame, *c, true)
+                }
                 Action::Release(c) => set_control(&mut self.hands[h.index()].frame, *c, false),
                 Action::HoldFor(c, d) => {
+                    self.follow_click(h, *c);
                     let ph = &mut self.hands[h.index()];
                     set_control(&mut ph.frame, *c, true);
                     ph.releases.push((t + d, *c));
@@ -786,6 +793,13 @@ impl ScriptPlayer {
             }
         }
         Ok(())
+    }
+
+    /// A thumbstick click about to be pressed toggles the grammar's show-all (as it will see it).
+    fn follow_click(&mut self, h: Hand, c: Control) {
+        if c == Control::StickClick && !self.hands[h.index()].frame.buttons.thumbstick_click {
+            self.show_all_hulls = !self.show_all_hulls;
+        }
     }
 
     /// A unit direction from the hand that makes the grammar select `target`.
@@ -843,7 +857,8 @@ impl ScriptPlayer {
                         .and_then(|gr| gr.parent)
                         .ok_or_else(|| format!("{g} has no parent ({k} levels above {object}'s group)"))?;
                 }
-                let col = self.colliders.get(g).ok_or_else(|| format!("{g} has no hull collider"))?;
+                let hulls = self.hulls.current();
+                let hull = hulls.get(g).ok_or_else(|| format!("{g} has no hull"))?;
                 // the frame this hand will produce, for visibility
                 let mut positions = Vec::new();
                 for other in Hand::BOTH {
@@ -852,27 +867,31 @@ impl ScriptPlayer {
                         positions.push(ph.position);
                     }
                 }
-                let visible = visible_hulls(&self.colliders, state, &positions);
+                let visible = visible_hulls(hulls, state, &positions, self.show_all_hulls);
                 if visible.binary_search(&g).is_err() {
                     return Err(format!(
                         "{g} (the hull of {object}{}) is not visible: bring a hand inside its parent's hull first",
                         if *up > 0 { format!(" up {up}") } else { String::new() }
                     ));
                 }
-                let mut candidates = vec![col.centre];
-                candidates.extend(col.vertices.iter().map(|v| col.centre.lerp(*v, 0.8)));
-                candidates.extend(col.vertices.iter().map(|v| col.centre.lerp(*v, 0.4)));
+                let centre = hull.vertices.iter().copied().sum::<DVec3>() / hull.vertices.len().max(1) as f64;
+                let mut candidates = vec![centre];
+                candidates.extend(hull.vertices.iter().map(|v| centre.lerp(*v, 0.8)));
+                candidates.extend(hull.vertices.iter().map(|v| centre.lerp(*v, 0.4)));
                 for c in candidates {
                     let d = c - origin;
                     if d.length() < 1e-9 {
                         continue;
                     }
                     let ray = Ray { origin, direction: d.normalize() };
-                    if pick_hull(&self.colliders, &visible, state, &ray).map(|(x, _)| x) == Some(g) {
+                    if pick_hull(hulls, &visible, state, &ray).map(|(x, _)| x) == Some(g) {
                         return Ok(ray.direction);
                     }
                 }
-                Err(format!("no ray from the {} hand selects {g}: a deeper visible hull is in the way", h.as_str()))
+                Err(format!(
+                    "no ray from the {} hand selects {g}: a deeper visible hull is in the way (grip that one, release, and grip again at once to select its parent; docs/interaction.md)",
+                    h.as_str()
+                ))
             }
         }
     }

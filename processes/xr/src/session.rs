@@ -21,10 +21,6 @@ pub const META_SCRIPT: &str = "xr.script";
 pub const META_GRAMMAR_SETTINGS: &str = "xr.grammar_settings";
 /// Metadata key: the frame rate.
 pub const META_FRAME_RATE: &str = "xr.frame_rate_hz";
-/// Metadata key: which hull colliders selection used.
-pub const META_COLLIDER: &str = "xr.collider";
-/// The value of [`META_COLLIDER`] for this build's colliders.
-pub const COLLIDER_KIND: &str = "interim-icosahedron-padded-quickhull-v1";
 
 /// Why a session could not be run.
 #[derive(Debug, thiserror::Error)]
@@ -82,8 +78,13 @@ pub struct SessionReport {
     pub final_state: State,
 }
 
-/// The journal options of a scripted session (settings recorded in the metadata).
-pub fn journal_options(script_name: &str, settings: &GrammarSettings) -> Result<JournalOptions, SessionError> {
+/// The journal options of a session (the grammar settings and the hull rule and padding,
+/// `tandem_hull::padding_metadata`, recorded in the metadata).
+pub fn journal_options(
+    script_name: &str,
+    settings: &GrammarSettings,
+    padding: &tandem_hull::GroupPadding,
+) -> Result<JournalOptions, SessionError> {
     let mut extra = BTreeMap::new();
     extra.insert(META_SCRIPT.to_string(), script_name.to_string());
     extra.insert(
@@ -91,7 +92,7 @@ pub fn journal_options(script_name: &str, settings: &GrammarSettings) -> Result<
         serde_json::to_string(settings).map_err(|e| SessionError::Encode(e.to_string()))?,
     );
     extra.insert(META_FRAME_RATE.to_string(), FRAME_RATE_HZ.to_string());
-    extra.insert(META_COLLIDER.to_string(), COLLIDER_KIND.to_string());
+    extra.extend(tandem_hull::padding_metadata(padding));
     Ok(JournalOptions {
         frame_schema: Some(FRAME_RECORD_SCHEMA.to_string()),
         extra_metadata: extra,
@@ -158,7 +159,7 @@ pub fn run_session(
     mut observe: impl FnMut(&FrameRecord, &FrameOutput, &State),
 ) -> Result<SessionReport, SessionError> {
     let geometry = SceneGeometry::try_new(scene)?;
-    let options = journal_options(name, &settings)?;
+    let options = journal_options(name, &settings, &geometry.padding)?;
     let mut journal = JournalWriter::create(journal_path, scene, options).map_err(SessionError::Journal)?;
     let mut grammar = Grammar::new(geometry, settings);
     let player = source;
@@ -170,7 +171,7 @@ pub fn run_session(
         let json = serde_json::to_vec(&record).map_err(|e| SessionError::Encode(e.to_string()))?;
         journal.append_frame(frame.time_ns, &json).map_err(SessionError::Journal)?;
         frames += 1;
-        let out = grammar.step(&frame, journal.state());
+        let mut out = grammar.step(&frame, journal.state());
         for issued in &out.commands {
             match journal.submit(frame.time_ns, &issued.command) {
                 Ok(ev) => {
@@ -184,7 +185,7 @@ pub fn run_session(
                 Err(e) => return Err(SessionError::Journal(e)),
             }
         }
-        grammar.sync_hulls(journal.state());
+        grammar.sync_output_hulls(journal.state(), &mut out);
         observe(&record, &out, journal.state());
     }
     let final_state = journal.finish().map_err(SessionError::Journal)?;

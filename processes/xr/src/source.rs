@@ -12,6 +12,8 @@ use tandem_ipc_types::{
 use tandem_journal::{Pose, Scene, State};
 
 use crate::frame::{ControllerFrame, FrameRecord, HandFrame, FRAME_RECORD_SCHEMA};
+use tandem_hull::GroupPadding;
+
 use crate::geometry::SceneGeometry;
 use crate::grammar::{FrameOutput, Grammar, GrammarSettings};
 use crate::script::{Script, ScriptPlayer};
@@ -83,16 +85,23 @@ pub struct LockstepSource {
 }
 
 impl LockstepSource {
-    /// A source at the start of the script.
-    pub fn try_new(script: &Script, settings: GrammarSettings) -> Result<LockstepSource, SourceError> {
-        let geometry = SceneGeometry::try_new(&script.scene).map_err(SessionError::from)?;
+    /// A source at the start of the script; group hulls padded by `padding` (the session's:
+    /// `tandem_hull::scene_padding` of the scene and the configuration's overrides).
+    pub fn try_new(script: &Script, settings: GrammarSettings, padding: GroupPadding) -> Result<LockstepSource, SourceError> {
+        let geometry = SceneGeometry::try_with_padding(&script.scene, padding).map_err(SessionError::from)?;
         let player = Box::new(ScriptPlayer::new(script.clone(), geometry));
-        LockstepSource::with_frames(&script.name, &script.scene, player, settings)
+        LockstepSource::with_frames(&script.name, &script.scene, player, settings, padding)
     }
 
     /// A source of frames from anywhere (a live OpenXR session), for a session named `name`.
-    pub fn with_frames(name: &str, scene: &Scene, frames: Box<dyn FrameSource>, settings: GrammarSettings) -> Result<LockstepSource, SourceError> {
-        let geometry = SceneGeometry::try_new(scene).map_err(SessionError::from)?;
+    pub fn with_frames(
+        name: &str,
+        scene: &Scene,
+        frames: Box<dyn FrameSource>,
+        settings: GrammarSettings,
+        padding: GroupPadding,
+    ) -> Result<LockstepSource, SourceError> {
+        let geometry = SceneGeometry::try_with_padding(scene, padding).map_err(SessionError::from)?;
         Ok(LockstepSource {
             grammar: Grammar::new(geometry, settings.clone()),
             player: frames,
@@ -109,7 +118,7 @@ impl LockstepSource {
 
     /// The session the hierarchy creates the journal for.
     pub fn session_spec(&self) -> Result<SessionSpec, SourceError> {
-        let o = journal_options(&self.name, &self.settings)?;
+        let o = journal_options(&self.name, &self.settings, self.grammar.hulls().padding())?;
         let scene_json = self.scene.to_canonical_json().map_err(|e| SessionError::Encode(e.to_string()))?;
         Ok(SessionSpec { scene_json, frame_schema: o.frame_schema.or(Some(FRAME_RECORD_SCHEMA.to_string())), extra_metadata: o.extra_metadata })
     }
@@ -117,6 +126,11 @@ impl LockstepSource {
     /// Frames handed out so far (the END message counts as one).
     pub fn frames_sent(&self) -> u64 {
         self.sent
+    }
+
+    /// The grammar (its hulls are those of [`LockstepSource::state`]).
+    pub fn grammar(&self) -> &Grammar {
+        &self.grammar
     }
 
     /// The local replica of the state.

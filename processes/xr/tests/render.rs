@@ -13,8 +13,11 @@ use tandem_xr::script::Script;
 use tandem_xr::SceneGeometry;
 
 /// (file stem, script time in seconds): no group yet; group 1 relative and group 2 absolute;
-/// group 2 nested in group 1, the right hand inside hull 1 gripping hull 2.
-pub const MOMENTS: [(&str, f64); 3] = [("gear-train-before-grouping", 0.3), ("gear-train-grouped", 4.8), ("gear-train-nested", 6.65)];
+/// group 2 nested in group 1, the right hand inside hull 1 gripping hull 2; seq 6 (group 2's
+/// pose adjusted, the right hand back out of hull 1: hull 2 hidden; the state of the README's
+/// Rerun view viz-2-nested.png).
+pub const MOMENTS: [(&str, f64); 4] =
+    [("gear-train-before-grouping", 0.3), ("gear-train-grouped", 4.8), ("gear-train-nested", 6.65), ("gear-train-seq-6", 8.1)];
 const EYE_WIDTH: u32 = 512;
 const HEIGHT: u32 = 384;
 
@@ -26,7 +29,7 @@ fn gear_train_renders_match_the_reference_images() {
     let dir = tempfile::tempdir().unwrap();
     let times: Vec<f64> = MOMENTS.iter().map(|m| m.1).collect();
     let moments = script_moments(&script, &dir.path().join("j.mcap"), &times).unwrap();
-    assert_eq!(moments.len(), 3);
+    assert_eq!(moments.len(), MOMENTS.len());
     let renderer = StereoRenderer::try_new(EYE_WIDTH, HEIGHT).unwrap();
     eprintln!("adapter: {}", renderer.adapter());
     let aspect = EYE_WIDTH as f32 / HEIGHT as f32;
@@ -59,6 +62,15 @@ fn gear_train_renders_match_the_reference_images() {
     assert_eq!(sorted(drawn[2].clone()), vec![(GroupId(1), true), (GroupId(2), false)]);
     let nested = &moments[2].state;
     assert_eq!(nested.group(GroupId(2)).unwrap().parent, Some(GroupId(1)));
+    assert_eq!(moments[3].state.seq, 6);
+    assert_eq!(sorted(drawn[3].clone()), vec![(GroupId(1), true)]);
+    // each render draws the hull library's group hulls of its moment's state, as selection used
+    for m in &moments {
+        let padding = tandem_hull::scene_padding(&script.scene, &Default::default());
+        let mut fresh = tandem_hull::process::StateHulls::try_new(&script.scene, padding).unwrap();
+        let want = tandem_hull::HullDigest::of_set(&fresh.try_hull_set(&m.state).unwrap());
+        assert_eq!(m.output.hulls.drawn_digest(), want, "at {} s", m.frame.time_ns as f64 * 1e-9);
+    }
 }
 
 #[test]

@@ -161,7 +161,7 @@ fn replay_detects_frames_that_do_not_match_the_events() {
     run_script(&script, &good).unwrap();
     let j = Journal::open(&good).unwrap();
     let bad = dir.path().join("bad.mcap");
-    let opts = tandem_xr::session::journal_options("tampered", &Default::default()).unwrap();
+    let opts = tandem_xr::session::journal_options("tampered", &Default::default(), &tandem_hull::scene_padding(&j.scene, &Default::default())).unwrap();
     let mut w = JournalWriter::create(&bad, &j.scene, opts).unwrap();
     for m in j.frames() {
         w.append_frame(m.time_ns, j.message_bytes(m)).unwrap();

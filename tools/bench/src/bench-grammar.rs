@@ -1,7 +1,7 @@
 //! Per-frame cost of the interaction grammar on the gear-train script (the paper's Figure 1):
 //! every frame of the script is timed through `Grammar::step` (selection, visibility, the
-//! empty-region check), against the hierarchy as the session builds it. Hull colliders are
-//! rebuilt between frames by `Grammar::sync_hulls` when a frame's commands changed the state,
+//! empty-region check), against the hierarchy as the session builds it. Group hulls are
+//! recomputed between frames by `Grammar::sync_hulls` when a frame's commands changed the state,
 //! as the session drivers do; that is timed separately, per accepted edit. Prints p50 / p99 /
 //! max in microseconds.
 //!
@@ -78,7 +78,7 @@ fn main() -> anyhow::Result<()> {
         pct(&mut all_ns, 1.0),
         mean
     );
-    println!("  grammar set-up (padded object shapes, once per scene): {setup_ms:.2} ms");
+    println!("  grammar set-up (once per scene): {setup_ms:.2} ms");
     println!(
         "  frames right after a state change: {} samples, p50 {:.2} µs, max {:.2} µs",
         changed_ns.len(),
@@ -86,7 +86,7 @@ fn main() -> anyhow::Result<()> {
         pct(&mut changed_ns, 1.0)
     );
     println!(
-        "  hull colliders rebuilt between frames after an accepted edit (Grammar::sync_hulls): {} samples, p50 {:.2} µs, p99 {:.2} µs, max {:.2} µs",
+        "  group hulls recomputed between frames after an accepted edit (Grammar::sync_hulls): {} samples, p50 {:.2} µs, p99 {:.2} µs, max {:.2} µs",
         sync_ns.len(),
         pct(&mut sync_ns, 0.5),
         pct(&mut sync_ns, 0.99),

@@ -9,7 +9,6 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
-use tandem_xr::collider::Colliders;
 use tandem_xr::render::gpu::StereoRenderer;
 use tandem_xr::render::{draw_list, frame_view, script_moments};
 use tandem_xr::script::Script;
@@ -53,11 +52,9 @@ fn main() -> anyhow::Result<()> {
             bar.inc(1);
         }
         let mut build = Vec::new();
-        let mut colliders = Colliders::new(&geometry);
-        colliders.update(&m.state, &geometry);
         for _ in 0..args.frames {
             let t = Instant::now();
-            let l = draw_list(&geometry, &m.state, &colliders, &m.output, &m.frame);
+            let l = draw_list(&geometry, &m.state, &m.output, &m.frame);
             build.push(t.elapsed().as_secs_f64() * 1e3);
             std::hint::black_box(l);
             bar.inc(1);

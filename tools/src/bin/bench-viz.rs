@@ -57,8 +57,9 @@ fn main() -> anyhow::Result<()> {
         journal.meta.get(META_GRAMMAR_SETTINGS).context("the script journal has no grammar settings")?,
     )?;
     // The session's frames with the grammar's output, and each state with its hulls.
-    let mut grammar = Grammar::new(SceneGeometry::try_new(&journal.scene)?, settings);
-    let mut hulls = SceneHulls::try_new(&journal.scene)?;
+    let padding = tandem_hull::padding_from_metadata(&journal.meta, &journal.scene)?;
+    let mut grammar = Grammar::new(SceneGeometry::try_with_padding(&journal.scene, padding)?, settings);
+    let mut hulls = SceneHulls::try_new(&journal.scene, padding)?;
     let mut states: Vec<(State, HullSet)> = Vec::new();
     for seq in 0..=journal.len() {
         let s = journal.state_at(seq)?;

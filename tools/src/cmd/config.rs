@@ -36,10 +36,12 @@ pub struct RatesConfig {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HullConfig {
-    /// Padding around member geometry (metres).
-    pub member_radius_m: f64,
-    /// Padding per nesting level (metres).
-    pub level_step_m: f64,
+    /// Padding around member geometry (metres); absent: the scene's `hull_padding_m`.
+    #[serde(default)]
+    pub member_radius_m: Option<f64>,
+    /// Padding per nesting level (metres); absent: the scene's `hull_padding_m`.
+    #[serde(default)]
+    pub level_step_m: Option<f64>,
     /// Threads for the hulls an edit recomputes (1 or 2).
     #[serde(default = "two_hull_threads")]
     pub threads: u8,
@@ -137,6 +139,11 @@ impl Config {
         );
         anyhow::ensure!(config.xr.max_lag_frames >= 1, "xr.max_lag_frames must be at least 1 (xr.lossless_input = true keeps every frame)");
         anyhow::ensure!((1..=2).contains(&config.hull.threads), "hull.threads must be 1 or 2, got {}", config.hull.threads);
+        for (key, v) in [("member_radius_m", config.hull.member_radius_m), ("level_step_m", config.hull.level_step_m)] {
+            if let Some(v) = v {
+                anyhow::ensure!(v.is_finite() && v >= 0.0, "hull.{key} is {v}: a padding is a length ≥ 0 in metres (leave it out to use the scene's hull_padding_m)");
+            }
+        }
         Ok(config)
     }
 }

@@ -1,4 +1,7 @@
-//! `tandem hull POINTS [--padding METRES] [--json] [--out MESH]`.
+//! `tandem hull POINTS [--padding METRES] [--json] [--out MESH]`: the hull of a point file;
+//! `tandem hull --journal JOURNAL [--seq N] [--json]`: the group hulls of a journal's state,
+//! computed as tandem-hull, xr and viz compute them (the hull library's `StateHulls` with the
+//! padding the journal records), with their digest.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -6,19 +9,28 @@ use std::time::Instant;
 
 use anyhow::Context;
 use tandem_hull::pointfile::{try_read_points, try_write_mesh};
-use tandem_hull::{try_convex_hull, try_padded_hull, PaddingParams};
+use tandem_hull::process::StateHulls;
+use tandem_hull::{padding_from_metadata, try_convex_hull, try_padded_hull, HullDigest, PaddingParams};
+use tandem_journal::Journal;
 
 /// Arguments of `tandem hull`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The point file: ASCII `.xyz` (one `x y z` line per point) or `.ply` (binary or ASCII).
-    pub points: PathBuf,
+    #[arg(required_unless_present = "journal", conflicts_with = "journal")]
+    pub points: Option<PathBuf>,
     /// Pad every point by this radius in metres (padded mode); default: the exact hull.
     #[arg(long, value_name = "METRES")]
     pub padding: Option<f64>,
     /// Spatial-hash cell edge in metres for padded mode (default: half the padding).
     #[arg(long, value_name = "METRES", requires = "padding")]
     pub cell: Option<f64>,
+    /// Instead of a point file: the group hulls of this journal's state (.mcap).
+    #[arg(long, value_name = "JOURNAL", conflicts_with_all = ["padding", "cell", "out"])]
+    pub journal: Option<PathBuf>,
+    /// With --journal: the state after this event (default: the last).
+    #[arg(long, value_name = "SEQ", requires = "journal")]
+    pub seq: Option<u64>,
     /// Print JSON (`vertices`, `faces`, `volume`) instead of text.
     #[arg(long)]
     pub json: bool,
@@ -29,7 +41,11 @@ pub struct Args {
 
 /// Runs `tandem hull`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let points = try_read_points(&args.points)?;
+    if let Some(journal) = &args.journal {
+        return run_journal(journal, args.seq, args.json);
+    }
+    let path = args.points.as_ref().context("give a point file, or --journal JOURNAL")?;
+    let points = try_read_points(path)?;
     let start = Instant::now();
     let hull = match args.padding {
         Some(r) => {
@@ -40,7 +56,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             try_padded_hull(&points, &params)?.hull
         }
         None => try_convex_hull(&points)
-            .with_context(|| format!("hull of {}", args.points.display()))?,
+            .with_context(|| format!("hull of {}", path.display()))?,
     };
     let elapsed_secs = start.elapsed().as_secs_f64();
     if let Some(out) = &args.out {
@@ -61,6 +77,48 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         println!("faces:    {}", hull.faces.len());
         println!("volume:   {:.9e} m³", hull.volume_m3);
         println!("time:     {:.3} ms", elapsed_secs * 1e3);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `tandem hull --journal`: the group hulls of a journal's state and their digest.
+fn run_journal(path: &std::path::Path, seq: Option<u64>, json: bool) -> anyhow::Result<ExitCode> {
+    let journal = Journal::open(path).with_context(|| format!("reading {}", path.display()))?;
+    let seq = seq.unwrap_or(journal.len());
+    anyhow::ensure!(seq <= journal.len(), "{}: --seq {seq} is past the last event ({})", path.display(), journal.len());
+    let state = journal.state_at(seq)?;
+    let padding = padding_from_metadata(&journal.meta, &journal.scene).with_context(|| path.display().to_string())?;
+    let mut hulls = StateHulls::try_new(&journal.scene, padding)?;
+    let set = hulls.try_hull_set(&state)?;
+    let digest = HullDigest::of_set(&set);
+    if json {
+        let groups: Vec<serde_json::Value> = set
+            .hulls
+            .iter()
+            .map(|(g, h)| {
+                serde_json::json!({
+                    "group": g,
+                    "vertices": h.hull.vertices.len(),
+                    "faces": h.hull.faces.len(),
+                    "volume": h.hull.volume_m3,
+                })
+            })
+            .collect();
+        let v = serde_json::json!({
+            "seq": seq,
+            "member_radius_m": padding.member_radius_m,
+            "level_step_m": padding.level_step_m,
+            "digest": digest.to_hex(),
+            "groups": groups,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("state:   seq {seq} of {}", path.display());
+        println!("padding: member radius {} m, level step {} m", padding.member_radius_m, padding.level_step_m);
+        for (g, h) in &set.hulls {
+            println!("group {g}: {} vertices, {} faces, {:.9e} m³", h.hull.vertices.len(), h.hull.faces.len(), h.hull.volume_m3);
+        }
+        println!("digest:  {}", digest.to_hex());
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -310,21 +310,24 @@ pub fn session_specs(bin: &Path, config: &Config, journal: &Path, xr_args: Vec<O
     let mut hierarchy = common("--connect-interval-ms");
     let poll: OsString = config.rates.lockstep_poll_us.to_string().into();
     hierarchy.extend(["--journal".into(), journal.as_os_str().to_owned(), "--poll-us".into(), poll.clone()]);
+    // the padding overrides go to both processes that compute group hulls (xr records them)
+    let mut padding: Vec<OsString> = Vec::new();
+    if let Some(r) = config.hull.member_radius_m {
+        padding.extend(["--member-radius-m".into(), format!("{r:?}").into()]);
+    }
+    if let Some(s) = config.hull.level_step_m {
+        padding.extend(["--level-step-m".into(), format!("{s:?}").into()]);
+    }
     let mut hull = common("--connect-interval-ms");
-    hull.extend([
-        "--member-radius-m".into(),
-        config.hull.member_radius_m.to_string().into(),
-        "--level-step-m".into(),
-        config.hull.level_step_m.to_string().into(),
-        "--threads".into(),
-        config.hull.threads.to_string().into(),
-    ]);
+    hull.extend(padding.iter().cloned());
+    hull.extend(["--threads".into(), config.hull.threads.to_string().into()]);
     let mut planner = common("--connect-interval-ms");
     planner.extend(["--seed".into(), config.planner.seed.to_string().into()]);
     let mut sim = common("--connect-interval-ms");
     sim.extend(["--state-rate-hz".into(), config.rates.sim_state_hz.to_string().into()]);
     let mut xr = common("--tick-ms");
     xr.extend(["--poll-us".into(), poll]);
+    xr.extend(padding);
     xr.extend(xr_args);
     vec![
         spec("hierarchy", "tandem-hierarchy", hierarchy, false),

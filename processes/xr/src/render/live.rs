@@ -26,7 +26,6 @@ use tandem_journal::State;
 use super::headset::{FrameStep, HeadsetError, HeadsetRenderer, HeadsetSettings};
 use super::mirror::MirrorObserver;
 use super::{moment_draw_list, DrawList, Moment};
-use crate::collider::Colliders;
 use crate::frame::ControllerFrame;
 use crate::grammar::FrameOutput;
 use crate::session::{FrameSource, SessionError};
@@ -294,15 +293,10 @@ impl RenderingSource {
             input: true,
             ..settings.clone()
         };
-        let mut colliders = Colliders::new(&geometry);
-        colliders.update(initial, &geometry);
-        let initial_list = super::draw_list(
-            &geometry,
-            initial,
-            &colliders,
-            &FrameOutput::default(),
-            &ControllerFrame::default(),
-        );
+        let mut hulls = crate::hulls::XrHulls::new(&geometry);
+        hulls.update(initial);
+        let first = FrameOutput { hulls: hulls.current().clone(), ..FrameOutput::default() };
+        let initial_list = super::draw_list(&geometry, initial, &first, &ControllerFrame::default());
         let slot = MomentSlot::default();
         let exit = Arc::new(AtomicBool::new(false));
         let (ready_tx, ready_rx) = mpsc::sync_channel::<Result<Ready, HeadsetError>>(1);

@@ -19,7 +19,6 @@ use std::collections::BTreeMap;
 use glam::{DVec3, Mat4, Vec3};
 use tandem_journal::{GroupId, Mode, Pose, State};
 
-use crate::collider::Colliders;
 use crate::frame::ControllerFrame;
 use crate::geometry::SceneGeometry;
 use crate::grammar::{FrameOutput, HeldView, PreviewTarget};
@@ -150,8 +149,11 @@ fn hull_edges(vertices: &[DVec3], faces: &[[u32; 3]]) -> Vec<(u32, u32)> {
         .collect()
 }
 
-/// Builds the draw list of one frame.
-pub fn draw_list(geometry: &SceneGeometry, state: &State, colliders: &Colliders, out: &FrameOutput, frame: &ControllerFrame) -> DrawList {
+/// Builds the draw list of one frame: its hulls are those the grammar used for it
+/// (`out.hulls`: the state's group hulls, or the preview of a grab).
+pub fn draw_list(geometry: &SceneGeometry, state: &State, out: &FrameOutput, frame: &ControllerFrame) -> DrawList {
+    let drawn = out.hulls.drawn();
+    let hull_of = |g: &GroupId| drawn.hulls.get(&g.0).map(|h| h.hull.as_ref());
     let mut d = DrawList::default();
     let poses = drawn_object_poses(state, out);
     let mut highlighted = vec![false; geometry.shapes.len()];
@@ -188,7 +190,12 @@ pub fn draw_list(geometry: &SceneGeometry, state: &State, colliders: &Colliders,
     let mut hulls: Vec<(f64, GroupId)> = out
         .visible_hulls
         .iter()
-        .filter_map(|g| colliders.get(*g).map(|c| (-(c.centre - head).length(), *g)))
+        .filter_map(|g| {
+            hull_of(g).map(|h| {
+                let centre = h.vertices.iter().copied().sum::<DVec3>() / h.vertices.len().max(1) as f64;
+                (-(centre - head).length(), *g)
+            })
+        })
         .collect();
     hulls.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let active: Vec<GroupId> = Hand::BOTH
@@ -199,8 +206,7 @@ pub fn draw_list(geometry: &SceneGeometry, state: &State, colliders: &Colliders,
         })
         .collect();
     for (_, g) in hulls {
-        let (Some(c), Some(group)) = (colliders.get(g), state.group(g)) else { continue };
-        let Ok(hull) = tandem_hull::try_convex_hull(&c.vertices) else { continue };
+        let (Some(hull), Some(group)) = (hull_of(&g), state.group(g)) else { continue };
         let bright = active.contains(&g);
         match group.mode {
             Mode::Relative => {
@@ -327,11 +333,9 @@ pub fn script_moments(
     Ok(found.into_iter().flatten().collect())
 }
 
-/// The draw list of a moment (its hulls computed from its state).
+/// The draw list of a moment (the hulls its grammar output used).
 pub fn moment_draw_list(geometry: &SceneGeometry, m: &Moment) -> DrawList {
-    let mut colliders = Colliders::new(geometry);
-    colliders.update(&m.state, geometry);
-    draw_list(geometry, &m.state, &colliders, &m.output, &m.frame)
+    draw_list(geometry, &m.state, &m.output, &m.frame)
 }
 
 /// The draw list and the two eyes of a moment: the head of the frame looking at the centre of
