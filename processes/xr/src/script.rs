@@ -767,12 +767,12 @@ impl ScriptPlayer {
                     ph.rotation = DQuat::from_rotation_arc(AIM_FORWARD, dir);
                 }
                 Action::Press(c) => {
-                    self.follow_click(h, *c);
+                    toggle_on_click(&mut self.show_all_hulls, &self.hands[h.index()].frame, *c);
                     set_control(&mut self.hands[h.index()].frame, *c, true)
                 }
                 Action::Release(c) => set_control(&mut self.hands[h.index()].frame, *c, false),
                 Action::HoldFor(c, d) => {
-                    self.follow_click(h, *c);
+                    toggle_on_click(&mut self.show_all_hulls, &self.hands[h.index()].frame, *c);
                     let ph = &mut self.hands[h.index()];
                     set_control(&mut ph.frame, *c, true);
                     ph.releases.push((t + d, *c));
@@ -793,13 +793,6 @@ impl ScriptPlayer {
             }
         }
         Ok(())
-    }
-
-    /// A thumbstick click about to be pressed toggles the grammar's show-all (as it will see it).
-    fn follow_click(&mut self, h: Hand, c: Control) {
-        if c == Control::StickClick && !self.hands[h.index()].frame.buttons.thumbstick_click {
-            self.show_all_hulls = !self.show_all_hulls;
-        }
     }
 
     /// A unit direction from the hand that makes the grammar select `target`.
@@ -894,6 +887,13 @@ impl ScriptPlayer {
                 ))
             }
         }
+    }
+}
+
+/// A thumbstick click about to be pressed toggles the grammar's show-all (as it will see it).
+fn toggle_on_click(show_all: &mut bool, f: &HandFrame, c: Control) {
+    if c == Control::StickClick && !f.buttons.thumbstick_click {
+        *show_all = !*show_all;
     }
 }
 

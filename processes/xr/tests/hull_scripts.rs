@@ -93,8 +93,10 @@ fn grab_move_previews_follow_the_hand_and_end_as_the_committed_hulls() {
         .iter()
         .position(|f| f.1.commands.iter().any(|c| matches!(c.command, Command::SetGroupPose { group: GroupId(2), .. })))
         .expect("the release commits a move");
+    // the drag: the frames before the release, against the state the release changes
+    let seq = p.frames[release].0.state_seq;
     let dragging: Vec<&(FrameRecord, FrameOutput, State)> =
-        p.frames[..release].iter().filter(|f| f.1.hulls.preview.is_some()).collect();
+        p.frames[..release].iter().filter(|f| f.0.state_seq == seq && f.1.hulls.preview.is_some()).collect();
     assert!(dragging.len() > 90, "a preview on every frame of the drag: {}", dragging.len());
     // the drawn hulls change while the hand moves: group 2's and its parent's
     let distinct = |g: u32| {
