@@ -9,9 +9,11 @@ say() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 
 # --- system packages ---------------------------------------------------------
 # xvfb and the X client libraries winit loads at run time: the mirror window's test (processes/xr/tests/mirror.rs)
-# starts its own X server
+# starts its own X server; the Khronos core validation layer and hello_xr (libopenxr-utils), which
+# the OpenXR tests run against our test runtime (docs/xr.md)
 apt_packages=(python3-pip mesa-vulkan-drivers libvulkan1 libopenxr-loader1
-    xvfb libx11-6 libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0)
+    xvfb libx11-6 libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0
+    openxr-layer-corevalidation libopenxr-utils)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
@@ -67,4 +69,8 @@ PY
     rm -rf "$tmp"
     trap - EXIT
 fi
+# --- Monado: a Debian 13 root for the tests against a real OpenXR runtime ---------
+# Debian 12 has no Monado; tools/debian13-root.sh makes a Debian 13 root with monado-service 25
+# once (debootstrap, ~3 min, ~1 GB, cached outside the clone) and later only checks it.
+bash tools/debian13-root.sh ensure
 say "ready"
