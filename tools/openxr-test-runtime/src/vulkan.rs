@@ -603,8 +603,8 @@ pub(crate) unsafe extern "system" fn enumerate_swapchain_formats(
 ) -> xr::Result {
     with_rt(|rt| {
         let sess = get!(rt.sessions, session.into_raw());
-        check!(sess.gfx.is_some(), ERROR_VALIDATION_FAILURE);
-        let formats: Vec<i64> = FORMATS.iter().map(|f| i64::from(f.as_raw())).collect();
+        // XR_MND_headless: a headless session enumerates no formats, successfully
+        let formats: Vec<i64> = if sess.gfx.is_some() { FORMATS.iter().map(|f| i64::from(f.as_raw())).collect() } else { Vec::new() };
         unsafe { two_call(&formats, capacity, count, out) }
     })
 }
