@@ -681,12 +681,11 @@ pub(crate) unsafe extern "system" fn get_input_source_localized_name(
             words.push(p.replace('_', " "));
         }
         if which.contains(xr::InputSourceLocalizedNameFlags::COMPONENT) {
-            words.push(
-                path.split("/input/")
-                    .nth(1)
-                    .unwrap_or(path)
-                    .replace('/', " "),
-            );
+            let component = path
+                .split_once("/input/")
+                .or_else(|| path.split_once("/output/"))
+                .map_or(path, |(_, c)| c);
+            words.push(component.replace('/', " "));
         }
         let mut bytes: Vec<c_char> = words.join(" ").bytes().map(|b| b as c_char).collect();
         bytes.push(0);
