@@ -4,7 +4,8 @@
 //! The journal the hierarchy writes must be the one `tandem run` writes for the script: the same
 //! events, frames and final state hash. The test runtime does not pace its frames (it hands
 //! them out as fast as they are asked for), so the session runs with `--lossless-input`: with
-//! the default bound, frames would be dropped while the hierarchy acknowledges.
+//! the default bound, frames would be dropped while the hierarchy acknowledges. The Khronos core
+//! validation layer is on (Debian's `openxr-layer-corevalidation`) and must report nothing.
 
 mod support;
 
@@ -53,6 +54,9 @@ fn tandem_up_with_openxr_gives_the_tandem_run_journal() {
         .env("XR_RUNTIME_JSON", &manifest)
         .env(SESSION_ENV, &session_file)
         .env(VIEW_SIZE_ENV, "32x24")
+        .env("XR_ENABLE_API_LAYERS", "XR_APILAYER_LUNARG_core_validation")
+        .env("XR_CORE_VALIDATION_EXPORT_TYPE", "text")
+        .env("XR_CORE_VALIDATION_FILE_NAME", dir.path().join("validation.txt"))
         .stdout(Stdio::piped())
         .spawn()
         .expect("tandem up");
@@ -76,6 +80,9 @@ fn tandem_up_with_openxr_gives_the_tandem_run_journal() {
     assert!(status.success(), "tandem up: {status}\n{}", log.join("\n"));
     let xr_log = std::fs::read_to_string(journal_dir.join("logs/xr.log")).unwrap_or_default();
     assert!(xr_log.contains("rendering and input"), "tandem-xr did not open a rendering session:\n{xr_log}");
+    assert!(xr_log.contains("Core Validation output type: text"), "the validation layer was not loaded:\n{xr_log}");
+    let found = std::fs::read_to_string(dir.path().join("validation.txt")).unwrap_or_default();
+    assert!(found.trim().is_empty(), "the validation layer reported:\n{found}");
 
     let j = Journal::open(&journal_dir.join("journal.mcap")).expect("the journal is complete");
     j.verify().expect("verifies");

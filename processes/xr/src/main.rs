@@ -4,7 +4,12 @@
 //! input only; `--mirror` for a desktop window showing the left eye). Hands the session to the
 //! hierarchy, then sends one frame at a time and waits for its acknowledgement (lockstep).
 //! After its own restart or the hierarchy's, it resynchronises from the published state.
-//! Blocks on a wait set; stops cleanly on SIGINT or SIGTERM; exits 0 when the journal is finished.
+//! Blocks on a wait set; exits 0 when the journal is finished. On SIGINT or SIGTERM a scripted
+//! session stops at once; a live one asks its runtime to end the session
+//! (`xrRequestExitSession`), sends its last frames and the END, and exits 0 once the hierarchy
+//! has finished the journal (a second signal stops at once). When the runtime goes away
+//! (its service stopped), tandem-xr says so and exits non-zero; every edit acknowledged so far
+//! is in the journal (the hierarchy writes it before it acknowledges).
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -17,7 +22,7 @@ use tandem_ipc_types::{EditAckMsg, FrameMsg, Ipc, IpcError, Services, SessionHea
 use tandem_ipc_types::runtime::{current_cpu, LockstepPoll};
 use tandem_xr::script::Script;
 use tandem_journal::Scene;
-use tandem_xr::openxr_input::{runtime_offers, OpenXrSettings, OpenXrSource};
+use tandem_xr::openxr_input::{runtime_offers, EndOnFailure, FailureSlot, OpenXrSettings, OpenXrSource};
 use tandem_xr::render::headset::HeadsetSettings;
 use tandem_xr::render::live::{InputQueue, MomentSlot, RenderingSource};
 use tandem_xr::render::mirror::MirrorSettings;
@@ -70,6 +75,10 @@ struct Args {
     /// state lags (playback through a test runtime that does not pace its frames).
     #[arg(long)]
     lossless_input: bool,
+    /// With `--xr openxr --headless`: controller frames per second (a headless session has no
+    /// frame loop to pace it; docs/xr.md).
+    #[arg(long, default_value_t = tandem_xr::script::FRAME_RATE_HZ, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    headless_hz: u64,
     /// Tick of the connection upkeep, in milliseconds.
     #[arg(long, default_value_t = 100)]
     tick_ms: u64,
@@ -105,6 +114,13 @@ fn main() -> anyhow::Result<()> {
             (args.name.clone(), scene, None)
         }
     };
+    // a live session's runtime failure (it went away): the session ends, then tandem-xr fails
+    let failure = std::cell::RefCell::new(FailureSlot::default());
+    let live = |xr: Box<dyn tandem_xr::session::FrameSource>| -> Box<dyn tandem_xr::session::FrameSource> {
+        let (wrapped, slot) = EndOnFailure::new(xr);
+        *failure.borrow_mut() = slot;
+        Box::new(wrapped)
+    };
     let fresh = || -> anyhow::Result<(LockstepSource, Option<MomentSlot>)> {
         Ok(match &script {
             Some(script) => (LockstepSource::try_new(script, GrammarSettings::default())?, None),
@@ -121,7 +137,7 @@ fn main() -> anyhow::Result<()> {
                     let xr = RenderingSource::spawn(&settings, geometry, &tandem_journal::State::new(&scene), queue)?;
                     tracing::info!(runtime = xr.runtime_name(), adapter = xr.adapter(), eye = ?xr.eye_size(), input = ?queue, mirror = xr.mirror().is_some(), "OpenXR session (Vulkan: rendering and input)");
                     let slot = xr.slot();
-                    (LockstepSource::with_frames(&name, &scene, Box::new(xr), GrammarSettings::default())?, Some(slot))
+                    (LockstepSource::with_frames(&name, &scene, live(Box::new(xr)), GrammarSettings::default())?, Some(slot))
                 } else {
                     if !args.headless && headless {
                         tracing::warn!("the runtime offers no XR_KHR_vulkan_enable2: input only, nothing is rendered");
@@ -129,9 +145,10 @@ fn main() -> anyhow::Result<()> {
                     if args.mirror {
                         tracing::warn!("--mirror: a headless session renders nothing to mirror");
                     }
-                    let xr = OpenXrSource::connect(&OpenXrSettings::default())?;
+                    let settings = OpenXrSettings { headless_period_ns: 1_000_000_000 / args.headless_hz, ..OpenXrSettings::default() };
+                    let xr = OpenXrSource::connect(&settings)?;
                     tracing::info!(runtime = xr.runtime_name(), space = xr.reference_space(), "OpenXR session (headless: input only)");
-                    (LockstepSource::with_frames(&name, &scene, Box::new(xr), GrammarSettings::default())?, None)
+                    (LockstepSource::with_frames(&name, &scene, live(Box::new(xr)), GrammarSettings::default())?, None)
                 }
             }
         })
@@ -159,8 +176,15 @@ fn main() -> anyhow::Result<()> {
     let mut epoch: Option<u64> = None;
     let mut idle_ticks = 0u32;
     let mut lockstep = LockstepPoll::new(Duration::from_micros(args.poll_us), LockstepPoll::STEP_LIMIT);
-    let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<bool> {
+    // set after a first SIGINT/SIGTERM in a live session: end the session, then the journal
+    let end_asked = std::cell::Cell::new(false);
+    let mut end_requested = false;
+    let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<bool> {
         lockstep.begin_step();
+        if end_asked.get() && !end_requested {
+            end_requested = true;
+            source.request_exit()?;
+        }
         if id.has_event_from(&tick) {
             session.refresh()?;
             frames.refresh()?;
@@ -235,9 +259,17 @@ fn main() -> anyhow::Result<()> {
         }
         Ok(false)
     };
-    let result = tandem_ipc_types::runtime::run_wait_set_until(&waitset, step);
+    let mut result = tandem_ipc_types::runtime::run_wait_set_until(&waitset, &mut step);
+    if script.is_none() && matches!(result, Ok(Some(_))) {
+        tracing::info!("stopping: asking the OpenXR runtime to end the session (xrRequestExitSession); the journal is finished after its last frame (signal again to stop at once)");
+        end_asked.set(true);
+        result = tandem_ipc_types::runtime::run_wait_set_until(&waitset, &mut step);
+    }
     let polls = lockstep.stats();
     tracing::info!(answered = polls.answered, ran_out = polls.ran_out, skipped = polls.skipped, shared_cpu = polls.shared_cpu, moved = polls.moved, "lockstep polls for acknowledgements");
     result?;
+    if let Some(e) = failure.borrow().failure() {
+        anyhow::bail!("{e}; the journal was finished with every frame and edit up to then (tandem journal verify checks it)");
+    }
     Ok(())
 }

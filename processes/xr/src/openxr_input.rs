@@ -4,21 +4,34 @@
 //! It loads the system OpenXR loader (`Entry::load`, API 1.0, which Debian's loader accepts),
 //! creates a headless session (`XR_MND_headless`, input only; [`crate::render::live`] does the
 //! same input on a Vulkan-bound session that also renders), one action set with suggested
-//! bindings for `oculus/touch_controller` and `khr/simple_controller` (aim and grip poses,
-//! trigger, squeeze, A/B/X/Y, thumbsticks, menu), the STAGE reference space (LOCAL when the
-//! runtime has no STAGE), and follows the session state machine: begin at READY, end at
-//! STOPPING, finish at EXITING or LOSS_PENDING. Each frame is located at its predicted display
-//! time and converted into our z-up world at the boundary ([`crate::openxr_space`]). Frames are
-//! produced only while the session is FOCUSED (the runtime gives no input otherwise); session
-//! time 0 is the first focused frame's display time.
+//! bindings for `oculus/touch_controller`, `valve/index_controller` (Monado's remote driver,
+//! SteamVR), `khr/simple_controller`, and, where the runtime offers their extensions, the Quest
+//! Pro's `facebook/touch_controller_pro` and the Quest 3's `meta/touch_controller_plus` (aim and
+//! grip poses, trigger, squeeze, A/B/X/Y, thumbsticks and their clicks, menu), the STAGE reference
+//! space (LOCAL when the runtime has no STAGE), and follows the session state machine: begin at
+//! READY, end at STOPPING, finish at EXITING or LOSS_PENDING. Poses are converted into our z-up
+//! world at the boundary ([`crate::openxr_space`]). Frames are produced only while the session is
+//! FOCUSED (the runtime gives no input otherwise); session time 0 is the first focused frame's.
+//!
+//! A headless session has **no frame loop**: `XR_MND_headless` says the application need not call
+//! `xrWaitFrame`/`xrBeginFrame`/`xrEndFrame`, and Monado (25.0, `oxr_session.c`) refuses
+//! `xrBeginFrame` in a headless session: its `xrWaitFrame` returns at once for a session without a
+//! compositor, before counting the waited frame, and sets no display time; `xrBeginFrame` then
+//! sees no waited frame (`XR_ERROR_CALL_ORDER_INVALID`, "xrBeginFrame without xrWaitFrame"). So
+//! the headless source paces itself ([`OpenXrSettings::headless_period_ns`]), syncs the actions,
+//! takes the time now from `XR_KHR_convert_timespec_time` (`CLOCK_MONOTONIC` converted to an
+//! `XrTime`) and locates the spaces at it.
 
 // FFI: the openxr crate marks loading a shared library (`Entry::load`) and creating a session
-// (whose graphics binding it cannot check) as unsafe; these two calls are the only unsafe code
-// here (the Vulkan-bound session is created in `render::headset`, on the same shared setup).
+// (whose graphics binding it cannot check) as unsafe; besides those, three raw calls are unsafe
+// here: `xrSyncActions` (for its XR_SESSION_NOT_FOCUSED, which the crate drops),
+// `clock_gettime` and `xrConvertTimespecTimeToTimeKHR` (the headless clock). The Vulkan-bound
+// session is created in `render::headset`, on the same shared setup.
 #![allow(unsafe_code)]
 
 use openxr as xr;
 use tandem_journal::State;
+use tandem_openxr_test_runtime::profiles::{INDEX_PROFILE, TOUCH_PLUS_PROFILE, TOUCH_PRO_PROFILE};
 use tandem_openxr_test_runtime::session_file::{PoseF32, SIMPLE_PROFILE, TOUCH_PROFILE};
 
 use crate::frame::{Buttons, ControllerFrame, HandFrame, Tracking};
@@ -42,6 +55,24 @@ pub enum OpenXrError {
     /// The runtime lacks something the session needs.
     #[error("the OpenXR runtime {0}")]
     Missing(String),
+    /// The runtime went away (its service stopped or crashed).
+    #[error("the OpenXR runtime went away ({result} in {call}): is its service (monado-service, WiVRn's server, SteamVR) still running? The session ends here; restart the runtime and start a new session")]
+    Lost {
+        /// The call that found out.
+        call: &'static str,
+        /// `XR_ERROR_INSTANCE_LOST` or `XR_ERROR_SESSION_LOST`.
+        result: xr::sys::Result,
+    },
+}
+
+impl OpenXrError {
+    /// The error of a failed call: [`OpenXrError::Lost`] when the runtime is gone.
+    pub fn of_call(call: &'static str, result: xr::sys::Result) -> OpenXrError {
+        match result {
+            xr::sys::Result::ERROR_INSTANCE_LOST | xr::sys::Result::ERROR_SESSION_LOST => OpenXrError::Lost { call, result },
+            _ => OpenXrError::Call { call, result },
+        }
+    }
 }
 
 trait Ctx<T> {
@@ -50,7 +81,7 @@ trait Ctx<T> {
 
 impl<T> Ctx<T> for xr::Result<T> {
     fn ctx(self, call: &'static str) -> Result<T, OpenXrError> {
-        self.map_err(|result| OpenXrError::Call { call, result })
+        self.map_err(|result| OpenXrError::of_call(call, result))
     }
 }
 
@@ -61,11 +92,16 @@ pub struct OpenXrSettings {
     pub application_name: String,
     /// Where the stage is in the world.
     pub calibration: Calibration,
+    /// The headless session's frame period (it has no frame loop to pace it), nanoseconds.
+    pub headless_period_ns: u64,
 }
+
+/// The default frame period of a headless session: the scripts' 90 Hz.
+pub const DEFAULT_HEADLESS_PERIOD_NS: u64 = 1_000_000_000 / crate::script::FRAME_RATE_HZ;
 
 impl Default for OpenXrSettings {
     fn default() -> Self {
-        OpenXrSettings { application_name: "tandem".into(), calibration: Calibration::default() }
+        OpenXrSettings { application_name: "tandem".into(), calibration: Calibration::default(), headless_period_ns: DEFAULT_HEADLESS_PERIOD_NS }
     }
 }
 
@@ -97,16 +133,40 @@ fn bindings<'a>(instance: &xr::Instance, a: &'a Actions, profile: &str) -> Resul
         }
         out.push(xr::Binding::new(&a.trigger, h("trigger/value")?));
         out.push(xr::Binding::new(&a.squeeze, h("squeeze/value")?));
+        out.push(xr::Binding::new(&a.stick, h("thumbstick")?));
+        out.push(xr::Binding::new(&a.stick_click, h("thumbstick/click")?));
+        if profile == INDEX_PROFILE {
+            // A and B on both hands; no menu button: the left system button is the menu (the
+            // right one stays the runtime's)
+            out.push(xr::Binding::new(&a.primary, h("a/click")?));
+            out.push(xr::Binding::new(&a.secondary, h("b/click")?));
+            if side == "left" {
+                out.push(xr::Binding::new(&a.menu, h("system/click")?));
+            }
+            continue;
+        }
+        // the Touch family (Touch, Touch Pro, Touch Plus): X/Y and menu on the left, A/B on the right
         let (prim, sec) = if side == "left" { ("x/click", "y/click") } else { ("a/click", "b/click") };
         out.push(xr::Binding::new(&a.primary, h(prim)?));
         out.push(xr::Binding::new(&a.secondary, h(sec)?));
-        out.push(xr::Binding::new(&a.stick, h("thumbstick")?));
-        out.push(xr::Binding::new(&a.stick_click, h("thumbstick/click")?));
         if side == "left" {
             out.push(xr::Binding::new(&a.menu, h("menu/click")?));
         }
     }
     Ok(out)
+}
+
+/// The interaction profiles suggested on `instance`: the core ones, and the Quest Pro's and the
+/// Quest 3's where their extensions are enabled ([`create_instance`] enables them when offered).
+fn suggested_profiles(instance: &xr::Instance) -> Vec<&'static str> {
+    let mut out = vec![TOUCH_PROFILE, INDEX_PROFILE, SIMPLE_PROFILE];
+    if instance.exts().fb_touch_controller_pro.is_some() {
+        out.push(TOUCH_PRO_PROFILE);
+    }
+    if instance.exts().meta_touch_controller_plus.is_some() {
+        out.push(TOUCH_PLUS_PROFILE);
+    }
+    out
 }
 
 fn pose_f32(p: &xr::Posef) -> PoseF32 {
@@ -134,9 +194,15 @@ pub(crate) fn load_entry() -> Result<xr::Entry, OpenXrError> {
     unsafe { xr::Entry::load(&()) }.map_err(|e| OpenXrError::Loader(e.to_string()))
 }
 
-/// The instance (API 1.0, with `exts`), its head-mounted system and the runtime's name. Shared by
-/// the headless source and the Vulkan-bound session ([`crate::render::headset`]).
+/// The instance (API 1.0, with `exts`, and the Quest Pro and Touch Plus controller profiles'
+/// extensions where the runtime offers them), its head-mounted system and the runtime's name.
+/// Shared by the headless source and the Vulkan-bound session ([`crate::render::headset`]).
 pub(crate) fn create_instance(entry: &xr::Entry, application_name: &str, exts: &xr::ExtensionSet) -> Result<(xr::Instance, xr::SystemId, String), OpenXrError> {
+    let available = entry.enumerate_extensions().ctx("xrEnumerateInstanceExtensionProperties")?;
+    let mut exts = exts.clone();
+    exts.fb_touch_controller_pro |= available.fb_touch_controller_pro;
+    exts.meta_touch_controller_plus |= available.meta_touch_controller_plus;
+    let exts = &exts;
     let app = xr::ApplicationInfo {
         application_name,
         application_version: 1,
@@ -186,7 +252,7 @@ impl Lifecycle {
             match ev {
                 xr::Event::SessionStateChanged(e) => {
                     self.state = e.state();
-                    tracing::debug!(state = ?self.state, "OpenXR session state");
+                    tracing::info!(state = ?self.state, "OpenXR session state");
                     match self.state {
                         xr::SessionState::READY => {
                             session.begin(xr::ViewConfigurationType::PRIMARY_STEREO).ctx("xrBeginSession")?;
@@ -245,7 +311,7 @@ impl Input {
             grip: set.create_action("grip", "Grip pose", &hands).ctx("xrCreateAction")?,
             set,
         };
-        for profile in [TOUCH_PROFILE, SIMPLE_PROFILE] {
+        for profile in suggested_profiles(instance) {
             let path = instance.string_to_path(profile).ctx("xrStringToPath")?;
             instance
                 .suggest_interaction_profile_bindings(path, &bindings(instance, &actions, profile)?)
@@ -311,7 +377,30 @@ impl Input {
     /// Syncs the actions and reads the controller frame at a focused frame's predicted display
     /// time (session time 0 is the first one's).
     pub(crate) fn read<G: xr::Graphics>(&mut self, session: &xr::Session<G>, base: &xr::Space, time: xr::Time) -> Result<ControllerFrame, OpenXrError> {
-        session.sync_actions(&[(&self.actions.set).into()]).ctx("xrSyncActions")?;
+        self.sync(session)?;
+        self.locate(session, base, time)
+    }
+
+    /// Syncs the actions; whether the session was focused (`XR_SESSION_NOT_FOCUSED`, a success
+    /// code the openxr crate does not pass on, says it was not: the input is inactive then).
+    pub(crate) fn sync<G: xr::Graphics>(&self, session: &xr::Session<G>) -> Result<bool, OpenXrError> {
+        let active = [xr::sys::ActiveActionSet { action_set: self.actions.set.as_raw(), subaction_path: xr::Path::NULL }];
+        let info = xr::sys::ActionsSyncInfo {
+            ty: xr::sys::ActionsSyncInfo::TYPE,
+            next: std::ptr::null(),
+            count_active_action_sets: active.len() as u32,
+            active_action_sets: active.as_ptr(),
+        };
+        // SAFETY: the session and action set are alive; `info` and `active` outlive the call.
+        let r = unsafe { (session.instance().fp().sync_actions)(session.as_raw(), &info) };
+        if r.into_raw() < 0 {
+            return Err(OpenXrError::of_call("xrSyncActions", r));
+        }
+        Ok(r != xr::sys::Result::SESSION_NOT_FOCUSED)
+    }
+
+    /// The controller frame at `time`, after [`Input::sync`].
+    pub(crate) fn locate<G: xr::Graphics>(&mut self, session: &xr::Session<G>, base: &xr::Space, time: xr::Time) -> Result<ControllerFrame, OpenXrError> {
         let t0 = *self.first_display_ns.get_or_insert(time.as_nanos());
         let head = self.view.locate(base, time).ctx("xrLocateSpace")?;
         let mut f = ControllerFrame {
@@ -332,19 +421,51 @@ fn hand_paths(instance: &xr::Instance) -> Result<[xr::Path; 2], OpenXrError> {
     ])
 }
 
-/// Frames from an OpenXR runtime through a headless (input-only) session.
+/// `CLOCK_MONOTONIC` now as an `XrTime` (`XR_KHR_convert_timespec_time`).
+#[cfg(unix)]
+fn now(instance: &xr::Instance) -> Result<xr::Time, OpenXrError> {
+    let convert = instance
+        .exts()
+        .khr_convert_timespec_time
+        .as_ref()
+        .ok_or_else(|| OpenXrError::Missing("has no XR_KHR_convert_timespec_time, which a headless session needs for its time".into()))?;
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `ts` is a valid out pointer.
+    if unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) } != 0 {
+        return Err(OpenXrError::Missing("clock: clock_gettime(CLOCK_MONOTONIC) failed".into()));
+    }
+    let mut t = xr::Time::from_nanos(0);
+    // SAFETY: the instance is alive and enabled the extension; both pointers are valid.
+    let r = unsafe { (convert.convert_timespec_time_to_time)(instance.as_raw(), &ts, &mut t) };
+    if r.into_raw() < 0 {
+        return Err(OpenXrError::of_call("xrConvertTimespecTimeToTimeKHR", r));
+    }
+    Ok(t)
+}
+
+/// Windows' clock conversion (`XR_KHR_win32_convert_performance_counter_time`) is not built; a
+/// headless session there has no time (the PC runtimes of Windows offer no headless sessions).
+#[cfg(not(unix))]
+fn now(_instance: &xr::Instance) -> Result<xr::Time, OpenXrError> {
+    Err(OpenXrError::Missing("headless sessions are built for Linux only (XR_KHR_convert_timespec_time); run without --headless".into()))
+}
+
+/// Frames from an OpenXR runtime through a headless (input-only) session, which has no frame
+/// loop (see the module docs): paced by [`OpenXrSettings::headless_period_ns`], timed by
+/// `XR_KHR_convert_timespec_time`.
 pub struct OpenXrSource {
     // field order is drop order: spaces and actions before the session, the session before
     // the instance
     input: Input,
     base: xr::Space,
-    stream: xr::FrameStream<xr::Headless>,
-    waiter: xr::FrameWaiter,
     session: xr::Session<xr::Headless>,
     instance: xr::Instance,
     base_kind: xr::ReferenceSpaceType,
     runtime_name: String,
     life: Lifecycle,
+    period: std::time::Duration,
+    next_tick: Option<std::time::Instant>,
+    exit_requested: bool,
     frames: u64,
 }
 
@@ -368,16 +489,32 @@ impl OpenXrSource {
         if !available.mnd_headless {
             return Err(OpenXrError::Missing("has no XR_MND_headless (input-only sessions); without --headless, tandem-xr renders through XR_KHR_vulkan_enable2 instead (docs/xr.md)".into()));
         }
+        if !available.khr_convert_timespec_time {
+            return Err(OpenXrError::Missing("has no XR_KHR_convert_timespec_time, which a headless session (no frame loop) needs for its time; without --headless, tandem-xr renders and takes its time from the frame loop (docs/xr.md)".into()));
+        }
         let mut exts = xr::ExtensionSet::default();
         exts.mnd_headless = true;
+        exts.khr_convert_timespec_time = true;
         let (instance, system, runtime_name) = create_instance(&entry, &settings.application_name, &exts)?;
         let actions = Input::create_actions(&instance)?;
-        // SAFETY: a headless session has no graphics binding to keep alive.
-        let (session, waiter, stream) = unsafe { instance.create_session::<xr::Headless>(system, &xr::headless::SessionCreateInfo {}) }
-            .ctx("xrCreateSession")?;
+        // SAFETY: a headless session has no graphics binding to keep alive. Its frame waiter and
+        // stream are dropped: a headless session has no frame loop.
+        let (session, _, _) = unsafe { instance.create_session::<xr::Headless>(system, &xr::headless::SessionCreateInfo {}) }.ctx("xrCreateSession")?;
         let input = Input::attach(actions, &instance, &session, settings.calibration)?;
         let (base, base_kind) = base_space(&session)?;
-        Ok(OpenXrSource { input, base, stream, waiter, session, instance, base_kind, runtime_name, life: Lifecycle::new(), frames: 0 })
+        Ok(OpenXrSource {
+            input,
+            base,
+            session,
+            instance,
+            base_kind,
+            runtime_name,
+            life: Lifecycle::new(),
+            period: std::time::Duration::from_nanos(settings.headless_period_ns.max(1)),
+            next_tick: None,
+            exit_requested: false,
+            frames: 0,
+        })
     }
 
     /// The runtime's name.
@@ -399,36 +536,59 @@ impl OpenXrSource {
         self.input.interaction_profile(&self.instance, &self.session, hand)
     }
 
-    /// Asks the runtime to end the session (it goes on to STOPPING; `next_xr_frame` then ends it).
-    pub fn request_exit(&self) -> Result<(), OpenXrError> {
+    /// The session state the runtime last reported.
+    pub fn session_state(&self) -> xr::SessionState {
+        self.life.state
+    }
+
+    /// Asks the runtime to end the session (it goes on to STOPPING; `next_xr_frame` then ends
+    /// it and returns `None`). Before the session runs, it ends at once.
+    pub fn request_exit(&mut self) -> Result<(), OpenXrError> {
+        if self.exit_requested {
+            return Ok(());
+        }
+        self.exit_requested = true;
         if self.life.running {
             self.session.request_exit().ctx("xrRequestExitSession")?;
+        } else {
+            self.life.finished = true;
         }
         Ok(())
     }
 
-    /// The next focused frame, or `None` once the session has ended. Waits on the runtime's
-    /// frame timing (`xrWaitFrame`); while the session is not running it checks for events
-    /// every 10 ms.
+    /// Sleeps until the next frame is due.
+    fn pace(&mut self) {
+        let now = std::time::Instant::now();
+        let due = self.next_tick.unwrap_or(now);
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+        // after a stall, start afresh rather than catching up in a burst
+        let next = due + self.period;
+        self.next_tick = Some(if next < now { now + self.period } else { next });
+    }
+
+    /// The next focused frame, or `None` once the session has ended. The session runs at the
+    /// settings' period; while it is not running, or not focused, it checks for events at that
+    /// period too.
     pub fn next_xr_frame(&mut self) -> Result<Option<ControllerFrame>, OpenXrError> {
         loop {
             self.life.poll(&self.instance, &self.session)?;
             if self.life.finished {
                 return Ok(None);
             }
-            if !self.life.running {
-                std::thread::sleep(std::time::Duration::from_millis(10));
+            self.pace();
+            if !self.life.running || self.life.state != xr::SessionState::FOCUSED {
                 continue;
             }
-            let fs = self.waiter.wait().ctx("xrWaitFrame")?;
-            self.stream.begin().ctx("xrBeginFrame")?;
-            let time = fs.predicted_display_time;
-            let frame = if self.life.state == xr::SessionState::FOCUSED { Some(self.input.read(&self.session, &self.base, time)?) } else { None };
-            self.stream.end(time, xr::EnvironmentBlendMode::OPAQUE, &[]).ctx("xrEndFrame")?;
-            if let Some(f) = frame {
-                self.frames += 1;
-                return Ok(Some(f));
+            if !self.input.sync(&self.session)? {
+                // focus went between the last event and the sync: the state change is queued
+                continue;
             }
+            let time = now(&self.instance)?;
+            let frame = self.input.locate(&self.session, &self.base, time)?;
+            self.frames += 1;
+            return Ok(Some(frame));
         }
     }
 }
@@ -436,5 +596,59 @@ impl OpenXrSource {
 impl FrameSource for OpenXrSource {
     fn next_frame(&mut self, _state: &State) -> Result<Option<ControllerFrame>, SessionError> {
         self.next_xr_frame().map_err(|e| SessionError::Source(e.to_string()))
+    }
+
+    fn request_exit(&mut self) -> Result<(), SessionError> {
+        OpenXrSource::request_exit(self).map_err(|e| SessionError::Source(e.to_string()))
+    }
+}
+
+/// A live frame source whose runtime may fail or go away mid-session: the failure ends the
+/// session like its end would (the END follows, so the hierarchy finishes the journal with every
+/// frame and edit so far), and is kept for the caller to report ([`EndOnFailure::failure`]).
+#[derive(Debug)]
+pub struct EndOnFailure {
+    inner: Box<dyn FrameSource>,
+    failure: std::sync::Arc<std::sync::Mutex<Option<String>>>,
+}
+
+/// Where [`EndOnFailure`] keeps the failure (shared: the source itself moves into the session).
+#[derive(Clone, Debug, Default)]
+pub struct FailureSlot(std::sync::Arc<std::sync::Mutex<Option<String>>>);
+
+impl FailureSlot {
+    /// The failure that ended the session, if one did.
+    pub fn failure(&self) -> Option<String> {
+        self.0.lock().map(|f| f.clone()).unwrap_or_else(|e| e.into_inner().clone())
+    }
+}
+
+impl EndOnFailure {
+    /// Wraps `inner`; the failure, if any, goes to the returned slot.
+    pub fn new(inner: Box<dyn FrameSource>) -> (EndOnFailure, FailureSlot) {
+        let slot = FailureSlot::default();
+        (EndOnFailure { inner, failure: slot.0.clone() }, slot)
+    }
+}
+
+impl FrameSource for EndOnFailure {
+    fn next_frame(&mut self, state: &State) -> Result<Option<ControllerFrame>, SessionError> {
+        if self.failure.lock().map(|f| f.is_some()).unwrap_or(true) {
+            return Ok(None);
+        }
+        match self.inner.next_frame(state) {
+            Err(e) => {
+                tracing::error!("{e}; ending the session: the journal is finished with every frame so far");
+                if let Ok(mut f) = self.failure.lock() {
+                    *f = Some(e.to_string());
+                }
+                Ok(None)
+            }
+            ok => ok,
+        }
+    }
+
+    fn request_exit(&mut self) -> Result<(), SessionError> {
+        self.inner.request_exit()
     }
 }

@@ -50,6 +50,12 @@ pub enum SessionError {
 pub trait FrameSource: std::fmt::Debug {
     /// The next frame, interpreted against `state`; `None` when the session is over.
     fn next_frame(&mut self, state: &State) -> Result<Option<ControllerFrame>, SessionError>;
+
+    /// Asks the source to end the session (a live one asks its runtime: `xrRequestExitSession`);
+    /// [`FrameSource::next_frame`] returns `None` once it has ended. A script ends on its own.
+    fn request_exit(&mut self) -> Result<(), SessionError> {
+        Ok(())
+    }
 }
 
 impl FrameSource for ScriptPlayer {

@@ -134,6 +134,12 @@ impl LockstepSource {
         }
     }
 
+    /// Asks the frame source to end the session (a live one: `xrRequestExitSession`); the END
+    /// message follows once it has.
+    pub fn request_exit(&mut self) -> Result<(), SourceError> {
+        Ok(self.player.request_exit()?)
+    }
+
     /// Whether the END message has been handed out.
     pub fn ended(&self) -> bool {
         self.ended

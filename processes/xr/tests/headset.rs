@@ -210,6 +210,7 @@ fn the_gear_train_is_rendered_into_the_runtime_swapchain() {
             }
         }
     }
+    common::assert_no_validation_errors(dir.path());
 }
 
 #[test]

@@ -102,6 +102,11 @@ fn setup(frames: usize, display: Option<&str>) -> Setup {
 }
 
 impl Setup {
+    /// The validation layer (on in every OpenXR test) reported nothing.
+    fn check_validation(&self) {
+        common::assert_no_validation_errors(self.dir.path());
+    }
+
     fn captured(&self) -> Vec<CapturedFrame> {
         read_captured_frames(&self.dir.path().join("capture")).unwrap()
     }
@@ -157,6 +162,7 @@ fn the_rendering_session_shows_the_left_eye_in_the_mirror_window() {
     let shown = mirror.last_presented().expect("a captured presentation");
     assert_eq!([shown.image.width, shown.image.height], EYE, "the window has the eye's size");
     assert_same(&shown.image, &s.left_eye(shown.display_time_ns), "the presented mirror image vs the left eye the runtime received");
+    s.check_validation();
 }
 
 /// The X window of the mirror, found by its title.
@@ -243,6 +249,7 @@ fn the_mirror_window_follows_a_resize_and_a_close_leaves_the_session_running() {
     let after = mirror.stats();
     assert_eq!(after.offered, m.offered, "nothing is offered to a closed window");
     assert!(headset.frames_rendered() >= 12, "every frame of the session was rendered");
+    s.check_validation();
     drop(headset);
 }
 
@@ -263,4 +270,5 @@ fn without_a_display_the_session_runs_without_the_mirror_and_says_why() {
     assert_eq!(frames, FRAMES);
     assert_eq!(s.captured().len() as u64, stats.rendered);
     assert!(stats.rendered >= FRAMES);
+    s.check_validation();
 }

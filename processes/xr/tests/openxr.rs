@@ -10,7 +10,7 @@ mod common;
 use std::path::Path;
 use std::sync::Mutex;
 
-use common::{repo_root, runtime_manifest};
+use common::{assert_no_validation_errors, repo_root, runtime_manifest};
 use tandem_journal::Journal;
 use tandem_openxr_test_runtime::session_file::{FrameSample, HandSample, PoseF32, SessionFile, FORMAT, SESSION_ENV, SIMPLE_PROFILE};
 use tandem_xr::openxr_input::{OpenXrSettings, OpenXrSource};
@@ -24,6 +24,11 @@ use tandem_xr::{GrammarSettings, Hand, SceneGeometry};
 
 /// The environment is process-wide: one OpenXR test at a time.
 static ENV: Mutex<()> = Mutex::new(());
+
+/// The headless source paced as fast as the test runtime answers (it has no display to wait for).
+fn fast() -> OpenXrSettings {
+    OpenXrSettings { headless_period_ns: 1, ..OpenXrSettings::default() }
+}
 
 fn use_runtime(dir: &Path, session: &SessionFile) {
     let manifest = runtime_manifest(dir);
@@ -47,7 +52,7 @@ fn the_gear_train_script_through_openxr_gives_the_tandem_run_journal() {
     assert_eq!(recorded.final_state.hash_hex(), expected.final_state.hash_hex());
     assert_eq!(session.frames.len() as u64, expected.frames);
     use_runtime(dir.path(), &session);
-    let mut source = OpenXrSource::connect(&OpenXrSettings::default()).unwrap();
+    let mut source = OpenXrSource::connect(&fast()).unwrap();
     assert_eq!(source.runtime_name(), tandem_openxr_test_runtime::RUNTIME_NAME);
     assert_eq!(source.reference_space(), "STAGE");
     let xr = dir.path().join("openxr.mcap");
@@ -63,6 +68,7 @@ fn the_gear_train_script_through_openxr_gives_the_tandem_run_journal() {
     assert!(std::fs::read(&xr).unwrap() == std::fs::read(&run).unwrap(), "the OpenXR journal differs from tandem run's");
     let j = Journal::open(&xr).unwrap();
     assert_eq!(tandem_xr::replay::check_frames(&j).unwrap().events, j.len());
+    assert_no_validation_errors(dir.path());
 }
 
 /// The same session through one Vulkan-bound OpenXR session that renders (lavapipe here) and
@@ -113,6 +119,7 @@ fn the_gear_train_through_a_rendering_session_gives_the_tandem_run_journal() {
     }
     // something of the scene is in view in some frame
     assert!(captured.iter().any(|f| f.layers[0].iter().any(|v| v.non_background > 0.0)));
+    assert_no_validation_errors(dir.path());
 }
 
 /// A frame source side that falls behind: it takes nothing until the session has ended. With
@@ -153,6 +160,7 @@ fn a_consumer_that_falls_behind_gets_the_newest_frames_and_the_drops_are_counted
     assert!(got.windows(2).all(|w| w[0] < w[1]), "{got:?}");
     assert_eq!(got.first().copied(), Some(time(0)));
     assert_eq!(got.last().copied(), Some(time(FRAMES - 1)));
+    assert_no_validation_errors(dir.path());
 }
 
 fn hand(trigger: f32) -> HandSample {
@@ -187,7 +195,7 @@ fn a_simple_controller_without_a_stage_space_still_gives_frames() {
         ],
     };
     use_runtime(dir.path(), &session);
-    let mut source = OpenXrSource::connect(&OpenXrSettings::default()).unwrap();
+    let mut source = OpenXrSource::connect(&fast()).unwrap();
     assert_eq!(source.reference_space(), "LOCAL");
     let a = source.next_xr_frame().unwrap().unwrap();
     let b = source.next_xr_frame().unwrap().unwrap();
@@ -203,4 +211,75 @@ fn a_simple_controller_without_a_stage_space_still_gives_frames() {
     assert!((dir_w - glam::DVec3::Y).length() < 1e-6, "{dir_w}");
     // the head: 1.2 m above the stage floor is the default seated height above the table
     assert!((b.head.translation.z - 0.45).abs() < 1e-6, "{}", b.head.translation);
+    assert_no_validation_errors(dir.path());
+}
+
+fn two_frames(profile: &str) -> SessionFile {
+    let head = PoseF32 { position: [0.0, 1.2, 0.0], orientation: [0.0, 0.0, 0.0, 1.0] };
+    let mut off = hand(0.0);
+    off.primary = false;
+    off.menu = false;
+    SessionFile {
+        format: FORMAT.into(),
+        interaction_profile: profile.into(),
+        reference_spaces: vec!["VIEW".into(), "LOCAL".into(), "STAGE".into()],
+        display_period_ns: 11_111_111,
+        frames: vec![
+            FrameSample { display_time_ns: 5_000_000, head, hands: [off, off] },
+            FrameSample { display_time_ns: 5_011_111, head, hands: [hand(0.0), hand(0.75)] },
+        ],
+    }
+}
+
+/// The Index controller (Monado's remote driver, SteamVR) and the Quest 3's Touch Plus
+/// controllers (`XR_META_touch_controller_plus`, offered by the test runtime as WiVRn does) are
+/// bound like the Touch controllers: A/B (X/Y) and the menu (the Index's left system button).
+#[test]
+fn the_index_and_touch_plus_controllers_give_the_same_frames_as_touch() {
+    use tandem_openxr_test_runtime::profiles::{INDEX_PROFILE, TOUCH_PLUS_PROFILE, TOUCH_PRO_PROFILE};
+    let _guard = ENV.lock().unwrap_or_else(|e| e.into_inner());
+    let mut seen = Vec::new();
+    for profile in [tandem_openxr_test_runtime::session_file::TOUCH_PROFILE, INDEX_PROFILE, TOUCH_PLUS_PROFILE, TOUCH_PRO_PROFILE] {
+        let dir = tempfile::tempdir().unwrap();
+        use_runtime(dir.path(), &two_frames(profile));
+        let mut source = OpenXrSource::connect(&fast()).unwrap();
+        let a = source.next_xr_frame().unwrap().unwrap();
+        let b = source.next_xr_frame().unwrap().unwrap();
+        assert_eq!(source.interaction_profile(Hand::Left).as_deref(), Some(profile));
+        assert!(source.next_xr_frame().unwrap().is_none());
+        drop(source);
+        assert!(!a.left.buttons.primary && !a.left.buttons.menu, "{profile}");
+        let r = &b.right;
+        assert_eq!((r.trigger, r.squeeze, r.buttons.primary, r.thumbstick), (0.75, 1.0, true, [1.0, 0.0]), "{profile}");
+        assert!(b.left.buttons.menu && b.left.buttons.primary, "{profile}: menu and X (A on the Index)");
+        assert!(!r.buttons.menu, "{profile}: the menu is the left hand's");
+        seen.push(b);
+        assert_no_validation_errors(dir.path());
+    }
+    assert!(seen.windows(2).all(|w| w[0] == w[1]), "the profiles give different frames");
+}
+
+/// The validation layer is really on in these tests: an invalid call (a form factor the
+/// specification does not define) is reported in the file the tests check.
+#[test]
+// FFI: calls the OpenXR API directly (loading the loader, a raw xrGetSystem)
+#[allow(unsafe_code)]
+fn the_validation_layer_reports_an_invalid_call() {
+    let _guard = ENV.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    use_runtime(dir.path(), &two_frames(SIMPLE_PROFILE));
+    // SAFETY: the system loader implements the loader ABI
+    let entry = unsafe { openxr::Entry::load(&()) }.unwrap();
+    let app = openxr::ApplicationInfo { application_name: "validation", api_version: openxr::Version::new(1, 0, 0), ..Default::default() };
+    let mut exts = openxr::ExtensionSet::default();
+    exts.mnd_headless = true;
+    let instance = entry.create_instance(&app, &exts, &[], &()).unwrap();
+    let info = openxr::sys::SystemGetInfo { ty: openxr::sys::SystemGetInfo::TYPE, next: std::ptr::null(), form_factor: openxr::sys::FormFactor::from_raw(12345) };
+    let mut system = openxr::sys::SystemId::NULL;
+    // SAFETY: valid pointers; the form factor is invalid on purpose
+    let r = unsafe { (instance.fp().get_system)(instance.as_raw(), &info, &mut system) };
+    assert!(r.into_raw() < 0, "{r:?}");
+    drop(instance);
+    let found = std::fs::read_to_string(dir.path().join("validation.txt")).unwrap_or_default();
+    assert!(found.contains("formFactor"), "the validation layer did not report the invalid form factor:\n{found}");
 }

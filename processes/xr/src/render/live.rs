@@ -437,6 +437,13 @@ impl FrameSource for RenderingSource {
         self.next_xr_frame()
             .map_err(|e| SessionError::Source(e.to_string()))
     }
+
+    /// The render thread asks the runtime to end the session (`xrRequestExitSession`) and runs
+    /// its frame loop on until the session has ended.
+    fn request_exit(&mut self) -> Result<(), SessionError> {
+        self.exit.store(true, Ordering::Release);
+        Ok(())
+    }
 }
 
 impl Drop for RenderingSource {

@@ -96,8 +96,14 @@ pub fn runtime_library() -> std::path::PathBuf {
 }
 
 /// Writes a loader manifest for the test runtime into `dir` and returns its path (for
-/// `XR_RUNTIME_JSON`).
+/// `XR_RUNTIME_JSON`). Also turns the Khronos core validation layer on for the instances created
+/// from now on (Debian's `openxr-layer-corevalidation`), writing to `dir`/validation.txt:
+/// [`assert_no_validation_errors`] checks it.
 pub fn runtime_manifest(dir: &Path) -> std::path::PathBuf {
+    // SAFETY (edition 2021: safe fn): the OpenXR tests run one at a time (their ENV lock)
+    std::env::set_var("XR_ENABLE_API_LAYERS", "XR_APILAYER_LUNARG_core_validation");
+    std::env::set_var("XR_CORE_VALIDATION_EXPORT_TYPE", "text");
+    std::env::set_var("XR_CORE_VALIDATION_FILE_NAME", dir.join("validation.txt"));
     let manifest = dir.join("runtime.json");
     let json = serde_json::json!({
         "file_format_version": "1.0.0",
@@ -147,4 +153,10 @@ pub fn crop(img: &tandem_xr::render::gpu::Image, x0: u32, w: u32) -> tandem_xr::
         rgba.extend_from_slice(&img.rgba[start..start + (w * 4) as usize]);
     }
     tandem_xr::render::gpu::Image { width: w, height: img.height, rgba }
+}
+
+/// The validation layer (turned on by [`runtime_manifest`]) reported nothing for `dir`.
+pub fn assert_no_validation_errors(dir: &Path) {
+    let found = std::fs::read_to_string(dir.join("validation.txt")).unwrap_or_default();
+    assert!(found.trim().is_empty(), "the OpenXR validation layer reported:\n{found}");
 }
