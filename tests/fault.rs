@@ -1,7 +1,12 @@
 //! The fault test: `tandem up` plays the gear-train script through every process while each
-//! process in turn (hierarchy included) is killed with SIGKILL. The supervisor restarts it,
-//! the session completes, the final journal holds every acknowledged edit, and its events and
-//! final state hash are those of the fault-free one-process run.
+//! process in turn (hierarchy and xr included) is killed with SIGKILL mid-session. The kills
+//! land mid-session by construction: the frame source (xr, in lockstep with the hierarchy) is
+//! paused with SIGSTOP, so the session cannot move while hull, planner, sim, the hierarchy and
+//! then xr itself are killed, and the restarted hierarchy's own state says it was unfinished.
+//! The supervisor restarts each one, the session completes, the final journal holds every
+//! acknowledged edit, and its events and final state hash are those of the fault-free
+//! one-process run. Fault switch `kill-after-session` (docs/testing.md) makes the kills wait
+//! for the end of the session; the test must then fail.
 
 mod support;
 
@@ -15,7 +20,9 @@ use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
 use tandem_ipc_types::port::{fixed_inlet, json_inlet, Inlet, JsonInlet};
 use tandem_ipc_types::{EditAckMsg, Ipc, Services, StateHeader, Topic};
+use tandem_journal::fault::{Fault, FAULT_ENV};
 use tandem_journal::Journal;
+use tandem_tests::guard::assert_test_fails;
 
 use support::*;
 
@@ -73,10 +80,12 @@ impl Watch<'_> {
         self.last.map_or(0, |s| s.seq)
     }
 
-    fn kill_and_wait_restart(&mut self, name: &str) {
+    /// SIGKILLs a process and waits for the supervisor to restart it; returns the new pid.
+    fn kill_and_wait_restart(&mut self, name: &str) -> u32 {
         let old = self.pids[name];
         kill(Pid::from_raw(old as i32), Signal::SIGKILL).expect("kill");
         self.until(&format!("{name} to be restarted"), |w| w.pids.get(name).is_some_and(|&p| p != old));
+        self.pids[name]
     }
 }
 
@@ -92,7 +101,7 @@ fn killing_each_process_in_turn_loses_no_acknowledged_edit() {
     let waitset = WaitSetBuilder::new().create::<Ipc>().expect("waitset");
     let _g1 = waitset.attach_notification(&acks.listener).expect("attach");
     let _g2 = waitset.attach_notification(&state.listener).expect("attach");
-    let mut up = Command::new(bin_dir().join("tandem"))
+    let up = Command::new(bin_dir().join("tandem"))
         .args(["up", "--prefix", &prefix, "--journal-dir"])
         .arg(dir.path())
         .arg("--script")
@@ -100,33 +109,40 @@ fn killing_each_process_in_turn_loses_no_acknowledged_edit() {
         .stdout(Stdio::piped())
         .spawn()
         .expect("tandem up");
-    let mut w = Watch { lines: lines(&mut up), pids: BTreeMap::new(), acks: &acks, state: &state, waitset: &waitset, seen_acks: Vec::new(), last: None, log: Vec::new() };
+    let mut up = Stopped(Some(up));
+    let mut w = Watch { lines: lines(up.0.as_mut().expect("child")), pids: BTreeMap::new(), acks: &acks, state: &state, waitset: &waitset, seen_acks: Vec::new(), last: None, log: Vec::new() };
     w.until("every process to start", |w| w.pids.len() == 5);
-    w.until("the session to be under way", |w| w.seq() >= 2);
-    // hold the session mid-way (xr waits) while the derived processes are killed
+    if Fault::KillAfterSession.is_set() {
+        w.until("the session to finish (fault switch kill-after-session)", |w| w.last.is_some_and(|s| s.finished == 1));
+    } else {
+        w.until("the session to be under way", |w| w.seq() >= 2);
+    }
+    // pause the source: xr sends one frame and waits for its acknowledgement (lockstep), so
+    // from here on the session stands still until xr runs again (after the kills, a fresh xr)
     let xr = w.pids["xr"];
-    kill(Pid::from_raw(xr as i32), Signal::SIGSTOP).expect("stop xr");
+    let _ = kill(Pid::from_raw(xr as i32), Signal::SIGSTOP);
     for name in ["hull", "planner", "sim"] {
         w.kill_and_wait_restart(name);
     }
-    let held = w.seq();
-    kill(Pid::from_raw(xr as i32), Signal::SIGCONT).expect("continue xr");
-    w.until("the session to go on", |w| w.seq() > held || w.last.is_some_and(|s| s.finished == 1));
-    let mid_session_hierarchy = w.last.is_some_and(|s| s.finished == 0);
-    w.kill_and_wait_restart("hierarchy");
-    let after = w.seq();
-    w.until("the session to go on after the hierarchy's restart", |w| w.seq() > after || w.last.is_some_and(|s| s.finished == 1));
-    let mid_session_xr = w.last.is_some_and(|s| s.finished == 0);
-    if mid_session_xr {
-        w.kill_and_wait_restart("xr");
-    }
+    let hierarchy = w.kill_and_wait_restart("hierarchy");
+    // the restarted hierarchy resumes its journal and publishes the state it found
+    w.until("the restarted hierarchy's state", |w| w.last.is_some_and(|s| s.epoch == u64::from(hierarchy)));
+    let resumed = w.last.expect("state");
+    assert_eq!(resumed.finished, 0, "the hierarchy was not killed mid-session: its journal was already finished (seq {})", resumed.seq);
+    // xr, still paused: nothing can have moved the session since
+    w.take();
+    let before = w.last.expect("state");
+    assert!(before.finished == 0 && before.seq == resumed.seq, "xr is not paused mid-session: {before:?} after {resumed:?}");
+    w.kill_and_wait_restart("xr");
+    w.until("the session to go on after the restarts", |w| w.seq() > resumed.seq || w.last.is_some_and(|s| s.finished == 1));
     w.until("the journal to be finished", |w| w.last.is_some_and(|s| s.finished == 1));
+    let up = up.take();
     kill(Pid::from_raw(up.id() as i32), Signal::SIGINT).expect("stop tandem up");
     let status = wait_exit(up);
     w.take();
     assert!(status.success(), "tandem up: {status}\n{}", w.log.join("\n"));
-    eprintln!("hierarchy killed mid-session: {mid_session_hierarchy}, xr killed mid-session: {mid_session_xr}");
     assert!(w.log.iter().any(|l| l.contains("hierarchy restarted")), "{}", w.log.join("\n"));
+    assert!(w.log.iter().any(|l| l.contains("xr restarted")), "{}", w.log.join("\n"));
 
     // the journal against the fault-free run
     let script = tandem_xr::script::Script::try_load(&script("gear-train")).expect("script");
@@ -151,4 +167,15 @@ fn killing_each_process_in_turn_loses_no_acknowledged_edit() {
         }
     }
     assert!(acked > 0, "no acknowledged edit was seen");
+}
+
+/// Fault switch `kill-after-session`: the kills come after the session has finished, and the
+/// fault test fails (it asserts that they land mid-session).
+#[test]
+fn the_fault_test_fails_when_the_kills_land_after_the_session() {
+    assert_test_fails(
+        "killing_each_process_in_turn_loses_no_acknowledged_edit",
+        &[(FAULT_ENV, Fault::KillAfterSession.name())],
+        "the hierarchy was not killed mid-session",
+    );
 }

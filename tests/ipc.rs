@@ -4,7 +4,10 @@
 use std::path::Path;
 use std::process::{Command, Stdio};
 
+use tandem_journal::fault::{Fault, FAULT_ENV};
 use tandem_journal::Journal;
+use tandem_tests::guard::assert_test_fails;
+use tandem_tests::rrd_stats::{check_rerun_cli, rerun, section};
 
 mod support;
 use support::{bin_dir, build_bins, lines, script, wait_exit, TIMEOUT};
@@ -47,9 +50,11 @@ fn multi_process_session_writes_the_one_process_journal() {
 }
 
 /// `tandem demo`: the bundled script through every process (hierarchy, hull, planner, sim, xr
-/// under the supervisor) gives the one-process journal, hull sets, and a plan outcome.
+/// under the supervisor) gives the one-process journal, hull sets, a plan, and a simulated
+/// execution that puts every gear-train object on target (exit 0).
 #[test]
 fn the_demo_runs_every_process_and_reports() {
+    check_rerun_cli();
     build_bins();
     let dir = tempfile::tempdir().expect("tempdir");
     let prefix = format!("tandem-test-demo-{}", std::process::id());
@@ -59,9 +64,10 @@ fn the_demo_runs_every_process_and_reports() {
         .output()
         .expect("tandem demo");
     let stdout = String::from_utf8_lossy(&out.stdout);
-    // 0: planned and executed; 2: the session ran but planning or execution failed (reported)
-    assert!(matches!(out.status.code(), Some(0 | 2)), "tandem demo: {}\n{stdout}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("report.json")).expect("report.json")).expect("json");
+    let report: Option<serde_json::Value> = std::fs::read(dir.path().join("report.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
+    // 0 only: planned, executed, and every object on target (2 would be a failed plan or execution)
+    assert_eq!(out.status.code(), Some(0), "tandem demo: {}\n{stdout}\n{}\nreport: {report:?}", out.status, String::from_utf8_lossy(&out.stderr));
+    let report = report.expect("report.json is written and is JSON");
     assert_eq!(report["journal"]["same_as_one_process_run"], true);
     let rrd = dir.path().join("recording.rrd");
     let size = std::fs::metadata(&rrd).expect("recording.rrd").len();
@@ -75,22 +81,17 @@ fn the_demo_runs_every_process_and_reports() {
     assert_eq!(status["events_missed"], 0, "{report}");
     assert_eq!(status["flush_failed"], false, "{report}");
     assert!(report["hulls"]["sets_received"].as_u64().unwrap_or(0) > 0, "{report}");
-    let plan_ok = report["plan"]["ok"].as_bool().expect("plan.ok");
-    if plan_ok {
-        assert!(report["plan"]["segments"].as_array().is_some_and(|s| !s.is_empty()), "{report}");
-        assert!(report["sim"]["success"].is_boolean(), "{report}");
-        // the plan was made for the simulator's settled targets, and the report lists them
-        let settle = report["sim"]["settle"].as_array().expect("sim.settle");
-        assert_eq!(settle.len(), 5, "one settling entry per gear-train object: {report}");
-        assert!(settle.iter().all(|e| e["displacement_mm"].as_f64().is_some_and(f64::is_finite)), "{report}");
-        // the simulator's states have a deep queue: the recording has every one of them
-        assert_eq!(status["sim_states_missed"], 0, "{report}");
-        assert_eq!(status["sim_states_logged"], report["sim_states_received"], "{report}");
-    } else {
-        assert!(report["plan"]["reason"].as_str().is_some_and(|r| !r.is_empty()), "{report}");
-        assert_eq!(out.status.code(), Some(2), "a failed plan is not a success");
-    }
-    check_recording(&rrd, plan_ok, Writer::Viz);
+    assert_eq!(report["plan"]["ok"], true, "the gear train was not planned: {report}");
+    assert!(report["plan"]["segments"].as_array().is_some_and(|s| !s.is_empty()), "{report}");
+    assert_eq!(report["sim"]["success"], true, "the simulated execution did not put every object on target: {report}");
+    // the plan was made for the simulator's settled targets, and the report lists them
+    let settle = report["sim"]["settle"].as_array().expect("sim.settle");
+    assert_eq!(settle.len(), 5, "one settling entry per gear-train object: {report}");
+    assert!(settle.iter().all(|e| e["displacement_mm"].as_f64().is_some_and(f64::is_finite)), "{report}");
+    // the simulator's states have a deep queue: the recording has every one of them
+    assert_eq!(status["sim_states_missed"], 0, "{report}");
+    assert_eq!(status["sim_states_logged"], report["sim_states_received"], "{report}");
+    check_recording(&rrd, true, Writer::Viz);
     let script = tandem_xr::script::Script::try_load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/gear-train.script")).expect("script");
     let reference = tandem_xr::session::run_script(&script, &dir.path().join("single.mcap")).expect("run_script");
     let j = Journal::open(&dir.path().join("journal.mcap")).expect("complete journal");
@@ -98,9 +99,12 @@ fn the_demo_runs_every_process_and_reports() {
     assert_eq!(events, reference.events);
 }
 
-/// Whether the real viewer's CLI (`pip install rerun-sdk==0.36.3`, tools/setup.sh) is installed.
-fn rerun_cli() -> bool {
-    Command::new("rerun").arg("--version").output().is_ok_and(|o| o.status.success())
+/// Fault switch `planner-fails` (the planner process's `try_plan` errs): the demo test fails.
+#[test]
+fn the_demo_test_fails_when_the_planner_fails() {
+    let name = Fault::PlannerFails.name();
+    let text = assert_test_fails("the_demo_runs_every_process_and_reports", &[(FAULT_ENV, name)], "tandem demo: exit status: 2");
+    assert!(text.contains(name), "the demo's report does not name the injected fault:\n{text}");
 }
 
 /// `tandem up --rerun connect URL`: tandem-viz streams the session to a running Rerun server
@@ -108,10 +112,7 @@ fn rerun_cli() -> bool {
 /// session's entities, as `--rerun save` does.
 #[test]
 fn tandem_up_streams_the_session_to_a_rerun_server() {
-    if !rerun_cli() {
-        eprintln!("the `rerun` CLI is not installed (bash tools/setup.sh): --rerun connect not tested");
-        return;
-    }
+    check_rerun_cli();
     build_bins();
     let dir = tempfile::tempdir().expect("tempdir");
     let port = std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).expect("a free port").port();
@@ -180,21 +181,6 @@ fn tandem_up_streams_the_session_to_a_rerun_server() {
     check_recording(&received, false, Writer::Server);
 }
 
-/// The names listed under a heading of `rerun rrd stats` (`NAME: COUNT` lines; the CLI groups
-/// a count's digits by thousands with spaces: `seq: 1 267`).
-fn stats_section(stats: &str, heading: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    for l in stats.lines().skip_while(|l| l.trim() != heading).skip(2) {
-        let Some((name, count)) = l.rsplit_once(": ") else { break };
-        let digits: String = count.chars().filter(|c| !c.is_whitespace() && *c != ',').collect();
-        if digits.is_empty() || digits.parse::<u64>().is_err() {
-            break;
-        }
-        out.push(name.trim().to_string());
-    }
-    out
-}
-
 /// Who wrote an .rrd file.
 #[derive(Clone, Copy, PartialEq)]
 enum Writer {
@@ -206,15 +192,12 @@ enum Writer {
 }
 
 /// A live recording checked with the real viewer's CLI (`pip install rerun-sdk==0.36.3`,
-/// tools/setup.sh), when it is installed.
+/// tools/setup.sh; a missing or other version fails the test).
 fn check_recording(rrd: &Path, planned: bool, writer: Writer) {
-    if !rerun_cli() {
-        eprintln!("the `rerun` CLI is not installed (bash tools/setup.sh): recording.rrd not checked with it");
-        return;
-    }
     let rerun = |args: &[&str]| {
-        let out = Command::new("rerun").args(args).arg(rrd).output().expect("rerun runs");
-        (out.status.success(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
+        let mut all: Vec<&std::ffi::OsStr> = args.iter().map(std::ffi::OsStr::new).collect();
+        all.push(rrd.as_os_str());
+        rerun(&all)
     };
     let (verified, text) = rerun(&["rrd", "verify"]);
     // a server's file verifies but for the footer it leaves out
@@ -222,8 +205,8 @@ fn check_recording(rrd: &Path, planned: bool, writer: Writer) {
     assert!(verified || footer_only, "rerun rrd verify failed:\n{text}");
     let (ok, stats) = rerun(&["rrd", "stats"]);
     assert!(ok, "rerun rrd stats failed:\n{stats}");
-    let entities = stats_section(&stats, "Num chunks per entity");
-    let timelines = stats_section(&stats, "Num chunks per index");
+    let entities = section(&stats, "Num chunks per entity");
+    let timelines = section(&stats, "Num chunks per index");
     // group 2's hull nested in group 1: shown while a controller is inside group 1, hidden otherwise
     assert!(
         entities.iter().any(|e| e == "/world/groups/1/2/hull" || e == "/world/hidden/groups/1/2/hull"),

@@ -8,6 +8,10 @@ use tandem_journal::journal::{JournalOptions, JournalWriter};
 use tandem_journal::scene::load_bundled_scene;
 use tandem_journal::{Command, GroupId, JournalError, Pose, Scene};
 
+pub mod bins;
+pub mod guard;
+pub mod rrd_stats;
+
 /// The bundled scenes with a recorded journal each.
 pub const SCENES: [&str; 3] = ["gear-train", "plates-and-screw", "fixture"];
 

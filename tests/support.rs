@@ -12,24 +12,34 @@ use std::time::Duration;
 /// Generous: a loaded 2-core machine may be slow, but nothing here takes this long.
 pub const TIMEOUT: Duration = Duration::from_secs(600);
 
-/// The folder of the binaries (target/<profile>).
-pub fn bin_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("test exe");
-    exe.parent().and_then(Path::parent).expect("target dir").to_path_buf()
+pub use tandem_tests::bins::{bin_dir, build_bins, profile};
+
+/// A child process that is stopped with SIGINT (and waited for) when the test ends, also when
+/// it fails: a failing test leaves no supervisor and no process of the session behind.
+pub struct Stopped(pub Option<Child>);
+
+impl Stopped {
+    /// Takes the child out (the test then stops it itself).
+    pub fn take(&mut self) -> Child {
+        self.0.take().expect("the child was already taken")
+    }
 }
 
-/// Builds every binary of the workspace with the feature set of `cargo test --workspace`.
-///
-/// `--tests` makes cargo resolve features with dev-dependencies, as the outer `cargo test` does;
-/// `cargo build --bins -p …` would resolve another feature set and recompile wgpu, naga and
-/// others a second time. After `cargo test --workspace` this is a freshness check of seconds.
-pub fn build_bins() {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let ok = Command::new(cargo)
-        .args(["build", "--workspace", "--bins", "--tests"])
-        .status()
-        .expect("cargo build");
-    assert!(ok.success(), "building the process binaries failed");
+impl Drop for Stopped {
+    fn drop(&mut self) {
+        if let Some(child) = self.0.take() {
+            let pid = child.id().to_string();
+            let _ = Command::new("kill").args(["-INT", &pid]).status();
+            let (tx, rx) = channel();
+            std::thread::spawn(move || {
+                let mut child = child;
+                let _ = tx.send(child.wait());
+            });
+            if rx.recv_timeout(Duration::from_secs(60)).is_err() {
+                let _ = Command::new("kill").args(["-KILL", &pid]).status();
+            }
+        }
+    }
 }
 
 /// The bundled script.

@@ -4,6 +4,7 @@
 //! The journal is the source of truth: the hierarchy is `fold(apply, State::new(scene), events)`.
 
 pub mod event;
+pub mod fault;
 pub mod geometry;
 pub mod hash;
 pub mod hierarchy;

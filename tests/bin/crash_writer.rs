@@ -1,5 +1,7 @@
 //! A child process for the crash-safety test: appends edits to a journal as fast as it can
-//! and prints `ack SEQ HASH` after each one is on disk, until it is killed.
+//! and prints `ack SEQ HASH SYNCED_BYTES` after each one is on disk (SYNCED_BYTES: the
+//! journal's length when its last fsync returned, `JournalWriter::synced_len`), until it is
+//! killed.
 //! Usage: crash-writer JOURNAL SEED
 
 use std::io::Write;
@@ -49,7 +51,7 @@ fn main() -> std::process::ExitCode {
         let _ = w.append_frame(i, br#"{"hands":[]}"#);
         match w.submit(i * 11_111_111, &command) {
             Ok(ev) => {
-                if writeln!(out, "ack {} {}", ev.seq, ev.state_hash).and_then(|_| out.flush()).is_err() {
+                if writeln!(out, "ack {} {} {}", ev.seq, ev.state_hash, w.synced_len()).and_then(|_| out.flush()).is_err() {
                     break;
                 }
             }

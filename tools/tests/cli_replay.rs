@@ -4,6 +4,10 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use tandem_journal::fault::{Fault, FAULT_ENV};
+use tandem_tests::guard::assert_test_fails;
+use tandem_tests::rrd_stats::{section as stats_section, rerun as rerun_cli};
+
 fn journal(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/journals").join(format!("{name}.mcap"))
 }
@@ -21,32 +25,11 @@ fn replay(journal: &Path, rrd: &Path, extra: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// Runs the pinned `rerun` CLI; it must succeed.
 fn rerun(args: &[&std::ffi::OsStr]) -> String {
-    let out = Command::new("rerun").args(args).output().unwrap_or_else(|e| {
-        panic!("the `rerun` CLI does not run ({e}): run `bash tools/setup.sh` (pip rerun-sdk==0.36.3)")
-    });
-    assert!(
-        out.status.success(),
-        "rerun {:?} failed:\n{}\n{}",
-        args,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr))
-}
-
-/// The names listed under a heading of `rerun rrd stats` (`NAME: COUNT` lines).
-fn stats_section(stats: &str, heading: &str) -> Vec<String> {
-    let mut lines = stats.lines().skip_while(|l| l.trim() != heading).skip(2);
-    let mut out = Vec::new();
-    for l in lines.by_ref() {
-        let Some((name, count)) = l.rsplit_once(": ") else { break };
-        if count.trim().parse::<u64>().is_err() {
-            break;
-        }
-        out.push(name.trim().to_string());
-    }
-    out
+    let (ok, text) = rerun_cli(args);
+    assert!(ok, "rerun {args:?} failed:\n{text}");
+    text
 }
 
 #[test]
@@ -83,13 +66,20 @@ fn the_gear_train_recording_passes_rerun_verify_and_lists_its_entities_and_timel
     }
     // Deterministic content: no wall-clock timelines.
     assert!(!timelines.iter().any(|t| t == "log_time" || t == "log_tick"), "{timelines:?}");
-    // Planning the gear train either succeeds (a plan is drawn) or its failure is logged.
-    if summary.contains("plan: order") {
-        assert!(entities.iter().any(|e| e == "/world/plan/order"), "{stats}");
-    } else {
-        assert!(summary.contains("plan: failed"), "{summary}");
-        assert!(entities.iter().any(|e| e == "/events/plan"), "{stats}");
-    }
+    // the gear train plans: its order and paths are drawn
+    assert!(summary.contains("plan: order"), "the gear train did not plan:\n{summary}");
+    assert!(entities.iter().any(|e| e == "/world/plan/order"), "{stats}");
+    assert!(entities.iter().any(|e| e.starts_with("/world/plan/paths/")), "{stats}");
+}
+
+/// Fault switch `planner-fails`: the replay's plan fails, and the test above fails.
+#[test]
+fn the_replay_recording_test_fails_when_the_planner_fails() {
+    assert_test_fails(
+        "the_gear_train_recording_passes_rerun_verify_and_lists_its_entities_and_timelines",
+        &[(FAULT_ENV, Fault::PlannerFails.name())],
+        "the replayed plan did not execute on target",
+    );
 }
 
 #[test]

@@ -12,6 +12,7 @@ use mcap::{WriteOptions, Writer};
 use super::format::*;
 use super::JournalError;
 use crate::event::{Command, Edit, EditEvent};
+use crate::fault::Fault;
 use crate::hierarchy::{State, UNDO_DEPTH};
 use crate::scene::Scene;
 
@@ -62,6 +63,12 @@ pub struct JournalWriter {
     snapshot_channel: u16,
     frames: u64,
     failed: Option<String>,
+    /// The file's length when the last fsync returned: what is known to be on disk.
+    synced_len: u64,
+    /// [`Fault::JournalAckBeforeSync`] (tests only): acknowledge first, sync on the next append.
+    ack_before_sync: bool,
+    /// An acknowledged edit not yet synced (only with `ack_before_sync`).
+    sync_pending: bool,
 }
 
 impl std::fmt::Debug for JournalWriter {
@@ -124,6 +131,9 @@ impl JournalWriter {
             snapshot_channel,
             frames: 0,
             failed: None,
+            synced_len: 0,
+            ack_before_sync: Fault::JournalAckBeforeSync.is_set(),
+            sync_pending: false,
         };
         jw.sync_to_disk()?;
         Ok(jw)
@@ -161,10 +171,22 @@ impl JournalWriter {
         }
     }
 
+    /// Bytes of the file known to be on disk: its length (after the flush) when the last
+    /// fsync returned. With [`Durability::Fsync`], an acknowledged edit's record lies within
+    /// them (the crash test checks this against the file).
+    pub fn synced_len(&self) -> u64 {
+        self.synced_len
+    }
+
     fn sync_to_disk(&mut self) -> Result<(), JournalError> {
         let (w, path) = self.writer()?;
         w.flush().map_err(mcap_err(path))?;
-        self.sync.sync_data().map_err(|e| JournalError::Io { path: self.path.display().to_string(), source: e })
+        let io = |e: std::io::Error| JournalError::Io { path: self.path.display().to_string(), source: e };
+        let len = self.sync.metadata().map_err(io)?.len();
+        self.sync.sync_data().map_err(io)?;
+        self.synced_len = len;
+        self.sync_pending = false;
+        Ok(())
     }
 
     fn write_message(&mut self, channel: u16, time_ns: u64, sequence: u32, data: &[u8]) -> Result<(), JournalError> {
@@ -212,6 +234,9 @@ impl JournalWriter {
     }
 
     fn write_event(&mut self, time_ns: u64, event: &EditEvent) -> Result<(), JournalError> {
+        if self.sync_pending {
+            self.sync_to_disk()?;
+        }
         let data = serde_json::to_vec(event)
             .map_err(|e| JournalError::Write { path: self.path.display().to_string(), reason: e.to_string() })?;
         self.write_message(self.edit_channel, time_ns, event.seq as u32, &data)?;
@@ -220,7 +245,11 @@ impl JournalWriter {
             self.write_snapshot(time_ns)?;
         }
         if self.options.durability == Durability::Fsync {
-            self.sync_to_disk()?;
+            if self.ack_before_sync {
+                self.sync_pending = true;
+            } else {
+                self.sync_to_disk()?;
+            }
         }
         Ok(())
     }

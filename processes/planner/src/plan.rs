@@ -20,6 +20,7 @@ use std::time::Instant;
 
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
+use tandem_journal::fault::Fault;
 
 use crate::collision::{Body, Carried, Environment, RobotCollision};
 use crate::kinematics::Kinematics;
@@ -87,6 +88,9 @@ impl Default for PlanOptions {
 /// Why planning failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlanError {
+    /// A test turned on the fault switch `planner-fails` (`tandem_journal::fault`).
+    #[error("the fault switch TANDEM_FAULT={0} is on: planning fails on purpose")]
+    FaultInjected(&'static str),
     /// Malformed input.
     #[error(transparent)]
     Problem(#[from] ProblemError),
@@ -318,6 +322,9 @@ pub fn try_plan(
     robot: &RobotModel,
     opts: &PlanOptions,
 ) -> Result<Plan, PlanError> {
+    if Fault::PlannerFails.is_set() {
+        return Err(PlanError::FaultInjected(Fault::PlannerFails.name()));
+    }
     let ix = problem.try_index()?;
     let kin = Kinematics::try_new(robot)?;
     let placement = try_place(problem, &opts.placement)?;

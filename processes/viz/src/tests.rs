@@ -130,8 +130,7 @@ fn the_replay_logs_every_event_and_reports_the_plan_outcome() {
     assert_eq!(report.state.hash_hex(), j.events()[13].event.state_hash);
     match &report.plan {
         PlanOutcome::Planned(p) => assert!(!p.order.is_empty()),
-        PlanOutcome::Failed(reason) => assert!(!reason.is_empty()),
-        other => panic!("the gear-train journal is exported, got {other:?}"),
+        other => panic!("the gear-train journal is exported and plans, got {other:?}"),
     }
     viz.flush().expect("flush");
     assert!(!storage.take().is_empty());
@@ -140,6 +139,17 @@ fn the_replay_logs_every_event_and_reports_the_plan_outcome() {
         .expect("replay");
     assert_eq!(r.last_seq, 9);
     assert!(matches!(r.plan, PlanOutcome::NotExported));
+}
+
+/// Fault switch `planner-fails`: the replay's plan fails, and the test above fails.
+#[test]
+fn the_replay_test_fails_when_the_planner_fails() {
+    use tandem_journal::fault::{Fault, FAULT_ENV};
+    tandem_tests::guard::assert_test_fails(
+        "tests::the_replay_logs_every_event_and_reports_the_plan_outcome",
+        &[(FAULT_ENV, Fault::PlannerFails.name())],
+        "the gear-train journal is exported and plans, got Failed",
+    );
 }
 
 mod live {

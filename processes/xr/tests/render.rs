@@ -59,6 +59,7 @@ fn gear_train_renders_match_the_reference_images() {
     assert_eq!(sorted(drawn[2].clone()), vec![(GroupId(1), true), (GroupId(2), false)]);
     let nested = &moments[2].state;
     assert_eq!(nested.group(GroupId(2)).unwrap().parent, Some(GroupId(1)));
+    assert!(!bless, "blessed docs/images/gear-train-*.png (look at them); re-run without TANDEM_BLESS");
 }
 
 #[test]

@@ -40,6 +40,7 @@ fn each_bundled_script_reaches_its_golden_state_hash_and_replays_from_its_frames
             assert_eq!(f.frames, report.frames);
         }
     }
+    assert!(!bless, "blessed tests/journals/script-*.{{mcap,hash}}; re-run without TANDEM_BLESS");
 }
 
 #[test]
