@@ -10,8 +10,9 @@ say() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 # --- system packages ---------------------------------------------------------
 # xvfb and the X client libraries winit loads at run time: the mirror window's test (processes/xr/tests/mirror.rs)
 # starts its own X server
+# qhull-bin: bare Qhull, bench-hull's peer (its version is checked below)
 apt_packages=(python3-pip mesa-vulkan-drivers libvulkan1 libopenxr-loader1
-    xvfb libx11-6 libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0)
+    xvfb libx11-6 libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0 qhull-bin)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
@@ -23,31 +24,64 @@ if [ "${#missing[@]}" -gt 0 ]; then
     $sudo apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
+qhull_version="$(dpkg-query -W -f='${Version}' qhull-bin 2>/dev/null || true)"
+[ "$qhull_version" = "2020.2-5" ] || { echo "setup: qhull-bin is ${qhull_version:-missing}, not 2020.2-5 (Debian 12)" >&2; exit 1; }
 
-# --- Python oracles for the tests (never runtime dependencies) ---------------
-py_packages=(mcap scipy numpy roboticstoolbox-python rerun-sdk==0.36.3)
-py_modules=(mcap scipy numpy roboticstoolbox rerun)
+# --- Python oracles for the tests and benchmark peers (never runtime dependencies) ---
+# Each is pinned and checked by its installed version (importlib.metadata), not by import:
+# an oracle of another version is reinstalled at the pinned one. The tests check the rerun
+# CLI's own `rerun --version` before they use it (tests/rrd_stats.rs).
+py_pins=(
+    mcap==1.6.0                     # tests/python_mcap.rs, tests/state_hash.rs
+    blake3==1.0.8                   # tests/state_hash.rs (tests/python/state_hash.py)
+    numpy==2.4.6
+    scipy==1.17.1                   # the Robotics Toolbox's, and scipy users' Qhull
+    roboticstoolbox-python==1.5.0   # the planner's kinematics oracle
+    rerun-sdk==0.36.3               # the `rerun` CLI: rrd verify / rrd stats
+    drake==1.51.1                   # bench-placement's peer (SNOPT)
+    ortools==9.15.6755              # bench-placement's order peer (CP-SAT)
+)
 need=()
-for i in "${!py_modules[@]}"; do
-    python3 -c "import ${py_modules[$i]}" 2>/dev/null || need+=("${py_packages[$i]}")
+for pin in "${py_pins[@]}"; do
+    name="${pin%%==*}" want="${pin##*==}"
+    have="$(python3 -c 'import sys; from importlib.metadata import version; print(version(sys.argv[1]))' "$name" 2>/dev/null || true)"
+    [ "$have" = "$want" ] || need+=("$pin")
 done
 if [ "${#need[@]}" -gt 0 ]; then
     say "installing Python packages: ${need[*]}"
     python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "${need[@]}"
 fi
+for pin in "${py_pins[@]}"; do
+    name="${pin%%==*}" want="${pin##*==}"
+    have="$(python3 -c 'import sys; from importlib.metadata import version; print(version(sys.argv[1]))' "$name" 2>/dev/null || true)"
+    [ "$have" = "$want" ] || { echo "setup: $name is ${have:-missing}, not $want" >&2; exit 1; }
+done
+rerun_version="$(rerun --version 2>/dev/null | head -n1 | awk '{print $2}')"
+[ "$rerun_version" = "0.36.3" ] || { echo "setup: \`rerun --version\` says ${rerun_version:-nothing}, not 0.36.3 (PATH?)" >&2; exit 1; }
 
 # --- MuJoCo 3.17.0 for the simulator (mujoco-rs links it dynamically) ---------
 # The only source that works on these machines is the PyPI wheel; we take libmujoco out of it
 # into .deps/mujoco/ (git-ignored). .cargo/config.toml points MUJOCO_DYNAMIC_LINK_DIR there
 # and processes/sim/build.rs (and tools/build.rs) add it as an rpath.
+# The wheel is pinned by its hash (pip --require-hashes), and the library taken out of it by
+# its own hash, checked on every run.
 mujoco_version=3.17.0
+mujoco_wheel_sha256=d66928d86a2d1b601bbaa4dc11db50214d17d5301bb8afd84721313b67ff0874
+mujoco_lib_sha256=23496b023ee80fb61ab71167e94bc649f9941710fde96b18bb8204fb332523ad
 mujoco_dir=.deps/mujoco
+if [ -f "$mujoco_dir/libmujoco.so.$mujoco_version" ] \
+    && ! echo "$mujoco_lib_sha256  $mujoco_dir/libmujoco.so.$mujoco_version" | sha256sum --check --status; then
+    say "$mujoco_dir/libmujoco.so.$mujoco_version is not the pinned build: fetching it again"
+    rm -f "$mujoco_dir/libmujoco.so.$mujoco_version"
+fi
 if [ ! -f "$mujoco_dir/libmujoco.so.$mujoco_version" ] || [ ! -e "$mujoco_dir/libmujoco.so" ]; then
-    say "fetching libmujoco $mujoco_version (PyPI wheel mujoco==$mujoco_version)"
+    say "fetching libmujoco $mujoco_version (PyPI wheel mujoco==$mujoco_version, sha256 $mujoco_wheel_sha256)"
     tmp="$(mktemp -d)"
     trap 'rm -rf "$tmp"' EXIT
-    python3 -m pip download --quiet --disable-pip-version-check --no-deps \
-        "mujoco==$mujoco_version" -d "$tmp"
+    echo "mujoco==$mujoco_version --hash=sha256:$mujoco_wheel_sha256" > "$tmp/requirements.txt"
+    python3 -m pip download --quiet --disable-pip-version-check --no-deps --require-hashes \
+        --only-binary=:all: --python-version 3.11 --platform manylinux_2_28_x86_64 \
+        -r "$tmp/requirements.txt" -d "$tmp"
     mkdir -p "$mujoco_dir"
     python3 - "$tmp" "$mujoco_dir" "$mujoco_version" <<'PY'
 import glob, os, sys, zipfile
@@ -66,5 +100,7 @@ PY
     ln -sf "libmujoco.so.$mujoco_version" "$mujoco_dir/libmujoco.so"
     rm -rf "$tmp"
     trap - EXIT
+    echo "$mujoco_lib_sha256  $mujoco_dir/libmujoco.so.$mujoco_version" | sha256sum --check --status \
+        || { echo "setup: the libmujoco in the pinned wheel has another hash" >&2; exit 1; }
 fi
 say "ready"
