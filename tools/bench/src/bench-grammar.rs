@@ -5,7 +5,8 @@
 //! as the session drivers do; that is timed separately, per accepted edit. Prints p50 / p99 /
 //! max in microseconds.
 //!
-//! `cargo run --release -p tandem-bench --bin bench-grammar [-- --repeats N]`
+//! `cargo run --release -p tandem-bench --bin bench-grammar [-- --repeats N | --smoke]`
+//! (`--smoke`: one pass; run by the test suite)
 
 use std::path::Path;
 use std::time::Instant;
@@ -22,7 +23,8 @@ fn main() -> anyhow::Result<()> {
     while let Some(a) = args.next() {
         match a.as_str() {
             "--repeats" => repeats = args.next().context("--repeats needs a number")?.parse()?,
-            other => anyhow::bail!("unknown argument {other:?} (use --repeats N)"),
+            "--smoke" => repeats = 1,
+            other => anyhow::bail!("unknown argument {other:?} (use --repeats N or --smoke)"),
         }
     }
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/scripts/gear-train.script");

@@ -1,10 +1,13 @@
-//! `bench-hull`: our hulls (CPU exact, GPU exact, CPU padded, GPU padded) against parry3d's convex hull and qhull
-//! (scipy.spatial.ConvexHull, timed around the call only, in a Python subprocess) on the same
-//! point files, plus the gear-train scene's group hulls after one edit.
+//! `bench-hull`: our hulls (CPU exact, GPU exact, CPU padded, GPU padded) against parry3d's convex hull and bare
+//! Qhull (the `qhull` program of Debian's qhull-bin 2020.2, its own "CPU seconds to compute
+//! hull (after input)", so no reading, array conversion or volume call of a wrapper is timed)
+//! on the same points, plus the gear-train scene's group hulls after one edit. Qhull's
+//! extreme points (`Fx`) must be our exact hull's vertices, the same set, and its volume
+//! (`FS`) ours within 1e-9 (relative): the bench fails otherwise.
 //!
-//! Usage: `bench-hull [--sizes 10000,100000,1000000] [--reps N] [--skip-parry-above N] [--edit-only] [--edits N]`
+//! Usage: `bench-hull [--sizes 10000,100000,1000000] [--reps N] [--skip-parry-above N] [--edit-only] [--edits N] [--smoke]`
 //! (`--skip-parry-above` skips parry3d on sphere clouds larger than N points; it takes minutes
-//! there).
+//! there; `--smoke`: 2,000-point clouds, 20 edits, every check, seconds; run by the tests).
 
 use anyhow::{bail, Context, Result};
 use glam::DVec3;
@@ -18,19 +21,66 @@ use tandem_hull::{
     GroupPadding, HullCache, PaddingParams,
 };
 
-const QHULL_SCRIPT: &str = r#"
-import sys, time, json
-import numpy as np
-from scipy.spatial import ConvexHull
-path, reps = sys.argv[1], int(sys.argv[2])
-data = open(path, 'rb').read()
-end = data.index(b'end_header\n') + len(b'end_header\n')
-pts = np.frombuffer(data[end:], dtype='<f8').reshape(-1, 3)
-best = float('inf')
-for _ in range(reps):
-    t = time.perf_counter(); h = ConvexHull(pts); best = min(best, time.perf_counter() - t)
-print(json.dumps({"secs": best, "vertices": int(len(h.vertices)), "volume": float(h.volume)}))
-"#;
+/// Bare Qhull's answer on one point set.
+struct Qhull {
+    /// The minimum over the reps of Qhull's own CPU time for the hull, after input.
+    ms: f64,
+    /// Its extreme points (input indices), sorted.
+    vertices: Vec<usize>,
+    /// Its hull volume.
+    volume: f64,
+}
+
+/// Writes `points` in Qhull's input format, 17 significant digits (round-trips each `f64`).
+fn write_qhull_input(path: &Path, points: &[DVec3]) -> Result<()> {
+    use std::fmt::Write as _;
+    let mut text = format!("3\n{}\n", points.len());
+    for p in points {
+        writeln!(text, "{:e} {:e} {:e}", p.x, p.y, p.z)?;
+    }
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Runs `qhull s Fx FS` on the points `reps` times: the summary (stderr) carries Qhull's own
+/// CPU seconds after input, `Fx` the extreme points, `FS` the area and volume.
+fn qhull(points: &[DVec3], input: &Path, reps: usize) -> Result<Qhull> {
+    write_qhull_input(input, points)?;
+    let mut best = f64::INFINITY;
+    let mut answer = None;
+    for _ in 0..reps.max(1) {
+        let out = Command::new("qhull")
+            .args(["s", "Fx", "FS"])
+            .stdin(std::fs::File::open(input)?)
+            .output()
+            .context("running qhull (Debian's qhull-bin: bash tools/setup.sh)")?;
+        if !out.status.success() {
+            bail!("qhull failed: {}", String::from_utf8_lossy(&out.stderr));
+        }
+        let summary = String::from_utf8_lossy(&out.stderr);
+        let secs: f64 = summary
+            .lines()
+            .find_map(|l| l.trim().strip_prefix("CPU seconds to compute hull (after input):"))
+            .and_then(|v| v.trim().parse().ok())
+            .context("qhull's summary has no CPU seconds")?;
+        best = best.min(secs);
+        let text = String::from_utf8_lossy(&out.stdout);
+        let mut lines = text.lines();
+        let n: usize = lines.next().and_then(|l| l.trim().parse().ok()).context("qhull Fx: count")?;
+        let mut vertices = (0..n)
+            .map(|_| lines.next().and_then(|l| l.trim().parse().ok()).context("qhull Fx: index"))
+            .collect::<Result<Vec<usize>>>()?;
+        vertices.sort_unstable();
+        let _ = lines.next(); // FS: "0" (no integer statistics)
+        let volume: f64 = lines
+            .next()
+            .and_then(|l| l.split_whitespace().nth(2))
+            .and_then(|v| v.parse().ok())
+            .context("qhull FS: volume")?;
+        answer = Some((vertices, volume));
+    }
+    let (vertices, volume) = answer.context("no qhull run")?;
+    Ok(Qhull { ms: best * 1e3, vertices, volume })
+}
 
 struct Row {
     case: String,
@@ -152,7 +202,25 @@ fn bench_file(
     } else {
         (None, 0)
     };
-    let (qhull_ms, qhull_vertices) = qhull(path, reps)?;
+    let q = qhull(&points, &path.with_extension("qhull.txt"), reps)?;
+    // the same vertex set, compared by position (a cloud may hold a point twice)
+    let at = |indices: &mut dyn Iterator<Item = usize>| -> Result<Vec<[u64; 3]>> {
+        let mut v = indices
+            .map(|i| points.get(i).map(|p| p.to_array().map(f64::to_bits)).context("a hull vertex index out of range"))
+            .collect::<Result<Vec<_>>>()?;
+        v.sort_unstable();
+        v.dedup();
+        Ok(v)
+    };
+    let ours = at(&mut exact.input_index.iter().map(|&i| i as usize))?;
+    let theirs = at(&mut q.vertices.iter().copied())?;
+    if ours != theirs {
+        bail!("{case}: qhull's {} extreme points are not our exact hull's {} vertices", theirs.len(), ours.len());
+    }
+    if ((exact.volume_m3 - q.volume) / q.volume).abs() > 1e-9 {
+        bail!("{case}: qhull's volume {} differs from ours {}", q.volume, exact.volume_m3);
+    }
+    let (qhull_ms, qhull_vertices) = (q.ms, q.vertices.len());
     Ok(Row {
         case: case.to_string(),
         n: points.len(),
@@ -229,6 +297,7 @@ fn main() -> Result<()> {
             "--skip-parry-above" => skip_parry_above = args.next().context("needs N")?.parse()?,
             "--edit-only" => edit_only = true,
             "--edits" => edits = args.next().context("--edits needs N")?.parse()?,
+            "--smoke" => (sizes, reps, edits) = (vec![2_000], 1, 20),
             _ => bail!("unknown argument {a}"),
         }
     }
@@ -303,7 +372,7 @@ fn main() -> Result<()> {
         )?);
     }
     if !edit_only {
-        println!("| case | points | ours exact (ms) | ours GPU exact (ms) | ours padded (ms) | ours GPU padded (ms) | parry3d (ms) | qhull (ms) | qhull / ours exact | parry3d / ours exact | hull vertices ours / qhull / parry3d | padded vertices |");
+        println!("| case | points | ours exact (ms) | ours GPU exact (ms) | ours padded (ms) | ours GPU padded (ms) | parry3d (ms) | bare qhull, CPU (ms) | qhull / ours exact | parry3d / ours exact | hull vertices ours / qhull / parry3d | padded vertices |");
         println!("|---|---:|---:|---|---:|---|---:|---:|---:|---:|---|---:|");
         for r in &rows {
             let parry = r

@@ -1,12 +1,17 @@
-//! `bench-ipc [--frames N] [--journal-dir DIR] [--poll-us US]`: controller frame → edit acknowledgement and
-//! controller frame → hull set received, p50/p99/max, over iceoryx2 (the real tandem-hierarchy
-//! and tandem-hull processes) and over Unix-domain sockets carrying JSON lines (the same
-//! hierarchy and hull cores in two processes: what a quick implementation would do), side by
-//! side in one run.
+//! `bench-ipc [--frames N] [--runs R] [--journal-dir DIR] [--poll-us US] [--smoke]`: controller frame → edit
+//! acknowledgement and controller frame → hull set received, p50/p99/max, over iceoryx2 (the
+//! real tandem-hierarchy and tandem-hull processes) and over Unix-domain sockets carrying JSON
+//! lines (the same hierarchy and hull cores in two processes: what a quick implementation would
+//! do), side by side in one run.
 //!
-//! iceoryx2 runs twice: as the processes run by default (the sender polls up to `--poll-us`,
-//! default 50 µs, for the answer before blocking on its wake-up, and so does the hierarchy for
-//! the next frame: `[rates] lockstep_poll_us`), and blocking at once (poll 0).
+//! Like for like, each transport runs in two modes: polling (the sender polls up to
+//! `--poll-us`, default 50 µs, for the answer before it blocks, and so does the hierarchy for
+//! the next frame; iceoryx2 as the processes run by default, `[rates] lockstep_poll_us`; the
+//! socket peer with non-blocking reads and the same `LockstepPoll` back-off), and blocking at
+//! once (poll 0: iceoryx2 blocks on its listener, the socket peer in `read`). Each of the `R`
+//! runs (default 5) measures the four in turn, ours and the peer alternating; the table gives
+//! the median over the runs of each percentile, and the ratios socket / iceoryx2 in each mode.
+//! `--smoke` (200 frames, one run, seconds) is run by the test suite.
 //!
 //! Three measurements per transport, N frames each, lockstep (one frame in flight):
 //! - `ack, no edit`: frames whose grammar issued no command (the common case: most frames
@@ -223,6 +228,8 @@ struct JsonFrame {
     time_ns: u64,
     record: String,
     commands: Vec<Command>,
+    /// Where the frame left from (as `FrameMsg::sender_cpu`), for the peer's poll.
+    sender_cpu: u32,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -238,6 +245,8 @@ struct JsonAck {
     state_seq: u64,
     state_hash: String,
     results: Vec<JsonResult>,
+    /// Where the acknowledgement left from (as `EditAckMsg::sender_cpu`).
+    sender_cpu: u32,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -270,15 +279,97 @@ fn line(r: &mut impl BufRead, buf: &mut String) -> Result<bool> {
     Ok(r.read_line(buf)? > 0)
 }
 
-/// The hierarchy peer: frames in, acknowledgements out, states to the hull peer.
-fn role_hierarchy(dir: &Path) -> Result<()> {
+/// Reads JSON lines from a Unix socket and waits for the next one as the iceoryx2 side waits
+/// for its sample: with a poll budget, non-blocking reads are polled first under the same
+/// [`LockstepPoll`](tandem_ipc_types::runtime::LockstepPoll) (spin, then yield, backing off
+/// from a peer that does not answer in time, yielding at once when the peer shares this CPU),
+/// and the read blocks only when the poll runs out; without one it blocks at once.
+struct LineReader {
+    stream: UnixStream,
+    buf: Vec<u8>,
+    start: usize,
+    eof: bool,
+    poll: Option<tandem_ipc_types::runtime::LockstepPoll>,
+}
+
+impl LineReader {
+    fn new(stream: UnixStream, poll_us: u64) -> Result<LineReader> {
+        let poll = (poll_us > 0).then(|| tandem_ipc_types::runtime::LockstepPoll::new(Duration::from_micros(poll_us), Duration::MAX));
+        stream.set_nonblocking(poll.is_some())?;
+        Ok(LineReader { stream, buf: Vec::with_capacity(1 << 16), start: 0, eof: false, poll })
+    }
+
+    /// The peer's CPU, from its last message (for the poll).
+    fn set_peer_cpu(&mut self, cpu: u32) {
+        if let Some(p) = &mut self.poll {
+            p.set_peer_cpu(cpu);
+        }
+    }
+
+    /// One read into the buffer: whether bytes (or the end) came; `false` if none were there.
+    fn fill(stream: &UnixStream, buf: &mut Vec<u8>, eof: &mut bool) -> std::io::Result<bool> {
+        use std::io::Read;
+        let mut chunk = [0u8; 8192];
+        match (&*stream).read(&mut chunk) {
+            Ok(0) => {
+                *eof = true;
+                Ok(true)
+            }
+            Ok(n) => {
+                buf.extend_from_slice(&chunk[..n]);
+                Ok(true)
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Ok(false),
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => Ok(false),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// The next line into `out`; `false` at the end of the stream.
+    fn read_line(&mut self, out: &mut String) -> Result<bool> {
+        loop {
+            if let Some(pos) = self.buf[self.start..].iter().position(|&b| b == b'\n') {
+                out.clear();
+                out.push_str(std::str::from_utf8(&self.buf[self.start..self.start + pos])?);
+                self.start += pos + 1;
+                if self.start == self.buf.len() {
+                    self.buf.clear();
+                    self.start = 0;
+                }
+                return Ok(true);
+            }
+            if self.eof {
+                return Ok(false);
+            }
+            let (stream, buf, eof) = (&self.stream, &mut self.buf, &mut self.eof);
+            match &mut self.poll {
+                Some(p) => {
+                    if !p.wait(|| Self::fill(stream, buf, eof))? {
+                        // the poll ran out: block until the line comes
+                        stream.set_nonblocking(false)?;
+                        let r = Self::fill(stream, buf, eof);
+                        stream.set_nonblocking(true)?;
+                        r?;
+                    }
+                }
+                None => {
+                    Self::fill(stream, buf, eof)?;
+                }
+            }
+        }
+    }
+}
+
+/// The hierarchy peer: frames in (polled for `poll_us` first, as tandem-hierarchy does, or
+/// blocking), acknowledgements out, states to the hull peer.
+fn role_hierarchy(dir: &Path, poll_us: u64) -> Result<()> {
     let listener = UnixListener::bind(dir.join("hierarchy.sock"))?;
     let mut to_hull = connect(&dir.join("hull-in.sock"))?;
     let (client, _) = listener.accept()?;
-    let mut reader = BufReader::new(client.try_clone()?);
+    let mut reader = LineReader::new(client.try_clone()?, poll_us)?;
     let mut writer = client;
     let mut buf = String::new();
-    line(&mut reader, &mut buf)?;
+    reader.read_line(&mut buf)?;
     let spec: SessionSpec = serde_json::from_str(&buf)?;
     writeln!(to_hull, "{}", spec.scene_json)?;
     let journal = dir.join("uds.mcap");
@@ -286,8 +377,9 @@ fn role_hierarchy(dir: &Path) -> Result<()> {
     let mut core = HierarchyCore::new(&journal, 1);
     core.start(&spec)?;
     writeln!(writer, "{{\"ok\":true}}")?;
-    while line(&mut reader, &mut buf)? {
+    while reader.read_line(&mut buf)? {
         let f: JsonFrame = serde_json::from_str(&buf)?;
+        reader.set_peer_cpu(f.sender_cpu);
         let mut msg = frame_msg(f.frame_index, &f.commands)?;
         msg.frame.time_ns = f.time_ns;
         msg.record = RecordText::lossy(&f.record);
@@ -300,6 +392,7 @@ fn role_hierarchy(dir: &Path) -> Result<()> {
                 .iter()
                 .map(|r| JsonResult { accepted: r.accepted == 1, seq: r.seq, reason: r.reason.as_str().unwrap_or_default().to_string() })
                 .collect(),
+            sender_cpu: tandem_ipc_types::runtime::current_cpu(),
         };
         writeln!(writer, "{}", serde_json::to_string(&ack)?)?;
         if h.state_changed {
@@ -336,33 +429,44 @@ fn role_hull(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-fn bench_uds(dir: &Path, n: u64) -> Result<Samples> {
+fn bench_uds(dir: &Path, n: u64, poll_us: u64) -> Result<Samples> {
     let scene = scene()?;
     let sockets = dir.join("sockets");
     let _ = std::fs::remove_dir_all(&sockets);
     std::fs::create_dir_all(&sockets)?;
     let exe = std::env::current_exe()?;
     let mut hull = spawn(Proc::new(&exe).arg("--role").arg("hull").arg("--journal-dir").arg(&sockets).stderr(Stdio::null()))?;
-    let mut hierarchy = spawn(Proc::new(&exe).arg("--role").arg("hierarchy").arg("--journal-dir").arg(&sockets).stderr(Stdio::null()))?;
+    let mut hierarchy = spawn(
+        Proc::new(&exe)
+            .arg("--role")
+            .arg("hierarchy")
+            .arg("--journal-dir")
+            .arg(&sockets)
+            .args(["--poll-us", &poll_us.to_string()])
+            .stderr(Stdio::null()),
+    )?;
     let result = (|| -> Result<Samples> {
         let hier = connect(&sockets.join("hierarchy.sock"))?;
         let hull_out = connect(&sockets.join("hull-out.sock"))?;
         let mut to_hier = hier.try_clone()?;
-        let mut acks = BufReader::new(hier);
+        let mut acks = LineReader::new(hier, poll_us)?;
         let mut hull_sets = BufReader::new(hull_out);
         let mut buf = String::new();
         writeln!(to_hier, "{}", serde_json::to_string(&spec(&scene)?)?)?;
-        line(&mut acks, &mut buf)?;
+        acks.read_line(&mut buf)?;
         let mut s = Samples::default();
         for i in 1..=1 + 2 * n {
             let cmds = commands(&scene, i, n);
-            let f = JsonFrame { frame_index: i, time_ns: i * 11_111_111, record: format!("{{\"frame\":{i}}}"), commands: cmds };
+            let mut f = JsonFrame { frame_index: i, time_ns: i * 11_111_111, record: format!("{{\"frame\":{i}}}"), commands: cmds, sender_cpu: 0 };
             let t0 = Instant::now();
+            // as the iceoryx2 client: stamped and sent (here: serialised) inside the timing
+            f.sender_cpu = tandem_ipc_types::runtime::current_cpu();
             writeln!(to_hier, "{}", serde_json::to_string(&f)?)?;
-            if !line(&mut acks, &mut buf)? {
+            if !acks.read_line(&mut buf)? {
                 bail!("the hierarchy peer hung up");
             }
             let ack: JsonAck = serde_json::from_str(&buf)?;
+            acks.set_peer_cpu(ack.sender_cpu);
             if ack.frame_index != i {
                 bail!("acknowledgement of frame {} for frame {i}", ack.frame_index);
             }
@@ -406,26 +510,58 @@ fn pct(v: &mut [u64]) -> (f64, f64, f64) {
     (at(0.5), at(0.99), *v.last().unwrap_or(&0) as f64 / 1e3)
 }
 
+/// One run's samples of each of the four transports.
+struct Run {
+    ice_poll: Samples,
+    ice_block: Samples,
+    uds_poll: Samples,
+    uds_block: Samples,
+}
+
+/// The median over runs of p50 and p99, and the largest max (µs).
+fn over_runs(per_run: Vec<Vec<u64>>) -> (f64, f64, f64) {
+    let mut p50 = Vec::new();
+    let mut p99 = Vec::new();
+    let mut max: f64 = 0.0;
+    for mut v in per_run {
+        let (a, b, c) = pct(&mut v);
+        p50.push(a);
+        p99.push(b);
+        max = max.max(c);
+    }
+    let med = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    (med(&mut p50), med(&mut p99), max)
+}
+
 fn main() -> Result<()> {
     let mut args = std::env::args().skip(1);
     let mut n: u64 = 100_000;
+    let mut runs: usize = 5;
     let mut dir = PathBuf::from("/dev/shm");
     let mut role: Option<String> = None;
     let mut poll_us: u64 = 50;
     while let Some(a) = args.next() {
         match a.as_str() {
             "--frames" => n = args.next().context("--frames N")?.parse()?,
+            "--runs" => runs = args.next().context("--runs R")?.parse()?,
             "--journal-dir" => dir = args.next().context("--journal-dir DIR")?.into(),
             "--poll-us" => poll_us = args.next().context("--poll-us MICROSECONDS")?.parse()?,
             "--role" => role = args.next(),
-            other => bail!("unknown argument {other:?}; usage: bench-ipc [--frames N] [--journal-dir DIR] [--poll-us MICROSECONDS]"),
+            "--smoke" => (n, runs) = (200, 1),
+            other => bail!("unknown argument {other:?}; usage: bench-ipc [--frames N] [--runs R] [--journal-dir DIR] [--poll-us MICROSECONDS] [--smoke]"),
         }
     }
     match role.as_deref() {
-        Some("hierarchy") => return role_hierarchy(&dir),
+        Some("hierarchy") => return role_hierarchy(&dir, poll_us),
         Some("hull") => return role_hull(&dir),
         Some(r) => bail!("unknown role {r}"),
         None => {}
+    }
+    if runs == 0 || n == 0 || poll_us == 0 {
+        bail!("--runs, --frames and --poll-us need at least 1 (the blocking pair runs anyway)");
     }
     let work = dir.join(format!("tandem-bench-ipc-{}", std::process::id()));
     std::fs::create_dir_all(&work)?;
@@ -436,31 +572,45 @@ fn main() -> Result<()> {
             bail!("{b} is not next to bench-ipc: cargo build --release --bins -p tandem-hierarchy -p tandem-hull");
         }
     }
-    eprintln!("bench-ipc: {n} frames per measurement, journals in {}; iceoryx2 polls {poll_us} µs", work.display());
-    let t = Instant::now();
-    let mut ice = bench_iceoryx2(&bin, &work, n, poll_us)?;
-    eprintln!("  iceoryx2 (poll {poll_us} µs, then block) done in {:.1} s", t.elapsed().as_secs_f64());
-    let t = Instant::now();
-    let mut ice_block = bench_iceoryx2(&bin, &work, n, 0)?;
-    eprintln!("  iceoryx2 (block at once) done in {:.1} s", t.elapsed().as_secs_f64());
-    let t = Instant::now();
-    let mut uds = bench_uds(&work, n)?;
-    eprintln!("  unix socket + JSON done in {:.1} s", t.elapsed().as_secs_f64());
+    eprintln!("bench-ipc: {runs} runs of {n} frames per measurement, journals in {}; polling pair: {poll_us} µs", work.display());
+    let mut all = Vec::new();
+    for r in 0..runs {
+        let t = Instant::now();
+        let ice_poll = bench_iceoryx2(&bin, &work, n, poll_us)?;
+        let uds_poll = bench_uds(&work, n, poll_us)?;
+        let ice_block = bench_iceoryx2(&bin, &work, n, 0)?;
+        let uds_block = bench_uds(&work, n, 0)?;
+        eprintln!("  run {}/{runs} done in {:.1} s", r + 1, t.elapsed().as_secs_f64());
+        all.push(Run { ice_poll, ice_block, uds_poll, uds_block });
+    }
     let _ = std::fs::remove_dir_all(&work);
-    println!("| measurement ({n} frames each) | iceoryx2, poll {poll_us} µs then block: p50 / p99 / max (µs) | iceoryx2, block at once: p50 / p99 / max (µs) | Unix socket + JSON: p50 / p99 / max (µs) | p99 socket / iceoryx2 (poll) |");
-    println!("|---|---|---|---|---|");
-    for (name, a, b, c) in [
-        ("frame → ack, no edit", &mut ice.ack_plain_ns, &mut ice_block.ack_plain_ns, &mut uds.ack_plain_ns),
-        ("frame → ack, edit (fsync on tmpfs)", &mut ice.ack_edit_ns, &mut ice_block.ack_edit_ns, &mut uds.ack_edit_ns),
-        ("frame → hull set received (edit)", &mut ice.hull_ns, &mut ice_block.hull_ns, &mut uds.hull_ns),
-    ] {
-        let (a50, a99, amax) = pct(a);
-        let (b50, b99, bmax) = pct(b);
-        let (c50, c99, cmax) = pct(c);
+    println!("| measurement ({runs} runs × {n} frames; median over runs of p50 / p99, max over runs; µs) | iceoryx2, poll {poll_us} µs | socket + JSON, poll {poll_us} µs | p99 socket / iceoryx2, polling | iceoryx2, blocking | socket + JSON, blocking | p99 socket / iceoryx2, blocking |");
+    println!("|---|---|---|---|---|---|---|");
+    type Pick = fn(&Samples) -> &Vec<u64>;
+    let rows: [(&str, Pick); 3] = [
+        ("frame → ack, no edit", |s| &s.ack_plain_ns),
+        ("frame → ack, edit (fsync on tmpfs)", |s| &s.ack_edit_ns),
+        ("frame → hull set received (edit)", |s| &s.hull_ns),
+    ];
+    for (name, pick) in rows {
+        let col = |f: fn(&Run) -> &Samples| over_runs(all.iter().map(|r| pick(f(r)).clone()).collect());
+        let (a50, a99, amax) = col(|r| &r.ice_poll);
+        let (b50, b99, bmax) = col(|r| &r.uds_poll);
+        let (c50, c99, cmax) = col(|r| &r.ice_block);
+        let (d50, d99, dmax) = col(|r| &r.uds_block);
         println!(
-            "| {name} | {a50:.1} / {a99:.1} / {amax:.0} | {b50:.1} / {b99:.1} / {bmax:.0} | {c50:.1} / {c99:.1} / {cmax:.0} | {:.1}× |",
-            c99 / a99
+            "| {name} | {a50:.1} / {a99:.1} / {amax:.0} | {b50:.1} / {b99:.1} / {bmax:.0} | {:.2}× | {c50:.1} / {c99:.1} / {cmax:.0} | {d50:.1} / {d99:.1} / {dmax:.0} | {:.2}× |",
+            b99 / a99,
+            d99 / c99
         );
+    }
+    if runs > 1 {
+        println!();
+        println!("per run, frame → ack (no edit) p99 in µs: iceoryx2 polling / socket polling / iceoryx2 blocking / socket blocking");
+        for (k, r) in all.iter_mut().enumerate() {
+            let p = |v: &mut Vec<u64>| pct(v).1;
+            println!("  run {}: {:.1} / {:.1} / {:.1} / {:.1}", k + 1, p(&mut r.ice_poll.ack_plain_ns), p(&mut r.uds_poll.ack_plain_ns), p(&mut r.ice_block.ack_plain_ns), p(&mut r.uds_block.ack_plain_ns));
+        }
     }
     Ok(())
 }

@@ -1,10 +1,18 @@
 //! Journal benchmarks: append 1M events (buffered, and fsync'd per event), rebuild the state
-//! from a 1M-event journal, and `state_at` at random seqs; with Python's `mcap` reading the
-//! same file as the peer. Usage:
-//! `cargo run --release -p tandem-bench --bin bench-journal -- [--events N] [--durable-events N]`
+//! from a 1M-event journal (reading and decoding on two threads, as `Journal::open` does on
+//! this machine, and on one), `state_at` at random seqs warm (journal open) and cold (open +
+//! seek, as `tandem inspect --at` pays it); the peer, Python's `mcap`, reads the same file and
+//! decodes what ours decodes: the edit topic's JSON (snapshots and frames are read past, by
+//! both), alternating with ours. The peer's event count and last state hash must equal ours.
+//! Usage:
+//! `cargo run --release -p tandem-bench --bin bench-journal -- [--events N] [--durable-events N] [--reps N] [--smoke]`
+//! (`--smoke`: 3,000 events, every check, seconds; run by the test suite).
 
 use std::path::Path;
 use std::process::Command as Proc;
+
+use nix::sched::{sched_setaffinity, CpuSet};
+use nix::unistd::Pid;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
@@ -69,20 +77,79 @@ fn percentile(sorted: &[Duration], p: f64) -> Duration {
     sorted[i.min(sorted.len() - 1)]
 }
 
+/// The peer: Python's `mcap` reads the file and `json.loads` every edit message (the topic ours
+/// decodes); prints the count, the last event's state hash and the seconds.
+const PEER: &str = r#"
+import json, sys, time
+from mcap.reader import make_reader
+t = time.perf_counter(); n = 0; last = None
+with open(sys.argv[1], "rb") as f:
+    for schema, channel, message in make_reader(f).iter_messages(topics=["/tandem/edit"]):
+        last = json.loads(message.data); n += 1
+dt = time.perf_counter() - t
+print(n, last["state_hash"] if last else "-", dt)
+"#;
+
+fn run_peer(path: &Path) -> anyhow::Result<(u64, String, f64)> {
+    let out = Proc::new("python3").arg("-c").arg(PEER).arg(path).output().context("python3 runs")?;
+    if !out.status.success() {
+        bail!("the Python mcap peer failed (run `bash tools/setup.sh`): {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let mut parts = text.split_whitespace();
+    let n = parts.next().and_then(|s| s.parse().ok()).context("peer: count")?;
+    let hash = parts.next().context("peer: hash")?.to_string();
+    let secs = parts.next().and_then(|s| s.parse().ok()).context("peer: seconds")?;
+    Ok((n, hash, secs))
+}
+
+/// Opens (reads and decodes) the journal on the calling thread restricted to one CPU, so that
+/// `Journal::open` decodes on one thread (it uses the thread's available parallelism).
+fn open_on_one_cpu(path: &Path) -> anyhow::Result<(Journal, Duration)> {
+    let path = path.to_path_buf();
+    std::thread::spawn(move || -> anyhow::Result<(Journal, Duration)> {
+        let mut one = CpuSet::new();
+        one.set(nix::sched::sched_getcpu().unwrap_or(0))?;
+        sched_setaffinity(Pid::from_raw(0), &one)?;
+        if std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1) != 1 {
+            bail!("could not restrict the decoding thread to one CPU");
+        }
+        let t = Instant::now();
+        let j = Journal::open(&path)?;
+        Ok((j, t.elapsed()))
+    })
+    .join()
+    .map_err(|_| anyhow::anyhow!("the one-CPU thread panicked"))?
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 fn main() -> anyhow::Result<()> {
     let mut events: u64 = 1_000_000;
     let mut durable: u64 = 2_000;
+    let mut reps: usize = 3;
+    let mut seeks: u64 = 2000;
+    let mut cold_seeks: usize = 5;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--events" => events = args.next().context("--events N")?.parse()?,
             "--durable-events" => durable = args.next().context("--durable-events N")?.parse()?,
-            other => bail!("unknown argument {other}; use --events N and --durable-events N"),
+            "--reps" => reps = args.next().context("--reps N")?.parse()?,
+            "--smoke" => (events, durable, reps, seeks, cold_seeks) = (3_000, 20, 1, 50, 2),
+            other => bail!("unknown argument {other}; use --events N, --durable-events N, --reps N, --smoke"),
         }
+    }
+    if reps == 0 {
+        bail!("--reps needs at least 1");
     }
     let dir = tempfile::tempdir()?;
     let big = dir.path().join("big.mcap");
-    println!("# bench-journal: {events} events (buffered), {durable} events (fsync each)");
+    let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    println!("# bench-journal: {events} events (buffered), {durable} events (fsync each), {reps} alternating reps of read + decode; {cpus} CPUs");
 
     let buffered = write_journal(&big, events, Durability::Buffered)?;
     let size = std::fs::metadata(&big)?.len();
@@ -103,27 +170,47 @@ fn main() -> anyhow::Result<()> {
         per * 1e6
     );
 
-    let t = Instant::now();
-    let journal = Journal::open(&big)?;
-    let open = t.elapsed();
+    // read + decode, alternating: ours on all CPUs, ours on one, the peer (same file, the
+    // edit topic decoded by each)
+    let (mut ours_all, mut ours_one, mut peer) = (Vec::new(), Vec::new(), Vec::new());
+    let mut journal = None;
+    for _ in 0..reps {
+        let t = Instant::now();
+        let j = Journal::open(&big)?;
+        ours_all.push(t.elapsed().as_secs_f64());
+        let (j1, dt1) = open_on_one_cpu(&big)?;
+        ours_one.push(dt1.as_secs_f64());
+        let (n, hash, secs) = run_peer(&big)?;
+        peer.push(secs);
+        let last = j.events().last().map(|e| e.event.state_hash.clone()).unwrap_or_default();
+        if n != j.len() || hash != last {
+            bail!("the peer decoded {n} edit events ending in {hash}; ours {} ending in {last}", j.len());
+        }
+        if j1.len() != j.len() || j1.events().last().map(|e| &e.event) != j.events().last().map(|e| &e.event) {
+            bail!("decoding on one CPU gave another journal than on {cpus}");
+        }
+        journal = Some(j);
+    }
+    let journal = journal.context("no rep")?;
     let t = Instant::now();
     let state = journal.rebuild()?;
     let fold = t.elapsed();
     if state.hash_hex() != journal.events().last().map(|e| e.event.state_hash.clone()).unwrap_or_default() {
         bail!("the rebuilt state does not match the journal's last hash");
     }
+    let (all, one, py) = (median(&mut ours_all), median(&mut ours_one), median(&mut peer));
+    println!("rebuild           fold {:.3} s (target ≤ 0.5 s); read+decode median of {reps}: {all:.3} s on {cpus} threads, {one:.3} s on one", fold.as_secs_f64());
     println!(
-        "rebuild           read+decode {:.3} s, fold {:.3} s (target ≤ 0.5 s), total {:.3} s",
-        open.as_secs_f64(),
-        fold.as_secs_f64(),
-        (open + fold).as_secs_f64()
+        "peer              python mcap read + json.loads of the {} edit messages (median of {reps}): {py:.3} s; ours {:.1}× faster on {cpus} threads, {:.1}× on one",
+        journal.len(),
+        py / all,
+        py / one
     );
 
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-    let n = 2000;
-    let pb = bar(n, "state_at");
-    let mut times = Vec::with_capacity(n as usize);
-    for i in 0..n {
+    let pb = bar(seeks, "state_at");
+    let mut times = Vec::with_capacity(seeks as usize);
+    for i in 0..seeks {
         let seq = rng.random_range(0..=journal.len());
         let t = Instant::now();
         let s = journal.state_at(seq)?;
@@ -136,35 +223,23 @@ fn main() -> anyhow::Result<()> {
     pb.finish_and_clear();
     times.sort();
     println!(
-        "state_at          {n} random seqs: p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs (target ≤ 1 ms)",
+        "state_at warm     {seeks} random seqs, journal open: p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs (target ≤ 1 ms)",
         percentile(&times, 0.5).as_secs_f64() * 1e6,
         percentile(&times, 0.99).as_secs_f64() * 1e6,
         times.last().map(|d| d.as_secs_f64() * 1e6).unwrap_or(0.0)
     );
-
-    // the peer: Python's mcap reading and JSON-decoding every message of the same file
-    let py = r#"
-import json, sys, time
-from mcap.reader import make_reader
-t = time.perf_counter(); n = 0
-with open(sys.argv[1], "rb") as f:
-    for schema, channel, message in make_reader(f).iter_messages():
-        json.loads(message.data); n += 1
-print(n, time.perf_counter() - t)
-"#;
-    match Proc::new("python3").arg("-c").arg(py).arg(&big).output() {
-        Ok(out) if out.status.success() => {
-            let text = String::from_utf8_lossy(&out.stdout);
-            let mut parts = text.split_whitespace();
-            let msgs = parts.next().unwrap_or("?");
-            let secs: f64 = parts.next().and_then(|s| s.parse().ok()).unwrap_or(f64::NAN);
-            println!(
-                "peer              python mcap read+json of the same file: {msgs} messages in {secs:.3} s; ours {:.3} s ({:.1}× faster)",
-                open.as_secs_f64(),
-                secs / open.as_secs_f64()
-            );
+    // cold: open the file and seek, as `tandem inspect JOURNAL --at SEQ` does
+    let mut cold = Vec::new();
+    for _ in 0..cold_seeks {
+        let seq = rng.random_range(0..=journal.len());
+        let t = Instant::now();
+        let j = Journal::open(&big)?;
+        let s = j.state_at(seq)?;
+        cold.push(t.elapsed().as_secs_f64());
+        if seq > 0 && s.hash_hex() != journal.events()[seq as usize - 1].event.state_hash {
+            bail!("cold state_at({seq}) is wrong");
         }
-        _ => println!("peer              python mcap is not installed: run `bash tools/setup.sh`"),
     }
+    println!("state_at cold     open + seek, {cold_seeks} random seqs: median {:.3} s (the open decodes every event)", median(&mut cold));
     Ok(())
 }

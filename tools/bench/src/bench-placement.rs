@@ -6,16 +6,24 @@
 //! (variables, chains, start and authored centres, every separation / containment / reach /
 //! table constraint, comfort radius and weight, initial guess) is written as JSON; ours
 //! (`try_place`, timed end to end) runs here, then `tools/peers/drake_placement.py` poses the
-//! identical nonlinear program in Drake's MathematicalProgram (SNOPT) from the same initial guess.
-//! Both solutions are scored by ONE evaluator, ours (`PlacementModel::objective` and
-//! `max_violation`), on the returned variables.
+//! identical nonlinear program in Drake's MathematicalProgram (SNOPT) as a Drake user would for
+//! speed (one numpy cost and one numpy constraint vector, each with its analytic gradient),
+//! from the same initial guesses in the same order, stopping at the first success as ours does,
+//! SNOPT's major iterations capped at ours' SCP iteration cap. The peer is one long-lived
+//! Python process, warmed up on the first instance (untimed); ours and Drake alternate
+//! instance by instance. Both solutions are scored by ONE evaluator, ours
+//! (`PlacementModel::objective` and `max_violation`), on the returned variables; speedups are
+//! taken only over the instances both solve.
 //!
 //! Order: seeded random open-path TSPs over 4–16 group centroids in the robot's reach with a
 //! random precedence DAG; ours (`try_tsp_order`: Held–Karp up to 12, heuristic beyond) against
 //! the CP-SAT optimum (`tools/peers/ortools_order.py`) on the same cost matrix and precedence.
 //!
 //! `cargo run --release -p tandem-bench --bin bench-placement -- [--seeds N] [--sizes 5,10]
-//! [--out DIR] [--ours-only]` (`--ours-only`: time ours and print its table, no peers).
+//! [--out DIR] [--ours-only] [--smoke]` (`--ours-only`: time ours and print its table, no
+//! peers; `--smoke`: one 5-group instance and order instances of 4 and 8 visits, with the
+//! peers, failing unless ours is feasible and within 1 % of Drake's objective and our exact
+//! orders equal the CP-SAT optimum; run by the test suite).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -60,6 +68,9 @@ struct Args {
     /// Time ours only (placement and order) and print its placement table; run no peer.
     #[arg(long)]
     ours_only: bool,
+    /// Tiny sizes, every check enforced (seconds; the test suite runs it).
+    #[arg(long)]
+    smoke: bool,
 }
 const ORDER_SIZES: [usize; 7] = [4, 6, 8, 10, 12, 14, 16];
 
@@ -71,6 +82,9 @@ struct PlacementInstance<'a> {
     model: &'a PlacementModel,
     /// The initial guesses `try_place` tries in order ([`start_guess`]).
     starts: Vec<Vec<f64>>,
+    /// Ours' iteration cap per start (`PlacementOptions::max_iterations`): SNOPT's major
+    /// iterations limit.
+    max_iterations: usize,
 }
 
 /// What the Drake peer writes back per instance.
@@ -87,7 +101,55 @@ struct DrakeResult {
 struct DrakeAttempt {
     status: String,
     solve_ms: f64,
+    /// Cost evaluations (and those with gradients) SNOPT asked for.
+    evaluations: u64,
+    gradient_evaluations: u64,
     variables: Vec<f64>,
+}
+
+/// The Drake peer: one Python process answering one instance per line.
+struct DrakePeer {
+    child: std::process::Child,
+    stdin: std::process::ChildStdin,
+    stdout: std::io::BufReader<std::process::ChildStdout>,
+}
+
+impl DrakePeer {
+    fn start(python: &str, script: &Path) -> Result<DrakePeer> {
+        let mut child = Command::new(python)
+            .arg(script)
+            .arg("--serve")
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .with_context(|| format!("starting {python} {}", script.display()))?;
+        let stdin = child.stdin.take().context("peer stdin")?;
+        let stdout = std::io::BufReader::new(child.stdout.take().context("peer stdout")?);
+        Ok(DrakePeer { child, stdin, stdout })
+    }
+
+    fn ask(&mut self, line: &str) -> Result<String> {
+        use std::io::{BufRead, Write};
+        writeln!(self.stdin, "{line}")?;
+        self.stdin.flush()?;
+        let mut answer = String::new();
+        if self.stdout.read_line(&mut answer)? == 0 {
+            bail!("the Drake peer stopped (bash tools/setup.sh installs drake==1.51.1)");
+        }
+        Ok(answer)
+    }
+
+    fn solve(&mut self, path: &Path) -> Result<DrakeResult> {
+        let answer = self.ask(&path.display().to_string())?;
+        serde_json::from_str(&answer).with_context(|| format!("the Drake peer's answer: {answer}"))
+    }
+}
+
+impl Drop for DrakePeer {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
 }
 
 /// One order instance as the OR-Tools peer reads it.
@@ -146,13 +208,16 @@ struct OursPlacement {
     model: PlacementModel,
     result: Result<(Vec<f64>, usize), String>,
     ms: f64,
+    /// Drake's answer on the same instance, solved right after ours.
+    drake: Option<DrakeResult>,
 }
 
-fn placement_instances(args: &Args, dir: &Path) -> Result<Vec<OursPlacement>> {
+fn placement_instances(args: &Args, dir: &Path, mut peer: Option<&mut DrakePeer>) -> Result<Vec<OursPlacement>> {
     let opts = PlacementOptions::default();
     let total = args.sizes.len() as u64 * args.seeds;
-    let pb = bar(total, "placement (ours)");
+    let pb = bar(total, if peer.is_some() { "placement (ours, then Drake)" } else { "placement (ours)" });
     let mut out = Vec::new();
+    let mut warmed_up = false;
     for &groups in &args.sizes {
         for seed in 0..args.seeds {
             let problem = placement_bench_problem(groups, seed);
@@ -163,11 +228,18 @@ fn placement_instances(args: &Args, dir: &Path) -> Result<Vec<OursPlacement>> {
                 relative_groups: model.variable_groups.len(),
                 model: &model,
                 starts: (0..START_GUESSES).map(|k| start_guess(&model, k)).collect(),
+                max_iterations: opts.max_iterations,
             };
-            std::fs::write(
-                dir.join(format!("{name}.placement.json")),
-                serde_json::to_vec(&inst)?,
-            )?;
+            let path = dir.join(format!("{name}.placement.json"));
+            std::fs::write(&path, serde_json::to_vec(&inst)?)?;
+            if !warmed_up {
+                // one untimed solve each: Python's imports and SNOPT's first call, our caches
+                if let Some(p) = peer.as_deref_mut() {
+                    p.ask(&format!("warmup {}", path.display()))?;
+                }
+                let _ = try_place(&problem, &opts);
+                warmed_up = true;
+            }
             let mut times = Vec::new();
             let mut result = Err(String::new());
             for _ in 0..args.reps.max(1) {
@@ -178,12 +250,17 @@ fn placement_instances(args: &Args, dir: &Path) -> Result<Vec<OursPlacement>> {
                     .map(|p| (p.variables, p.iterations))
                     .map_err(|e| e.to_string());
             }
+            let drake = match peer.as_deref_mut() {
+                Some(p) => Some(p.solve(&path)?),
+                None => None,
+            };
             out.push(OursPlacement {
                 name,
                 groups: model.variable_groups.len(),
                 model,
                 result,
                 ms: median(times),
+                drake,
             });
             pb.inc(1);
         }
@@ -215,14 +292,15 @@ fn matrix_length(cost: &[Vec<f64>], order: &[usize]) -> f64 {
 }
 
 fn order_instances(args: &Args, dir: &Path) -> Result<Vec<OursOrder>> {
-    let pb = bar(ORDER_SIZES.len() as u64 * args.order_seeds, "order (ours)");
+    let sizes: &[usize] = if args.smoke { &[4, 8] } else { &ORDER_SIZES };
+    let pb = bar(sizes.len() as u64 * args.order_seeds, "order (ours)");
     let mut out = Vec::new();
     // The UR5's home TCP, where `try_plan` starts its tour.
     let robot = RobotModel::try_ur5()?;
     let start = Kinematics::try_new(&robot)?
         .fk_tcp(&robot.home_rad)
         .translation;
-    for &n in &ORDER_SIZES {
+    for &n in sizes {
         for seed in 0..args.order_seeds {
             let mut rng = ChaCha8Rng::seed_from_u64(77 * n as u64 + seed);
             // Group centroids on the table within reach (0.3–0.68 m from the base axis).
@@ -339,7 +417,10 @@ fn print_ours_only(ours_p: &[OursPlacement], ours_o: &[OursOrder]) {
 }
 
 fn main() -> Result<()> {
-    let args = Args::parse();
+    let mut args = Args::parse();
+    if args.smoke {
+        (args.sizes, args.seeds, args.order_seeds, args.reps) = (vec![5], 1, 1, 1);
+    }
     let tmp;
     let dir = match &args.out {
         Some(d) => {
@@ -352,20 +433,16 @@ fn main() -> Result<()> {
         }
     };
     let peers = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../peers");
-    let ours_p = placement_instances(&args, &dir)?;
+    let mut drake_peer = if args.ours_only { None } else { Some(DrakePeer::start(&args.python, &peers.join("drake_placement.py"))?) };
+    let ours_p = placement_instances(&args, &dir, drake_peer.as_mut())?;
+    drop(drake_peer);
     let ours_o = order_instances(&args, &dir)?;
     if args.ours_only {
         print_ours_only(&ours_p, &ours_o);
         return Ok(());
     }
-    eprintln!("running Drake on {} instances ...", ours_p.len());
-    run_peer(&args.python, &peers.join("drake_placement.py"), &dir)?;
     eprintln!("running OR-Tools on {} instances ...", ours_o.len());
     run_peer(&args.python, &peers.join("ortools_order.py"), &dir)?;
-    let drake: BTreeMap<String, DrakeResult> =
-        read_results(&dir.join("drake_results.json"), |r: &DrakeResult| {
-            r.name.clone()
-        })?;
     let ortools: BTreeMap<String, OrToolsResult> =
         read_results(&dir.join("ortools_results.json"), |r: &OrToolsResult| {
             r.name.clone()
@@ -373,24 +450,25 @@ fn main() -> Result<()> {
 
     let tol = PlacementOptions::default().tolerance_m;
     println!("## Placement: ours (SCP + Clarabel) vs Drake ({})", {
-        drake
-            .values()
-            .next()
+        ours_p
+            .iter()
+            .find_map(|o| o.drake.as_ref())
             .map(|r| r.solver.clone())
             .unwrap_or_default()
     });
     println!(
-        "| instance | rel. groups | seps | ours obj (m²) | ours ms | ours viol (mm) | Drake obj (m²) | Drake solve ms | Drake viol (mm) | Drake status | obj ours/Drake | Drake ms / ours ms |"
+        "| instance | rel. groups | seps | ours obj (m²) | ours ms | ours SCP iterations | ours viol (mm) | Drake obj (m²) | Drake solve ms | Drake evaluations (with gradient) | Drake viol (mm) | Drake status | obj ours/Drake | Drake ms / ours ms |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let (mut ratios, mut speedups) = (Vec::new(), Vec::new());
     let (mut both_feasible, mut ours_ok, mut drake_ok) = (0, 0, 0);
+    let mut smoke_failures = Vec::new();
     for o in &ours_p {
-        let (oo, ov) = match &o.result {
-            Ok((v, _)) => (o.model.objective(v), o.model.max_violation(v).0),
-            Err(_) => (f64::NAN, f64::NAN),
+        let (oo, ov, iterations) = match &o.result {
+            Ok((v, it)) => (o.model.objective(v), o.model.max_violation(v).0, *it),
+            Err(_) => (f64::NAN, f64::NAN, 0),
         };
-        let Some(d) = drake.get(&o.name) else {
+        let Some(d) = o.drake.as_ref().filter(|d| d.name == o.name) else {
             bail!("Drake wrote no result for {}", o.name);
         };
         // Drake's answer, chosen as ours is: the first start that is feasible, else the least
@@ -421,6 +499,8 @@ fn main() -> Result<()> {
             .map(|a| format!("{} (start {pick} of {} tried)", a.status, d.attempts.len()))
             .unwrap_or_else(|| "no attempt".into());
         let d_ms: f64 = d.attempts.iter().map(|a| a.solve_ms).sum();
+        let d_evals: u64 = d.attempts.iter().map(|a| a.evaluations).sum();
+        let d_grads: u64 = d.attempts.iter().map(|a| a.gradient_evaluations).sum();
         let of = ov <= tol;
         let df = dv <= tol;
         ours_ok += usize::from(of);
@@ -430,14 +510,17 @@ fn main() -> Result<()> {
         if of && df {
             both_feasible += 1;
             ratios.push(ratio);
+            speedups.push(speed);
         }
-        speedups.push(speed);
+        if args.smoke && !(of && df && ratio <= 1.01) {
+            smoke_failures.push(format!("{}: ours feasible {of}, Drake feasible {df}, objective ours/Drake {ratio:.4}", o.name));
+        }
         let err = match &o.result {
             Err(e) => format!(" (ours failed: {e})"),
             Ok(_) => String::new(),
         };
         println!(
-            "| {} | {} | {} | {:.5} | {:.2} | {:.3} | {:.5} | {:.1} | {:.3} | {} | {:.4} | {:.1}×{} |",
+            "| {} | {} | {} | {:.5} | {:.2} | {iterations} | {:.3} | {:.5} | {:.1} | {d_evals} ({d_grads}) | {:.3} | {} | {:.4} | {:.1}×{} |",
             o.name,
             o.groups,
             o.model.separations.len(),
@@ -457,15 +540,15 @@ fn main() -> Result<()> {
     speedups.sort_by(f64::total_cmp);
     println!(
         "\nfeasible (viol ≤ {:.0} mm): ours {ours_ok}/{n}, Drake {drake_ok}/{n}; over the {both_feasible} instances both solved: \
-         objective ours/Drake median {:.4}, worst {:.4}; within 1 %: {}/{both_feasible}. Speed (Drake solve ms / ours ms): median {:.1}×, min {:.1}×. \
-         Drake model build (Python, not in the ratio): median {:.0} ms.",
+         objective ours/Drake median {:.4}, worst {:.4}; within 1 %: {}/{both_feasible}. Speed over the same {both_feasible} (Drake solve ms / ours ms): median {:.1}×, min {:.1}×. \
+         Drake model build (Python, not in the ratio): median {:.1} ms.",
         tol * 1e3,
         ratios.get(ratios.len() / 2).copied().unwrap_or(f64::NAN),
         ratios.last().copied().unwrap_or(f64::NAN),
         ratios.iter().filter(|&&r| r <= 1.01).count(),
         speedups.get(speedups.len() / 2).copied().unwrap_or(f64::NAN),
         speedups.first().copied().unwrap_or(f64::NAN),
-        median(drake.values().map(|d| d.build_ms).collect()),
+        median(ours_p.iter().filter_map(|o| o.drake.as_ref().map(|d| d.build_ms)).collect()),
         n = ours_p.len(),
     );
 
@@ -492,6 +575,9 @@ fn main() -> Result<()> {
         if o.n <= EXACT_TSP_MAX {
             n_small += 1;
             eq_small += usize::from(equal);
+            if args.smoke && !equal {
+                smoke_failures.push(format!("{}: our exact order {ours:.6} m, the CP-SAT optimum {theirs:.6} m", o.name));
+            }
         }
         println!(
             "| {} | {} | {} | {:.6} | {} | {:.3} | {:.6} | {} | {:.1} | {:+.6} | {} |",
@@ -509,5 +595,8 @@ fn main() -> Result<()> {
         );
     }
     println!("\nequal to the OR-Tools optimum up to {EXACT_TSP_MAX} visits: {eq_small}/{n_small}");
+    if !smoke_failures.is_empty() {
+        bail!("--smoke: ours and the peers disagree:\n{}", smoke_failures.join("\n"));
+    }
     Ok(())
 }

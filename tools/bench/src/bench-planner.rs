@@ -7,7 +7,8 @@
 //! (wall clock of RRT-Connect with shortcutting for that segment; placement, order and IK are
 //! not included). Prints one JSON line per scene and one for all scenes together.
 //!
-//! `cargo run --release -p tandem-bench --bin bench-planner [runs]`
+//! `cargo run --release -p tandem-bench --bin bench-planner [runs | --smoke]` (`--smoke`: one
+//! seed; run by the test suite)
 //!
 //! The placement comparison against Drake and the order comparison against OR-Tools are
 //! `bench-placement`.
@@ -28,11 +29,12 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 }
 
 fn main() -> Result<()> {
-    let runs: u64 = std::env::args()
-        .nth(1)
-        .map(|s| s.parse())
-        .transpose()?
-        .unwrap_or(20);
+    // `--smoke`: one seed per scene (the test suite runs it)
+    let runs: u64 = match std::env::args().nth(1).as_deref() {
+        Some("--smoke") => 1,
+        Some(n) => n.parse().context("usage: bench-planner [RUNS | --smoke]")?,
+        None => 20,
+    };
     let robot = RobotModel::try_ur5()?;
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/journals");
     let mut all = Vec::new();

@@ -60,11 +60,12 @@ fn settings() -> [(&'static str, SimOptions); 2] {
 }
 
 fn main() -> Result<()> {
-    let runs: usize = std::env::args()
-        .nth(1)
-        .map(|s| s.parse())
-        .transpose()?
-        .unwrap_or(3);
+    // `--smoke`: one run (the test suite runs it)
+    let runs: usize = match std::env::args().nth(1).as_deref() {
+        Some("--smoke") => 1,
+        Some(n) => n.parse().context("usage: bench-sim [RUNS | --smoke] [JOURNAL]")?,
+        None => 3,
+    };
     let path = std::env::args().nth(2).map_or_else(
         || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/journals/gear-train.mcap"),
         PathBuf::from,

@@ -24,6 +24,9 @@ struct Args {
     /// Eye sizes, WIDTHxHEIGHT (Quest 3 renders 2064x2208 per eye at 1.0 resolution scale).
     #[arg(long, value_delimiter = ',', default_value = "512x384,1024x1024,2064x2208")]
     sizes: Vec<String>,
+    /// Two frames of 128x96 (seconds; the test suite runs it).
+    #[arg(long)]
+    smoke: bool,
 }
 
 fn pct(v: &mut [f64], p: f64) -> f64 {
@@ -33,7 +36,10 @@ fn pct(v: &mut [f64], p: f64) -> f64 {
 }
 
 fn main() -> anyhow::Result<()> {
-    let args = Args::parse();
+    let mut args = Args::parse();
+    if args.smoke {
+        (args.frames, args.sizes) = (2, vec!["128x96".into()]);
+    }
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let script = Script::try_load(&root.join("tests/scripts/gear-train.script"))?;
     let geometry = SceneGeometry::try_new(&script.scene)?;

@@ -9,7 +9,8 @@
 //! microseconds) per kind, and the backlog (messages sent but not yet logged) sampled every
 //! 100 ms: a logger that keeps up has a backlog that stays near zero and does not grow.
 //!
-//! `cargo run --release -p tandem-tools --bin bench-viz [-- --secs N]`
+//! `cargo run --release -p tandem-tools --bin bench-viz [-- --secs N | --smoke]` (`--smoke`: one
+//! second; run by the test suite)
 
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -48,7 +49,8 @@ fn main() -> anyhow::Result<()> {
     while let Some(a) = args.next() {
         match a.as_str() {
             "--secs" => secs = args.next().context("--secs needs a number")?.parse()?,
-            other => anyhow::bail!("unknown argument {other:?} (use --secs N)"),
+            "--smoke" => secs = 1.0,
+            other => anyhow::bail!("unknown argument {other:?} (use --secs N or --smoke)"),
         }
     }
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/journals/script-gear-train.mcap");
