@@ -12,7 +12,7 @@ use std::time::Duration;
 /// Generous: a loaded 2-core machine may be slow, but nothing here takes this long.
 pub const TIMEOUT: Duration = Duration::from_secs(600);
 
-pub use tandem_tests::bins::{bin_dir, build_bins, profile};
+pub use tandem_tests::bins::{bin_dir, build_bins};
 
 /// A child process that is stopped with SIGINT (and waited for) when the test ends, also when
 /// it fails: a failing test leaves no supervisor and no process of the session behind.

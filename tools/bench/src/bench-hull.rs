@@ -135,24 +135,6 @@ fn time_min<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     }
 }
 
-fn qhull(path: &Path, reps: usize) -> Result<(f64, usize)> {
-    let out = Command::new("python3")
-        .arg("-c")
-        .arg(QHULL_SCRIPT)
-        .arg(path)
-        .arg(reps.to_string())
-        .output()
-        .context("running python3 (scipy is needed for the qhull column)")?;
-    if !out.status.success() {
-        bail!("qhull failed: {}", String::from_utf8_lossy(&out.stderr));
-    }
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
-    Ok((
-        v["secs"].as_f64().context("secs")? * 1e3,
-        v["vertices"].as_u64().context("vertices")? as usize,
-    ))
-}
-
 fn parry(points: &[DVec3], reps: usize) -> Result<(f64, usize)> {
     let pts: Vec<parry3d::math::Vector3> = points
         .iter()
