@@ -93,6 +93,10 @@ impl Watch<'_> {
 fn killing_each_process_in_turn_loses_no_acknowledged_edit() {
     build_bins();
     let dir = tempfile::tempdir().expect("tempdir");
+    // the fault-free one-process run: the events the journal must end with
+    let gear_train = tandem_xr::script::Script::try_load(&script("gear-train")).expect("script");
+    let reference = tandem_xr::session::run_script(&gear_train, &dir.path().join("one-process.mcap")).expect("run_script");
+    let total = reference.events.len() as u64;
     let prefix = format!("tandem-test-fault-{}", std::process::id());
     let services = Services::new(&prefix).expect("prefix");
     let node = tandem_ipc_types::node::create_node().expect("node");
@@ -124,15 +128,23 @@ fn killing_each_process_in_turn_loses_no_acknowledged_edit() {
     for name in ["hull", "planner", "sim"] {
         w.kill_and_wait_restart(name);
     }
+    // mid-session: unfinished, with more than the one edit a frame still in flight could add
+    // (xr is paused, so nothing else can move the session), and so not at its end either
+    w.take();
+    let before = w.last.expect("state");
+    assert!(
+        before.finished == 0 && before.seq + 1 < total,
+        "the hierarchy was not killed mid-session: the last state before the kill is {before:?} ({total} events in the session)"
+    );
     let hierarchy = w.kill_and_wait_restart("hierarchy");
     // the restarted hierarchy resumes its journal and publishes the state it found
     w.until("the restarted hierarchy's state", |w| w.last.is_some_and(|s| s.epoch == u64::from(hierarchy)));
     let resumed = w.last.expect("state");
-    assert_eq!(resumed.finished, 0, "the hierarchy was not killed mid-session: its journal was already finished (seq {})", resumed.seq);
+    assert!(resumed.finished == 0 && resumed.seq >= before.seq && resumed.seq + 1 < total, "the restarted hierarchy resumed at {resumed:?}, after {before:?}");
     // xr, still paused: nothing can have moved the session since
     w.take();
     let before = w.last.expect("state");
-    assert!(before.finished == 0 && before.seq == resumed.seq, "xr is not paused mid-session: {before:?} after {resumed:?}");
+    assert!(before.finished == 0 && before.seq == resumed.seq, "xr was not killed mid-session: {before:?} after {resumed:?}");
     w.kill_and_wait_restart("xr");
     w.until("the session to go on after the restarts", |w| w.seq() > resumed.seq || w.last.is_some_and(|s| s.finished == 1));
     w.until("the journal to be finished", |w| w.last.is_some_and(|s| s.finished == 1));
@@ -145,8 +157,6 @@ fn killing_each_process_in_turn_loses_no_acknowledged_edit() {
     assert!(w.log.iter().any(|l| l.contains("xr restarted")), "{}", w.log.join("\n"));
 
     // the journal against the fault-free run
-    let script = tandem_xr::script::Script::try_load(&script("gear-train")).expect("script");
-    let reference = tandem_xr::session::run_script(&script, &dir.path().join("one-process.mcap")).expect("run_script");
     let j = Journal::open(&dir.path().join("journal.mcap")).expect("the journal is complete");
     j.verify().expect("verifies");
     let events: Vec<_> = j.events().iter().map(|e| e.event.clone()).collect();
