@@ -71,6 +71,7 @@ fn gear_train_renders_match_the_reference_images() {
         let want = tandem_hull::HullDigest::of_set(&fresh.try_hull_set(&m.state).unwrap());
         assert_eq!(m.output.hulls.drawn_digest(), want, "at {} s", m.frame.time_ns as f64 * 1e-9);
     }
+    assert!(!bless, "blessed docs/images/gear-train-*.png (look at them); re-run without TANDEM_BLESS");
 }
 
 #[test]
