@@ -85,3 +85,11 @@ pub const GENERIC_FRAME_SCHEMA: &str = r##"{
   "title": "tandem.ControllerFrame",
   "type": "object"
 }"##;
+
+/// Metadata key (in the [`META_TANDEM`] record) of a study's participant label; written only
+/// when a session is given one, so unlabelled journals are unchanged (issue 24).
+pub const META_STUDY_PARTICIPANT: &str = "study.participant";
+/// Metadata key of a study's condition label (e.g. which specification technique was used).
+pub const META_STUDY_CONDITION: &str = "study.condition";
+/// Metadata key of a study's task label.
+pub const META_STUDY_TASK: &str = "study.task";

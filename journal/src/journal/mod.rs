@@ -7,6 +7,7 @@ pub mod reader;
 pub mod recover;
 pub mod resume;
 pub mod scan;
+pub mod study;
 pub mod writer;
 
 use serde::{Deserialize, Serialize};
@@ -15,6 +16,7 @@ pub use reader::{Completeness, Journal, LocatedEvent, VerifyReport};
 pub use recover::{recover, RecoveryReport};
 pub use resume::{resume, resume_backup_path, resume_committed_frames, ResumeReport};
 pub use scan::ScanEnd;
+pub use study::{StudyLabelError, StudyLabels};
 pub use writer::{Durability, JournalOptions, JournalWriter};
 
 use crate::hierarchy::State;

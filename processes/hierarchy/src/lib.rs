@@ -18,6 +18,7 @@ use tandem_ipc_types::{
 };
 use tandem_journal::journal::{resume_backup_path, resume_committed_frames};
 use tandem_journal::journal::Durability;
+use tandem_journal::journal::{StudyLabelError, StudyLabels};
 use tandem_journal::{Edit, EditEvent, JournalError, JournalOptions, JournalWriter, Scene, State};
 
 /// What the core could not do.
@@ -29,6 +30,9 @@ pub enum HierarchyError {
     /// The session message is unusable.
     #[error("the session from xr is unusable: {0}")]
     BadSession(String),
+    /// The study labels cannot be recorded, or disagree with the resumed journal's.
+    #[error(transparent)]
+    Study(#[from] StudyLabelError),
     /// A frame message is unusable.
     #[error("frame {frame}: {reason}")]
     BadFrame {
@@ -63,6 +67,8 @@ pub struct HierarchyCore {
     finished: Option<(State, String)>,
     /// The latest events of a resumed journal, for the event topic's history.
     resumed_events: Vec<EditEvent>,
+    /// Study labels recorded in the journal's metadata (issue 24).
+    study: StudyLabels,
 }
 
 impl HierarchyCore {
@@ -75,7 +81,14 @@ impl HierarchyCore {
             scene: None,
             finished: None,
             resumed_events: Vec::new(),
+            study: StudyLabels::default(),
         }
+    }
+
+    /// Study labels for the session: recorded in the metadata of the journal [`Self::start`]
+    /// creates; [`Self::resume`] refuses a journal that records other ones.
+    pub fn set_study(&mut self, labels: StudyLabels) {
+        self.study = labels;
     }
 
     /// Whether a journal (or an interrupted resume of one) is already at the path.
@@ -85,6 +98,10 @@ impl HierarchyCore {
 
     /// Resumes the journal at the path; returns what was kept.
     pub fn resume(&mut self) -> Result<tandem_journal::journal::ResumeReport, HierarchyError> {
+        if !self.study.is_empty() && self.path.exists() {
+            let j = tandem_journal::Journal::open_with(&self.path, tandem_journal::journal::Completeness::AllowTruncated)?;
+            self.study.check_against(&j.study())?;
+        }
         let options = JournalOptions { durability: Durability::Buffered, ..JournalOptions::default() };
         let (writer, report) = resume_committed_frames(&self.path, options)?;
         let j = tandem_journal::Journal::open_with(&self.path, tandem_journal::journal::Completeness::AllowTruncated)?;
@@ -104,7 +121,11 @@ impl HierarchyCore {
         let scene = Scene::try_from_json(&spec.scene_json).map_err(|e| HierarchyError::BadSession(e.to_string()))?;
         let options = JournalOptions {
             frame_schema: spec.frame_schema.clone(),
-            extra_metadata: spec.extra_metadata.clone(),
+            extra_metadata: {
+                let mut meta = spec.extra_metadata.clone();
+                self.study.record(&mut meta);
+                meta
+            },
             // the core fsyncs once per frame, after the frame record (see the module docs)
             durability: Durability::Buffered,
             ..JournalOptions::default()

@@ -35,6 +35,15 @@ struct Args {
     /// (microseconds; 0: block at once). A lockstep source answers within microseconds.
     #[arg(long, default_value_t = 50)]
     poll_us: u64,
+    /// Study label: the participant, recorded in the journal's metadata (`study.participant`).
+    #[arg(long)]
+    participant: Option<String>,
+    /// Study label: the condition (`study.condition`).
+    #[arg(long)]
+    condition: Option<String>,
+    /// Study label: the task (`study.task`).
+    #[arg(long)]
+    task: Option<String>,
 }
 
 
@@ -92,6 +101,10 @@ fn main() -> anyhow::Result<()> {
         spec: json_outlet::<AssemblySpecHeader>(&node, &services, Topic::Spec)?,
     };
     let mut core = HierarchyCore::new(&args.journal, epoch);
+    core.set_study(
+        tandem_journal::journal::StudyLabels::try_new(args.participant.clone(), args.condition.clone(), args.task.clone())
+            .context("the study labels (--participant, --condition, --task)")?,
+    );
     if core.journal_exists() {
         let r = core.resume().with_context(|| format!("resuming {}", args.journal.display()))?;
         tracing::info!(

@@ -155,10 +155,23 @@ pub fn run_session(
     name: &str,
     journal_path: &Path,
     settings: GrammarSettings,
+    observe: impl FnMut(&FrameRecord, &FrameOutput, &State),
+) -> Result<SessionReport, SessionError> {
+    let options = journal_options(name, &settings)?;
+    run_session_with_options(source, scene, journal_path, options, settings, observe)
+}
+
+/// [`run_session`] with the journal options given (those of [`journal_options`] with more
+/// metadata, e.g. a study's labels).
+pub fn run_session_with_options(
+    source: &mut dyn FrameSource,
+    scene: &Scene,
+    journal_path: &Path,
+    options: JournalOptions,
+    settings: GrammarSettings,
     mut observe: impl FnMut(&FrameRecord, &FrameOutput, &State),
 ) -> Result<SessionReport, SessionError> {
     let geometry = SceneGeometry::try_new(scene)?;
-    let options = journal_options(name, &settings)?;
     let mut journal = JournalWriter::create(journal_path, scene, options).map_err(SessionError::Journal)?;
     let mut grammar = Grammar::new(geometry, settings);
     let player = source;

@@ -86,6 +86,18 @@ pub struct XrConfig {
     pub lossless_input: bool,
 }
 
+/// `[study]`: study labels recorded in the journal (issue 24); each may be left out.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyConfig {
+    /// `study.participant`.
+    pub participant: Option<String>,
+    /// `study.condition`.
+    pub condition: Option<String>,
+    /// `study.task`.
+    pub task: Option<String>,
+}
+
 /// The whole configuration.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -102,6 +114,9 @@ pub struct Config {
     pub supervisor: SupervisorConfig,
     /// `[xr]`.
     pub xr: XrConfig,
+    /// `[study]`.
+    #[serde(default)]
+    pub study: StudyConfig,
 }
 
 fn merge(base: &mut toml::Table, over: toml::Table) {

@@ -5,8 +5,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use tandem_xr::script::Script;
-use tandem_xr::session::run_script;
+use tandem_xr::geometry::SceneGeometry;
+use tandem_xr::grammar::GrammarSettings;
+use tandem_xr::script::{Script, ScriptPlayer};
+use tandem_xr::session::{journal_options, run_session_with_options};
+
+use super::config::Config;
+use super::study::StudyArgs;
 
 /// Arguments of `tandem run`.
 #[derive(Debug, clap::Args)]
@@ -17,14 +22,26 @@ pub struct Args {
     /// The folder to write journal.mcap into (created if needed).
     #[arg(long)]
     pub out: PathBuf,
+    /// Study labels recorded in the journal.
+    #[command(flatten)]
+    pub study: StudyArgs,
+    /// Configuration file whose `[study]` gives labels the flags leave out.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }
 
 /// Runs `tandem run`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let script = Script::try_load(&args.script)?;
+    let study = args.study.resolve(&Config::load(args.config.as_deref())?.study)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let path = args.out.join("journal.mcap");
-    let report = run_script(&script, &path).with_context(|| format!("running {}", args.script.display()))?;
+    let settings = GrammarSettings::default();
+    let mut options = journal_options(&script.name, &settings)?;
+    study.record(&mut options.extra_metadata);
+    let mut player = ScriptPlayer::new(script.clone(), SceneGeometry::try_new(&script.scene)?);
+    let report = run_session_with_options(&mut player, &script.scene, &path, options, settings, |_, _, _| {})
+        .with_context(|| format!("running {}", args.script.display()))?;
     println!(
         "{}: script {} on scene {} — {} frames, {} events, {} refused; final state {}",
         path.display(),

@@ -60,6 +60,9 @@ pub struct Args {
     /// Continue the journal already in the session folder instead of refusing to touch it.
     #[arg(long)]
     pub resume: bool,
+    /// Study labels recorded in the journal.
+    #[command(flatten)]
+    pub study: super::study::StudyArgs,
 }
 
 /// What names a live session (`--xr`): its scene and journal name.
@@ -141,6 +144,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let live = LiveArgs { scene: args.scene.clone(), name: args.name.clone() };
     let xr = xr_args(args.script.as_ref(), args.xr.as_ref(), &live, &config.xr)?;
     let sink = rerun_args(args.rerun.as_ref())?;
+    let study = args.study.resolve(&config.study)?;
     let dir = &config.session.journal_dir;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let dir = std::fs::canonicalize(dir)?;
@@ -153,7 +157,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         names.push(VIZ);
     }
     let bin = locate_binaries(&names)?;
-    let mut specs = session_specs(&bin, &config, &journal, xr, &[]);
+    let mut specs = session_specs(&bin, &config, &journal, xr, &[("hierarchy", super::study::hierarchy_args(&study))]);
     if let Some(sink) = &sink {
         specs = with_viz(specs, viz_spec(&bin, &config, sink));
         match sink {
