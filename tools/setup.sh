@@ -25,8 +25,8 @@ if [ "${#missing[@]}" -gt 0 ]; then
 fi
 
 # --- Python oracles for the tests (never runtime dependencies) ---------------
-py_packages=(mcap scipy numpy roboticstoolbox-python rerun-sdk==0.36.3)
-py_modules=(mcap scipy numpy roboticstoolbox rerun)
+py_packages=(mcap scipy numpy roboticstoolbox-python rerun-sdk==0.36.3 jsonschema==4.26.0)
+py_modules=(mcap scipy numpy roboticstoolbox rerun jsonschema)
 need=()
 for i in "${!py_modules[@]}"; do
     python3 -c "import ${py_modules[$i]}" 2>/dev/null || need+=("${py_packages[$i]}")

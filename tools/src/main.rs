@@ -36,6 +36,8 @@ enum Commands {
     Up(cmd::up::Args),
     /// The main job: the bundled gear-train script through every process, with a report.
     Demo(cmd::demo::Args),
+    /// Study measures of sessions (per journal and by condition), as text, JSON or CSV, with plots.
+    Stats(cmd::stats::Args),
 }
 
 fn main() -> ExitCode {
@@ -50,6 +52,7 @@ fn main() -> ExitCode {
         Commands::Render(args) => cmd::render::run(args),
         Commands::Up(args) => cmd::up::run(args),
         Commands::Demo(args) => cmd::demo::run(args),
+        Commands::Stats(args) => cmd::stats::run(args),
     };
     match result {
         Ok(code) => code,

@@ -13,7 +13,9 @@ use super::Journal;
 pub const MAX_LABEL_CHARS: usize = 128;
 
 /// A study's labels of one session; each is optional.
-#[derive(Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 pub struct StudyLabels {
     /// Who did the session (e.g. `P07`).
     pub participant: Option<String>,
@@ -50,7 +52,11 @@ pub enum StudyLabelError {
 
 fn check(which: &'static str, value: Option<String>) -> Result<Option<String>, StudyLabelError> {
     let Some(value) = value else { return Ok(None) };
-    let bad = |reason: String| StudyLabelError::Bad { which, value: value.clone(), reason };
+    let bad = |reason: String| StudyLabelError::Bad {
+        which,
+        value: value.clone(),
+        reason,
+    };
     if value.trim().is_empty() {
         return Err(bad("it is empty; leave the label out instead".into()));
     }
@@ -58,7 +64,9 @@ fn check(which: &'static str, value: Option<String>) -> Result<Option<String>, S
         return Err(bad("it starts or ends with white space".into()));
     }
     if value.chars().count() > MAX_LABEL_CHARS {
-        return Err(bad(format!("it is longer than {MAX_LABEL_CHARS} characters")));
+        return Err(bad(format!(
+            "it is longer than {MAX_LABEL_CHARS} characters"
+        )));
     }
     if value.chars().any(char::is_control) {
         return Err(bad("it holds a control character (a newline or tab)".into()));
@@ -138,10 +146,14 @@ impl StudyLabels {
 
 impl std::fmt::Display for StudyLabels {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let parts: Vec<String> = [("participant", &self.participant), ("condition", &self.condition), ("task", &self.task)]
-            .into_iter()
-            .filter_map(|(k, v)| v.as_ref().map(|v| format!("{k} {v}")))
-            .collect();
+        let parts: Vec<String> = [
+            ("participant", &self.participant),
+            ("condition", &self.condition),
+            ("task", &self.task),
+        ]
+        .into_iter()
+        .filter_map(|(k, v)| v.as_ref().map(|v| format!("{k} {v}")))
+        .collect();
         if parts.is_empty() {
             write!(f, "no study labels")
         } else {
@@ -181,7 +193,12 @@ mod tests {
 
     #[test]
     fn unusable_labels_are_refused_with_the_reason() {
-        for (bad, why) in [("", "empty"), ("  ", "empty"), (" P1", "white space"), ("a\nb", "control")] {
+        for (bad, why) in [
+            ("", "empty"),
+            ("  ", "empty"),
+            (" P1", "white space"),
+            ("a\nb", "control"),
+        ] {
             let e = StudyLabels::try_new(s(bad), None, None).expect_err(bad);
             assert!(e.to_string().contains(why), "{e}");
         }
@@ -194,10 +211,22 @@ mod tests {
     fn a_resumed_session_keeps_its_labels() {
         let rec = StudyLabels::try_new(s("P1"), s("absolute"), None).expect("labels");
         assert!(StudyLabels::default().check_against(&rec).is_ok());
-        assert!(StudyLabels::try_new(s("P1"), None, None).expect("l").check_against(&rec).is_ok());
-        let e = StudyLabels::try_new(None, s("relative"), None).expect("l").check_against(&rec).expect_err("conflict");
-        assert!(e.to_string().contains("records condition \"absolute\""), "{e}");
-        let e = StudyLabels::try_new(None, None, s("t")).expect("l").check_against(&rec).expect_err("conflict");
+        assert!(StudyLabels::try_new(s("P1"), None, None)
+            .expect("l")
+            .check_against(&rec)
+            .is_ok());
+        let e = StudyLabels::try_new(None, s("relative"), None)
+            .expect("l")
+            .check_against(&rec)
+            .expect_err("conflict");
+        assert!(
+            e.to_string().contains("records condition \"absolute\""),
+            "{e}"
+        );
+        let e = StudyLabels::try_new(None, None, s("t"))
+            .expect("l")
+            .check_against(&rec)
+            .expect_err("conflict");
         assert!(e.to_string().contains("no label"), "{e}");
     }
 }

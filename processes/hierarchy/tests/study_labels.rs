@@ -8,11 +8,20 @@ use tandem_journal::Journal;
 
 fn spec() -> SessionSpec {
     let scene = tandem_journal::scene::load_bundled_scene("gear-train").expect("scene");
-    SessionSpec { scene_json: scene.to_canonical_json().expect("json"), frame_schema: None, extra_metadata: Default::default() }
+    SessionSpec {
+        scene_json: scene.to_canonical_json().expect("json"),
+        frame_schema: None,
+        extra_metadata: Default::default(),
+    }
 }
 
 fn end() -> FrameMsg {
-    FrameMsg { layout_version: LAYOUT_VERSION, kind: frame_kind::END, frame_index: 1, ..FrameMsg::default() }
+    FrameMsg {
+        layout_version: LAYOUT_VERSION,
+        kind: frame_kind::END,
+        frame_index: 1,
+        ..FrameMsg::default()
+    }
 }
 
 fn record(path: &std::path::Path, labels: StudyLabels) {
@@ -28,10 +37,19 @@ fn labels_are_recorded_only_when_given_and_a_resume_keeps_them() {
     let plain = dir.path().join("plain.mcap");
     record(&plain, StudyLabels::default());
     let j = Journal::open(&plain).expect("open");
-    assert!(j.meta.keys().all(|k| !k.starts_with("study.")), "{:?}", j.meta);
+    assert!(
+        j.meta.keys().all(|k| !k.starts_with("study.")),
+        "{:?}",
+        j.meta
+    );
 
     let labelled = dir.path().join("labelled.mcap");
-    let labels = StudyLabels::try_new(Some("P03".into()), Some("absolute".into()), Some("gear-train".into())).expect("labels");
+    let labels = StudyLabels::try_new(
+        Some("P03".into()),
+        Some("absolute".into()),
+        Some("gear-train".into()),
+    )
+    .expect("labels");
     record(&labelled, labels.clone());
     let j = Journal::open(&labelled).expect("open");
     assert_eq!(j.study(), labels);
@@ -46,7 +64,10 @@ fn labels_are_recorded_only_when_given_and_a_resume_keeps_them() {
     let mut core = HierarchyCore::new(&labelled, 2);
     core.set_study(StudyLabels::try_new(None, Some("relative".into()), None).expect("labels"));
     let e = core.resume().expect_err("another condition");
-    assert!(e.to_string().contains("records condition \"absolute\""), "{e}");
+    assert!(
+        e.to_string().contains("records condition \"absolute\""),
+        "{e}"
+    );
     assert_eq!(std::fs::read(&labelled).expect("read"), before);
     // resuming without labels keeps the recorded ones
     let mut core = HierarchyCore::new(&labelled, 3);

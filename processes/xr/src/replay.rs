@@ -2,11 +2,11 @@
 //! the state version it records, the commands are applied in order, and the edits must be
 //! exactly the journal's events (edit, time and state hash), no more and no fewer.
 
-use tandem_journal::{Edit, Journal, State};
+use tandem_journal::{Edit, Journal, Rejection, State};
 
-use crate::frame::FrameRecord;
+use crate::frame::{ControllerFrame, FrameRecord};
 use crate::geometry::SceneGeometry;
-use crate::grammar::{Grammar, GrammarSettings};
+use crate::grammar::{Grammar, GrammarSettings, IssuedCommand};
 use crate::session::META_GRAMMAR_SETTINGS;
 
 /// Why the frames do not reproduce the events.
@@ -91,8 +91,27 @@ pub struct FramesReport {
     pub refused: u64,
 }
 
+/// One command the grammar issued during a replay, and what became of it.
+#[derive(Debug)]
+pub struct ReplayedCommand<'a> {
+    /// 0-based frame index.
+    pub frame_index: usize,
+    /// The frame that completed the gesture.
+    pub frame: &'a ControllerFrame,
+    /// The command, its rule and hand.
+    pub issued: &'a IssuedCommand,
+    /// The recorded edit it became, or why it was refused (refusals are not events: replaying
+    /// the frames is how they are found).
+    pub outcome: Result<&'a Edit, &'a Rejection>,
+}
+
 /// Replays the raw frames through the grammar and checks they reproduce the events exactly.
 pub fn check_frames(journal: &Journal) -> Result<FramesReport, ReplayError> {
+    replay_frames(journal, |_| {})
+}
+
+/// [`check_frames`], calling `visit` for every command the grammar issues, accepted or refused.
+pub fn replay_frames(journal: &Journal, mut visit: impl FnMut(&ReplayedCommand<'_>)) -> Result<FramesReport, ReplayError> {
     let path = journal.name().to_string();
     let settings: GrammarSettings = match journal.meta.get(META_GRAMMAR_SETTINGS) {
         Some(json) => serde_json::from_str(json).map_err(|e| ReplayError::Settings {
@@ -154,11 +173,13 @@ pub fn check_frames(journal: &Journal) -> Result<FramesReport, ReplayError> {
                         });
                     }
                     grammar.report(issued, Ok(()));
+                    visit(&ReplayedCommand { frame_index: index, frame: &frame, issued, outcome: Ok(&edit) });
                     current = next;
                 }
                 Err(r) => {
                     refused += 1;
                     grammar.report(issued, Err(&r));
+                    visit(&ReplayedCommand { frame_index: index, frame: &frame, issued, outcome: Err(&r) });
                 }
             }
         }

@@ -19,6 +19,10 @@ pub enum JournalCommand {
         /// The journal (.mcap).
         journal: PathBuf,
     },
+    /// Write a copy of a journal with a Foxglove 3D scene (`/tandem/scene`, foxglove.SceneUpdate:
+    /// objects, hulls, rays, the plan's tool paths) for Foxglove's 3D panel; the input is not
+    /// touched.
+    Foxglove(super::foxglove::Args),
     /// Write a clean journal of every complete record of a cut-off or damaged one.
     Recover {
         /// The damaged journal.
@@ -34,6 +38,10 @@ pub fn run(command: JournalCommand) -> anyhow::Result<ExitCode> {
         JournalCommand::Log { journal } => {
             let j = Journal::open_with(&journal, Completeness::AllowTruncated)?;
             println!("# {} — scene {} ({} events, {} frames)", journal.display(), j.scene.name, j.len(), j.frames().len());
+            let study = j.study();
+            if !study.is_empty() {
+                println!("# study: {study}");
+            }
             for le in j.events() {
                 let e = &le.event;
                 println!(
@@ -68,6 +76,7 @@ pub fn run(command: JournalCommand) -> anyhow::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        JournalCommand::Foxglove(args) => super::foxglove::run(args),
         JournalCommand::Recover { input, output } => {
             let r = recover(&input, &output)?;
             println!(

@@ -12,3 +12,7 @@ pub mod config;
 pub mod demo;
 pub mod supervise;
 pub mod up;
+// issue 24: study labels, `tandem stats`, `tandem journal foxglove`
+pub mod foxglove;
+pub mod stats;
+pub mod study;
