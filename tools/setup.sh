@@ -42,6 +42,7 @@ py_pins=(
     rerun-sdk==0.36.3               # the `rerun` CLI: rrd verify / rrd stats
     drake==1.51.1                   # bench-placement's peer (SNOPT)
     ortools==9.15.6755              # bench-placement's order peer (CP-SAT)
+    jsonschema==4.26.0              # tools/study's Foxglove SceneUpdate check
 )
 need=()
 for pin in "${py_pins[@]}"; do
