@@ -74,7 +74,7 @@ pub struct TriMesh {
 #[derive(Debug, thiserror::Error)]
 pub enum GeometryError {
     /// A dimension is zero, negative or not finite.
-    #[error("{what} must be a positive finite number of metres, got {value}")]
+    #[error("{what} must be a positive finite number of metres, got {}", crate::human::number(*value))]
     BadDimension {
         /// Which dimension.
         what: &'static str,
@@ -224,10 +224,23 @@ impl TriMesh {
     pub fn try_load(path: &Path, scale: f64) -> Result<TriMesh, GeometryError> {
         let err = |reason: String| GeometryError::Load { path: path.display().to_string(), reason };
         let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-        let mut mesh = match ext.as_deref() {
-            Some("stl") => {
-                let mut file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
-                let stl = stl_io::read_stl(&mut file).map_err(|e| err(e.to_string()))?;
+        if ext.as_deref() == Some("gltf") {
+            // a .gltf names its buffers by relative URI: gltf resolves them next to the file
+            let (doc, buffers, _) = gltf::import(path).map_err(|e| err(e.to_string()))?;
+            return finish(gltf_mesh(&doc, &buffers).map_err(err)?, scale, &path.display().to_string());
+        }
+        let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
+        TriMesh::try_from_bytes(&bytes, ext.as_deref().unwrap_or_default(), scale, &path.display().to_string())
+    }
+
+    /// Parses a mesh held in memory (an embedded asset): `format` is the file extension it
+    /// would have (`stl`, `obj` or `glb`; a `.gltf` with external buffers needs
+    /// [`TriMesh::try_load`]), `origin` names it in errors.
+    pub fn try_from_bytes(bytes: &[u8], format: &str, scale: f64, origin: &str) -> Result<TriMesh, GeometryError> {
+        let err = |reason: String| GeometryError::Load { path: origin.to_string(), reason };
+        let mesh = match format.to_ascii_lowercase().as_str() {
+            "stl" => {
+                let stl = stl_io::read_stl(&mut std::io::Cursor::new(bytes)).map_err(|e| err(e.to_string()))?;
                 let vertices = stl.vertices.iter().map(|v| DVec3::new(v[0].into(), v[1].into(), v[2].into())).collect();
                 let mut triangles = Vec::with_capacity(stl.faces.len());
                 for f in &stl.faces {
@@ -237,9 +250,11 @@ impl TriMesh {
                 }
                 TriMesh { vertices, triangles }
             }
-            Some("obj") => {
+            "obj" => {
                 let opts = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
-                let (models, _) = tobj::load_obj(path, &opts).map_err(|e| err(e.to_string()))?;
+                // materials are not used: a missing .mtl is not an error
+                let (models, _) = tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &opts, |_| Err(tobj::LoadError::OpenFileFailed))
+                    .map_err(|e| err(e.to_string()))?;
                 let mut mesh = TriMesh::default();
                 for m in &models {
                     let base = u32::try_from(mesh.vertices.len()).map_err(|_| err("too many vertices".into()))?;
@@ -250,40 +265,51 @@ impl TriMesh {
                 }
                 mesh
             }
-            Some("gltf") | Some("glb") => {
-                let (doc, buffers, _) = gltf::import(path).map_err(|e| err(e.to_string()))?;
-                let mut mesh = TriMesh::default();
-                for m in doc.meshes() {
-                    for prim in m.primitives() {
-                        if prim.mode() != gltf::mesh::Mode::Triangles {
-                            continue;
-                        }
-                        let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
-                        let Some(positions) = reader.read_positions() else { continue };
-                        let base = u32::try_from(mesh.vertices.len()).map_err(|_| err("too many vertices".into()))?;
-                        let before = mesh.vertices.len();
-                        mesh.vertices.extend(positions.map(|p| DVec3::new(p[0].into(), p[1].into(), p[2].into())));
-                        let count = u32::try_from(mesh.vertices.len() - before).map_err(|_| err("too many vertices".into()))?;
-                        let indices: Vec<u32> = match reader.read_indices() {
-                            Some(ix) => ix.into_u32().collect(),
-                            None => (0..count).collect(),
-                        };
-                        mesh.triangles.extend(indices.chunks_exact(3).map(|t| [base + t[0], base + t[1], base + t[2]]));
-                    }
-                }
-                mesh
+            "glb" | "gltf" => {
+                let (doc, buffers, _) = gltf::import_slice(bytes).map_err(|e| err(e.to_string()))?;
+                gltf_mesh(&doc, &buffers).map_err(err)?
             }
             _ => return Err(err("unknown mesh format; use .stl, .obj, .gltf or .glb".into())),
         };
-        if !(scale.is_finite() && scale > 0.0) {
-            return Err(err(format!("scale {scale} must be positive")));
-        }
-        for v in &mut mesh.vertices {
-            *v *= scale;
-        }
-        mesh.validate().map_err(|e| err(e.to_string()))?;
-        Ok(mesh)
+        finish(mesh, scale, origin)
     }
+}
+
+/// The triangles of every mesh primitive of a glTF document.
+fn gltf_mesh(doc: &gltf::Document, buffers: &[gltf::buffer::Data]) -> Result<TriMesh, String> {
+    let mut mesh = TriMesh::default();
+    for m in doc.meshes() {
+        for prim in m.primitives() {
+            if prim.mode() != gltf::mesh::Mode::Triangles {
+                continue;
+            }
+            let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+            let Some(positions) = reader.read_positions() else { continue };
+            let base = u32::try_from(mesh.vertices.len()).map_err(|_| "too many vertices".to_string())?;
+            let before = mesh.vertices.len();
+            mesh.vertices.extend(positions.map(|p| DVec3::new(p[0].into(), p[1].into(), p[2].into())));
+            let count = u32::try_from(mesh.vertices.len() - before).map_err(|_| "too many vertices".to_string())?;
+            let indices: Vec<u32> = match reader.read_indices() {
+                Some(ix) => ix.into_u32().collect(),
+                None => (0..count).collect(),
+            };
+            mesh.triangles.extend(indices.chunks_exact(3).map(|t| [base + t[0], base + t[1], base + t[2]]));
+        }
+    }
+    Ok(mesh)
+}
+
+/// Scales a loaded mesh and checks it.
+fn finish(mut mesh: TriMesh, scale: f64, origin: &str) -> Result<TriMesh, GeometryError> {
+    let err = |reason: String| GeometryError::Load { path: origin.to_string(), reason };
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(err(format!("scale {scale} must be positive")));
+    }
+    for v in &mut mesh.vertices {
+        *v *= scale;
+    }
+    mesh.validate().map_err(|e| err(e.to_string()))?;
+    Ok(mesh)
 }
 
 fn box_mesh(x: f64, y: f64, z: f64) -> TriMesh {

@@ -7,6 +7,7 @@ pub mod event;
 pub mod geometry;
 pub mod hash;
 pub mod hierarchy;
+pub mod human;
 pub mod invariants;
 pub mod pose;
 pub mod reducer;

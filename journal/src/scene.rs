@@ -1,5 +1,7 @@
 //! Scenes: the objects on the table (geometry, mass, friction, start and authored poses), the
-//! table and obstacles, read from TOML files under `assets/scenes/`.
+//! table and obstacles, read from TOML files. The scenes of `assets/scenes/` and the meshes they
+//! name are built into the library ([`load_bundled_scene`]), so a binary works wherever it is
+//! copied or installed.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -12,6 +14,10 @@ use crate::pose::Pose;
 
 /// Default padding (metres) between a member's geometry and its group's hull.
 pub const DEFAULT_HULL_PADDING_M: f64 = 0.01;
+
+/// How far from the table top a person's head and hands can be in a session (metres): a
+/// scripted position farther away is refused.
+pub const TABLE_REACH_M: f64 = 2.0;
 
 /// A resolved scene: everything needed to build the initial state, with mesh files loaded.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -40,6 +46,36 @@ pub struct Table {
     pub center_m: [f64; 2],
     /// Size of the table top in x and y.
     pub size_m: [f64; 2],
+}
+
+impl Table {
+    /// The distance from `p` to the table top (the rectangle at z = 0), in metres.
+    pub fn distance_m(&self, p: DVec3) -> f64 {
+        let [cx, cy] = self.center_m;
+        let [w, h] = self.size_m;
+        let d = DVec3::new(((p.x - cx).abs() - w / 2.0).max(0.0), ((p.y - cy).abs() - h / 2.0).max(0.0), p.z.abs());
+        // scaled, so that 1e308 is 1e308 m away, not infinitely far
+        let m = d.max_element();
+        if m > 0.0 && m.is_finite() {
+            m * (d / m).length()
+        } else {
+            m
+        }
+    }
+
+    /// Refuses a position beyond [`TABLE_REACH_M`] of the table top, saying how far it is.
+    pub fn check_reach(&self, what: &str, p: DVec3) -> Result<(), String> {
+        let d = self.distance_m(p);
+        if d.is_finite() && d <= TABLE_REACH_M {
+            return Ok(());
+        }
+        Err(format!(
+            "{what} {} m is {} m from the table; a session's head and hands stay within {} m of it",
+            crate::human::vec3(p),
+            crate::human::number(d),
+            TABLE_REACH_M
+        ))
+    }
 }
 
 /// A static box obstacle.
@@ -96,6 +132,12 @@ pub enum SceneError {
         object: String,
         /// The cause.
         source: GeometryError,
+    },
+    /// No bundled scene has this name.
+    #[error("there is no bundled scene {name:?} (bundled: {}); give the path of a .toml scene file for another", BUNDLED_SCENES.map(|(n, _)| n).join(", "))]
+    Unknown {
+        /// The name asked for.
+        name: String,
     },
     /// Any other inconsistency.
     #[error("scene {scene}: {reason}")]
@@ -200,6 +242,11 @@ impl Scene {
 
     /// Parses a scene from TOML text; `base_dir` resolves mesh paths, `origin` names the text in errors.
     pub fn try_from_toml(text: &str, base_dir: &Path, origin: &str) -> Result<Scene, SceneError> {
+        Scene::parse(text, origin, &|path, scale| TriMesh::try_load(&base_dir.join(path), scale))
+    }
+
+    /// Parses a scene; `mesh` loads a `mesh_file` geometry (its path as written, its scale).
+    fn parse(text: &str, origin: &str, mesh: &dyn Fn(&Path, f64) -> Result<TriMesh, GeometryError>) -> Result<Scene, SceneError> {
         let parse = |reason: String| SceneError::Parse { path: origin.to_string(), reason };
         let file: SceneFile = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
         let invalid = |reason: String| SceneError::Invalid { scene: file.name.clone(), reason };
@@ -210,7 +257,7 @@ impl Scene {
                 let m: MeshFile = o.geometry.clone().try_into().map_err(|e: toml::de::Error| {
                     parse(format!("object {}: geometry: {e}", o.name))
                 })?;
-                let mesh = TriMesh::try_load(&base_dir.join(&m.path), m.scale)
+                let mesh = mesh(&m.path, m.scale)
                     .map_err(|source| SceneError::Geometry { object: o.name.clone(), source })?;
                 Geometry::Mesh(mesh)
             } else {
@@ -256,6 +303,10 @@ impl Scene {
         if self.objects.is_empty() {
             return Err(invalid("it has no objects".into()));
         }
+        let [w, h] = self.table.size_m;
+        if !(w.is_finite() && h.is_finite() && w > 0.0 && h > 0.0 && self.table.center_m.iter().all(|c| c.is_finite())) {
+            return Err(invalid("table size must be positive and finite".into()));
+        }
         let mut names = BTreeSet::new();
         for o in &self.objects {
             if o.name.is_empty()
@@ -270,24 +321,21 @@ impl Scene {
                 return Err(invalid(format!("two objects are named {}", o.name)));
             }
             if !(o.mass_kg.is_finite() && o.mass_kg > 0.0) {
-                return Err(invalid(format!("object {}: mass {} kg must be positive", o.name, o.mass_kg)));
+                return Err(invalid(format!("object {}: mass {} kg must be positive", o.name, crate::human::number(o.mass_kg))));
             }
             if !(o.friction.is_finite() && o.friction >= 0.0) {
-                return Err(invalid(format!("object {}: friction {} must be ≥ 0", o.name, o.friction)));
+                return Err(invalid(format!("object {}: friction {} must be ≥ 0", o.name, crate::human::number(o.friction))));
             }
             for (what, p) in [("start", &o.start_pose), ("authored", &o.authored_pose)] {
                 p.try_normalized().map_err(|e| invalid(format!("object {}: {what} pose: {e}", o.name)))?;
+                self.table.check_reach(&format!("object {}: {what} position", o.name), p.translation).map_err(&invalid)?;
             }
             o.geometry
                 .validate()
                 .map_err(|source| SceneError::Geometry { object: o.name.clone(), source })?;
         }
-        let [w, h] = self.table.size_m;
-        if !(w.is_finite() && h.is_finite() && w > 0.0 && h > 0.0 && self.table.center_m.iter().all(|c| c.is_finite())) {
-            return Err(invalid("table size must be positive and finite".into()));
-        }
         if !(self.hull_padding_m.is_finite() && self.hull_padding_m >= 0.0) {
-            return Err(invalid(format!("hull_padding_m {} must be ≥ 0", self.hull_padding_m)));
+            return Err(invalid(format!("hull_padding_m {} must be ≥ 0", crate::human::number(self.hull_padding_m))));
         }
         for ob in &self.obstacles {
             if !ob.half_extents_m.iter().all(|h| h.is_finite() && *h > 0.0) {
@@ -321,12 +369,34 @@ impl Scene {
     }
 }
 
-/// The folder of bundled scenes: `assets/scenes` in the repository.
-pub fn bundled_scene_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes")
+/// The bundled scenes (`assets/scenes/NAME.toml`), built in.
+const BUNDLED_SCENES: [(&str, &str); 3] = [
+    ("gear-train", include_str!("../../assets/scenes/gear-train.toml")),
+    ("plates-and-screw", include_str!("../../assets/scenes/plates-and-screw.toml")),
+    ("fixture", include_str!("../../assets/scenes/fixture.toml")),
+];
+
+/// The mesh files the bundled scenes name, by the path they are written with (relative to
+/// `assets/scenes/`), built in.
+const BUNDLED_MESHES: [(&str, &[u8]); 1] = [("../meshes/screw.obj", include_bytes!("../../assets/meshes/screw.obj"))];
+
+/// The names of the bundled scenes.
+pub fn bundled_scene_names() -> impl Iterator<Item = &'static str> {
+    BUNDLED_SCENES.iter().map(|(name, _)| *name)
 }
 
-/// Loads a bundled scene by name (`gear-train`, `plates-and-screw`, `fixture`).
+/// Loads a bundled scene by name (see [`bundled_scene_names`]): from the copy built into the
+/// library, with its meshes, whatever the working folder and wherever the source tree is.
 pub fn load_bundled_scene(name: &str) -> Result<Scene, SceneError> {
-    Scene::try_load(&bundled_scene_dir().join(format!("{name}.toml")))
+    let (_, text) = BUNDLED_SCENES.iter().find(|(n, _)| *n == name).ok_or_else(|| SceneError::Unknown { name: name.to_string() })?;
+    let origin = format!("bundled scene {name}");
+    Scene::parse(text, &origin, &|path, scale| {
+        let written = path.to_string_lossy();
+        let (_, bytes) = BUNDLED_MESHES.iter().find(|(p, _)| *p == written).ok_or_else(|| GeometryError::Load {
+            path: written.to_string(),
+            reason: format!("{origin} names a mesh that is not built in (add it to BUNDLED_MESHES in journal/src/scene.rs)"),
+        })?;
+        let format = path.extension().and_then(|e| e.to_str()).unwrap_or_default();
+        TriMesh::try_from_bytes(bytes, format, scale, &format!("{written} (built in)"))
+    })
 }
