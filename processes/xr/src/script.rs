@@ -438,6 +438,8 @@ impl Script {
         let mut head_m = DVec3::from_array(DEFAULT_HEAD_M);
         let mut hands_m = [DVec3::from_array(DEFAULT_LEFT_M), DVec3::from_array(DEFAULT_RIGHT_M)];
         let mut actions: Vec<TimedAction> = Vec::new();
+        // where the scene, head, left and right hand are set (0: not set)
+        let mut header_lines = [0usize; 4];
         let mut end_ns: Option<u64> = None;
         let mut last_ns = 0u64;
         for (i, raw) in text.lines().enumerate() {
@@ -461,11 +463,21 @@ impl Script {
                         };
                         let sc = loaded.map_err(|e| err(line, format!("scene {s:?}: {e}")))?;
                         scene = Some((s.clone(), sc));
+                        header_lines[0] = line;
                     }
                     ("name", [n]) => name = n.clone(),
-                    ("head", [v]) => head_m = parse_vec3(v, "head position").map_err(|m| err(line, m))?,
-                    ("left", [v]) => hands_m[0] = parse_vec3(v, "left hand position").map_err(|m| err(line, m))?,
-                    ("right", [v]) => hands_m[1] = parse_vec3(v, "right hand position").map_err(|m| err(line, m))?,
+                    ("head", [v]) => {
+                        head_m = parse_vec3(v, "head position").map_err(|m| err(line, m))?;
+                        header_lines[1] = line;
+                    }
+                    ("left", [v]) => {
+                        hands_m[0] = parse_vec3(v, "left hand position").map_err(|m| err(line, m))?;
+                        header_lines[2] = line;
+                    }
+                    ("right", [v]) => {
+                        hands_m[1] = parse_vec3(v, "right hand position").map_err(|m| err(line, m))?;
+                        header_lines[3] = line;
+                    }
                     (h, _) => {
                         return Err(err(
                             line,
@@ -527,6 +539,21 @@ impl Script {
                 message: "the script names no scene (`scene gear-train`)".into(),
             });
         };
+        // every position the script writes stays within reach of the table (refused plainly
+        // here; `move by` targets when the session plays them)
+        let headers = [("head position", head_m), ("left hand position", hands_m[0]), ("right hand position", hands_m[1])];
+        for (k, (what, p)) in headers.into_iter().enumerate() {
+            let line = if header_lines[k + 1] > 0 { header_lines[k + 1] } else { header_lines[0] };
+            scene.table.check_reach(what, p).map_err(|m| err(line, m))?;
+        }
+        for a in &actions {
+            match a.action {
+                Action::MoveTo { position, .. } => scene.table.check_reach("hand position", position),
+                Action::Head(p) => scene.table.check_reach("head position", p),
+                _ => Ok(()),
+            }
+            .map_err(|m| err(a.line, m))?;
+        }
         let last_effect = actions
             .iter()
             .map(|a| {
@@ -740,6 +767,8 @@ impl ScriptPlayer {
                     ph.moving = Some(Motion { from: ph.position, to: *position, start_ns: t, over_ns: *over_ns });
                 }
                 Action::MoveBy { offset, over_ns } => {
+                    let to = self.hands[h.index()].position + *offset;
+                    self.script.scene.table.check_reach(&format!("the {} hand's position", h.as_str()), to).map_err(&err)?;
                     let ph = &mut self.hands[h.index()];
                     ph.moving =
                         Some(Motion { from: ph.position, to: ph.position + *offset, start_ns: t, over_ns: *over_ns });
@@ -827,11 +856,9 @@ impl ScriptPlayer {
                     }
                 }
                 Err(format!(
-                    "no ray from the {} hand at [{:.3}, {:.3}, {:.3}] reaches {name} before another object; move the hand first",
+                    "no ray from the {} hand at {} m reaches {name} before another object; move the hand first",
                     h.as_str(),
-                    origin.x,
-                    origin.y,
-                    origin.z
+                    tandem_journal::human::vec3(origin)
                 ))
             }
             AimTarget::HullOf { object, up } => {
