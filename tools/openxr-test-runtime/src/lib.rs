@@ -584,7 +584,7 @@ unsafe extern "system" fn create_instance(info: *const xr::InstanceCreateInfo, o
             }
         },
         None => {
-            eprintln!("{RUNTIME_NAME}: set {SESSION_ENV} to a session file (write one with `tandem xr-session`)");
+            eprintln!("{RUNTIME_NAME}: set {SESSION_ENV} to a session file (write one from a script with `tandem xr-session SCRIPT OUT.json`)");
             return xr::Result::ERROR_INITIALIZATION_FAILED;
         }
     };
