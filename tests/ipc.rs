@@ -59,8 +59,8 @@ fn the_demo_runs_every_process_and_reports() {
         .output()
         .expect("tandem demo");
     let stdout = String::from_utf8_lossy(&out.stdout);
-    // 0: planned and executed; 2: the session ran but planning or execution failed (reported)
-    assert!(matches!(out.status.code(), Some(0 | 2)), "tandem demo: {}\n{stdout}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
+    // 0: planned and executed; 3: the session ran but planning or execution failed (reported)
+    assert!(matches!(out.status.code(), Some(0 | 3)), "tandem demo: {}\n{stdout}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("report.json")).expect("report.json")).expect("json");
     assert_eq!(report["journal"]["same_as_one_process_run"], true);
     let rrd = dir.path().join("recording.rrd");
@@ -88,7 +88,7 @@ fn the_demo_runs_every_process_and_reports() {
         assert_eq!(status["sim_states_logged"], report["sim_states_received"], "{report}");
     } else {
         assert!(report["plan"]["reason"].as_str().is_some_and(|r| !r.is_empty()), "{report}");
-        assert_eq!(out.status.code(), Some(2), "a failed plan is not a success");
+        assert_eq!(out.status.code(), Some(3), "a failed plan exits 3 (docs/cli.md)");
     }
     check_recording(&rrd, plan_ok, Writer::Viz);
     let script = tandem_xr::script::Script::try_load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/gear-train.script")).expect("script");

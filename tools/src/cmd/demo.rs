@@ -4,8 +4,11 @@
 //! (by the hierarchy process), DIR/recording.rrd (by tandem-viz: hierarchy, hulls, frames,
 //! events, the plan, and the UR5 and object motion from the sim states), DIR/report.json
 //! (journal summary, plan: placements, order, segments; `sim`: the simulator's report) and
-//! prints a short summary. Exit status: 0 when the plan executed successfully in simulation,
-//! 2 when the session ran but planning or execution failed (the report says why), 1 on errors.
+//! prints a short summary and where it all went. Exit status (docs/cli.md): 0 when the plan
+//! executed successfully in simulation, 3 when the session ran but planning or execution
+//! failed (the report says why), 4 when the multi-process journal or the recording is not what
+//! the one-process run gives, 1 on errors. The default output folder, `tandem-demo/` in the
+//! working folder, is git-ignored in a checkout.
 
 use std::ffi::OsString;
 use std::path::PathBuf;
@@ -26,6 +29,8 @@ use tandem_journal::Journal;
 use tandem_xr::script::Script;
 
 use super::config::Config;
+use super::exit::{self, CHECK_FAILED, PLAN_FAILED};
+use super::progress;
 use super::supervise::{locate_binaries, session_specs, viz_spec, with_viz, RerunSink, Supervisor, PROCESSES, VIZ};
 
 /// The bundled script.
@@ -34,7 +39,8 @@ const GEAR_TRAIN_SCRIPT: &str = include_str!("../../../tests/scripts/gear-train.
 /// Arguments of `tandem demo`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Output folder (journal.mcap, report.json, logs/).
+    /// Output folder (journal.mcap, recording.rrd, report.json, logs/); the default is
+    /// git-ignored in a checkout.
     #[arg(long, default_value = "tandem-demo")]
     pub out: PathBuf,
     /// Configuration file over the built-in defaults.
@@ -134,10 +140,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     std::fs::write(&script_path, GEAR_TRAIN_SCRIPT).with_context(|| format!("writing {}", script_path.display()))?;
     let script = Script::try_load(&script_path)?;
 
+    println!("tandem demo: writing to {}", out.display());
     // the one-process run of the same script: the frame count (progress) and the reference
     let reference_dir = tempfile::tempdir().context("a temporary folder")?;
+    let spinner = progress::spinner("the script in one process (the reference)");
     let reference = tandem_xr::session::run_script(&script, &reference_dir.path().join("one-process.mcap"))
         .context("running the script in one process")?;
+    spinner.finish_and_clear();
 
     let mut names = PROCESSES.to_vec();
     names.push(VIZ);
@@ -180,7 +189,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         if id.has_event_from(&tick) {
             for c in sup.poll()? {
                 if matches!(c, super::supervise::Change::Exited { restart_in: Some(_), .. }) {
-                    bar.println(format!("tandem demo: {c}"));
+                    bar.suspend(|| println!("tandem demo: {c}"));
                     restarts.push(c.to_string());
                 }
             }
@@ -270,7 +279,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
     if !seen.complete() {
         let what = if timed_out { format!("timed out after {} s", args.timeout_s) } else { format!("interrupted ({why:?})") };
-        anyhow::bail!("{what} before the session, plan and simulation finished; see {}", out.join("logs").display());
+        anyhow::bail!("{what} before the session, plan and simulation finished; see the process logs in {}", out.join("logs").display());
     }
 
     // the journal the hierarchy process wrote, against the one-process run
@@ -348,11 +357,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         ),
         Some((_, PlanPayload::Failed(r))) => {
             println!("plan      FAILED: {r}");
-            code = ExitCode::from(2);
+            code = ExitCode::from(PLAN_FAILED);
         }
         None => {
             println!("plan      none: the script did not export");
-            code = ExitCode::from(2);
+            code = ExitCode::from(PLAN_FAILED);
         }
     }
     match &seen.report {
@@ -365,12 +374,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 seen.sim_states
             );
             if h.success == 0 {
-                code = ExitCode::from(2);
+                code = ExitCode::from(PLAN_FAILED);
             }
         }
         Some((_, v)) => {
             println!("sim       not run: {}", v["error"].as_str().unwrap_or("unknown"));
-            code = ExitCode::from(2);
+            code = ExitCode::from(PLAN_FAILED);
         }
         None => println!("sim       not run (no plan)"),
     }
@@ -399,19 +408,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                         RecordingCheck::Complete => {}
                         RecordingCheck::Missing { events: n } => {
                             println!("          the recording MISSES {n} events (see {})", out.join("logs/viz.log").display());
-                            code = ExitCode::from(1);
+                            code = ExitCode::from(CHECK_FAILED);
                         }
                         RecordingCheck::Extra { events: n } => {
                             println!("          the recording holds {n} events more than the journal (see {})", out.join("logs/viz.log").display());
-                            code = ExitCode::from(1);
+                            code = ExitCode::from(CHECK_FAILED);
                         }
                         RecordingCheck::MissingSimStates { states: n } => {
                             println!("          the recording MISSES {n} simulator states (see {})", out.join("logs/viz.log").display());
-                            code = ExitCode::from(1);
+                            code = ExitCode::from(CHECK_FAILED);
                         }
                         RecordingCheck::FlushFailed => {
                             println!("          tandem-viz could not flush the recording (see {})", out.join("logs/viz.log").display());
-                            code = ExitCode::from(1);
+                            code = ExitCode::from(exit::ERROR);
                         }
                     }
                 }
@@ -425,11 +434,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 rrd.display(),
                 meta.map_or_else(|e| e.to_string(), |m| format!("{} bytes", m.len()))
             );
-            code = ExitCode::from(1);
+            code = ExitCode::from(exit::ERROR);
         }
     }
+    println!("output    {} (journal.mcap, recording.rrd, report.json, logs/)", out.display());
     if !same {
-        anyhow::bail!("the multi-process journal differs from the one-process run of the same script");
+        return Err(exit::check_failed(format!(
+            "the multi-process journal {} differs from the one-process run of the same script (see {})",
+            journal.display(),
+            report_path.display()
+        )));
     }
     Ok(code)
 }

@@ -6,6 +6,8 @@ use std::process::ExitCode;
 use anyhow::Context;
 use tandem_journal::{Journal, State};
 
+use super::progress;
+
 /// Arguments of `tandem inspect`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -21,9 +23,11 @@ pub struct Args {
 
 /// Runs `tandem inspect`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let bar = progress::spinner(format!("reading {}", args.journal.display()));
     let journal = Journal::open(&args.journal)?;
     let seq = args.at.unwrap_or(journal.len());
     let state = journal.state_at(seq).with_context(|| format!("rebuilding {} at seq {seq}", args.journal.display()))?;
+    bar.finish_and_clear();
     if args.json {
         println!("{}", serde_json::to_string_pretty(&state.view())?);
     } else {

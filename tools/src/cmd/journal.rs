@@ -4,7 +4,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use tandem_journal::journal::{recover, Completeness};
-use tandem_journal::Journal;
+use tandem_journal::{Journal, JournalError};
+
+use super::{exit, progress};
 
 /// Subcommands of `tandem journal`.
 #[derive(Debug, clap::Subcommand)]
@@ -14,7 +16,8 @@ pub enum JournalCommand {
         /// The journal (.mcap).
         journal: PathBuf,
     },
-    /// Exit 0 when the journal is intact and replays to the hashes it records.
+    /// Exit 0 when the journal is intact and replays to the hashes it records; 4 when it is
+    /// damaged or does not replay; 1 when it cannot be read.
     Verify {
         /// The journal (.mcap).
         journal: PathBuf,
@@ -32,7 +35,9 @@ pub enum JournalCommand {
 pub fn run(command: JournalCommand) -> anyhow::Result<ExitCode> {
     match command {
         JournalCommand::Log { journal } => {
+            let bar = progress::spinner(format!("reading {}", journal.display()));
             let j = Journal::open_with(&journal, Completeness::AllowTruncated)?;
+            bar.finish_and_clear();
             println!("# {} — scene {} ({} events, {} frames)", journal.display(), j.scene.name, j.len(), j.frames().len());
             for le in j.events() {
                 let e = &le.event;
@@ -50,10 +55,23 @@ pub fn run(command: JournalCommand) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         JournalCommand::Verify { journal } => {
-            let j = Journal::open(&journal)?;
-            let report = j.verify()?;
+            let bar = progress::spinner(format!("verifying {}", journal.display()));
+            // a file that cannot be read is an error (1); one that is damaged or does not
+            // replay fails the check (4)
+            let checked = |e: JournalError| match e {
+                JournalError::Io { .. } => anyhow::Error::new(e),
+                e => exit::check_failed(e.to_string()),
+            };
+            let j = Journal::open(&journal).map_err(checked)?;
+            let report = j.verify().map_err(checked)?;
             // a journal with raw frames must also replay from its input
-            let frames = if j.frames().is_empty() { None } else { Some(tandem_xr::replay::check_frames(&j)?) };
+            bar.set_message(format!("replaying the frames of {}", journal.display()));
+            let frames = if j.frames().is_empty() {
+                None
+            } else {
+                Some(tandem_xr::replay::check_frames(&j).map_err(|e| exit::check_failed(e.to_string()))?)
+            };
+            bar.finish_and_clear();
             println!(
                 "{}: ok — {} events replay to their recorded hashes, {} snapshots match, {} frames, data CRC {}; final state {}",
                 journal.display(),
@@ -69,7 +87,9 @@ pub fn run(command: JournalCommand) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         JournalCommand::Recover { input, output } => {
+            let bar = progress::spinner(format!("recovering {}", input.display()));
             let r = recover(&input, &output)?;
+            bar.finish_and_clear();
             println!(
                 "{} → {}: kept {} events and {} frames; lost {} bytes{}{}",
                 input.display(),

@@ -1,12 +1,15 @@
 //! The subcommands of `tandem`.
 
+pub mod exit;
 pub mod hull;
 pub mod inspect;
 pub mod journal;
 pub mod plan;
+pub mod progress;
 pub mod replay;
 pub mod render;
 pub mod run;
+pub mod xr_session;
 // issue 5: the supervisor, `tandem up`, `tandem demo`, the runtime configuration
 pub mod config;
 pub mod demo;

@@ -5,9 +5,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use tandem_planner::plan::{try_plan, Plan, PlanOptions};
+use tandem_planner::plan::{try_plan, Plan, PlanError, PlanOptions};
 use tandem_planner::spec::{try_problem_from_journal, SpecError};
 use tandem_planner::RobotModel;
+
+use super::{exit, progress};
 
 /// Arguments of `tandem plan`.
 #[derive(Debug, clap::Args)]
@@ -39,8 +41,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         seed: args.seed,
         ..PlanOptions::default()
     };
-    let plan = try_plan(&problem, &robot, &opts)
-        .with_context(|| format!("planning {}", args.journal.display()))?;
+    let bar = progress::spinner(format!("planning {}", args.journal.display()));
+    let plan = match try_plan(&problem, &robot, &opts) {
+        Ok(p) => p,
+        // the input was fine and the planner found no plan (exit code 3)
+        Err(e @ (PlanError::Placement(_) | PlanError::Order(_) | PlanError::Unreachable { .. } | PlanError::Motion { .. })) => {
+            return Err(exit::plan_failed(format!("planning {} failed: {e}", args.journal.display())))
+        }
+        Err(e) => return Err(e).with_context(|| format!("planning {}", args.journal.display())),
+    };
+    bar.finish_and_clear();
     if args.json {
         println!("{}", serde_json::to_string_pretty(&plan)?);
     } else {

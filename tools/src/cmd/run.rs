@@ -8,6 +8,8 @@ use anyhow::Context;
 use tandem_xr::script::Script;
 use tandem_xr::session::run_script;
 
+use super::progress;
+
 /// Arguments of `tandem run`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -24,7 +26,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let script = Script::try_load(&args.script)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let path = args.out.join("journal.mcap");
+    let bar = progress::spinner(format!("playing {} on scene {}", script.name, script.scene.name));
     let report = run_script(&script, &path).with_context(|| format!("running {}", args.script.display()))?;
+    bar.finish_and_clear();
     println!(
         "{}: script {} on scene {} — {} frames, {} events, {} refused; final state {}",
         path.display(),

@@ -3,7 +3,9 @@
 //! every process of a session (hierarchy, hull, planner, sim, xr, and tandem-viz when a Rerun
 //! output is asked for: `save FILE` writes an .rrd, `connect [URL]` streams to a running
 //! viewer, by default Rerun's local one), shows their status,
-//! restarts one that crashed (with back-off) and stops all on Ctrl-C (or SIGTERM).
+//! restarts one that crashed (with back-off) and stops all on Ctrl-C (or SIGTERM). The default
+//! session folder, `tandem-session/` in the working folder (session.journal_dir), is
+//! git-ignored in a checkout.
 
 use std::ffi::OsString;
 use std::path::PathBuf;
@@ -14,6 +16,7 @@ use anyhow::Context;
 use iceoryx2::prelude::*;
 
 use super::config::{Config, XrConfig};
+use super::progress;
 use super::supervise::{locate_binaries, session_specs, viz_spec, with_viz, RerunSink, Supervisor, PROCESSES, VIZ};
 
 /// Arguments of `tandem up`.
@@ -162,7 +165,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     }
     let mut sup = Supervisor::new(specs, &dir.join("logs"), &config)?;
+    println!("tandem up: writing to {} (journal.mcap, logs/)", dir.display());
     println!("tandem up: prefix {}, journal {}, logs {}", config.session.prefix, journal.display(), dir.join("logs").display());
+    let bar = progress::spinner(format!("session {} running; Ctrl-C stops every process", config.session.prefix));
     let waitset = WaitSetBuilder::new().create::<ipc::Service>().context("creating the wait set")?;
     let tick = waitset.attach_interval(Duration::from_millis(config.rates.connect_interval_ms)).context("attaching")?;
     let mut failure: Option<anyhow::Error> = None;
@@ -172,13 +177,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         match sup.poll() {
             Ok(changes) => {
-                for c in &changes {
-                    println!("tandem up: {c}");
-                }
                 if !changes.is_empty() {
-                    for line in sup.status() {
-                        println!("    {line}");
-                    }
+                    bar.suspend(|| {
+                        for c in &changes {
+                            println!("tandem up: {c}");
+                        }
+                        for line in sup.status() {
+                            println!("    {line}");
+                        }
+                    });
                 }
                 CallbackProgression::Continue
             }
@@ -188,6 +195,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
         }
     });
+    bar.finish_and_clear();
     println!("tandem up: stopping all processes");
     if sink.is_some() {
         // the viz first, while the others still run: it logs what is pending and closes the recording
@@ -203,7 +211,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         return Err(e);
     }
     result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
-    println!("tandem up: stopped");
+    println!("tandem up: stopped; the session is in {}", dir.display());
     Ok(ExitCode::SUCCESS)
 }
 
