@@ -264,7 +264,8 @@ impl Drop for Supervisor {
 }
 
 /// Where the process binaries are: next to this executable. If any is missing and this
-/// `tandem` was built from a source tree with cargo, builds them first (same profile).
+/// `tandem` runs from the cargo target folder of a source tree, builds them first (same
+/// profile); an installed or copied `tandem` needs them installed next to it.
 pub fn locate_binaries(names: &[&str]) -> anyhow::Result<PathBuf> {
     let exe = std::env::current_exe().context("locating the tandem executable")?;
     let dir = exe.parent().context("the tandem executable has no folder")?.to_path_buf();
@@ -275,9 +276,9 @@ pub fn locate_binaries(names: &[&str]) -> anyhow::Result<PathBuf> {
     let manifest = Path::new(env!("CARGO_MANIFEST_DIR")).join("../Cargo.toml");
     let target = dir.parent().context("no target folder")?;
     anyhow::ensure!(
-        manifest.exists(),
-        "the process binaries {} are not next to {} and there is no source tree to build them from; \
-         build them with `cargo build --release --bins`",
+        manifest.exists() && target.join("CACHEDIR.TAG").exists(),
+        "the process binaries {} are not next to {}: install them there too \
+         (README.md, \"Install\"; in a checkout, `cargo build --release --bins` builds them next to target/release/tandem)",
         missing.join(", "),
         exe.display()
     );
@@ -293,6 +294,8 @@ pub fn locate_binaries(names: &[&str]) -> anyhow::Result<PathBuf> {
     }
     let status = cmd.status().context("running cargo build")?;
     anyhow::ensure!(status.success(), "building the process binaries failed");
+    let still: Vec<&str> = names.iter().copied().filter(|n| !dir.join(n).exists()).collect();
+    anyhow::ensure!(still.is_empty(), "cargo built the process binaries, but {} are still not in {}", still.join(", "), dir.display());
     Ok(dir)
 }
 
