@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerates the screenshots in docs/images/ with the real Rerun viewer (headless, over
 # lavapipe): `tandem replay` writes a recording at a moment of the gear-train session, and
-# `rerun --headless --window-size 1280x800 --screenshot-to` renders it with its blueprint.
+# `rerun --headless --window-size 1280x800 --screenshot-to` renders it with its blueprint,
+# without the viewer's start-up notices.
 # Needs `bash tools/setup.sh` (rerun-sdk==0.36.3) and a built `tandem` (TANDEM=path to override).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -15,7 +16,10 @@ shot() {
     local name="$1" journal="$2"
     shift 2
     "$tandem" replay "$journal" --rrd "$tmp/$name.rrd" "$@"
-    rerun --headless --window-size 1280x800 --screenshot-to "$tmp/$name.png" "$tmp/$name.rrd" >"$tmp/$name.log" 2>&1 \
+    # RUST_LOG=error: the viewer shows each of its own log messages (software rasterizer,
+    # adapter, gRPC port, loading, headless size) as a notice over the top-right views; at
+    # `error` it logs, and so shows, none of them
+    RUST_LOG=error rerun --headless --window-size 1280x800 --screenshot-to "$tmp/$name.png" "$tmp/$name.rrd" >"$tmp/$name.log" 2>&1 \
         || { cat "$tmp/$name.log"; exit 1; }
     # The viewer renders at twice the window size; keep the committed images small.
     python3 - "$tmp/$name.png" "$out/$name.png" <<'PY'
