@@ -16,11 +16,12 @@ pub fn bin_dir() -> PathBuf {
 }
 
 /// Builds every binary of the workspace with the feature set of `cargo test --workspace` (a
-/// freshness check of seconds after it; tests/support.rs explains `--tests`).
+/// freshness check of seconds after it; tests/support.rs explains `--tests`); `--lib` also
+/// builds the libraries' own crate types (the OpenXR test runtime's cdylib).
 pub fn build_bins() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut cmd = Command::new(cargo);
-    cmd.args(["build", "--workspace", "--bins", "--tests"]).current_dir(workspace());
+    cmd.args(["build", "--workspace", "--lib", "--bins", "--tests"]).current_dir(workspace());
     if bin_dir().file_name().is_some_and(|n| n == "release") {
         cmd.arg("--release");
     }
