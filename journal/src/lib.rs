@@ -8,6 +8,7 @@ pub mod fault;
 pub mod geometry;
 pub mod hash;
 pub mod hierarchy;
+pub mod human;
 pub mod invariants;
 pub mod pose;
 pub mod reducer;

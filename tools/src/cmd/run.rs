@@ -13,6 +13,8 @@ use tandem_xr::session::{journal_options, run_session_with_options};
 use super::config::Config;
 use super::study::StudyArgs;
 
+use super::progress;
+
 /// Arguments of `tandem run`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -41,8 +43,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut options = journal_options(&script.name, &settings, &padding)?;
     study.record(&mut options.extra_metadata);
     let mut player = ScriptPlayer::new(script.clone(), SceneGeometry::try_new(&script.scene)?);
+    let bar = progress::spinner(format!("playing {} on scene {}", script.name, script.scene.name));
     let report = run_session_with_options(&mut player, &script.scene, &path, options, settings, |_, _, _| {})
         .with_context(|| format!("running {}", args.script.display()))?;
+    bar.finish_and_clear();
     println!(
         "{}: script {} on scene {} — {} frames, {} events, {} refused; final state {}",
         path.display(),
