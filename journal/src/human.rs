@@ -15,7 +15,11 @@ pub fn number(x: f64) -> String {
     }
     // the shortest form when it is short, else four significant digits
     let short = format!("{x:e}");
-    if short.split('e').next().is_some_and(|m| m.trim_start_matches('-').len() <= 5) {
+    if short
+        .split('e')
+        .next()
+        .is_some_and(|m| m.trim_start_matches('-').len() <= 5)
+    {
         return short;
     }
     let rounded = format!("{x:.3e}");
@@ -44,7 +48,10 @@ mod tests {
         assert_eq!(number(2.5e-7), "2.5e-7");
         assert_eq!(number(f64::NAN), "NaN");
         assert_eq!(number(f64::INFINITY), "inf");
-        assert_eq!(vec3(DVec3::new(1e308, 0.25, -1.0)), "[1e308, 0.250, -1.000]");
+        assert_eq!(
+            vec3(DVec3::new(1e308, 0.25, -1.0)),
+            "[1e308, 0.250, -1.000]"
+        );
         assert_eq!(number(f64::MAX), "1.798e308");
         assert_eq!(number(1.23456e-9), "1.235e-9");
     }

@@ -28,13 +28,27 @@ fn scipy_hull(points: &Path) -> Value {
         .arg(points)
         .output()
         .unwrap_or_else(|e| panic!("cannot run python3 for the scipy oracle: {e}"));
-    assert!(out.status.success(), "the scipy oracle failed (install scipy and numpy: tools/setup.sh): {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "the scipy oracle failed (install scipy and numpy: tools/setup.sh): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).expect("oracle JSON")
 }
 
 fn tandem_hull(points: &Path, extra: &[&str]) -> Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_tandem")).arg("hull").arg(points).arg("--json").args(extra).output().expect("tandem hull");
-    assert!(out.status.success(), "tandem hull: {}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .arg("hull")
+        .arg(points)
+        .arg("--json")
+        .args(extra)
+        .output()
+        .expect("tandem hull");
+    assert!(
+        out.status.success(),
+        "tandem hull: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).expect("tandem hull prints JSON")
 }
 
@@ -42,15 +56,22 @@ fn tandem_hull(points: &Path, extra: &[&str]) -> Value {
 fn cloud(n: usize) -> Vec<[f64; 3]> {
     let mut s: u64 = 0x9E37_79B9_7F4A_7C15;
     let mut next = || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
     };
-    (0..n).map(|_| [next() * 0.3, next() * 0.2 + 0.4, next() * 0.1]).collect()
+    (0..n)
+        .map(|_| [next() * 0.3, next() * 0.2 + 0.4, next() * 0.1])
+        .collect()
 }
 
 fn write_xyz(path: &Path, pts: &[[f64; 3]]) {
     // `{:?}` of an f64 is the shortest text that reads back to the same number
-    let text: String = pts.iter().map(|p| format!("{:?} {:?} {:?}\n", p[0], p[1], p[2])).collect();
+    let text: String = pts
+        .iter()
+        .map(|p| format!("{:?} {:?} {:?}\n", p[0], p[1], p[2]))
+        .collect();
     std::fs::write(path, text).expect("write points");
 }
 
@@ -76,18 +97,34 @@ fn the_hull_json_is_the_hull_and_matches_scipy() {
     assert_eq!(ours["format"], "tandem-hull/1");
     assert_eq!(ours["mode"], "exact");
     assert_eq!(ours["point_count"], 2000);
-    let vertices = ours["vertices"].as_array().expect("vertices: an array of coordinates");
-    let input_index: Vec<usize> =
-        ours["input_index"].as_array().expect("input_index").iter().map(|i| i.as_u64().expect("index") as usize).collect();
+    let vertices = ours["vertices"]
+        .as_array()
+        .expect("vertices: an array of coordinates");
+    let input_index: Vec<usize> = ours["input_index"]
+        .as_array()
+        .expect("input_index")
+        .iter()
+        .map(|i| i.as_u64().expect("index") as usize)
+        .collect();
     assert_eq!(vertices.len(), input_index.len());
     assert_eq!(ours["vertex_count"], vertices.len());
     // each vertex is the input point it names, to the bit
     for (v, &i) in vertices.iter().zip(&input_index) {
-        let xyz: Vec<f64> = v.as_array().expect("[x, y, z]").iter().map(|c| c.as_f64().expect("number")).collect();
+        let xyz: Vec<f64> = v
+            .as_array()
+            .expect("[x, y, z]")
+            .iter()
+            .map(|c| c.as_f64().expect("number"))
+            .collect();
         assert_eq!(xyz, pts[i].to_vec(), "vertex of input point {i}");
     }
     // the same hull vertices as qhull
-    let theirs_vertices: Vec<usize> = theirs["vertices"].as_array().expect("v").iter().map(|i| i.as_u64().expect("i") as usize).collect();
+    let theirs_vertices: Vec<usize> = theirs["vertices"]
+        .as_array()
+        .expect("v")
+        .iter()
+        .map(|i| i.as_u64().expect("i") as usize)
+        .collect();
     let mut ours_sorted = input_index.clone();
     ours_sorted.sort_unstable();
     assert_eq!(ours_sorted, theirs_vertices);
@@ -120,12 +157,26 @@ fn the_hull_json_is_the_hull_and_matches_scipy() {
         let [a, b, c] = triple(f);
         let n = (p(b) - p(a)).cross(p(c) - p(a));
         for k in 0..input_index.len() {
-            assert!(n.dot(p(k) - p(a)) <= 1e-15, "face {f} is not outward: vertex {k} is in front of it");
+            assert!(
+                n.dot(p(k) - p(a)) <= 1e-15,
+                "face {f} is not outward: vertex {k} is in front of it"
+            );
         }
     }
-    let (v, a) = (ours["volume"].as_f64().expect("volume"), ours["area"].as_f64().expect("area"));
-    assert!(close(v, theirs["volume"].as_f64().expect("volume"), 1e-9), "volume {v} vs scipy {}", theirs["volume"]);
-    assert!(close(a, theirs["area"].as_f64().expect("area"), 1e-9), "area {a} vs scipy {}", theirs["area"]);
+    let (v, a) = (
+        ours["volume"].as_f64().expect("volume"),
+        ours["area"].as_f64().expect("area"),
+    );
+    assert!(
+        close(v, theirs["volume"].as_f64().expect("volume"), 1e-9),
+        "volume {v} vs scipy {}",
+        theirs["volume"]
+    );
+    assert!(
+        close(a, theirs["area"].as_f64().expect("area"), 1e-9),
+        "area {a} vs scipy {}",
+        theirs["area"]
+    );
 }
 
 #[test]
@@ -133,17 +184,48 @@ fn a_cube_with_coplanar_points_has_the_cubes_volume_area_and_corners() {
     // a 3x3x3 grid of a 0.2 m cube: only the 8 corners are vertices; faces are coplanar
     let dir = tempfile::tempdir().expect("dir");
     let path = dir.path().join("grid.xyz");
-    let pts: Vec<[f64; 3]> = (0..27).map(|i| [(i % 3) as f64 * 0.1, (i / 3 % 3) as f64 * 0.1, (i / 9) as f64 * 0.1]).collect();
+    let pts: Vec<[f64; 3]> = (0..27)
+        .map(|i| {
+            [
+                (i % 3) as f64 * 0.1,
+                (i / 3 % 3) as f64 * 0.1,
+                (i / 9) as f64 * 0.1,
+            ]
+        })
+        .collect();
     write_xyz(&path, &pts);
     let ours = tandem_hull(&path, &[]);
     let theirs = scipy_hull(&path);
-    let mut idx: Vec<u64> = ours["input_index"].as_array().expect("input_index").iter().map(|i| i.as_u64().expect("i")).collect();
+    let mut idx: Vec<u64> = ours["input_index"]
+        .as_array()
+        .expect("input_index")
+        .iter()
+        .map(|i| i.as_u64().expect("i"))
+        .collect();
     idx.sort_unstable();
     assert_eq!(idx, [0, 2, 6, 8, 18, 20, 24, 26]);
     assert_eq!(serde_json::json!(idx), theirs["vertices"]);
-    assert_eq!(ours["faces"].as_array().map(Vec::len), Some(12), "two triangles per square side");
-    assert!(close(ours["volume"].as_f64().expect("v"), 0.008, 1e-12) && close(ours["volume"].as_f64().expect("v"), theirs["volume"].as_f64().expect("v"), 1e-12));
-    assert!(close(ours["area"].as_f64().expect("a"), 0.24, 1e-12) && close(ours["area"].as_f64().expect("a"), theirs["area"].as_f64().expect("a"), 1e-12));
+    assert_eq!(
+        ours["faces"].as_array().map(Vec::len),
+        Some(12),
+        "two triangles per square side"
+    );
+    assert!(
+        close(ours["volume"].as_f64().expect("v"), 0.008, 1e-12)
+            && close(
+                ours["volume"].as_f64().expect("v"),
+                theirs["volume"].as_f64().expect("v"),
+                1e-12
+            )
+    );
+    assert!(
+        close(ours["area"].as_f64().expect("a"), 0.24, 1e-12)
+            && close(
+                ours["area"].as_f64().expect("a"),
+                theirs["area"].as_f64().expect("a"),
+                1e-12
+            )
+    );
 }
 
 #[test]
@@ -154,10 +236,22 @@ fn a_padded_hull_reports_its_padding_and_no_input_indices() {
     let exact = tandem_hull(&path, &[]);
     let padded = tandem_hull(&path, &["--padding", "0.01"]);
     assert_eq!(padded["mode"], "padded");
-    assert!(padded["input_index"].is_null(), "a padded hull's vertices are not input points");
+    assert!(
+        padded["input_index"].is_null(),
+        "a padded hull's vertices are not input points"
+    );
     assert_eq!(padded["padding"]["padding_m"], 0.01);
-    assert_eq!(padded["vertices"].as_array().map(Vec::len), padded["vertex_count"].as_u64().map(|n| n as usize));
+    assert_eq!(
+        padded["vertices"].as_array().map(Vec::len),
+        padded["vertex_count"].as_u64().map(|n| n as usize)
+    );
     // padding by 1 cm adds at least the area times 1 cm to the volume
-    let (ve, ae) = (exact["volume"].as_f64().expect("v"), exact["area"].as_f64().expect("a"));
-    assert!(padded["volume"].as_f64().expect("v") >= ve + ae * 0.01 * 0.99, "{padded}");
+    let (ve, ae) = (
+        exact["volume"].as_f64().expect("v"),
+        exact["area"].as_f64().expect("a"),
+    );
+    assert!(
+        padded["volume"].as_f64().expect("v") >= ve + ae * 0.01 * 0.99,
+        "{padded}"
+    );
 }

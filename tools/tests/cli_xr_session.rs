@@ -13,14 +13,21 @@ use common::{bin_dir, build_bins, workspace};
 /// The OpenXR test runtime's shared library, built by cargo next to the test binary (a
 /// dependency of tandem-xr with crate-type cdylib).
 fn runtime_library() -> std::path::PathBuf {
-    let deps = std::env::current_exe().expect("test exe").parent().expect("deps").to_path_buf();
+    let deps = std::env::current_exe()
+        .expect("test exe")
+        .parent()
+        .expect("deps")
+        .to_path_buf();
     for dir in [deps.clone(), bin_dir()] {
         let p = dir.join("libtandem_openxr_test_runtime.so");
         if p.exists() {
             return p;
         }
     }
-    panic!("libtandem_openxr_test_runtime.so is not built next to {}", deps.display());
+    panic!(
+        "libtandem_openxr_test_runtime.so is not built next to {}",
+        deps.display()
+    );
 }
 
 #[test]
@@ -34,18 +41,38 @@ fn the_missing_session_message_names_a_command_that_writes_a_session_file() {
     });
     std::fs::write(&manifest, json.to_string()).expect("manifest");
     let out = Command::new(bin_dir().join("tandem-xr"))
-        .args(["--xr", "openxr", "--scene", "gear-train", "--headless", "--prefix"])
+        .args([
+            "--xr",
+            "openxr",
+            "--scene",
+            "gear-train",
+            "--headless",
+            "--prefix",
+        ])
         .arg(format!("tandem-test-xr-session-{}", std::process::id()))
         .env("XR_RUNTIME_JSON", &manifest)
         .env_remove("TANDEM_XR_TEST_SESSION")
         .output()
         .expect("tandem-xr");
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "without a session file the runtime refuses: {stderr}");
-    let line = stderr.lines().find(|l| l.contains("TANDEM_XR_TEST_SESSION")).unwrap_or_else(|| panic!("no hint about TANDEM_XR_TEST_SESSION:\n{stderr}"));
-    let command = line.split('`').nth(1).unwrap_or_else(|| panic!("the hint names no `command`: {line}"));
+    assert!(
+        !out.status.success(),
+        "without a session file the runtime refuses: {stderr}"
+    );
+    let line = stderr
+        .lines()
+        .find(|l| l.contains("TANDEM_XR_TEST_SESSION"))
+        .unwrap_or_else(|| panic!("no hint about TANDEM_XR_TEST_SESSION:\n{stderr}"));
+    let command = line
+        .split('`')
+        .nth(1)
+        .unwrap_or_else(|| panic!("the hint names no `command`: {line}"));
     let words: Vec<&str> = command.split_whitespace().collect();
-    assert_eq!(words.first(), Some(&"tandem"), "the hint names a tandem command: {line}");
+    assert_eq!(
+        words.first(),
+        Some(&"tandem"),
+        "the hint names a tandem command: {line}"
+    );
     // run exactly what it says, with a real script and output in place of its placeholders
     let script = workspace().join("tests/scripts/gear-train.script");
     let session = dir.path().join("session.json");
@@ -57,10 +84,22 @@ fn the_missing_session_message_names_a_command_that_writes_a_session_file() {
             w => w.into(),
         })
         .collect();
-    let run = Command::new(env!("CARGO_BIN_EXE_tandem")).args(&args).output().expect("tandem");
-    assert!(run.status.success(), "`{command}` failed: {}", String::from_utf8_lossy(&run.stderr));
-    let file = tandem_openxr_test_runtime::session_file::SessionFile::read(&session).expect("the runtime reads the session file it wrote");
+    let run = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(&args)
+        .output()
+        .expect("tandem");
+    assert!(
+        run.status.success(),
+        "`{command}` failed: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let file = tandem_openxr_test_runtime::session_file::SessionFile::read(&session)
+        .expect("the runtime reads the session file it wrote");
     assert!(!file.frames.is_empty());
     let stdout = String::from_utf8_lossy(&run.stdout);
-    assert!(stdout.contains(&format!("{} frames", file.frames.len())) && stdout.contains("TANDEM_XR_TEST_SESSION="), "{stdout}");
+    assert!(
+        stdout.contains(&format!("{} frames", file.frames.len()))
+            && stdout.contains("TANDEM_XR_TEST_SESSION="),
+        "{stdout}"
+    );
 }

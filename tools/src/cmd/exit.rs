@@ -36,17 +36,27 @@ impl std::error::Error for Failure {}
 
 /// An error that exits with [`PLAN_FAILED`].
 pub fn plan_failed(message: impl Into<String>) -> anyhow::Error {
-    Failure { code: PLAN_FAILED, message: message.into() }.into()
+    Failure {
+        code: PLAN_FAILED,
+        message: message.into(),
+    }
+    .into()
 }
 
 /// An error that exits with [`CHECK_FAILED`].
 pub fn check_failed(message: impl Into<String>) -> anyhow::Error {
-    Failure { code: CHECK_FAILED, message: message.into() }.into()
+    Failure {
+        code: CHECK_FAILED,
+        message: message.into(),
+    }
+    .into()
 }
 
 /// The exit code of an error: that of the [`Failure`] in its chain, else [`ERROR`].
 pub fn code_of(e: &anyhow::Error) -> u8 {
-    e.chain().find_map(|c| c.downcast_ref::<Failure>()).map_or(ERROR, |f| f.code)
+    e.chain()
+        .find_map(|c| c.downcast_ref::<Failure>())
+        .map_or(ERROR, |f| f.code)
 }
 
 #[cfg(test)]
@@ -56,7 +66,9 @@ mod tests {
 
     #[test]
     fn a_failure_keeps_its_code_under_context_and_other_errors_exit_1() {
-        let e = Err::<(), _>(check_failed("bad hash")).context("verifying x.mcap").expect_err("failed");
+        let e = Err::<(), _>(check_failed("bad hash"))
+            .context("verifying x.mcap")
+            .expect_err("failed");
         assert_eq!(code_of(&e), CHECK_FAILED);
         assert_eq!(format!("{e:#}"), "verifying x.mcap: bad hash");
         assert_eq!(code_of(&anyhow::anyhow!("no such file")), ERROR);

@@ -26,10 +26,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let script = Script::try_load(&args.script)?;
     let dir = tempfile::tempdir().context("a temporary folder")?;
     let bar = progress::spinner(format!("playing {}", script.name));
-    let (report, session) = tandem_xr::session::record_openxr_session(&script, &dir.path().join("journal.mcap"))
-        .with_context(|| format!("playing {}", args.script.display()))?;
+    let (report, session) =
+        tandem_xr::session::record_openxr_session(&script, &dir.path().join("journal.mcap"))
+            .with_context(|| format!("playing {}", args.script.display()))?;
     bar.finish_and_clear();
-    session.write(&args.out).with_context(|| format!("writing {}", args.out.display()))?;
+    session
+        .write(&args.out)
+        .with_context(|| format!("writing {}", args.out.display()))?;
     println!(
         "{}: {} frames of script {} on scene {} ({} events); play it with TANDEM_XR_TEST_SESSION={}",
         args.out.display(),
