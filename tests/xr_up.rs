@@ -82,7 +82,8 @@ fn tandem_up_with_openxr_gives_the_tandem_run_journal() {
     assert!(xr_log.contains("rendering and input"), "tandem-xr did not open a rendering session:\n{xr_log}");
     assert!(xr_log.contains("Core Validation output type: text"), "the validation layer was not loaded:\n{xr_log}");
     let found = std::fs::read_to_string(dir.path().join("validation.txt")).unwrap_or_default();
-    assert!(found.trim().is_empty(), "the validation layer reported:\n{found}");
+    let bad: Vec<&str> = found.lines().filter(|l| l.contains("VALID_ERROR") || l.contains("VALID_WARNING")).collect();
+    assert!(bad.is_empty(), "the validation layer reported:\n{}", bad.join("\n"));
 
     let j = Journal::open(&journal_dir.join("journal.mcap")).expect("the journal is complete");
     j.verify().expect("verifies");

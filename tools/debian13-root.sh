@@ -7,7 +7,9 @@
 #   tools/debian13-root.sh versions      print the versions of the packages the tests pin
 #   tools/debian13-root.sh run CMD ARG…  run CMD inside the root, in a mount namespace of its own
 #                                        with /proc, /sys, /dev (and /dev/pts, /dev/shm), /tmp and
-#                                        this repository bind-mounted at the same paths; the
+#                                        this repository bind-mounted at the same paths (and
+#                                        the folders in TANDEM_DEBIAN13_BIND, colon-separated:
+#                                        e.g. a CARGO_TARGET_DIR outside the clone); the
 #                                        environment passes through; CMD replaces this script
 #                                        (exec), so its pid is the caller's child and signals
 #                                        reach it directly
@@ -92,14 +94,17 @@ run() {
     [ -f "$stamp" ] || die "no Debian 13 root at $root: run tools/debian13-root.sh ensure (or tools/setup.sh) first"
     # a private mount namespace: the bind mounts vanish with the command, whatever becomes of it
     exec unshare --mount --propagation private -- /bin/sh -euc '
-        root=$1; repo=$2; shift 2
+        root=$1; repo=$2; binds=$3; shift 3
         for d in proc sys dev tmp; do mount --rbind "/$d" "$root/$d"; done
-        mkdir -p "$root$repo"
-        mount --bind "$repo" "$root$repo"
+        for d in "$repo" $(echo "$binds" | tr ":" " "); do
+            [ -d "$d" ] || continue
+            mkdir -p "$root$d"
+            mount --bind "$d" "$root$d"
+        done
         mkdir -p "$root/run/user/0"
         cd "$root$repo"
         exec chroot "$root" /bin/sh -c "cd \"\$0\" && exec \"\$@\"" "$repo" "$@"
-    ' sh "$root" "$repo" "$@"
+    ' sh "$root" "$repo" "${TANDEM_DEBIAN13_BIND:-}" "$@"
 }
 
 case "${1:-}" in

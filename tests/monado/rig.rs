@@ -331,7 +331,10 @@ impl Rig {
         let log = self.xr_log();
         assert!(log.contains("Core Validation output type: text"), "the validation layer was not loaded:\n{log}");
         let found = std::fs::read_to_string(self.validation_file()).unwrap_or_default();
-        assert!(found.trim().is_empty(), "the validation layer reported:\n{found}");
+        // Debian 13's layer also writes debug lines: its start and its end
+        assert!(found.contains("Core Validation Layer is initialized"), "the validation layer wrote no report:\n{found}");
+        let bad: Vec<&str> = found.lines().filter(|l| l.contains("VALID_ERROR") || l.contains("VALID_WARNING")).collect();
+        assert!(bad.is_empty(), "the validation layer reported:\n{}", bad.join("\n"));
     }
 }
 

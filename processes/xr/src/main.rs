@@ -259,10 +259,17 @@ fn main() -> anyhow::Result<()> {
         }
         Ok(false)
     };
+    // iceoryx2's signal handler is in place once the wait set has looked for a signal
+    let _ = waitset.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, Duration::ZERO);
+    tandem_xr::openxr_input::restart_calls_interrupted_by_signals();
     let mut result = tandem_ipc_types::runtime::run_wait_set_until(&waitset, &mut step);
     if script.is_none() && matches!(result, Ok(Some(_))) {
         tracing::info!("stopping: asking the OpenXR runtime to end the session (xrRequestExitSession); the journal is finished after its last frame (signal again to stop at once)");
         end_asked.set(true);
+        // the signal is still pending in iceoryx2's handler (the wait set returned on the
+        // interrupted wait): a look without waiting takes it (and handles nothing: what is ready
+        // stays ready), so that only a second signal stops the drain
+        let _ = waitset.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, Duration::ZERO);
         result = tandem_ipc_types::runtime::run_wait_set_until(&waitset, &mut step);
     }
     let polls = lockstep.stats();

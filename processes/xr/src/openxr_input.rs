@@ -231,8 +231,8 @@ pub(crate) fn base_space<G: xr::Graphics>(session: &xr::Session<G>) -> Result<(x
     Ok((base, kind))
 }
 
-/// The session state machine: begin at READY, end at STOPPING, finish at EXITING or
-/// LOSS_PENDING (or when the instance is about to be lost).
+/// The session state machine: begin at READY, end at STOPPING, finish at EXITING; LOSS_PENDING
+/// and an instance about to be lost are errors ([`OpenXrError::Lost`]).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Lifecycle {
     pub(crate) state: xr::SessionState,
@@ -262,9 +262,15 @@ impl Lifecycle {
                             session.end().ctx("xrEndSession")?;
                             self.running = false;
                         }
-                        xr::SessionState::EXITING | xr::SessionState::LOSS_PENDING => {
+                        xr::SessionState::EXITING => {
                             self.running = false;
                             self.finished = true;
+                        }
+                        // the runtime is going away: an error, not an end (the caller reports it)
+                        xr::SessionState::LOSS_PENDING => {
+                            self.running = false;
+                            self.finished = true;
+                            return Err(OpenXrError::Lost { call: "xrPollEvent (LOSS_PENDING)", result: xr::sys::Result::ERROR_SESSION_LOST });
                         }
                         _ => {}
                     }
@@ -272,6 +278,7 @@ impl Lifecycle {
                 xr::Event::InstanceLossPending(_) => {
                     self.running = false;
                     self.finished = true;
+                    return Err(OpenXrError::Lost { call: "xrPollEvent (instance loss pending)", result: xr::sys::Result::ERROR_INSTANCE_LOST });
                 }
                 _ => {}
             }
@@ -652,3 +659,27 @@ impl FrameSource for EndOnFailure {
         self.inner.request_exit()
     }
 }
+
+/// Makes system calls interrupted by SIGINT or SIGTERM restart (`SA_RESTART`, keeping the handler
+/// iceoryx2 installed). A runtime's client library talks to its service over a socket (Monado's
+/// does): without this, Ctrl-C in the middle of such a call fails it (`EINTR`), and Monado's
+/// client then takes its session as lost (`XR_ERROR_SESSION_LOST` at the `xrRequestExitSession`
+/// that follows). The wait set still wakes on the signal (`epoll_wait` is never restarted).
+#[cfg(unix)]
+pub fn restart_calls_interrupted_by_signals() {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: reads the current action into a zeroed struct and writes it back with one
+        // more flag; no handler is changed.
+        unsafe {
+            let mut act: libc::sigaction = std::mem::zeroed();
+            if libc::sigaction(sig, std::ptr::null(), &mut act) == 0 && act.sa_sigaction != libc::SIG_DFL && act.sa_sigaction != libc::SIG_IGN {
+                act.sa_flags |= libc::SA_RESTART;
+                libc::sigaction(sig, &act, std::ptr::null_mut());
+            }
+        }
+    }
+}
+
+/// Nothing to do where there are no POSIX signals.
+#[cfg(not(unix))]
+pub fn restart_calls_interrupted_by_signals() {}

@@ -281,5 +281,5 @@ fn the_validation_layer_reports_an_invalid_call() {
     assert!(r.into_raw() < 0, "{r:?}");
     drop(instance);
     let found = std::fs::read_to_string(dir.path().join("validation.txt")).unwrap_or_default();
-    assert!(found.contains("formFactor"), "the validation layer did not report the invalid form factor:\n{found}");
+    assert!(found.lines().any(|l| l.contains("VALID_ERROR") && l.contains("formFactor")), "the validation layer did not report the invalid form factor:\n{found}");
 }

@@ -130,10 +130,8 @@ fn hello_xr_runs_its_session_to_the_end_against_the_test_runtime() {
         "the validation layer was not loaded:\n{shown}"
     );
     let errors = std::fs::read_to_string(&validation).unwrap_or_default();
-    assert!(
-        errors.trim().is_empty(),
-        "the validation layer reported:\n{errors}"
-    );
+    let bad: Vec<&str> = errors.lines().filter(|l| l.contains("VALID_ERROR") || l.contains("VALID_WARNING")).collect();
+    assert!(bad.is_empty(), "the validation layer reported:\n{}", bad.join("\n"));
     // the whole session: bound actions, the state machine to EXITING
     for want in [
         "Grab action is bound to 'Left Hand touch controller squeeze value'",

@@ -155,8 +155,10 @@ pub fn crop(img: &tandem_xr::render::gpu::Image, x0: u32, w: u32) -> tandem_xr::
     tandem_xr::render::gpu::Image { width: w, height: img.height, rgba }
 }
 
-/// The validation layer (turned on by [`runtime_manifest`]) reported nothing for `dir`.
+/// The validation layer (turned on by [`runtime_manifest`]) reported no error or warning for
+/// `dir` (its report also holds debug lines, such as its start and end).
 pub fn assert_no_validation_errors(dir: &Path) {
     let found = std::fs::read_to_string(dir.join("validation.txt")).unwrap_or_default();
-    assert!(found.trim().is_empty(), "the OpenXR validation layer reported:\n{found}");
+    let bad: Vec<&str> = found.lines().filter(|l| l.contains("VALID_ERROR") || l.contains("VALID_WARNING")).collect();
+    assert!(bad.is_empty(), "the OpenXR validation layer reported:\n{}", bad.join("\n"));
 }
