@@ -545,10 +545,6 @@ unsafe extern "system" fn create_instance(info: *const xr::InstanceCreateInfo, o
             return xr::Result::ERROR_INITIALIZATION_FAILED;
         }
     };
-    if profiles::profile(&file.interaction_profile).is_none_or(|p| p.path == "/interaction_profiles/htc/vive_pro" || p.path.ends_with("xbox_controller")) {
-        eprintln!("{RUNTIME_NAME}: the session file's interaction profile {:?} is not a controller profile this runtime knows", file.interaction_profile);
-        return xr::Result::ERROR_INITIALIZATION_FAILED;
-    }
     with_rt(|rt| {
         let h = rt.handle();
         rt.instances.insert(h, Inst {

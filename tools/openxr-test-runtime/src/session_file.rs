@@ -13,6 +13,17 @@ pub const SESSION_ENV: &str = "TANDEM_XR_TEST_SESSION";
 pub const TOUCH_PROFILE: &str = "/interaction_profiles/oculus/touch_controller";
 /// The Khronos simple controller profile.
 pub const SIMPLE_PROFILE: &str = "/interaction_profiles/khr/simple_controller";
+/// The controller profiles a session file can play (the rest of the specification's profiles
+/// take suggested bindings, but are no controller pair: a gamepad, a headset's buttons).
+pub const PLAYABLE_PROFILES: &[&str] = &[
+    TOUCH_PROFILE,
+    SIMPLE_PROFILE,
+    crate::profiles::INDEX_PROFILE,
+    crate::profiles::TOUCH_PRO_PROFILE,
+    crate::profiles::TOUCH_PLUS_PROFILE,
+    "/interaction_profiles/htc/vive_controller",
+    "/interaction_profiles/microsoft/motion_controller",
+];
 
 /// A pose in stage space, as OpenXR carries it.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -105,8 +116,8 @@ impl SessionFile {
         if self.format != FORMAT {
             return e(format!("format is {:?}, this runtime reads {FORMAT:?}", self.format));
         }
-        if self.interaction_profile != TOUCH_PROFILE && self.interaction_profile != SIMPLE_PROFILE {
-            return e(format!("interaction_profile {:?}: use {TOUCH_PROFILE} or {SIMPLE_PROFILE}", self.interaction_profile));
+        if !PLAYABLE_PROFILES.contains(&self.interaction_profile.as_str()) {
+            return e(format!("interaction_profile {:?}: use one of {}", self.interaction_profile, PLAYABLE_PROFILES.join(", ")));
         }
         for s in &self.reference_spaces {
             if !matches!(s.as_str(), "VIEW" | "LOCAL" | "STAGE") {
