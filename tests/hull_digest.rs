@@ -112,7 +112,7 @@ fn collect_hull_sets(prefix: String, ready: mpsc::Sender<()>, stop: Arc<AtomicBo
     let tick = waitset.attach_interval(Duration::from_millis(50)).expect("tick");
     ready.send(()).expect("ready");
     let mut sets = Vec::new();
-    let mut drain = |sets: &mut Vec<(u64, String, HullDigest)>| {
+    let drain = |sets: &mut Vec<(u64, String, HullDigest)>| {
         inlet.drain_wakeups().expect("wake-ups");
         while let Some(s) = inlet.subscriber.receive().expect("receive") {
             let h = *s.user_header();
