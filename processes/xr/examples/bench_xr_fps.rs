@@ -15,7 +15,6 @@ use std::time::Instant;
 
 use anyhow::{bail, Context as _};
 use tandem_openxr_test_runtime::session_file::SESSION_ENV;
-use tandem_xr::collider::Colliders;
 use tandem_xr::render::headset::{FrameStep, HeadsetRenderer, HeadsetSettings};
 use tandem_xr::render::{draw_list, Moment};
 use tandem_xr::script::Script;
@@ -82,7 +81,6 @@ fn main() -> anyhow::Result<()> {
         std::env::set_var(SESSION_ENV, &file);
     }
     let mut headset = HeadsetRenderer::connect(&HeadsetSettings::default())?;
-    let mut colliders = Colliders::new(&geometry);
     let mut starts: Vec<Instant> = Vec::new();
     let mut exit_asked = false;
     let mut rendered = 0usize;
@@ -95,8 +93,8 @@ fn main() -> anyhow::Result<()> {
         let start = Instant::now();
         let step = headset.frame(|_, _| {
             let m = &moments[rendered % moments.len()];
-            colliders.update(&m.state, &geometry);
-            draw_list(&geometry, &m.state, &colliders, &m.output, &m.frame)
+            // the moment's output carries the group hulls the grammar used (the hull library's)
+            draw_list(&geometry, &m.state, &m.output, &m.frame)
         })?;
         match step {
             FrameStep::Rendered { .. } => {

@@ -69,7 +69,13 @@ fn gear_train_renders_match_the_reference_images() {
         let padding = tandem_hull::scene_padding(&script.scene, &Default::default());
         let mut fresh = tandem_hull::process::StateHulls::try_new(&script.scene, padding).unwrap();
         let want = tandem_hull::HullDigest::of_set(&fresh.try_hull_set(&m.state).unwrap());
-        assert_eq!(m.output.hulls.drawn_digest(), want, "at {} s", m.frame.time_ns as f64 * 1e-9);
+        let at_s = m.frame.time_ns as f64 * 1e-9;
+        // selection always uses the state's hulls; the render draws them unless a grab-move
+        // preview (the moved group's hulls following the hand) is shown instead
+        assert_eq!(m.output.hulls.selection_digest(), want, "selection at {at_s} s");
+        if m.output.hulls.preview.is_none() {
+            assert_eq!(m.output.hulls.drawn_digest(), want, "drawn at {at_s} s");
+        }
     }
     assert!(!bless, "blessed docs/images/gear-train-*.png (look at them); re-run without TANDEM_BLESS");
 }

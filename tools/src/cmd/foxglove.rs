@@ -167,7 +167,7 @@ struct SceneBuilder {
 }
 
 impl SceneBuilder {
-    fn try_new(scene: &Scene) -> anyhow::Result<SceneBuilder> {
+    fn try_new(scene: &Scene, padding: tandem_hull::GroupPadding) -> anyhow::Result<SceneBuilder> {
         let meshes = scene
             .objects
             .iter()
@@ -177,7 +177,7 @@ impl SceneBuilder {
                     .with_context(|| format!("the geometry of {}", o.name))
             })
             .collect::<anyhow::Result<Vec<_>>>()?;
-        let hulls = tandem_viz::hulls::SceneHulls::try_new(scene).context("preparing the hulls")?;
+        let hulls = tandem_viz::hulls::SceneHulls::try_new(scene, padding).context("preparing the hulls")?;
         Ok(SceneBuilder {
             scene: scene.clone(),
             meshes,
@@ -426,7 +426,9 @@ fn write_copy(
         .use_chunks(false)
         .compression(None)
         .create(std::io::BufWriter::new(file))?;
-    let mut builder = SceneBuilder::try_new(&journal.scene)?;
+    // the hulls padded as the session's own (the padding its journal records)
+    let padding = tandem_hull::padding_from_metadata(&journal.meta, &journal.scene)?;
+    let mut builder = SceneBuilder::try_new(&journal.scene, padding)?;
     let mut state = journal.initial_state();
     let mut schemas: BTreeMap<u16, u16> = BTreeMap::new();
     let mut channels: BTreeMap<u16, (u16, String)> = BTreeMap::new();
