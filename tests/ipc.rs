@@ -65,7 +65,7 @@ fn the_demo_runs_every_process_and_reports() {
         .expect("tandem demo");
     let stdout = String::from_utf8_lossy(&out.stdout);
     let report: Option<serde_json::Value> = std::fs::read(dir.path().join("report.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
-    // 0 only: planned, executed, and every object on target (2 would be a failed plan or execution)
+    // 0 only: planned, executed, and every object on target (3 would be a failed plan or execution, docs/cli.md)
     assert_eq!(out.status.code(), Some(0), "tandem demo: {}\n{stdout}\n{}\nreport: {report:?}", out.status, String::from_utf8_lossy(&out.stderr));
     let report = report.expect("report.json is written and is JSON");
     assert_eq!(report["journal"]["same_as_one_process_run"], true);
@@ -103,7 +103,7 @@ fn the_demo_runs_every_process_and_reports() {
 #[test]
 fn the_demo_test_fails_when_the_planner_fails() {
     let name = Fault::PlannerFails.name();
-    let text = assert_test_fails("the_demo_runs_every_process_and_reports", &[(FAULT_ENV, name)], "tandem demo: exit status: 2");
+    let text = assert_test_fails("the_demo_runs_every_process_and_reports", &[(FAULT_ENV, name)], "tandem demo: exit status: 3");
     assert!(text.contains(name), "the demo's report does not name the injected fault:\n{text}");
 }
 

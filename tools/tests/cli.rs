@@ -52,6 +52,7 @@ fn help_says_what_the_tool_does_and_lists_the_subcommands_in_session_order() {
             "plan",
             "replay",
             "render",
+            "stats",
             "xr-session",
             "help"
         ],
