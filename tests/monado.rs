@@ -70,7 +70,6 @@ fn a_headless_session_on_monado_journals_frames_and_stops_on_sigint() {
 }
 
 #[test]
-#[ignore = "written, not passing yet (issue 18): it did not finish in its one run; run with --ignored to debug"]
 fn the_gear_train_played_through_monados_remote_driver_gives_the_tandem_run_journal() {
     let _one = ONE_MONADO.lock().unwrap_or_else(|e| e.into_inner());
     build_bins();
@@ -111,7 +110,6 @@ fn the_gear_train_played_through_monados_remote_driver_gives_the_tandem_run_jour
 }
 
 #[test]
-#[ignore = "written, not passing yet (issue 18): it did not finish in its one run; run with --ignored to debug"]
 fn monado_service_killed_mid_session_ends_the_journal_with_every_acknowledged_edit() {
     let _one = ONE_MONADO.lock().unwrap_or_else(|e| e.into_inner());
     build_bins();

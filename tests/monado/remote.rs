@@ -115,8 +115,14 @@ impl Driver {
         stream.set_read_timeout(Some(Duration::from_secs(60))).expect("timeout");
         let mut first = [0u8; 2 * PACKET];
         (&stream).read_exact(&mut first).expect("the driver's reset and latest packets");
-        assert_eq!(&first[..8], &HEADER, "not Monado 25's remote protocol (header {:?})", &first[..8]);
-        assert_eq!(&first[PACKET..PACKET + 8], &HEADER);
+        // the hub's reset state (r_hub.c: no header; head at y 1.6 m, controllers at x ∓0.2 m,
+        // y 1.3 m, z -0.5 m) read with this layout: a check of the layout against Monado itself
+        let f = |at: usize| f32::from_le_bytes(first[at..at + 4].try_into().expect("4 bytes"));
+        let head = 8 + 2 * 48;
+        let left = 8 + HEAD;
+        let right = left + CONTROLLER;
+        let got = [f(head + 12), f(head + 20), f(left + 12), f(left + 16), f(left + 20), f(right + 16), f(right + 24)];
+        assert_eq!(got, [1.0, 1.6, 1.0, -0.2, 1.3, 0.2, -0.5], "not Monado 25's remote protocol: the reset packet reads {got:?}");
         Driver { stream }
     }
 

@@ -109,16 +109,16 @@ impl Procs {
         )
     }
 
-    /// Waits for a line of monado-service's log that contains `what`.
+    /// Waits for a line of monado-service's log that contains `what`, said before this call or
+    /// after it (the remote driver's "Listening" comes before the service's banner).
     pub fn wait_monado_line(&mut self, what: &str) {
         let rx = self.monado_lines.as_ref().expect("monado-service was started");
         let deadline = Instant::now() + TIMEOUT;
-        loop {
+        // a line is kept before it is sent on the channel: each received line is in the log
+        while !self.monado_log.0.lock().unwrap_or_else(|e| e.into_inner()).iter().any(|l| l.contains(what)) {
             let left = deadline.saturating_duration_since(Instant::now());
-            match rx.recv_timeout(left) {
-                Ok(line) if line.contains(what) => return,
-                Ok(_) => {}
-                Err(_) => panic!("monado-service never said {what:?}:\n{}", self.logs()),
+            if rx.recv_timeout(left).is_err() {
+                panic!("monado-service never said {what:?}:\n{}", self.logs());
             }
         }
     }

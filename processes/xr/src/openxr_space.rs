@@ -64,13 +64,13 @@ impl Calibration {
         self.world_from_stage().mul_pose(&local)
     }
 
-    /// A world pose in stage space, rounded to `f32`.
+    /// A world pose in stage space, rounded to `f32`; the orientation is a unit quaternion in
+    /// `f32` as a runtime reports it ([`unit_quat_f32`]).
     pub fn to_stage(&self, p: &Pose) -> PoseF32 {
         let s = self.world_from_stage().inverse().mul_pose(p);
-        let q = s.rotation;
         PoseF32 {
             position: [s.translation.x as f32, s.translation.y as f32, s.translation.z as f32],
-            orientation: [q.x as f32, q.y as f32, q.z as f32, q.w as f32],
+            orientation: unit_quat_f32(s.rotation),
         }
     }
 
@@ -112,6 +112,92 @@ pub fn quantize(cal: &Calibration, f: &ControllerFrame) -> (FrameSample, Control
     (sample, ControllerFrame { time_ns: f.time_ns, head: cal.to_world(&head), left, right })
 }
 
+/// The squared norm of an `f32` quaternion as Monado computes it: Eigen's `normalize` on
+/// x86-64 sums the squares in SSE pairs, `(x² + z²) + (y² + w²)`.
+fn squared_norm_f32(q: [f32; 4]) -> f32 {
+    let [x, y, z, w] = q;
+    (x * x + z * z) + (y * y + w * w)
+}
+
+/// Whether normalising `q` in `f32` as Monado does (`m_relation_chain_resolve` ends with
+/// `math_quat_normalize`: Eigen's division by the norm) leaves every bit of it as it is: its
+/// squared norm is exactly 1. Runtimes that sum in another order or with fused multiply-adds
+/// (aarch64) may still change a last bit.
+pub fn is_unit_f32(q: [f32; 4]) -> bool {
+    squared_norm_f32(q) == 1.0
+}
+
+/// How far [`unit_quat_f32`] looks: at most this many units in the last place in all.
+const UNIT_SEARCH_MAX_ULPS: u32 = 12;
+
+/// `c` moved by `k` units in the last place.
+fn step_ulps(c: f32, k: i32) -> f32 {
+    (0..k.unsigned_abs()).fold(c, |c, _| if k > 0 { c.next_up() } else { c.next_down() })
+}
+
+/// Calls `visit` with every move of the components in `free` whose ulps add up to `left`.
+fn moves_of_size(free: &[usize], left: u32, moved: &mut [i32; 4], visit: &mut dyn FnMut(&[i32; 4])) {
+    match free {
+        [] => {
+            if left == 0 {
+                visit(moved);
+            }
+        }
+        [last] => {
+            for k in if left == 0 { vec![0] } else { vec![left as i32, -(left as i32)] } {
+                moved[*last] = k;
+                visit(moved);
+            }
+            moved[*last] = 0;
+        }
+        [first, rest @ ..] => {
+            for used in 0..=left {
+                for k in if used == 0 { vec![0] } else { vec![used as i32, -(used as i32)] } {
+                    moved[*first] = k;
+                    moves_of_size(rest, left - used, moved, visit);
+                }
+            }
+            moved[*first] = 0;
+        }
+    }
+}
+
+/// The unit quaternion `q` as an OpenXR runtime reports it: `f32` components whose squared
+/// norm is exactly 1 ([`is_unit_f32`]), the nearest such to `q` in units in the last place.
+///
+/// Runtimes normalise the orientations they report (Monado does, in `f32`): a quaternion
+/// merely rounded to `f32` comes back from one with some of its last bits changed (a third of
+/// the gear-train script's hand orientations did), so a script played through the runtime
+/// would no longer be bit-identical to `tandem run`. One that is already unit in `f32` comes
+/// back unchanged. Falls back to the rounded `q` if none
+/// is within [`UNIT_SEARCH_MAX_ULPS`] (none in a million random rotations, tested).
+pub fn unit_quat_f32(q: DQuat) -> [f32; 4] {
+    let q = q.normalize();
+    let want = [q.x, q.y, q.z, q.w];
+    let rounded = want.map(|c| c as f32);
+    if is_unit_f32(rounded) {
+        return rounded;
+    }
+    // a tiny component moves the norm by nothing: only the others move
+    let free: Vec<usize> = (0..4).filter(|k| rounded[*k].abs() >= 1e-3).collect();
+    for size in 1..=UNIT_SEARCH_MAX_ULPS {
+        let mut best: Option<([f32; 4], f64)> = None;
+        moves_of_size(&free, size, &mut [0; 4], &mut |moved| {
+            let cand: [f32; 4] = std::array::from_fn(|k| step_ulps(rounded[k], moved[k]));
+            if is_unit_f32(cand) {
+                let err: f64 = cand.iter().zip(want).map(|(c, w)| (f64::from(*c) - w).powi(2)).sum();
+                if best.is_none_or(|(_, e)| err < e) {
+                    best = Some((cand, err));
+                }
+            }
+        });
+        if let Some((cand, _)) = best {
+            return cand;
+        }
+    }
+    rounded
+}
+
 /// The poses a hand last reported while tracked (aim, grip).
 pub type LastTracked = [(Option<Pose>, Option<Pose>); 2];
 
@@ -148,6 +234,38 @@ mod tests {
         let aim = Calibration::default().to_world(&PoseF32::IDENTITY);
         assert!(close(aim.rotation * crate::frame::AIM_FORWARD, DVec3::Y));
         assert!(close(aim.translation, DVec3::from_array(DEFAULT_STAGE_ORIGIN_M)));
+    }
+
+    #[test]
+    fn every_rotation_has_a_unit_f32_quaternion_near_it() {
+        use rand::{Rng, SeedableRng};
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(18);
+        let cases = if cfg!(debug_assertions) { 20_000 } else { 1_000_000 };
+        for _ in 0..cases {
+            let v = [r.random_range(-1.0..1.0), r.random_range(-1.0..1.0), r.random_range(-1.0..1.0), r.random_range(-1.0..1.0)];
+            let q = DQuat::from_xyzw(v[0], v[1], v[2], v[3]).normalize();
+            let u = unit_quat_f32(q);
+            assert!(is_unit_f32(u), "{q:?}: no unit f32 quaternion found ({u:?})");
+            let back = DQuat::from_xyzw(f64::from(u[0]), f64::from(u[1]), f64::from(u[2]), f64::from(u[3]));
+            // within a few f32 ulps of q: the same rotation to ~1e-7 rad
+            assert!(back.normalize().dot(q) > 1.0 - 1e-13, "{q:?} moved to {u:?}");
+            assert!((back.length() - 1.0).abs() < 2e-7, "{u:?}");
+            // normalising it in f32 (as Monado does) changes no bit
+            let n = squared_norm_f32(u).sqrt();
+            assert_eq!(u.map(|c| c / n), u);
+        }
+        // the scripts' most common orientations (axis-aligned, 45°) too
+        for q in [DQuat::IDENTITY, DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2), DQuat::from_rotation_z(0.3)] {
+            assert!(is_unit_f32(unit_quat_f32(q)));
+        }
+        // a quaternion only rounded to f32 is often not unit: the search is needed
+        let rounded_not_unit = (0..1000)
+            .filter(|k| {
+                let q = DQuat::from_rotation_y(0.001 * f64::from(*k)) * DQuat::from_rotation_z(1.1);
+                !is_unit_f32([q.x as f32, q.y as f32, q.z as f32, q.w as f32])
+            })
+            .count();
+        assert!(rounded_not_unit > 100, "{rounded_not_unit}");
     }
 
     #[test]
