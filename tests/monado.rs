@@ -159,7 +159,6 @@ fn monado_service_killed_mid_session_ends_the_journal_with_every_acknowledged_ed
 /// comes back when it ends: tandem-xr's rendering session goes from FOCUSED to a state without
 /// input, produces no frames meanwhile, and goes on journaling frames once it is FOCUSED again.
 #[test]
-#[ignore = "written, not passing yet (issue 18): it did not finish in its one run; run with --ignored to debug"]
 fn a_rendering_session_on_monado_loses_focus_to_another_app_and_regains_it() {
     let _one = ONE_MONADO.lock().unwrap_or_else(|e| e.into_inner());
     build_bins();

@@ -9,12 +9,15 @@ use crate::port::Ipc;
 use crate::service::IpcError;
 use crate::wire::LAYOUT_VERSION;
 
-/// Logs to stderr through `tracing`, filtered by `RUST_LOG` (default `info`). A second call
+/// Logs to stderr through `tracing`, filtered by `RUST_LOG` (default `info`), in colour only
+/// on a terminal (a log file or a supervisor's pipe gets plain `key=value` text). A second call
 /// (a subscriber already set) is a no-op.
 pub fn init_tracing() {
+    use std::io::IsTerminal;
     let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let ansi = std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none();
     // an already installed subscriber keeps working; nothing to report
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_ansi(ansi).with_writer(std::io::stderr).try_init();
 }
 
 /// Checks the layout version of a header received from `peer` (a process name, for the
