@@ -25,14 +25,41 @@ pub fn profile() -> String {
 ///
 /// `--tests` makes cargo resolve features with dev-dependencies, as the outer `cargo test` does;
 /// `cargo build --bins -p …` would resolve another feature set and recompile wgpu, naga and
-/// others a second time. After `cargo test --workspace` this is a freshness check of seconds.
+/// others a second time. `--lib` also builds the libraries' own crate types (the OpenXR test
+/// runtime's cdylib). The variables cargo sets for a running test (`CARGO_MANIFEST_DIR`,
+/// `CARGO_PKG_*`, …) are taken out: build scripts watch some of them (ring's reruns when
+/// `CARGO_MANIFEST_DIR` changes), and inheriting them recompiled ring, the Rerun SDK, viz and
+/// every test crate at each alternation between `cargo test` and this build. After `cargo test
+/// --workspace` this is a freshness check of seconds.
 pub fn build_bins() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let profile = profile();
-    let ok = Command::new(cargo)
-        .args(["build", "--locked", "--profile", &profile, "--workspace", "--bins", "--tests"])
-        .status()
-        .expect("cargo build");
+    let mut cmd = Command::new(cargo);
+    cmd.args(["build", "--locked", "--profile", &profile, "--workspace", "--lib", "--bins", "--tests"])
+        .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."));
+    without_crate_env(&mut cmd);
+    let ok = cmd.status().expect("cargo build");
     assert!(ok.success(), "building the process binaries (profile {profile}, --locked) failed");
 }
 
+/// Takes out of `cmd`'s environment what cargo sets for a crate being compiled or run (and
+/// not for cargo itself): a nested `cargo build` then sees the environment the outer one saw.
+pub fn without_crate_env(cmd: &mut Command) {
+    const SET_FOR_A_CRATE: [&str; 9] = [
+        "CARGO_MANIFEST_DIR",
+        "CARGO_MANIFEST_PATH",
+        "CARGO_MANIFEST_LINKS",
+        "CARGO_CRATE_NAME",
+        "CARGO_BIN_NAME",
+        "CARGO_PRIMARY_PACKAGE",
+        "CARGO_TARGET_TMPDIR",
+        "CARGO_RUSTC_CURRENT_DIR",
+        "OUT_DIR",
+    ];
+    for (key, _) in std::env::vars_os() {
+        let Some(k) = key.to_str() else { continue };
+        if SET_FOR_A_CRATE.contains(&k) || k.starts_with("CARGO_PKG_") || k.starts_with("CARGO_BIN_EXE_") {
+            cmd.env_remove(&key);
+        }
+    }
+}

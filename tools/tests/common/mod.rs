@@ -21,22 +21,8 @@ pub fn bin_dir() -> PathBuf {
         .to_path_buf()
 }
 
-/// Builds every binary of the workspace with the feature set of `cargo test --workspace` (a
-/// freshness check of seconds after it; tests/support.rs explains `--tests`); `--lib` also
-/// builds the libraries' own crate types (the OpenXR test runtime's cdylib).
-pub fn build_bins() {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let mut cmd = Command::new(cargo);
-    cmd.args(["build", "--workspace", "--lib", "--bins", "--tests"])
-        .current_dir(workspace());
-    if bin_dir().file_name().is_some_and(|n| n == "release") {
-        cmd.arg("--release");
-    }
-    assert!(
-        cmd.status().expect("cargo build").success(),
-        "building the process binaries failed"
-    );
-}
+/// Builds every binary of the workspace (tandem-tests' one build, see tests/bins.rs).
+pub use tandem_tests::bins::build_bins;
 
 /// `git -C dir ARGS`, its stdout; panics with git's stderr when it fails.
 pub fn git(dir: &Path, args: &[&str]) -> String {
