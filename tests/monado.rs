@@ -69,9 +69,18 @@ fn a_headless_session_on_monado_journals_frames_and_stops_on_sigint() {
     assert!(!log.contains("xrBeginFrame"), "{log}");
 }
 
-#[test]
-fn the_gear_train_played_through_monados_remote_driver_gives_the_tandem_run_journal() {
-    let _one = ONE_MONADO.lock().unwrap_or_else(|e| e.into_inner());
+/// The gear-train script recorded as the test runtime plays it (`session`), `tandem run`'s
+/// report of it (`reference`), and Monado's remote driver with the hierarchy and a headless
+/// tandem-xr on it, the first update sent.
+struct RemoteSession {
+    _dir: tempfile::TempDir,
+    reference: tandem_xr::session::SessionReport,
+    session: tandem_openxr_test_runtime::session_file::SessionFile,
+    rig: Rig,
+    driver: remote::Driver,
+}
+
+fn remote_session() -> RemoteSession {
     build_bins();
     let dir = tempfile::tempdir().expect("tempdir");
     let script = tandem_xr::script::Script::try_load(&script("gear-train")).expect("script");
@@ -82,6 +91,13 @@ fn the_gear_train_played_through_monados_remote_driver_gives_the_tandem_run_jour
     driver.send(&session.frames[0], 0);
     rig.start_hierarchy();
     rig.start_xr(&["--headless"]);
+    RemoteSession { _dir: dir, reference, session, rig, driver }
+}
+
+#[test]
+fn the_gear_train_played_through_monados_remote_driver_gives_the_tandem_run_journal() {
+    let _one = ONE_MONADO.lock().unwrap_or_else(|e| e.into_inner());
+    let RemoteSession { reference, session, mut rig, mut driver, .. } = remote_session();
     let updates = session.frames.len();
     for (k, sample) in session.frames.iter().enumerate() {
         if k > 0 {
@@ -112,16 +128,7 @@ fn the_gear_train_played_through_monados_remote_driver_gives_the_tandem_run_jour
 #[test]
 fn monado_service_killed_mid_session_ends_the_journal_with_every_acknowledged_edit() {
     let _one = ONE_MONADO.lock().unwrap_or_else(|e| e.into_inner());
-    build_bins();
-    let dir = tempfile::tempdir().expect("tempdir");
-    let script = tandem_xr::script::Script::try_load(&script("gear-train")).expect("script");
-    let reference = tandem_xr::session::run_script(&script, &dir.path().join("run.mcap")).expect("tandem run");
-    let (_, session) = tandem_xr::session::record_openxr_session(&script, &dir.path().join("rec.mcap")).expect("session");
-    let mut rig = Rig::new(Devices::Remote);
-    let mut driver = remote::Driver::connect(&mut rig);
-    driver.send(&session.frames[0], 0);
-    rig.start_hierarchy();
-    rig.start_xr(&["--headless"]);
+    let RemoteSession { reference, session, mut rig, mut driver, .. } = remote_session();
     // play until three edits are acknowledged (the two groups and gear_c added), then kill
     for (k, sample) in session.frames.iter().enumerate() {
         if k > 0 {

@@ -47,10 +47,12 @@ fn main() -> anyhow::Result<()> {
             let out = grammar.step(&frame, &state);
             all_frames.push((frame, state.clone()));
             for p in &out.previews {
+                // the nested group's drag; the one-handed grips before the nesting move a root
+                // group (a rigid transform: not what this measures) and are left out
                 if let PreviewTarget::Group { group } = p.target {
-                    let nested = state.group(group).is_some_and(|g| g.parent.is_some());
-                    anyhow::ensure!(nested, "the script drags a root group: that proves nothing");
-                    drag.push((frame, state.clone(), Command::SetGroupPose { group, pose: p.pose }));
+                    if state.group(group).is_some_and(|g| g.parent.is_some()) {
+                        drag.push((frame, state.clone(), Command::SetGroupPose { group, pose: p.pose }));
+                    }
                 }
             }
             for issued in &out.commands {
