@@ -37,29 +37,7 @@ pub fn build_bins() {
     let mut cmd = Command::new(cargo);
     cmd.args(["build", "--locked", "--profile", &profile, "--workspace", "--lib", "--bins", "--tests"])
         .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."));
-    without_crate_env(&mut cmd);
+    tandem_ipc_types::runtime::without_crate_env(&mut cmd);
     let ok = cmd.status().expect("cargo build");
     assert!(ok.success(), "building the process binaries (profile {profile}, --locked) failed");
-}
-
-/// Takes out of `cmd`'s environment what cargo sets for a crate being compiled or run (and
-/// not for cargo itself): a nested `cargo build` then sees the environment the outer one saw.
-pub fn without_crate_env(cmd: &mut Command) {
-    const SET_FOR_A_CRATE: [&str; 9] = [
-        "CARGO_MANIFEST_DIR",
-        "CARGO_MANIFEST_PATH",
-        "CARGO_MANIFEST_LINKS",
-        "CARGO_CRATE_NAME",
-        "CARGO_BIN_NAME",
-        "CARGO_PRIMARY_PACKAGE",
-        "CARGO_TARGET_TMPDIR",
-        "CARGO_RUSTC_CURRENT_DIR",
-        "OUT_DIR",
-    ];
-    for (key, _) in std::env::vars_os() {
-        let Some(k) = key.to_str() else { continue };
-        if SET_FOR_A_CRATE.contains(&k) || k.starts_with("CARGO_PKG_") || k.starts_with("CARGO_BIN_EXE_") {
-            cmd.env_remove(&key);
-        }
-    }
 }

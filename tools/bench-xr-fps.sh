@@ -12,7 +12,9 @@ rounds="${1:-3}"
 frames="${2:-150}"
 say() { printf '\033[1m[bench-xr-fps]\033[0m %s\n' "$*" >&2; }
 
-cargo build -p tandem-xr --example bench_xr_fps -p tandem-openxr-test-runtime >&2
+# the whole workspace with an example selected: the feature set of `cargo test --workspace` (a
+# `-p` subset resolves other features and recompiled wgpu and more, 13 min on 2 cores)
+cargo build --locked --workspace --lib --bins --example bench_xr_fps >&2
 bin="$PWD/target/debug/examples/bench_xr_fps"
 xdg="$(mktemp -d /tmp/tandem-bench-xr-fps.XXXXXX)"
 chmod 700 "$xdg"

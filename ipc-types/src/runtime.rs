@@ -20,6 +20,32 @@ pub fn init_tracing() {
     let _ = tracing_subscriber::fmt().with_env_filter(filter).with_ansi(ansi).with_writer(std::io::stderr).try_init();
 }
 
+/// Takes out of `cmd`'s environment the variables cargo sets for a crate being compiled, run
+/// or tested (`CARGO_MANIFEST_DIR`, `CARGO_PKG_*`, `CARGO_BIN_EXE_*`, …), and not for cargo
+/// itself, so that a `cargo build` started from a binary that `cargo run` or `cargo test`
+/// started sees the environment the outer cargo saw. Build scripts watch some of these (ring's
+/// reruns when `CARGO_MANIFEST_DIR` changes): an inherited one recompiles ring and everything
+/// above it (the Rerun SDK among them).
+pub fn without_crate_env(cmd: &mut std::process::Command) {
+    const SET_FOR_A_CRATE: [&str; 9] = [
+        "CARGO_MANIFEST_DIR",
+        "CARGO_MANIFEST_PATH",
+        "CARGO_MANIFEST_LINKS",
+        "CARGO_CRATE_NAME",
+        "CARGO_BIN_NAME",
+        "CARGO_PRIMARY_PACKAGE",
+        "CARGO_TARGET_TMPDIR",
+        "CARGO_RUSTC_CURRENT_DIR",
+        "OUT_DIR",
+    ];
+    for (key, _) in std::env::vars_os() {
+        let Some(k) = key.to_str() else { continue };
+        if SET_FOR_A_CRATE.contains(&k) || k.starts_with("CARGO_PKG_") || k.starts_with("CARGO_BIN_EXE_") {
+            cmd.env_remove(&key);
+        }
+    }
+}
+
 /// Checks the layout version of a header received from `peer` (a process name, for the
 /// message) against this build's.
 pub fn check_layout(peer: &str, version: u64) -> Result<(), IpcError> {

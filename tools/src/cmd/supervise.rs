@@ -10,6 +10,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
+use tandem_ipc_types::runtime::without_crate_env;
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
 
@@ -266,6 +267,12 @@ impl Drop for Supervisor {
 /// Where the process binaries are: next to this executable. If any is missing and this
 /// `tandem` runs from the cargo target folder of a source tree, builds them first (same
 /// profile); an installed or copied `tandem` needs them installed next to it.
+///
+/// The build selects the whole workspace (`--workspace --bin NAME`…) with the environment the
+/// outer cargo saw ([`without_crate_env`]): the feature set and build-script inputs of
+/// `cargo run --bin tandem`, so it reuses every compiled crate and only links the missing
+/// binaries. (`-p NAME` subsets resolve other features, and an inherited `CARGO_MANIFEST_DIR`
+/// reruns ring's build script: either recompiled the Rerun SDK and more, 6 min on 2 cores.)
 pub fn locate_binaries(names: &[&str]) -> anyhow::Result<PathBuf> {
     let exe = std::env::current_exe().context("locating the tandem executable")?;
     let dir = exe.parent().context("the tandem executable has no folder")?.to_path_buf();
@@ -278,20 +285,21 @@ pub fn locate_binaries(names: &[&str]) -> anyhow::Result<PathBuf> {
     anyhow::ensure!(
         manifest.exists() && target.join("CACHEDIR.TAG").exists(),
         "the process binaries {} are not next to {}: install them there too \
-         (README.md, \"Install\"; in a checkout, `cargo build --release --bins` builds them next to target/release/tandem)",
+         (README.md, \"Install\"; in a checkout, `cargo build --release --workspace --bins` builds them next to target/release/tandem)",
         missing.join(", "),
         exe.display()
     );
     eprintln!("building the process binaries ({}) ...", missing.join(", "));
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let mut cmd = Command::new(cargo);
-    cmd.arg("build").arg("--manifest-path").arg(&manifest).arg("--target-dir").arg(target).arg("--bins");
+    cmd.arg("build").arg("--manifest-path").arg(&manifest).arg("--target-dir").arg(target).arg("--workspace");
     if dir.file_name().is_some_and(|n| n == "release") {
         cmd.arg("--release");
     }
-    for n in names {
-        cmd.arg("-p").arg(n);
+    for n in &missing {
+        cmd.arg("--bin").arg(n);
     }
+    without_crate_env(&mut cmd);
     let status = cmd.status().context("running cargo build")?;
     anyhow::ensure!(status.success(), "building the process binaries failed");
     let still: Vec<&str> = names.iter().copied().filter(|n| !dir.join(n).exists()).collect();
