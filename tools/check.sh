@@ -18,11 +18,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_INCREMENTAL=0
-export RUSTC_WORKSPACE_WRAPPER=clippy-driver
-export RUSTFLAGS="${RUSTFLAGS:+$RUSTFLAGS }-Dwarnings"
-clippy-driver --version >/dev/null || {
-    echo "tools/check.sh: clippy-driver is missing: rustup component add clippy" >&2
+# clippy-driver from PATH (rustup's proxy), else the active toolchain's own
+driver="$(command -v clippy-driver || echo "$(rustc --print sysroot)/bin/clippy-driver")"
+"$driver" --version >/dev/null || {
+    echo "tools/check.sh: clippy-driver is missing ($driver): rustup component add clippy" >&2
     exit 1
 }
+export RUSTC_WORKSPACE_WRAPPER="$driver"
+export RUSTFLAGS="${RUSTFLAGS:+$RUSTFLAGS }-Dwarnings"
 cargo build --workspace --all-targets --locked
 cargo test --workspace --locked
