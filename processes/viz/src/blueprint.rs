@@ -1,12 +1,12 @@
 //! The viewer layout (blueprint): a 3D view of the world beside the event log.
 //!
-//! Rerun 0.36's Rust SDK has a blueprint API (`rerun::blueprint`: containers, views, panels),
+//! Rerun 0.36's Rust SDK has a blueprint API (`re_sdk::blueprint`: containers, views, panels),
 //! but its `Spatial3DView` cannot set the camera (the eye-controls view property is not exposed
 //! in Rust; Python has it). The parts are small on a large table, so the camera matters: this
 //! module writes the same blueprint archetypes the SDK's API writes (containers, views, view
 //! contents, panels, viewport) plus an `EyeControls3D` property for the main view, into a
 //! blueprint stream, and sends it with `RecordingStream::send_blueprint`, exactly as
-//! `rerun::blueprint::Blueprint::send` does.
+//! `re_sdk::blueprint::Blueprint::send` does.
 
 use glam::DVec3;
 use re_sdk_types::blueprint::archetypes::{
@@ -19,8 +19,8 @@ use re_sdk_types::blueprint::components::{
 };
 use re_sdk_types::components::Name;
 use re_sdk_types::datatypes::{Bool, Float32};
-use rerun::external::re_log_types::{BlueprintActivationCommand, LogMsg};
-use rerun::RecordingStream;
+use re_sdk::external::re_log_types::{BlueprintActivationCommand, LogMsg};
+use re_sdk::RecordingStream;
 use tandem_journal::Scene;
 
 use crate::{paths, VizError, TIMELINE_SEQ};
@@ -92,8 +92,8 @@ pub fn send_blueprint(rec: &RecordingStream, camera: &Camera) -> Result<(), VizE
     let app = rec
         .store_info()
         .map(|i| i.application_id().clone())
-        .unwrap_or_else(|| rerun::ApplicationId::from("tandem"));
-    let (bp, storage) = rerun::RecordingStreamBuilder::new(app)
+        .unwrap_or_else(|| re_sdk::ApplicationId::from("tandem"));
+    let (bp, storage) = re_sdk::RecordingStreamBuilder::new(app)
         .recording_id("tandem-blueprint")
         .blueprint()
         .memory()?;

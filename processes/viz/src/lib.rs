@@ -1,6 +1,6 @@
 //! Tandem's Rerun visualisation as a pure logging core: journal states, hull sets, controller
 //! frames, plans and simulator states go in, Rerun archetypes come out on a
-//! [`rerun::RecordingStream`] (in memory, saved to an `.rrd`, or connected to a viewer).
+//! [`re_sdk::RecordingStream`] (in memory, saved to an `.rrd`, or connected to a viewer).
 //!
 //! # Use
 //! ```no_run
@@ -50,7 +50,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 use glam::{DAffine3, DQuat, DVec3};
-use rerun::RecordingStream;
+use re_sdk::RecordingStream;
 use tandem_hull::{Hull, HullDigest, HullSet};
 use tandem_journal::{EditEvent, GroupId, Mode, Scene, State};
 use tandem_planner::plan::{Plan, SegmentKind};
@@ -78,7 +78,7 @@ pub const PATH_SAMPLES_PER_EDGE: usize = 8;
 pub enum VizError {
     /// Rerun refused a log call or could not open its sink.
     #[error("rerun: {0}")]
-    Rerun(#[from] rerun::RecordingStreamError),
+    Rerun(#[from] re_sdk::RecordingStreamError),
     /// The recording could not be flushed to its sink.
     #[error("rerun: flushing the recording failed: {0}")]
     Flush(String),
@@ -103,14 +103,14 @@ pub enum VizError {
 
 /// A recording stream that writes an `.rrd` file (log time and tick off).
 pub fn recording_to_file(application_id: &'static str, path: &Path) -> Result<RecordingStream, VizError> {
-    let rec = rerun::RecordingStreamBuilder::new(application_id).save(path)?;
+    let rec = re_sdk::RecordingStreamBuilder::new(application_id).save(path)?;
     configure(&rec);
     Ok(rec)
 }
 
 /// A recording stream kept in memory (for tests and benchmarks), with its storage.
-pub fn recording_in_memory(application_id: &'static str) -> Result<(RecordingStream, rerun::sink::MemorySinkStorage), VizError> {
-    let (rec, storage) = rerun::RecordingStreamBuilder::new(application_id).memory()?;
+pub fn recording_in_memory(application_id: &'static str) -> Result<(RecordingStream, re_sdk::sink::MemorySinkStorage), VizError> {
+    let (rec, storage) = re_sdk::RecordingStreamBuilder::new(application_id).memory()?;
     configure(&rec);
     Ok((rec, storage))
 }
@@ -118,7 +118,7 @@ pub fn recording_in_memory(application_id: &'static str) -> Result<(RecordingStr
 /// A recording stream connected to a running viewer at `url` (e.g.
 /// `rerun+http://127.0.0.1:9876/proxy`), or the default local viewer when `None`.
 pub fn recording_connected(application_id: &'static str, url: Option<&str>) -> Result<RecordingStream, VizError> {
-    let builder = rerun::RecordingStreamBuilder::new(application_id);
+    let builder = re_sdk::RecordingStreamBuilder::new(application_id);
     let rec = match url {
         Some(u) => builder.connect_grpc_opts(u.to_string())?,
         None => builder.connect_grpc()?,
@@ -136,21 +136,21 @@ fn v3(p: DVec3) -> [f32; 3] {
     [p.x as f32, p.y as f32, p.z as f32]
 }
 
-fn quat(q: DQuat) -> rerun::Quaternion {
+fn quat(q: DQuat) -> re_sdk_types::datatypes::Quaternion {
     let q = q.normalize();
-    rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32])
+    re_sdk_types::datatypes::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32])
 }
 
-fn transform(translation: DVec3, rotation: DQuat) -> rerun::Transform3D {
-    rerun::Transform3D::from_translation_rotation(v3(translation), quat(rotation))
+fn transform(translation: DVec3, rotation: DQuat) -> re_sdk_types::archetypes::Transform3D {
+    re_sdk_types::archetypes::Transform3D::from_translation_rotation(v3(translation), quat(rotation))
 }
 
-fn affine_transform(a: &DAffine3) -> rerun::Transform3D {
+fn affine_transform(a: &DAffine3) -> re_sdk_types::archetypes::Transform3D {
     transform(a.translation, DQuat::from_mat3(&a.matrix3))
 }
 
 /// A flat-shaded triangle mesh: one vertex per triangle corner with its face normal.
-fn flat_mesh(vertices: &[DVec3], triangles: &[[u32; 3]], color: [u8; 4]) -> rerun::Mesh3D {
+fn flat_mesh(vertices: &[DVec3], triangles: &[[u32; 3]], color: [u8; 4]) -> re_sdk_types::archetypes::Mesh3D {
     let mut positions = Vec::with_capacity(triangles.len() * 3);
     let mut normals = Vec::with_capacity(triangles.len() * 3);
     for t in triangles {
@@ -165,7 +165,7 @@ fn flat_mesh(vertices: &[DVec3], triangles: &[[u32; 3]], color: [u8; 4]) -> reru
             normals.push(v3(n));
         }
     }
-    rerun::Mesh3D::new(positions).with_vertex_normals(normals).with_albedo_factor(rerun::Rgba32::from(color))
+    re_sdk_types::archetypes::Mesh3D::new(positions).with_vertex_normals(normals).with_albedo_factor(re_sdk_types::datatypes::Rgba32::from(color))
 }
 
 /// The edges of a hull as line strips, without the diagonals of coplanar triangle pairs.
@@ -324,26 +324,26 @@ impl VizLogger {
 
     fn log_static_scene(&self) -> Result<(), VizError> {
         let rec = &self.rec;
-        rec.log_static(paths::WORLD, &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        rec.log_static(paths::WORLD, &re_sdk_types::archetypes::ViewCoordinates::RIGHT_HAND_Z_UP())?;
         let t = &self.scene.table;
         let thickness_m = 0.02;
         rec.log_static(
             paths::TABLE,
-            &rerun::Boxes3D::from_centers_and_half_sizes(
+            &re_sdk_types::archetypes::Boxes3D::from_centers_and_half_sizes(
                 [[t.center_m[0] as f32, t.center_m[1] as f32, -(thickness_m as f32) / 2.0]],
                 [[t.size_m[0] as f32 / 2.0, t.size_m[1] as f32 / 2.0, thickness_m as f32 / 2.0]],
             )
-            .with_colors([rerun::Color::from(style::TABLE)])
-            .with_fill_mode(rerun::FillMode::Solid),
+            .with_colors([re_sdk_types::components::Color::from(style::TABLE)])
+            .with_fill_mode(re_sdk_types::components::FillMode::Solid),
         )?;
         for ob in &self.scene.obstacles {
             let path = format!("{}/{}", paths::OBSTACLES, paths::part(&ob.name));
             rec.log_static(path.as_str(), &transform(ob.pose.translation, ob.pose.rotation))?;
             rec.log_static(
                 path.as_str(),
-                &rerun::Boxes3D::from_half_sizes([ob.half_extents_m.map(|x| x as f32)])
-                    .with_colors([rerun::Color::from(style::OBSTACLE)])
-                    .with_fill_mode(rerun::FillMode::Solid)
+                &re_sdk_types::archetypes::Boxes3D::from_half_sizes([ob.half_extents_m.map(|x| x as f32)])
+                    .with_colors([re_sdk_types::components::Color::from(style::OBSTACLE)])
+                    .with_fill_mode(re_sdk_types::components::FillMode::Solid)
                     .with_labels([ob.name.as_str()]),
             )?;
         }
@@ -365,13 +365,13 @@ impl VizLogger {
             }
             rec.log_static(
                 path.as_str(),
-                &rerun::Capsules3D::from_lengths_and_radii(lengths, caps.iter().map(|c| c.radius_m as f32))
+                &re_sdk_types::archetypes::Capsules3D::from_lengths_and_radii(lengths, caps.iter().map(|c| c.radius_m as f32))
                     .with_translations(starts)
                     .with_quaternions(rotations)
                     .with_colors(caps.iter().map(|c| {
-                        rerun::Color::from(if c.finger { style::ROBOT_TOOL } else { style::ROBOT })
+                        re_sdk_types::components::Color::from(if c.finger { style::ROBOT_TOOL } else { style::ROBOT })
                     }))
-                    .with_fill_mode(rerun::FillMode::Solid),
+                    .with_fill_mode(re_sdk_types::components::FillMode::Solid),
             )?;
         }
         Ok(())
@@ -386,7 +386,7 @@ impl VizLogger {
         let tcp = self.kinematics.fk_tcp(q);
         self.rec.log(
             format!("{}/tcp", paths::ROBOT),
-            &rerun::Points3D::new([v3(tcp.translation)]).with_radii([0.006]).with_colors([rerun::Color::from(style::TCP)]),
+            &re_sdk_types::archetypes::Points3D::new([v3(tcp.translation)]).with_radii([0.006]).with_colors([re_sdk_types::components::Color::from(style::TCP)]),
         )?;
         Ok(())
     }
@@ -454,7 +454,7 @@ impl VizLogger {
         let gone: Vec<String> =
             self.logged.keys().filter(|p| !want.contains_key(*p)).cloned().collect();
         for p in gone {
-            self.rec.log(p.as_str(), &rerun::Clear::flat())?;
+            self.rec.log(p.as_str(), &re_sdk_types::archetypes::Clear::flat())?;
             self.logged.remove(&p);
         }
         for (path, item) in want {
@@ -483,7 +483,7 @@ impl VizLogger {
                 Item::Hull(hi) => {
                     let Some(g) = cur.hulls.hulls.values().find(|g| g.fingerprint == hi.fingerprint) else { continue };
                     if matches!(before, Some(Item::Hull(_))) {
-                        self.rec.log(path.as_str(), &rerun::Clear::flat())?;
+                        self.rec.log(path.as_str(), &re_sdk_types::archetypes::Clear::flat())?;
                     }
                     match hi.mode {
                         Mode::Relative => {
@@ -495,9 +495,9 @@ impl VizLogger {
                         Mode::Absolute => {
                             self.rec.log(
                                 path.as_str(),
-                                &rerun::LineStrips3D::new(hull_edges(&g.hull))
-                                    .with_colors([rerun::Color::from(style::ABSOLUTE_HULL)])
-                                    .with_radii([rerun::Radius::new_ui_points(1.5)]),
+                                &re_sdk_types::archetypes::LineStrips3D::new(hull_edges(&g.hull))
+                                    .with_colors([re_sdk_types::components::Color::from(style::ABSOLUTE_HULL)])
+                                    .with_radii([re_sdk_types::components::Radius::new_ui_points(1.5)]),
                             )?;
                         }
                     }
@@ -505,9 +505,9 @@ impl VizLogger {
                 Item::Flag(label) => {
                     self.rec.log(
                         path.as_str(),
-                        &rerun::Points3D::new([[0.0f32, 0.0, 0.0]])
+                        &re_sdk_types::archetypes::Points3D::new([[0.0f32, 0.0, 0.0]])
                             .with_radii([0.008])
-                            .with_colors([rerun::Color::from(style::FLAGGED)])
+                            .with_colors([re_sdk_types::components::Color::from(style::FLAGGED)])
                             .with_labels([label.as_str()])
                             .with_show_labels(true),
                     )?;
@@ -526,7 +526,7 @@ impl VizLogger {
     /// Logs a journal event's text (as [`VizLogger::log_event`] writes it) at `events`.
     pub fn log_event_text(&self, seq: u64, time_ns: u64, text: &str) -> Result<(), VizError> {
         self.at_seq(seq, time_ns);
-        self.rec.log(paths::EVENTS, &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::INFO))?;
+        self.rec.log(paths::EVENTS, &re_sdk_types::archetypes::TextLog::new(text).with_level(re_sdk_types::components::TextLogLevel::INFO))?;
         Ok(())
     }
 
@@ -538,7 +538,7 @@ impl VizLogger {
             Some(h) => format!("refused ({} hand): {message}", h.as_str()),
             None => format!("refused: {message}"),
         };
-        self.rec.log(paths::REJECTIONS, &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN))?;
+        self.rec.log(paths::REJECTIONS, &re_sdk_types::archetypes::TextLog::new(text).with_level(re_sdk_types::components::TextLogLevel::WARN))?;
         Ok(())
     }
 
@@ -552,29 +552,29 @@ impl VizLogger {
         for hand in Hand::BOTH {
             let hf = frame.hand(hand);
             let base = format!("{}/{}", paths::CONTROLLERS, hand.as_str());
-            let color = rerun::Color::from(if hand == Hand::Left { style::LEFT } else { style::RIGHT });
+            let color = re_sdk_types::components::Color::from(if hand == Hand::Left { style::LEFT } else { style::RIGHT });
             if hf.tracking.aim {
                 let o = hf.ray_origin();
                 let d = hf.ray_direction();
                 let pressed = hf.trigger >= 0.5 || hf.squeeze >= 0.5;
                 rec.log(
                     format!("{base}/ray"),
-                    &rerun::Arrows3D::from_vectors([v3(d * style::RAY_LENGTH_M)])
+                    &re_sdk_types::archetypes::Arrows3D::from_vectors([v3(d * style::RAY_LENGTH_M)])
                         .with_origins([v3(o)])
                         .with_colors([color])
                         .with_radii([if pressed { 0.003 } else { 0.0015 }]),
                 )?;
             } else {
-                rec.log(format!("{base}/ray"), &rerun::Clear::flat())?;
+                rec.log(format!("{base}/ray"), &re_sdk_types::archetypes::Clear::flat())?;
             }
             if hf.tracking.grip {
                 rec.log(format!("{base}/grip"), &transform(hf.grip.translation, hf.grip.rotation))?;
                 rec.log(
                     format!("{base}/grip"),
-                    &rerun::Boxes3D::from_half_sizes([[0.02f32, 0.03, 0.05]]).with_colors([color]),
+                    &re_sdk_types::archetypes::Boxes3D::from_half_sizes([[0.02f32, 0.03, 0.05]]).with_colors([color]),
                 )?;
             } else {
-                rec.log(format!("{base}/grip"), &rerun::Clear::flat())?;
+                rec.log(format!("{base}/grip"), &re_sdk_types::archetypes::Clear::flat())?;
             }
             if let Some(out) = output {
                 let i = hand.index();
@@ -590,13 +590,13 @@ impl VizLogger {
                 match label {
                     Some(text) => rec.log(
                         format!("{base}/selection"),
-                        &rerun::Points3D::new([v3(hf.grip.translation)])
+                        &re_sdk_types::archetypes::Points3D::new([v3(hf.grip.translation)])
                             .with_radii([0.004])
                             .with_colors([color])
                             .with_labels([text])
                             .with_show_labels(true),
                     )?,
-                    None => rec.log(format!("{base}/selection"), &rerun::Clear::flat())?,
+                    None => rec.log(format!("{base}/selection"), &re_sdk_types::archetypes::Clear::flat())?,
                 }
             }
         }
@@ -606,8 +606,8 @@ impl VizLogger {
                 if self.feedback_seen.insert(key) {
                     self.rec.log(
                         paths::FEEDBACK,
-                        &rerun::TextLog::new(format!("{} hand: {}", f.hand.as_str(), f.message))
-                            .with_level(rerun::TextLogLevel::INFO),
+                        &re_sdk_types::archetypes::TextLog::new(format!("{} hand: {}", f.hand.as_str(), f.message))
+                            .with_level(re_sdk_types::components::TextLogLevel::INFO),
                     )?;
                 }
             }
@@ -647,9 +647,9 @@ impl VizLogger {
         }
         rec.log(
             format!("{}/order", paths::PLAN),
-            &rerun::Points3D::new(order_points.clone())
+            &re_sdk_types::archetypes::Points3D::new(order_points.clone())
                 .with_radii([0.005])
-                .with_colors([rerun::Color::from(style::ORDER)])
+                .with_colors([re_sdk_types::components::Color::from(style::ORDER)])
                 .with_labels(order_labels)
                 .with_show_labels(true),
         )?;
@@ -660,7 +660,7 @@ impl VizLogger {
             .collect();
         rec.log(
             format!("{}/arrows", paths::PLAN),
-            &rerun::Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([rerun::Color::from(style::ORDER)]),
+            &re_sdk_types::archetypes::Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([re_sdk_types::components::Color::from(style::ORDER)]),
         )?;
         for (k, seg) in plan.segments.iter().enumerate() {
             let strip = self.tcp_path(&seg.trajectory.waypoints);
@@ -671,9 +671,9 @@ impl VizLogger {
             };
             rec.log(
                 format!("{}/paths/{k:02}_{kind}_{}", paths::PLAN, paths::part(&seg.object)),
-                &rerun::LineStrips3D::new([strip])
-                    .with_colors([rerun::Color::from(color)])
-                    .with_radii([rerun::Radius::new_ui_points(2.0)]),
+                &re_sdk_types::archetypes::LineStrips3D::new([strip])
+                    .with_colors([re_sdk_types::components::Color::from(color)])
+                    .with_radii([re_sdk_types::components::Radius::new_ui_points(2.0)]),
             )?;
         }
         for op in &plan.object_poses {
@@ -685,13 +685,13 @@ impl VizLogger {
         }
         rec.log(
             paths::PLAN_LOG,
-            &rerun::TextLog::new(format!(
+            &re_sdk_types::archetypes::TextLog::new(format!(
                 "plan: order {}; {} segments, {:.1} s of motion",
                 plan.order.join(" → "),
                 plan.segments.len(),
                 plan.total_duration_secs
             ))
-            .with_level(rerun::TextLogLevel::INFO),
+            .with_level(re_sdk_types::components::TextLogLevel::INFO),
         )?;
         Ok(())
     }
@@ -719,7 +719,7 @@ impl VizLogger {
         self.at_seq(seq, time_ns);
         self.rec.log(
             paths::PLAN_LOG,
-            &rerun::TextLog::new(format!("no plan: {reason}")).with_level(rerun::TextLogLevel::ERROR),
+            &re_sdk_types::archetypes::TextLog::new(format!("no plan: {reason}")).with_level(re_sdk_types::components::TextLogLevel::ERROR),
         )?;
         Ok(())
     }
@@ -755,8 +755,8 @@ impl VizLogger {
     /// Logs a simulator message (at `events/sim`, on `sim_time`), e.g. the final report.
     pub fn log_sim_message(&self, sim_time_secs: f64, message: &str, ok: bool) -> Result<(), VizError> {
         self.at_sim(sim_time_secs);
-        let level = if ok { rerun::TextLogLevel::INFO } else { rerun::TextLogLevel::ERROR };
-        self.rec.log(paths::SIM_LOG, &rerun::TextLog::new(message).with_level(level))?;
+        let level = if ok { re_sdk_types::components::TextLogLevel::INFO } else { re_sdk_types::components::TextLogLevel::ERROR };
+        self.rec.log(paths::SIM_LOG, &re_sdk_types::archetypes::TextLog::new(message).with_level(level))?;
         Ok(())
     }
 }

@@ -24,7 +24,7 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use glam::DVec3;
-use rerun::RecordingStream;
+use re_sdk::RecordingStream;
 use tandem_hull::{GroupHull, GroupPadding, HullSet};
 use tandem_journal::{Command, Scene, State};
 use tandem_planner::plan::Plan;

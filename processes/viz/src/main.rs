@@ -64,7 +64,7 @@ struct Inlets {
 /// The shell: the inlets, the recording, and (once the scene is known) the live logger.
 struct Shell<'a> {
     inlets: &'a Inlets,
-    rec: rerun::RecordingStream,
+    rec: re_sdk::RecordingStream,
     live: Option<LiveViz>,
     scene_json: Option<String>,
     settings: Option<GrammarSettings>,

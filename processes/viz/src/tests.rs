@@ -12,7 +12,7 @@ fn gear_train() -> Journal {
     Journal::open(&p).expect("the gear-train journal opens")
 }
 
-fn logger(j: &Journal) -> (VizLogger, rerun::sink::MemorySinkStorage) {
+fn logger(j: &Journal) -> (VizLogger, re_sdk::sink::MemorySinkStorage) {
     let (rec, storage) = recording_in_memory("tandem-test").expect("memory recording");
     (VizLogger::try_new(rec, &j.scene).expect("logger"), storage)
 }
