@@ -177,7 +177,7 @@ fn gear_train_real_processes_publish_the_hulls_xr_uses() {
     }
     stop.store(true, Ordering::SeqCst);
     let sets = collector.join().expect("collector");
-    let log = strip_ansi(&(String::from_utf8_lossy(&xr.stderr).to_string() + &String::from_utf8_lossy(&xr.stdout)));
+    let log = String::from_utf8_lossy(&xr.stderr).to_string() + &String::from_utf8_lossy(&xr.stdout);
     assert!(xr.status.success(), "xr failed:\n{log}");
 
     let j = Journal::open(&journal).expect("the journal is complete");
@@ -197,20 +197,3 @@ fn gear_train_real_processes_publish_the_hulls_xr_uses() {
     eprintln!("{checked} published hull sets checked; xr: {summary}");
 }
 
-/// The text without ANSI colour sequences (`ESC [ … m`).
-fn strip_ansi(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    let mut chars = s.chars();
-    while let Some(c) = chars.next() {
-        if c == '\u{1b}' {
-            for d in chars.by_ref() {
-                if d == 'm' {
-                    break;
-                }
-            }
-        } else {
-            out.push(c);
-        }
-    }
-    out
-}

@@ -10,9 +10,9 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use tandem_ipc_types::runtime::without_crate_env;
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
+use tandem_ipc_types::runtime::without_crate_env;
 
 use super::config::Config;
 
@@ -292,19 +292,28 @@ pub fn locate_binaries(names: &[&str]) -> anyhow::Result<PathBuf> {
     eprintln!("building the process binaries ({}) ...", missing.join(", "));
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let mut cmd = Command::new(cargo);
-    cmd.arg("build").arg("--manifest-path").arg(&manifest).arg("--target-dir").arg(target).arg("--workspace");
-    if dir.file_name().is_some_and(|n| n == "release") {
-        cmd.arg("--release");
-    }
-    for n in &missing {
-        cmd.arg("--bin").arg(n);
-    }
+    cmd.args(build_args(&manifest, target, &dir, &missing));
     without_crate_env(&mut cmd);
     let status = cmd.status().context("running cargo build")?;
     anyhow::ensure!(status.success(), "building the process binaries failed");
     let still: Vec<&str> = names.iter().copied().filter(|n| !dir.join(n).exists()).collect();
     anyhow::ensure!(still.is_empty(), "cargo built the process binaries, but {} are still not in {}", still.join(", "), dir.display());
     Ok(dir)
+}
+
+/// The `cargo` arguments that build the binaries `missing` into `dir` (a profile folder of the
+/// target folder `target`): the whole workspace's feature set (`--workspace`, never `-p`, so the
+/// build reuses what `cargo build --workspace` and the test suite built, and compiles each crate
+/// once), the profile that `dir` is, and one `--bin` per binary.
+fn build_args(manifest: &Path, target: &Path, dir: &Path, missing: &[&str]) -> Vec<OsString> {
+    let mut args: Vec<OsString> = vec!["build".into(), "--manifest-path".into(), manifest.into(), "--target-dir".into(), target.into(), "--workspace".into()];
+    if dir.file_name().is_some_and(|n| n == "release") {
+        args.push("--release".into());
+    }
+    for n in missing {
+        args.extend(["--bin".into(), OsString::from(n)]);
+    }
+    args
 }
 
 /// The processes of a session under `config`, journal at `journal`, xr playing `xr_args`.
@@ -375,4 +384,33 @@ pub fn with_viz(mut specs: Vec<ProcessSpec>, viz: ProcessSpec) -> Vec<ProcessSpe
     let at = specs.iter().position(|s| s.name == "xr").unwrap_or(specs.len());
     specs.insert(at, viz);
     specs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn strings(args: &[OsString]) -> Vec<&str> {
+        args.iter().map(|a| a.to_str().unwrap_or("<not UTF-8>")).collect()
+    }
+
+    #[test]
+    fn build_args_build_the_missing_binaries_in_the_workspace_feature_set() {
+        let (manifest, target) = (Path::new("/src/Cargo.toml"), Path::new("/src/target"));
+        let args = build_args(manifest, target, &target.join("debug"), &["tandem-xr", "tandem-viz"]);
+        assert_eq!(
+            strings(&args),
+            ["build", "--manifest-path", "/src/Cargo.toml", "--target-dir", "/src/target", "--workspace", "--bin", "tandem-xr", "--bin", "tandem-viz"]
+        );
+        assert!(!strings(&args).iter().any(|a| *a == "-p" || a.starts_with("--package")), "a -p build resolves other features and recompiles");
+    }
+
+    #[test]
+    fn build_args_keep_the_profile_of_the_folder() {
+        let target = Path::new("/src/target");
+        let release = build_args(Path::new("/src/Cargo.toml"), target, &target.join("release"), &["tandem-sim"]);
+        assert!(strings(&release).contains(&"--release"));
+        let debug = build_args(Path::new("/src/Cargo.toml"), target, &target.join("debug"), &["tandem-sim"]);
+        assert!(!strings(&debug).contains(&"--release"));
+    }
 }
