@@ -14,7 +14,11 @@
 # CARGO_INCREMENTAL=0: a fresh clone gains nothing from incremental caches, which cost
 # gigabytes of disk (a CI run once ran out of space in its test build).
 #
-#   bash tools/check.sh            (after bash tools/setup.sh)
+# It installs what it needs itself: `tools/setup.sh build` (libmujoco) first, then `tools/setup.sh
+# run` (system packages, the Python oracles, the Debian 13 root: downloads and unpacking, minutes
+# on a fresh machine) beside the CPU-bound build, and the tests start when both are done.
+#
+#   bash tools/check.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_INCREMENTAL=0
@@ -26,5 +30,18 @@ driver="$(command -v clippy-driver || echo "$(rustc --print sysroot)/bin/clippy-
 }
 export RUSTC_WORKSPACE_WRAPPER="$driver"
 export RUSTFLAGS="${RUSTFLAGS:+$RUSTFLAGS }-Dwarnings"
-cargo build --workspace --all-targets --locked
+bash tools/setup.sh build
+mkdir -p target
+setup_log=target/setup-run.log
+echo "[check] tools/setup.sh run goes on beside the build (log: $setup_log)"
+bash tools/setup.sh run >"$setup_log" 2>&1 &
+setup_pid=$!
+build_status=0
+cargo build --workspace --all-targets --locked || build_status=$?
+# never interrupted (it may be inside apt or dpkg): waited for, whatever the build did
+setup_status=0
+wait "$setup_pid" || setup_status=$?
+cat "$setup_log"
+[ "$setup_status" -eq 0 ] || { echo "tools/check.sh: tools/setup.sh run failed (its log is above)" >&2; exit "$setup_status"; }
+[ "$build_status" -eq 0 ] || exit "$build_status"
 cargo test --workspace --locked
