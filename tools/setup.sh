@@ -68,7 +68,9 @@ python_oracles() {
         have="$(python3 -c 'import sys; from importlib.metadata import version; print(version(sys.argv[1]))' "$name" 2>/dev/null || true)"
         [ "$have" = "$want" ] || { echo "setup: $name is ${have:-missing}, not $want" >&2; exit 1; }
     done
-    rerun_version="$(rerun --version 2>/dev/null | head -n1 | awk '{print $2}')"
+    # awk reads all of it: with `head -n1` the CLI could still be writing its second line when
+    # the pipe closed, and under pipefail the setup then failed at random (exit 102, silently)
+    rerun_version="$(rerun --version 2>/dev/null | awk 'NR == 1 {print $2}')"
     [ "$rerun_version" = "0.36.3" ] || { echo "setup: \`rerun --version\` says ${rerun_version:-nothing}, not 0.36.3 (PATH?)" >&2; exit 1; }
 }
 
