@@ -14,6 +14,9 @@
 # CARGO_INCREMENTAL=0: a fresh clone gains nothing from incremental caches, which cost
 # gigabytes of disk (a CI run once ran out of space in its test build).
 #
+# The tests run under cargo-nextest when it is installed (.config/nextest.toml), else under
+# `cargo test`; the same tests either way.
+#
 # It installs what it needs itself: `tools/setup.sh build` (libmujoco) first, then `tools/setup.sh
 # run` (system packages, the Python oracles, the Debian 13 root: downloads and unpacking, minutes
 # on a fresh machine) beside the CPU-bound build, and the tests start when both are done.
@@ -22,6 +25,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_INCREMENTAL=0
+started_s=$(date +%s)
 # clippy-driver from PATH (rustup's proxy), else the active toolchain's own
 driver="$(command -v clippy-driver || echo "$(rustc --print sysroot)/bin/clippy-driver")"
 "$driver" --version >/dev/null || {
@@ -44,4 +48,17 @@ wait "$setup_pid" || setup_status=$?
 cat "$setup_log"
 [ "$setup_status" -eq 0 ] || { echo "tools/check.sh: tools/setup.sh run failed (its log is above)" >&2; exit "$setup_status"; }
 [ "$build_status" -eq 0 ] || exit "$build_status"
-cargo test --workspace --locked
+echo "[check] built in $(( $(date +%s) - started_s )) s; the tests start"
+if cargo nextest --version >/dev/null 2>&1; then
+    # cargo-nextest (the project's machines have it): a process per test, tests of different
+    # binaries side by side, the slowest first (.config/nextest.toml). Four at a time on two
+    # cores: the multi-process tests mostly wait for their children (measured 2026-12-21 on
+    # the 2-vCPU VM: 381 s with `cargo test`, 253 s with nextest -j 2, 197 s with -j 4).
+    cargo nextest run --workspace --locked --test-threads "${TANDEM_TEST_THREADS:-4}"
+    # nextest runs no doc tests
+    cargo test --workspace --locked --doc
+else
+    echo "[check] cargo-nextest is not installed: the tests run one binary at a time (cargo test)"
+    cargo test --workspace --locked
+fi
+echo "[check] passed in $(( $(date +%s) - started_s )) s"

@@ -61,7 +61,9 @@ python_oracles() {
     done
     if [ "${#need[@]}" -gt 0 ]; then
         say "installing Python packages: ${need[*]}"
-        python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "${need[@]}"
+        # --no-compile: byte-compiling Drake's, SciPy's and the Toolbox's thousands of modules is
+        # minutes of CPU beside the build; Python compiles what a test imports, when it does
+        python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore --no-compile "${need[@]}"
     fi
     for pin in "${py_pins[@]}"; do
         name="${pin%%==*}" want="${pin##*==}"

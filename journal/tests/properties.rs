@@ -77,52 +77,76 @@ fn edit(op: &Op, next: GroupId) -> Edit {
     }
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 10_000, ..ProptestConfig::default() })]
-
-    #[test]
-    fn random_sequences_keep_invariants_and_replay(ops in prop::collection::vec(op(), 1..40)) {
-        let scene = common::gear_train();
-        let dir = tempfile::tempdir().expect("temp dir");
-        let path = dir.path().join("j.mcap");
-        let options = JournalOptions { snapshot_interval: 4, durability: Durability::Buffered, ..JournalOptions::default() };
-        let mut writer = JournalWriter::create(&path, &scene, options).expect("create journal");
-        let mut state = common::state(&scene);
-        let mut hashes = vec![state.hash_hex()];
-        for (i, op) in ops.iter().enumerate() {
-            let e = edit(op, state.next_group_id());
-            match apply(&state, &e) {
-                Ok(next) => {
-                    check_invariants(&next).map_err(|v| TestCaseError::fail(format!("after {e:?}: {v}")))?;
-                    prop_assert_eq!(next.seq, state.seq + 1);
-                    let ev = writer.append_edit(i as u64 * 1_000_000, &e).expect("accepted edit is written");
-                    prop_assert_eq!(&ev.state_hash, &next.hash_hex());
-                    state = next;
-                    hashes.push(state.hash_hex());
-                    // undo then redo returns to the same hash
-                    if let Ok(undone) = apply(&state, &Edit::Undo) {
-                        check_invariants(&undone).map_err(|v| TestCaseError::fail(format!("after undo: {v}")))?;
-                        let redone = apply(&undone, &Edit::Redo).expect("redo after undo");
-                        prop_assert_eq!(redone.hash_hex(), state.hash_hex());
-                    }
-                }
-                Err(rejection) => {
-                    prop_assert!(!rejection.to_string().is_empty());
-                    // the writer refuses it too and writes nothing
-                    let refused = writer.append_edit(i as u64, &e);
-                    prop_assert!(matches!(refused, Err(JournalError::Rejected(_))));
+/// One random sequence: invariants after every step, undo/redo, the journal written from it
+/// replayed at every seq, and its verification.
+fn check_sequence(ops: &[Op]) -> Result<(), TestCaseError> {
+    let scene = common::gear_train();
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("j.mcap");
+    let options = JournalOptions { snapshot_interval: 4, durability: Durability::Buffered, ..JournalOptions::default() };
+    let mut writer = JournalWriter::create(&path, &scene, options).expect("create journal");
+    let mut state = common::state(&scene);
+    let mut hashes = vec![state.hash_hex()];
+    for (i, op) in ops.iter().enumerate() {
+        let e = edit(op, state.next_group_id());
+        match apply(&state, &e) {
+            Ok(next) => {
+                check_invariants(&next).map_err(|v| TestCaseError::fail(format!("after {e:?}: {v}")))?;
+                prop_assert_eq!(next.seq, state.seq + 1);
+                let ev = writer.append_edit(i as u64 * 1_000_000, &e).expect("accepted edit is written");
+                prop_assert_eq!(&ev.state_hash, &next.hash_hex());
+                state = next;
+                hashes.push(state.hash_hex());
+                // undo then redo returns to the same hash
+                if let Ok(undone) = apply(&state, &Edit::Undo) {
+                    check_invariants(&undone).map_err(|v| TestCaseError::fail(format!("after undo: {v}")))?;
+                    let redone = apply(&undone, &Edit::Redo).expect("redo after undo");
+                    prop_assert_eq!(redone.hash_hex(), state.hash_hex());
                 }
             }
+            Err(rejection) => {
+                prop_assert!(!rejection.to_string().is_empty());
+                // the writer refuses it too and writes nothing
+                let refused = writer.append_edit(i as u64, &e);
+                prop_assert!(matches!(refused, Err(JournalError::Rejected(_))));
+            }
         }
-        let final_state = writer.finish().expect("finish");
-        prop_assert_eq!(final_state.hash_hex(), state.hash_hex());
-        let journal = Journal::open(&path).expect("the journal opens");
-        prop_assert_eq!(journal.len() as usize, hashes.len() - 1);
-        for (seq, h) in hashes.iter().enumerate() {
-            let s = journal.state_at(seq as u64).expect("state_at");
-            prop_assert_eq!(&s.hash_hex(), h, "seq {}", seq);
-        }
-        let report = journal.verify().expect("verify");
-        prop_assert_eq!(report.final_hash, state.hash_hex());
+    }
+    let final_state = writer.finish().expect("finish");
+    prop_assert_eq!(final_state.hash_hex(), state.hash_hex());
+    let journal = Journal::open(&path).expect("the journal opens");
+    prop_assert_eq!(journal.len() as usize, hashes.len() - 1);
+    for (seq, h) in hashes.iter().enumerate() {
+        let s = journal.state_at(seq as u64).expect("state_at");
+        prop_assert_eq!(&s.hash_hex(), h, "seq {}", seq);
+    }
+    let report = journal.verify().expect("verify");
+    prop_assert_eq!(report.final_hash, state.hash_hex());
+    Ok(())
+}
+
+// 10,000 random sequences in all, as four tests of 2,500 (each with its own random stream), so
+// that a parallel test runner spreads them over the machine's cores.
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2_500, ..ProptestConfig::default() })]
+
+    #[test]
+    fn random_sequences_keep_invariants_and_replay_1(ops in prop::collection::vec(op(), 1..40)) {
+        check_sequence(&ops)?;
+    }
+
+    #[test]
+    fn random_sequences_keep_invariants_and_replay_2(ops in prop::collection::vec(op(), 1..40)) {
+        check_sequence(&ops)?;
+    }
+
+    #[test]
+    fn random_sequences_keep_invariants_and_replay_3(ops in prop::collection::vec(op(), 1..40)) {
+        check_sequence(&ops)?;
+    }
+
+    #[test]
+    fn random_sequences_keep_invariants_and_replay_4(ops in prop::collection::vec(op(), 1..40)) {
+        check_sequence(&ops)?;
     }
 }

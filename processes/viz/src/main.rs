@@ -46,6 +46,9 @@ struct Args {
     /// How often a status line is logged (debug level), in milliseconds.
     #[arg(long, default_value_t = 1000)]
     status_interval_ms: u64,
+    /// Once stopped, how long to wait for the recording to reach its sink, in milliseconds.
+    #[arg(long, default_value_t = 10_000)]
+    flush_timeout_ms: u64,
 }
 
 struct Inlets {
@@ -306,7 +309,7 @@ fn main() -> anyhow::Result<()> {
             "logged"
         );
     }
-    let flushed = match shell.rec.flush_with_timeout(Duration::from_secs(10)) {
+    let flushed = match shell.rec.flush_with_timeout(Duration::from_millis(args.flush_timeout_ms)) {
         Ok(()) => {
             tracing::info!("recording flushed and closed");
             true

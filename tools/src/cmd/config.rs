@@ -73,6 +73,15 @@ pub struct SupervisorConfig {
     pub stop_grace_ms: u64,
 }
 
+/// `[viz]`: the Rerun recorder, tandem-viz.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VizConfig {
+    /// How long tandem-viz waits for its recording to flush once stopped (milliseconds;
+    /// tandem-viz --flush-timeout-ms); its stop grace is this on top of `stop_grace_ms`.
+    pub flush_timeout_ms: u64,
+}
+
 /// `[xr]`: the live OpenXR session of `tandem up --xr openxr`.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -114,6 +123,8 @@ pub struct Config {
     pub planner: PlannerConfig,
     /// `[supervisor]`.
     pub supervisor: SupervisorConfig,
+    /// `[viz]`.
+    pub viz: VizConfig,
     /// `[xr]`.
     pub xr: XrConfig,
     /// `[study]`.

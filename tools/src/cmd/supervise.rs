@@ -32,6 +32,9 @@ pub struct ProcessSpec {
     pub args: Vec<OsString>,
     /// Whether a clean exit (status 0) ends it for good (xr, once the script is done).
     pub done_on_success: bool,
+    /// Extra time it gets on stop, before SIGKILL, on top of the supervisor's grace (viz: its
+    /// recording's flush timeout).
+    pub extra_grace: Duration,
 }
 
 /// What happened to a process on a tick.
@@ -199,8 +202,8 @@ impl Supervisor {
     /// Stops the process `name` (SIGTERM, then SIGKILL after the grace period) and waits for it;
     /// it is not restarted. Returns how it ended, or `None` if it was not running.
     pub fn stop_one(&mut self, name: &str) -> Option<String> {
-        let grace = self.grace;
         let p = self.procs.iter_mut().find(|p| p.spec.name == name)?;
+        let grace = self.grace + p.spec.extra_grace;
         let Run::Running { child, .. } = &mut p.run else {
             p.run = Run::Done;
             return None;
@@ -224,17 +227,18 @@ impl Supervisor {
         Some(how)
     }
 
-    /// Stops every process: SIGTERM, then SIGKILL after the grace period. Returns the names
-    /// of those that had to be killed.
+    /// Stops every process: SIGTERM, then SIGKILL after the grace period (plus the process's
+    /// extra grace). Returns the names of those that had to be killed.
     pub fn stop_all(&mut self) -> Vec<String> {
         for p in &self.procs {
             if let Run::Running { child, .. } = &p.run {
                 let _ = kill(Pid::from_raw(child.id() as i32), Signal::SIGTERM);
             }
         }
-        let deadline = Instant::now() + self.grace;
+        let stopped = Instant::now();
         let mut killed = Vec::new();
         for p in &mut self.procs {
+            let deadline = stopped + self.grace + p.spec.extra_grace;
             if let Run::Running { child, .. } = &mut p.run {
                 loop {
                     match child.try_wait() {
@@ -325,7 +329,7 @@ pub fn session_specs(bin: &Path, config: &Config, journal: &Path, xr_args: Vec<O
         if let Some((_, more)) = extra.iter().find(|(n, _)| *n == name) {
             args.extend(more.iter().cloned());
         }
-        ProcessSpec { name: name.to_string(), program: bin.join(program), args, done_on_success }
+        ProcessSpec { name: name.to_string(), program: bin.join(program), args, done_on_success, extra_grace: Duration::ZERO }
     };
     let mut hierarchy = common("--connect-interval-ms");
     let poll: OsString = config.rates.lockstep_poll_us.to_string().into();
@@ -368,15 +372,18 @@ pub enum RerunSink {
 }
 
 /// The tandem-viz process of a session under `config`, recording to `sink`; it goes before
-/// xr in the start order (see [`with_viz`]).
+/// xr in the start order (see [`with_viz`]). On stop it gets its flush timeout on top of the
+/// supervisor's grace, so that the tail of its recording is not cut off.
 pub fn viz_spec(bin: &Path, config: &Config, sink: &RerunSink) -> ProcessSpec {
-    let mut args: Vec<OsString> = vec!["--prefix".into(), config.session.prefix.clone().into()];
+    let flush_ms = config.viz.flush_timeout_ms;
+    let mut args: Vec<OsString> =
+        vec!["--prefix".into(), config.session.prefix.clone().into(), "--flush-timeout-ms".into(), flush_ms.to_string().into()];
     match sink {
         RerunSink::Save(path) => args.extend(["--save".into(), path.as_os_str().to_owned()]),
         RerunSink::Connect(Some(url)) => args.extend(["--connect".into(), url.into()]),
         RerunSink::Connect(None) => args.push("--connect".into()),
     }
-    ProcessSpec { name: "viz".to_string(), program: bin.join(VIZ), args, done_on_success: false }
+    ProcessSpec { name: "viz".to_string(), program: bin.join(VIZ), args, done_on_success: false, extra_grace: Duration::from_millis(flush_ms) }
 }
 
 /// `specs` with tandem-viz started just before xr (so that it sees the session from its start).
@@ -387,11 +394,25 @@ pub fn with_viz(mut specs: Vec<ProcessSpec>, viz: ProcessSpec) -> Vec<ProcessSpe
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn strings(args: &[OsString]) -> Vec<&str> {
+    /// A process's arguments as strings (the unit tests of the argument builders).
+    pub(crate) fn strings(args: &[OsString]) -> Vec<&str> {
         args.iter().map(|a| a.to_str().unwrap_or("<not UTF-8>")).collect()
+    }
+
+    #[test]
+    fn viz_gets_its_flush_timeout_as_an_argument_and_on_top_of_the_stop_grace() {
+        let mut config = Config::load(None).expect("the built-in configuration");
+        config.viz.flush_timeout_ms = 12_345;
+        let spec = viz_spec(Path::new("/bin"), &config, &RerunSink::Save("/s/r.rrd".into()));
+        let args = strings(&spec.args);
+        let at = args.iter().position(|a| *a == "--flush-timeout-ms").expect("--flush-timeout-ms");
+        assert_eq!(args[at + 1], "12345");
+        assert_eq!(spec.extra_grace, Duration::from_millis(12_345));
+        let others = session_specs(Path::new("/bin"), &config, Path::new("/s/j.mcap"), Vec::new(), &[]);
+        assert!(others.iter().all(|s| s.extra_grace.is_zero()), "only the recorder waits longer");
     }
 
     #[test]

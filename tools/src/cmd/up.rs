@@ -222,10 +222,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn strings(v: &[OsString]) -> Vec<&str> {
-        v.iter().map(|s| s.to_str().expect("utf-8")).collect()
-    }
+    use crate::cmd::supervise::tests::strings;
 
     #[test]
     fn the_live_options_reach_tandem_xr() {
