@@ -83,7 +83,7 @@ fn open_and_verify(path: &Path) -> Result<(), JournalError> {
 
 #[test]
 fn a_good_journal_verifies_and_round_trips() {
-    let dir = tempfile::tempdir().expect("dir");
+    let dir = common::scratch_dir();
     let p = dir.path().join("good.mcap");
     good_journal(&p);
     let j = Journal::open(&p).expect("open");
@@ -98,7 +98,7 @@ fn a_good_journal_verifies_and_round_trips() {
 
 #[test]
 fn truncation_at_every_byte_is_reported_and_recoverable() {
-    let dir = tempfile::tempdir().expect("dir");
+    let dir = common::scratch_dir();
     let p = dir.path().join("good.mcap");
     good_journal(&p);
     let bytes = std::fs::read(&p).expect("read");
@@ -140,7 +140,7 @@ fn truncation_at_every_byte_is_reported_and_recoverable() {
 
 #[test]
 fn flipped_bytes_never_panic_and_are_caught_in_the_data_section() {
-    let dir = tempfile::tempdir().expect("dir");
+    let dir = common::scratch_dir();
     let p = dir.path().join("good.mcap");
     good_journal(&p);
     let bytes = std::fs::read(&p).expect("read");
@@ -176,7 +176,7 @@ fn flipped_bytes_never_panic_and_are_caught_in_the_data_section() {
 
 #[test]
 fn a_foreign_schema_is_refused() {
-    let dir = tempfile::tempdir().expect("dir");
+    let dir = common::scratch_dir();
     let p = dir.path().join("j.mcap");
     crafted(&p, "foxglove.Log", &[]);
     let err = Journal::open(&p).expect_err("foreign schema");
@@ -186,7 +186,7 @@ fn a_foreign_schema_is_refused() {
 
 #[test]
 fn an_unknown_event_kind_is_refused() {
-    let dir = tempfile::tempdir().expect("dir");
+    let dir = common::scratch_dir();
     let p = dir.path().join("j.mcap");
     crafted(&p, EDIT_SCHEMA_NAME, &[ev(1, r#"{"kind":"teleport","group":1}"#)]);
     let err = Journal::open(&p).expect_err("unknown kind");
@@ -196,7 +196,7 @@ fn an_unknown_event_kind_is_refused() {
 
 #[test]
 fn events_that_do_not_apply_are_refused_on_replay() {
-    let dir = tempfile::tempdir().expect("dir");
+    let dir = common::scratch_dir();
     let cases = [
         (vec![ev(1, r#"{"kind":"add_object","group":4,"object":"gear_a"}"#)], "event 1 (byte", "there is no group 4"),
         (vec![ev(1, r#"{"kind":"add_object","group":1,"object":"warp_core"}"#)], "event 1", "no object named warp_core"),
@@ -233,7 +233,7 @@ fn events_that_do_not_apply_are_refused_on_replay() {
 
 #[test]
 fn nan_and_non_unit_poses_are_refused_at_the_writer() {
-    let dir = tempfile::tempdir().expect("dir");
+    let dir = common::scratch_dir();
     let scene = common::gear_train();
     let mut w = JournalWriter::create(&dir.path().join("j.mcap"), &scene, JournalOptions::default()).expect("create");
     let nan = tandem_journal::Pose::new(glam::DVec3::new(0.0, f64::NAN, 0.0), glam::DQuat::IDENTITY);
@@ -244,7 +244,7 @@ fn nan_and_non_unit_poses_are_refused_at_the_writer() {
 
 #[test]
 fn not_a_journal_at_all() {
-    let dir = tempfile::tempdir().expect("dir");
+    let dir = common::scratch_dir();
     let p = dir.path().join("x.mcap");
     std::fs::write(&p, b"hello, this is not mcap").expect("write");
     let err = Journal::open(&p).expect_err("not mcap");

@@ -81,7 +81,7 @@ fn edit(op: &Op, next: GroupId) -> Edit {
 /// replayed at every seq, and its verification.
 fn check_sequence(ops: &[Op]) -> Result<(), TestCaseError> {
     let scene = common::gear_train();
-    let dir = tempfile::tempdir().expect("temp dir");
+    let dir = common::scratch_dir();
     let path = dir.path().join("j.mcap");
     let options = JournalOptions { snapshot_interval: 4, durability: Durability::Buffered, ..JournalOptions::default() };
     let mut writer = JournalWriter::create(&path, &scene, options).expect("create journal");
