@@ -8,8 +8,10 @@
 # (RUSTC_WORKSPACE_WRAPPER: it is rustc with Clippy's lints, so the crates it compiles are the
 # ones the tests run) and RUSTFLAGS=-Dwarnings makes every warning, rustc's and Clippy's, an
 # error, as `cargo clippy -- -D warnings` does; dependencies keep cargo's --cap-lints allow.
-# The build lints all targets (libraries, binaries, tests, examples; the workspace has no
-# benches) before any test runs, and `cargo test` then reuses every artifact; the tests' own
+# The build lints every target the tests build (libraries, binaries, unit and integration
+# tests, examples; the workspace has no benches, and `--all-targets` would also compile every
+# binary once more as a bench harness, which nothing runs) before any test runs, and the test
+# run then reuses every artifact; the tests' own
 # nested `cargo build` (tests/bins.rs) inherits this environment and reuses them too.
 # CARGO_INCREMENTAL=0: a fresh clone gains nothing from incremental caches, which cost
 # gigabytes of disk (a CI run once ran out of space in its test build).
@@ -41,7 +43,7 @@ echo "[check] tools/setup.sh run goes on beside the build (log: $setup_log)"
 bash tools/setup.sh run >"$setup_log" 2>&1 &
 setup_pid=$!
 build_status=0
-cargo build --workspace --all-targets --locked || build_status=$?
+cargo build --workspace --lib --bins --tests --examples --locked || build_status=$?
 # never interrupted (it may be inside apt or dpkg): waited for, whatever the build did
 setup_status=0
 wait "$setup_pid" || setup_status=$?

@@ -24,15 +24,16 @@ fn pct(v: &mut [f64], p: f64) -> f64 {
     v.get(k).copied().unwrap_or(f64::NAN)
 }
 
+/// Per-frame hull work while group 2 of the gear train is dragged inside group 1.
+#[derive(clap::Parser)]
+struct Args {
+    /// Plays of the drag.
+    #[arg(long, default_value_t = 20)]
+    repeats: usize,
+}
+
 fn main() -> anyhow::Result<()> {
-    let mut repeats = 20usize;
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--repeats" => repeats = args.next().context("--repeats needs a number")?.parse()?,
-            other => anyhow::bail!("unknown argument {other:?} (use --repeats N)"),
-        }
-    }
+    let repeats = <Args as clap::Parser>::parse().repeats;
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let script = Script::try_load(&root.join("tests/scripts/grab-preview.script"))?;
     let geometry = SceneGeometry::try_new(&script.scene)?;

@@ -11,22 +11,25 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::Context;
 use tandem_journal::State;
 use tandem_xr::grammar::{Grammar, GrammarSettings};
 use tandem_xr::script::{Script, ScriptPlayer};
 use tandem_xr::SceneGeometry;
 
+/// The grammar's step time over the gear-train script's frames.
+#[derive(clap::Parser)]
+struct Args {
+    /// Plays of the script.
+    #[arg(long, default_value_t = 20)]
+    repeats: usize,
+    /// One play (seconds; the test suite runs it).
+    #[arg(long)]
+    smoke: bool,
+}
+
 fn main() -> anyhow::Result<()> {
-    let mut repeats = 20usize;
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--repeats" => repeats = args.next().context("--repeats needs a number")?.parse()?,
-            "--smoke" => repeats = 1,
-            other => anyhow::bail!("unknown argument {other:?} (use --repeats N or --smoke)"),
-        }
-    }
+    let args = <Args as clap::Parser>::parse();
+    let repeats = if args.smoke { 1 } else { args.repeats };
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/scripts/gear-train.script");
     let script = Script::try_load(&path)?;
     let geometry = SceneGeometry::try_new(&script.scene)?;

@@ -258,30 +258,34 @@ fn world_points(g: &GroupHullInput) -> Vec<DVec3> {
         .collect()
 }
 
+/// Our hull against parry and bare Qhull, and the gear-train hull edit.
+#[derive(clap::Parser)]
+struct Args {
+    /// Point counts, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [10_000usize, 100_000, 1_000_000])]
+    sizes: Vec<usize>,
+    /// Repetitions of each measurement.
+    #[arg(long, default_value_t = 3)]
+    reps: usize,
+    /// Leave parry out above this many points.
+    #[arg(long, default_value_t = usize::MAX)]
+    skip_parry_above: usize,
+    /// Only the gear-train hull edit (no GPU adapter is opened).
+    #[arg(long)]
+    edit_only: bool,
+    /// Edits timed in the edit benchmark.
+    #[arg(long, default_value_t = 200)]
+    edits: usize,
+    /// Tiny sizes (seconds; the test suite runs it): 2,000 points, one rep, 20 edits.
+    #[arg(long)]
+    smoke: bool,
+}
+
 fn main() -> Result<()> {
-    let mut sizes = vec![10_000usize, 100_000, 1_000_000];
-    let mut reps = 3usize;
-    let mut skip_parry_above = usize::MAX;
-    let mut edit_only = false;
-    let mut edits = 200usize;
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--sizes" => {
-                sizes = args
-                    .next()
-                    .context("--sizes needs a list")?
-                    .split(',')
-                    .map(|s| s.parse::<usize>())
-                    .collect::<Result<_, _>>()?
-            }
-            "--reps" => reps = args.next().context("--reps needs N")?.parse()?,
-            "--skip-parry-above" => skip_parry_above = args.next().context("needs N")?.parse()?,
-            "--edit-only" => edit_only = true,
-            "--edits" => edits = args.next().context("--edits needs N")?.parse()?,
-            "--smoke" => (sizes, reps, edits) = (vec![2_000], 1, 20),
-            _ => bail!("unknown argument {a}"),
-        }
+    let args = <Args as clap::Parser>::parse();
+    let (mut sizes, mut reps, skip_parry_above, edit_only, mut edits) = (args.sizes, args.reps, args.skip_parry_above, args.edit_only, args.edits);
+    if args.smoke {
+        (sizes, reps, edits) = (vec![2_000], 1, 20);
     }
     if edits == 0 {
         bail!("--edits needs at least 1");

@@ -536,23 +536,34 @@ fn over_runs(per_run: Vec<Vec<u64>>) -> (f64, f64, f64) {
     (med(&mut p50), med(&mut p99), max)
 }
 
+/// Frame → acknowledgement and frame → hull set, iceoryx2 against Unix-domain sockets.
+#[derive(clap::Parser)]
+struct Args {
+    /// Frames per measurement.
+    #[arg(long, default_value_t = 100_000)]
+    frames: u64,
+    /// Runs (each measures the four transports in turn).
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+    /// Where the hierarchy's journals go.
+    #[arg(long, value_name = "DIR", default_value = "/dev/shm")]
+    journal_dir: PathBuf,
+    /// How long the polling pair polls before it blocks (microseconds).
+    #[arg(long, value_name = "MICROSECONDS", default_value_t = 50)]
+    poll_us: u64,
+    /// The socket peer's child processes (internal).
+    #[arg(long, hide = true)]
+    role: Option<String>,
+    /// 200 frames, one run (seconds; the test suite runs it).
+    #[arg(long)]
+    smoke: bool,
+}
+
 fn main() -> Result<()> {
-    let mut args = std::env::args().skip(1);
-    let mut n: u64 = 100_000;
-    let mut runs: usize = 5;
-    let mut dir = PathBuf::from("/dev/shm");
-    let mut role: Option<String> = None;
-    let mut poll_us: u64 = 50;
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--frames" => n = args.next().context("--frames N")?.parse()?,
-            "--runs" => runs = args.next().context("--runs R")?.parse()?,
-            "--journal-dir" => dir = args.next().context("--journal-dir DIR")?.into(),
-            "--poll-us" => poll_us = args.next().context("--poll-us MICROSECONDS")?.parse()?,
-            "--role" => role = args.next(),
-            "--smoke" => (n, runs) = (200, 1),
-            other => bail!("unknown argument {other:?}; usage: bench-ipc [--frames N] [--runs R] [--journal-dir DIR] [--poll-us MICROSECONDS] [--smoke]"),
-        }
+    let args = <Args as clap::Parser>::parse();
+    let (mut n, mut runs, dir, role, poll_us) = (args.frames, args.runs, args.journal_dir, args.role, args.poll_us);
+    if args.smoke {
+        (n, runs) = (200, 1);
     }
     match role.as_deref() {
         Some("hierarchy") => return role_hierarchy(&dir, poll_us),

@@ -127,21 +127,28 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
+/// The journal's writes, replays and seeks against the same-work Python mcap peer.
+#[derive(clap::Parser)]
+struct Args {
+    /// Events in the big journal.
+    #[arg(long, default_value_t = 1_000_000)]
+    events: u64,
+    /// Events written durably (an fsync each).
+    #[arg(long, default_value_t = 2_000)]
+    durable_events: u64,
+    /// Repetitions of each measurement.
+    #[arg(long, default_value_t = 3)]
+    reps: usize,
+    /// Tiny sizes (seconds; the test suite runs it).
+    #[arg(long)]
+    smoke: bool,
+}
+
 fn main() -> anyhow::Result<()> {
-    let mut events: u64 = 1_000_000;
-    let mut durable: u64 = 2_000;
-    let mut reps: usize = 3;
-    let mut seeks: u64 = 2000;
-    let mut cold_seeks: usize = 5;
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--events" => events = args.next().context("--events N")?.parse()?,
-            "--durable-events" => durable = args.next().context("--durable-events N")?.parse()?,
-            "--reps" => reps = args.next().context("--reps N")?.parse()?,
-            "--smoke" => (events, durable, reps, seeks, cold_seeks) = (3_000, 20, 1, 50, 2),
-            other => bail!("unknown argument {other}; use --events N, --durable-events N, --reps N, --smoke"),
-        }
+    let args = <Args as clap::Parser>::parse();
+    let (mut events, mut durable, mut reps, mut seeks, mut cold_seeks): (u64, u64, usize, u64, usize) = (args.events, args.durable_events, args.reps, 2000, 5);
+    if args.smoke {
+        (events, durable, reps, seeks, cold_seeks) = (3_000, 20, 1, 50, 2);
     }
     if reps == 0 {
         bail!("--reps needs at least 1");

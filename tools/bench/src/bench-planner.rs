@@ -28,13 +28,20 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[k.min(sorted.len() - 1)]
 }
 
+/// The planner over the bundled journals, one seed per run.
+#[derive(clap::Parser)]
+struct Args {
+    /// Seeds per scene.
+    #[arg(default_value_t = 20)]
+    runs: u64,
+    /// One seed per scene (the test suite runs it).
+    #[arg(long)]
+    smoke: bool,
+}
+
 fn main() -> Result<()> {
-    // `--smoke`: one seed per scene (the test suite runs it)
-    let runs: u64 = match std::env::args().nth(1).as_deref() {
-        Some("--smoke") => 1,
-        Some(n) => n.parse().context("usage: bench-planner [RUNS | --smoke]")?,
-        None => 20,
-    };
+    let args = <Args as clap::Parser>::parse();
+    let runs = if args.smoke { 1 } else { args.runs };
     let robot = RobotModel::try_ur5()?;
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/journals");
     let mut all = Vec::new();

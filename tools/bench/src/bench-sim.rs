@@ -59,17 +59,23 @@ fn settings() -> [(&'static str, SimOptions); 2] {
     [("baseline", baseline), ("now", SimOptions::default())]
 }
 
+/// The simulation of a planned journal, under the issue-8 baseline settings and today's.
+#[derive(clap::Parser)]
+struct Args {
+    /// Runs of each setting.
+    #[arg(default_value_t = 3)]
+    runs: usize,
+    /// The journal (default: tests/journals/gear-train.mcap).
+    journal: Option<PathBuf>,
+    /// One run (the test suite runs it).
+    #[arg(long)]
+    smoke: bool,
+}
+
 fn main() -> Result<()> {
-    // `--smoke`: one run (the test suite runs it)
-    let runs: usize = match std::env::args().nth(1).as_deref() {
-        Some("--smoke") => 1,
-        Some(n) => n.parse().context("usage: bench-sim [RUNS | --smoke] [JOURNAL]")?,
-        None => 3,
-    };
-    let path = std::env::args().nth(2).map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/journals/gear-train.mcap"),
-        PathBuf::from,
-    );
+    let args = <Args as clap::Parser>::parse();
+    let runs = if args.smoke { 1 } else { args.runs };
+    let path = args.journal.unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/journals/gear-train.mcap"));
     let journal = Journal::open(&path).with_context(|| format!("open {}", path.display()))?;
     let state = journal.replay().context("replay")?;
     let mut problem = try_problem(&journal.scene, &state)?;

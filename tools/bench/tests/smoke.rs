@@ -57,3 +57,27 @@ fn bench_grammar_smoke() {
 fn bench_xr_render_smoke() {
     smoke(env!("CARGO_BIN_EXE_bench-xr-render"));
 }
+
+#[test]
+fn every_bench_answers_help_with_its_options() {
+    let benches = [
+        env!("CARGO_BIN_EXE_bench-hull"),
+        env!("CARGO_BIN_EXE_bench-journal"),
+        env!("CARGO_BIN_EXE_bench-ipc"),
+        env!("CARGO_BIN_EXE_bench-placement"),
+        env!("CARGO_BIN_EXE_bench-planner"),
+        env!("CARGO_BIN_EXE_bench-sim"),
+        env!("CARGO_BIN_EXE_bench-grammar"),
+        env!("CARGO_BIN_EXE_bench-xr-render"),
+    ];
+    for exe in benches {
+        let out = Command::new(exe).arg("--help").output().unwrap_or_else(|e| panic!("{exe}: {e}"));
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{exe} --help failed ({}):\n{text}{}", out.status, String::from_utf8_lossy(&out.stderr));
+        assert!(text.contains("--smoke"), "{exe} --help does not list --smoke:\n{text}");
+        // a wrong option is an error that says so
+        let bad = Command::new(exe).arg("--no-such-option").output().unwrap_or_else(|e| panic!("{exe}: {e}"));
+        assert!(!bad.status.success(), "{exe} accepted --no-such-option");
+        assert!(String::from_utf8_lossy(&bad.stderr).contains("--no-such-option"), "{exe}: the error does not name the option");
+    }
+}
