@@ -282,11 +282,11 @@ struct Args {
 }
 
 fn main() -> Result<()> {
-    let args = <Args as clap::Parser>::parse();
-    let (mut sizes, mut reps, skip_parry_above, edit_only, mut edits) = (args.sizes, args.reps, args.skip_parry_above, args.edit_only, args.edits);
+    let mut args = <Args as clap::Parser>::parse();
     if args.smoke {
-        (sizes, reps, edits) = (vec![2_000], 1, 20);
+        (args.sizes, args.reps, args.edits) = (vec![2_000], 1, 20);
     }
+    let Args { mut sizes, reps, skip_parry_above, edit_only, edits, .. } = args;
     if edits == 0 {
         bail!("--edits needs at least 1");
     }

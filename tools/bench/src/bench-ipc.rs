@@ -560,11 +560,11 @@ struct Args {
 }
 
 fn main() -> Result<()> {
-    let args = <Args as clap::Parser>::parse();
-    let (mut n, mut runs, dir, role, poll_us) = (args.frames, args.runs, args.journal_dir, args.role, args.poll_us);
+    let mut args = <Args as clap::Parser>::parse();
     if args.smoke {
-        (n, runs) = (200, 1);
+        (args.frames, args.runs) = (200, 1);
     }
+    let Args { frames: n, runs, journal_dir: dir, role, poll_us, .. } = args;
     match role.as_deref() {
         Some("hierarchy") => return role_hierarchy(&dir, poll_us),
         Some("hull") => return role_hull(&dir),

@@ -145,11 +145,13 @@ struct Args {
 }
 
 fn main() -> anyhow::Result<()> {
-    let args = <Args as clap::Parser>::parse();
-    let (mut events, mut durable, mut reps, mut seeks, mut cold_seeks): (u64, u64, usize, u64, usize) = (args.events, args.durable_events, args.reps, 2000, 5);
+    let mut args = <Args as clap::Parser>::parse();
+    // warm and cold seeks per measurement
+    let (seeks, cold_seeks): (u64, usize) = if args.smoke { (50, 2) } else { (2000, 5) };
     if args.smoke {
-        (events, durable, reps, seeks, cold_seeks) = (3_000, 20, 1, 50, 2);
+        (args.events, args.durable_events, args.reps) = (3_000, 20, 1);
     }
+    let Args { events, durable_events: durable, reps, .. } = args;
     if reps == 0 {
         bail!("--reps needs at least 1");
     }
