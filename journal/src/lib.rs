@@ -5,6 +5,7 @@
 
 pub mod event;
 pub mod fault;
+pub mod aabb;
 pub mod geometry;
 pub mod hash;
 pub mod hierarchy;
@@ -15,6 +16,7 @@ pub mod reducer;
 pub mod scene;
 
 pub use event::{Command, Edit, EditEvent};
+pub use aabb::Aabb;
 pub use geometry::{Geometry, TriMesh};
 pub use hierarchy::{Group, GroupId, HierarchyView, Mode, ObjectState, State};
 pub use invariants::check_invariants;

@@ -1,6 +1,6 @@
 //! Rigid poses in the z-up world frame (metres, unit quaternions `(x, y, z, w)`).
 
-use glam::{DQuat, DVec3};
+use glam::{DAffine3, DMat3, DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 /// How far a quaternion's norm may stray from 1 before a pose is refused.
@@ -83,5 +83,40 @@ impl Pose {
     /// Transforms a point.
     pub fn transform_point(&self, p: DVec3) -> DVec3 {
         self.translation + self.rotation * p
+    }
+
+    /// A planar pose: `translation` plus a rotation about world z by `yaw_rad`.
+    pub fn from_xyz_yaw(translation: DVec3, yaw_rad: f64) -> Self {
+        Self::new(translation, DQuat::from_rotation_z(yaw_rad))
+    }
+
+    /// The rotation about world z of this pose's x axis projected on the xy plane, in radians.
+    pub fn yaw_rad(&self) -> f64 {
+        let x = self.rotation * DVec3::X;
+        x.y.atan2(x.x)
+    }
+
+    /// Whether every component is finite (the quaternion need not be unit: see
+    /// [`Pose::is_valid`]).
+    pub fn is_finite(&self) -> bool {
+        self.translation.is_finite() && self.rotation.is_finite()
+    }
+
+    /// Translation distance (metres) and rotation angle (radians) between two poses.
+    pub fn distance(&self, other: &Pose) -> (f64, f64) {
+        let d = (self.translation - other.translation).length();
+        let dot = self.rotation.dot(other.rotation).abs().min(1.0);
+        (d, 2.0 * dot.acos())
+    }
+
+    /// As an affine transform.
+    pub fn to_affine(&self) -> DAffine3 {
+        DAffine3::from_rotation_translation(self.rotation, self.translation)
+    }
+
+    /// From an affine transform whose linear part is a rotation.
+    pub fn from_affine(a: &DAffine3) -> Pose {
+        let m = DMat3::from_cols(a.matrix3.x_axis, a.matrix3.y_axis, a.matrix3.z_axis);
+        Pose { translation: a.translation, rotation: DQuat::from_mat3(&m).normalize() }
     }
 }

@@ -19,7 +19,7 @@
 //!   threads with [`HullCache::set_parallel`]).
 //!
 //! # Guarantee
-//! With `p` a member point transformed by [`RigidPose::transform_point`] (the float result),
+//! With `p` a member point transformed by [`Pose::transform_point`] (the float result),
 //! the ball `B(p, member_radius_m + k·level_step_m)` lies inside the hull of every group `k`
 //! levels above the member's group, and every child's hull grown by `level_step_m` lies inside
 //! its parent's hull. Rounding of the transforms and of the padded points is covered by a
@@ -28,38 +28,10 @@
 use crate::error::HullError;
 use crate::padded::{minkowski_pairs, SpherePolyhedron};
 use crate::quickhull::{check_finite, try_convex_hull, Hull};
-use glam::{DQuat, DVec3};
+use glam::DVec3;
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::{mpsc, Arc, OnceLock};
-
-/// A rigid pose: object frame to world frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RigidPose {
-    /// Orientation (a unit quaternion; glam's `(x, y, z, w)`).
-    pub rotation: DQuat,
-    /// Position of the object frame's origin in the world, in metres.
-    pub translation_m: DVec3,
-}
-
-impl RigidPose {
-    /// The identity pose (object frame = world frame).
-    pub const IDENTITY: Self = Self {
-        rotation: DQuat::IDENTITY,
-        translation_m: DVec3::ZERO,
-    };
-
-    /// Transforms an object-frame point into the world frame: `translation + rotation · p`.
-    #[inline]
-    pub fn transform_point(&self, p: DVec3) -> DVec3 {
-        self.translation_m + self.rotation * p
-    }
-}
-
-impl Default for RigidPose {
-    fn default() -> Self {
-        Self::IDENTITY
-    }
-}
+use tandem_journal::Pose;
 
 /// One member object of a group: its geometry in its own frame and its pose.
 #[derive(Debug, Clone, PartialEq)]
@@ -69,7 +41,7 @@ pub struct MemberGeometry {
     /// updates avoids copies.
     pub points_m: Arc<[DVec3]>,
     /// The object's pose in the world.
-    pub pose: RigidPose,
+    pub pose: Pose,
 }
 
 /// The input of one group's hull.
@@ -338,11 +310,11 @@ fn geometry_key(points: &[DVec3]) -> [u8; 32] {
     *blake3::hash(&bytes).as_bytes()
 }
 
-/// Bound on the error of the float [`RigidPose::transform_point`] of points of norm at most
+/// Bound on the error of the float [`Pose::transform_point`] of points of norm at most
 /// `max_norm_m`, in metres (generous: a few ulps per operation, for any finite quaternion).
-fn transform_error_m(pose: &RigidPose, max_norm_m: f64) -> f64 {
+fn transform_error_m(pose: &Pose, max_norm_m: f64) -> f64 {
     let q2 = pose.rotation.length_squared();
-    64.0 * f64::EPSILON * (pose.translation_m.length() + 4.0 * (1.0 + q2) * max_norm_m)
+    64.0 * f64::EPSILON * (pose.translation.length() + 4.0 * (1.0 + q2) * max_norm_m)
 }
 
 impl HullCache {
@@ -415,7 +387,7 @@ impl HullCache {
             h.update(&(input.members.len() as u64).to_le_bytes());
             for m in &input.members {
                 let r = m.pose.rotation;
-                let t = m.pose.translation_m;
+                let t = m.pose.translation;
                 if !(r.is_finite() && t.is_finite() && r.length_squared() > 0.0) {
                     return Err(HullError::InvalidParameter(format!(
                         "group {}: member pose is not finite or has a zero rotation: {:?}",

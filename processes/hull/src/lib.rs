@@ -19,7 +19,7 @@ pub use apex::ApexStats;
 pub use error::{Degeneracy, HullError};
 pub use gpu::{try_padded_hull_gpu, GpuContext};
 pub use group::{
-    GroupHull, GroupHullInput, GroupPadding, HullCache, HullSet, MemberGeometry, RigidPose,
+    GroupHull, GroupHullInput, GroupPadding, HullCache, HullSet, MemberGeometry,
 };
 pub use padded::{
     try_cluster, try_padded_hull, Clustering, PaddedHull, PaddingParams, SpherePolyhedron,

@@ -11,7 +11,7 @@ use tandem_ipc_types::{HashText, HullItem, HullSetHeader, LAYOUT_VERSION};
 use tandem_journal::{Mode, Scene, State};
 
 use crate::error::HullError;
-use crate::group::{GroupHullInput, GroupPadding, HullCache, HullSet, MemberGeometry, RigidPose};
+use crate::group::{GroupHullInput, GroupPadding, HullCache, HullSet, MemberGeometry};
 use crate::rule::HullDigest;
 
 /// What the hull process could not do.
@@ -76,7 +76,7 @@ pub fn group_inputs(state: &State, geometry: &[Arc<[DVec3]>]) -> Vec<GroupHullIn
                 .filter_map(|&o| {
                     let points = geometry.get(o as usize)?.clone();
                     let pose = state.objects().get(o as usize)?.pose;
-                    Some(MemberGeometry { points_m: points, pose: RigidPose { rotation: pose.rotation, translation_m: pose.translation } })
+                    Some(MemberGeometry { points_m: points, pose })
                 })
                 .collect();
             GroupHullInput { group: g.id.0, members, children: g.children.iter().map(|c| c.0).collect() }

@@ -11,6 +11,7 @@
 use crate::error::{Degeneracy, HullError};
 use crate::predicates::{collinear, orient3d, side, PlaneFilter};
 use glam::DVec3;
+use tandem_journal::Aabb;
 use std::cmp::Ordering;
 
 const NONE: u32 = u32::MAX;
@@ -927,7 +928,7 @@ fn prefilter(points: &[DVec3]) -> Result<Option<Vec<u32>>, HullError> {
         .iter()
         .fold(DVec3::ZERO, |s, &v| s + points[v as usize])
         / vert.len() as f64;
-    let (blo, bhi) = bounds(points);
+    let Aabb { lo: blo, hi: bhi } = Aabb::from_points(points);
     let half = (bhi - blo) * 0.5;
     let corners_inside = |t: f64| {
         (0..8).all(|k| {
@@ -1001,16 +1002,8 @@ fn prefilter(points: &[DVec3]) -> Result<Option<Vec<u32>>, HullError> {
     Ok(Some(keep))
 }
 
-fn bounds(pts: &[DVec3]) -> (DVec3, DVec3) {
-    pts.iter().fold(
-        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-        |(lo, hi), &p| (lo.min(p), hi.max(p)),
-    )
-}
-
 pub(crate) fn l1_extent(pts: &[DVec3]) -> f64 {
-    let (lo, hi) = bounds(pts);
-    let ext = hi - lo;
+    let ext = Aabb::from_points(pts).size();
     (ext.x + ext.y + ext.z) * (1.0 + 1e-12)
 }
 

@@ -6,6 +6,7 @@ use glam::DVec3;
 use std::sync::Arc;
 use tandem_hull::check::check_mesh;
 use tandem_hull::*;
+use tandem_journal::Pose;
 
 fn blob(centre: DVec3, seed: u64) -> Vec<DVec3> {
     cube(300, seed)
@@ -17,7 +18,7 @@ fn blob(centre: DVec3, seed: u64) -> Vec<DVec3> {
 fn member(points: Vec<DVec3>) -> Vec<MemberGeometry> {
     vec![MemberGeometry {
         points_m: points.into(),
-        pose: RigidPose::IDENTITY,
+        pose: Pose::IDENTITY,
     }]
 }
 
@@ -212,9 +213,9 @@ fn rotated_members_are_padded_and_geometry_is_hulled_once() {
         .map(|p| DVec3::new(p.x, p.y, p.z * 20.0))
         .collect::<Vec<_>>()
         .into();
-    let pose = |angle: f64, axis: DVec3, t: DVec3| RigidPose {
+    let pose = |angle: f64, axis: DVec3, t: DVec3| Pose {
         rotation: glam::DQuat::from_axis_angle(axis.normalize(), angle),
-        translation_m: t,
+        translation: t,
     };
     let mut groups = vec![
         GroupHullInput {
@@ -313,7 +314,7 @@ fn rotated_members_are_padded_and_geometry_is_hulled_once() {
         }
         // One edit: move and turn a gear of the inner group.
         let m = &mut groups[1].members[2];
-        m.pose.translation_m.x += 0.001;
+        m.pose.translation.x += 0.001;
         m.pose.rotation = glam::DQuat::from_rotation_z(0.01 * step as f64) * m.pose.rotation;
     }
     // Same inputs, same hulls, bit for bit, from a fresh cache.

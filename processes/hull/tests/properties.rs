@@ -18,6 +18,7 @@ use glam::{DQuat, DVec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tandem_hull::*;
+use tandem_journal::Pose;
 
 /// Slack of the containment checks, in metres (float planes of coordinates ≤ 2 m).
 const TOL_M: f64 = 1e-10;
@@ -45,11 +46,11 @@ fn shape(r: &mut ChaCha8Rng) -> Arc<[DVec3]> {
     pts.into()
 }
 
-fn pose(r: &mut ChaCha8Rng) -> RigidPose {
+fn pose(r: &mut ChaCha8Rng) -> Pose {
     let axis = DVec3::new(r.random_range(-1.0..1.0), r.random_range(-1.0..1.0), r.random_range(-1.0..1.0)).normalize_or(DVec3::Z);
-    RigidPose {
+    Pose {
         rotation: DQuat::from_axis_angle(axis, r.random_range(-3.2..3.2)),
-        translation_m: DVec3::new(r.random_range(-0.6..0.6), r.random_range(-0.6..0.6), r.random_range(0.0..0.4)),
+        translation: DVec3::new(r.random_range(-0.6..0.6), r.random_range(-0.6..0.6), r.random_range(0.0..0.4)),
     }
 }
 

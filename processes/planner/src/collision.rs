@@ -7,7 +7,7 @@ use parry3d::query::intersection_test;
 use parry3d::shape::{Ball, Capsule, Cuboid, Cylinder, Shape as PShape};
 
 use crate::kinematics::Kinematics;
-use crate::pose::Pose;
+use tandem_journal::Pose;
 use crate::problem::{Shape, ShapePart};
 use crate::robot::{Joints, RobotModel, DOF};
 
@@ -40,7 +40,7 @@ impl BodyShape {
 }
 
 fn ppose(p: &Pose) -> PPose {
-    let t = p.translation_m.as_vec3();
+    let t = p.translation.as_vec3();
     let q = p.rotation;
     PPose::from_parts(
         t,
@@ -51,7 +51,7 @@ fn ppose(p: &Pose) -> PPose {
 impl Body {
     /// A body for one shape part of an owner at `owner_pose`, inflated by `margin_m`.
     pub fn from_part(part: &ShapePart, owner_pose: &Pose, margin_m: f64) -> Body {
-        let w = owner_pose.mul(&part.pose);
+        let w = owner_pose.mul_pose(&part.pose);
         let m = margin_m as f32;
         let (shape, pose) = match part.shape {
             Shape::Box { half_extents_m } => (
@@ -64,7 +64,7 @@ impl Body {
                 half_height_m,
             } => (
                 BodyShape::Cylinder(Cylinder::new(half_height_m as f32 + m, radius_m as f32 + m)),
-                w.mul(&Pose::new(
+                w.mul_pose(&Pose::new(
                     DVec3::ZERO,
                     DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2),
                 )),
@@ -88,8 +88,8 @@ impl Body {
         Body {
             shape,
             pose: ppose(&pose),
-            lo: w.translation_m - ext,
-            hi: w.translation_m + ext,
+            lo: w.translation - ext,
+            hi: w.translation + ext,
         }
     }
 
@@ -251,7 +251,7 @@ impl RobotCollision {
             }
         }
         if let Some(c) = carried {
-            let obj_pose = self.tcp_world(q).mul(&c.tcp_to_object);
+            let obj_pose = self.tcp_world(q).mul_pose(&c.tcp_to_object);
             for part in &c.parts {
                 let body = Body::from_part(part, &obj_pose, self.margin_m);
                 if env

@@ -5,7 +5,7 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 use glam::{DAffine3, DMat3, DVec3};
 
-use crate::pose::Pose;
+use tandem_journal::Pose;
 use crate::robot::{Joints, RobotError, RobotModel, DOF};
 
 /// Why an IK query has no answer.

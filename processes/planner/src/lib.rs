@@ -11,12 +11,10 @@ pub mod motion;
 pub mod order;
 pub mod placement;
 pub mod plan;
-pub mod pose;
 pub mod problem;
 pub mod robot;
 pub mod spec;
 pub mod synth;
 
 pub use kinematics::{IkError, Kinematics};
-pub use pose::Pose;
 pub use robot::{Joints, RobotError, RobotModel, DOF};

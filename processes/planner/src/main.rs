@@ -50,7 +50,7 @@ fn plan(bytes: &[u8], targets: &[u8], seed: u64) -> Result<serde_json::Value, St
                 ));
             }
             for (o, p) in problem.objects.iter_mut().zip(&poses) {
-                o.authored_pose = tandem_planner::Pose::new(p.translation, p.rotation);
+                o.authored_pose = *p;
             }
         }
     }

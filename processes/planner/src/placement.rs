@@ -26,7 +26,7 @@ use clarabel::solver::{
 use glam::{DQuat, DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 
-use crate::pose::Pose;
+use tandem_journal::Pose;
 use crate::problem::{
     footprint, Footprint, GroupMode, PlanningProblem, ProblemError, ProblemIndex,
 };
@@ -444,7 +444,7 @@ pub fn try_build_model(
     let ix = p.try_index()?;
     let d = derive(p, &ix);
     let n = p.objects.len();
-    let base = p.robot_base.translation_m.truncate();
+    let base = p.robot_base.translation.truncate();
     let mut moving = Vec::new();
     let mut moving_of = vec![None; n];
     for o in 0..n {
@@ -1611,7 +1611,7 @@ fn assemble(
                 // No relative ancestor: the authored pose, exactly.
                 return obj.authored_pose;
             }
-            let a = obj.authored_pose.translation_m;
+            let a = obj.authored_pose.translation;
             let xy = apply_chain(ch, &v, a.truncate());
             let yaw: f64 = ch.iter().map(|&(k, _)| v[k + 2]).sum();
             Pose::new(
@@ -1642,7 +1642,7 @@ fn assemble(
     }
     for g in 0..problem.groups.len() {
         let pose = match ix.parent[g] {
-            Some(pg) => world[pg].inverse().mul(&world[g]),
+            Some(pg) => world[pg].inverse().mul_pose(&world[g]),
             None => world[g],
         };
         groups.push(GroupPlacement {
@@ -1707,7 +1707,7 @@ fn rest_nested_groups(
         }
         if gap.is_finite() && gap.abs() > 1e-12 {
             for &o in &subtree {
-                poses[o].translation_m.z -= gap;
+                poses[o].translation.z -= gap;
             }
         }
     }

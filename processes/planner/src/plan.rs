@@ -29,7 +29,7 @@ use crate::motion::{
 };
 use crate::order::{try_order_within_group, try_tsp_order, OrderError, PickPlace};
 use crate::placement::{try_place, GroupPlacement, PlacementError, PlacementOptions};
-use crate::pose::Pose;
+use tandem_journal::Pose;
 use crate::problem::{
     default_grasp, footprint, grasp_candidates, Footprint, PlanningProblem, ProblemError, Shape,
     ShapePart,
@@ -370,7 +370,7 @@ pub fn try_plan(
     // Approach heights tried in turn (multiples of `approach_m`): a carried part must clear
     // taller neighbours before the straight descent.
     let heights = [1.0, 1.5, 2.0, 3.0];
-    let ik_world = |tcp: &Pose| -> Vec<Joints> { kin.ik_tcp(&base_inv.mul(tcp).to_affine()) };
+    let ik_world = |tcp: &Pose| -> Vec<Joints> { kin.ik_tcp(&base_inv.mul_pose(tcp).to_affine()) };
 
     // Candidates per grouped object: (pick, place) pairs for each grasp variant.
     let home_branch = kin.branch(&home);
@@ -384,7 +384,7 @@ pub fn try_plan(
         // Four grasps about the tool axis: fingers along the object's y or x, either way round.
         let variants: Vec<Pose> = (0..4)
             .map(|k| {
-                g0.mul(&Pose::new(
+                g0.mul_pose(&Pose::new(
                     DVec3::ZERO,
                     DQuat::from_rotation_z(k as f64 * std::f64::consts::FRAC_PI_2),
                 ))
@@ -409,10 +409,10 @@ pub fn try_plan(
                     .collect()
             };
             for g in variants {
-                let pick_tcp = obj.start_pose.mul(&g);
-                let place_tcp = finals[o].mul(&g);
+                let pick_tcp = obj.start_pose.mul_pose(&g);
+                let place_tcp = finals[o].mul_pose(&g);
                 let ok = |tcp: &Pose| -> Vec<Joints> {
-                    let pre = Pose::new(tcp.translation_m + up, tcp.rotation);
+                    let pre = Pose::new(tcp.translation + up, tcp.rotation);
                     ik_world(tcp)
                         .into_iter()
                         .filter(|q| !coll.in_collision(q, &bare_env, None))
@@ -597,10 +597,10 @@ pub fn try_plan(
     let centroids: Vec<DVec3> = (0..visits.len())
         .map(|vi| {
             let mem = visit_members(vi);
-            mem.iter().map(|&o| finals[o].translation_m).sum::<DVec3>() / mem.len().max(1) as f64
+            mem.iter().map(|&o| finals[o].translation).sum::<DVec3>() / mem.len().max(1) as f64
         })
         .collect();
-    let home_tcp = coll.tcp_world(&home).translation_m;
+    let home_tcp = coll.tcp_world(&home).translation;
     let tour = try_tsp_order(home_tcp, &centroids, &group_edges)?;
 
     // Object order per group.
@@ -740,7 +740,7 @@ pub fn try_plan(
                 pre_config(
                     &kin,
                     &ik_world,
-                    &obj.start_pose.mul(&g),
+                    &obj.start_pose.mul_pose(&g),
                     up * h,
                     &pick,
                     &free_pre_pick,
@@ -754,7 +754,7 @@ pub fn try_plan(
                 pre_config(
                     &kin,
                     &ik_world,
-                    &finals[o].mul(&g),
+                    &finals[o].mul_pose(&g),
                     up * h,
                     &place,
                     &free_c,
@@ -973,7 +973,7 @@ fn pre_config(
     free: &dyn Fn(&Joints) -> bool,
     wrap: [bool; 6],
 ) -> Option<Joints> {
-    let pre = Pose::new(tcp.translation_m + up, tcp.rotation);
+    let pre = Pose::new(tcp.translation + up, tcp.rotation);
     let mut best: Option<(f64, Joints)> = None;
     for s in ik_world(&pre) {
         let s = nearest_masked(kin, wrap, &s, at);

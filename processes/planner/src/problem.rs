@@ -7,7 +7,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use glam::{DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 
-use crate::pose::Pose;
+use tandem_journal::{Aabb, Pose};
 
 /// A simple collision shape, centred on its part frame; cylinders and capsules run along z.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -430,8 +430,8 @@ pub fn footprint(parts: &[ShapePart], pose: &Pose) -> Footprint {
     let mut circles = Vec::with_capacity(parts.len());
     let (mut zlo, mut zhi) = (f64::INFINITY, f64::NEG_INFINITY);
     for p in parts {
-        let w = pose.mul(&p.pose);
-        let c = w.translation_m;
+        let w = pose.mul_pose(&p.pose);
+        let c = w.translation;
         let axis = w.rotation * DVec3::Z;
         let (r, hz) = match p.shape {
             Shape::Box { half_extents_m: h } => {
@@ -504,20 +504,17 @@ pub fn default_grasp(parts: &[ShapePart]) -> Pose {
 
 /// Centre and half extents of the object-frame axis-aligned box around `parts`.
 pub fn local_aabb(parts: &[ShapePart]) -> (DVec3, DVec3) {
-    let mut lo = DVec3::splat(f64::INFINITY);
-    let mut hi = DVec3::splat(f64::NEG_INFINITY);
-    for p in parts {
+    let b = parts.iter().fold(Aabb::EMPTY, |b, p| {
         let h = p.shape.local_half_extents_m();
         let m = glam::DMat3::from_quat(p.pose.rotation);
         let abs = glam::DMat3::from_cols(m.x_axis.abs(), m.y_axis.abs(), m.z_axis.abs());
         let e = abs * h;
-        lo = lo.min(p.pose.translation_m - e);
-        hi = hi.max(p.pose.translation_m + e);
-    }
-    if !(lo.is_finite() && hi.is_finite()) {
+        b.union(Aabb { lo: p.pose.translation - e, hi: p.pose.translation + e })
+    });
+    if !(b.lo.is_finite() && b.hi.is_finite()) {
         return (DVec3::ZERO, DVec3::ZERO);
     }
-    ((lo + hi) / 2.0, (hi - lo) / 2.0)
+    (b.center(), b.half_extents())
 }
 
 /// Approach angles of [`grasp_candidates`] in the plane across the fingers (radians from the

@@ -14,9 +14,8 @@
 use std::path::Path;
 
 use glam::{DVec2, DVec3};
-use tandem_journal::{Geometry, Journal, JournalError, Mode, Scene, State};
+use tandem_journal::{Aabb, Geometry, Journal, JournalError, Mode, Pose, Scene, State};
 
-use crate::pose::Pose;
 use crate::problem::{
     GroupInput, GroupMode, ObjectInput, ObstacleInput, PlanningProblem, Shape, ShapePart, Table,
 };
@@ -44,10 +43,6 @@ pub enum SpecError {
         /// Objects in the scene.
         scene: usize,
     },
-}
-
-fn pose(p: &tandem_journal::Pose) -> Pose {
-    Pose::new(p.translation, p.rotation)
 }
 
 /// The collision parts of a journal geometry (see the module documentation).
@@ -89,12 +84,7 @@ pub fn try_parts(name: &str, g: &Geometry) -> Result<Vec<ShapePart>, SpecError> 
             half_height_m: face_width_m / 2.0,
         }),
         Geometry::Mesh(mesh) => {
-            let mut lo = DVec3::splat(f64::INFINITY);
-            let mut hi = DVec3::splat(f64::NEG_INFINITY);
-            for v in &mesh.vertices {
-                lo = lo.min(*v);
-                hi = hi.max(*v);
-            }
+            let Aabb { lo, hi } = Aabb::from_points(&mesh.vertices);
             if mesh.vertices.is_empty() {
                 return Err(SpecError::EmptyMesh(name.to_string()));
             }
@@ -124,8 +114,8 @@ pub fn try_problem(scene: &Scene, state: &State) -> Result<PlanningProblem, Spec
         objects.push(ObjectInput {
             name: so.name.clone(),
             parts: try_parts(&so.name, &so.geometry)?,
-            start_pose: pose(&so.start_pose),
-            authored_pose: pose(&st.pose),
+            start_pose: so.start_pose,
+            authored_pose: st.pose,
             grasp: None,
         });
     }
@@ -159,7 +149,7 @@ pub fn try_problem(scene: &Scene, state: &State) -> Result<PlanningProblem, Spec
                 },
                 pose: Pose::IDENTITY,
             }],
-            pose: pose(&ob.pose),
+            pose: ob.pose,
         })
         .collect();
     Ok(PlanningProblem {

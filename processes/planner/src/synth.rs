@@ -4,7 +4,7 @@ use glam::{DQuat, DVec2, DVec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::pose::Pose;
+use tandem_journal::Pose;
 use crate::problem::{
     GroupInput, GroupMode, ObjectInput, ObstacleInput, PlanningProblem, Shape, ShapePart, Table,
 };

@@ -3,7 +3,7 @@
 
 use glam::DVec3;
 use tandem_planner::problem::{default_grasp, Shape, ShapePart, DEFAULT_GRASP_DEPTH_M};
-use tandem_planner::Pose;
+use tandem_journal::Pose;
 
 fn slab(half_height_m: f64) -> Vec<ShapePart> {
     vec![ShapePart {
@@ -25,11 +25,11 @@ fn default_grasp_depth_is_one_centimetre_or_half_the_height() {
     ] {
         let g = default_grasp(&slab(hh));
         assert!(
-            (g.translation_m.z - z).abs() < 1e-12,
+            (g.translation.z - z).abs() < 1e-12,
             "half height {hh}: grasp at z = {}",
-            g.translation_m.z
+            g.translation.z
         );
-        assert!(g.translation_m.z <= hh && g.translation_m.z >= -hh);
+        assert!(g.translation.z <= hh && g.translation.z >= -hh);
         // Tool z points down the object's z.
         let tool_z = g.rotation * DVec3::Z;
         assert!((tool_z - DVec3::NEG_Z).length() < 1e-12);

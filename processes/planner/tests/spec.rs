@@ -29,7 +29,7 @@ fn bundled_journals_convert() {
             assert_eq!(g.objects.len(), jg.objects.len());
         }
         for (o, st) in p.objects.iter().zip(state.objects()) {
-            assert_eq!(o.authored_pose.translation_m, st.pose.translation);
+            assert_eq!(o.authored_pose.translation, st.pose.translation);
         }
     }
 }

@@ -11,7 +11,8 @@ use glam::{DQuat, DVec3};
 use mujoco_rs::prelude::*;
 use tandem_planner::motion::Trajectory;
 use tandem_planner::plan::{Plan, SegmentKind};
-use tandem_planner::{Joints, Pose, RobotModel, DOF};
+use tandem_planner::{Joints, RobotModel, DOF};
+use tandem_journal::Pose;
 
 use crate::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};
 use crate::report::{RobotCollision, MAX_LISTED_COLLISIONS};

@@ -40,10 +40,6 @@ struct Args {
 
 type StateOut = tandem_ipc_types::port::SliceOutlet<ObjectPoseWire, SimStateHeader>;
 
-fn journal_pose(p: &tandem_planner::Pose) -> tandem_journal::Pose {
-    tandem_journal::Pose { translation: p.translation_m, rotation: p.rotation }
-}
-
 /// Settles the spec's authored poses (the planner's targets).
 fn settle(spec: &[u8]) -> Result<SettleResult, String> {
     let (scene, state) = decode_spec(spec).map_err(|e| e.to_string())?;
@@ -82,7 +78,7 @@ fn run(spec: &[u8], settled: &SettleResult, plan: &Plan, spec_seq: u64, rate_hz:
         let start = *t0.get_or_insert(j.time_s - 1.0 / rate_hz);
         let since_s = (j.time_s - start).max(0.0);
         items.clear();
-        items.extend(poses.iter().enumerate().map(|(i, p)| ObjectPoseWire { object: i as u32, reserved: 0, pose: pose_to_wire(&journal_pose(p)) }));
+        items.extend(poses.iter().enumerate().map(|(i, p)| ObjectPoseWire { object: i as u32, reserved: 0, pose: pose_to_wire(p) }));
         let header = SimStateHeader {
             layout_version: LAYOUT_VERSION,
             spec_seq,
@@ -162,7 +158,7 @@ fn main() -> anyhow::Result<()> {
                     let max_mm = r.entries.iter().map(|e| e.displacement_mm).fold(0.0, f64::max);
                     tracing::info!(seq = sh.seq, rested = r.rested, sim_time_s = r.time_s, max_displacement_mm = max_mm, "settled targets published");
                     (1, TargetsPayload::Settled {
-                        poses: r.poses.iter().map(journal_pose).collect(),
+                        poses: r.poses.clone(),
                         displacement_mm: r.entries.iter().map(|e| e.displacement_mm).collect(),
                         rested: r.rested,
                     })

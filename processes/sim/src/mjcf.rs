@@ -10,7 +10,8 @@ use std::fmt::Write as _;
 use glam::{DAffine3, DMat3, DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 use tandem_planner::robot::CapsuleSpec;
-use tandem_planner::{Pose, RobotModel, DOF};
+use tandem_planner::{RobotModel, DOF};
+use tandem_journal::Pose;
 
 use crate::scene::{SimPart, SimScene, SimShape};
 use crate::SimError;
@@ -132,7 +133,7 @@ fn fmt_q(q: DQuat) -> String {
 fn pose_attrs(p: &Pose) -> String {
     format!(
         r#"pos="{}" quat="{}""#,
-        fmt_v(p.translation_m),
+        fmt_v(p.translation),
         fmt_q(p.rotation)
     )
 }
@@ -454,7 +455,7 @@ pub fn try_to_mjcf(
                     "the grasp of object {i} is not finite"
                 )));
             }
-            let (t, q) = (g.translation_m, g.rotation.normalize());
+            let (t, q) = (g.translation, g.rotation.normalize());
             writeln!(
                 equality,
                 r#"    <weld name="grasp{i}" body1="ur5_tcp" body2="obj{i}" relpose="{} {} {} {} {} {} {}" active="false" solref="0.005 1"/>"#,

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use tandem_journal::geometry::Geometry;
 use tandem_journal::scene::Scene;
 use tandem_planner::problem::{PlanningProblem, Shape};
-use tandem_planner::Pose;
+use tandem_journal::Pose;
 
 use crate::SimError;
 
@@ -181,7 +181,7 @@ impl Symmetry {
         let [p] = parts else {
             return Symmetry::None;
         };
-        let t = p.pose.translation_m;
+        let t = p.pose.translation;
         let on_axis = t.x.abs() < 1e-12 && t.y.abs() < 1e-12;
         let along = (p.pose.rotation * DVec3::Z).z.abs() > 1.0 - 1e-12;
         match p.shape {
@@ -257,10 +257,6 @@ pub struct SimScene {
 pub const DEFAULT_DENSITY_KG_PER_M3: f64 = 1050.0;
 /// Default friction for objects without one.
 pub const DEFAULT_FRICTION: f64 = 0.6;
-
-fn pose_of(p: &tandem_journal::pose::Pose) -> Pose {
-    Pose::new(p.translation, p.rotation)
-}
 
 /// The convex pieces the simulator uses for a journal geometry (see `docs/sim.md`):
 /// primitives map one to one; a spur gear becomes [`GEAR_SECTORS`] convex annular sectors
@@ -446,8 +442,8 @@ impl SimScene {
                     parts: try_parts_of_geometry(&o.geometry)?,
                     mass_kg: o.mass_kg,
                     friction: o.friction,
-                    start_pose: pose_of(&o.start_pose),
-                    authored_pose: pose_of(&o.authored_pose),
+                    start_pose: o.start_pose,
+                    authored_pose: o.authored_pose,
                     symmetry: Symmetry::of_geometry(&o.geometry),
                 })
             })
@@ -472,7 +468,7 @@ impl SimScene {
                         },
                         pose: Pose::IDENTITY,
                     }],
-                    pose: pose_of(&o.pose),
+                    pose: o.pose,
                 })
                 .collect(),
             robot_base: Pose::IDENTITY,

@@ -4,7 +4,8 @@ use std::time::Instant;
 
 use mujoco_rs::prelude::*;
 use tandem_planner::plan::{Plan, SegmentKind};
-use tandem_planner::{Kinematics, Pose, RobotModel};
+use tandem_planner::{Kinematics, RobotModel};
+use tandem_journal::Pose;
 
 use crate::driver::{execute_plan, JointState, RobotDriver, SimDriver, SimDriverOptions};
 use crate::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};
@@ -120,7 +121,7 @@ pub fn try_settle(scene: &SimScene, opts: &SimOptions) -> Result<SettleResult, S
         .zip(&poses)
         .map(|(o, p)| SettleEntry {
             name: o.name.clone(),
-            displacement_mm: (p.translation_m - o.authored_pose.translation_m).length() * 1e3,
+            displacement_mm: (p.translation - o.authored_pose.translation).length() * 1e3,
         })
         .collect();
     Ok(SettleResult {
@@ -237,7 +238,7 @@ pub fn try_simulate_profiled(
         .zip(finals.iter().zip(&targets))
         .map(|(o, (f, t))| ObjectError {
             name: o.name.clone(),
-            position_error_mm: (f.translation_m - t.translation_m).length() * 1e3,
+            position_error_mm: (f.translation - t.translation).length() * 1e3,
             angle_error_deg: o
                 .symmetry
                 .angle_error_rad(&f.rotation, &t.rotation)
@@ -289,8 +290,8 @@ pub fn planned_grasps(
         let q = seg.trajectory.waypoints.last().ok_or_else(|| {
             SimError::InvalidPlan(format!("the transit to {:?} is empty", seg.object))
         })?;
-        let tcp = scene.robot_base.mul(&kin.fk_tcp_pose(q));
-        out[i] = Some(tcp.inverse().mul(&scene.objects[i].start_pose));
+        let tcp = scene.robot_base.mul_pose(&kin.fk_tcp_pose(q));
+        out[i] = Some(tcp.inverse().mul_pose(&scene.objects[i].start_pose));
     }
     Ok(out)
 }

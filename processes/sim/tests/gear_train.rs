@@ -56,7 +56,7 @@ fn the_gear_train_settles_with_the_gears_on_the_table_or_on_each_other() {
     );
     for (o, p) in scene.objects.iter().zip(&a.poses) {
         assert!(
-            p.translation_m.z > 0.0,
+            p.translation.z > 0.0,
             "{} fell through the table: {p:?}",
             o.name
         );

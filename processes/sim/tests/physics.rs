@@ -6,7 +6,8 @@ use mujoco_rs::prelude::*;
 use rand::{Rng, SeedableRng};
 use tandem_planner::plan::{try_plan, PlanOptions};
 use tandem_planner::synth::{random_problem, SynthOptions};
-use tandem_planner::{Kinematics, Pose, RobotModel};
+use tandem_planner::{Kinematics, RobotModel};
+use tandem_journal::Pose;
 use tandem_sim::driver::{SimDriver, SimDriverOptions};
 use tandem_sim::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};
 use tandem_sim::scene::{SimObject, SimPart, SimShape, SimTable, Symmetry};
@@ -57,11 +58,11 @@ fn a_dropped_box_comes_to_rest_on_the_table() {
         "did not come to rest"
     );
     assert!(
-        (p.translation_m.z - h.z).abs() < 1e-3,
+        (p.translation.z - h.z).abs() < 1e-3,
         "rests at z = {}",
-        p.translation_m.z
+        p.translation.z
     );
-    assert!((p.translation_m.truncate() - DVec2::new(0.4, 0.1)).length() < 1e-3);
+    assert!((p.translation.truncate() - DVec2::new(0.4, 0.1)).length() < 1e-3);
     // Flat on its face: its z axis stays vertical.
     assert!((p.rotation * DVec3::Z).z > 0.9999);
     assert!((r.entries[0].displacement_mm - (200.0 - 10.0)).abs() < 1.5);
@@ -75,7 +76,7 @@ fn settling_separates_two_interpenetrating_objects() {
     let b = boxed("b", h, Pose::from_translation(DVec3::new(0.43, 0.0, 0.02)));
     let s = scene(vec![a, b]);
     let r = try_settle(&s, &SimOptions::default()).unwrap();
-    let gap = (r.poses[1].translation_m - r.poses[0].translation_m).x;
+    let gap = (r.poses[1].translation - r.poses[0].translation).x;
     assert!(
         gap > 0.04 - 1e-3,
         "still overlapping: centres {gap} m apart"
@@ -86,7 +87,7 @@ fn settling_separates_two_interpenetrating_objects() {
         r.entries
     );
     for p in &r.poses {
-        assert!((p.translation_m.z - 0.02).abs() < 1e-3);
+        assert!((p.translation.z - 0.02).abs() < 1e-3);
     }
 }
 
@@ -115,9 +116,9 @@ fn mujoco_tool_pose_equals_the_planner_fk() {
             data.qpos_mut()[i] = *v;
         }
         data.forward_kinematics();
-        let want = s.robot_base.mul(&kin.fk_tcp_pose(&q));
+        let want = s.robot_base.mul_pose(&kin.fk_tcp_pose(&q));
         let got = DVec3::from_array(data.site_xpos()[tcp]);
-        worst = worst.max((got - want.translation_m).length());
+        worst = worst.max((got - want.translation).length());
         let m = data.site_xmat()[tcp];
         let x = DVec3::new(m[0], m[3], m[6]);
         let want_x = want.rotation * DVec3::X;
@@ -180,7 +181,7 @@ fn a_weld_holds_the_object_where_it_was_grasped() {
         DQuat::from_rotation_x(std::f64::consts::PI),
     );
     let q = kin.ik_tcp(&tcp.to_affine())[0];
-    let up = kin.ik_tcp(&Pose::new(tcp.translation_m + DVec3::Z * 0.1, tcp.rotation).to_affine());
+    let up = kin.ik_tcp(&Pose::new(tcp.translation + DVec3::Z * 0.1, tcp.rotation).to_affine());
     let q_up = *up
         .iter()
         .min_by(|a, b| {
@@ -193,30 +194,30 @@ fn a_weld_holds_the_object_where_it_was_grasped() {
         h,
         Pose::from_translation(DVec3::new(0.45, 0.1, 0.02)),
     )]);
-    let grasp = tcp.inverse().mul(&s.objects[0].start_pose);
+    let grasp = tcp.inverse().mul_pose(&s.objects[0].start_pose);
     let mut d =
         SimDriver::try_new(&s, &robot, &q, &[Some(grasp)], &SimDriverOptions::default()).unwrap();
     d.hold(0.2).unwrap();
     let far = d.grasp("nothing");
     assert!(matches!(far, Err(SimError::InvalidPlan(_))));
     d.grasp("b").unwrap();
-    let rel0 = d.tcp_pose().inverse().mul(&d.object_pose(0));
+    let rel0 = d.tcp_pose().inverse().mul_pose(&d.object_pose(0));
     let traj = tandem_planner::motion::Trajectory::from_path(
         &[q, q_up],
         &robot.max_velocity_rad_per_s(),
         &robot.max_acceleration_rad_per_s2(),
     );
     d.send_trajectory(&traj, &mut |_| {}).unwrap();
-    let rel1 = d.tcp_pose().inverse().mul(&d.object_pose(0));
+    let rel1 = d.tcp_pose().inverse().mul_pose(&d.object_pose(0));
     assert!(
-        (rel1.translation_m - rel0.translation_m).length() < 1e-3,
+        (rel1.translation - rel0.translation).length() < 1e-3,
         "{rel0:?} {rel1:?}"
     );
-    assert!(d.object_pose(0).translation_m.z > 0.1);
+    assert!(d.object_pose(0).translation.z > 0.1);
     d.release().unwrap();
     d.hold(1.0).unwrap();
     assert!(
-        (d.object_pose(0).translation_m.z - 0.02).abs() < 2e-3,
+        (d.object_pose(0).translation.z - 0.02).abs() < 2e-3,
         "fell back onto the table"
     );
     assert!(d.release().is_err());
@@ -239,7 +240,7 @@ fn bad_scenes_get_clear_errors() {
         DVec3::new(0.0, 0.01, 0.01),
         Pose::IDENTITY,
     )]);
-    s.objects[0].start_pose.translation_m.x = f64::NAN;
+    s.objects[0].start_pose.translation.x = f64::NAN;
     assert!(matches!(
         try_settle(&s, &SimOptions::default()),
         Err(SimError::InvalidScene(_))

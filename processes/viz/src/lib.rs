@@ -641,7 +641,7 @@ impl VizLogger {
         let mut order_labels = Vec::new();
         for (k, name) in plan.order.iter().enumerate() {
             if let Some(p) = final_of(name) {
-                order_points.push(v3(p.translation_m + DVec3::Z * 0.03));
+                order_points.push(v3(p.translation + DVec3::Z * 0.03));
                 order_labels.push(format!("{}. {name}", k + 1));
             }
         }
@@ -680,7 +680,7 @@ impl VizLogger {
             let Some(i) = self.scene.object_index(&op.object) else { continue };
             let Some(mesh) = self.meshes.get(i) else { continue };
             let path = format!("{}/targets/{}", paths::PLAN, paths::part(&op.object));
-            rec.log(path.as_str(), &transform(op.pose.translation_m, op.pose.rotation))?;
+            rec.log(path.as_str(), &transform(op.pose.translation, op.pose.rotation))?;
             rec.log(path.as_str(), &flat_mesh(&mesh.vertices, &mesh.triangles, style::TARGET))?;
         }
         rec.log(
@@ -731,7 +731,7 @@ impl VizLogger {
         &mut self,
         sim_time_secs: f64,
         joints_rad: &Joints,
-        objects: &[(&str, tandem_planner::Pose)],
+        objects: &[(&str, tandem_journal::Pose)],
     ) -> Result<(), VizError> {
         self.at_sim(sim_time_secs);
         self.log_robot_joints(joints_rad)?;
@@ -741,7 +741,7 @@ impl VizLogger {
                 .object_index(name)
                 .ok_or_else(|| VizError::Input(format!("the simulator reports {name:?}, which is not in the scene {:?}", self.scene.name)))?;
             let path = format!("{}/{}", paths::SIM_OBJECTS, paths::part(name));
-            self.rec.log(path.as_str(), &transform(pose.translation_m, pose.rotation))?;
+            self.rec.log(path.as_str(), &transform(pose.translation, pose.rotation))?;
             if !self.sim_objects_logged.contains(*name) {
                 if let Some(mesh) = self.meshes.get(index) {
                     self.rec.log(path.as_str(), &flat_mesh(&mesh.vertices, &mesh.triangles, style::SIM_OBJECT))?;

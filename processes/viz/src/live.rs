@@ -378,9 +378,9 @@ impl LiveViz {
         state_index: u64,
         sim_time_secs: f64,
         joints_rad: &[f64; 6],
-        poses: &[(u32, tandem_planner::Pose)],
+        poses: &[(u32, tandem_journal::Pose)],
     ) -> Result<(), VizError> {
-        let mut named: Vec<(&str, tandem_planner::Pose)> = Vec::with_capacity(poses.len());
+        let mut named: Vec<(&str, tandem_journal::Pose)> = Vec::with_capacity(poses.len());
         for (i, p) in poses {
             let o = self.scene.objects.get(*i as usize).ok_or_else(|| {
                 VizError::Input(format!("the simulator reports object {i}; the scene {:?} has {}", self.scene.name, self.scene.objects.len()))

@@ -203,13 +203,10 @@ impl Shell<'_> {
         while let Some(s) = self.inlets.sim.subscriber.receive().context("receiving a sim state")? {
             let h = *s.user_header();
             check_layout("the simulator", h.layout_version)?;
-            let poses: Vec<(u32, tandem_planner::Pose)> = s
+            let poses: Vec<(u32, tandem_journal::Pose)> = s
                 .payload()
                 .iter()
-                .map(|o| {
-                    let p = pose_from_wire(&o.pose);
-                    (o.object, tandem_planner::Pose { translation_m: p.translation, rotation: p.rotation })
-                })
+                .map(|o| (o.object, pose_from_wire(&o.pose)))
                 .collect();
             live.on_sim_state(h.spec_seq, h.state_index, h.sim_time_ns as f64 * 1e-9, &h.joint_positions_rad, &poses)?;
         }

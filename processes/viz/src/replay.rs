@@ -160,7 +160,7 @@ pub fn replay_journal(
                         return Err(format!("{} target poses for {} objects", targets.len(), problem.objects.len()));
                     }
                     for (o, p) in problem.objects.iter_mut().zip(targets) {
-                        o.authored_pose = tandem_planner::Pose::new(p.translation, p.rotation);
+                        o.authored_pose = *p;
                     }
                 }
                 let robot = RobotModel::try_ur5().map_err(|e| e.to_string())?;

@@ -273,7 +273,7 @@ mod live {
         let (rec, _storage) = recording_in_memory("tandem-test").expect("memory recording");
         let mut live = LiveViz::try_new(rec, &j.scene).expect("live");
         let joints = [0.0; 6];
-        let pose = tandem_planner::Pose { translation_m: glam::DVec3::ZERO, rotation: glam::DQuat::IDENTITY };
+        let pose = tandem_journal::Pose { translation: glam::DVec3::ZERO, rotation: glam::DQuat::IDENTITY };
         let poses = [(0u32, pose)];
         let missed = |live: &LiveViz| (live.counters().sim_states_logged, live.counters().sim_states_missed);
         for (i, t) in [(0u64, 0.0), (1, 0.01), (4, 0.04), (4, 0.04)] {

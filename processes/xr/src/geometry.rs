@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use glam::DVec3;
 use tandem_hull::{scene_padding, GroupPadding, PaddingOverrides};
-use tandem_journal::{Pose, Scene, State};
+use tandem_journal::{Aabb, Pose, Scene, State};
 
 /// A ray: origin and unit direction, in metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -76,28 +76,16 @@ impl TriangleBvh {
     /// Builds the hierarchy (deterministic: ties in the median split keep index order).
     pub fn new(vertices: &[DVec3], triangles: &[[u32; 3]]) -> TriangleBvh {
         let mut order: Vec<u32> = (0..triangles.len() as u32).collect();
-        let bounds = |t: u32| -> (DVec3, DVec3) {
-            let tri = triangles[t as usize];
-            let mut lo = DVec3::splat(f64::INFINITY);
-            let mut hi = DVec3::splat(f64::NEG_INFINITY);
-            for &i in &tri {
-                let v = vertices.get(i as usize).copied().unwrap_or(DVec3::ZERO);
-                lo = lo.min(v);
-                hi = hi.max(v);
-            }
-            (lo, hi)
+        let bounds = |t: u32| -> Aabb {
+            triangles[t as usize]
+                .iter()
+                .fold(Aabb::EMPTY, |b, &i| b.including(vertices.get(i as usize).copied().unwrap_or(DVec3::ZERO)))
         };
         let mut nodes = vec![BvhNode { lo: DVec3::ZERO, hi: DVec3::ZERO, start: 0, count: 0 }];
         // (node index, range of `order`)
         let mut work = vec![(0usize, 0usize, order.len())];
         while let Some((n, a, b)) = work.pop() {
-            let mut lo = DVec3::splat(f64::INFINITY);
-            let mut hi = DVec3::splat(f64::NEG_INFINITY);
-            for &t in &order[a..b] {
-                let (l, h) = bounds(t);
-                lo = lo.min(l);
-                hi = hi.max(h);
-            }
+            let Aabb { lo, hi } = order[a..b].iter().fold(Aabb::EMPTY, |acc, &t| acc.union(bounds(t)));
             let margin = 1e-9 * lo.abs().max(hi.abs()).max_element().max(1e-3);
             let (lo, hi) = (lo - DVec3::splat(margin), hi + DVec3::splat(margin));
             if b - a <= BVH_LEAF_TRIANGLES {
@@ -106,8 +94,8 @@ impl TriangleBvh {
             }
             let axis = (hi - lo).max_position();
             let centre = |t: u32| {
-                let (l, h) = bounds(t);
-                (l[axis] + h[axis]) * 0.5
+                let tb = bounds(t);
+                (tb.lo[axis] + tb.hi[axis]) * 0.5
             };
             let mid = (a + b) / 2;
             order[a..b].sort_by(|&x, &y| centre(x).total_cmp(&centre(y)).then(x.cmp(&y)));
@@ -191,12 +179,7 @@ impl SceneGeometry {
                 .geometry
                 .try_tessellate()
                 .map_err(|e| GeometryPrepError::Tessellate { object: o.name.clone(), reason: e.to_string() })?;
-            let mut lo = DVec3::splat(f64::INFINITY);
-            let mut hi = DVec3::splat(f64::NEG_INFINITY);
-            for v in &mesh.vertices {
-                lo = lo.min(*v);
-                hi = hi.max(*v);
-            }
+            let Aabb { lo, hi } = Aabb::from_points(&mesh.vertices);
             let hull_points: Arc<[DVec3]> = Arc::from(mesh.vertices.clone());
             let bvh = TriangleBvh::new(&mesh.vertices, &mesh.triangles);
             shapes.push(ObjectShape {

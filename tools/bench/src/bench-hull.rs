@@ -239,7 +239,7 @@ fn gear_train_groups() -> Result<Vec<GroupHullInput>> {
 fn edit_leaf(groups: &mut [GroupHullInput], leaf: usize, k: usize) -> Result<()> {
     let dx = if k.is_multiple_of(2) { 0.001 } else { -0.001 };
     let m = groups[leaf].members.last_mut().context("leaf group has no member")?;
-    m.pose.translation_m.x += dx;
+    m.pose.translation.x += dx;
     Ok(())
 }
 

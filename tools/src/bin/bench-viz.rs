@@ -31,7 +31,7 @@ const SIM_HZ: f64 = 60.0;
 enum Msg {
     State(Box<(State, HullSet)>),
     Frame(Box<(u64, ControllerFrame, FrameOutput)>),
-    Sim(f64, [f64; 6], Vec<(usize, tandem_planner::Pose)>),
+    Sim(f64, [f64; 6], Vec<(usize, tandem_journal::Pose)>),
 }
 
 fn percentile(v: &mut [u64], p: f64) -> f64 {
@@ -77,9 +77,9 @@ fn main() -> anyhow::Result<()> {
     }
     anyhow::ensure!(!frames.is_empty(), "the script journal has no frames");
     let names: Vec<String> = journal.scene.objects.iter().map(|o| o.name.clone()).collect();
-    let last_poses: Vec<tandem_planner::Pose> = states
+    let last_poses: Vec<tandem_journal::Pose> = states
         .last()
-        .map(|(s, _)| s.objects().iter().map(|o| tandem_planner::Pose::new(o.pose.translation, o.pose.rotation)).collect())
+        .map(|(s, _)| s.objects().iter().map(|o| tandem_journal::Pose::new(o.pose.translation, o.pose.rotation)).collect())
         .unwrap_or_default();
 
     let dir = tempfile::tempdir()?;
@@ -124,7 +124,7 @@ fn main() -> anyhow::Result<()> {
                     .enumerate()
                     .map(|(i, p)| {
                         let wobble = DVec3::new(0.0, 0.0, 0.01 * (t + i as f64).sin());
-                        (i, tandem_planner::Pose::new(p.translation_m + wobble, DQuat::from_rotation_z(0.1 * t) * p.rotation))
+                        (i, tandem_journal::Pose::new(p.translation + wobble, DQuat::from_rotation_z(0.1 * t) * p.rotation))
                     })
                     .collect();
                 tx.send(Msg::Sim(t, q, objects))?;
@@ -163,7 +163,7 @@ fn main() -> anyhow::Result<()> {
                     cost_frame.push(t0.elapsed().as_nanos() as u64);
                 }
                 Msg::Sim(t, q, objects) => {
-                    let named: Vec<(&str, tandem_planner::Pose)> =
+                    let named: Vec<(&str, tandem_journal::Pose)> =
                         objects.iter().map(|(i, p)| (names[*i].as_str(), *p)).collect();
                     viz.log_sim_state(t, &q, &named)?;
                     cost_sim.push(t0.elapsed().as_nanos() as u64);

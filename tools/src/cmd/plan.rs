@@ -71,7 +71,7 @@ pub fn render(plan: &Plan) -> String {
         plan.max_violation_m * 1e3
     );
     for g in &plan.placements {
-        let t = g.pose.translation_m;
+        let t = g.pose.translation;
         let _ = writeln!(
             out,
             "  {:<8} {:<8} x {:+.4} m  y {:+.4} m  z {:+.4} m  yaw {:+.1}°",

@@ -53,7 +53,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     // As in the live pipeline, the plan is made for the simulator's settled poses.
     let settled = if args.no_plan { None } else { settle_exported(&journal, args.until)? };
     let targets = settled.as_ref().and_then(|s| s.as_ref().ok()).map(|s| {
-        s.poses.iter().map(|p| tandem_journal::Pose { translation: p.translation_m, rotation: p.rotation }).collect()
+        s.poses.clone()
     });
     if let Some(Err(reason)) = &settled {
         println!("settling failed, planning for the authored poses: {reason}");
@@ -172,7 +172,7 @@ fn simulate_into(
         // the same clock as tandem-sim's states: seconds since the plan started
         let start = *t0.get_or_insert(j.time_s - 1.0 / state_rate_hz);
         let since_s = (j.time_s - start).max(0.0);
-        let named: Vec<(&str, tandem_planner::Pose)> = names.iter().map(String::as_str).zip(poses.iter().copied()).collect();
+        let named: Vec<(&str, tandem_journal::Pose)> = names.iter().map(String::as_str).zip(poses.iter().copied()).collect();
         if log_error.is_none() {
             match viz.log_sim_state(since_s, &j.positions_rad, &named) {
                 Ok(()) => logged += 1,

@@ -9,7 +9,8 @@ use tandem_planner::plan::{rests_on, Plan, PlanOptions, SegmentKind};
 use tandem_planner::problem::{
     default_grasp, footprint, GroupMode, PlanningProblem, Shape, ShapePart,
 };
-use tandem_planner::{Kinematics, Pose, RobotModel};
+use tandem_planner::{Kinematics, RobotModel};
+use tandem_journal::Pose;
 
 pub fn owner_of(p: &PlanningProblem, name: &str) -> Option<usize> {
     p.groups
@@ -54,7 +55,7 @@ pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &P
             // Both fixed (absolute at the root, or ungrouped) is the spec's business, and so is
             // a pair moved rigidly together (an absolute child and its relative parent).
             let moved = |o: usize| fin[o] != p.objects[o].authored_pose;
-            let rel = |x: &Pose, y: &Pose| x.inverse().mul(y);
+            let rel = |x: &Pose, y: &Pose| x.inverse().mul_pose(y);
             let (dt, dr) = rel(&fin[a], &fin[b]).distance(&rel(
                 &p.objects[a].authored_pose,
                 &p.objects[b].authored_pose,
@@ -105,8 +106,8 @@ pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &P
         let authored = p.objects[plate]
             .authored_pose
             .inverse()
-            .mul(&p.objects[peg].authored_pose);
-        let fin_rel = fin[plate].inverse().mul(&fin[peg]);
+            .mul_pose(&p.objects[peg].authored_pose);
+        let fin_rel = fin[plate].inverse().mul_pose(&fin[peg]);
         let (dt, dr) = authored.distance(&fin_rel);
         assert!(
             dt < 1e-9 && dr < 1e-6,
@@ -208,7 +209,7 @@ pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &P
                     // the carried object's grasp is the TCP→object transform at the pick
                     let tcp = coll.tcp_world(&w[0]);
                     let c = Carried {
-                        tcp_to_object: tcp.inverse().mul(&p.objects[o].start_pose),
+                        tcp_to_object: tcp.inverse().mul_pose(&p.objects[o].start_pose),
                         ..carried.clone()
                     };
                     edge_free(&w[k], &w[k + 1], 0.005, &|q| {
