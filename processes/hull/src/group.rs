@@ -1,37 +1,50 @@
 //! Group hulls: padded hulls of a group's members, nested so that a parent contains its
-//! children's hulls plus one more padding step, with an incremental cache that recomputes
-//! only groups whose inputs (members, poses, children, padding) changed, and their ancestors.
+//! children's hulls plus one more padding step, each built in its group's own frame, with an
+//! incremental cache that recomputes only groups whose inputs (members, children, padding,
+//! relative poses) changed, and moves the hulls of groups that were only moved.
 //!
-//! # How a group hull is built
+//! # How a group hull is built (`hull.rule` v3, see `rule.rs`)
 //! - Each member's geometry (object-frame points) is reduced once to its exact hull's vertices
-//!   and cached by content (BLAKE3), so an edit never re-hulls a mesh: a rigid transform of a
-//!   hull is the hull of the transformed vertices.
-//! - A group's **layers**: layer 0 is the exact hull of its members' transformed hull vertices;
-//!   layer `k + 1` is the exact hull of its children's layers `k`. Layer `k` is padded by
-//!   `member_radius_m + k·level_step_m`.
-//! - The hull is the exact hull of `v + R_k·s` over the vertices `v` of every layer `k` and the
-//!   directions `s` of a polyhedron circumscribing the unit sphere (pruned by normal cones).
-//!   Since `a·K ⊕ b·K = (a + b)·K` for a convex `K`, padding a child's *unpadded* layers by one
-//!   more step contains the child's padded hull plus a ball of one step: the parent never pads
-//!   an already padded hull, which keeps its point set small. A parent takes its children's
-//!   layers' candidate pairs (radius independent), never their hulls, so the hulls of all
-//!   groups an update recomputes are independent and are computed together at the end (on two
-//!   threads with [`HullCache::set_parallel`]).
+//!   and cached by content (BLAKE3), so an edit never re-hulls a mesh.
+//! - A group's frame is its pose ([`GroupHullInput::frame`]). Each member's pose relative to
+//!   the frame, and each child's frame relative to it, is rounded to a grid of 2⁻⁴⁰ (`frame.rs`):
+//!   a group moved as a whole (a drag, `set_group_pose`) keeps them bit for bit, although the
+//!   world poses it is computed from change in their last bits.
+//! - The group's **member layer** is the exact hull of its members' hull vertices at their
+//!   relative poses. Its **parts** are its own member layer (depth 0) and every part of each
+//!   child (depth + 1), carried into this group's frame by the child's relative pose.
+//! - A part at depth `j` is padded *in its own layer's frame* by `r_j = member_radius_m +
+//!   j·level_step_m`: the exact hull of `v + r_j·s` over the layer's Minkowski candidate pairs
+//!   `(v, s)` (`s` the directions of a polyhedron circumscribing the unit sphere), cached per
+//!   layer and radius. The group's hull in its frame is the exact hull of its parts' padded
+//!   vertices, moved into its frame (a group whose only part is its own layer takes that
+//!   padded hull as it is); the world hull is that hull moved by the frame (same triangles).
+//! - So a dragged group's hull is its cached hull moved, and only its ancestors are hulled
+//!   again, from their parts' cached padded vertices.
 //!
 //! # Guarantee
-//! With `p` a member point transformed by [`Pose::transform_point`] (the float result),
-//! the ball `B(p, member_radius_m + k·level_step_m)` lies inside the hull of every group `k`
-//! levels above the member's group, and every child's hull grown by `level_step_m` lies inside
-//! its parent's hull. Rounding of the transforms and of the padded points is covered by a
-//! measured margin (see `transform_error_m`).
+//! The ball `B(p, member_radius_m + k·level_step_m)` around a member point `p` (its float
+//! world position) lies inside the hull of every group `k` levels above the member's group, and
+//! every child's hull grown by `level_step_m` lies inside its parent's hull, for any
+//! orientations of the frames: the polyhedron contains the unit ball in every orientation, so
+//! `T·(L ⊕ r_{j+1}·S) ⊇ T·(L ⊕ r_j·S) ⊕ level_step_m·B` for any rotation `T`. The rounding of
+//! relative poses and of every float transform and padded point is covered by margins added to
+//! the radii (`frame.rs`). With every frame's rotation the identity the
+//! hulls are the same polytopes as padding world-space layers (tests/group.rs checks it
+//! against the brute-force Minkowski sum).
+
+mod frame;
+mod worker;
 
 use crate::error::HullError;
 use crate::padded::{minkowski_pairs, SpherePolyhedron};
 use crate::quickhull::{check_finite, try_convex_hull, Hull};
+use frame::{extent_bound_m, is_identity, moved_hull, on_pose_grid, pose_bits, rigid_margin_m};
 use glam::DVec3;
 use std::collections::{BTreeMap, BTreeSet};
-use std::sync::{mpsc, Arc, OnceLock};
+use std::sync::{Arc, Mutex, OnceLock};
 use tandem_journal::Pose;
+use worker::{hulls_of, WorkerSlot};
 
 /// One member object of a group: its geometry in its own frame and its pose.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,6 +62,8 @@ pub struct MemberGeometry {
 pub struct GroupHullInput {
     /// The group's id.
     pub group: u32,
+    /// The group's frame in the world (its pose): the hull is built in this frame.
+    pub frame: Pose,
     /// The member objects.
     pub members: Vec<MemberGeometry>,
     /// Ids of the child groups.
@@ -83,9 +98,11 @@ pub struct GroupHull {
     pub group: u32,
     /// The hull, shared: an unchanged group returns the same allocation.
     pub hull: Arc<Hull>,
-    /// BLAKE3 of the inputs that determine the hull (members, children's fingerprints, padding).
+    /// BLAKE3 of the inputs that determine the hull (members' geometry and relative poses,
+    /// children's fingerprints and relative frames, padding, the group's frame).
     pub fingerprint: [u8; 32],
-    /// Starts at 1; increases by one whenever the group's hull is recomputed.
+    /// Starts at 1; increases by one whenever the group's hull changes (recomputed in its
+    /// frame, or moved with it).
     pub version: u64,
 }
 
@@ -94,9 +111,13 @@ pub struct GroupHull {
 pub struct HullSet {
     /// Hull per group id.
     pub hulls: BTreeMap<u32, GroupHull>,
-    /// Groups recomputed by this update (ascending).
+    /// Groups whose hull this update changed (recomputed or moved; ascending).
     pub recomputed: Vec<u32>,
 }
+
+/// Padded hulls a layer keeps (by radius and direction count): a layer is padded at one radius
+/// per depth it appears at, so a handful covers any hierarchy the cache sees between edits.
+const PADDED_KEPT: usize = 8;
 
 /// Unpadded points of one layer: the vertices of their exact hull, or (no 3D hull) the
 /// distinct points.
@@ -104,19 +125,19 @@ pub struct HullSet {
 struct Base {
     vertices: Vec<DVec3>,
     hull: Option<Hull>,
+    /// The largest norm of `vertices`, in metres.
+    max_norm_m: f64,
     /// The Minkowski candidate pairs of this base's hull (see [`Base::padded_points`]), with
     /// the number of sphere directions they were computed for.
     candidates: OnceLock<(usize, Vec<(u32, u32)>)>,
+    /// Padded hulls of this base: `(radius bits, directions, hull)`.
+    padded: Mutex<Vec<(u64, usize, Arc<Hull>)>>,
 }
 
 impl Base {
     fn try_new(points: &[DVec3]) -> Result<Self, HullError> {
-        match try_convex_hull(points) {
-            Ok(h) => Ok(Self {
-                vertices: h.vertices.clone(),
-                hull: Some(h),
-                candidates: OnceLock::new(),
-            }),
+        let (vertices, hull) = match try_convex_hull(points) {
+            Ok(h) => (h.vertices.clone(), Some(h)),
             Err(HullError::Degenerate(_)) => {
                 let mut v = points.to_vec();
                 v.sort_unstable_by(|a, b| {
@@ -125,23 +146,20 @@ impl Base {
                         .unwrap_or(std::cmp::Ordering::Equal)
                 });
                 v.dedup();
-                Ok(Self {
-                    vertices: v,
-                    hull: None,
-                    candidates: OnceLock::new(),
-                })
+                (v, None)
             }
-            Err(e) => Err(e),
-        }
+            Err(e) => return Err(e),
+        };
+        let max_norm_m = vertices.iter().fold(0.0f64, |a, v| a.max(v.length()));
+        Ok(Self { vertices, hull, max_norm_m, candidates: OnceLock::new(), padded: Mutex::new(Vec::new()) })
     }
 
     /// The padded points of this base at `radius`: `v + radius·s` for its Minkowski candidate
     /// pairs `(v, s)` (see [`minkowski_pairs`]), or every vertex with every direction without
     /// a 3D hull. The pairs do not depend on the radius (the normal fan of
-    /// `base ⊕ λ·conv(S)` is the same for every `λ > 0`), so a parent pads a child's layer at
-    /// its own radius from the same pairs, without the child's padded hull; they are a pure
-    /// function of the base and the direction count, so caching them cannot make a result
-    /// depend on the cache's history.
+    /// `base ⊕ λ·conv(S)` is the same for every `λ > 0`), and they are a pure function of the
+    /// base and the direction count, so caching them cannot make a result depend on the
+    /// cache's history.
     fn padded_points(&self, sphere: &SpherePolyhedron, radius: f64, out: &mut Vec<DVec3>) {
         let Some(hull) = &self.hull else {
             for &v in &self.vertices {
@@ -170,43 +188,77 @@ impl Base {
                 .map(|&(v, d)| hull.vertices[v as usize] + sphere.vertices[d as usize] * radius),
         );
     }
+
+    /// The exact hull of [`Base::padded_points`] at `radius`, kept for the next update (a pure
+    /// function of the base, the directions and the radius).
+    fn try_padded_hull(&self, sphere: &SpherePolyhedron, radius: f64) -> Result<Arc<Hull>, HullError> {
+        let key = (radius.to_bits(), sphere.vertices.len());
+        let mut kept = match self.padded.lock() {
+            Ok(k) => k,
+            Err(poisoned) => poisoned.into_inner(),
+        };
+        if let Some((_, _, h)) = kept.iter().find(|(r, n, _)| (*r, *n) == key) {
+            return Ok(h.clone());
+        }
+        let mut points = Vec::new();
+        self.padded_points(sphere, radius, &mut points);
+        let hull = Arc::new(try_convex_hull(&points)?);
+        if kept.len() >= PADDED_KEPT {
+            kept.remove(0);
+        }
+        kept.push((key.0, key.1, hull.clone()));
+        Ok(hull)
+    }
 }
 
-/// A layer: unpadded points and the rounding margin they carry, in metres.
+/// A member layer as a part of a group: padded in its own frame, then moved into the group's.
 #[derive(Debug, Clone)]
-struct Layer {
+struct Part {
     base: Arc<Base>,
+    /// From the layer's frame into the group's (`None`: the group's own layer).
+    to_group: Option<Pose>,
+    /// Levels between the layer's group and this group.
+    depth: usize,
+    /// Bound on how far the part's points (the base's vertices moved by `to_group`) are from
+    /// the true member geometry in this group's frame, in metres.
     margin_m: f64,
+    /// A power of two bounding the norm of the part's points in this group's frame, in metres.
+    extent_m: f64,
 }
 
 #[derive(Debug, Clone)]
 struct CachedGroup {
+    /// The world hull.
     hull: GroupHull,
+    /// The hull in the group's frame.
+    local: Arc<Hull>,
+    local_fingerprint: [u8; 32],
     member_fingerprint: [u8; 32],
-    /// Layer `k`, padded by `member_radius_m + k·level_step_m`.
-    layers: Vec<Option<Layer>>,
+    parts: Vec<Part>,
 }
 
-/// A recomputed group during an update, before its hull is computed.
+/// A group recomputed in its frame during an update, before its hull is computed.
 #[derive(Debug)]
 struct Pending {
     fingerprint: [u8; 32],
+    local_fingerprint: [u8; 32],
     member_fingerprint: [u8; 32],
-    layers: Vec<Option<Layer>>,
+    parts: Vec<Part>,
     version: u64,
+    frame: Pose,
+    /// `Some`: the hull in its frame is already known (one untransformed part).
+    local: Option<Arc<Hull>>,
 }
 
-/// Fingerprint and layers of a group already handled in this update.
+/// Fingerprint and parts of a group already handled in this update.
 fn group_state<'a>(
     fresh: &'a BTreeMap<u32, CachedGroup>,
     pending: &'a BTreeMap<u32, Pending>,
     group: u32,
-) -> Option<(&'a [u8; 32], &'a [Option<Layer>])> {
+) -> Option<(&'a [u8; 32], &'a [Part])> {
     match fresh.get(&group) {
-        Some(g) => Some((&g.hull.fingerprint, g.layers.as_slice())),
-        None => pending
-            .get(&group)
-            .map(|p| (&p.fingerprint, p.layers.as_slice())),
+        Some(g) => Some((&g.local_fingerprint, g.parts.as_slice())),
+        None => pending.get(&group).map(|p| (&p.local_fingerprint, p.parts.as_slice())),
     }
 }
 
@@ -231,72 +283,14 @@ pub struct HullCache {
     worker: WorkerSlot,
 }
 
-/// Hull jobs for the worker: `(job index, points)`.
-type Batch = Vec<(usize, Vec<DVec3>)>;
-/// The worker's results: `(job index, hull)`.
-type Reply = Vec<(usize, Result<Arc<Hull>, HullError>)>;
-
-/// A persistent thread that computes hull jobs (instead of a thread spawned per update: on a
-/// VM, spawning and first-touching a new thread's memory cost about as much as the hulls it
-/// would take over). It parks between updates and ends when its cache is dropped.
-struct HullWorker {
-    jobs: mpsc::Sender<Batch>,
-    results: mpsc::Receiver<Reply>,
-}
-
-impl HullWorker {
-    fn try_spawn() -> Option<Self> {
-        let (jobs, job_rx) = mpsc::channel::<Batch>();
-        let (reply_tx, results) = mpsc::channel::<Reply>();
-        std::thread::Builder::new()
-            .name("tandem-hull-worker".into())
-            .spawn(move || {
-                while let Ok(batch) = job_rx.recv() {
-                    let indices: Vec<usize> = batch.iter().map(|(i, _)| *i).collect();
-                    let reply = std::panic::catch_unwind(|| {
-                        batch
-                            .iter()
-                            .map(|(i, points)| (*i, try_convex_hull(points).map(Arc::new)))
-                            .collect::<Reply>()
-                    })
-                    .unwrap_or_else(|_| {
-                        indices
-                            .iter()
-                            .map(|&i| (i, Err(HullError::Internal("hull worker thread panicked"))))
-                            .collect()
-                    });
-                    if reply_tx.send(reply).is_err() {
-                        break;
-                    }
-                }
-            })
-            .ok()?;
-        Some(Self { jobs, results })
-    }
-}
-
-/// The worker of one cache: a clone of the cache starts its own when it needs one.
-#[derive(Default)]
-struct WorkerSlot(Option<HullWorker>);
-
-impl Clone for WorkerSlot {
-    fn clone(&self) -> Self {
-        Self(None)
-    }
-}
-
-impl std::fmt::Debug for WorkerSlot {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(if self.0.is_some() {
-            "WorkerSlot(started)"
-        } else {
-            "WorkerSlot(none)"
-        })
-    }
-}
-
 fn hash_f64(h: &mut blake3::Hasher, x: f64) {
     h.update(&x.to_bits().to_le_bytes());
+}
+
+fn hash_pose(h: &mut blake3::Hasher, pose: &Pose) {
+    for b in pose_bits(pose) {
+        h.update(&b.to_le_bytes());
+    }
 }
 
 fn geometry_key(points: &[DVec3]) -> [u8; 32] {
@@ -310,11 +304,14 @@ fn geometry_key(points: &[DVec3]) -> [u8; 32] {
     *blake3::hash(&bytes).as_bytes()
 }
 
-/// Bound on the error of the float [`Pose::transform_point`] of points of norm at most
-/// `max_norm_m`, in metres (generous: a few ulps per operation, for any finite quaternion).
-fn transform_error_m(pose: &Pose, max_norm_m: f64) -> f64 {
-    let q2 = pose.rotation.length_squared();
-    64.0 * f64::EPSILON * (pose.translation.length() + 4.0 * (1.0 + q2) * max_norm_m)
+fn check_pose(group: u32, what: &str, pose: &Pose) -> Result<(), HullError> {
+    let (r, t) = (pose.rotation, pose.translation);
+    if r.is_finite() && t.is_finite() && r.length_squared() > 0.0 {
+        return Ok(());
+    }
+    Err(HullError::InvalidParameter(format!(
+        "group {group}: {what} is not finite or has a zero rotation: {pose:?}"
+    )))
 }
 
 impl HullCache {
@@ -342,10 +339,11 @@ impl HullCache {
     }
 
     /// Computes the hulls of all `inputs` (a forest of groups), reusing every hull whose
-    /// fingerprint is unchanged (same `Arc`, bit for bit). Groups absent from `inputs` are
-    /// dropped from the cache, and so are geometries no member uses any more. Fails on
-    /// duplicate ids, unknown children, a child with two parents, cycles, groups without any
-    /// geometry, non-finite points or poses, and bad padding.
+    /// fingerprint is unchanged (same `Arc`, bit for bit) and moving, without recomputing, the
+    /// hull of a group that only moved as a whole. Groups absent from `inputs` are dropped from
+    /// the cache, and so are geometries no member uses any more. Fails on duplicate ids,
+    /// unknown children, a child with two parents, cycles, groups without any geometry,
+    /// non-finite points or poses, and bad padding.
     pub fn try_update(
         &mut self,
         inputs: &[GroupHullInput],
@@ -362,6 +360,7 @@ impl HullCache {
             }
         }
         let order = topological_order(inputs)?;
+        let by_id: BTreeMap<u32, &GroupHullInput> = inputs.iter().map(|g| (g.group, g)).collect();
         let sphere = match &self.sphere {
             Some(s) if s.vertices.len() == padding.sphere_directions => s.clone(),
             _ => Arc::new(SpherePolyhedron::try_new(padding.sphere_directions)?),
@@ -369,132 +368,104 @@ impl HullCache {
         self.sphere = Some(sphere.clone());
         let mut keys_seen = KeysByAddress::new();
         let mut fresh: BTreeMap<u32, CachedGroup> = BTreeMap::new();
-        // Recomputed groups whose hulls are still to be computed (`jobs`, same order).
+        // Groups recomputed in their frame; those without a hull yet have a job (same order).
         let mut pending: BTreeMap<u32, Pending> = BTreeMap::new();
         let mut jobs: Vec<Vec<DVec3>> = Vec::new();
+        let mut job_groups: Vec<u32> = Vec::new();
         let mut used_geometries: BTreeSet<[u8; 32]> = BTreeSet::new();
         let mut recomputed = Vec::new();
         for &i in &order {
             let input = &inputs[i];
+            let group = input.group;
+            check_pose(group, "the frame", &input.frame)?;
+            let frame = normalized(&input.frame);
+            let frame_inv = frame.inverse();
+            let frame_extent_m = extent_bound_m(frame.translation.length());
+            let (member_fingerprint, keys, rels) =
+                member_keys(&self.keys_by_address, input, &frame_inv, frame_extent_m, &mut keys_seen, &mut used_geometries)?;
+            // Children: their fingerprints and frames relative to this one.
             let mut children = input.children.clone();
             children.sort_unstable();
-            // Members: geometry keys and poses.
-            let mut keys = Vec::with_capacity(input.members.len());
             let mut h = blake3::Hasher::new();
-            h.update(b"tandem-hull members v2");
+            h.update(b"tandem-hull group v3");
+            h.update(&group.to_le_bytes());
             hash_f64(&mut h, padding.member_radius_m);
-            h.update(&(padding.sphere_directions as u64).to_le_bytes());
-            h.update(&(input.members.len() as u64).to_le_bytes());
-            for m in &input.members {
-                let r = m.pose.rotation;
-                let t = m.pose.translation;
-                if !(r.is_finite() && t.is_finite() && r.length_squared() > 0.0) {
-                    return Err(HullError::InvalidParameter(format!(
-                        "group {}: member pose is not finite or has a zero rotation: {:?}",
-                        input.group, m.pose
-                    )));
-                }
-                let address = (
-                    Arc::as_ptr(&m.points_m).cast::<u8>() as usize,
-                    m.points_m.len(),
-                );
-                let key = match self.keys_by_address.get(&address) {
-                    Some((k, _)) => *k,
-                    None => geometry_key(&m.points_m),
-                };
-                keys_seen.insert(address, (key, m.points_m.clone()));
-                h.update(&key);
-                for c in [r.x, r.y, r.z, r.w, t.x, t.y, t.z] {
-                    hash_f64(&mut h, c);
-                }
-                used_geometries.insert(key);
-                keys.push(key);
-            }
-            let member_fingerprint = *h.finalize().as_bytes();
-            let mut h = blake3::Hasher::new();
-            h.update(b"tandem-hull group v2");
-            h.update(&input.group.to_le_bytes());
             hash_f64(&mut h, padding.level_step_m);
+            h.update(&(padding.sphere_directions as u64).to_le_bytes());
             h.update(&member_fingerprint);
             h.update(&(children.len() as u64).to_le_bytes());
+            let mut child_frames = Vec::with_capacity(children.len());
             for c in &children {
-                let Some((child_fingerprint, _)) = group_state(&fresh, &pending, *c) else {
+                let (Some((child_fingerprint, _)), Some(child)) = (group_state(&fresh, &pending, *c), by_id.get(c)) else {
                     return Err(HullError::Internal("child hull missing in order"));
                 };
+                let t = on_pose_grid(&frame_inv.mul_pose(&normalized(&child.frame)));
                 h.update(&c.to_le_bytes());
                 h.update(child_fingerprint);
+                hash_pose(&mut h, &t);
+                child_frames.push(t);
             }
+            let local_fingerprint = *h.finalize().as_bytes();
+            let mut h = blake3::Hasher::new();
+            h.update(b"tandem-hull world v3");
+            h.update(&local_fingerprint);
+            hash_pose(&mut h, &frame);
             let fingerprint = *h.finalize().as_bytes();
-            let previous = self.groups.get(&input.group);
+            let previous = self.groups.get(&group);
             if let Some(prev) = previous.filter(|p| p.hull.fingerprint == fingerprint) {
-                fresh.insert(input.group, prev.clone());
+                fresh.insert(group, prev.clone());
                 continue;
             }
-            // Layer 0: the members.
+            let version = previous.map_or(1, |p| p.hull.version + 1);
+            if let Some(prev) = previous.filter(|p| p.local_fingerprint == local_fingerprint) {
+                // Moved as a whole: the same hull in its frame, moved.
+                let mut moved = prev.clone();
+                moved.hull = GroupHull { group, hull: moved_hull(&prev.local, &frame), fingerprint, version };
+                fresh.insert(group, moved);
+                recomputed.push(group);
+                continue;
+            }
+            // Parts: the own member layer, then every child's parts carried into this frame.
             let own = match previous {
                 Some(p) if p.member_fingerprint == member_fingerprint => {
-                    p.layers.first().cloned().flatten()
+                    p.parts.first().filter(|x| x.to_group.is_none()).cloned()
                 }
-                _ => member_layer(&mut self.geometries, input, &keys)?,
+                _ => member_part(&mut self.geometries, input, &keys, &rels, frame_extent_m)?,
             };
-            // Layers k + 1: the children's layers k.
-            let mut layers = vec![own];
-            let child_layers: Vec<&[Option<Layer>]> = children
-                .iter()
-                .filter_map(|c| group_state(&fresh, &pending, *c).map(|(_, l)| l))
-                .collect();
-            let depth = child_layers.iter().map(|l| l.len()).max().unwrap_or(0);
-            for k in 0..depth {
-                let present: Vec<&Layer> = child_layers
-                    .iter()
-                    .filter_map(|l| l.get(k).and_then(Option::as_ref))
-                    .collect();
-                layers.push(match present.as_slice() {
-                    [] => None,
-                    [one] => Some((*one).clone()),
-                    many => {
-                        let points: Vec<DVec3> = many
-                            .iter()
-                            .flat_map(|l| l.base.vertices.iter().copied())
-                            .collect();
-                        Some(Layer {
-                            base: Arc::new(Base::try_new(&points)?),
-                            margin_m: many.iter().map(|l| l.margin_m).fold(0.0, f64::max),
-                        })
-                    }
-                });
+            let mut parts: Vec<Part> = own.into_iter().collect();
+            for (c, t) in children.iter().zip(&child_frames) {
+                let Some((_, child_parts)) = group_state(&fresh, &pending, *c) else {
+                    return Err(HullError::Internal("child hull missing in order"));
+                };
+                parts.extend(child_parts.iter().map(|p| carried(p, t)));
             }
-            // The hull itself needs only the points: parents use the layers, not the hull, so
-            // the hulls of all recomputed groups are computed together below.
-            jobs.push(layer_points(input.group, &layers, padding, &sphere)?);
+            let (points, local) = part_points(group, &parts, frame_extent_m, padding, &sphere)?;
+            if local.is_none() {
+                jobs.push(points);
+                job_groups.push(group);
+            }
             pending.insert(
-                input.group,
-                Pending {
-                    fingerprint,
-                    member_fingerprint,
-                    layers,
-                    version: previous.map_or(1, |p| p.hull.version + 1),
-                },
+                group,
+                Pending { fingerprint, local_fingerprint, member_fingerprint, parts, version, frame, local },
             );
-            recomputed.push(input.group);
+            recomputed.push(group);
         }
-        for (group, hull) in recomputed.iter().zip(hulls_of(jobs, self.parallel, &mut self.worker)?) {
-            let p = pending
-                .remove(group)
-                .ok_or(HullError::Internal("recomputed group not pending"))?;
-            fresh.insert(
-                *group,
-                CachedGroup {
-                    hull: GroupHull {
-                        group: *group,
-                        hull,
-                        fingerprint: p.fingerprint,
-                        version: p.version,
-                    },
-                    member_fingerprint: p.member_fingerprint,
-                    layers: p.layers,
-                },
-            );
+        let mut computed: BTreeMap<u32, Arc<Hull>> =
+            job_groups.into_iter().zip(hulls_of(jobs, self.parallel, &mut self.worker)?).collect();
+        for (group, p) in pending {
+            let local = match p.local {
+                Some(l) => l,
+                None => computed.remove(&group).ok_or(HullError::Internal("recomputed group without a hull"))?,
+            };
+            let hull = GroupHull { group, hull: moved_hull(&local, &p.frame), fingerprint: p.fingerprint, version: p.version };
+            let g = CachedGroup {
+                hull,
+                local,
+                local_fingerprint: p.local_fingerprint,
+                member_fingerprint: p.member_fingerprint,
+                parts: p.parts,
+            };
+            fresh.insert(group, g);
         }
         recomputed.sort_unstable();
         self.geometries.retain(|k, _| used_geometries.contains(k));
@@ -505,18 +476,72 @@ impl HullCache {
     }
 }
 
-/// Layer 0 of a group: the exact hull of its members' transformed hull vertices.
-fn member_layer(
+/// The members' fingerprint (geometry keys and poses relative to the frame, on the grid),
+/// their geometry keys and their relative poses; records the keys as seen and used.
+fn member_keys(
+    known: &KeysByAddress,
+    input: &GroupHullInput,
+    frame_inv: &Pose,
+    frame_extent_m: f64,
+    keys_seen: &mut KeysByAddress,
+    used_geometries: &mut BTreeSet<[u8; 32]>,
+) -> Result<([u8; 32], Vec<[u8; 32]>, Vec<Pose>), HullError> {
+    let mut keys = Vec::with_capacity(input.members.len());
+    let mut rels = Vec::with_capacity(input.members.len());
+    let mut h = blake3::Hasher::new();
+    h.update(b"tandem-hull members v3");
+    hash_f64(&mut h, frame_extent_m);
+    h.update(&(input.members.len() as u64).to_le_bytes());
+    for m in &input.members {
+        check_pose(input.group, "a member pose", &m.pose)?;
+        let address = (Arc::as_ptr(&m.points_m).cast::<u8>() as usize, m.points_m.len());
+        let key = match known.get(&address) {
+            Some((k, _)) => *k,
+            None => geometry_key(&m.points_m),
+        };
+        keys_seen.insert(address, (key, m.points_m.clone()));
+        let rel = on_pose_grid(&frame_inv.mul_pose(&normalized(&m.pose)));
+        h.update(&key);
+        hash_pose(&mut h, &rel);
+        used_geometries.insert(key);
+        keys.push(key);
+        rels.push(rel);
+    }
+    Ok((*h.finalize().as_bytes(), keys, rels))
+}
+
+/// `pose` with its quaternion normalised (the float transforms assume unit quaternions).
+fn normalized(pose: &Pose) -> Pose {
+    Pose { translation: pose.translation, rotation: pose.rotation.normalize() }
+}
+
+/// A child's part as a part of its parent: carried by `t` (the child's frame in the parent's),
+/// one level deeper, with the rounding of that step added to its margin.
+fn carried(p: &Part, t: &Pose) -> Part {
+    let to_group = match &p.to_group {
+        None if is_identity(t) => None,
+        None => Some(*t),
+        Some(u) => Some(t.mul_pose(u)),
+    };
+    let extent_m = extent_bound_m(t.translation.length() + p.extent_m);
+    Part { base: p.base.clone(), to_group, depth: p.depth + 1, margin_m: p.margin_m + 2.0 * rigid_margin_m(extent_m), extent_m }
+}
+
+/// The member layer of a group as its depth-0 part: the exact hull of its members' hull
+/// vertices at their relative poses `rels`, in the group's frame.
+fn member_part(
     geometries: &mut BTreeMap<[u8; 32], Arc<Base>>,
     input: &GroupHullInput,
     keys: &[[u8; 32]],
-) -> Result<Option<Layer>, HullError> {
+    rels: &[Pose],
+    frame_extent_m: f64,
+) -> Result<Option<Part>, HullError> {
     if input.members.is_empty() {
         return Ok(None);
     }
     let mut points = Vec::new();
-    let mut margin = 0.0f64;
-    for (m, key) in input.members.iter().zip(keys) {
+    let mut margin_m = 0.0f64;
+    for ((m, key), rel) in input.members.iter().zip(keys).zip(rels) {
         let base = match geometries.get(key) {
             Some(b) => b.clone(),
             None => {
@@ -532,145 +557,53 @@ fn member_layer(
                 b
             }
         };
-        let max_norm = base.vertices.iter().fold(0.0f64, |a, v| a.max(v.length()));
-        // A world point and its nearest point of the transformed hull are both off by at
-        // most one transform error.
-        margin = margin.max(2.0 * transform_error_m(&m.pose, max_norm));
-        points.extend(base.vertices.iter().map(|&v| m.pose.transform_point(v)));
+        // The world point, its relative pose's image and the frame's inverse image of the
+        // world point differ by a composition, a grid rounding and two transforms.
+        let extent_m = extent_bound_m(frame_extent_m + rel.translation.length() + base.max_norm_m);
+        margin_m = margin_m.max(2.0 * rigid_margin_m(extent_m));
+        points.extend(base.vertices.iter().map(|&v| rel.transform_point(v)));
     }
     check_finite(&points)?;
-    Ok(Some(Layer {
-        base: Arc::new(Base::try_new(&points)?),
-        margin_m: margin,
-    }))
+    let base = Arc::new(Base::try_new(&points)?);
+    let extent_m = extent_bound_m(base.max_norm_m);
+    Ok(Some(Part { base, to_group: None, depth: 0, margin_m, extent_m }))
 }
 
-/// The points whose exact hull is a group's hull: each layer's padded points at its radius.
-fn layer_points(
+/// The points whose exact hull is a group's hull in its frame (each part's padded hull's
+/// vertices, moved into the frame), or, for a group whose only part is its own layer, that
+/// padded hull itself.
+fn part_points(
     group: u32,
-    layers: &[Option<Layer>],
+    parts: &[Part],
+    frame_extent_m: f64,
     padding: &GroupPadding,
     sphere: &SpherePolyhedron,
-) -> Result<Vec<DVec3>, HullError> {
-    let mut points: Vec<DVec3> = Vec::new();
-    for (k, layer) in layers.iter().enumerate() {
-        let Some(layer) = layer else { continue };
-        let max_abs = layer
-            .base
-            .vertices
-            .iter()
-            .fold(0.0f64, |m, p| m.max(p.abs().max_element()));
-        let nominal = padding.member_radius_m + k as f64 * padding.level_step_m;
-        // Margin for the rounding of `v + R·s` (each coordinate off by at most ~2 ulps).
-        let radius = nominal * (1.0 + 1e-9) + layer.margin_m + 8.0 * f64::EPSILON * max_abs;
-        layer.base.padded_points(sphere, radius, &mut points);
-    }
-    if points.is_empty() {
+) -> Result<(Vec<DVec3>, Option<Arc<Hull>>), HullError> {
+    if parts.is_empty() {
         return Err(HullError::GroupTree(format!(
             "group {group} has neither members nor children"
         )));
     }
-    Ok(points)
-}
-
-/// The exact hulls of the point sets of `jobs`, in order. With `parallel`, two or more jobs
-/// and two or more cores they are split over this thread and the cache's worker thread (each
-/// hull is a pure function of its points, so the split cannot change a result); the first
-/// error in job order is returned.
-fn hulls_of(
-    jobs: Vec<Vec<DVec3>>,
-    parallel: bool,
-    worker: &mut WorkerSlot,
-) -> Result<Vec<Arc<Hull>>, HullError> {
-    let one = |p: &Vec<DVec3>| try_convex_hull(p).map(Arc::new);
-    // `available_parallelism` reads cgroup files on Linux: asked only when it matters.
-    if !parallel
-        || jobs.len() < 2
-        || (worker.0.is_none()
-            && std::thread::available_parallelism().map_or(1, |n| n.get()) < 2)
-    {
-        return jobs.iter().map(one).collect();
-    }
-    if worker.0.is_none() {
-        worker.0 = HullWorker::try_spawn();
-    }
-    let Some(w) = &worker.0 else {
-        return jobs.iter().map(one).collect();
-    };
-    // Balance by point count: largest first, each to the lighter side, ties to this thread
-    // (the worker starts late: it has to be woken, and is often first queued on this core).
-    let mut order: Vec<usize> = (0..jobs.len()).collect();
-    order.sort_by_key(|&i| std::cmp::Reverse(jobs[i].len()));
-    let mut theirs = vec![false; jobs.len()];
-    let (mut load_mine, mut load_theirs) = (0usize, 0usize);
-    for i in order {
-        if load_mine <= load_theirs {
-            load_mine += jobs[i].len();
-        } else {
-            load_theirs += jobs[i].len();
-            theirs[i] = true;
+    let mut points: Vec<DVec3> = Vec::new();
+    for p in parts {
+        let nominal = padding.member_radius_m + p.depth as f64 * padding.level_step_m;
+        let max_abs = p.base.vertices.iter().fold(0.0f64, |m, v| m.max(v.abs().max_element()));
+        // The part's own margin, the moves of its padded points into this frame and of this
+        // frame into the world, and the rounding of `v + r·s` (~2 ulps per coordinate).
+        let world_extent_m = extent_bound_m(frame_extent_m + p.extent_m + nominal);
+        let radius = nominal * (1.0 + 1e-9)
+            + p.margin_m
+            + 2.0 * rigid_margin_m(world_extent_m)
+            + 8.0 * f64::EPSILON * max_abs;
+        let padded = p.base.try_padded_hull(sphere, radius)?;
+        match &p.to_group {
+            None if parts.len() == 1 => return Ok((Vec::new(), Some(padded))),
+            None => points.extend_from_slice(&padded.vertices),
+            Some(t) => points.extend(padded.vertices.iter().map(|&v| t.transform_point(v))),
         }
     }
-    let mut results: Vec<Option<Result<Arc<Hull>, HullError>>> =
-        (0..jobs.len()).map(|_| None).collect();
-    let mut batch: Batch = Vec::new();
-    let mut mine: Vec<(usize, Vec<DVec3>)> = Vec::new();
-    for (i, points) in jobs.into_iter().enumerate() {
-        if theirs[i] {
-            batch.push((i, points));
-        } else {
-            mine.push((i, points));
-        }
-    }
-    let sent = w.jobs.send(batch);
-    if let Err(mpsc::SendError(batch)) = sent {
-        // The worker is gone (it ended after a panic): this thread does its jobs too, and the
-        // next parallel update starts a new worker.
-        worker.0 = None;
-        mine.extend(batch);
-    }
-    for (i, points) in &mine {
-        results[*i] = Some(one(points));
-    }
-    if let Some(w) = &worker.0 {
-        // Wait without parking first (yielding, in case the worker shares this core): the
-        // worker's jobs usually finish within the time a wake-up from a futex takes on a VM.
-        let deadline = std::time::Instant::now() + std::time::Duration::from_millis(2);
-        let reply = loop {
-            match w.results.try_recv() {
-                Ok(r) => break Ok(r),
-                Err(mpsc::TryRecvError::Disconnected) => {
-                    break Err(HullError::Internal("hull worker thread ended"))
-                }
-                Err(mpsc::TryRecvError::Empty) => {
-                    if std::time::Instant::now() >= deadline {
-                        break w
-                            .results
-                            .recv()
-                            .map_err(|_| HullError::Internal("hull worker thread ended"));
-                    }
-                    std::thread::yield_now();
-                }
-            }
-        };
-        match reply {
-            Ok(done) => {
-                for (i, r) in done {
-                    if let Some(slot) = results.get_mut(i) {
-                        *slot = Some(r);
-                    }
-                }
-            }
-            Err(e) => {
-                worker.0 = None;
-                return Err(e);
-            }
-        }
-    }
-    results
-        .into_iter()
-        .map(|r| r.unwrap_or(Err(HullError::Internal("hull job not run"))))
-        .collect()
+    check_finite(&points)?;
+    Ok((points, None))
 }
 
 /// Indices of `inputs` with children before parents; validates the forest.

@@ -79,7 +79,7 @@ pub fn group_inputs(state: &State, geometry: &[Arc<[DVec3]>]) -> Vec<GroupHullIn
                     Some(MemberGeometry { points_m: points, pose })
                 })
                 .collect();
-            GroupHullInput { group: g.id.0, members, children: g.children.iter().map(|c| c.0).collect() }
+            GroupHullInput { group: g.id.0, frame: g.pose, members, children: g.children.iter().map(|c| c.0).collect() }
         })
         .collect()
 }

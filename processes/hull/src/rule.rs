@@ -22,9 +22,10 @@ pub const META_MEMBER_RADIUS_M: &str = "hull.member_radius_m";
 pub const META_LEVEL_STEP_M: &str = "hull.level_step_m";
 /// Metadata key: the number of directions of the padding polyhedron.
 pub const META_SPHERE_DIRECTIONS: &str = "hull.sphere_directions";
-/// The value of [`META_HULL_RULE`]: tandem-hull's group hulls (exact Quickhull of the layers'
-/// Minkowski candidates, see `group.rs`).
-pub const HULL_RULE: &str = "tandem-hull group v2: exact quickhull, sphere-polyhedron padding";
+/// The value of [`META_HULL_RULE`]: tandem-hull's group hulls (each built in its group's frame
+/// from its member layers padded in their own frames, see `group.rs`). v2 padded world-space
+/// layers with one world-oriented polyhedron; its journals are refused with the reason.
+pub const HULL_RULE: &str = "tandem-hull group v3: exact quickhull in each group's frame, sphere-polyhedron padding per member layer";
 
 /// Overrides of the scene's padding from the session's configuration (`[hull]` in tandem.toml,
 /// or the processes' `--member-radius-m` / `--level-step-m` flags). `None` keeps the scene's.

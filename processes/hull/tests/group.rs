@@ -33,26 +33,31 @@ fn scene() -> Vec<GroupHullInput> {
     vec![
         GroupHullInput {
             group: 1,
+            frame: Pose::IDENTITY,
             members: member(blob(DVec3::new(0.0, 0.0, 0.0), 1)),
             children: vec![],
         },
         GroupHullInput {
             group: 2,
+            frame: Pose::IDENTITY,
             members: member(blob(DVec3::new(0.3, 0.0, 0.0), 2)),
             children: vec![],
         },
         GroupHullInput {
             group: 3,
+            frame: Pose::IDENTITY,
             members: member(blob(DVec3::new(0.0, 0.4, 0.0), 3)),
             children: vec![1, 2],
         },
         GroupHullInput {
             group: 4,
+            frame: Pose::IDENTITY,
             members: vec![],
             children: vec![3],
         },
         GroupHullInput {
             group: 5,
+            frame: Pose::IDENTITY,
             members: member(blob(DVec3::new(1.0, 1.0, 0.0), 5)),
             children: vec![],
         },
@@ -162,6 +167,7 @@ fn tree_errors() {
     ));
     let s = vec![GroupHullInput {
         group: 7,
+        frame: Pose::IDENTITY,
         members: vec![],
         children: vec![],
     }];
@@ -220,6 +226,7 @@ fn rotated_members_are_padded_and_geometry_is_hulled_once() {
     let mut groups = vec![
         GroupHullInput {
             group: 1,
+            frame: Pose::IDENTITY,
             members: vec![
                 MemberGeometry {
                     points_m: shaft.clone(),
@@ -242,6 +249,7 @@ fn rotated_members_are_padded_and_geometry_is_hulled_once() {
         },
         GroupHullInput {
             group: 2,
+            frame: Pose::IDENTITY,
             members: vec![
                 MemberGeometry {
                     points_m: shaft.clone(),

@@ -2,7 +2,8 @@
 //! - every member object's padded geometry (each of its points grown by the member radius plus
 //!   one level step per nesting level above its own group) lies inside every enclosing group's
 //!   hull;
-//! - every child hull grown by one level step lies inside its parent's hull;
+//! - every child hull grown by one level step lies inside its parent's hull (with the groups'
+//!   frames turned at random: each hull is built in its group's frame);
 //! - the ray and point-inside queries (`ray_hull`, `contains_point`, `objects_inside`) agree with
 //!   a brute-force check on the hull's face planes.
 //!
@@ -74,11 +75,16 @@ fn hierarchy(r: &mut ChaCha8Rng) -> (Vec<GroupHullInput>, BTreeMap<u32, u32>) {
     let mut inputs: Vec<GroupHullInput> = (1..=n)
         .map(|g| GroupHullInput {
             group: g,
+            frame: Pose::IDENTITY,
             members: Vec::new(),
             children: parent.iter().filter(|(_, p)| **p == g).map(|(c, _)| *c).collect(),
         })
         .collect();
     for input in &mut inputs {
+        // half the groups have a turned frame: their hulls are built in it (rule v3)
+        if r.random_bool(0.5) {
+            input.frame = pose(r);
+        }
         let k = if input.children.is_empty() { r.random_range(1..4) } else { r.random_range(0..3) };
         for _ in 0..k {
             input.members.push(MemberGeometry { points_m: shape(r), pose: pose(r) });
