@@ -381,7 +381,7 @@ impl HullCache {
             let frame = normalized(&input.frame);
             let frame_inv = frame.inverse();
             let frame_extent_m = extent_bound_m(frame.translation.length());
-            let (member_fingerprint, keys, rels) =
+            let Members { fingerprint: member_fingerprint, keys, rels } =
                 member_keys(&self.keys_by_address, input, &frame_inv, frame_extent_m, &mut keys_seen, &mut used_geometries)?;
             // Children: their fingerprints and frames relative to this one.
             let mut children = input.children.clone();
@@ -476,6 +476,16 @@ impl HullCache {
     }
 }
 
+/// A group's members as an update sees them.
+struct Members {
+    /// BLAKE3 of their geometry keys and relative poses.
+    fingerprint: [u8; 32],
+    /// Geometry keys, in member order.
+    keys: Vec<[u8; 32]>,
+    /// Poses relative to the group's frame, on the grid.
+    rels: Vec<Pose>,
+}
+
 /// The members' fingerprint (geometry keys and poses relative to the frame, on the grid),
 /// their geometry keys and their relative poses; records the keys as seen and used.
 fn member_keys(
@@ -485,7 +495,7 @@ fn member_keys(
     frame_extent_m: f64,
     keys_seen: &mut KeysByAddress,
     used_geometries: &mut BTreeSet<[u8; 32]>,
-) -> Result<([u8; 32], Vec<[u8; 32]>, Vec<Pose>), HullError> {
+) -> Result<Members, HullError> {
     let mut keys = Vec::with_capacity(input.members.len());
     let mut rels = Vec::with_capacity(input.members.len());
     let mut h = blake3::Hasher::new();
@@ -507,7 +517,7 @@ fn member_keys(
         keys.push(key);
         rels.push(rel);
     }
-    Ok((*h.finalize().as_bytes(), keys, rels))
+    Ok(Members { fingerprint: *h.finalize().as_bytes(), keys, rels })
 }
 
 /// `pose` with its quaternion normalised (the float transforms assume unit quaternions).
