@@ -121,6 +121,34 @@ impl Hull {
         }
     }
 
+    /// This hull moved rigidly: `rotation` (a unit quaternion), then `translation`, in metres.
+    /// The triangles, sliver flags and volume stay; each plane's normal is turned and its
+    /// offset moved, then raised if needed so that the face's moved vertices are on or inside
+    /// it despite rounding (as [`Hull::from_parts`] makes them).
+    pub(crate) fn moved(&self, rotation: glam::DQuat, translation: DVec3) -> Hull {
+        let vertices: Vec<DVec3> = self.vertices.iter().map(|&v| translation + rotation * v).collect();
+        let planes = self
+            .planes
+            .iter()
+            .zip(&self.faces)
+            .map(|(pl, f)| {
+                let normal = rotation * pl.normal;
+                let offset_m = f
+                    .iter()
+                    .fold(pl.offset_m + normal.dot(translation), |o, &i| o.max(normal.dot(vertices[i as usize])));
+                Plane { normal, offset_m }
+            })
+            .collect();
+        Hull {
+            vertices,
+            input_index: self.input_index.clone(),
+            faces: self.faces.clone(),
+            planes,
+            sliver: self.sliver.clone(),
+            volume_m3: self.volume_m3,
+        }
+    }
+
     /// Number of edges (each shared by two faces).
     pub fn edge_count(&self) -> usize {
         self.faces.len() * 3 / 2

@@ -59,14 +59,13 @@ pub(super) fn is_identity(pose: &Pose) -> bool {
     pose.rotation == DQuat::IDENTITY && pose.translation == DVec3::ZERO
 }
 
-/// `local` moved by `frame` into the world: the same triangles over the moved vertices (a
-/// rotation keeps them outward), planes and volume recomputed; the same `Arc` for the identity.
+/// `local` moved by `frame` into the world (see [`Hull::moved`]: the same triangles, which a
+/// rotation keeps outward, over the moved vertices); the same `Arc` for the identity.
 pub(super) fn moved_hull(local: &Arc<Hull>, frame: &Pose) -> Arc<Hull> {
     if is_identity(frame) {
         return local.clone();
     }
-    let vertices = local.vertices.iter().map(|&v| frame.transform_point(v)).collect();
-    Arc::new(Hull::from_parts(vertices, local.input_index.clone(), local.faces.clone()))
+    Arc::new(local.moved(frame.rotation, frame.translation))
 }
 
 #[cfg(test)]
