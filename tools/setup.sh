@@ -52,6 +52,8 @@ python_oracles() {
         drake==1.51.1                   # bench-placement's peer (SNOPT)
         ortools==9.15.6755              # bench-placement's order peer (CP-SAT)
         jsonschema==4.26.0              # tools/study's Foxglove SceneUpdate check
+        eclipse-zenoh==1.10.2           # processes/bridge: the ROS 2 JointTrajectory check (subscriber)
+        rosbags==0.11.9                 # processes/bridge: its CDR deserializer and RIHS01 type hash
     )
     need=()
     for pin in "${py_pins[@]}"; do
