@@ -133,6 +133,45 @@ impl Ros2Out {
     }
 }
 
+/// Zenoh's TLS listener logs a refused handshake (a peer without a certificate of this
+/// session's CA) as a bare warning of its own; this layer says in Tandem's words what it was.
+struct RefusalLog;
+
+/// The `message` field of an event.
+struct Message(String);
+
+impl tracing::field::Visit for Message {
+    fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+        if field.name() == "message" {
+            self.0 = format!("{value:?}");
+        }
+    }
+}
+
+impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RefusalLog {
+    fn on_event(&self, event: &tracing::Event<'_>, _ctx: tracing_subscriber::layer::Context<'_, S>) {
+        let meta = event.metadata();
+        if *meta.level() == tracing::Level::WARN && meta.target().starts_with("zenoh_link_tls") {
+            let mut m = Message(String::new());
+            event.record(&mut m);
+            // zenoh appends a hint about open file limits to every accept error
+            let reason = m.0.split(". Hint:").next().unwrap_or_default().to_string();
+            tracing::warn!(%reason, "refused a peer on the TLS link: it did not present a certificate of this session's CA (or the handshake failed)");
+        }
+    }
+}
+
+fn init_tracing() {
+    use std::io::IsTerminal;
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let ansi = std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none();
+    let fmt = tracing_subscriber::fmt::layer().with_ansi(ansi).with_writer(std::io::stderr);
+    // an already installed subscriber keeps working; nothing to report
+    let _ = tracing_subscriber::registry().with(filter).with(fmt).with(RefusalLog).try_init();
+}
+
 fn check_files(cfg: &BridgeConfig) -> anyhow::Result<()> {
     for (what, path) in [("--ca", &cfg.tls.ca), ("--cert", &cfg.tls.cert), ("--key", &cfg.tls.key)] {
         std::fs::File::open(path).with_context(|| format!("{what} {}: cannot read it", path.display()))?;
@@ -301,7 +340,7 @@ fn send_loop(
 }
 
 fn main() -> anyhow::Result<()> {
-    tandem_ipc_types::runtime::init_tracing();
+    init_tracing();
     let args = Args::parse();
     let raw = RawConfig {
         role: args.role.clone(),
