@@ -216,7 +216,15 @@ fn watch_peer(session: &zenoh::Session, cfg: &BridgeConfig, joined: Arc<AtomicBo
 }
 
 /// The zenoh → iceoryx2 direction, on its own thread with its own iceoryx2 node.
-fn receive_loop(session: zenoh::Session, cfg: BridgeConfig, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
+/// Says `ready` once its subscriber is declared: the liveliness token that makes the peer send
+/// its latches is declared after it, so that zenoh (which keeps a session's declarations in
+/// order) routes them here.
+fn receive_loop(
+    session: zenoh::Session,
+    cfg: BridgeConfig,
+    stop: Arc<AtomicBool>,
+    ready: std::sync::mpsc::Sender<()>,
+) -> anyhow::Result<()> {
     let services = Services::new(&cfg.prefix)?;
     let node = tandem_ipc_types::node::create_node()?;
     let writers: BTreeMap<Topic, Box<dyn LocalWriter>> =
@@ -227,6 +235,8 @@ fn receive_loop(session: zenoh::Session, cfg: BridgeConfig, stop: Arc<AtomicBool
         .with(zenoh::handlers::FifoChannel::new(4096))
         .wait()
         .map_err(|e| anyhow::anyhow!("subscribing to the peer's services: {e}"))?;
+    // the main thread waits for this (or for this thread's end, an error)
+    let _ = ready.send(());
     let mut refreshed = Instant::now();
     let mut delivered = 0u64;
     let mut refused = 0u64;
@@ -266,7 +276,10 @@ fn deliver(cfg: &BridgeConfig, writers: &BTreeMap<Topic, Box<dyn LocalWriter>>, 
         }
     };
     match writer.deliver(body) {
-        Ok(()) => Ok(true),
+        Ok(()) => {
+            tracing::debug!(service = topic.suffix(), bytes = bytes.len(), "delivered");
+            Ok(true)
+        }
         Err(LocalError::Codec(e)) => {
             tracing::warn!(service = topic.suffix(), "refused a message from the peer that does not decode: {e}");
             Ok(false)
@@ -314,6 +327,7 @@ fn send_loop(
                 }
                 let message = seal(LAYOUT_VERSION, types, &body);
                 latches.keep(r.topic(), &message);
+                tracing::debug!(service = r.topic().suffix(), bytes = message.len(), "sent");
                 publisher.put(message).wait().map_err(|e| anyhow::anyhow!("sending {}: {e}", r.topic().suffix()))?;
                 sent += 1;
             }
@@ -357,6 +371,17 @@ fn main() -> anyhow::Result<()> {
     Services::new(&cfg.prefix)?;
     check_files(&cfg)?;
     let session = open_session(&cfg)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let receiver = {
+        let (session, cfg, stop) = (session.clone(), cfg.clone(), stop.clone());
+        std::thread::Builder::new().name("zenoh-to-iceoryx2".into()).spawn(move || receive_loop(session, cfg, stop, ready_tx))?
+    };
+    if ready_rx.recv().is_err() {
+        // the thread ended before it was ready: its error says why
+        receiver.join().map_err(|_| anyhow::anyhow!("the receiving thread panicked"))??;
+        anyhow::bail!("the receiving thread stopped before it was ready");
+    }
     let _token = session
         .liveliness()
         .declare_token(liveliness_key(&cfg.prefix, cfg.role))
@@ -368,11 +393,6 @@ fn main() -> anyhow::Result<()> {
     let receives: Vec<&str> = cfg.receives.iter().map(|t| t.suffix()).collect();
     let endpoint = cfg.listen.as_ref().or(cfg.connect.as_ref()).map(|e| e.locator()).unwrap_or_default();
     tracing::info!(role = cfg.role.as_str(), %endpoint, ?sends, ?receives, zid = %session.zid(), "bridge ready");
-    let stop = Arc::new(AtomicBool::new(false));
-    let receiver = {
-        let (session, cfg, stop) = (session.clone(), cfg.clone(), stop.clone());
-        std::thread::Builder::new().name("zenoh-to-iceoryx2".into()).spawn(move || receive_loop(session, cfg, stop))?
-    };
     let ros2 = match &args.ros2_connect {
         Some(endpoint) => {
             if !cfg.sends.contains(&Topic::Plan) {

@@ -33,7 +33,8 @@ fn bridge(host: &support::Host, role: &str, endpoint: (&str, String), certs: &Pa
         .arg("--cert")
         .arg(certs.join(format!("{role}.pem")))
         .arg("--key")
-        .arg(certs.join(format!("{role}.key")));
+        .arg(certs.join(format!("{role}.key")))
+        .env("RUST_LOG", "info,tandem_bridge=debug");
     Proc::spawn(&format!("{role} bridge"), cmd)
 }
 
@@ -64,6 +65,16 @@ fn start(n: u8, dir: &Path, latency_ms: u64, jitter_ms: u64) -> Session {
     cmd.args(["--prefix", &prefix, "--script"]).arg(&script);
     let xr = Proc::spawn("xr", cmd);
     Session { _hosts: hosts, hierarchy, robot_bridge, proxy, xr_bridge, xr }
+}
+
+impl Session {
+    fn logs(&self) -> String {
+        [&self.hierarchy, &self.robot_bridge, &self.proxy, &self.xr_bridge, &self.xr]
+            .iter()
+            .map(|p| format!("--- {}:\n{}", p.name, p.text()))
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
 }
 
 /// The journal must be `tandem run`'s for the script: the same events, frames and final hash.
@@ -99,9 +110,10 @@ fn a_link_cut_for_three_seconds_mid_session_loses_no_acknowledged_edit() {
     let dir = test_dir("bridge-cut");
     let mut s = start(2, dir.path(), 5, 1);
     // mid-session: the hierarchy has published the state after its second edit
-    s.hierarchy.wait_for_match("a state after two edits", |l| {
+    let mid = s.hierarchy.try_wait_for_match(support::TIMEOUT, |l| {
         l.contains("state published") && l.split_whitespace().any(|w| w.strip_prefix("seq=").and_then(|v| v.parse::<u64>().ok()).is_some_and(|v| v >= 2))
     });
+    assert!(mid.is_some(), "no state after two edits in time; logs:\n{}", s.logs());
     s.proxy.send("cut 3000");
     s.proxy.wait_for("down");
     assert!(s.xr.running(), "the session ended before the cut; it must be cut mid-session");

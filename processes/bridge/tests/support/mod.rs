@@ -12,7 +12,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// Generous: a loaded 2-core machine may be slow, but nothing here takes this long.
-pub const TIMEOUT: Duration = Duration::from_secs(300);
+pub const TIMEOUT: Duration = Duration::from_secs(120);
 
 /// The workspace root.
 pub fn root() -> PathBuf {
@@ -98,6 +98,19 @@ impl Proc {
     pub fn wait_for_any(&self, needles: &[&str]) -> (usize, String) {
         let line = self.wait_for_match(&format!("a line with {needles:?}"), |l| needles.iter().any(|n| l.contains(n)));
         (needles.iter().position(|n| line.contains(n)).unwrap_or(0), line)
+    }
+
+    /// Waits up to `timeout` for a line for which `matches` holds.
+    pub fn try_wait_for_match(&self, timeout: Duration, matches: impl Fn(&str) -> bool) -> Option<String> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(line) if matches(&line) => return Some(line),
+                Ok(_) => {}
+                Err(_) => return None,
+            }
+        }
     }
 
     /// Waits for a line for which `matches` holds (`what` describes it for the failure).
