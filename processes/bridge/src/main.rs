@@ -316,6 +316,11 @@ fn send_loop(
         guards.push(waitset.attach_notification(r.listener()).context("attaching")?);
     }
     let tick = waitset.attach_interval(Duration::from_millis(100)).context("attaching")?;
+    // every port is open: what a local process publishes from now on reaches the peer
+    let sends: Vec<&str> = cfg.sends.iter().map(|t| t.suffix()).collect();
+    let receives: Vec<&str> = cfg.receives.iter().map(|t| t.suffix()).collect();
+    let endpoint = cfg.listen.as_ref().or(cfg.connect.as_ref()).map(|e| e.locator()).unwrap_or_default();
+    tracing::info!(role = cfg.role.as_str(), %endpoint, ?sends, ?receives, zid = %session.zid(), "bridge ready");
     let mut latches = Latches::default();
     let mut sent = 0u64;
     let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
@@ -389,10 +394,6 @@ fn main() -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("declaring this bridge's liveliness: {e}"))?;
     let joined = Arc::new(AtomicBool::new(false));
     watch_peer(&session, &cfg, joined.clone())?;
-    let sends: Vec<&str> = cfg.sends.iter().map(|t| t.suffix()).collect();
-    let receives: Vec<&str> = cfg.receives.iter().map(|t| t.suffix()).collect();
-    let endpoint = cfg.listen.as_ref().or(cfg.connect.as_ref()).map(|e| e.locator()).unwrap_or_default();
-    tracing::info!(role = cfg.role.as_str(), %endpoint, ?sends, ?receives, zid = %session.zid(), "bridge ready");
     let ros2 = match &args.ros2_connect {
         Some(endpoint) => {
             if !cfg.sends.contains(&Topic::Plan) {
