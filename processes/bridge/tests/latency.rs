@@ -4,19 +4,25 @@
 //! the bare veth link, then with the link shaped to 5 ms ± 1 ms each way (tandem-link-proxy).
 //! The robot side answers each frame at once (tandem-bridge-bench ack-echo: no journal).
 //! It prints the figures and checks only that every frame was answered; it asserts no duration.
-//! `TANDEM_BENCH_SAMPLES` (default 200) sets the frames and echoes measured.
+//! `TANDEM_BENCH_SAMPLES` (default 200) sets the frames and echoes measured;
+//! `TANDEM_BENCH_BIN_DIR` runs the binaries of another build (target/release for the figures:
+//! `cargo build --release -p tandem-bridge --bins`).
 
 use std::path::Path;
 
 mod support;
 use support::{bin_dir, dev_certs, test_dir, Host, Proc, TwoHosts};
 
+fn bins() -> std::path::PathBuf {
+    std::env::var_os("TANDEM_BENCH_BIN_DIR").map(std::path::PathBuf::from).unwrap_or_else(bin_dir)
+}
+
 fn samples() -> usize {
     std::env::var("TANDEM_BENCH_SAMPLES").ok().and_then(|v| v.parse().ok()).unwrap_or(200)
 }
 
 fn bridge(host: &Host, role: &str, endpoint: (&str, String), certs: &Path, prefix: &str) -> Proc {
-    let mut cmd = host.command(&bin_dir().join("tandem-bridge"));
+    let mut cmd = host.command(&bins().join("tandem-bridge"));
     cmd.args(["--role", role, "--prefix", prefix, endpoint.0, &endpoint.1])
         .arg("--ca")
         .arg(certs.join("ca.pem"))
@@ -30,7 +36,7 @@ fn bridge(host: &Host, role: &str, endpoint: (&str, String), certs: &Path, prefi
 }
 
 fn bench(host: &Host, args: &[&str]) -> Proc {
-    let mut cmd = host.command(&bin_dir().join("tandem-bridge-bench"));
+    let mut cmd = host.command(&bins().join("tandem-bridge-bench"));
     cmd.args(args);
     Proc::spawn(&format!("bench {}", args[0]), cmd)
 }
@@ -60,7 +66,7 @@ fn measure(n: u8, latency_ms: u64, jitter_ms: u64) -> (String, String) {
     robot_bridge.wait_for("bridge ready");
     let proxies: Vec<Proc> = if latency_ms > 0 {
         let proxy = |listen: String, upstream: &str| {
-            let mut cmd = hosts.robot.command(&bin_dir().join("tandem-link-proxy"));
+            let mut cmd = hosts.robot.command(&bins().join("tandem-link-proxy"));
             cmd.args(["--listen", &listen, "--upstream", upstream])
                 .args(["--latency-ms", &latency_ms.to_string(), "--jitter-ms", &jitter_ms.to_string()]);
             let p = Proc::spawn("proxy", cmd);
