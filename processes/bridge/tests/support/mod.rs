@@ -31,19 +31,12 @@ pub fn bin_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_tandem-bridge")).parent().expect("bin dir").to_path_buf()
 }
 
-/// Builds the process binaries the test runs besides the bridge's (cargo builds the bridge's
-/// own before the test), in this profile, from the committed Cargo.lock.
+/// Builds the process binaries the test runs besides the bridge's (tandem-hierarchy,
+/// tandem-xr) as every multi-process test of the workspace does: the whole workspace in this
+/// test's profile, from the committed Cargo.lock (after `cargo test --workspace`, a freshness
+/// check of seconds; a narrower build would resolve other features and rebuild tandem-xr).
 pub fn build_process_bins() {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let profile = match bin_dir().file_name().and_then(|n| n.to_str()) {
-        Some("debug") | None => "dev".to_string(),
-        Some(other) => other.to_string(),
-    };
-    let mut cmd = Command::new(cargo);
-    cmd.args(["build", "--locked", "--profile", &profile, "-p", "tandem-hierarchy", "-p", "tandem-xr", "--bins"]).current_dir(root());
-    tandem_ipc_types::runtime::without_crate_env(&mut cmd);
-    let ok = cmd.status().expect("cargo build");
-    assert!(ok.success(), "building tandem-hierarchy and tandem-xr (profile {profile}, --locked) failed");
+    tandem_tests::bins::build_bins();
 }
 
 /// Makes a CA and the two hosts' certificates with tools/dev-certs.sh (the robot's for `names`).
@@ -219,10 +212,31 @@ fn setup(h: &mut Host, dev: &str, address: &str) {
     ip(&["-n", &netns, "link", "set", "lo", "up"]);
     ip(&["-n", &netns, "addr", "add", &format!("{address}/30"), "dev", dev]);
     ip(&["-n", &netns, "link", "set", dev, "up"]);
+    // The host's own /dev/shm and /tmp hide whatever lies below them; a checkout or target
+    // folder there (a clone in /tmp, as CI may make) is bound aside first and moved back into
+    // the new /tmp, so that the host still sees the binaries, scripts and certificates.
+    let repo = root().canonicalize().unwrap_or_else(|_| root());
+    let target = bin_dir().parent().map(Path::to_path_buf).unwrap_or_default();
+    let mut keep = vec![repo.clone()];
+    if !target.starts_with(&repo) {
+        keep.push(target);
+    }
+    let keep: Vec<String> = keep
+        .iter()
+        .filter(|p| p.starts_with("/tmp") || p.starts_with("/dev/shm"))
+        .map(|p| p.display().to_string())
+        .collect();
     let mut cmd = Command::new("ip");
     cmd.args(["netns", "exec", &netns, "unshare", "--mount", "--propagation", "private", "sh", "-c"]).arg(
-        "mount -t tmpfs tandem-shm /dev/shm && mount -t tmpfs tandem-tmp /tmp && echo host-ready && exec cat >/dev/null",
+        r#"set -e
+n=0; for p in $TANDEM_KEEP; do n=$((n+1)); mkdir -p /run/tandem-keep-$$-$n; mount --bind "$p" /run/tandem-keep-$$-$n; done
+mount -t tmpfs tandem-shm /dev/shm
+mount -t tmpfs tandem-tmp /tmp
+n=0; for p in $TANDEM_KEEP; do n=$((n+1)); mkdir -p "$p"; mount --move /run/tandem-keep-$$-$n "$p"; done
+echo host-ready
+exec cat >/dev/null"#,
     );
+    cmd.env("TANDEM_KEEP", keep.join(" "));
     let holder = Proc::spawn(&format!("{netns} holder"), cmd);
     holder.wait_for("host-ready");
     h.holder_pid = holder.child.as_ref().map(|c| c.id()).expect("holder pid");
