@@ -22,15 +22,8 @@ fn samples() -> usize {
 }
 
 fn bridge(host: &Host, role: &str, endpoint: (&str, String), certs: &Path, prefix: &str) -> Proc {
-    let mut cmd = host.command(&bins().join("tandem-bridge"));
-    cmd.args(["--role", role, "--prefix", prefix, endpoint.0, &endpoint.1])
-        .arg("--ca")
-        .arg(certs.join("ca.pem"))
-        .arg("--cert")
-        .arg(certs.join(format!("{role}.pem")))
-        .arg("--key")
-        .arg(certs.join(format!("{role}.key")))
-        .args(["--send", if role == "xr" { "xr/frames" } else { "hierarchy/acks" }])
+    let mut cmd = support::bridge_command(host, &bins().join("tandem-bridge"), role, endpoint, certs, prefix);
+    cmd.args(["--send", if role == "xr" { "xr/frames" } else { "hierarchy/acks" }])
         .args(["--receive", if role == "xr" { "hierarchy/acks" } else { "xr/frames" }]);
     Proc::spawn(&format!("{role} bridge"), cmd)
 }

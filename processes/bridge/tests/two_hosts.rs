@@ -26,15 +26,8 @@ struct Session {
 }
 
 fn bridge(host: &support::Host, role: &str, endpoint: (&str, String), certs: &Path, prefix: &str) -> Proc {
-    let mut cmd = host.command(&bin_dir().join("tandem-bridge"));
-    cmd.args(["--role", role, "--prefix", prefix, endpoint.0, &endpoint.1])
-        .arg("--ca")
-        .arg(certs.join("ca.pem"))
-        .arg("--cert")
-        .arg(certs.join(format!("{role}.pem")))
-        .arg("--key")
-        .arg(certs.join(format!("{role}.key")))
-        .env("RUST_LOG", "info,tandem_bridge=debug");
+    let mut cmd = support::bridge_command(host, &bin_dir().join("tandem-bridge"), role, endpoint, certs, prefix);
+    cmd.env("RUST_LOG", "info,tandem_bridge=debug");
     Proc::spawn(&format!("{role} bridge"), cmd)
 }
 

@@ -39,6 +39,21 @@ pub fn build_process_bins() {
     tandem_tests::bins::build_bins();
 }
 
+/// The command that runs `bridge` (a tandem-bridge binary) inside `host` as `role`, with the
+/// service prefix, its endpoint flag and value, and the role's certificates from `certs`
+/// (tools/dev-certs.sh's names); callers add what crosses and the environment.
+pub fn bridge_command(host: &Host, bridge: &Path, role: &str, endpoint: (&str, String), certs: &Path, prefix: &str) -> Command {
+    let mut cmd = host.command(bridge);
+    cmd.args(["--role", role, "--prefix", prefix, endpoint.0, &endpoint.1])
+        .arg("--ca")
+        .arg(certs.join("ca.pem"))
+        .arg("--cert")
+        .arg(certs.join(format!("{role}.pem")))
+        .arg("--key")
+        .arg(certs.join(format!("{role}.key")));
+    cmd
+}
+
 /// Makes a CA and the two hosts' certificates with tools/dev-certs.sh (the robot's for `names`).
 pub fn dev_certs(dir: &Path, names: &[&str]) -> PathBuf {
     let out = Command::new("bash").arg(root().join("tools/dev-certs.sh")).arg(dir).args(names).output().expect("run dev-certs.sh");
