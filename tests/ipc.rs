@@ -49,6 +49,69 @@ fn multi_process_session_writes_the_one_process_journal() {
     assert_eq!(multi.replay().expect("replay").hash_hex(), report.final_state.hash_hex());
 }
 
+/// One journal-writing path (issue 20): every bundled script's journal from `tandem up` (the
+/// hierarchy writing what tandem-xr sends, under the supervisor) is the one `tandem run` writes
+/// in one process, byte for byte: the same metadata, events, frames and record order.
+#[test]
+fn every_bundled_script_journal_from_tandem_up_equals_tandem_run_byte_for_byte() {
+    build_bins();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scripts_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts");
+    let mut names: Vec<String> = std::fs::read_dir(&scripts_dir)
+        .expect("tests/scripts")
+        .filter_map(|e| e.ok()?.file_name().to_str()?.strip_suffix(".script").map(str::to_owned))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 7, "the bundled scripts are missing: {names:?}");
+    for name in &names {
+        let one = dir.path().join(format!("{name}-run"));
+        let run = Command::new(bin_dir().join("tandem"))
+            .args(["run", "--script"])
+            .arg(script(name))
+            .arg("--out")
+            .arg(&one)
+            .output()
+            .expect("tandem run");
+        assert!(run.status.success(), "tandem run {name}: {}", String::from_utf8_lossy(&run.stderr));
+        let session = dir.path().join(format!("{name}-up"));
+        let prefix = format!("tandem-test-bytes-{}-{name}", std::process::id());
+        let mut up = Command::new(bin_dir().join("tandem"))
+            .args(["up", "--prefix", &prefix, "--journal-dir"])
+            .arg(&session)
+            .arg("--script")
+            .arg(script(name))
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("tandem up");
+        let up_lines = lines(&mut up);
+        let mut log = Vec::new();
+        loop {
+            let line = up_lines.recv_timeout(TIMEOUT).unwrap_or_else(|_| panic!("tandem up ({name}) said nothing for a long time:\n{}", log.join("\n")));
+            log.push(line.clone());
+            if line.contains("xr exited") {
+                assert!(line.contains("status 0"), "{name}:\n{}", log.join("\n"));
+                break;
+            }
+        }
+        nix::sys::signal::kill(nix::unistd::Pid::from_raw(up.id() as i32), nix::sys::signal::Signal::SIGINT).expect("stop tandem up");
+        let status = wait_exit(up);
+        assert!(status.success(), "tandem up ({name}): {status}\n{}", log.join("\n"));
+        let a = std::fs::read(one.join("journal.mcap")).expect("tandem run's journal");
+        let b = std::fs::read(session.join("journal.mcap")).expect("tandem up's journal");
+        if a != b {
+            let at = a.iter().zip(&b).position(|(x, y)| x != y).unwrap_or(a.len().min(b.len()));
+            panic!(
+                "{name}: tandem up's journal ({} bytes) differs from tandem run's ({} bytes) from byte {at}; \
+                 records from there: up {:?} / run {:?}",
+                b.len(),
+                a.len(),
+                String::from_utf8_lossy(&b[at.saturating_sub(16)..(at + 48).min(b.len())]),
+                String::from_utf8_lossy(&a[at.saturating_sub(16)..(at + 48).min(a.len())]),
+            );
+        }
+    }
+}
+
 /// `tandem demo`: the bundled script through every process (hierarchy, hull, planner, sim, xr
 /// under the supervisor) gives the one-process journal, hull sets, a plan, and a simulated
 /// execution that puts every gear-train object on target (exit 0).

@@ -13,6 +13,7 @@ use super::format::*;
 use super::JournalError;
 use crate::event::{Command, Edit, EditEvent};
 use crate::fault::Fault;
+use crate::reducer::Rejection;
 use crate::hierarchy::{State, UNDO_DEPTH};
 use crate::scene::Scene;
 
@@ -262,7 +263,32 @@ impl JournalWriter {
         self.write_message(self.snapshot_channel, time_ns, self.state.seq as u32, &data)
     }
 
+    /// Writes one controller frame: its commands submitted in order (each accepted one an edit
+    /// event), then its frame record `frame_json`, which commits them (a resume keeps a frame's
+    /// events only with its record, docs/journal.md). The one path by which `tandem run` and
+    /// the hierarchy write a frame, so the one-process and the multi-process journals of a
+    /// script are the same bytes. A refused command is its [`Rejection`] in the result (written
+    /// nothing); any other failure is the error, and the frame record is then not written.
+    pub fn commit_frame<'c>(
+        &mut self,
+        time_ns: u64,
+        frame_json: &[u8],
+        commands: impl IntoIterator<Item = &'c Command>,
+    ) -> Result<Vec<Result<EditEvent, Rejection>>, JournalError> {
+        let mut results = Vec::new();
+        for command in commands {
+            results.push(match self.submit(time_ns, command) {
+                Ok(event) => Ok(event),
+                Err(JournalError::Rejected(r)) => Err(r),
+                Err(e) => return Err(e),
+            });
+        }
+        self.append_frame(time_ns, frame_json)?;
+        Ok(results)
+    }
+
     /// Appends one raw controller frame (JSON), buffered: a crash may lose the buffered tail.
+    /// A frame with commands goes through [`Self::commit_frame`].
     pub fn append_frame(&mut self, time_ns: u64, frame_json: &[u8]) -> Result<(), JournalError> {
         self.frames += 1;
         self.write_message(self.frame_channel, time_ns, self.frames as u32, frame_json)

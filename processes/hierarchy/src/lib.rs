@@ -225,8 +225,11 @@ impl HierarchyCore {
             for wire in &msg.commands[..n] {
                 commands.push(command_from_wire(wire).map_err(|e| bad(e.to_string()))?);
             }
-            for (i, command) in commands.iter().enumerate() {
-                ack.results[i] = match writer.submit(msg.frame.time_ns, command) {
+            // the frame record, written after the frame's events, commits them; on disk before
+            // the acknowledgement
+            let results = writer.commit_frame(msg.frame.time_ns, msg.record.as_bytes(), &commands)?;
+            for (i, result) in results.into_iter().enumerate() {
+                ack.results[i] = match result {
                     Ok(ev) => {
                         changed = true;
                         exported |= ev.edit == Edit::Export;
@@ -234,14 +237,9 @@ impl HierarchyCore {
                         events.push(ev);
                         CommandResultWire { accepted: 1, seq, ..CommandResultWire::default() }
                     }
-                    Err(JournalError::Rejected(r)) => {
-                        CommandResultWire { accepted: 0, reason: ReasonText::lossy(&r.to_string()), ..CommandResultWire::default() }
-                    }
-                    Err(e) => return Err(e.into()),
+                    Err(r) => CommandResultWire { accepted: 0, reason: ReasonText::lossy(&r.to_string()), ..CommandResultWire::default() },
                 };
             }
-            // the frame record commits the frame's events; on disk before the acknowledgement
-            writer.append_frame(msg.frame.time_ns, msg.record.as_bytes())?;
             if changed {
                 writer.sync()?;
             }

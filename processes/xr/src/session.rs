@@ -189,20 +189,22 @@ pub fn run_session_with_options(
     while let Some(frame) = player.next_frame(journal.state())? {
         let record = FrameRecord { state_seq: journal.state().seq, frame };
         let json = serde_json::to_vec(&record).map_err(|e| SessionError::Encode(e.to_string()))?;
-        journal.append_frame(frame.time_ns, &json).map_err(SessionError::Journal)?;
         frames += 1;
         let mut out = grammar.step(&frame, journal.state());
-        for issued in &out.commands {
-            match journal.submit(frame.time_ns, &issued.command) {
+        // the hierarchy's writer path: the frame's events, then its frame record
+        let results = journal
+            .commit_frame(frame.time_ns, &json, out.commands.iter().map(|issued| &issued.command))
+            .map_err(SessionError::Journal)?;
+        for (issued, result) in out.commands.iter().zip(results) {
+            match result {
                 Ok(ev) => {
                     grammar.report(issued, Ok(()));
                     events.push(ev);
                 }
-                Err(JournalError::Rejected(r)) => {
+                Err(r) => {
                     grammar.report(issued, Err(&r));
                     refusals.push(Refusal { time_ns: frame.time_ns, issued: issued.clone(), reason: r.to_string() });
                 }
-                Err(e) => return Err(SessionError::Journal(e)),
             }
         }
         grammar.sync_output_hulls(journal.state(), &mut out);

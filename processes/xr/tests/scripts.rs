@@ -30,6 +30,13 @@ fn each_bundled_script_reaches_its_golden_state_hash_and_replays_from_its_frames
         }
         let want = std::fs::read_to_string(&golden_hash).unwrap();
         assert_eq!(hash, want.trim(), "{scene}: final state hash differs from {}", golden_hash.display());
+        // the stored journal is the one the script writes now, byte for byte (record order and
+        // metadata included: the multi-process journal must equal it too, tests/ipc.rs)
+        assert!(
+            std::fs::read(&out).unwrap() == std::fs::read(&golden_mcap).unwrap(),
+            "{scene}: the journal run_script writes differs in bytes from {} (TANDEM_BLESS=1 rewrites it; say why in docs/journal.md)",
+            golden_mcap.display()
+        );
         // the journal just written, and the stored one, verify and replay from their frames
         for path in [&out, &golden_mcap] {
             let j = Journal::open(path).unwrap();
