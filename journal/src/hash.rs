@@ -83,12 +83,17 @@ impl Canon {
     }
 }
 
-/// The hash of a patch's content (the state hash covers the undo and redo stacks through these).
-pub(crate) fn patch_digest(p: &Patch) -> [u8; 32] {
-    let mut c = Canon(blake3::Hasher::new());
-    c.str("tandem-patch-v1");
-    c.patch(p);
-    *c.0.finalize().as_bytes()
+impl Patch {
+    /// The hash of the patch's content (the state hash covers the undo and redo stacks through
+    /// these), computed once and kept.
+    pub(crate) fn digest(&self) -> &[u8; 32] {
+        self.digest.get_or_init(|| {
+            let mut c = Canon(blake3::Hasher::new());
+            c.str("tandem-patch-v1");
+            c.patch(self);
+            *c.0.finalize().as_bytes()
+        })
+    }
 }
 
 impl State {
