@@ -19,7 +19,7 @@ use anyhow::Context;
 use iceoryx2::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{json, Value};
-use tandem_ipc_types::port::{fixed_inlet, json_inlet, slice_inlet};
+use tandem_ipc_types::port::{fixed_inlet, json_inlet, slice_inlet, Inlet, JsonInlet, SliceInlet};
 use tandem_ipc_types::spec::PlanPayload;
 use tandem_ipc_types::{
     HullItem, HullSetHeader, Ipc, ObjectPoseWire, PlanHeader, Services, SimReportHeader, SimStateHeader, StateHeader, Topic,
@@ -123,8 +123,20 @@ fn plan_summary(plan: &Value) -> Value {
     })
 }
 
-/// Runs `tandem demo`.
-pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+/// The demo's inputs, made ready: the output folder, the script and its one-process run.
+struct Prepared {
+    config: Config,
+    out: PathBuf,
+    journal: PathBuf,
+    script_path: PathBuf,
+    script: Script,
+    reference: tandem_xr::session::SessionReport,
+}
+
+/// Creates the output folder (removing a previous demo's files), writes the bundled script
+/// into it and runs it in one process: the frame count for the progress bar, and the reference
+/// the multi-process journal must equal.
+fn prepare(args: &Args) -> anyhow::Result<Prepared> {
     let mut config = Config::load(args.config.as_deref())?;
     config.session.prefix = args.prefix.clone().unwrap_or_else(|| format!("{}-demo-{}", config.session.prefix, std::process::id()));
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
@@ -141,55 +153,158 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let script = Script::try_load(&script_path)?;
 
     println!("tandem demo: writing to {}", out.display());
-    // the one-process run of the same script: the frame count (progress) and the reference
     let reference_dir = tempfile::tempdir().context("a temporary folder")?;
     let spinner = progress::spinner("the script in one process (the reference)");
     let reference = tandem_xr::session::run_script(&script, &reference_dir.path().join("one-process.mcap"))
         .context("running the script in one process")?;
     spinner.finish_and_clear();
+    Ok(Prepared { config, out, journal, script_path, script, reference })
+}
 
+/// What watching the session under the supervisor gave.
+struct Watched {
+    seen: Seen,
+    restarts: Vec<String>,
+    viz_exit: Option<String>,
+    killed: Vec<String>,
+    started: Instant,
+}
+
+/// The inlets the demo watches.
+struct Inlets {
+    state: JsonInlet<StateHeader>,
+    hulls: SliceInlet<HullItem, HullSetHeader>,
+    plan: JsonInlet<PlanHeader>,
+    sim: SliceInlet<ObjectPoseWire, SimStateHeader>,
+    report: JsonInlet<SimReportHeader>,
+    viz: Inlet<VizStatusMsg, ()>,
+}
+
+impl Inlets {
+    /// Takes every sample that arrived into `seen`.
+    fn receive(&self, seen: &mut Seen) -> anyhow::Result<()> {
+        while let Some(s) = self.state.subscriber.receive().context("receiving the state")? {
+            seen.state = Some(*s.user_header());
+        }
+        while let Some(s) = self.hulls.subscriber.receive().context("receiving a hull set")? {
+            seen.hull_sets += 1;
+            seen.last_hulls = Some(*s.user_header());
+        }
+        while let Some(s) = self.plan.subscriber.receive().context("receiving the plan")? {
+            let payload: PlanPayload = serde_json::from_slice(s.payload()).context("decoding the plan")?;
+            seen.plan = Some((*s.user_header(), payload));
+        }
+        while let Some(s) = self.sim.subscriber.receive().context("receiving a sim state")? {
+            seen.sim_states += 1;
+            seen.sim_time_s = s.user_header().sim_time_ns as f64 * 1e-9;
+        }
+        while let Some(s) = self.report.subscriber.receive().context("receiving the sim report")? {
+            let v: Value = serde_json::from_slice(s.payload()).context("decoding the sim report")?;
+            seen.report = Some((*s.user_header(), v));
+        }
+        self.receive_viz(seen)
+    }
+
+    fn receive_viz(&self, seen: &mut Seen) -> anyhow::Result<()> {
+        while let Some(s) = self.viz.subscriber.receive().context("receiving the viz status")? {
+            seen.viz = Some(*s.payload());
+        }
+        Ok(())
+    }
+}
+
+/// The progress bar through the demo's phases: frames journaled, planning, simulated time.
+struct Phases {
+    bar: ProgressBar,
+    frames: u64,
+    phase: u8,
+}
+
+impl Phases {
+    fn new(frames: u64) -> Phases {
+        let bar = ProgressBar::new(frames + 1);
+        bar.set_style(ProgressStyle::with_template("{spinner} {msg:<28} [{bar:30}] {pos}/{len}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+        bar.set_message("session: frames journaled");
+        bar.enable_steady_tick(Duration::from_millis(120));
+        Phases { bar, frames, phase: 0 }
+    }
+
+    fn update(&mut self, seen: &Seen) {
+        if let (0, Some(st)) = (self.phase, seen.state) {
+            self.bar.set_position(if st.finished == 1 { self.frames + 1 } else { st.frames_journaled.min(self.frames) });
+            if st.finished == 1 {
+                self.phase = 1;
+                self.bar.finish_with_message("session: journal finished");
+                if st.exported == 1 {
+                    self.bar.reset();
+                    self.bar.set_length(1);
+                    self.bar.set_message("planning");
+                }
+            }
+        }
+        if let (1, Some((_, p))) = (self.phase, &seen.plan) {
+            self.phase = 2;
+            if let PlanPayload::Plan(v) = p {
+                let total_ms = (v["total_duration_secs"].as_f64().unwrap_or(0.0) * 1e3) as u64;
+                self.bar.reset();
+                self.bar.set_length(total_ms.max(1));
+                self.bar.set_message("simulating (sim ms)");
+            }
+        }
+        if self.phase == 2 {
+            self.bar.set_position((seen.sim_time_s * 1e3) as u64);
+        }
+    }
+}
+
+/// Starts the six processes under the supervisor and watches them until the session, its plan
+/// and its simulation are over (or the timeout), then stops them, tandem-viz first.
+fn watch(args: &Args, p: &Prepared) -> anyhow::Result<Watched> {
     let mut names = PROCESSES.to_vec();
     names.push(VIZ);
     let bin = locate_binaries(&names)?;
-    let xr: Vec<OsString> = vec!["--script".into(), script_path.clone().into_os_string()];
-    let rrd = out.join("recording.rrd");
-    let specs = with_viz(session_specs(&bin, &config, &journal, xr, &[]), viz_spec(&bin, &config, &RerunSink::Save(rrd.clone())));
-    let services = Services::new(&config.session.prefix)?;
+    let xr: Vec<OsString> = vec!["--script".into(), p.script_path.clone().into_os_string()];
+    let rrd = p.out.join("recording.rrd");
+    let specs = with_viz(session_specs(&bin, &p.config, &p.journal, xr, &[]), viz_spec(&bin, &p.config, &RerunSink::Save(rrd)));
+    let services = Services::new(&p.config.session.prefix)?;
     let node = tandem_ipc_types::node::create_node()?;
-    let state_in = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
-    let hulls_in = slice_inlet::<HullItem, HullSetHeader>(&node, &services, Topic::Hulls)?;
-    let plan_in = json_inlet::<PlanHeader>(&node, &services, Topic::Plan)?;
-    let sim_in = slice_inlet::<ObjectPoseWire, SimStateHeader>(&node, &services, Topic::Sim)?;
-    let report_in = json_inlet::<SimReportHeader>(&node, &services, Topic::SimReport)?;
-    let viz_in = fixed_inlet::<VizStatusMsg>(&node, &services, Topic::VizStatus)?;
-    let mut sup = Supervisor::new(specs, &out.join("logs"), &config)?;
-    println!("tandem demo: script {} on scene {} through 6 processes (prefix {}, logs in {})", script.name, script.scene.name, config.session.prefix, out.join("logs").display());
-
-    let bar = ProgressBar::new(reference.frames + 1);
-    bar.set_style(ProgressStyle::with_template("{spinner} {msg:<28} [{bar:30}] {pos}/{len}").unwrap_or_else(|_| ProgressStyle::default_bar()));
-    bar.set_message("session: frames journaled");
-    bar.enable_steady_tick(Duration::from_millis(120));
+    let inlets = Inlets {
+        state: json_inlet::<StateHeader>(&node, &services, Topic::State)?,
+        hulls: slice_inlet::<HullItem, HullSetHeader>(&node, &services, Topic::Hulls)?,
+        plan: json_inlet::<PlanHeader>(&node, &services, Topic::Plan)?,
+        sim: slice_inlet::<ObjectPoseWire, SimStateHeader>(&node, &services, Topic::Sim)?,
+        report: json_inlet::<SimReportHeader>(&node, &services, Topic::SimReport)?,
+        viz: fixed_inlet::<VizStatusMsg>(&node, &services, Topic::VizStatus)?,
+    };
+    let mut sup = Supervisor::new(specs, &p.out.join("logs"), &p.config)?;
+    println!(
+        "tandem demo: script {} on scene {} through 6 processes (prefix {}, logs in {})",
+        p.script.name,
+        p.script.scene.name,
+        p.config.session.prefix,
+        p.out.join("logs").display()
+    );
+    let mut phases = Phases::new(p.reference.frames);
     let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
     let guards = [
-        waitset.attach_notification(&state_in.listener).context("attaching")?,
-        waitset.attach_notification(&hulls_in.listener).context("attaching")?,
-        waitset.attach_notification(&plan_in.listener).context("attaching")?,
-        waitset.attach_notification(&sim_in.listener).context("attaching")?,
-        waitset.attach_notification(&report_in.listener).context("attaching")?,
+        waitset.attach_notification(&inlets.state.listener).context("attaching")?,
+        waitset.attach_notification(&inlets.hulls.listener).context("attaching")?,
+        waitset.attach_notification(&inlets.plan.listener).context("attaching")?,
+        waitset.attach_notification(&inlets.sim.listener).context("attaching")?,
+        waitset.attach_notification(&inlets.report.listener).context("attaching")?,
     ];
-    let tick = waitset.attach_interval(Duration::from_millis(config.rates.connect_interval_ms)).context("attaching")?;
+    let tick = waitset.attach_interval(Duration::from_millis(p.config.rates.connect_interval_ms)).context("attaching")?;
     let started = Instant::now();
     let deadline = started + Duration::from_secs(args.timeout_s);
     let mut seen = Seen::default();
     let mut restarts: Vec<String> = Vec::new();
-    let mut phase = 0u8;
     let mut failure: Option<anyhow::Error> = None;
     let mut timed_out = false;
     let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<bool> {
         if id.has_event_from(&tick) {
             for c in sup.poll()? {
                 if matches!(c, super::supervise::Change::Exited { restart_in: Some(_), .. }) {
-                    bar.suspend(|| println!("tandem demo: {c}"));
+                    phases.bar.suspend(|| println!("tandem demo: {c}"));
                     restarts.push(c.to_string());
                 }
             }
@@ -199,62 +314,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
         }
         if guards.iter().any(|g| id.has_event_from(g)) {
-            state_in.drain_wakeups()?;
-            hulls_in.drain_wakeups()?;
-            plan_in.drain_wakeups()?;
-            sim_in.drain_wakeups()?;
-            report_in.drain_wakeups()?;
+            inlets.state.drain_wakeups()?;
+            inlets.hulls.drain_wakeups()?;
+            inlets.plan.drain_wakeups()?;
+            inlets.sim.drain_wakeups()?;
+            inlets.report.drain_wakeups()?;
         }
-        while let Some(s) = state_in.subscriber.receive().context("receiving the state")? {
-            seen.state = Some(*s.user_header());
-        }
-        while let Some(s) = hulls_in.subscriber.receive().context("receiving a hull set")? {
-            seen.hull_sets += 1;
-            seen.last_hulls = Some(*s.user_header());
-        }
-        while let Some(s) = plan_in.subscriber.receive().context("receiving the plan")? {
-            let payload: PlanPayload = serde_json::from_slice(s.payload()).context("decoding the plan")?;
-            seen.plan = Some((*s.user_header(), payload));
-        }
-        while let Some(s) = sim_in.subscriber.receive().context("receiving a sim state")? {
-            seen.sim_states += 1;
-            seen.sim_time_s = s.user_header().sim_time_ns as f64 * 1e-9;
-        }
-        while let Some(s) = report_in.subscriber.receive().context("receiving the sim report")? {
-            let v: Value = serde_json::from_slice(s.payload()).context("decoding the sim report")?;
-            seen.report = Some((*s.user_header(), v));
-        }
-        while let Some(s) = viz_in.subscriber.receive().context("receiving the viz status")? {
-            seen.viz = Some(*s.payload());
-        }
-        if let Some(st) = seen.state {
-            if phase == 0 {
-                bar.set_position(if st.finished == 1 { reference.frames + 1 } else { st.frames_journaled.min(reference.frames) });
-                if st.finished == 1 {
-                    phase = 1;
-                    bar.finish_with_message("session: journal finished");
-                    if st.exported == 1 {
-                        bar.reset();
-                        bar.set_length(1);
-                        bar.set_message("planning");
-                    }
-                }
-            }
-        }
-        if phase == 1 {
-            if let Some((_, p)) = &seen.plan {
-                phase = 2;
-                if let PlanPayload::Plan(v) = p {
-                    let total_ms = (v["total_duration_secs"].as_f64().unwrap_or(0.0) * 1e3) as u64;
-                    bar.reset();
-                    bar.set_length(total_ms.max(1));
-                    bar.set_message("simulating (sim ms)");
-                }
-            }
-        }
-        if phase == 2 {
-            bar.set_position((seen.sim_time_s * 1e3) as u64);
-        }
+        inlets.receive(&mut seen)?;
+        phases.update(&seen);
         Ok(seen.complete())
     };
     let result = waitset.wait_and_process(|id| match step(id) {
@@ -265,13 +332,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             CallbackProgression::Stop
         }
     });
-    bar.finish_and_clear();
+    phases.bar.finish_and_clear();
     // the viz first, while the others still run: it logs what is pending and closes the recording
     let viz_exit = sup.stop_one("viz");
     // its last status, sent after the recording was flushed and closed
-    while let Some(s) = viz_in.subscriber.receive().context("receiving the viz status")? {
-        seen.viz = Some(*s.payload());
-    }
+    inlets.receive_viz(&mut seen)?;
     let killed = sup.stop_all();
     if let Some(e) = failure {
         return Err(e);
@@ -279,15 +344,47 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
     if !seen.complete() {
         let what = if timed_out { format!("timed out after {} s", args.timeout_s) } else { format!("interrupted ({why:?})") };
-        anyhow::bail!("{what} before the session, plan and simulation finished; see the process logs in {}", out.join("logs").display());
+        anyhow::bail!("{what} before the session, plan and simulation finished; see the process logs in {}", p.out.join("logs").display());
     }
+    Ok(Watched { seen, restarts, viz_exit, killed, started })
+}
 
+/// Runs `tandem demo`.
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let p = prepare(&args)?;
+    let w = watch(&args, &p)?;
     // the journal the hierarchy process wrote, against the one-process run
-    let j = Journal::open(&journal).with_context(|| format!("opening {}", journal.display()))?;
-    j.verify().with_context(|| format!("verifying {}", journal.display()))?;
+    let j = Journal::open(&p.journal).with_context(|| format!("opening {}", p.journal.display()))?;
+    j.verify().with_context(|| format!("verifying {}", p.journal.display()))?;
     let events: Vec<_> = j.events().iter().map(|e| e.event.clone()).collect();
     let final_hash = j.replay()?.hash_hex();
-    let same = events == reference.events && final_hash == reference.final_state.hash_hex();
+    let same = events == p.reference.events && final_hash == p.reference.final_state.hash_hex();
+    let summary = JournalSummary { events: events.len(), frames: j.frames().len(), final_hash, same };
+    let report = report_json(&p, &w, &summary);
+    let report_path = p.out.join("report.json");
+    std::fs::write(&report_path, serde_json::to_string_pretty(&report)?).with_context(|| format!("writing {}", report_path.display()))?;
+    let code = print_summary(&p, &w, &summary, &report_path);
+    if !same {
+        return Err(exit::check_failed(format!(
+            "the multi-process journal {} differs from the one-process run of the same script (see {})",
+            p.journal.display(),
+            report_path.display()
+        )));
+    }
+    Ok(code)
+}
+
+/// The multi-process journal, against the one-process run.
+struct JournalSummary {
+    events: usize,
+    frames: usize,
+    final_hash: String,
+    same: bool,
+}
+
+/// DIR/report.json.
+fn report_json(p: &Prepared, w: &Watched, j: &JournalSummary) -> Value {
+    let seen = &w.seen;
     let plan_json = match &seen.plan {
         Some((_, PlanPayload::Plan(v))) => plan_summary(v),
         Some((_, PlanPayload::Failed(r))) => json!({ "ok": false, "reason": r }),
@@ -298,17 +395,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Some((_, v)) => json!({ "error": v["error"] }),
         None => Value::Null,
     };
-    let report = json!({
-        "script": script.name,
-        "scene": script.scene.name,
-        "prefix": config.session.prefix,
+    json!({
+        "script": p.script.name,
+        "scene": p.script.scene.name,
+        "prefix": p.config.session.prefix,
         "journal": {
-            "path": journal.display().to_string(),
-            "events": events.len(),
-            "frames": j.frames().len(),
-            "final_state_hash": final_hash,
+            "path": p.journal.display().to_string(),
+            "events": j.events,
+            "frames": j.frames,
+            "final_state_hash": j.final_hash,
             "export_seq": seen.export_seq(),
-            "same_as_one_process_run": same,
+            "same_as_one_process_run": j.same,
         },
         "hulls": {
             "sets_received": seen.hull_sets,
@@ -319,8 +416,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "sim": sim_json,
         "sim_states_received": seen.sim_states,
         "recording": {
-            "path": rrd.display().to_string(),
-            "viz_exit": viz_exit,
+            "path": p.out.join("recording.rrd").display().to_string(),
+            "viz_exit": w.viz_exit,
             // what tandem-viz says the recording holds (its last status; `closed`: after the
             // final flush)
             "status": seen.viz.map(|v| json!({
@@ -337,15 +434,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 "sim_states_missed": v.sim_states_missed,
             })),
         },
-        "restarts": restarts,
-        "killed_on_stop": killed,
-        "wall_secs": started.elapsed().as_secs_f64(),
-    });
-    let report_path = out.join("report.json");
-    std::fs::write(&report_path, serde_json::to_string_pretty(&report)?).with_context(|| format!("writing {}", report_path.display()))?;
+        "restarts": w.restarts,
+        "killed_on_stop": w.killed,
+        "wall_secs": w.started.elapsed().as_secs_f64(),
+    })
+}
 
-    println!("journal   {} — {} events, {} frames; {}", journal.display(), events.len(), j.frames().len(),
-        if same { "the same events and final state as the one-process run" } else { "DIFFERS from the one-process run" });
+/// Prints the summary lines; the exit code they amount to (without the journal check).
+fn print_summary(p: &Prepared, w: &Watched, j: &JournalSummary, report_path: &std::path::Path) -> ExitCode {
+    let seen = &w.seen;
+    println!("journal   {} — {} events, {} frames; {}", p.journal.display(), j.events, j.frames,
+        if j.same { "the same events and final state as the one-process run" } else { "DIFFERS from the one-process run" });
     println!("hulls     {} hull sets received; {} groups in the last", seen.hull_sets, seen.last_hulls.map_or(0, |h| h.group_count));
     let mut code = ExitCode::SUCCESS;
     match &seen.plan {
@@ -384,48 +483,48 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         None => println!("sim       not run (no plan)"),
     }
     println!("report    {}", report_path.display());
-    match (&viz_exit, std::fs::metadata(&rrd)) {
+    if let Some(c) = print_recording(p, w, j.events as u64) {
+        code = c;
+    }
+    println!("output    {} (journal.mcap, recording.rrd, report.json, logs/)", p.out.display());
+    code
+}
+
+/// Prints what the recording holds; an exit code when it is not what the journal gives.
+fn print_recording(p: &Prepared, w: &Watched, journal_events: u64) -> Option<ExitCode> {
+    let rrd = p.out.join("recording.rrd");
+    let viz_log = p.out.join("logs/viz.log");
+    match (&w.viz_exit, std::fs::metadata(&rrd)) {
         (Some(how), Ok(m)) if how == "status 0" && m.len() > 0 => {
             println!(
                 "recording {} — {:.1} MiB, logged live by tandem-viz (open it with `rerun FILE`)",
                 rrd.display(),
                 m.len() as f64 / (1024.0 * 1024.0),
             );
-            match seen.viz {
-                Some(v) => {
-                    println!(
-                        "          {} of {} events, {} states, {} of {} frames, {} sim states ({} missed){}",
-                        v.events_logged,
-                        events.len(),
-                        v.states_logged,
-                        v.frames_logged,
-                        v.frames_received,
-                        v.sim_states_logged,
-                        v.sim_states_missed,
-                        if v.closed == 1 { "" } else { " (tandem-viz's final status did not arrive: counts from before it stopped)" }
-                    );
-                    match check_recording(&v, events.len() as u64) {
-                        RecordingCheck::Complete => {}
-                        RecordingCheck::Missing { events: n } => {
-                            println!("          the recording MISSES {n} events (see {})", out.join("logs/viz.log").display());
-                            code = ExitCode::from(CHECK_FAILED);
-                        }
-                        RecordingCheck::Extra { events: n } => {
-                            println!("          the recording holds {n} events more than the journal (see {})", out.join("logs/viz.log").display());
-                            code = ExitCode::from(CHECK_FAILED);
-                        }
-                        RecordingCheck::MissingSimStates { states: n } => {
-                            println!("          the recording MISSES {n} simulator states (see {})", out.join("logs/viz.log").display());
-                            code = ExitCode::from(CHECK_FAILED);
-                        }
-                        RecordingCheck::FlushFailed => {
-                            println!("          tandem-viz could not flush the recording (see {})", out.join("logs/viz.log").display());
-                            code = ExitCode::from(exit::ERROR);
-                        }
-                    }
-                }
-                None => println!("          tandem-viz sent no status: see {}", out.join("logs/viz.log").display()),
-            }
+            let Some(v) = w.seen.viz else {
+                println!("          tandem-viz sent no status: see {}", viz_log.display());
+                return None;
+            };
+            println!(
+                "          {} of {} events, {} states, {} of {} frames, {} sim states ({} missed){}",
+                v.events_logged,
+                journal_events,
+                v.states_logged,
+                v.frames_logged,
+                v.frames_received,
+                v.sim_states_logged,
+                v.sim_states_missed,
+                if v.closed == 1 { "" } else { " (tandem-viz's final status did not arrive: counts from before it stopped)" }
+            );
+            let (what, code) = match check_recording(&v, journal_events) {
+                RecordingCheck::Complete => return None,
+                RecordingCheck::Missing { events: n } => (format!("the recording MISSES {n} events"), CHECK_FAILED),
+                RecordingCheck::Extra { events: n } => (format!("the recording holds {n} events more than the journal"), CHECK_FAILED),
+                RecordingCheck::MissingSimStates { states: n } => (format!("the recording MISSES {n} simulator states"), CHECK_FAILED),
+                RecordingCheck::FlushFailed => ("tandem-viz could not flush the recording".to_string(), exit::ERROR),
+            };
+            println!("          {what} (see {})", viz_log.display());
+            Some(ExitCode::from(code))
         }
         (how, meta) => {
             println!(
@@ -434,18 +533,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 rrd.display(),
                 meta.map_or_else(|e| e.to_string(), |m| format!("{} bytes", m.len()))
             );
-            code = ExitCode::from(exit::ERROR);
+            Some(ExitCode::from(exit::ERROR))
         }
     }
-    println!("output    {} (journal.mcap, recording.rrd, report.json, logs/)", out.display());
-    if !same {
-        return Err(exit::check_failed(format!(
-            "the multi-process journal {} differs from the one-process run of the same script (see {})",
-            journal.display(),
-            report_path.display()
-        )));
-    }
-    Ok(code)
 }
 
 /// Whether tandem-viz's last status says the recording holds the journal's events.
