@@ -12,7 +12,7 @@
 use anyhow::{bail, Context, Result};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 use tandem_hull::pointfile::{try_read_points, try_write_ply};
@@ -286,127 +286,103 @@ fn main() -> Result<()> {
     if args.smoke {
         (args.sizes, args.reps, args.edits) = (vec![2_000], 1, 20);
     }
-    let Args { mut sizes, reps, skip_parry_above, edit_only, edits, .. } = args;
-    if edits == 0 {
+    if args.edits == 0 {
         bail!("--edits needs at least 1");
     }
-    let dir = tempfile_dir()?;
+    // removed with everything in it when the run ends, also on an error
+    let dir = tempfile::Builder::new().prefix("bench-hull-").tempdir().context("a temporary folder")?;
     // The edit benchmark uses no GPU: --edit-only does not open an adapter.
-    let gpu = if edit_only {
-        None
-    } else {
-        match GpuContext::try_new() {
-            Ok(g) => {
-                eprintln!(
-                    "GPU adapter: {}{}",
-                    g.adapter_name(),
-                    if g.is_software() {
-                        " (a CPU emulation: its times are not GPU figures)"
-                    } else {
-                        ""
-                    }
-                );
-                Some(g)
-            }
-            Err(e) => {
-                eprintln!("no GPU column: {e}");
-                None
-            }
-        }
-    };
-    let padding = PaddingParams {
-        radius_m: 0.02,
-        cell_m: Some(0.04),
-        sphere_directions: 48,
-    };
-    let mut rows = Vec::new();
-    if edit_only {
-        sizes.clear();
+    let gpu = if args.edit_only { None } else { open_gpu() };
+    let groups = gear_train_groups()?;
+    if !args.edit_only {
+        let rows = bench_files(&args, dir.path(), &groups, gpu.as_ref())?;
+        print_table(&rows);
     }
+    bench_edits(&groups, args.edits)
+}
+
+/// The GPU column's adapter, if there is one.
+fn open_gpu() -> Option<GpuContext> {
+    match GpuContext::try_new() {
+        Ok(g) => {
+            eprintln!(
+                "GPU adapter: {}{}",
+                g.adapter_name(),
+                if g.is_software() { " (a CPU emulation: its times are not GPU figures)" } else { "" }
+            );
+            Some(g)
+        }
+        Err(e) => {
+            eprintln!("no GPU column: {e}");
+            None
+        }
+    }
+}
+
+/// The point files (cubes and spheres of each size, the gear-train groups' points), each
+/// hulled by ours, parry3d and qhull.
+fn bench_files(args: &Args, dir: &Path, groups: &[GroupHullInput], gpu: Option<&GpuContext>) -> Result<Vec<Row>> {
+    let padding = PaddingParams { radius_m: 0.02, cell_m: Some(0.04), sphere_directions: 48 };
+    let mut rows = Vec::new();
     for kind in ["cube", "sphere"] {
-        for &n in &sizes {
+        for &n in &args.sizes {
             let path = dir.join(format!("{kind}-{n}.ply"));
             try_write_ply(&path, &cloud(kind, n, 7))?;
-            let run_parry = !(kind == "sphere" && n > skip_parry_above);
+            let run_parry = !(kind == "sphere" && n > args.skip_parry_above);
             eprintln!("{kind} {n} ...");
-            rows.push(bench_file(
-                kind,
-                &path,
-                &padding,
-                reps,
-                run_parry,
-                gpu.as_ref(),
-            )?);
+            rows.push(bench_file(kind, &path, &padding, args.reps, run_parry, gpu)?);
         }
     }
-    let groups = gear_train_groups()?;
-    for g in groups.iter().filter(|_| !edit_only) {
+    for g in groups {
         let path = dir.join(format!("gear-train-g{}.ply", g.group));
         try_write_ply(&path, &world_points(g))?;
-        let pad = PaddingParams {
-            radius_m: 0.01,
-            cell_m: None,
-            sphere_directions: 48,
-        };
-        rows.push(bench_file(
-            &format!("gear-train group {}", g.group),
-            &path,
-            &pad,
-            reps.max(20),
-            true,
-            gpu.as_ref(),
-        )?);
+        let pad = PaddingParams { radius_m: 0.01, cell_m: None, sphere_directions: 48 };
+        rows.push(bench_file(&format!("gear-train group {}", g.group), &path, &pad, args.reps.max(20), true, gpu)?);
     }
-    if !edit_only {
-        println!("| case | points | ours exact (ms) | ours GPU exact (ms) | ours padded (ms) | ours GPU padded (ms) | parry3d (ms) | bare qhull, CPU (ms) | qhull / ours exact | parry3d / ours exact | hull vertices ours / qhull / parry3d | padded vertices |");
-        println!("|---|---:|---:|---|---:|---|---:|---:|---:|---:|---|---:|");
-        for r in &rows {
-            let parry = r
-                .parry_ms
-                .map_or("skipped".to_string(), |m| format!("{m:.2}"));
-            let parry_ratio = r
-                .parry_ms
-                .map_or("—".to_string(), |m| format!("{:.1}×", m / r.exact_ms));
-            println!(
-                "| {} | {} | {:.2} | {} | {:.2} | {} | {} | {:.2} | {:.1}× | {} | {} / {} / {} | {} |",
-                r.case,
-                r.n,
-                r.exact_ms,
-                r.gpu_exact_ms
-                    .map_or("—".to_string(), |m| format!("{m:.2}")),
-                r.padded_ms,
-                r.gpu_padded_ms
-                    .map_or("—".to_string(), |m| format!("{m:.2}")),
-                parry,
-                r.qhull_ms,
-                r.qhull_ms / r.exact_ms,
-                parry_ratio,
-                r.exact_vertices,
-                r.qhull_vertices,
-                if r.parry_ms.is_some() {
-                    r.parry_vertices.to_string()
-                } else {
-                    "—".into()
-                },
-                r.padded_vertices,
-            );
-        }
+    Ok(rows)
+}
+
+/// The table of docs/benchmarks.md.
+fn print_table(rows: &[Row]) {
+    println!("| case | points | ours exact (ms) | ours GPU exact (ms) | ours padded (ms) | ours GPU padded (ms) | parry3d (ms) | bare qhull, CPU (ms) | qhull / ours exact | parry3d / ours exact | hull vertices ours / qhull / parry3d | padded vertices |");
+    println!("|---|---:|---:|---|---:|---|---:|---:|---:|---:|---|---:|");
+    let ms = |m: Option<f64>| m.map_or("—".to_string(), |m| format!("{m:.2}"));
+    for r in rows {
+        let parry = r.parry_ms.map_or("skipped".to_string(), |m| format!("{m:.2}"));
+        let parry_ratio = r.parry_ms.map_or("—".to_string(), |m| format!("{:.1}×", m / r.exact_ms));
+        println!(
+            "| {} | {} | {:.2} | {} | {:.2} | {} | {} | {:.2} | {:.1}× | {} | {} / {} / {} | {} |",
+            r.case,
+            r.n,
+            r.exact_ms,
+            ms(r.gpu_exact_ms),
+            r.padded_ms,
+            ms(r.gpu_padded_ms),
+            parry,
+            r.qhull_ms,
+            r.qhull_ms / r.exact_ms,
+            parry_ratio,
+            r.exact_vertices,
+            r.qhull_vertices,
+            if r.parry_ms.is_some() { r.parry_vertices.to_string() } else { "—".into() },
+            r.padded_vertices,
+        );
     }
-    // Incremental: all hulls of the gear-train scene after one edit (one member of the
-    // innermost group moved by 1 mm, back and forth).
-    let pad = GroupPadding {
-        member_radius_m: 0.01,
-        level_step_m: 0.01,
-        sphere_directions: 32,
-    };
+}
+
+/// Incremental: all hulls of the gear-train scene after one edit (one member of the innermost
+/// group moved by 1 mm, back and forth), sequential and on two threads (whose hulls must be
+/// the sequential ones).
+fn bench_edits(groups: &[GroupHullInput], edits: usize) -> Result<()> {
+    let pad = GroupPadding { member_radius_m: 0.01, level_step_m: 0.01, sphere_directions: 32 };
     let mut cache = HullCache::new();
-    let (full_ms, set) = time_min(1, || cache.try_update(&groups, &pad));
+    let (full_ms, set) = time_min(1, || cache.try_update(groups, &pad));
     let set = set?;
     let leaf = groups
         .iter()
         .position(|g| g.children.is_empty() && !g.members.is_empty())
         .context("no leaf group with members")?;
-    let mut edited = groups.clone();
+    let mut edited = groups.to_vec();
     let mut times = Vec::new();
     let mut recomputed = 0;
     for k in 0..edits {
@@ -441,12 +417,10 @@ fn main() -> Result<()> {
         unchanged_ms,
         set.hulls.values().map(|g| g.hull.vertices.len().to_string()).collect::<Vec<_>>().join(" / "),
     );
-    // The same edits with the recomputed hulls split over two threads; the hulls must be the
-    // sequential ones.
     let mut parallel = HullCache::new();
     parallel.set_parallel(true);
-    parallel.try_update(&groups, &pad)?;
-    let mut edited = groups.clone();
+    parallel.try_update(groups, &pad)?;
+    let mut edited = groups.to_vec();
     let mut times = Vec::new();
     for k in 0..edits {
         edit_leaf(&mut edited, leaf, k)?;
@@ -454,10 +428,7 @@ fn main() -> Result<()> {
         let s = parallel.try_update(&edited, &pad)?;
         times.push(t.elapsed().as_secs_f64() * 1e3);
         let sequential = cache.try_update(&edited, &pad)?;
-        if s.hulls
-            .iter()
-            .any(|(id, g)| sequential.hulls.get(id).map(|h| &h.hull) != Some(&g.hull))
-        {
+        if s.hulls.iter().any(|(id, g)| sequential.hulls.get(id).map(|h| &h.hull) != Some(&g.hull)) {
             bail!("two-thread hulls differ from the sequential ones after edit {k}");
         }
     }
@@ -467,10 +438,4 @@ fn main() -> Result<()> {
         times.len(),
     );
     Ok(())
-}
-
-fn tempfile_dir() -> Result<PathBuf> {
-    let dir = std::env::temp_dir().join(format!("bench-hull-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
-    Ok(dir)
 }

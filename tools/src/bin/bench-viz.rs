@@ -43,22 +43,32 @@ fn percentile(v: &mut [u64], p: f64) -> f64 {
     v[i.min(v.len() - 1)] as f64 / 1e3
 }
 
-fn main() -> anyhow::Result<()> {
-    let mut secs = 20.0f64;
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--secs" => secs = args.next().context("--secs needs a number")?.parse()?,
-            "--smoke" => secs = 1.0,
-            other => anyhow::bail!("unknown argument {other:?} (use --secs N or --smoke)"),
-        }
-    }
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/journals/script-gear-train.mcap");
-    let journal = Journal::open(&path)?;
+/// Options of bench-viz.
+#[derive(Debug, clap::Parser)]
+#[command(about = "Whether the Rerun logging core keeps up with a live session")]
+struct Args {
+    /// Seconds of live session to deliver.
+    #[arg(long, default_value_t = 20.0)]
+    secs: f64,
+    /// One second (the test suite runs it).
+    #[arg(long)]
+    smoke: bool,
+}
+
+/// The recorded session, ready to replay: frames with the grammar's output, every state with
+/// its hulls, and the final object poses (which the simulator states wobble).
+struct Session {
+    journal: Journal,
+    states: Vec<(State, HullSet)>,
+    frames: Vec<(u64, ControllerFrame, FrameOutput)>,
+    last_poses: Vec<tandem_journal::Pose>,
+}
+
+fn load_session(path: &Path) -> anyhow::Result<Session> {
+    let journal = Journal::open(path)?;
     let settings: GrammarSettings = serde_json::from_str(
         journal.meta.get(META_GRAMMAR_SETTINGS).context("the script journal has no grammar settings")?,
     )?;
-    // The session's frames with the grammar's output, and each state with its hulls.
     let padding = tandem_hull::padding_from_metadata(&journal.meta, &journal.scene)?;
     let mut grammar = Grammar::new(SceneGeometry::try_with_padding(&journal.scene, padding)?, settings);
     let mut hulls = SceneHulls::try_new(&journal.scene, padding)?;
@@ -76,21 +86,24 @@ fn main() -> anyhow::Result<()> {
         frames.push((r.state_seq, r.frame, out));
     }
     anyhow::ensure!(!frames.is_empty(), "the script journal has no frames");
-    let names: Vec<String> = journal.scene.objects.iter().map(|o| o.name.clone()).collect();
-    let last_poses: Vec<tandem_journal::Pose> = states
+    let last_poses = states
         .last()
         .map(|(s, _)| s.objects().iter().map(|o| tandem_journal::Pose::new(o.pose.translation, o.pose.rotation)).collect())
         .unwrap_or_default();
+    Ok(Session { journal, states, frames, last_poses })
+}
 
-    let dir = tempfile::tempdir()?;
-    let rrd = dir.path().join("bench-viz.rrd");
-    let rec = tandem_viz::recording_to_file("tandem-bench", &rrd)?;
-    let mut viz = VizLogger::try_new(rec, &journal.scene)?;
-
-    let sent = Arc::new(AtomicU64::new(0));
-    let (tx, rx) = mpsc::channel::<Msg>();
-    let producer_sent = sent.clone();
-    let producer = std::thread::spawn(move || -> anyhow::Result<()> {
+/// The producer thread: frames at 90 Hz (each new state before the first frame against it)
+/// and simulator states at 60 Hz, in real time, for `secs`; counts what it sent in `sent`.
+fn spawn_producer(
+    secs: f64,
+    states: Vec<(State, HullSet)>,
+    frames: Vec<(u64, ControllerFrame, FrameOutput)>,
+    last_poses: Vec<tandem_journal::Pose>,
+    tx: mpsc::Sender<Msg>,
+    sent: Arc<AtomicU64>,
+) -> std::thread::JoinHandle<anyhow::Result<()>> {
+    std::thread::spawn(move || -> anyhow::Result<()> {
         let start = Instant::now();
         let total = Duration::from_secs_f64(secs);
         let (mut k_frame, mut k_sim) = (0u64, 0u64);
@@ -112,7 +125,7 @@ fn main() -> anyhow::Result<()> {
                     last_seq = seq;
                     let (s, h) = states[seq as usize].clone();
                     tx.send(Msg::State(Box::new((s, h))))?;
-                    producer_sent.fetch_add(1, Ordering::SeqCst);
+                    sent.fetch_add(1, Ordering::SeqCst);
                 }
                 tx.send(Msg::Frame(Box::new((seq, frame, out))))?;
                 k_frame += 1;
@@ -130,16 +143,25 @@ fn main() -> anyhow::Result<()> {
                 tx.send(Msg::Sim(t, q, objects))?;
                 k_sim += 1;
             }
-            producer_sent.fetch_add(1, Ordering::SeqCst);
+            sent.fetch_add(1, Ordering::SeqCst);
         }
         Ok(())
-    });
+    })
+}
 
-    let mut cost_frame: Vec<u64> = Vec::new();
-    let mut cost_sim: Vec<u64> = Vec::new();
-    let mut cost_state: Vec<u64> = Vec::new();
+/// The logging costs per kind (nanoseconds per call) and the backlog samples.
+#[derive(Default)]
+struct Costs {
+    frame: Vec<u64>,
+    sim: Vec<u64>,
+    state: Vec<u64>,
+    backlog: Vec<u64>,
+}
+
+/// The logging thread's loop: logs every message until the producer is done.
+fn consume(viz: &mut VizLogger, names: &[String], rx: &mpsc::Receiver<Msg>, sent: &AtomicU64) -> anyhow::Result<Costs> {
+    let mut costs = Costs::default();
     let mut received = 0u64;
-    let mut backlog: Vec<u64> = Vec::new();
     let started = Instant::now();
     let mut next_sample = Duration::from_millis(100);
     loop {
@@ -155,26 +177,47 @@ fn main() -> anyhow::Result<()> {
                 Msg::State(b) => {
                     let (s, h) = *b;
                     viz.log_state(s.seq, 0, &s, &h)?;
-                    cost_state.push(t0.elapsed().as_nanos() as u64);
+                    costs.state.push(t0.elapsed().as_nanos() as u64);
                 }
                 Msg::Frame(b) => {
                     let (seq, frame, out) = *b;
                     viz.log_frame(seq, &frame, Some(&out))?;
-                    cost_frame.push(t0.elapsed().as_nanos() as u64);
+                    costs.frame.push(t0.elapsed().as_nanos() as u64);
                 }
                 Msg::Sim(t, q, objects) => {
                     let named: Vec<(&str, tandem_journal::Pose)> =
                         objects.iter().map(|(i, p)| (names[*i].as_str(), *p)).collect();
                     viz.log_sim_state(t, &q, &named)?;
-                    cost_sim.push(t0.elapsed().as_nanos() as u64);
+                    costs.sim.push(t0.elapsed().as_nanos() as u64);
                 }
             }
         }
         if started.elapsed() >= next_sample {
-            backlog.push(sent.load(Ordering::SeqCst).saturating_sub(received));
+            costs.backlog.push(sent.load(Ordering::SeqCst).saturating_sub(received));
             next_sample += Duration::from_millis(100);
         }
     }
+    Ok(costs)
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = <Args as clap::Parser>::parse();
+    let secs = if args.smoke { 1.0 } else { args.secs };
+    anyhow::ensure!(secs > 0.0 && secs.is_finite(), "--secs needs a positive number of seconds, not {secs}");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/journals/script-gear-train.mcap");
+    let Session { journal, states, frames, last_poses } = load_session(&path)?;
+    let names: Vec<String> = journal.scene.objects.iter().map(|o| o.name.clone()).collect();
+
+    let dir = tempfile::tempdir()?;
+    let rrd = dir.path().join("bench-viz.rrd");
+    let rec = tandem_viz::recording_to_file("tandem-bench", &rrd)?;
+    let mut viz = VizLogger::try_new(rec, &journal.scene)?;
+
+    let sent = Arc::new(AtomicU64::new(0));
+    let (tx, rx) = mpsc::channel::<Msg>();
+    let producer = spawn_producer(secs, states, frames, last_poses, tx, sent.clone());
+    let started = Instant::now();
+    let mut costs = consume(&mut viz, &names, &rx, &sent)?;
     producer.join().map_err(|_| anyhow::anyhow!("the producer thread panicked"))??;
     let flush_start = Instant::now();
     viz.flush()?;
@@ -182,10 +225,10 @@ fn main() -> anyhow::Result<()> {
     let wall_s = started.elapsed().as_secs_f64();
     let rrd_bytes = std::fs::metadata(&rrd).map(|m| m.len()).unwrap_or(0);
 
-    let n = (cost_frame.len(), cost_sim.len(), cost_state.len());
+    let n = (costs.frame.len(), costs.sim.len(), costs.state.len());
     println!("bench-viz: {secs:.0} s at {FRAME_HZ} Hz frames + {SIM_HZ} Hz sim states, one logging thread, .rrd file sink");
     println!("  frames logged {}, sim states {}, hierarchy states {}; wall {wall_s:.2} s", n.0, n.1, n.2);
-    for (name, v) in [("log_frame", &mut cost_frame), ("log_sim_state", &mut cost_sim), ("log_state", &mut cost_state)] {
+    for (name, v) in [("log_frame", &mut costs.frame), ("log_sim_state", &mut costs.sim), ("log_state", &mut costs.state)] {
         let max = v.iter().copied().max().unwrap_or(0) as f64 / 1e3;
         println!(
             "  {name:<14} p50 {:>8.1} µs   p99 {:>8.1} µs   max {:>8.1} µs",
@@ -194,6 +237,7 @@ fn main() -> anyhow::Result<()> {
             max
         );
     }
+    let backlog = &costs.backlog;
     let half = backlog.len() / 2;
     let max_first = backlog[..half].iter().copied().max().unwrap_or(0);
     let max_second = backlog[half..].iter().copied().max().unwrap_or(0);
