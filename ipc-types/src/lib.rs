@@ -14,6 +14,7 @@ pub mod node;
 pub mod port;
 pub mod runtime;
 pub mod service;
+pub mod shell;
 pub mod spec;
 pub mod wire;
 

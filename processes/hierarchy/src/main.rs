@@ -8,12 +8,12 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
-use iceoryx2::prelude::*;
 use tandem_hierarchy::HierarchyCore;
 use tandem_ipc_types::runtime::{current_cpu, LockstepPoll};
-use tandem_ipc_types::port::{event_outlet, fixed_inlet, fixed_outlet, json_inlet, json_outlet, JsonOutlet, Outlet};
+use tandem_ipc_types::port::{event_outlet, JsonOutlet, Outlet};
+use tandem_ipc_types::shell::{Shell, Wake};
 use tandem_ipc_types::{
-    AssemblySpecHeader, EditAckMsg, EventHeader, FrameMsg, Ipc, SceneHeader, Services, SessionHeader, SessionSpec,
+    AssemblySpecHeader, EditAckMsg, EventHeader, FrameMsg, SceneHeader, SessionHeader, SessionSpec,
     StateHeader, Topic, LAYOUT_VERSION,
 };
 use tandem_journal::EditEvent;
@@ -88,17 +88,16 @@ fn publish_spec(core: &HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
 fn main() -> anyhow::Result<()> {
     tandem_ipc_types::runtime::init_tracing();
     let args = Args::parse();
-    let services = Services::new(&args.prefix)?;
     let epoch = u64::from(std::process::id());
-    let node = tandem_ipc_types::node::create_node()?;
-    let session = json_inlet::<SessionHeader>(&node, &services, Topic::Session)?;
-    let frames = fixed_inlet::<FrameMsg>(&node, &services, Topic::Frames)?;
+    let shell = Shell::open(&args.prefix)?;
+    let session = shell.json_inlet::<SessionHeader>(Topic::Session)?;
+    let frames = shell.fixed_inlet::<FrameMsg>(Topic::Frames)?;
     let out = Outlets {
-        acks: fixed_outlet::<EditAckMsg>(&node, &services, Topic::Acks)?,
-        events: event_outlet::<EventHeader>(&node, &services)?,
-        state: json_outlet::<StateHeader>(&node, &services, Topic::State)?,
-        scene: json_outlet::<SceneHeader>(&node, &services, Topic::Scene)?,
-        spec: json_outlet::<AssemblySpecHeader>(&node, &services, Topic::Spec)?,
+        acks: shell.fixed_outlet::<EditAckMsg>(Topic::Acks)?,
+        events: event_outlet::<EventHeader>(shell.node(), shell.services())?,
+        state: shell.json_outlet::<StateHeader>(Topic::State)?,
+        scene: shell.json_outlet::<SceneHeader>(Topic::Scene)?,
+        spec: shell.json_outlet::<AssemblySpecHeader>(Topic::Spec)?,
     };
     let mut core = HierarchyCore::new(&args.journal, epoch);
     core.set_study(
@@ -123,26 +122,16 @@ fn main() -> anyhow::Result<()> {
             publish_spec(&core, &out)?;
         }
     } else {
-        tracing::info!("waiting for a session on {}", services.text(Topic::Session));
+        tracing::info!("waiting for a session on {}", shell.services().text(Topic::Session));
     }
-    let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
-    let session_guard = waitset.attach_notification(&session.listener).context("attaching")?;
-    let frames_guard = waitset.attach_notification(&frames.listener).context("attaching")?;
-    let tick = waitset.attach_interval(Duration::from_millis(args.connect_interval_ms)).context("attaching")?;
     let mut lockstep = LockstepPoll::new(Duration::from_micros(args.poll_us), LockstepPoll::STEP_LIMIT);
-    let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
-        if id.has_event_from(&tick) {
+    let step = |wake: Wake| -> anyhow::Result<()> {
+        if wake.tick {
             out.acks.refresh()?;
             out.events.refresh()?;
             out.state.refresh()?;
             out.scene.refresh()?;
             out.spec.refresh()?;
-        }
-        if id.has_event_from(&session_guard) {
-            session.drain_wakeups()?;
-        }
-        if id.has_event_from(&frames_guard) {
-            frames.drain_wakeups()?;
         }
         if !core.is_started() {
             if let Some(sample) = session.subscriber.receive().context("receiving the session")? {
@@ -194,7 +183,7 @@ fn main() -> anyhow::Result<()> {
         }
         Ok(())
     };
-    let result = tandem_ipc_types::runtime::run_wait_set(&waitset, step);
+    let result = shell.run(&[&session, &frames], Duration::from_millis(args.connect_interval_ms), step);
     let polls = lockstep.stats();
     tracing::info!(answered = polls.answered, ran_out = polls.ran_out, skipped = polls.skipped, shared_cpu = polls.shared_cpu, moved = polls.moved, "lockstep polls for the next frame");
     // what was journaled reaches the disk whether the loop stopped on a signal or an error

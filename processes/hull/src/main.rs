@@ -7,11 +7,10 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
-use iceoryx2::prelude::*;
 use tandem_hull::process::StateHulls;
 use tandem_hull::{scene_padding, PaddingOverrides};
-use tandem_ipc_types::port::{json_inlet, slice_outlet};
-use tandem_ipc_types::{HullItem, HullSetHeader, Ipc, SceneHeader, Services, StateHeader, Topic};
+use tandem_ipc_types::shell::{Shell, Wake};
+use tandem_ipc_types::{HullItem, HullSetHeader, SceneHeader, StateHeader, Topic};
 use tandem_journal::{Scene, State};
 
 /// Command-line arguments.
@@ -40,28 +39,17 @@ fn main() -> anyhow::Result<()> {
     tandem_ipc_types::runtime::init_tracing();
     let args = Args::parse();
     let overrides = PaddingOverrides { member_radius_m: args.member_radius_m, level_step_m: args.level_step_m };
-    let services = Services::new(&args.prefix)?;
-    let node = tandem_ipc_types::node::create_node()?;
-    let scene_in = json_inlet::<SceneHeader>(&node, &services, Topic::Scene)?;
-    let state_in = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
-    let out = slice_outlet::<HullItem, HullSetHeader>(&node, &services, Topic::Hulls)?;
-    let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
-    let scene_guard = waitset.attach_notification(&scene_in.listener).context("attaching")?;
-    let state_guard = waitset.attach_notification(&state_in.listener).context("attaching")?;
-    let tick = waitset.attach_interval(Duration::from_millis(args.connect_interval_ms)).context("attaching")?;
-    tracing::info!("waiting for the scene and state on {}", services.text(Topic::State));
+    let shell = Shell::open(&args.prefix)?;
+    let scene_in = shell.json_inlet::<SceneHeader>(Topic::Scene)?;
+    let state_in = shell.json_inlet::<StateHeader>(Topic::State)?;
+    let out = shell.slice_outlet::<HullItem, HullSetHeader>(Topic::Hulls)?;
+    tracing::info!("waiting for the scene and state on {}", shell.services().text(Topic::State));
     let mut hulls: Option<(String, StateHulls)> = None;
     let mut pending: Option<(StateHeader, Vec<u8>)> = None;
     let mut last_hash = String::new();
-    let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
-        if id.has_event_from(&tick) {
+    let step = |wake: Wake| -> anyhow::Result<()> {
+        if wake.tick {
             out.refresh()?;
-        }
-        if id.has_event_from(&scene_guard) {
-            scene_in.drain_wakeups()?;
-        }
-        if id.has_event_from(&state_guard) {
-            state_in.drain_wakeups()?;
         }
         while let Some(sample) = scene_in.subscriber.receive().context("receiving the scene")? {
             tandem_ipc_types::runtime::check_layout("hierarchy", sample.user_header().layout_version)?;
@@ -107,6 +95,6 @@ fn main() -> anyhow::Result<()> {
         }
         Ok(())
     };
-    tandem_ipc_types::runtime::run_wait_set(&waitset, step)?;
+    shell.run(&[&scene_in, &state_in], Duration::from_millis(args.connect_interval_ms), step)?;
     Ok(())
 }

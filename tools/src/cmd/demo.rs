@@ -16,13 +16,13 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use iceoryx2::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{json, Value};
-use tandem_ipc_types::port::{fixed_inlet, json_inlet, slice_inlet, Inlet, JsonInlet, SliceInlet};
+use tandem_ipc_types::port::{Inlet, JsonInlet, SliceInlet};
+use tandem_ipc_types::shell::{Shell, Wake};
 use tandem_ipc_types::spec::PlanPayload;
 use tandem_ipc_types::{
-    HullItem, HullSetHeader, Ipc, ObjectPoseWire, PlanHeader, Services, SimReportHeader, SimStateHeader, StateHeader, Topic,
+    HullItem, HullSetHeader, ObjectPoseWire, PlanHeader, SimReportHeader, SimStateHeader, StateHeader, Topic,
     VizStatusMsg,
 };
 use tandem_journal::Journal;
@@ -266,15 +266,14 @@ fn watch(args: &Args, p: &Prepared) -> anyhow::Result<Watched> {
     let xr: Vec<OsString> = vec!["--script".into(), p.script_path.clone().into_os_string()];
     let rrd = p.out.join("recording.rrd");
     let specs = with_viz(session_specs(&bin, &p.config, &p.journal, xr, &[]), viz_spec(&bin, &p.config, &RerunSink::Save(rrd)));
-    let services = Services::new(&p.config.session.prefix)?;
-    let node = tandem_ipc_types::node::create_node()?;
+    let shell = Shell::open(&p.config.session.prefix)?;
     let inlets = Inlets {
-        state: json_inlet::<StateHeader>(&node, &services, Topic::State)?,
-        hulls: slice_inlet::<HullItem, HullSetHeader>(&node, &services, Topic::Hulls)?,
-        plan: json_inlet::<PlanHeader>(&node, &services, Topic::Plan)?,
-        sim: slice_inlet::<ObjectPoseWire, SimStateHeader>(&node, &services, Topic::Sim)?,
-        report: json_inlet::<SimReportHeader>(&node, &services, Topic::SimReport)?,
-        viz: fixed_inlet::<VizStatusMsg>(&node, &services, Topic::VizStatus)?,
+        state: shell.json_inlet::<StateHeader>(Topic::State)?,
+        hulls: shell.slice_inlet::<HullItem, HullSetHeader>(Topic::Hulls)?,
+        plan: shell.json_inlet::<PlanHeader>(Topic::Plan)?,
+        sim: shell.slice_inlet::<ObjectPoseWire, SimStateHeader>(Topic::Sim)?,
+        report: shell.json_inlet::<SimReportHeader>(Topic::SimReport)?,
+        viz: shell.fixed_inlet::<VizStatusMsg>(Topic::VizStatus)?,
     };
     let mut sup = Supervisor::new(specs, &p.out.join("logs"), &p.config)?;
     println!(
@@ -285,23 +284,13 @@ fn watch(args: &Args, p: &Prepared) -> anyhow::Result<Watched> {
         p.out.join("logs").display()
     );
     let mut phases = Phases::new(p.reference.frames);
-    let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
-    let guards = [
-        waitset.attach_notification(&inlets.state.listener).context("attaching")?,
-        waitset.attach_notification(&inlets.hulls.listener).context("attaching")?,
-        waitset.attach_notification(&inlets.plan.listener).context("attaching")?,
-        waitset.attach_notification(&inlets.sim.listener).context("attaching")?,
-        waitset.attach_notification(&inlets.report.listener).context("attaching")?,
-    ];
-    let tick = waitset.attach_interval(Duration::from_millis(p.config.rates.connect_interval_ms)).context("attaching")?;
     let started = Instant::now();
     let deadline = started + Duration::from_secs(args.timeout_s);
     let mut seen = Seen::default();
     let mut restarts: Vec<String> = Vec::new();
-    let mut failure: Option<anyhow::Error> = None;
     let mut timed_out = false;
-    let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<bool> {
-        if id.has_event_from(&tick) {
+    let step = |wake: Wake| -> anyhow::Result<bool> {
+        if wake.tick {
             for c in sup.poll()? {
                 if matches!(c, super::supervise::Change::Exited { restart_in: Some(_), .. }) {
                     phases.bar.suspend(|| println!("tandem demo: {c}"));
@@ -313,35 +302,19 @@ fn watch(args: &Args, p: &Prepared) -> anyhow::Result<Watched> {
                 return Ok(true);
             }
         }
-        if guards.iter().any(|g| id.has_event_from(g)) {
-            inlets.state.drain_wakeups()?;
-            inlets.hulls.drain_wakeups()?;
-            inlets.plan.drain_wakeups()?;
-            inlets.sim.drain_wakeups()?;
-            inlets.report.drain_wakeups()?;
-        }
         inlets.receive(&mut seen)?;
         phases.update(&seen);
         Ok(seen.complete())
     };
-    let result = waitset.wait_and_process(|id| match step(id) {
-        Ok(false) => CallbackProgression::Continue,
-        Ok(true) => CallbackProgression::Stop,
-        Err(e) => {
-            failure = Some(e);
-            CallbackProgression::Stop
-        }
-    });
+    let i = &inlets;
+    let result = shell.run_until(&[&i.state, &i.hulls, &i.plan, &i.sim, &i.report], Duration::from_millis(p.config.rates.connect_interval_ms), step);
     phases.bar.finish_and_clear();
     // the viz first, while the others still run: it logs what is pending and closes the recording
     let viz_exit = sup.stop_one("viz");
     // its last status, sent after the recording was flushed and closed
     inlets.receive_viz(&mut seen)?;
     let killed = sup.stop_all();
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    let why = result.map_err(|e| anyhow::anyhow!("waiting: {e:?}"))?;
+    let why = result?;
     if !seen.complete() {
         let what = if timed_out { format!("timed out after {} s", args.timeout_s) } else { format!("interrupted ({why:?})") };
         anyhow::bail!("{what} before the session, plan and simulation finished; see the process logs in {}", p.out.join("logs").display());
