@@ -21,8 +21,8 @@ fn free_port() -> u16 {
 #[test]
 fn the_plans_trajectories_decode_in_ros2_as_the_plan() {
     let journal = root().join("tests/journals/gear-train.mcap");
-    let problem = tandem_planner::spec::try_problem_from_journal(&journal).expect("the gear-train journal is exported");
-    let robot = tandem_planner::RobotModel::try_ur5().expect("the UR5");
+    let problem = tandem_robot::spec::try_problem_from_journal(&journal).expect("the gear-train journal is exported");
+    let robot = tandem_robot::RobotModel::try_ur5().expect("the UR5");
     let plan = tandem_planner::plan::try_plan(&problem, &robot, &tandem_planner::plan::PlanOptions::default()).expect("a plan");
     assert!(!plan.segments.is_empty());
 

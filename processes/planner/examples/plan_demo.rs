@@ -2,7 +2,7 @@
 #![allow(clippy::unwrap_used)]
 use tandem_planner::plan::{try_plan, PlanOptions};
 use tandem_planner::synth::{random_problem, SynthOptions};
-use tandem_planner::RobotModel;
+use tandem_robot::RobotModel;
 
 fn main() {
     let seed: u64 = std::env::args()

@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used)]
 use tandem_planner::plan::{try_plan, PlanOptions};
 use tandem_planner::synth::{random_problem, SynthOptions};
-use tandem_planner::RobotModel;
+use tandem_robot::RobotModel;
 
 fn main() {
     let robot = RobotModel::try_ur5().unwrap();

@@ -6,10 +6,9 @@ use parry3d::math::Pose as PPose;
 use parry3d::query::intersection_test;
 use parry3d::shape::{Ball, Capsule, Cuboid, Cylinder, Shape as PShape};
 
-use crate::kinematics::Kinematics;
 use tandem_journal::Pose;
-use crate::problem::{Shape, ShapePart};
-use crate::robot::{Joints, RobotModel, DOF};
+use tandem_robot::problem::{Shape, ShapePart};
+use tandem_robot::{Joints, Kinematics, RobotModel, DOF};
 
 /// One collision body: a parry shape at a world pose with its world AABB.
 #[derive(Debug, Clone)]

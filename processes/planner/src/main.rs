@@ -15,8 +15,8 @@ use tandem_ipc_types::{
     AssemblySpecHeader, Ipc, PlanHeader, Services, TargetsHeader, Topic, LAYOUT_VERSION,
 };
 use tandem_planner::plan::{try_plan, PlanOptions};
-use tandem_planner::spec::try_problem;
-use tandem_planner::RobotModel;
+use tandem_robot::spec::try_problem;
+use tandem_robot::RobotModel;
 
 /// Command-line arguments.
 #[derive(Debug, Parser)]

@@ -6,8 +6,8 @@
 
 use glam::DVec3;
 
-use crate::kinematics::wrap_pi;
-use crate::robot::{Joints, DOF};
+use tandem_robot::kinematics::wrap_pi;
+use tandem_robot::{Joints, DOF};
 
 /// Largest number of visits solved exactly by dynamic programming.
 pub const EXACT_TSP_MAX: usize = 12;

@@ -27,9 +27,10 @@ use glam::{DQuat, DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 
 use tandem_journal::Pose;
-use crate::problem::{
-    footprint, Footprint, GroupMode, PlanningProblem, ProblemError, ProblemIndex,
-};
+use tandem_robot::plan::GroupPlacement;
+use tandem_robot::problem::{GroupMode, PlanningProblem, ProblemError, ProblemIndex};
+
+use crate::footprint::{footprint, Footprint};
 
 /// How far a nested part's bottom may be from the top of a part of an ancestor group (above it
 /// or sunk into it) for that part to count as its support (metres).
@@ -92,19 +93,6 @@ pub enum PlacementError {
     /// The convex solver failed.
     #[error("convex subproblem failed: {0}")]
     Solver(String),
-}
-
-/// The pose chosen (or kept) for one group.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct GroupPlacement {
-    /// Group id.
-    pub group: String,
-    /// Relative or absolute.
-    pub mode: GroupMode,
-    /// The group frame in its parent's frame (the world for a root group).
-    pub pose: Pose,
-    /// The group frame in the world.
-    pub world_pose: Pose,
 }
 
 /// Result of placement.

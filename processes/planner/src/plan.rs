@@ -23,18 +23,16 @@ use serde::{Deserialize, Serialize};
 use tandem_journal::fault::Fault;
 
 use crate::collision::{Body, Carried, Environment, RobotCollision};
-use crate::kinematics::Kinematics;
-use crate::motion::{
-    edge_free, path_length_rad, try_rrt_connect, MotionError, RrtOptions, Trajectory,
-};
+use crate::motion::{edge_free, path_length_rad, try_rrt_connect, MotionError, RrtOptions};
 use crate::order::{try_order_within_group, try_tsp_order, OrderError, PickPlace};
-use crate::placement::{try_place, GroupPlacement, PlacementError, PlacementOptions};
+use crate::placement::{try_place, PlacementError, PlacementOptions};
+use crate::footprint::{footprint, Footprint};
+use crate::grasp::{default_grasp, grasp_candidates};
 use tandem_journal::Pose;
-use crate::problem::{
-    default_grasp, footprint, grasp_candidates, Footprint, PlanningProblem, ProblemError, Shape,
-    ShapePart,
-};
-use crate::robot::{Joints, RobotError, RobotModel};
+use tandem_robot::plan::{ObjectPlacement, Plan, Precedence, Segment, SegmentKind};
+use tandem_robot::problem::{PlanningProblem, ProblemError, Shape, ShapePart};
+use tandem_robot::trajectory::Trajectory;
+use tandem_robot::{Joints, Kinematics, RobotError, RobotModel};
 
 /// Settings of the whole pipeline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -127,93 +125,6 @@ impl From<RobotError> for PlanError {
     fn from(e: RobotError) -> Self {
         PlanError::Robot(e.to_string())
     }
-}
-
-/// What a segment does.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SegmentKind {
-    /// From the previous configuration to the object's grasp (empty gripper).
-    Transit,
-    /// From the grasp to the release at the final pose (carrying the object).
-    Transfer,
-    /// From the last release back home.
-    Return,
-}
-
-/// One planned segment.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Segment {
-    /// Object handled (for `return`, the last one).
-    pub object: String,
-    /// Kind of segment.
-    pub kind: SegmentKind,
-    /// Wall-clock planning time (milliseconds); a statistic, not part of the plan's content.
-    pub planning_ms: f64,
-    /// RRT-Connect iterations (0: the straight edge was free).
-    pub rrt_iterations: usize,
-    /// Joint-space path length including approach and retreat (radians).
-    pub path_length_rad: f64,
-    /// The timed trajectory.
-    pub trajectory: Trajectory,
-    /// Waypoint range `[first, last]` planned in free space against the full scene (the carried
-    /// object included); the edges before and after it are the straight vertical retreat and
-    /// approach, which touch the handled object by design and are checked without it.
-    pub free_space: (usize, usize),
-}
-
-/// An object's final pose.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ObjectPlacement {
-    /// Object name.
-    pub object: String,
-    /// Final world pose.
-    pub pose: Pose,
-}
-
-/// A precedence edge, by name.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Precedence {
-    /// Handled first.
-    pub before: String,
-    /// Handled later.
-    pub after: String,
-    /// "child_before_parent", "support", "insertion", "gripper_clearance" or "group".
-    pub reason: String,
-}
-
-/// The plan.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Plan {
-    /// Pose of each group in its parent's frame.
-    pub placements: Vec<GroupPlacement>,
-    /// Final object poses.
-    pub object_poses: Vec<ObjectPlacement>,
-    /// SCP iterations.
-    pub placement_iterations: usize,
-    /// Placement objective (m²).
-    pub placement_objective: f64,
-    /// Largest placement constraint violation (metres).
-    pub max_violation_m: f64,
-    /// Group ids in visiting order; a visit shared by an ancestor and a descendant (see the
-    /// module documentation) is written with its ids joined by `+`, e.g. `"G1+G2"`.
-    pub group_order: Vec<String>,
-    /// Object names in the order the robot handles them.
-    pub order: Vec<String>,
-    /// Object-level precedence edges that were enforced.
-    pub precedence: Vec<Precedence>,
-    /// Hierarchy edges dropped because a support relation required the opposite order.
-    pub dropped_precedence: Vec<Precedence>,
-    /// Segments in execution order.
-    pub segments: Vec<Segment>,
-    /// Sum of segment path lengths (radians).
-    pub total_joint_travel_rad: f64,
-    /// Sum of segment durations (seconds).
-    pub total_duration_secs: f64,
-    /// Sum of planning times (milliseconds).
-    pub total_planning_ms: f64,
-    /// Start and end configuration.
-    pub home_rad: Joints,
 }
 
 /// Object `a` rests on object `b` (footprints).
@@ -980,7 +891,7 @@ fn pre_config(
         if !free(&s) {
             continue;
         }
-        let d = crate::kinematics::joint_l2_rad(&s, at);
+        let d = tandem_robot::kinematics::joint_l2_rad(&s, at);
         if best.is_none_or(|(b, _)| d < b) {
             best = Some((d, s));
         }

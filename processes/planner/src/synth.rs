@@ -5,7 +5,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use tandem_journal::Pose;
-use crate::problem::{
+use tandem_robot::problem::{
     GroupInput, GroupMode, ObjectInput, ObstacleInput, PlanningProblem, Shape, ShapePart, Table,
 };
 

@@ -9,9 +9,9 @@ use std::path::PathBuf;
 
 use common::check_plan;
 use tandem_planner::plan::{try_plan, PlanOptions};
-use tandem_planner::problem::footprint;
-use tandem_planner::spec::try_problem_from_journal;
-use tandem_planner::RobotModel;
+use tandem_planner::footprint::footprint;
+use tandem_robot::spec::try_problem_from_journal;
+use tandem_robot::RobotModel;
 
 fn journal(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../../tests/journals/{name}.mcap"))

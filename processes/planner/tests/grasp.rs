@@ -2,7 +2,8 @@
 //! half the height of a thinner part, so the fingertips stay above the surface it rests on.
 
 use glam::DVec3;
-use tandem_planner::problem::{default_grasp, Shape, ShapePart, DEFAULT_GRASP_DEPTH_M};
+use tandem_planner::grasp::{default_grasp, DEFAULT_GRASP_DEPTH_M};
+use tandem_robot::problem::{Shape, ShapePart};
 use tandem_journal::Pose;
 
 fn slab(half_height_m: f64) -> Vec<ShapePart> {

@@ -8,8 +8,8 @@ use std::process::{Command, Stdio};
 use glam::DVec3;
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
-use tandem_planner::kinematics::{affine_error, joint_distance_rad};
-use tandem_planner::{Joints, Kinematics};
+use tandem_robot::kinematics::{affine_error, joint_distance_rad};
+use tandem_robot::{Joints, Kinematics};
 
 fn ur5() -> Kinematics {
     Kinematics::try_ur5().unwrap()

@@ -5,10 +5,11 @@
 mod common;
 
 use common::check_plan;
-use tandem_planner::plan::{try_plan, Plan, PlanOptions};
-use tandem_planner::problem::PlanningProblem;
+use tandem_planner::plan::{try_plan, PlanOptions};
+use tandem_robot::plan::Plan;
+use tandem_robot::problem::PlanningProblem;
 use tandem_planner::synth::{random_problem, SynthOptions};
-use tandem_planner::RobotModel;
+use tandem_robot::RobotModel;
 
 fn spec(seed: u64) -> PlanningProblem {
     random_problem(

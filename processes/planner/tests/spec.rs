@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 
 use tandem_journal::{Journal, State};
-use tandem_planner::problem::{GroupMode, Shape};
-use tandem_planner::spec::{try_problem, try_problem_from_journal, SpecError};
+use tandem_robot::problem::{GroupMode, Shape};
+use tandem_robot::spec::{try_problem, try_problem_from_journal, SpecError};
 
 fn journal(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../../tests/journals/{name}.mcap"))

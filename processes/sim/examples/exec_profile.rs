@@ -3,9 +3,10 @@
 //! The plan (seed 7, targets from default settling) is cached in `/tmp/tandem-gear-plan.json`.
 use std::time::Instant;
 
-use tandem_planner::plan::{try_plan, Plan, PlanOptions};
-use tandem_planner::spec::try_problem;
-use tandem_planner::RobotModel;
+use tandem_planner::plan::{try_plan, PlanOptions};
+use tandem_robot::plan::Plan;
+use tandem_robot::spec::try_problem;
+use tandem_robot::RobotModel;
 use tandem_sim::{try_settle, try_simulate_profiled, SimOptions, SimScene};
 
 fn env<T: std::str::FromStr>(k: &str) -> Option<T> {

@@ -2,7 +2,7 @@
 //! simulated time, and the contact count (`settle_diag JOURNAL [multiccd]`).
 #![allow(clippy::unwrap_used)]
 use mujoco_rs::prelude::*;
-use tandem_planner::spec::try_problem;
+use tandem_robot::spec::try_problem;
 use tandem_sim::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};
 use tandem_sim::SimScene;
 

@@ -9,9 +9,9 @@ use std::collections::BTreeSet;
 
 use glam::{DQuat, DVec3};
 use mujoco_rs::prelude::*;
-use tandem_planner::motion::Trajectory;
-use tandem_planner::plan::{Plan, SegmentKind};
-use tandem_planner::{Joints, RobotModel, DOF};
+use tandem_robot::trajectory::Trajectory;
+use tandem_robot::plan::{Plan, SegmentKind};
+use tandem_robot::{Joints, RobotModel, DOF};
 use tandem_journal::Pose;
 
 use crate::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};

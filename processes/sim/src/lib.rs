@@ -2,7 +2,7 @@
 //!
 //! [`mjcf`] turns a [`scene::SimScene`] and the robot description into MJCF; [`settle()`] lets
 //! hand-placed poses come to rest under gravity and contact; [`simulate()`] executes a planner
-//! [`tandem_planner::plan::Plan`] through the [`driver::RobotDriver`] interface (the
+//! [`tandem_robot::plan::Plan`] through the [`driver::RobotDriver`] interface (the
 //! simulator's [`driver::SimDriver`] is one implementation) and returns a [`report::SimReport`].
 //! See `docs/sim.md`.
 

@@ -18,9 +18,9 @@ use tandem_ipc_types::{
     AssemblySpecHeader, Ipc, ObjectPoseWire, PlanHeader, Services, SimReportHeader, SimStateHeader, TargetsHeader, Topic,
     LAYOUT_VERSION,
 };
-use tandem_planner::plan::Plan;
-use tandem_planner::spec::try_problem;
-use tandem_planner::RobotModel;
+use tandem_robot::plan::Plan;
+use tandem_robot::spec::try_problem;
+use tandem_robot::RobotModel;
 use tandem_sim::{try_settle, try_simulate_observed, SettleResult, SimOptions, SimReport, SimScene};
 
 /// Command-line arguments.

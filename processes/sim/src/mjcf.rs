@@ -9,8 +9,8 @@ use std::fmt::Write as _;
 
 use glam::{DAffine3, DMat3, DQuat, DVec3};
 use serde::{Deserialize, Serialize};
-use tandem_planner::robot::CapsuleSpec;
-use tandem_planner::{RobotModel, DOF};
+use tandem_robot::robot::CapsuleSpec;
+use tandem_robot::{RobotModel, DOF};
 use tandem_journal::Pose;
 
 use crate::scene::{SimPart, SimScene, SimShape};

@@ -7,7 +7,7 @@ use glam::{DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 use tandem_journal::geometry::Geometry;
 use tandem_journal::scene::Scene;
-use tandem_planner::problem::{PlanningProblem, Shape};
+use tandem_robot::problem::{PlanningProblem, Shape};
 use tandem_journal::Pose;
 
 use crate::SimError;
@@ -177,7 +177,7 @@ impl Symmetry {
 
     /// The symmetry of planner collision parts: one cylinder, capsule or sphere centred on the
     /// object's z axis (and, but for a sphere, along it).
-    pub fn of_planner_parts(parts: &[tandem_planner::problem::ShapePart]) -> Self {
+    pub fn of_planner_parts(parts: &[tandem_robot::problem::ShapePart]) -> Self {
         let [p] = parts else {
             return Symmetry::None;
         };
@@ -355,7 +355,7 @@ impl SimScene {
     /// A scene from a planning problem alone: the planner's collision shapes, masses from
     /// [`DEFAULT_DENSITY_KG_PER_M3`], friction [`DEFAULT_FRICTION`].
     pub fn try_from_problem(problem: &PlanningProblem) -> Result<Self, SimError> {
-        let parts = |ps: &[tandem_planner::problem::ShapePart]| -> Vec<SimPart> {
+        let parts = |ps: &[tandem_robot::problem::ShapePart]| -> Vec<SimPart> {
             ps.iter()
                 .map(|p| SimPart {
                     shape: p.shape.into(),

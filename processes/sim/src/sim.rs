@@ -3,8 +3,8 @@
 use std::time::Instant;
 
 use mujoco_rs::prelude::*;
-use tandem_planner::plan::{Plan, SegmentKind};
-use tandem_planner::{Kinematics, RobotModel};
+use tandem_robot::plan::{Plan, SegmentKind};
+use tandem_robot::{Kinematics, RobotModel};
 use tandem_journal::Pose;
 
 use crate::driver::{execute_plan, JointState, RobotDriver, SimDriver, SimDriverOptions};

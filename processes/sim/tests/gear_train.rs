@@ -6,8 +6,8 @@ use std::path::PathBuf;
 
 use tandem_journal::Journal;
 use tandem_planner::plan::{try_plan, PlanOptions};
-use tandem_planner::spec::try_problem;
-use tandem_planner::RobotModel;
+use tandem_robot::spec::try_problem;
+use tandem_robot::RobotModel;
 use tandem_sim::{try_settle, try_simulate, SimOptions, SimReport, SimScene};
 
 fn journal() -> PathBuf {

@@ -6,7 +6,7 @@ use mujoco_rs::prelude::*;
 use rand::{Rng, SeedableRng};
 use tandem_planner::plan::{try_plan, PlanOptions};
 use tandem_planner::synth::{random_problem, SynthOptions};
-use tandem_planner::{Kinematics, RobotModel};
+use tandem_robot::{Kinematics, RobotModel};
 use tandem_journal::Pose;
 use tandem_sim::driver::{SimDriver, SimDriverOptions};
 use tandem_sim::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};
@@ -127,7 +127,7 @@ fn mujoco_tool_pose_equals_the_planner_fk() {
     assert!(worst < 1e-6, "largest TCP difference {worst} m");
 }
 
-fn problem(seed: u64) -> tandem_planner::problem::PlanningProblem {
+fn problem(seed: u64) -> tandem_robot::problem::PlanningProblem {
     random_problem(
         seed,
         &SynthOptions {
@@ -202,7 +202,7 @@ fn a_weld_holds_the_object_where_it_was_grasped() {
     assert!(matches!(far, Err(SimError::InvalidPlan(_))));
     d.grasp("b").unwrap();
     let rel0 = d.tcp_pose().inverse().mul_pose(&d.object_pose(0));
-    let traj = tandem_planner::motion::Trajectory::from_path(
+    let traj = tandem_robot::trajectory::Trajectory::from_path(
         &[q, q_up],
         &robot.max_velocity_rad_per_s(),
         &robot.max_acceleration_rad_per_s2(),

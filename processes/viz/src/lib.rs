@@ -53,15 +53,15 @@ use glam::{DAffine3, DQuat, DVec3};
 use re_sdk::RecordingStream;
 use tandem_hull::{Hull, HullDigest, HullSet};
 use tandem_journal::{EditEvent, GroupId, Mode, Scene, State};
-use tandem_planner::plan::{Plan, SegmentKind};
-use tandem_planner::{Joints, Kinematics, RobotModel};
+use tandem_robot::plan::{Plan, SegmentKind};
+use tandem_robot::{Joints, Kinematics, RobotModel};
 use tandem_xr::grammar::HeldView;
 use tandem_xr::{ControllerFrame, FrameOutput, Hand};
 
 pub use blueprint::{send_blueprint, Camera};
 pub use hulls::{intruders, Intruder, SceneHulls};
 pub use live::{AckIn, FrameIn, GroupHullIn, LiveCounters, LiveViz};
-pub use replay::{replay_journal, PlanOutcome, ReplayOptions, ReplayReport};
+pub use replay::{replay_journal, PlanOutcome, Planner, ReplayOptions, ReplayReport};
 
 /// Timeline of journal events.
 pub const TIMELINE_SEQ: &str = "seq";
@@ -348,7 +348,7 @@ impl VizLogger {
             )?;
         }
         // The robot's capsules, fixed in their DH frames.
-        let mut by_frame: BTreeMap<usize, Vec<&tandem_planner::robot::CapsuleSpec>> = BTreeMap::new();
+        let mut by_frame: BTreeMap<usize, Vec<&tandem_robot::robot::CapsuleSpec>> = BTreeMap::new();
         for c in self.robot.all_capsules() {
             by_frame.entry(c.frame).or_default().push(c);
         }

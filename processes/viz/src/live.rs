@@ -27,7 +27,7 @@ use glam::DVec3;
 use re_sdk::RecordingStream;
 use tandem_hull::{GroupHull, GroupPadding, HullSet};
 use tandem_journal::{Command, Scene, State};
-use tandem_planner::plan::Plan;
+use tandem_robot::plan::Plan;
 use tandem_xr::{ControllerFrame, Grammar, GrammarSettings, SceneGeometry};
 
 use crate::{SceneHulls, VizError, VizLogger};

@@ -190,7 +190,7 @@ impl Shell<'_> {
             let h = *s.user_header();
             check_layout("the planner", h.layout_version)?;
             match serde_json::from_slice::<PlanPayload>(s.payload()).context("decoding the plan")? {
-                PlanPayload::Plan(v) => match serde_json::from_value::<tandem_planner::plan::Plan>(v) {
+                PlanPayload::Plan(v) => match serde_json::from_value::<tandem_robot::plan::Plan>(v) {
                     Ok(p) => {
                         tracing::info!(seq = h.spec_seq, segments = p.segments.len(), "plan logged");
                         live.on_plan(h.spec_seq, Ok(&p))?;

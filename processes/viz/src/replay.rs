@@ -1,11 +1,12 @@
 //! Replaying a journal into a [`VizLogger`]: every state (with its hulls) and event on the
 //! `seq` timeline, the recorded controller frames through the interaction grammar (poses,
 //! rays, selection, visibility of nested hulls, refusals), and, for an exported journal, the
-//! plan (or why planning failed).
+//! plan (or why planning failed), made by the planner the caller passes in (a [`Planner`]:
+//! tandem-viz does not depend on tandem-planner).
 
 use tandem_journal::{Journal, State};
-use tandem_planner::plan::{try_plan, Plan, PlanOptions};
-use tandem_planner::RobotModel;
+use tandem_robot::plan::Plan;
+use tandem_robot::problem::PlanningProblem;
 use tandem_xr::session::META_GRAMMAR_SETTINGS;
 use tandem_xr::{FrameRecord, Grammar, GrammarSettings, SceneGeometry};
 
@@ -25,6 +26,10 @@ pub struct ReplayOptions {
     /// poses.
     pub targets: Option<Vec<tandem_journal::Pose>>,
 }
+
+/// Plans an assembly spec with a seed (the caller's planner: `tandem_planner::plan::try_plan`
+/// with the UR5); `Err` says why there is no plan.
+pub type Planner<'a> = &'a dyn Fn(&PlanningProblem, u64) -> Result<Plan, String>;
 
 /// What became of planning.
 #[derive(Debug, Clone)]
@@ -56,11 +61,13 @@ pub struct ReplayReport {
     pub state: State,
 }
 
-/// Replays `journal` into `viz`; `progress(done, total)` is called as events are replayed.
+/// Replays `journal` into `viz`, planning an exported hierarchy with `planner` (unless
+/// `opts.skip_plan`); `progress(done, total)` is called as events are replayed.
 pub fn replay_journal(
     journal: &Journal,
     viz: &mut VizLogger,
     opts: &ReplayOptions,
+    planner: Planner<'_>,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<ReplayReport, VizError> {
     let last = journal.len();
@@ -152,7 +159,7 @@ pub fn replay_journal(
     } else if opts.skip_plan {
         PlanOutcome::Skipped
     } else {
-        let attempt = tandem_planner::spec::try_problem(&journal.scene, &state)
+        let attempt = tandem_robot::spec::try_problem(&journal.scene, &state)
             .map_err(|e| e.to_string())
             .and_then(|mut problem| {
                 if let Some(targets) = &opts.targets {
@@ -163,9 +170,7 @@ pub fn replay_journal(
                         o.authored_pose = *p;
                     }
                 }
-                let robot = RobotModel::try_ur5().map_err(|e| e.to_string())?;
-                let po = PlanOptions { seed: opts.plan_seed, ..PlanOptions::default() };
-                try_plan(&problem, &robot, &po).map_err(|e| e.to_string())
+                planner(&problem, opts.plan_seed)
             });
         match attempt {
             Ok(plan) => {

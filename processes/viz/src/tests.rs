@@ -12,6 +12,13 @@ fn gear_train() -> Journal {
     Journal::open(&p).expect("the gear-train journal opens")
 }
 
+/// The planner the replay is given: tandem-planner's pipeline for the UR5.
+fn plan_ur5(problem: &tandem_robot::problem::PlanningProblem, seed: u64) -> Result<tandem_robot::plan::Plan, String> {
+    let robot = tandem_robot::RobotModel::try_ur5().map_err(|e| e.to_string())?;
+    let opts = tandem_planner::plan::PlanOptions { seed, ..Default::default() };
+    tandem_planner::plan::try_plan(problem, &robot, &opts).map_err(|e| e.to_string())
+}
+
 fn logger(j: &Journal) -> (VizLogger, re_sdk::sink::MemorySinkStorage) {
     let (rec, storage) = recording_in_memory("tandem-test").expect("memory recording");
     (VizLogger::try_new(rec, &j.scene).expect("logger"), storage)
@@ -125,7 +132,7 @@ fn a_state_of_another_scene_is_refused() {
 fn the_replay_logs_every_event_and_reports_the_plan_outcome() {
     let j = gear_train();
     let (mut viz, storage) = logger(&j);
-    let report = replay_journal(&j, &mut viz, &ReplayOptions::default(), &mut |_, _| {}).expect("replay");
+    let report = replay_journal(&j, &mut viz, &ReplayOptions::default(), &plan_ur5, &mut |_, _| {}).expect("replay");
     assert_eq!(report.last_seq, 14);
     assert_eq!(report.state.hash_hex(), j.events()[13].event.state_hash);
     match &report.plan {
@@ -135,7 +142,7 @@ fn the_replay_logs_every_event_and_reports_the_plan_outcome() {
     viz.flush().expect("flush");
     assert!(!storage.take().is_empty());
     let (mut viz, _s) = logger(&j);
-    let r = replay_journal(&j, &mut viz, &ReplayOptions { until: Some(9), ..ReplayOptions::default() }, &mut |_, _| {})
+    let r = replay_journal(&j, &mut viz, &ReplayOptions { until: Some(9), ..ReplayOptions::default() }, &plan_ur5, &mut |_, _| {})
         .expect("replay");
     assert_eq!(r.last_seq, 9);
     assert!(matches!(r.plan, PlanOutcome::NotExported));

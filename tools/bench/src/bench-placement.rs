@@ -42,7 +42,7 @@ use tandem_planner::placement::{
     start_guess, try_build_model, try_place, PlacementModel, PlacementOptions, START_GUESSES,
 };
 use tandem_planner::synth::{placement_bench_name, placement_bench_problem, PLACEMENT_BENCH_SIZES};
-use tandem_planner::{Kinematics, RobotModel};
+use tandem_robot::{Kinematics, RobotModel};
 
 #[derive(Parser)]
 #[command(about = "Placement vs Drake and order vs OR-Tools on the same instances")]

@@ -17,8 +17,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use tandem_planner::plan::{try_plan, PlanOptions};
-use tandem_planner::spec::try_problem_from_journal;
-use tandem_planner::RobotModel;
+use tandem_robot::spec::try_problem_from_journal;
+use tandem_robot::RobotModel;
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     if sorted.is_empty() {

@@ -1,7 +1,7 @@
 //! Real-time factor of the simulator on the gear-train scene with the UR5.
 //!
 //! Replays `tests/journals/gear-train.mcap`, converts its exported hierarchy with the planner's
-//! adapter (`tandem_planner::spec`), settles the authored poses (the settled poses become the
+//! adapter (`tandem_robot::spec`), settles the authored poses (the settled poses become the
 //! planner's targets) and plans with a fixed seed. When the plan exists, each run executes it
 //! with `tandem_sim::try_simulate_profiled`, alternating two model settings side by side:
 //! `baseline` (`ModelOptions::issue8_baseline`, the settings before the speed work) and `now`
@@ -20,10 +20,10 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use tandem_journal::Journal;
-use tandem_planner::motion::Trajectory;
+use tandem_robot::trajectory::Trajectory;
 use tandem_planner::plan::{try_plan, PlanOptions};
-use tandem_planner::spec::try_problem;
-use tandem_planner::RobotModel;
+use tandem_robot::spec::try_problem;
+use tandem_robot::RobotModel;
 use tandem_sim::driver::{RobotDriver, SimDriver, SimDriverOptions};
 use tandem_sim::mjcf::ModelOptions;
 use tandem_sim::profile::install_mujoco_clock;

@@ -308,8 +308,8 @@ impl SceneBuilder {
     fn tool_paths(&self, state: &State, seed: u64, ns: u64) -> anyhow::Result<Vec<Value>> {
         use tandem_planner::plan::{try_plan, PlanOptions};
         let problem =
-            tandem_planner::spec::try_problem(&self.scene, state).context("the assembly spec")?;
-        let robot = tandem_planner::RobotModel::try_ur5().context("loading the UR5 description")?;
+            tandem_robot::spec::try_problem(&self.scene, state).context("the assembly spec")?;
+        let robot = tandem_robot::RobotModel::try_ur5().context("loading the UR5 description")?;
         let plan = try_plan(
             &problem,
             &robot,
@@ -319,7 +319,7 @@ impl SceneBuilder {
             },
         )
         .context("planning")?;
-        let kin = tandem_planner::Kinematics::try_ur5().context("the UR5 kinematics")?;
+        let kin = tandem_robot::Kinematics::try_ur5().context("the UR5 kinematics")?;
         let mut out = Vec::new();
         for (i, s) in plan.segments.iter().enumerate() {
             let w = &s.trajectory.waypoints;
@@ -332,7 +332,7 @@ impl SceneBuilder {
                 let prev = &w[k - 1];
                 for n in 1..=PATH_SAMPLES_PER_EDGE {
                     let t = n as f64 / PATH_SAMPLES_PER_EDGE as f64;
-                    let qt: tandem_planner::Joints =
+                    let qt: tandem_robot::Joints =
                         std::array::from_fn(|j| prev[j] + (q[j] - prev[j]) * t);
                     pts.push(v3(kin.fk_tcp(&qt).translation));
                 }

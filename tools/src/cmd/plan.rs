@@ -5,9 +5,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use tandem_planner::plan::{try_plan, Plan, PlanError, PlanOptions};
-use tandem_planner::spec::{try_problem_from_journal, SpecError};
-use tandem_planner::RobotModel;
+use tandem_planner::plan::{try_plan, PlanError, PlanOptions};
+use tandem_robot::plan::Plan;
+use tandem_robot::spec::{try_problem_from_journal, SpecError};
+use tandem_robot::RobotModel;
 
 use super::{exit, progress};
 

@@ -37,6 +37,13 @@ pub struct Args {
     pub seed: u64,
 }
 
+/// The replay's planner: tandem-planner's pipeline for the UR5 with `seed`.
+fn plan_ur5(problem: &tandem_robot::problem::PlanningProblem, seed: u64) -> Result<tandem_robot::plan::Plan, String> {
+    let robot = tandem_robot::RobotModel::try_ur5().map_err(|e| e.to_string())?;
+    let opts = tandem_planner::plan::PlanOptions { seed, ..Default::default() };
+    tandem_planner::plan::try_plan(problem, &robot, &opts).map_err(|e| e.to_string())
+}
+
 /// Runs `tandem replay`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let journal = Journal::open(&args.journal).with_context(|| format!("reading {}", args.journal.display()))?;
@@ -59,7 +66,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         println!("settling failed, planning for the authored poses: {reason}");
     }
     let opts = ReplayOptions { until: args.until, skip_plan: args.no_plan, plan_seed: args.seed, targets };
-    let report = replay_journal(&journal, &mut viz, &opts, &mut |done, total| {
+    let report = replay_journal(&journal, &mut viz, &opts, &plan_ur5, &mut |done, total| {
         bar.set_length(total);
         bar.set_position(done);
         if done == total {
@@ -119,7 +126,7 @@ fn settle_exported(journal: &Journal, until: Option<u64>) -> anyhow::Result<Opti
     if !state.is_exported() {
         return Ok(None);
     }
-    let result = tandem_planner::spec::try_problem(&journal.scene, &state)
+    let result = tandem_robot::spec::try_problem(&journal.scene, &state)
         .map_err(|e| format!("the exported state is not a planning problem: {e}"))
         .and_then(|problem| {
             tandem_sim::SimScene::try_from_problem_and_scene(&problem, &journal.scene).map_err(|e| format!("the simulated scene: {e}"))
@@ -136,13 +143,13 @@ fn simulate_into(
     journal: &Journal,
     state: &tandem_journal::State,
     settled: Option<&tandem_sim::SettleResult>,
-    plan: &tandem_planner::plan::Plan,
+    plan: &tandem_robot::plan::Plan,
     state_rate_hz: f64,
     bar: &ProgressBar,
 ) -> anyhow::Result<(Result<tandem_sim::SimReport, String>, u64)> {
     anyhow::ensure!(state_rate_hz.is_finite() && state_rate_hz > 0.0, "--sim-state-hz must be positive, got {state_rate_hz}");
-    let robot = tandem_planner::RobotModel::try_ur5()?;
-    let setup = tandem_planner::spec::try_problem(&journal.scene, state)
+    let robot = tandem_robot::RobotModel::try_ur5()?;
+    let setup = tandem_robot::spec::try_problem(&journal.scene, state)
         .map_err(|e| format!("the exported state is not a planning problem: {e}"))
         .and_then(|mut problem| {
             // the targets the plan was made for

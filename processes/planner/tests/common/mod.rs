@@ -5,11 +5,12 @@
 use glam::DVec3;
 use tandem_planner::collision::{Body, Carried, Environment, RobotCollision};
 use tandem_planner::motion::edge_free;
-use tandem_planner::plan::{rests_on, Plan, PlanOptions, SegmentKind};
-use tandem_planner::problem::{
-    default_grasp, footprint, GroupMode, PlanningProblem, Shape, ShapePart,
-};
-use tandem_planner::{Kinematics, RobotModel};
+use tandem_planner::plan::{rests_on, PlanOptions};
+use tandem_robot::plan::{Plan, SegmentKind};
+use tandem_planner::footprint::footprint;
+use tandem_planner::grasp::default_grasp;
+use tandem_robot::problem::{GroupMode, PlanningProblem, Shape, ShapePart};
+use tandem_robot::{Kinematics, RobotModel};
 use tandem_journal::Pose;
 
 pub fn owner_of(p: &PlanningProblem, name: &str) -> Option<usize> {
@@ -239,7 +240,7 @@ pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &P
                     &env_wo
                 };
                 for t in 0..=100 {
-                    let q = tandem_planner::motion::lerp(&w[k], &w[k + 1], t as f64 / 100.0);
+                    let q = tandem_robot::trajectory::lerp(&w[k], &w[k + 1], t as f64 / 100.0);
                     if coll.in_collision(&q, env, None) {
                         let bodies = coll.bodies(&q);
                         for (ci, b) in bodies.iter().enumerate() {

@@ -136,7 +136,7 @@ pub struct RobotModel {
 }
 
 /// The bundled UR5 description, embedded at compile time.
-pub const UR5_TOML: &str = include_str!("../../../assets/robots/ur5.toml");
+pub const UR5_TOML: &str = include_str!("../../assets/robots/ur5.toml");
 
 impl RobotModel {
     /// Parses and validates a robot description.

@@ -1,0 +1,74 @@
+//! Grasps: the default top grasp of a part and the candidates across it.
+
+use glam::DVec3;
+use tandem_journal::Pose;
+use tandem_robot::problem::ShapePart;
+
+use crate::footprint::{footprint, local_aabb};
+
+/// How far below the top of its bounding box the default grasp closes on a part (metres), at
+/// most; a thinner part is grasped at half its height (see [`default_grasp`]).
+pub const DEFAULT_GRASP_DEPTH_M: f64 = 0.01;
+
+/// The default grasp: TCP above the object's origin, `min(DEFAULT_GRASP_DEPTH_M, height / 2)`
+/// below the top of its bounding box, tool z pointing down (world −z when the object is
+/// upright), in the object frame. Half the height keeps the fingertips of a thin plate above
+/// the surface it rests on.
+pub fn default_grasp(parts: &[ShapePart]) -> Pose {
+    let f = footprint(parts, &Pose::IDENTITY);
+    let depth = DEFAULT_GRASP_DEPTH_M.min(((f.z_max_m - f.z_min_m) / 2.0).max(0.0));
+    // Point the tool z along −z of the object: rotate π about the object's x axis.
+    Pose::new(
+        DVec3::new(f.center_m.x, f.center_m.y, f.z_max_m - depth),
+        glam::DQuat::from_rotation_x(std::f64::consts::PI),
+    )
+}
+
+/// Approach angles of [`grasp_candidates`] in the plane across the fingers (radians from the
+/// object's axis, in steps of 45°).
+const GRASP_APPROACH_STEPS: usize = 8;
+
+/// The grasps tried when none of the four default ones (see [`default_grasp`]) works at both
+/// the start and the final pose, in the object frame: a part lying on its side at its start
+/// but upright at its target (a shaft, a screw) is picked across its body and turned over in the
+/// hand. The fingers close along one of the object's box axes (either way round, 6 choices);
+/// the tool approaches in the plane across them at every 45° (8), so besides top and side
+/// grasps there are grasps tilted by 45° — the only way to stand up a part shorter than the
+/// wrist is wide, since the tilt turns into the same tilt at the place; the TCP sits
+/// `min(DEFAULT_GRASP_DEPTH_M, reach / 2)` inside the box along the approach, at the middle or
+/// at ±50% / ±80% (up to 8 mm short of the end) along the remaining axis, so that a long part
+/// can be held near the end that ends up on top. Deterministic order.
+pub fn grasp_candidates(parts: &[ShapePart]) -> Vec<Pose> {
+    let (c, e) = local_aabb(parts);
+    let mut out = Vec::new();
+    let axes = [DVec3::X, DVec3::Y, DVec3::Z];
+    for (i, &ax) in axes.iter().enumerate() {
+        // Two unit vectors spanning the plane across the fingers.
+        let (u, w) = (axes[(i + 1) % 3], axes[(i + 2) % 3]);
+        for sign in [1.0, -1.0] {
+            let y_t = ax * sign;
+            for k in 0..GRASP_APPROACH_STEPS {
+                let t = std::f64::consts::TAU * k as f64 / GRASP_APPROACH_STEPS as f64;
+                let a = (u * t.cos() + w * t.sin()).normalize();
+                let x_t = y_t.cross(a);
+                let reach = a.abs().dot(e);
+                let depth = DEFAULT_GRASP_DEPTH_M.min(reach / 2.0);
+                let entry = c - a * (reach - depth);
+                let along = x_t.abs().dot(e);
+                let limit = (along - 0.008).max(0.0);
+                let mut offsets: Vec<f64> = Vec::new();
+                for f in [0.0, 0.5, -0.5, 0.8, -0.8] {
+                    let s = (f * along).clamp(-limit, limit);
+                    if !offsets.iter().any(|o| (o - s).abs() < 1e-4) {
+                        offsets.push(s);
+                    }
+                }
+                let rot = glam::DQuat::from_mat3(&glam::DMat3::from_cols(x_t, y_t, a)).normalize();
+                for s in offsets {
+                    out.push(Pose::new(entry + x_t * s, rot));
+                }
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,19 @@
+//! The robot pipeline's shared data, below the processes: the planner writes it, the simulator
+//! and the visualisation read it, none of them imports another.
+//!
+//! - [`robot`]: the UR5 description (DH chain, limits, collision capsules, tool) and
+//!   [`kinematics`] (FK, analytic IK);
+//! - [`problem`]: the assembly spec as data (objects, groups, table, obstacles) and its
+//!   validation; [`spec`] builds it from a journal's scene and exported state;
+//! - [`plan`]: the plan (placements, order, precedence, segments), each segment's
+//!   [`trajectory::Trajectory`] timed and sampled here.
+
+pub mod kinematics;
+pub mod plan;
+pub mod problem;
+pub mod robot;
+pub mod spec;
+pub mod trajectory;
+
+pub use kinematics::{IkError, Kinematics};
+pub use robot::{Joints, RobotError, RobotModel, DOF};
