@@ -1,0 +1,156 @@
+//! Placement of relative groups by sequential convex programming (SCP) with Clarabel.
+//!
+//! Each relative group gets a planar pose (x, y, yaw) in its parent's frame; gravity fixes z and
+//! tilt (a root relative group rests on the table; a nested one keeps its authored height in its
+//! parent). Absolute groups keep their authored pose in relation to their parent. Objects are
+//! bounded by horizontal circles (exact under yaw); pairs whose vertical extents overlap must not
+//! overlap. Each SCP iteration solves a convex QP/SOCP in Clarabel: a Gauss–Newton model of
+//! `Σ |c − start|² + λ Σ (|c − base| − r_comfort)²` (the comfort term majorised by the distance to
+//! the comfort circle; the positive part of each yaw's curvature added), separations and table
+//! bounds linearised (hard where met, with an L1 slack where violated), reach and containment as
+//! second-order cones on the linearised centres, and a box trust region. A subproblem holds only
+//! the rows and cones that can become active within its trust region (gap below the largest
+//! motion of its circles), and slacks only for those violated where it is linearised; the merit
+//! and the final check see every constraint. Accepted steps on which the model undershoots are
+//! extended along the step while the true merit falls; after a step inside it, the trust region
+//! follows the motion, so it stays near the size of the steps the active constraints allow.
+//! A start that stays hopelessly infeasible is given up early ([`PLATEAU_STEPS`]).
+//!
+//! Modules: `model` builds the program from a problem ([`try_build_model`]), `scp` solves it
+//! from a start, `guesses` makes the starts ([`start_guess`]), `assembly` turns the solution
+//! into group and object poses; [`try_place`] runs them in turn.
+
+#![allow(clippy::needless_range_loop, clippy::type_complexity)] // index loops over parallel arrays read more clearly here
+
+mod assembly;
+mod guesses;
+mod model;
+mod scp;
+#[cfg(test)]
+mod tests;
+
+use serde::{Deserialize, Serialize};
+use tandem_journal::Pose;
+use tandem_robot::plan::GroupPlacement;
+use tandem_robot::problem::{PlanningProblem, ProblemError};
+
+use assembly::{assemble, precheck};
+pub use guesses::{start_guess, START_GUESSES};
+pub use model::{
+    apply_chain, try_build_model, Circle, Containment, MovingObject, PlacementModel, Separation,
+};
+use scp::solve_from;
+pub use scp::{try_solve_model, PLATEAU_STEPS};
+
+/// How far a nested part's bottom may be from the top of a part of an ancestor group (above it
+/// or sunk into it) for that part to count as its support (metres).
+pub const SUPPORT_TOLERANCE_M: f64 = 0.005;
+
+/// Gap between parts of different groups that a parallel gripper needs to close on either of
+/// them from any side (metres). Rule: the fingers reach 0.025 + 0.007 = 0.032 m from the tool
+/// axis (assets/robots/ur5.toml), the planner inflates every robot capsule by a 0.01 m collision
+/// margin, so 0.042 m around the axis must be free at the fingertips' height; a part as thin as
+/// a 0.012 m peg leaves 0.042 − 0.012 = 0.030 m of that beyond its own circle.
+pub const GRIPPER_CLEARANCE_M: f64 = 0.03;
+
+/// Tuning and tolerances of the placement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlacementOptions {
+    /// Clearance added between object circles of different groups, and between a moving
+    /// object and fixed circles (metres). The default is [`GRIPPER_CLEARANCE_M`].
+    pub clearance_m: f64,
+    /// Object centres must lie within this distance of the robot base axis (metres).
+    pub reach_max_m: f64,
+    /// Object circles must stay this far from the robot base axis (metres): the UR5 shoulder
+    /// sweeps a cylinder of about 0.2 m radius around it at table height.
+    pub base_keepout_m: f64,
+    /// Preferred distance of objects from the base axis (metres).
+    pub comfort_radius_m: f64,
+    /// Weight of the comfort term relative to travel.
+    pub comfort_weight: f64,
+    /// Avoid the start footprints of all other objects (they may still be waiting there).
+    pub avoid_start_footprints: bool,
+    /// Largest accepted constraint violation (metres).
+    pub tolerance_m: f64,
+    /// Iteration limit.
+    pub max_iterations: usize,
+}
+
+impl Default for PlacementOptions {
+    fn default() -> Self {
+        Self {
+            clearance_m: GRIPPER_CLEARANCE_M,
+            reach_max_m: 0.7,
+            base_keepout_m: 0.25,
+            comfort_radius_m: 0.5,
+            comfort_weight: 0.1,
+            avoid_start_footprints: true,
+            tolerance_m: 1e-3,
+            max_iterations: 200,
+        }
+    }
+}
+
+/// Why placement failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlacementError {
+    /// The problem is malformed.
+    #[error(transparent)]
+    Problem(#[from] ProblemError),
+    /// The spec cannot fit; the reason names what does not fit.
+    #[error("the spec cannot be placed: {0}")]
+    Infeasible(String),
+    /// The convex solver failed.
+    #[error("convex subproblem failed: {0}")]
+    Solver(String),
+}
+
+/// Result of placement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Placement {
+    /// One entry per group, in input order.
+    pub groups: Vec<GroupPlacement>,
+    /// Final world pose per object (input order); ungrouped objects stay at their start pose.
+    pub object_poses: Vec<Pose>,
+    /// SCP iterations.
+    pub iterations: usize,
+    /// Objective at the solution (m²).
+    pub objective: f64,
+    /// Largest violation of any placement constraint (metres).
+    pub max_violation_m: f64,
+    /// Variables (x, y, yaw per relative group, in group input order).
+    pub variables: Vec<f64>,
+}
+
+/// Places the relative groups of `problem`.
+pub fn try_place(
+    problem: &PlanningProblem,
+    opts: &PlacementOptions,
+) -> Result<Placement, PlacementError> {
+    let model = try_build_model(problem, opts)?;
+    precheck(problem, &model, opts)?;
+    // SCP is local: if it stalls infeasible from the Procrustes guess, it restarts from a
+    // greedy overlap-free arrangement, then from the guess turned around the base (all
+    // deterministic), and keeps the least violating result.
+    let (mut v, mut viol) = (model.initial.clone(), f64::INFINITY);
+    let (mut label, mut iterations) = (String::new(), 0);
+    for k in 0..START_GUESSES {
+        let (v2, it2) = solve_from(&model, start_guess(&model, k), opts)?;
+        iterations += it2;
+        let (viol2, label2) = model.max_violation(&v2);
+        if viol2 < viol {
+            (v, viol, label) = (v2, viol2, label2);
+        }
+        if viol <= opts.tolerance_m {
+            break;
+        }
+    }
+    if viol > opts.tolerance_m {
+        return Err(PlacementError::Infeasible(format!(
+            "no overlap-free placement within reach found after {iterations} iterations: \
+             {label} is violated by {:.1} mm",
+            viol * 1e3
+        )));
+    }
+    Ok(assemble(problem, &model, v, iterations, viol))
+}

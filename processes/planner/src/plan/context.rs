@@ -1,0 +1,238 @@
+//! What every step of planning reads: the problem with its final poses, the robot's collision
+//! model, and the collision worlds built from them.
+
+use glam::DVec3;
+use tandem_journal::Pose;
+use tandem_robot::problem::{PlanningProblem, ProblemIndex, Shape, ShapePart};
+use tandem_robot::{Joints, Kinematics, RobotModel};
+
+use super::PlanOptions;
+use crate::collision::{Body, Environment, RobotCollision};
+use crate::footprint::{footprint, Footprint};
+
+/// The problem at its placement and the robot that handles it.
+pub(super) struct Context<'a> {
+    /// The problem.
+    pub problem: &'a PlanningProblem,
+    /// The settings.
+    pub opts: &'a PlanOptions,
+    /// The robot's kinematics.
+    pub kin: Kinematics,
+    /// The robot's collision model (with the finger-to-table margin).
+    pub coll: RobotCollision,
+    /// Final world pose per object.
+    pub finals: &'a [Pose],
+    /// Footprint per object at its final pose.
+    pub fin_fp: Vec<Footprint>,
+    /// The obstacles' bodies.
+    pub static_bodies: Vec<Body>,
+    /// The table and the obstacles, without objects.
+    pub bare_env: Environment,
+    /// Home configuration: the start and end of the plan.
+    pub home: Joints,
+    /// Lower joint limits (radians).
+    pub lo: Joints,
+    /// Upper joint limits (radians).
+    pub hi: Joints,
+    /// Joint velocity limits (radians per second).
+    pub vmax: Joints,
+    /// Joint acceleration limits (radians per second squared).
+    pub amax: Joints,
+    /// The approach and retreat offset along world z (metres).
+    pub up: DVec3,
+    /// The inverse of the robot base pose.
+    base_inv: Pose,
+}
+
+/// Approach heights tried in turn (multiples of `approach_m`): a carried part must clear taller
+/// neighbours before the straight descent.
+pub(super) const APPROACH_HEIGHTS: [f64; 4] = [1.0, 1.5, 2.0, 3.0];
+
+impl<'a> Context<'a> {
+    /// The context of `problem` placed at `finals` for `robot`.
+    pub fn new(
+        problem: &'a PlanningProblem,
+        robot: &RobotModel,
+        kin: Kinematics,
+        opts: &'a PlanOptions,
+        finals: &'a [Pose],
+    ) -> Self {
+        let fin_fp: Vec<Footprint> = (0..problem.objects.len())
+            .map(|o| footprint(&problem.objects[o].parts, &finals[o]))
+            .collect();
+        let coll = RobotCollision::new(
+            robot,
+            kin.clone(),
+            &problem.robot_base,
+            opts.collision_margin_m,
+        )
+        .with_finger_table_margin(robot, opts.finger_table_margin_m);
+        let mut static_bodies = Vec::new();
+        for ob in &problem.obstacles {
+            for part in &ob.parts {
+                static_bodies.push(Body::from_part(part, &ob.pose, 0.0));
+            }
+        }
+        let bare_env = Environment {
+            table: vec![table_body(problem)],
+            bodies: static_bodies.clone(),
+        };
+        Context {
+            problem,
+            opts,
+            kin,
+            coll,
+            finals,
+            fin_fp,
+            static_bodies,
+            bare_env,
+            home: robot.home_rad,
+            lo: std::array::from_fn(|i| robot.joints[i].min_position_rad),
+            hi: std::array::from_fn(|i| robot.joints[i].max_position_rad),
+            vmax: robot.max_velocity_rad_per_s(),
+            amax: robot.max_acceleration_rad_per_s2(),
+            up: DVec3::new(0.0, 0.0, opts.approach_m),
+            base_inv: problem.robot_base.inverse(),
+        }
+    }
+
+    /// Name of object `o`.
+    pub fn name(&self, o: usize) -> String {
+        self.problem.objects[o].name.clone()
+    }
+
+    /// The objects the robot handles: grouped ones not already at their final pose (a part that
+    /// lies where it must end up, such as a base plate left in place, is not picked up).
+    pub fn grouped(&self, ix: &ProblemIndex) -> Vec<usize> {
+        let at_final = |o: usize| {
+            let (dt, dr) = self.problem.objects[o].start_pose.distance(&self.finals[o]);
+            dt <= 1e-6 && dr <= 1e-6
+        };
+        (0..self.problem.objects.len())
+            .filter(|&o| ix.owner[o].is_some() && !at_final(o))
+            .collect()
+    }
+
+    /// IK solutions for a TCP pose in the world.
+    pub fn ik_world(&self, tcp: &Pose) -> Vec<Joints> {
+        self.kin.ik_tcp(&self.base_inv.mul_pose(tcp).to_affine())
+    }
+
+    /// [`Kinematics::nearest_equivalent`] restricted to the wrapping joints of the options.
+    pub fn nearest_masked(&self, q: &Joints, seed: &Joints) -> Joints {
+        let e = self.kin.nearest_equivalent(q, seed);
+        let mask = self.opts.wrap_joints;
+        std::array::from_fn(|i| if mask[i] { e[i] } else { q[i] })
+    }
+
+    /// The configuration above `tcp` by `up` nearest to `at` that is free, if any.
+    pub fn pre_config(
+        &self,
+        tcp: &Pose,
+        up: DVec3,
+        at: &Joints,
+        free: &dyn Fn(&Joints) -> bool,
+    ) -> Option<Joints> {
+        let pre = Pose::new(tcp.translation + up, tcp.rotation);
+        let mut best: Option<(f64, Joints)> = None;
+        for s in self.ik_world(&pre) {
+            let s = self.nearest_masked(&s, at);
+            if !free(&s) {
+                continue;
+            }
+            let d = tandem_robot::kinematics::joint_l2_rad(&s, at);
+            if best.is_none_or(|(b, _)| d < b) {
+                best = Some((d, s));
+            }
+        }
+        best.map(|(_, s)| s)
+    }
+
+    /// The objects that `o` at its final pose rests on or reaches into: their circles overlap,
+    /// their centres lie lower and their vertical extents overlap or touch within the contact
+    /// tolerance.
+    pub fn surfaces_of(&self, o: usize) -> Vec<usize> {
+        let fin_fp = &self.fin_fp;
+        let tol_m = self.opts.contact_tolerance_m;
+        let a = &fin_fp[o];
+        (0..fin_fp.len())
+            .filter(|&s| {
+                let b = &fin_fp[s];
+                s != o
+                    && (a.center_m - b.center_m).length() < a.radius_m + b.radius_m - 1e-3
+                    && b.z_min_m + b.z_max_m < a.z_min_m + a.z_max_m
+                    && b.z_max_m >= a.z_min_m - tol_m
+                    && b.z_min_m <= a.z_max_m + tol_m
+            })
+            .collect()
+    }
+
+    /// Static environment plus each object at a pose (skipping `skip`).
+    pub fn environment(&self, poses: &[Pose], skip: &[usize]) -> Environment {
+        self.environment_with_surfaces(poses, skip, &[])
+    }
+
+    /// [`Self::environment`] where the objects in `surfaces` count as surfaces for the fingers
+    /// (they keep the finger-to-table margin against them, like against the table): the parts a
+    /// handled object is set on or into, so fingers holding a screw by its head may come as
+    /// close to the plate it goes into as to the table.
+    pub fn environment_with_surfaces(
+        &self,
+        poses: &[Pose],
+        skip: &[usize],
+        surfaces: &[usize],
+    ) -> Environment {
+        let mut bodies = self.static_bodies.to_vec();
+        let mut table = vec![table_body(self.problem)];
+        for (o, obj) in self.problem.objects.iter().enumerate() {
+            if skip.contains(&o) {
+                continue;
+            }
+            for part in &obj.parts {
+                let b = Body::from_part(part, &poses[o], 0.0);
+                if surfaces.contains(&o) {
+                    table.push(b);
+                } else {
+                    bodies.push(b);
+                }
+            }
+        }
+        Environment { table, bodies }
+    }
+
+    /// Object `b` alone at its final pose (as a surface for the fingers if it is in `surf`).
+    pub fn only_object(&self, b: usize, surf: &[usize]) -> Environment {
+        let bodies: Vec<Body> = self.problem.objects[b]
+            .parts
+            .iter()
+            .map(|part| Body::from_part(part, &self.finals[b], 0.0))
+            .collect();
+        if surf.contains(&b) {
+            Environment {
+                table: bodies,
+                bodies: vec![],
+            }
+        } else {
+            Environment {
+                table: vec![],
+                bodies,
+            }
+        }
+    }
+}
+
+/// The table top as a body: a box whose top is the plane z = 0.
+fn table_body(p: &PlanningProblem) -> Body {
+    let t = &p.table;
+    let part = ShapePart {
+        shape: Shape::Box {
+            half_extents_m: DVec3::new(t.half_extents_m.x, t.half_extents_m.y, t.thickness_m / 2.0),
+        },
+        pose: Pose::IDENTITY,
+    };
+    Body::from_part(
+        &part,
+        &Pose::from_translation(DVec3::new(t.center_m.x, t.center_m.y, -t.thickness_m / 2.0)),
+        0.0,
+    )
+}
