@@ -3,6 +3,8 @@
 //!
 //! - [`robot`]: the UR5 description (DH chain, limits, collision capsules, tool) and
 //!   [`kinematics`] (FK, analytic IK);
+//! - [`shape`]: the collision shapes of planner and simulator, and the one mapping from a
+//!   journal geometry to them;
 //! - [`problem`]: the assembly spec as data (objects, groups, table, obstacles) and its
 //!   validation; [`spec`] builds it from a journal's scene and exported state;
 //! - [`plan`]: the plan (placements, order, precedence, segments), each segment's
@@ -12,6 +14,7 @@ pub mod kinematics;
 pub mod plan;
 pub mod problem;
 pub mod robot;
+pub mod shape;
 pub mod spec;
 pub mod trajectory;
 

@@ -4,83 +4,12 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use glam::{DVec2, DVec3};
+use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
 use tandem_journal::Pose;
 
-/// A simple collision shape, centred on its part frame; cylinders and capsules run along z.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum Shape {
-    /// A box with the given half extents.
-    Box {
-        /// Half extents (metres).
-        half_extents_m: DVec3,
-    },
-    /// A cylinder along z.
-    Cylinder {
-        /// Radius (metres).
-        radius_m: f64,
-        /// Half of the height (metres).
-        half_height_m: f64,
-    },
-    /// A sphere.
-    Sphere {
-        /// Radius (metres).
-        radius_m: f64,
-    },
-    /// A capsule along z: a segment of length `2 * half_height_m` swept by `radius_m`.
-    Capsule {
-        /// Radius (metres).
-        radius_m: f64,
-        /// Half of the segment length (metres).
-        half_height_m: f64,
-    },
-}
-
-impl Shape {
-    fn dims(&self) -> Vec<f64> {
-        match *self {
-            Shape::Box { half_extents_m } => half_extents_m.to_array().to_vec(),
-            Shape::Cylinder {
-                radius_m,
-                half_height_m,
-            }
-            | Shape::Capsule {
-                radius_m,
-                half_height_m,
-            } => vec![radius_m, half_height_m],
-            Shape::Sphere { radius_m } => vec![radius_m],
-        }
-    }
-
-    /// Half extents of the axis-aligned box of the shape in its own frame.
-    pub fn local_half_extents_m(&self) -> DVec3 {
-        match *self {
-            Shape::Box { half_extents_m } => half_extents_m,
-            Shape::Cylinder {
-                radius_m,
-                half_height_m,
-            } => DVec3::new(radius_m, radius_m, half_height_m),
-            Shape::Sphere { radius_m } => DVec3::splat(radius_m),
-            Shape::Capsule {
-                radius_m,
-                half_height_m,
-            } => DVec3::new(radius_m, radius_m, half_height_m + radius_m),
-        }
-    }
-}
-
-/// A shape placed in an object's (or obstacle's) frame.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ShapePart {
-    /// The shape.
-    pub shape: Shape,
-    /// Its pose in the owner's frame.
-    #[serde(default)]
-    pub pose: Pose,
-}
+use crate::shape::ShapePart;
 
 /// An object to be moved from its start pose to its final pose.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -277,7 +206,7 @@ fn check_pose(what: &str, p: &Pose) -> Result<(), ProblemError> {
 fn check_parts(what: &str, parts: &[ShapePart]) -> Result<(), ProblemError> {
     for (i, p) in parts.iter().enumerate() {
         check_pose(&format!("{what} part {i}"), &p.pose)?;
-        if p.shape.dims().iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        if !p.shape.is_valid() {
             return Err(ProblemError::BadNumber(format!(
                 "{what} part {i} dimension"
             )));

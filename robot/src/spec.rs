@@ -1,12 +1,8 @@
 //! The assembly spec that export produces, as a [`PlanningProblem`]: the journal's scene (parts,
 //! table, obstacles) and its final hierarchy (groups, modes, authored poses).
 //!
-//! Geometry becomes the planner's simple collision shapes:
-//! - boxes, cylinders, spheres and capsules are kept as they are;
-//! - a spur gear becomes a cylinder of its tip (addendum) radius `module · (teeth + 2) / 2` and
-//!   half its face width: it contains every tooth, and a parallel gripper closes on the tips;
-//! - a mesh becomes the box bounding its vertices in the object frame (a part placed at the
-//!   box's centre), which contains the mesh.
+//! Geometry becomes the planner's simple collision shapes ([`PartsFor::Planning`]): they
+//! contain the part.
 //!
 //! Group ids become `"G<n>"` from the journal's group numbers; the robot base is the world
 //! origin (the design's world frame).
@@ -14,11 +10,10 @@
 use std::path::Path;
 
 use glam::{DVec2, DVec3};
-use tandem_journal::{Aabb, Geometry, Journal, JournalError, Mode, Pose, Scene, State};
+use tandem_journal::{Geometry, Journal, JournalError, Mode, Pose, Scene, State};
 
-use crate::problem::{
-    GroupInput, GroupMode, ObjectInput, ObstacleInput, PlanningProblem, Shape, ShapePart, Table,
-};
+use crate::problem::{GroupInput, GroupMode, ObjectInput, ObstacleInput, PlanningProblem, Table};
+use crate::shape::{parts_of_geometry, PartsFor, Shape, ShapePart};
 
 /// Why a journal gives no planning problem.
 #[derive(Debug, thiserror::Error)]
@@ -45,57 +40,9 @@ pub enum SpecError {
     },
 }
 
-/// The collision parts of a journal geometry (see the module documentation).
+/// The planner's collision parts of a journal geometry ([`PartsFor::Planning`]).
 pub fn try_parts(name: &str, g: &Geometry) -> Result<Vec<ShapePart>, SpecError> {
-    let at_origin = |shape| {
-        vec![ShapePart {
-            shape,
-            pose: Pose::IDENTITY,
-        }]
-    };
-    Ok(match g {
-        Geometry::Box { half_extents_m } => at_origin(Shape::Box {
-            half_extents_m: DVec3::from_array(*half_extents_m),
-        }),
-        Geometry::Cylinder {
-            radius_m,
-            half_height_m,
-        } => at_origin(Shape::Cylinder {
-            radius_m: *radius_m,
-            half_height_m: *half_height_m,
-        }),
-        Geometry::Sphere { radius_m } => at_origin(Shape::Sphere {
-            radius_m: *radius_m,
-        }),
-        Geometry::Capsule {
-            radius_m,
-            half_height_m,
-        } => at_origin(Shape::Capsule {
-            radius_m: *radius_m,
-            half_height_m: *half_height_m,
-        }),
-        Geometry::SpurGear {
-            module_m,
-            teeth,
-            face_width_m,
-            ..
-        } => at_origin(Shape::Cylinder {
-            radius_m: module_m * (f64::from(*teeth) + 2.0) / 2.0,
-            half_height_m: face_width_m / 2.0,
-        }),
-        Geometry::Mesh(mesh) => {
-            let Aabb { lo, hi } = Aabb::from_points(&mesh.vertices);
-            if mesh.vertices.is_empty() {
-                return Err(SpecError::EmptyMesh(name.to_string()));
-            }
-            vec![ShapePart {
-                shape: Shape::Box {
-                    half_extents_m: ((hi - lo) / 2.0).max(DVec3::splat(1e-4)),
-                },
-                pose: Pose::from_translation((hi + lo) / 2.0),
-            }]
-        }
-    })
+    parts_of_geometry(g, PartsFor::Planning).ok_or_else(|| SpecError::EmptyMesh(name.to_string()))
 }
 
 /// The planning problem of an exported hierarchy over its scene.

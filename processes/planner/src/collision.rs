@@ -7,7 +7,7 @@ use parry3d::query::intersection_test;
 use parry3d::shape::{Ball, Capsule, Cuboid, Cylinder, Shape as PShape};
 
 use tandem_journal::Pose;
-use tandem_robot::problem::{Shape, ShapePart};
+use tandem_robot::shape::{Shape, ShapePart};
 use tandem_robot::{Joints, Kinematics, RobotModel, DOF};
 
 /// One collision body: a parry shape at a world pose with its world AABB.
@@ -55,6 +55,14 @@ impl Body {
         let (shape, pose) = match part.shape {
             Shape::Box { half_extents_m } => (
                 BodyShape::Cuboid(Cuboid::new(half_extents_m.as_vec3() + Vec3::splat(m))),
+                w,
+            ),
+            // A convex mesh (a contact shape; the planner's parts of a journal geometry are
+            // primitives) is checked as its box about the part frame, which contains it.
+            Shape::ConvexMesh { .. } => (
+                BodyShape::Cuboid(Cuboid::new(
+                    part.shape.local_half_extents_m().as_vec3() + Vec3::splat(m),
+                )),
                 w,
             ),
             // parry's cylinders and capsules run along y; ours along z.

@@ -3,7 +3,7 @@
 
 use glam::{DVec2, DVec3};
 use tandem_journal::{Aabb, Pose};
-use tandem_robot::problem::{Shape, ShapePart};
+use tandem_robot::shape::{Shape, ShapePart};
 
 /// Horizontal bounding circle and vertical extent of a set of parts at a pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,8 +26,12 @@ pub fn footprint(parts: &[ShapePart], pose: &Pose) -> Footprint {
         let w = pose.mul_pose(&p.pose);
         let c = w.translation;
         let axis = w.rotation * DVec3::Z;
-        let (r, hz) = match p.shape {
-            Shape::Box { half_extents_m: h } => {
+        let (r, hz) = match &p.shape {
+            Shape::ConvexMesh { vertices_m, .. } => vertices_m.iter().fold((0.0f64, 0.0f64), |(rx, hz), v| {
+                let v = w.rotation * *v;
+                (rx.max(v.truncate().length()), hz.max(v.z.abs()))
+            }),
+            &Shape::Box { half_extents_m: h } => {
                 let (mut rx, mut hz) = (0.0f64, 0.0f64);
                 for sx in [-1.0, 1.0] {
                     for sy in [-1.0, 1.0] {
@@ -40,8 +44,8 @@ pub fn footprint(parts: &[ShapePart], pose: &Pose) -> Footprint {
                 }
                 (rx, hz)
             }
-            Shape::Sphere { radius_m } => (radius_m, radius_m),
-            Shape::Cylinder {
+            &Shape::Sphere { radius_m } => (radius_m, radius_m),
+            &Shape::Cylinder {
                 radius_m,
                 half_height_m,
             } => {
@@ -51,7 +55,7 @@ pub fn footprint(parts: &[ShapePart], pose: &Pose) -> Footprint {
                     half_height_m * axis.z.abs() + radius_m * axy.min(1.0),
                 )
             }
-            Shape::Capsule {
+            &Shape::Capsule {
                 radius_m,
                 half_height_m,
             } => (

@@ -2,7 +2,7 @@
 
 use glam::DVec3;
 use tandem_journal::Pose;
-use tandem_robot::problem::ShapePart;
+use tandem_robot::shape::ShapePart;
 
 use crate::footprint::{footprint, local_aabb};
 

@@ -6,8 +6,9 @@ use rand_chacha::ChaCha8Rng;
 
 use tandem_journal::Pose;
 use tandem_robot::problem::{
-    GroupInput, GroupMode, ObjectInput, ObstacleInput, PlanningProblem, Shape, ShapePart, Table,
+    GroupInput, GroupMode, ObjectInput, ObstacleInput, PlanningProblem, Table,
 };
+use tandem_robot::shape::{Shape, ShapePart};
 
 /// Knobs of the generator.
 #[derive(Debug, Clone, PartialEq)]

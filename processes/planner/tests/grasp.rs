@@ -3,7 +3,7 @@
 
 use glam::DVec3;
 use tandem_planner::grasp::{default_grasp, DEFAULT_GRASP_DEPTH_M};
-use tandem_robot::problem::{Shape, ShapePart};
+use tandem_robot::shape::{Shape, ShapePart};
 use tandem_journal::Pose;
 
 fn slab(half_height_m: f64) -> Vec<ShapePart> {

@@ -4,7 +4,8 @@
 use std::path::PathBuf;
 
 use tandem_journal::{Journal, State};
-use tandem_robot::problem::{GroupMode, Shape};
+use tandem_robot::problem::GroupMode;
+use tandem_robot::shape::Shape;
 use tandem_robot::spec::{try_problem, try_problem_from_journal, SpecError};
 
 fn journal(name: &str) -> PathBuf {
@@ -39,8 +40,8 @@ fn gears_become_tip_cylinders_and_meshes_boxes() {
     let p = try_problem_from_journal(&journal("gear-train")).unwrap();
     let gear_a = p.objects.iter().find(|o| o.name == "gear_a").unwrap();
     // module 2 mm, 30 teeth: tip radius 2 mm · 32 / 2 = 32 mm; face width 10 mm.
-    match gear_a.parts[0].shape {
-        Shape::Cylinder {
+    match &gear_a.parts[0].shape {
+        &Shape::Cylinder {
             radius_m,
             half_height_m,
         } => {

@@ -13,7 +13,8 @@ use tandem_robot::robot::CapsuleSpec;
 use tandem_robot::{RobotModel, DOF};
 use tandem_journal::Pose;
 
-use crate::scene::{SimPart, SimScene, SimShape};
+use crate::scene::SimScene;
+use tandem_robot::shape::{Shape, ShapePart};
 use crate::SimError;
 
 /// Link masses of the UR5 (kilograms), links 1..6: Universal Robots' published dynamics
@@ -150,24 +151,24 @@ fn write_part(
     out: &mut String,
     assets: &mut String,
     name: &str,
-    part: &SimPart,
+    part: &ShapePart,
     extra: &str,
 ) -> Result<(), SimError> {
     let pose = pose_attrs(&part.pose);
     let geom = match &part.shape {
-        SimShape::Box { half_extents_m } => {
+        Shape::Box { half_extents_m } => {
             format!(r#"type="box" size="{}""#, fmt_v(*half_extents_m))
         }
-        SimShape::Cylinder {
+        Shape::Cylinder {
             radius_m,
             half_height_m,
         } => format!(r#"type="cylinder" size="{radius_m} {half_height_m}""#),
-        SimShape::Sphere { radius_m } => format!(r#"type="sphere" size="{radius_m}""#),
-        SimShape::Capsule {
+        Shape::Sphere { radius_m } => format!(r#"type="sphere" size="{radius_m}""#),
+        Shape::Capsule {
             radius_m,
             half_height_m,
         } => format!(r#"type="capsule" size="{radius_m} {half_height_m}""#),
-        SimShape::ConvexMesh { vertices_m, .. } => {
+        Shape::ConvexMesh { vertices_m, .. } => {
             let mut v = String::new();
             for p in vertices_m {
                 write!(v, "{} ", fmt_v(*p)).map_err(fmt_err)?;

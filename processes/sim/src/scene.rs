@@ -1,136 +1,17 @@
 //! What the simulator simulates: the table, obstacles and objects with geometry, mass and
 //! friction, independent of MJCF. Built from a planner problem, a journal scene, or both.
 
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::PI;
 
 use glam::{DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 use tandem_journal::geometry::Geometry;
 use tandem_journal::scene::Scene;
-use tandem_robot::problem::{PlanningProblem, Shape};
 use tandem_journal::Pose;
+use tandem_robot::problem::PlanningProblem;
+use tandem_robot::shape::{parts_of_geometry, PartsFor, Shape, ShapePart};
 
 use crate::SimError;
-
-/// Radial clearance of a gear's bore in the simulator (metres): a sliding fit, so a gear drops
-/// onto a shaft of the bore's radius instead of being held on it by contact noise (with no
-/// clearance every sector touches the shaft at zero distance and the gear creeps down it for
-/// seconds).
-pub const GEAR_BORE_CLEARANCE_M: f64 = 3e-4;
-
-/// Number of convex annular sectors a spur gear with a bore is split into (8: half the contacts
-/// of 16, and the octagonal bore still fits a shaft of the bore radius).
-pub const GEAR_SECTORS: usize = 8;
-
-/// A collision shape in its part frame; cylinders and capsules run along z.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum SimShape {
-    /// A box.
-    Box {
-        /// Half extents (metres).
-        half_extents_m: DVec3,
-    },
-    /// A cylinder along z.
-    Cylinder {
-        /// Radius (metres).
-        radius_m: f64,
-        /// Half height (metres).
-        half_height_m: f64,
-    },
-    /// A sphere.
-    Sphere {
-        /// Radius (metres).
-        radius_m: f64,
-    },
-    /// A capsule along z (segment of `2 * half_height_m` swept by `radius_m`).
-    Capsule {
-        /// Radius (metres).
-        radius_m: f64,
-        /// Half of the segment length (metres).
-        half_height_m: f64,
-    },
-    /// The convex hull of a point set (MuJoCo computes the hull).
-    ConvexMesh {
-        /// Vertices in the part frame (metres).
-        vertices_m: Vec<DVec3>,
-        /// Volume of the solid the hull stands for (cubic metres), used to share the mass.
-        volume_m3: f64,
-    },
-}
-
-impl SimShape {
-    /// Volume (cubic metres).
-    pub fn volume_m3(&self) -> f64 {
-        match self {
-            SimShape::Box { half_extents_m: h } => 8.0 * h.x * h.y * h.z,
-            SimShape::Cylinder {
-                radius_m,
-                half_height_m,
-            } => PI * radius_m * radius_m * 2.0 * half_height_m,
-            SimShape::Sphere { radius_m } => 4.0 / 3.0 * PI * radius_m.powi(3),
-            SimShape::Capsule {
-                radius_m,
-                half_height_m,
-            } => PI * radius_m * radius_m * (2.0 * half_height_m + 4.0 / 3.0 * radius_m),
-            SimShape::ConvexMesh { volume_m3, .. } => *volume_m3,
-        }
-    }
-
-    fn is_valid(&self) -> bool {
-        let pos = |v: f64| v.is_finite() && v > 0.0;
-        match self {
-            SimShape::Box { half_extents_m: h } => pos(h.x) && pos(h.y) && pos(h.z),
-            SimShape::Cylinder {
-                radius_m,
-                half_height_m,
-            }
-            | SimShape::Capsule {
-                radius_m,
-                half_height_m,
-            } => pos(*radius_m) && pos(*half_height_m),
-            SimShape::Sphere { radius_m } => pos(*radius_m),
-            SimShape::ConvexMesh {
-                vertices_m,
-                volume_m3,
-            } => {
-                vertices_m.len() >= 4 && vertices_m.iter().all(|v| v.is_finite()) && pos(*volume_m3)
-            }
-        }
-    }
-}
-
-impl From<Shape> for SimShape {
-    fn from(s: Shape) -> Self {
-        match s {
-            Shape::Box { half_extents_m } => SimShape::Box { half_extents_m },
-            Shape::Cylinder {
-                radius_m,
-                half_height_m,
-            } => SimShape::Cylinder {
-                radius_m,
-                half_height_m,
-            },
-            Shape::Sphere { radius_m } => SimShape::Sphere { radius_m },
-            Shape::Capsule {
-                radius_m,
-                half_height_m,
-            } => SimShape::Capsule {
-                radius_m,
-                half_height_m,
-            },
-        }
-    }
-}
-
-/// A shape placed in its owner's frame.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SimPart {
-    /// The shape.
-    pub shape: SimShape,
-    /// Its pose in the owner's frame.
-    pub pose: Pose,
-}
 
 /// How an object's orientation error is measured (the angle rule of the report).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -175,9 +56,9 @@ impl Symmetry {
         }
     }
 
-    /// The symmetry of planner collision parts: one cylinder, capsule or sphere centred on the
-    /// object's z axis (and, but for a sphere, along it).
-    pub fn of_planner_parts(parts: &[tandem_robot::problem::ShapePart]) -> Self {
+    /// The symmetry of collision parts: one cylinder, capsule or sphere centred on the object's
+    /// z axis (and, but for a sphere, along it).
+    pub fn of_parts(parts: &[ShapePart]) -> Self {
         let [p] = parts else {
             return Symmetry::None;
         };
@@ -202,7 +83,7 @@ pub struct SimObject {
     /// Unique name.
     pub name: String,
     /// Geometry in the object frame.
-    pub parts: Vec<SimPart>,
+    pub parts: Vec<ShapePart>,
     /// Mass (kilograms), shared over the parts by volume.
     pub mass_kg: f64,
     /// Coulomb (sliding) friction coefficient.
@@ -222,7 +103,7 @@ pub struct SimObstacle {
     /// Name.
     pub name: String,
     /// Geometry in the obstacle frame.
-    pub parts: Vec<SimPart>,
+    pub parts: Vec<ShapePart>,
     /// World pose.
     pub pose: Pose,
 }
@@ -258,111 +139,20 @@ pub const DEFAULT_DENSITY_KG_PER_M3: f64 = 1050.0;
 /// Default friction for objects without one.
 pub const DEFAULT_FRICTION: f64 = 0.6;
 
-/// The convex pieces the simulator uses for a journal geometry (see `docs/sim.md`):
-/// primitives map one to one; a spur gear becomes [`GEAR_SECTORS`] convex annular sectors
-/// between its bore (the inner edges tangent to the bore circle, so a shaft of the bore's radius
-/// fits) and its pitch circle (meshing gears touch at their pitch circles instead of
-/// interpenetrating with their teeth), or one cylinder of the pitch radius without a bore; a
-/// mesh becomes its convex hull.
-pub fn try_parts_of_geometry(g: &Geometry) -> Result<Vec<SimPart>, SimError> {
+/// The convex pieces the simulator uses for a journal geometry ([`PartsFor::Contact`], see
+/// `docs/sim.md`), after checking the geometry.
+pub fn try_parts_of_geometry(g: &Geometry) -> Result<Vec<ShapePart>, SimError> {
     g.validate()
         .map_err(|e| SimError::InvalidScene(format!("geometry: {e}")))?;
-    let one = |shape| {
-        vec![SimPart {
-            shape,
-            pose: Pose::IDENTITY,
-        }]
-    };
-    Ok(match g {
-        Geometry::Box { half_extents_m } => one(SimShape::Box {
-            half_extents_m: DVec3::from_array(*half_extents_m),
-        }),
-        Geometry::Cylinder {
-            radius_m,
-            half_height_m,
-        } => one(SimShape::Cylinder {
-            radius_m: *radius_m,
-            half_height_m: *half_height_m,
-        }),
-        Geometry::Sphere { radius_m } => one(SimShape::Sphere {
-            radius_m: *radius_m,
-        }),
-        Geometry::Capsule {
-            radius_m,
-            half_height_m,
-        } => one(SimShape::Capsule {
-            radius_m: *radius_m,
-            half_height_m: *half_height_m,
-        }),
-        Geometry::SpurGear {
-            module_m,
-            teeth,
-            face_width_m,
-            bore_radius_m,
-            ..
-        } => {
-            let rp = 0.5 * module_m * f64::from(*teeth);
-            let hz = 0.5 * face_width_m;
-            if *bore_radius_m <= 0.0 {
-                one(SimShape::Cylinder {
-                    radius_m: rp,
-                    half_height_m: hz,
-                })
-            } else {
-                let n = GEAR_SECTORS;
-                let half = PI / n as f64;
-                let r_in = (bore_radius_m + GEAR_BORE_CLEARANCE_M) / half.cos();
-                (0..n)
-                    .map(|k| {
-                        let (a0, a1) = (k as f64 * TAU / n as f64, (k + 1) as f64 * TAU / n as f64);
-                        let ring = [(r_in, a0), (r_in, a1), (rp, a0), (rp, a1)];
-                        let vertices_m: Vec<DVec3> = ring
-                            .iter()
-                            .flat_map(|&(r, a)| {
-                                [-hz, hz].map(|z| DVec3::new(r * a.cos(), r * a.sin(), z))
-                            })
-                            .collect();
-                        // Trapezoid (outer chord at rp, inner chord at r_in) times the width.
-                        let area = half.sin() * half.cos() * (rp * rp - r_in * r_in);
-                        SimPart {
-                            shape: SimShape::ConvexMesh {
-                                vertices_m,
-                                volume_m3: area * 2.0 * hz,
-                            },
-                            pose: Pose::IDENTITY,
-                        }
-                    })
-                    .collect()
-            }
-        }
-        Geometry::Mesh(mesh) => {
-            let v = mesh.volume_m3().abs();
-            let (lo, hi) = mesh.vertices.iter().fold(
-                (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-                |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-            );
-            let ext = hi - lo;
-            let volume_m3 = if v > 0.0 { v } else { ext.x * ext.y * ext.z };
-            one(SimShape::ConvexMesh {
-                vertices_m: mesh.vertices.clone(),
-                volume_m3,
-            })
-        }
-    })
+    parts_of_geometry(g, PartsFor::Contact)
+        .ok_or_else(|| SimError::InvalidScene("geometry: a mesh without vertices".into()))
 }
 
 impl SimScene {
     /// A scene from a planning problem alone: the planner's collision shapes, masses from
     /// [`DEFAULT_DENSITY_KG_PER_M3`], friction [`DEFAULT_FRICTION`].
     pub fn try_from_problem(problem: &PlanningProblem) -> Result<Self, SimError> {
-        let parts = |ps: &[tandem_robot::problem::ShapePart]| -> Vec<SimPart> {
-            ps.iter()
-                .map(|p| SimPart {
-                    shape: p.shape.into(),
-                    pose: p.pose,
-                })
-                .collect()
-        };
+        let parts = |ps: &[ShapePart]| -> Vec<ShapePart> { ps.to_vec() };
         let objects = problem
             .objects
             .iter()
@@ -376,7 +166,7 @@ impl SimScene {
                     friction: DEFAULT_FRICTION,
                     start_pose: o.start_pose,
                     authored_pose: o.authored_pose,
-                    symmetry: Symmetry::of_planner_parts(&o.parts),
+                    symmetry: Symmetry::of_parts(&o.parts),
                 }
             })
             .collect();
@@ -462,8 +252,8 @@ impl SimScene {
                 .iter()
                 .map(|o| SimObstacle {
                     name: o.name.clone(),
-                    parts: vec![SimPart {
-                        shape: SimShape::Box {
+                    parts: vec![ShapePart {
+                        shape: Shape::Box {
                             half_extents_m: DVec3::from_array(o.half_extents_m),
                         },
                         pose: Pose::IDENTITY,

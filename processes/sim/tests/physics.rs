@@ -10,7 +10,8 @@ use tandem_robot::{Kinematics, RobotModel};
 use tandem_journal::Pose;
 use tandem_sim::driver::{SimDriver, SimDriverOptions};
 use tandem_sim::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};
-use tandem_sim::scene::{SimObject, SimPart, SimShape, SimTable, Symmetry};
+use tandem_robot::shape::{Shape, ShapePart};
+use tandem_sim::scene::{SimObject, SimTable, Symmetry};
 use tandem_sim::{try_settle, try_simulate, SimError, SimOptions, SimScene};
 
 fn table() -> SimTable {
@@ -25,8 +26,8 @@ fn table() -> SimTable {
 fn boxed(name: &str, h: DVec3, pose: Pose) -> SimObject {
     SimObject {
         name: name.into(),
-        parts: vec![SimPart {
-            shape: SimShape::Box { half_extents_m: h },
+        parts: vec![ShapePart {
+            shape: Shape::Box { half_extents_m: h },
             pose: Pose::IDENTITY,
         }],
         mass_kg: 0.2,

@@ -3,7 +3,8 @@
 
 use glam::DVec3;
 use tandem_journal::Pose;
-use tandem_robot::problem::{PlanningProblem, ProblemIndex, Shape, ShapePart};
+use tandem_robot::problem::{PlanningProblem, ProblemIndex};
+use tandem_robot::shape::{Shape, ShapePart};
 use tandem_robot::{Joints, Kinematics, RobotModel};
 
 use super::PlanOptions;

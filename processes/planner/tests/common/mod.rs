@@ -9,7 +9,8 @@ use tandem_planner::plan::{rests_on, PlanOptions};
 use tandem_robot::plan::{Plan, SegmentKind};
 use tandem_planner::footprint::footprint;
 use tandem_planner::grasp::default_grasp;
-use tandem_robot::problem::{GroupMode, PlanningProblem, Shape, ShapePart};
+use tandem_robot::problem::{GroupMode, PlanningProblem};
+use tandem_robot::shape::{Shape, ShapePart};
 use tandem_robot::{Kinematics, RobotModel};
 use tandem_journal::Pose;
 
