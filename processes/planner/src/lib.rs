@@ -13,4 +13,5 @@ pub mod motion;
 pub mod order;
 pub mod placement;
 pub mod plan;
+#[cfg(any(test, feature = "bench"))]
 pub mod synth;

@@ -96,6 +96,75 @@ impl Builder {
     }
 }
 
+impl Builder {
+    /// A plate (relative parent) carrying an absolute child (two pegs) and a relative child
+    /// (one peg), authored off the table.
+    fn nested_plate(&mut self) {
+        let o = DVec2::new(-3.0, 3.0);
+        let plate_h = DVec3::new(0.07, 0.05, 0.01);
+        let plate = Shape::Box {
+            half_extents_m: plate_h,
+        };
+        let pr = plate_h.truncate().length();
+        let peg = |r: f64, hh: f64| Shape::Cylinder {
+            radius_m: r,
+            half_height_m: hh,
+        };
+        let pn = self.object(
+            "plate".into(),
+            plate,
+            pr,
+            plate_h.z,
+            Pose::from_translation(DVec3::new(o.x, o.y, plate_h.z)),
+        );
+        let top = 2.0 * plate_h.z;
+        let a1 = self.object(
+            "peg_a".into(),
+            peg(0.012, 0.02),
+            0.012,
+            0.02,
+            Pose::from_translation(DVec3::new(o.x - 0.04, o.y - 0.02, top + 0.02)),
+        );
+        let a2 = self.object(
+            "peg_b".into(),
+            peg(0.012, 0.02),
+            0.012,
+            0.02,
+            Pose::from_translation(DVec3::new(o.x - 0.04, o.y + 0.02, top + 0.02)),
+        );
+        let r1 = self.object(
+            "peg_c".into(),
+            peg(0.012, 0.02),
+            0.012,
+            0.02,
+            Pose::from_translation(DVec3::new(o.x + 0.035, o.y, top + 0.02)),
+        );
+        if let (Some(pn), Some(a1), Some(a2), Some(r1)) = (pn, a1, a2, r1) {
+            self.groups.push(GroupInput {
+                id: "P".into(),
+                mode: GroupMode::Relative,
+                parent: None,
+                objects: vec![pn],
+                children: vec!["PA".into(), "PR".into()],
+            });
+            self.groups.push(GroupInput {
+                id: "PA".into(),
+                mode: GroupMode::Absolute,
+                parent: Some("P".into()),
+                objects: vec![a1, a2],
+                children: vec![],
+            });
+            self.groups.push(GroupInput {
+                id: "PR".into(),
+                mode: GroupMode::Relative,
+                parent: Some("P".into()),
+                objects: vec![r1],
+                children: vec![],
+            });
+        }
+    }
+}
+
 /// A random, well-formed spec (deterministic in `seed`). Start and absolute poses keep the
 /// gripper clearance from each other; relative groups are authored anywhere (the planner moves
 /// them), their members side by side 5 mm apart or stacked.
@@ -178,70 +247,7 @@ pub fn random_problem(seed: u64, opts: &SynthOptions) -> PlanningProblem {
         }
     }
     if opts.nested {
-        // A plate (relative parent) carrying an absolute child (two pegs) and a relative child
-        // (one peg), authored off the table.
-        let o = DVec2::new(-3.0, 3.0);
-        let plate_h = DVec3::new(0.07, 0.05, 0.01);
-        let plate = Shape::Box {
-            half_extents_m: plate_h,
-        };
-        let pr = plate_h.truncate().length();
-        let peg = |r: f64, hh: f64| Shape::Cylinder {
-            radius_m: r,
-            half_height_m: hh,
-        };
-        let pn = b.object(
-            "plate".into(),
-            plate,
-            pr,
-            plate_h.z,
-            Pose::from_translation(DVec3::new(o.x, o.y, plate_h.z)),
-        );
-        let top = 2.0 * plate_h.z;
-        let a1 = b.object(
-            "peg_a".into(),
-            peg(0.012, 0.02),
-            0.012,
-            0.02,
-            Pose::from_translation(DVec3::new(o.x - 0.04, o.y - 0.02, top + 0.02)),
-        );
-        let a2 = b.object(
-            "peg_b".into(),
-            peg(0.012, 0.02),
-            0.012,
-            0.02,
-            Pose::from_translation(DVec3::new(o.x - 0.04, o.y + 0.02, top + 0.02)),
-        );
-        let r1 = b.object(
-            "peg_c".into(),
-            peg(0.012, 0.02),
-            0.012,
-            0.02,
-            Pose::from_translation(DVec3::new(o.x + 0.035, o.y, top + 0.02)),
-        );
-        if let (Some(pn), Some(a1), Some(a2), Some(r1)) = (pn, a1, a2, r1) {
-            b.groups.push(GroupInput {
-                id: "P".into(),
-                mode: GroupMode::Relative,
-                parent: None,
-                objects: vec![pn],
-                children: vec!["PA".into(), "PR".into()],
-            });
-            b.groups.push(GroupInput {
-                id: "PA".into(),
-                mode: GroupMode::Absolute,
-                parent: Some("P".into()),
-                objects: vec![a1, a2],
-                children: vec![],
-            });
-            b.groups.push(GroupInput {
-                id: "PR".into(),
-                mode: GroupMode::Relative,
-                parent: Some("P".into()),
-                objects: vec![r1],
-                children: vec![],
-            });
-        }
+        b.nested_plate();
     }
     // Objects named by a failed group insertion remain ungrouped: they stay at their start.
     let _ = DQuat::IDENTITY;

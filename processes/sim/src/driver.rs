@@ -492,6 +492,7 @@ impl SimDriver {
 
     /// MuJoCo's own timers for the steps taken (`mjData.timer`; zero unless
     /// [`crate::profile::install_mujoco_clock`] ran first).
+    #[cfg(feature = "bench")]
     pub fn mujoco_timers(&self) -> crate::profile::MujocoTimers {
         crate::profile::MujocoTimers::of(&self.data)
     }

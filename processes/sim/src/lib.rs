@@ -3,13 +3,14 @@
 //! [`mjcf`] turns a [`scene::SimScene`] and the robot description into MJCF; [`settle()`] lets
 //! hand-placed poses come to rest under gravity and contact; [`simulate()`] executes a planner
 //! [`tandem_robot::plan::Plan`] through the [`driver::RobotDriver`] interface (the
-//! simulator's [`driver::SimDriver`] is one implementation) and returns a [`report::SimReport`].
+//! simulator's [`driver::SimDriver`] is one implementation) and returns a [`SimReport`].
 //! See `docs/sim.md`.
 
 pub mod driver;
 pub mod mjcf;
+#[cfg(feature = "bench")]
 pub mod profile;
-pub mod report;
+mod report;
 pub mod scene;
 mod sim;
 

@@ -189,7 +189,7 @@ pub fn try_simulate_observed(
 }
 
 /// [`try_simulate_observed`], also returning the driver after the run, for its
-/// [`SimDriver::stats`] and [`SimDriver::mujoco_timers`] (benchmarks).
+/// [`SimDriver::stats`] (and, with the `bench` feature, `SimDriver::mujoco_timers`).
 pub fn try_simulate_profiled(
     scene: &SimScene,
     robot: &RobotModel,
