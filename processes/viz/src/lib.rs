@@ -39,11 +39,11 @@
 //! the event log.
 //! The entity tree is listed in [`paths`].
 
-pub mod blueprint;
+mod blueprint;
 pub mod hulls;
-pub mod live;
+mod live;
 pub mod paths;
-pub mod replay;
+mod replay;
 mod style;
 
 use std::collections::{BTreeMap, BTreeSet};
