@@ -9,9 +9,9 @@ use std::collections::BTreeSet;
 
 use glam::{DQuat, DVec3};
 use mujoco_rs::prelude::*;
-use tandem_planner::motion::Trajectory;
-use tandem_planner::plan::{Plan, SegmentKind};
-use tandem_planner::{Joints, RobotModel, DOF};
+use tandem_robot::trajectory::Trajectory;
+use tandem_robot::plan::{Plan, SegmentKind};
+use tandem_robot::{Joints, RobotModel, DOF};
 use tandem_journal::Pose;
 
 use crate::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};
@@ -492,6 +492,7 @@ impl SimDriver {
 
     /// MuJoCo's own timers for the steps taken (`mjData.timer`; zero unless
     /// [`crate::profile::install_mujoco_clock`] ran first).
+    #[cfg(feature = "bench")]
     pub fn mujoco_timers(&self) -> crate::profile::MujocoTimers {
         crate::profile::MujocoTimers::of(&self.data)
     }

@@ -3,8 +3,8 @@
 use std::time::Instant;
 
 use mujoco_rs::prelude::*;
-use tandem_planner::plan::{Plan, SegmentKind};
-use tandem_planner::{Kinematics, RobotModel};
+use tandem_robot::plan::{Plan, SegmentKind};
+use tandem_robot::{Kinematics, RobotModel};
 use tandem_journal::Pose;
 
 use crate::driver::{execute_plan, JointState, RobotDriver, SimDriver, SimDriverOptions};
@@ -189,7 +189,7 @@ pub fn try_simulate_observed(
 }
 
 /// [`try_simulate_observed`], also returning the driver after the run, for its
-/// [`SimDriver::stats`] and [`SimDriver::mujoco_timers`] (benchmarks).
+/// [`SimDriver::stats`] (and, with the `bench` feature, `SimDriver::mujoco_timers`).
 pub fn try_simulate_profiled(
     scene: &SimScene,
     robot: &RobotModel,

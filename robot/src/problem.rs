@@ -4,83 +4,12 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use glam::{DVec2, DVec3};
+use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
-use tandem_journal::{Aabb, Pose};
+use tandem_journal::Pose;
 
-/// A simple collision shape, centred on its part frame; cylinders and capsules run along z.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum Shape {
-    /// A box with the given half extents.
-    Box {
-        /// Half extents (metres).
-        half_extents_m: DVec3,
-    },
-    /// A cylinder along z.
-    Cylinder {
-        /// Radius (metres).
-        radius_m: f64,
-        /// Half of the height (metres).
-        half_height_m: f64,
-    },
-    /// A sphere.
-    Sphere {
-        /// Radius (metres).
-        radius_m: f64,
-    },
-    /// A capsule along z: a segment of length `2 * half_height_m` swept by `radius_m`.
-    Capsule {
-        /// Radius (metres).
-        radius_m: f64,
-        /// Half of the segment length (metres).
-        half_height_m: f64,
-    },
-}
-
-impl Shape {
-    fn dims(&self) -> Vec<f64> {
-        match *self {
-            Shape::Box { half_extents_m } => half_extents_m.to_array().to_vec(),
-            Shape::Cylinder {
-                radius_m,
-                half_height_m,
-            }
-            | Shape::Capsule {
-                radius_m,
-                half_height_m,
-            } => vec![radius_m, half_height_m],
-            Shape::Sphere { radius_m } => vec![radius_m],
-        }
-    }
-
-    /// Half extents of the axis-aligned box of the shape in its own frame.
-    pub fn local_half_extents_m(&self) -> DVec3 {
-        match *self {
-            Shape::Box { half_extents_m } => half_extents_m,
-            Shape::Cylinder {
-                radius_m,
-                half_height_m,
-            } => DVec3::new(radius_m, radius_m, half_height_m),
-            Shape::Sphere { radius_m } => DVec3::splat(radius_m),
-            Shape::Capsule {
-                radius_m,
-                half_height_m,
-            } => DVec3::new(radius_m, radius_m, half_height_m + radius_m),
-        }
-    }
-}
-
-/// A shape placed in an object's (or obstacle's) frame.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ShapePart {
-    /// The shape.
-    pub shape: Shape,
-    /// Its pose in the owner's frame.
-    #[serde(default)]
-    pub pose: Pose,
-}
+use crate::shape::ShapePart;
 
 /// An object to be moved from its start pose to its final pose.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -277,7 +206,7 @@ fn check_pose(what: &str, p: &Pose) -> Result<(), ProblemError> {
 fn check_parts(what: &str, parts: &[ShapePart]) -> Result<(), ProblemError> {
     for (i, p) in parts.iter().enumerate() {
         check_pose(&format!("{what} part {i}"), &p.pose)?;
-        if p.shape.dims().iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        if !p.shape.is_valid() {
             return Err(ProblemError::BadNumber(format!(
                 "{what} part {i} dimension"
             )));
@@ -410,158 +339,4 @@ impl PlanningProblem {
             topological,
         })
     }
-}
-
-/// Horizontal bounding circle and vertical extent of a set of parts at a pose.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Footprint {
-    /// Circle centre in the world xy plane (metres).
-    pub center_m: DVec2,
-    /// Circle radius (metres); invariant under rotation about z.
-    pub radius_m: f64,
-    /// Lowest point (metres).
-    pub z_min_m: f64,
-    /// Highest point (metres).
-    pub z_max_m: f64,
-}
-
-/// Footprint of `parts` placed at `pose`.
-pub fn footprint(parts: &[ShapePart], pose: &Pose) -> Footprint {
-    let mut circles = Vec::with_capacity(parts.len());
-    let (mut zlo, mut zhi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for p in parts {
-        let w = pose.mul_pose(&p.pose);
-        let c = w.translation;
-        let axis = w.rotation * DVec3::Z;
-        let (r, hz) = match p.shape {
-            Shape::Box { half_extents_m: h } => {
-                let (mut rx, mut hz) = (0.0f64, 0.0f64);
-                for sx in [-1.0, 1.0] {
-                    for sy in [-1.0, 1.0] {
-                        for sz in [-1.0, 1.0] {
-                            let v = w.rotation * (h * DVec3::new(sx, sy, sz));
-                            rx = rx.max(v.truncate().length());
-                            hz = hz.max(v.z.abs());
-                        }
-                    }
-                }
-                (rx, hz)
-            }
-            Shape::Sphere { radius_m } => (radius_m, radius_m),
-            Shape::Cylinder {
-                radius_m,
-                half_height_m,
-            } => {
-                let axy = axis.truncate().length();
-                (
-                    half_height_m * axy + radius_m,
-                    half_height_m * axis.z.abs() + radius_m * axy.min(1.0),
-                )
-            }
-            Shape::Capsule {
-                radius_m,
-                half_height_m,
-            } => (
-                half_height_m * axis.truncate().length() + radius_m,
-                half_height_m * axis.z.abs() + radius_m,
-            ),
-        };
-        circles.push((c.truncate(), r));
-        zlo = zlo.min(c.z - hz);
-        zhi = zhi.max(c.z + hz);
-    }
-    let n = circles.len().max(1) as f64;
-    let center = circles.iter().map(|(c, _)| *c).sum::<DVec2>() / n;
-    let radius = circles
-        .iter()
-        .map(|(c, r)| (*c - center).length() + r)
-        .fold(0.0, f64::max);
-    Footprint {
-        center_m: center,
-        radius_m: radius,
-        z_min_m: zlo,
-        z_max_m: zhi,
-    }
-}
-
-/// How far below the top of its bounding box the default grasp closes on a part (metres), at
-/// most; a thinner part is grasped at half its height (see [`default_grasp`]).
-pub const DEFAULT_GRASP_DEPTH_M: f64 = 0.01;
-
-/// The default grasp: TCP above the object's origin, `min(DEFAULT_GRASP_DEPTH_M, height / 2)`
-/// below the top of its bounding box, tool z pointing down (world −z when the object is
-/// upright), in the object frame. Half the height keeps the fingertips of a thin plate above
-/// the surface it rests on.
-pub fn default_grasp(parts: &[ShapePart]) -> Pose {
-    let f = footprint(parts, &Pose::IDENTITY);
-    let depth = DEFAULT_GRASP_DEPTH_M.min(((f.z_max_m - f.z_min_m) / 2.0).max(0.0));
-    // Point the tool z along −z of the object: rotate π about the object's x axis.
-    Pose::new(
-        DVec3::new(f.center_m.x, f.center_m.y, f.z_max_m - depth),
-        glam::DQuat::from_rotation_x(std::f64::consts::PI),
-    )
-}
-
-/// Centre and half extents of the object-frame axis-aligned box around `parts`.
-pub fn local_aabb(parts: &[ShapePart]) -> (DVec3, DVec3) {
-    let b = parts.iter().fold(Aabb::EMPTY, |b, p| {
-        let h = p.shape.local_half_extents_m();
-        let m = glam::DMat3::from_quat(p.pose.rotation);
-        let abs = glam::DMat3::from_cols(m.x_axis.abs(), m.y_axis.abs(), m.z_axis.abs());
-        let e = abs * h;
-        b.union(Aabb { lo: p.pose.translation - e, hi: p.pose.translation + e })
-    });
-    if !(b.lo.is_finite() && b.hi.is_finite()) {
-        return (DVec3::ZERO, DVec3::ZERO);
-    }
-    (b.center(), b.half_extents())
-}
-
-/// Approach angles of [`grasp_candidates`] in the plane across the fingers (radians from the
-/// object's axis, in steps of 45°).
-const GRASP_APPROACH_STEPS: usize = 8;
-
-/// The grasps tried when none of the four default ones (see [`default_grasp`]) works at both
-/// the start and the final pose, in the object frame: a part lying on its side at its start
-/// but upright at its target (a shaft, a screw) is picked across its body and turned over in the
-/// hand. The fingers close along one of the object's box axes (either way round, 6 choices);
-/// the tool approaches in the plane across them at every 45° (8), so besides top and side
-/// grasps there are grasps tilted by 45° — the only way to stand up a part shorter than the
-/// wrist is wide, since the tilt turns into the same tilt at the place; the TCP sits
-/// `min(DEFAULT_GRASP_DEPTH_M, reach / 2)` inside the box along the approach, at the middle or
-/// at ±50% / ±80% (up to 8 mm short of the end) along the remaining axis, so that a long part
-/// can be held near the end that ends up on top. Deterministic order.
-pub fn grasp_candidates(parts: &[ShapePart]) -> Vec<Pose> {
-    let (c, e) = local_aabb(parts);
-    let mut out = Vec::new();
-    let axes = [DVec3::X, DVec3::Y, DVec3::Z];
-    for (i, &ax) in axes.iter().enumerate() {
-        // Two unit vectors spanning the plane across the fingers.
-        let (u, w) = (axes[(i + 1) % 3], axes[(i + 2) % 3]);
-        for sign in [1.0, -1.0] {
-            let y_t = ax * sign;
-            for k in 0..GRASP_APPROACH_STEPS {
-                let t = std::f64::consts::TAU * k as f64 / GRASP_APPROACH_STEPS as f64;
-                let a = (u * t.cos() + w * t.sin()).normalize();
-                let x_t = y_t.cross(a);
-                let reach = a.abs().dot(e);
-                let depth = DEFAULT_GRASP_DEPTH_M.min(reach / 2.0);
-                let entry = c - a * (reach - depth);
-                let along = x_t.abs().dot(e);
-                let limit = (along - 0.008).max(0.0);
-                let mut offsets: Vec<f64> = Vec::new();
-                for f in [0.0, 0.5, -0.5, 0.8, -0.8] {
-                    let s = (f * along).clamp(-limit, limit);
-                    if !offsets.iter().any(|o| (o - s).abs() < 1e-4) {
-                        offsets.push(s);
-                    }
-                }
-                let rot = glam::DQuat::from_mat3(&glam::DMat3::from_cols(x_t, y_t, a)).normalize();
-                for s in offsets {
-                    out.push(Pose::new(entry + x_t * s, rot));
-                }
-            }
-        }
-    }
-    out
 }
