@@ -8,11 +8,13 @@
 //! - [`problem`]: the assembly spec as data (objects, groups, table, obstacles) and its
 //!   validation; [`spec`] builds it from a journal's scene and exported state;
 //! - [`plan`]: the plan (placements, order, precedence, segments), each segment's
-//!   [`trajectory::Trajectory`] timed and sampled here.
+//!   [`trajectory::Trajectory`] timed and sampled here;
+//! - [`report`]: the simulator's report of the plan's execution, and its summary line.
 
 pub mod kinematics;
 pub mod plan;
 pub mod problem;
+pub mod report;
 pub mod robot;
 pub mod shape;
 pub mod spec;

@@ -149,6 +149,14 @@ pub enum ProblemError {
     /// An object has no geometry.
     #[error("object {0:?} has no collision parts")]
     NoGeometry(String),
+    /// Target poses given for another number of objects.
+    #[error("{poses} target poses for {objects} objects")]
+    TargetCount {
+        /// Poses given.
+        poses: usize,
+        /// Objects in the problem.
+        objects: usize,
+    },
 }
 
 /// Index of a validated problem: names resolved to positions, tree in deterministic order.
@@ -216,6 +224,19 @@ fn check_parts(what: &str, parts: &[ShapePart]) -> Result<(), ProblemError> {
 }
 
 impl PlanningProblem {
+    /// Makes `poses` (one per object, in order: the simulator's settled poses) the targets the
+    /// plan is made for, in place of the authored poses. The export pipeline plans to where the
+    /// parts come to rest, and the simulator checks the execution against the same poses.
+    pub fn try_set_targets(&mut self, poses: &[Pose]) -> Result<(), ProblemError> {
+        if poses.len() != self.objects.len() {
+            return Err(ProblemError::TargetCount { poses: poses.len(), objects: self.objects.len() });
+        }
+        for (o, p) in self.objects.iter_mut().zip(poses) {
+            o.authored_pose = *p;
+        }
+        Ok(())
+    }
+
     /// Validates names, references, the tree and all numbers; returns the resolved index.
     pub fn try_index(&self) -> Result<ProblemIndex, ProblemError> {
         let mut object_by_name = BTreeMap::new();

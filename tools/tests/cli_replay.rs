@@ -39,7 +39,7 @@ fn the_gear_train_recording_passes_rerun_verify_and_lists_its_entities_and_timel
     let summary = replay(&journal("gear-train"), &rrd, &[]);
     // the recorded gears are authored above the table: planned for their settled poses, as in
     // the live pipeline, the execution puts every object on target
-    assert!(summary.contains("sim: success"), "the replayed plan did not execute on target:\n{summary}");
+    assert!(summary.contains("sim: succeeded: "), "the replayed plan did not execute on target:\n{summary}");
     assert!(summary.contains("14 events"), "{summary}");
     rerun(&["rrd".as_ref(), "verify".as_ref(), rrd.as_os_str()]);
     let stats = rerun(&["rrd".as_ref(), "stats".as_ref(), rrd.as_os_str()]);

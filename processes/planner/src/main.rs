@@ -42,16 +42,7 @@ fn plan(bytes: &[u8], targets: &[u8], seed: u64) -> Result<serde_json::Value, St
     {
         TargetsPayload::Failed(reason) => return Err(format!("no settled targets: {reason}")),
         TargetsPayload::Settled { poses, .. } => {
-            if poses.len() != problem.objects.len() {
-                return Err(format!(
-                    "{} settled poses for {} objects",
-                    poses.len(),
-                    problem.objects.len()
-                ));
-            }
-            for (o, p) in problem.objects.iter_mut().zip(&poses) {
-                o.authored_pose = *p;
-            }
+            problem.try_set_targets(&poses).map_err(|e| format!("the settled targets: {e}"))?;
         }
     }
     let robot = RobotModel::try_ur5().map_err(|e| format!("the UR5 description: {e}"))?;

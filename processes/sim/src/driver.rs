@@ -15,7 +15,7 @@ use tandem_robot::{Joints, RobotModel, DOF};
 use tandem_journal::Pose;
 
 use crate::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};
-use crate::report::{RobotCollision, MAX_LISTED_COLLISIONS};
+use tandem_robot::report::{RobotCollision, MAX_LISTED_COLLISIONS};
 use crate::scene::SimScene;
 use crate::SimError;
 

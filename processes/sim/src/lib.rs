@@ -1,23 +1,25 @@
 //! Tandem's simulator: MuJoCo (through mujoco-rs) as a pure core.
 //!
-//! [`mjcf`] turns a [`scene::SimScene`] and the robot description into MJCF; [`settle()`] lets
-//! hand-placed poses come to rest under gravity and contact; [`simulate()`] executes a planner
+//! [`mjcf`] turns a [`scene::SimScene`] and the robot description into MJCF; [`try_settle`] lets
+//! hand-placed poses come to rest under gravity and contact; [`try_simulate`] executes a planner
 //! [`tandem_robot::plan::Plan`] through the [`driver::RobotDriver`] interface (the
 //! simulator's [`driver::SimDriver`] is one implementation) and returns a [`SimReport`].
-//! See `docs/sim.md`.
+//! [`export`] is the simulator's half of the export pipeline (settle, then execute the plan
+//! made for the settled poses). See `docs/sim.md`.
 
 pub mod driver;
+pub mod export;
 pub mod mjcf;
 #[cfg(feature = "bench")]
 pub mod profile;
-mod report;
 pub mod scene;
 mod sim;
 
-pub use report::{ObjectError, SettleEntry, SimReport};
+pub use tandem_robot::report::{ObjectError, RobotCollision, SettleEntry, SimReport, MAX_LISTED_COLLISIONS};
+pub use export::{try_execute_export, try_export_problem, try_settle_export, ExportError};
 pub use scene::{SimScene, Symmetry};
 pub use sim::{
-    angle_between_rad, planned_grasps, rest_speed, settle, simulate, try_settle, try_simulate,
+    angle_between_rad, planned_grasps, rest_speed, try_settle, try_simulate,
     try_simulate_observed, try_simulate_profiled,
     SettleResult, SimOptions,
 };

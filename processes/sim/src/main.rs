@@ -10,18 +10,15 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
-use iceoryx2::prelude::*;
 use tandem_ipc_types::convert::pose_to_wire;
-use tandem_ipc_types::port::{json_inlet, json_outlet, slice_outlet};
+use tandem_ipc_types::shell::{Shell, Wake};
 use tandem_ipc_types::spec::{decode_spec, PlanPayload, TargetsPayload};
 use tandem_ipc_types::{
-    AssemblySpecHeader, Ipc, ObjectPoseWire, PlanHeader, Services, SimReportHeader, SimStateHeader, TargetsHeader, Topic,
+    AssemblySpecHeader, ObjectPoseWire, PlanHeader, SimReportHeader, SimStateHeader, TargetsHeader, Topic,
     LAYOUT_VERSION,
 };
 use tandem_robot::plan::Plan;
-use tandem_robot::spec::try_problem;
-use tandem_robot::RobotModel;
-use tandem_sim::{try_settle, try_simulate_observed, SettleResult, SimOptions, SimReport, SimScene};
+use tandem_sim::{try_execute_export, try_settle_export, SettleResult, SimOptions, SimReport};
 
 /// Command-line arguments.
 #[derive(Debug, Parser)]
@@ -43,23 +40,11 @@ type StateOut = tandem_ipc_types::port::SliceOutlet<ObjectPoseWire, SimStateHead
 /// Settles the spec's authored poses (the planner's targets).
 fn settle(spec: &[u8]) -> Result<SettleResult, String> {
     let (scene, state) = decode_spec(spec).map_err(|e| e.to_string())?;
-    let problem = try_problem(&scene, &state).map_err(|e| format!("the assembly spec is not a planning problem: {e}"))?;
-    let sim_scene = SimScene::try_from_problem_and_scene(&problem, &scene).map_err(|e| format!("the simulated scene: {e}"))?;
-    try_settle(&sim_scene, &SimOptions::default()).map_err(|e| format!("settling failed: {e}"))
+    try_settle_export(&scene, &state, &SimOptions::default()).map_err(|e| e.to_string())
 }
 
 fn run(spec: &[u8], settled: &SettleResult, plan: &Plan, spec_seq: u64, rate_hz: f64, out: &StateOut) -> Result<SimReport, String> {
     let (scene, state) = decode_spec(spec).map_err(|e| e.to_string())?;
-    let mut problem = try_problem(&scene, &state).map_err(|e| format!("the assembly spec is not a planning problem: {e}"))?;
-    if settled.poses.len() != problem.objects.len() {
-        return Err(format!("settling gave {} poses for {} objects", settled.poses.len(), problem.objects.len()));
-    }
-    // the settled poses are the targets the plan was made for
-    for (o, p) in problem.objects.iter_mut().zip(&settled.poses) {
-        o.authored_pose = *p;
-    }
-    let sim_scene = SimScene::try_from_problem_and_scene(&problem, &scene).map_err(|e| format!("the simulated scene: {e}"))?;
-    let robot = RobotModel::try_ur5().map_err(|e| format!("the UR5 description: {e}"))?;
     let mut opts = SimOptions::default();
     opts.driver.state_rate_hz = rate_hz;
     // segment boundaries in plan time, to say which segment a state belongs to
@@ -74,7 +59,7 @@ fn run(spec: &[u8], settled: &SettleResult, plan: &Plan, spec_seq: u64, rate_hz:
     let mut send_error: Option<String> = None;
     let mut last: Option<SimStateHeader> = None;
     let mut state_index = 0u64;
-    let report = try_simulate_observed(&sim_scene, &robot, plan, Some(settled), &opts, &mut |j, poses| {
+    let report = try_execute_export(&scene, &state, Some(settled), plan, &opts, &mut |j, poses| {
         let start = *t0.get_or_insert(j.time_s - 1.0 / rate_hz);
         let since_s = (j.time_s - start).max(0.0);
         items.clear();
@@ -95,7 +80,7 @@ fn run(spec: &[u8], settled: &SettleResult, plan: &Plan, spec_seq: u64, rate_hz:
         }
         last = Some(header);
     })
-    .map_err(|e| format!("executing the plan failed: {e}"))?;
+    .map_err(|e| e.to_string())?;
     if let Some(h) = last {
         // the last state again, marked as the end of the run
         if let Err(e) = out.send_slice(SimStateHeader { done: 1, ..h }, &items) {
@@ -114,33 +99,22 @@ fn main() -> anyhow::Result<()> {
     if !(args.state_rate_hz.is_finite() && args.state_rate_hz > 0.0) {
         anyhow::bail!("--state-rate-hz must be positive, got {}", args.state_rate_hz);
     }
-    let services = Services::new(&args.prefix)?;
-    let node = tandem_ipc_types::node::create_node()?;
-    let spec_in = json_inlet::<AssemblySpecHeader>(&node, &services, Topic::Spec)?;
-    let plan_in = json_inlet::<PlanHeader>(&node, &services, Topic::Plan)?;
-    let states = slice_outlet::<ObjectPoseWire, SimStateHeader>(&node, &services, Topic::Sim)?;
-    let reports = json_outlet::<SimReportHeader>(&node, &services, Topic::SimReport)?;
-    let targets = json_outlet::<TargetsHeader>(&node, &services, Topic::Targets)?;
-    let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
-    let spec_guard = waitset.attach_notification(&spec_in.listener).context("attaching")?;
-    let plan_guard = waitset.attach_notification(&plan_in.listener).context("attaching")?;
-    let tick = waitset.attach_interval(Duration::from_millis(args.connect_interval_ms)).context("attaching")?;
-    tracing::info!("waiting for a plan on {}", services.text(Topic::Plan));
+    let shell = Shell::open(&args.prefix)?;
+    let spec_in = shell.json_inlet::<AssemblySpecHeader>(Topic::Spec)?;
+    let plan_in = shell.json_inlet::<PlanHeader>(Topic::Plan)?;
+    let states = shell.slice_outlet::<ObjectPoseWire, SimStateHeader>(Topic::Sim)?;
+    let reports = shell.json_outlet::<SimReportHeader>(Topic::SimReport)?;
+    let targets = shell.json_outlet::<TargetsHeader>(Topic::Targets)?;
+    tracing::info!("waiting for a plan on {}", shell.services().text(Topic::Plan));
     let mut spec: Option<(AssemblySpecHeader, Vec<u8>)> = None;
     let mut plan: Option<(PlanHeader, Vec<u8>)> = None;
     let mut done: Option<(u64, Vec<u8>)> = None;
     let mut settled: Option<(u64, Result<SettleResult, String>)> = None;
-    let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
-        if id.has_event_from(&tick) {
+    let step = |wake: Wake| -> anyhow::Result<()> {
+        if wake.tick {
             states.refresh()?;
             reports.refresh()?;
             targets.refresh()?;
-        }
-        if id.has_event_from(&spec_guard) {
-            spec_in.drain_wakeups()?;
-        }
-        if id.has_event_from(&plan_guard) {
-            plan_in.drain_wakeups()?;
         }
         while let Some(s) = spec_in.subscriber.receive().context("receiving the assembly spec")? {
             spec = Some((*s.user_header(), s.payload().to_vec()));
@@ -206,6 +180,6 @@ fn main() -> anyhow::Result<()> {
         done = Some((ph.spec_seq, pbytes.clone()));
         Ok(())
     };
-    tandem_ipc_types::runtime::run_wait_set(&waitset, step)?;
+    shell.run(&[&spec_in, &plan_in], Duration::from_millis(args.connect_interval_ms), step)?;
     Ok(())
 }

@@ -9,7 +9,7 @@ use tandem_journal::Pose;
 
 use crate::driver::{execute_plan, JointState, RobotDriver, SimDriver, SimDriverOptions};
 use crate::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};
-use crate::report::{ObjectError, SettleEntry, SimReport};
+use tandem_robot::report::{ObjectError, SettleEntry, SimReport};
 use crate::scene::{SimScene, Symmetry};
 use crate::SimError;
 
@@ -147,11 +147,6 @@ pub fn rest_speed(symmetry: Symmetry, qvel: &[f64]) -> f64 {
         Symmetry::Spherical => 0.0,
     };
     lin.max(ang)
-}
-
-/// [`try_settle`] under its usual name.
-pub fn settle(scene: &SimScene, opts: &SimOptions) -> Result<SettleResult, SimError> {
-    try_settle(scene, opts)
 }
 
 /// Angle of the rotation between two orientations (radians).
@@ -294,15 +289,4 @@ pub fn planned_grasps(
         out[i] = Some(tcp.inverse().mul_pose(&scene.objects[i].start_pose));
     }
     Ok(out)
-}
-
-/// [`try_simulate`] under its usual name.
-pub fn simulate(
-    scene: &SimScene,
-    robot: &RobotModel,
-    plan: &Plan,
-    settled: Option<&SettleResult>,
-    opts: &SimOptions,
-) -> Result<SimReport, SimError> {
-    try_simulate(scene, robot, plan, settled, opts)
 }

@@ -8,36 +8,24 @@ use tandem_journal::Journal;
 use tandem_planner::plan::{try_plan, PlanOptions};
 use tandem_robot::spec::try_problem;
 use tandem_robot::RobotModel;
-use tandem_sim::{try_settle, try_simulate, SimOptions, SimReport, SimScene};
+use tandem_sim::{try_execute_export, try_export_problem, try_settle, try_settle_export, SimOptions, SimReport, SimScene};
 
 fn journal() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/journals/gear-train.mcap")
 }
 
-/// Replays the journal, settles its authored poses, plans to the settled poses and simulates.
+/// Replays the journal, settles its authored poses, plans to the settled poses and simulates:
+/// the export pipeline as tandem-sim and `tandem replay` run it (tandem_sim::export).
 fn run() -> SimReport {
     let j = Journal::open(&journal()).unwrap();
     let state = j.replay().unwrap();
-    let mut problem = try_problem(&j.scene, &state).unwrap();
     let opts = SimOptions::default();
-    let scene = SimScene::try_from_problem_and_scene(&problem, &j.scene).unwrap();
-    let settled = try_settle(&scene, &opts).unwrap();
+    let settled = try_settle_export(&j.scene, &state, &opts).unwrap();
     // The settled poses are the planner's targets.
-    for (o, p) in problem.objects.iter_mut().zip(&settled.poses) {
-        o.authored_pose = *p;
-    }
+    let problem = try_export_problem(&j.scene, &state, Some(&settled.poses)).unwrap();
     let robot = RobotModel::try_ur5().unwrap();
-    let plan = try_plan(
-        &problem,
-        &robot,
-        &PlanOptions {
-            seed: 7,
-            ..PlanOptions::default()
-        },
-    )
-    .unwrap();
-    let scene = SimScene::try_from_problem_and_scene(&problem, &j.scene).unwrap();
-    try_simulate(&scene, &robot, &plan, Some(&settled), &opts).unwrap()
+    let plan = try_plan(&problem, &robot, &PlanOptions { seed: 7, ..PlanOptions::default() }).unwrap();
+    try_execute_export(&j.scene, &state, Some(&settled), &plan, &opts, &mut |_, _| {}).unwrap()
 }
 
 #[test]

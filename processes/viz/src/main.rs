@@ -213,19 +213,13 @@ impl Shell<'_> {
         while let Some(s) = self.inlets.report.subscriber.receive().context("receiving the sim report")? {
             let h = *s.user_header();
             check_layout("the simulator", h.layout_version)?;
-            let v: serde_json::Value = serde_json::from_slice(s.payload()).context("decoding the sim report")?;
-            let sim_time_s = v["sim_time_s"].as_f64().unwrap_or(0.0);
-            let text = if h.ok == 1 {
-                format!(
-                    "simulation {}: {:.2} s simulated, {} robot collisions",
-                    if h.success == 1 { "succeeded" } else { "FAILED (objects off target or collisions)" },
-                    sim_time_s,
-                    v["robot_collisions"]
-                )
+            if h.ok == 1 {
+                let r: tandem_robot::report::SimReport = serde_json::from_slice(s.payload()).context("decoding the sim report")?;
+                live.on_sim_report(r.sim_time_s, &format!("simulation {}", r.summary()), r.success)?;
             } else {
-                format!("no simulation: {}", v["error"].as_str().unwrap_or("unknown"))
-            };
-            live.on_sim_report(sim_time_s, &text, h.ok == 1 && h.success == 1)?;
+                let v: serde_json::Value = serde_json::from_slice(s.payload()).context("decoding the sim report")?;
+                live.on_sim_report(0.0, &format!("no simulation: {}", v["error"].as_str().unwrap_or("unknown")), false)?;
+            }
         }
         Ok(())
     }

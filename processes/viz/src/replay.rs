@@ -163,12 +163,7 @@ pub fn replay_journal(
             .map_err(|e| e.to_string())
             .and_then(|mut problem| {
                 if let Some(targets) = &opts.targets {
-                    if targets.len() != problem.objects.len() {
-                        return Err(format!("{} target poses for {} objects", targets.len(), problem.objects.len()));
-                    }
-                    for (o, p) in problem.objects.iter_mut().zip(targets) {
-                        o.authored_pose = *p;
-                    }
+                    problem.try_set_targets(targets).map_err(|e| e.to_string())?;
                 }
                 planner(&problem, opts.plan_seed)
             });

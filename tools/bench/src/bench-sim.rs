@@ -102,9 +102,7 @@ fn main() -> Result<()> {
         }
     }
     let settled = settled.context("no settling with the default settings")?;
-    for (o, p) in problem.objects.iter_mut().zip(&settled.poses) {
-        o.authored_pose = *p;
-    }
+    problem.try_set_targets(&settled.poses)?;
     let geoms: usize = scene.objects.iter().map(|o| o.parts.len()).sum();
 
     match try_plan(

@@ -437,18 +437,18 @@ fn print_summary(p: &Prepared, w: &Watched, j: &JournalSummary, report_path: &st
         }
     }
     match &seen.report {
-        Some((h, v)) if h.ok == 1 => {
-            println!(
-                "sim       {} — {:.2} s simulated, {} robot collisions, {} states received",
-                if h.success == 1 { "success" } else { "FAILED (objects off target or collisions)" },
-                v["sim_time_s"].as_f64().unwrap_or(0.0),
-                v["robot_collisions"],
-                seen.sim_states
-            );
-            if h.success == 0 {
-                code = ExitCode::from(PLAN_FAILED);
+        Some((h, v)) if h.ok == 1 => match serde_json::from_value::<tandem_robot::report::SimReport>(v.clone()) {
+            Ok(r) => {
+                println!("sim       {}; {} states received", r.summary(), seen.sim_states);
+                if !r.success {
+                    code = ExitCode::from(PLAN_FAILED);
+                }
             }
-        }
+            Err(e) => {
+                println!("sim       the report does not decode: {e}");
+                code = ExitCode::from(exit::ERROR);
+            }
+        },
         Some((_, v)) => {
             println!("sim       not run: {}", v["error"].as_str().unwrap_or("unknown"));
             code = ExitCode::from(PLAN_FAILED);

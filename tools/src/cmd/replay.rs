@@ -103,12 +103,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         PlanOutcome::Failed(reason) => println!("plan: failed, logged as an error in the recording: {reason}"),
     }
     match sim {
-        Some((Ok(r), states)) => println!(
-            "sim: {} — {:.2} s simulated, {} robot collisions, {states} states logged",
-            if r.success { "success" } else { "FAILED (objects off target or collisions)" },
-            r.sim_time_s,
-            r.robot_collisions
-        ),
+        Some((Ok(r), states)) => println!("sim: {}; {states} states logged", r.summary()),
         Some((Err(reason), _)) => println!("sim: not run, logged as an error in the recording: {reason}"),
         None if args.no_sim && matches!(report.plan, PlanOutcome::Planned(_)) => println!("sim: skipped (--no-sim)"),
         None => {}
@@ -126,12 +121,7 @@ fn settle_exported(journal: &Journal, until: Option<u64>) -> anyhow::Result<Opti
     if !state.is_exported() {
         return Ok(None);
     }
-    let result = tandem_robot::spec::try_problem(&journal.scene, &state)
-        .map_err(|e| format!("the exported state is not a planning problem: {e}"))
-        .and_then(|problem| {
-            tandem_sim::SimScene::try_from_problem_and_scene(&problem, &journal.scene).map_err(|e| format!("the simulated scene: {e}"))
-        })
-        .and_then(|scene| tandem_sim::try_settle(&scene, &tandem_sim::SimOptions::default()).map_err(|e| format!("settling failed: {e}")));
+    let result = tandem_sim::try_settle_export(&journal.scene, &state, &tandem_sim::SimOptions::default()).map_err(|e| e.to_string());
     Ok(Some(result))
 }
 
@@ -148,21 +138,13 @@ fn simulate_into(
     bar: &ProgressBar,
 ) -> anyhow::Result<(Result<tandem_sim::SimReport, String>, u64)> {
     anyhow::ensure!(state_rate_hz.is_finite() && state_rate_hz > 0.0, "--sim-state-hz must be positive, got {state_rate_hz}");
-    let robot = tandem_robot::RobotModel::try_ur5()?;
-    let setup = tandem_robot::spec::try_problem(&journal.scene, state)
-        .map_err(|e| format!("the exported state is not a planning problem: {e}"))
-        .and_then(|mut problem| {
-            // the targets the plan was made for
-            if let Some(s) = settled {
-                for (o, p) in problem.objects.iter_mut().zip(&s.poses) {
-                    o.authored_pose = *p;
-                }
-            }
-            tandem_sim::SimScene::try_from_problem_and_scene(&problem, &journal.scene).map_err(|e| format!("the simulated scene: {e}"))
-        });
-    let sim_scene = match setup {
+    // the scene whose object names the states are logged under (also when the run fails)
+    let sim_scene = match tandem_sim::try_export_problem(&journal.scene, state, None).and_then(|p| {
+        tandem_sim::SimScene::try_from_problem_and_scene(&p, &journal.scene).map_err(tandem_sim::ExportError::Scene)
+    }) {
         Ok(s) => s,
-        Err(reason) => {
+        Err(e) => {
+            let reason = e.to_string();
             viz.log_sim_message(0.0, &format!("no simulation: {reason}"), false)?;
             return Ok((Err(reason), 0));
         }
@@ -175,7 +157,7 @@ fn simulate_into(
     let mut t0: Option<f64> = None;
     let mut logged = 0u64;
     let mut log_error: Option<tandem_viz::VizError> = None;
-    let result = tandem_sim::try_simulate_observed(&sim_scene, &robot, plan, settled, &opts, &mut |j, poses| {
+    let result = tandem_sim::try_execute_export(&journal.scene, state, settled, plan, &opts, &mut |j, poses| {
         // the same clock as tandem-sim's states: seconds since the plan started
         let start = *t0.get_or_insert(j.time_s - 1.0 / state_rate_hz);
         let since_s = (j.time_s - start).max(0.0);
@@ -194,20 +176,11 @@ fn simulate_into(
     let end_s = t0.map_or(0.0, |_| logged as f64 / state_rate_hz);
     match result {
         Ok(r) => {
-            viz.log_sim_message(
-                end_s,
-                &format!(
-                    "simulation {}: {:.2} s simulated, {} robot collisions",
-                    if r.success { "succeeded" } else { "FAILED (objects off target or collisions)" },
-                    r.sim_time_s,
-                    r.robot_collisions
-                ),
-                r.success,
-            )?;
+            viz.log_sim_message(end_s, &format!("simulation {}", r.summary()), r.success)?;
             Ok((Ok(r), logged))
         }
         Err(e) => {
-            let reason = format!("executing the plan failed: {e}");
+            let reason = e.to_string();
             viz.log_sim_message(end_s, &reason, false)?;
             Ok((Err(reason), logged))
         }

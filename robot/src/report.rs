@@ -1,4 +1,5 @@
-//! The simulator's report (`report.json` under `sim`).
+//! The simulator's report of a plan's execution (`report.json` under `sim`): data the
+//! simulator writes and the visualisation and the CLI read, with its one summary line.
 
 use serde::{Deserialize, Serialize};
 
@@ -65,5 +66,45 @@ impl SimReport {
             real_time_factor: 0.0,
             ..self.clone()
         }
+    }
+}
+
+impl SimReport {
+    /// The outcome in words: `succeeded`, or why not.
+    pub fn outcome(&self) -> &'static str {
+        if self.success {
+            "succeeded"
+        } else {
+            "FAILED (objects off target or collisions)"
+        }
+    }
+
+    /// The one summary line of the report, as the recording, `tandem demo` and `tandem replay`
+    /// show it: `succeeded: 12.34 s simulated, 0 robot collisions`.
+    pub fn summary(&self) -> String {
+        format!("{}: {:.2} s simulated, {} robot collisions", self.outcome(), self.sim_time_s, self.robot_collisions)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report(success: bool) -> SimReport {
+        SimReport {
+            settle: Vec::new(),
+            objects: Vec::new(),
+            robot_collisions: 2,
+            collisions: Vec::new(),
+            success,
+            sim_time_s: 12.345,
+            real_time_factor: 80.0,
+        }
+    }
+
+    #[test]
+    fn the_summary_says_the_outcome_time_and_collisions() {
+        assert_eq!(report(true).summary(), "succeeded: 12.35 s simulated, 2 robot collisions");
+        assert_eq!(report(false).summary(), "FAILED (objects off target or collisions): 12.35 s simulated, 2 robot collisions");
     }
 }
