@@ -6,6 +6,7 @@ pub mod frame;
 pub mod geometry;
 pub mod grammar;
 pub mod hulls;
+pub mod lockstep;
 pub mod openxr_input;
 pub mod render;
 pub mod openxr_space;

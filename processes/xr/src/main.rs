@@ -18,17 +18,19 @@ use anyhow::Context;
 use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_hull::{scene_padding, PaddingOverrides};
-use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet, slice_inlet, Outlet};
-use tandem_ipc_types::{EditAckMsg, FrameMsg, HullItem, HullSetHeader, Ipc, IpcError, Services, SessionHeader, StateHeader, Topic, LAYOUT_VERSION};
-use tandem_xr::hulls::{HullAgreement, HullCheck};
+use tandem_hull::GroupPadding;
+use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet, slice_inlet, Inlet, JsonInlet, JsonOutlet, Outlet, SliceInlet};
 use tandem_ipc_types::runtime::{current_cpu, LockstepPoll};
-use tandem_xr::script::Script;
+use tandem_ipc_types::{EditAckMsg, FrameMsg, HullItem, HullSetHeader, Ipc, IpcError, Services, SessionHeader, StateHeader, Topic, LAYOUT_VERSION};
 use tandem_journal::Scene;
+use tandem_xr::hulls::{HullAgreement, HullCheck};
+use tandem_xr::lockstep::{LockstepClient, Reply};
 use tandem_xr::openxr_input::{runtime_offers, EndOnFailure, FailureSlot, OpenXrSettings, OpenXrSource};
 use tandem_xr::render::headset::HeadsetSettings;
 use tandem_xr::render::live::{InputQueue, MomentSlot, RenderingSource};
 use tandem_xr::render::mirror::MirrorSettings;
 use tandem_xr::render::Moment;
+use tandem_xr::script::Script;
 use tandem_xr::source::LockstepSource;
 use tandem_xr::GrammarSettings;
 
@@ -99,10 +101,98 @@ struct Args {
 }
 
 
-/// Sends a frame, saying which CPU it leaves from (for the hierarchy's [`LockstepPoll`]).
-fn send_frame(frames: &Outlet<FrameMsg, ()>, mut msg: FrameMsg) -> Result<(), IpcError> {
-    msg.sender_cpu = current_cpu();
-    frames.send_value(msg)
+/// The session's name, scene and (scripted) script, from the arguments.
+fn session_of(args: &Args) -> anyhow::Result<(String, Scene, Option<Script>)> {
+    Ok(match args.xr {
+        XrMode::Script => {
+            let path = args.script.as_ref().context("--script FILE is needed with --xr script")?;
+            let script = Script::try_load(path)?;
+            (script.name.clone(), script.scene.clone(), Some(script))
+        }
+        XrMode::Openxr => {
+            let s = args.scene.as_deref().context("--scene NAME is needed with --xr openxr")?;
+            let scene = if s.ends_with(".toml") {
+                Scene::try_load(std::path::Path::new(s))?
+            } else {
+                tandem_journal::scene::load_bundled_scene(s)?
+            };
+            (args.name.clone(), scene, None)
+        }
+    })
+}
+
+/// A live session through the OpenXR runtime: rendering (with the slot the headset draws
+/// from) when it offers Vulkan and `--headless` is not given, else input only. The session ends
+/// when the runtime fails (it went away); the failure slot says why.
+fn connect_live(args: &Args, name: &str, scene: &Scene, padding: GroupPadding) -> anyhow::Result<(LockstepClient, Option<MomentSlot>, FailureSlot)> {
+    let (headless, vulkan) = runtime_offers()?;
+    let (xr, slot): (Box<dyn tandem_xr::session::FrameSource>, _) = if vulkan && !args.headless {
+        let geometry = tandem_xr::SceneGeometry::try_with_padding(scene, padding)?;
+        let settings = HeadsetSettings { mirror: args.mirror.then(MirrorSettings::default), ..HeadsetSettings::default() };
+        let queue = if args.lossless_input { InputQueue::Lossless } else { InputQueue::Bounded(args.max_lag_frames.max(1)) };
+        let xr = RenderingSource::spawn(&settings, geometry, &tandem_journal::State::new(scene), queue)?;
+        tracing::info!(runtime = xr.runtime_name(), adapter = xr.adapter(), eye = ?xr.eye_size(), input = ?queue, mirror = xr.mirror().is_some(), "OpenXR session (Vulkan: rendering and input)");
+        let slot = xr.slot();
+        (Box::new(xr), Some(slot))
+    } else {
+        if !args.headless && headless {
+            tracing::warn!("the runtime offers no XR_KHR_vulkan_enable2: input only, nothing is rendered");
+        }
+        if args.mirror {
+            tracing::warn!("--mirror: a headless session renders nothing to mirror");
+        }
+        let settings = OpenXrSettings { headless_period_ns: 1_000_000_000 / args.headless_hz, ..OpenXrSettings::default() };
+        let xr = OpenXrSource::connect(&settings)?;
+        tracing::info!(runtime = xr.runtime_name(), space = xr.reference_space(), "OpenXR session (headless: input only)");
+        (Box::new(xr), None)
+    };
+    let (wrapped, failure) = EndOnFailure::new(xr);
+    let source = LockstepSource::with_frames(name, scene, Box::new(wrapped), GrammarSettings::default(), padding)?;
+    Ok((LockstepClient::live(source), slot, failure))
+}
+
+/// The services tandem-xr uses.
+struct Ports {
+    session: JsonOutlet<SessionHeader>,
+    frames: Outlet<FrameMsg, ()>,
+    acks: Inlet<EditAckMsg, ()>,
+    state: JsonInlet<StateHeader>,
+    hull_sets: SliceInlet<HullItem, HullSetHeader>,
+}
+
+impl Ports {
+    fn open(node: &Node<Ipc>, services: &Services) -> Result<Ports, IpcError> {
+        Ok(Ports {
+            session: json_outlet(node, services, Topic::Session)?,
+            frames: fixed_outlet(node, services, Topic::Frames)?,
+            acks: fixed_inlet(node, services, Topic::Acks)?,
+            state: json_inlet(node, services, Topic::State)?,
+            hull_sets: slice_inlet(node, services, Topic::Hulls)?,
+        })
+    }
+
+    /// Sends a frame, saying which CPU it leaves from (for the hierarchy's [`LockstepPoll`]);
+    /// the headset draws it against the replica it was interpreted on.
+    fn send(&self, mut msg: FrameMsg, source: &LockstepSource, slot: &Option<MomentSlot>) -> Result<(), IpcError> {
+        msg.sender_cpu = current_cpu();
+        self.frames.send_value(msg)?;
+        if let (Some(slot), Some((frame, out))) = (slot, source.pending_view()) {
+            slot.publish(Moment { frame: *frame, output: out.clone(), state: source.state().clone() });
+        }
+        Ok(())
+    }
+
+    /// Checks the published hull sets against the digests xr remembered.
+    fn check_hulls(&self, check: &mut HullCheck) -> anyhow::Result<()> {
+        while let Some(sample) = self.hull_sets.subscriber.receive().context("receiving a hull set")? {
+            let h = *sample.user_header();
+            tandem_ipc_types::runtime::check_layout("the hull process", h.layout_version)?;
+            let theirs = tandem_hull::process::wire_digest(sample.payload())?;
+            let verdict = check.check(h.state_seq, h.state_hash.as_str().unwrap_or_default(), theirs);
+            log_agreement(h.state_seq, &verdict);
+        }
+        Ok(())
+    }
 }
 
 /// Remembers the digest of the hulls of the source's current state (for the live check) and
@@ -132,189 +222,87 @@ fn log_agreement(seq: u64, verdict: &HullAgreement) {
 fn main() -> anyhow::Result<()> {
     tandem_ipc_types::runtime::init_tracing();
     let args = Args::parse();
-    let (name, scene, script) = match args.xr {
-        XrMode::Script => {
-            let path = args.script.as_ref().context("--script FILE is needed with --xr script")?;
-            let script = Script::try_load(path)?;
-            (script.name.clone(), script.scene.clone(), Some(script))
-        }
-        XrMode::Openxr => {
-            let s = args.scene.as_deref().context("--scene NAME is needed with --xr openxr")?;
-            let scene = if s.ends_with(".toml") {
-                Scene::try_load(std::path::Path::new(s))?
-            } else {
-                tandem_journal::scene::load_bundled_scene(s)?
-            };
-            (args.name.clone(), scene, None)
-        }
-    };
+    let (name, scene, script) = session_of(&args)?;
     let padding = scene_padding(&scene, &PaddingOverrides { member_radius_m: args.member_radius_m, level_step_m: args.level_step_m });
     tracing::info!(member_radius_m = padding.member_radius_m, level_step_m = padding.level_step_m, "group hull padding");
-    // a live session's runtime failure (it went away): the session ends, then tandem-xr fails
-    let failure = std::cell::RefCell::new(FailureSlot::default());
-    let live = |xr: Box<dyn tandem_xr::session::FrameSource>| -> Box<dyn tandem_xr::session::FrameSource> {
-        let (wrapped, slot) = EndOnFailure::new(xr);
-        *failure.borrow_mut() = slot;
-        Box::new(wrapped)
-    };
-    let fresh = || -> anyhow::Result<(LockstepSource, Option<MomentSlot>)> {
-        Ok(match &script {
-            Some(script) => (LockstepSource::try_new(script, GrammarSettings::default(), padding)?, None),
-            None => {
-                let (headless, vulkan) = runtime_offers()?;
-                if vulkan && !args.headless {
-                    let geometry = tandem_xr::SceneGeometry::try_with_padding(&scene, padding)?;
-                    let settings = HeadsetSettings { mirror: args.mirror.then(MirrorSettings::default), ..HeadsetSettings::default() };
-                    let queue = if args.lossless_input {
-                        InputQueue::Lossless
-                    } else {
-                        InputQueue::Bounded(args.max_lag_frames.max(1))
-                    };
-                    let xr = RenderingSource::spawn(&settings, geometry, &tandem_journal::State::new(&scene), queue)?;
-                    tracing::info!(runtime = xr.runtime_name(), adapter = xr.adapter(), eye = ?xr.eye_size(), input = ?queue, mirror = xr.mirror().is_some(), "OpenXR session (Vulkan: rendering and input)");
-                    let slot = xr.slot();
-                    (LockstepSource::with_frames(&name, &scene, live(Box::new(xr)), GrammarSettings::default(), padding)?, Some(slot))
-                } else {
-                    if !args.headless && headless {
-                        tracing::warn!("the runtime offers no XR_KHR_vulkan_enable2: input only, nothing is rendered");
-                    }
-                    if args.mirror {
-                        tracing::warn!("--mirror: a headless session renders nothing to mirror");
-                    }
-                    let settings = OpenXrSettings { headless_period_ns: 1_000_000_000 / args.headless_hz, ..OpenXrSettings::default() };
-                    let xr = OpenXrSource::connect(&settings)?;
-                    tracing::info!(runtime = xr.runtime_name(), space = xr.reference_space(), "OpenXR session (headless: input only)");
-                    (LockstepSource::with_frames(&name, &scene, live(Box::new(xr)), GrammarSettings::default(), padding)?, None)
-                }
-            }
-        })
-    };
-    // the headset draws the frame that was just sent, against the replica it was interpreted on
-    let publish = |source: &LockstepSource, slot: &Option<MomentSlot>| {
-        if let (Some(slot), Some((frame, out))) = (slot, source.pending_view()) {
-            slot.publish(Moment { frame: *frame, output: out.clone(), state: source.state().clone() });
-        }
-    };
     let services = Services::new(&args.prefix)?;
     let node = tandem_ipc_types::node::create_node()?;
-    let session = json_outlet::<SessionHeader>(&node, &services, Topic::Session)?;
-    let frames = fixed_outlet::<FrameMsg>(&node, &services, Topic::Frames)?;
-    let acks = fixed_inlet::<EditAckMsg>(&node, &services, Topic::Acks)?;
-    let state = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
-    let hull_sets = slice_inlet::<HullItem, HullSetHeader>(&node, &services, Topic::Hulls)?;
+    let ports = Ports::open(&node, &services)?;
+    let live = script.is_none();
+    let (mut client, slot, failure) = match script {
+        Some(script) => (LockstepClient::scripted(script, GrammarSettings::default(), padding)?, None, FailureSlot::default()),
+        None => connect_live(&args, &name, &scene, padding)?,
+    };
     let mut hull_check = HullCheck::default();
-    let (mut source, mut slot) = fresh()?;
-    let spec = serde_json::to_vec(&source.session_spec()?)?;
-    session.send_bytes(SessionHeader { layout_version: LAYOUT_VERSION }, &spec)?;
+    let spec = serde_json::to_vec(&client.source().session_spec()?)?;
+    ports.session.send_bytes(SessionHeader { layout_version: LAYOUT_VERSION }, &spec)?;
     tracing::info!(session = %name, "session offered on {}", services.text(Topic::Session));
     let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
-    let acks_guard = waitset.attach_notification(&acks.listener).context("attaching")?;
-    let state_guard = waitset.attach_notification(&state.listener).context("attaching")?;
-    let hulls_guard = waitset.attach_notification(&hull_sets.listener).context("attaching")?;
+    let acks_guard = waitset.attach_notification(&ports.acks.listener).context("attaching")?;
+    let state_guard = waitset.attach_notification(&ports.state.listener).context("attaching")?;
+    let hulls_guard = waitset.attach_notification(&ports.hull_sets.listener).context("attaching")?;
     let tick = waitset.attach_interval(Duration::from_millis(args.tick_ms)).context("attaching")?;
-    let mut epoch: Option<u64> = None;
-    let mut idle_ticks = 0u32;
     let mut lockstep = LockstepPoll::new(Duration::from_micros(args.poll_us), LockstepPoll::STEP_LIMIT);
     // set after a first SIGINT/SIGTERM in a live session: end the session, then the journal
     let end_asked = std::cell::Cell::new(false);
-    let mut end_requested = false;
     let mut step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<bool> {
         lockstep.begin_step();
-        if end_asked.get() && !end_requested {
-            end_requested = true;
-            source.request_exit()?;
+        if end_asked.get() {
+            client.request_exit()?;
         }
         if id.has_event_from(&tick) {
-            session.refresh()?;
-            frames.refresh()?;
-            idle_ticks += 1;
-            if epoch.is_some() && idle_ticks >= 10 {
-                // no acknowledgement for a while: the frame may have gone out before the
-                // hierarchy listened; sending it again is harmless (it ignores duplicates)
-                if let Some(msg) = source.next_message()? {
-                    send_frame(&frames, msg)?;
-                    publish(&source, &slot);
-                }
-                idle_ticks = 0;
+            ports.session.refresh()?;
+            ports.frames.refresh()?;
+            if let Reply::Send(msg) = client.on_tick()? {
+                ports.send(*msg, client.source(), &slot)?;
             }
         }
         if id.has_event_from(&acks_guard) {
-            acks.drain_wakeups()?;
+            ports.acks.drain_wakeups()?;
         }
         if id.has_event_from(&state_guard) {
-            state.drain_wakeups()?;
+            ports.state.drain_wakeups()?;
         }
         if id.has_event_from(&hulls_guard) {
-            hull_sets.drain_wakeups()?;
+            ports.hull_sets.drain_wakeups()?;
         }
-        while let Some(sample) = acks.subscriber.receive().context("receiving an acknowledgement")? {
+        while let Some(sample) = ports.acks.subscriber.receive().context("receiving an acknowledgement")? {
             let ack = sample.payload();
-            let Some(pending) = source.next_message()? else { continue };
-            if Some(ack.epoch) != epoch || ack.frame_index != pending.frame_index {
-                continue;
-            }
-            idle_ticks = 0;
-            lockstep.set_peer_cpu(ack.sender_cpu);
-            if source.acknowledge(Some(ack))? {
-                tracing::info!(seq = ack.state_seq, frames = ack.frame_index, "session complete: journal finished");
-                return Ok(true);
-            }
-            if let Some(msg) = source.next_message()? {
-                send_frame(&frames, msg)?;
-                publish(&source, &slot);
-                // the hierarchy answers within microseconds: poll for the acknowledgement
-                // briefly instead of sleeping until the wake-up (LockstepPoll backs off when
-                // answers take longer, and returns to the wait set after its step limit)
-                lockstep.wait(|| acks.subscriber.has_samples())?;
+            match client.on_ack(ack)? {
+                Reply::Finished => {
+                    tracing::info!(seq = ack.state_seq, frames = ack.frame_index, "session complete: journal finished");
+                    return Ok(true);
+                }
+                Reply::Send(msg) => {
+                    lockstep.set_peer_cpu(ack.sender_cpu);
+                    ports.send(*msg, client.source(), &slot)?;
+                    // the hierarchy answers within microseconds: poll for the acknowledgement
+                    // briefly instead of sleeping until the wake-up (LockstepPoll backs off when
+                    // answers take longer, and returns to the wait set after its step limit)
+                    lockstep.wait(|| ports.acks.subscriber.has_samples())?;
+                }
+                Reply::Wait => {}
             }
         }
-        while let Some(sample) = state.subscriber.receive().context("receiving the state")? {
-            let h = *sample.user_header();
-            tandem_ipc_types::runtime::check_layout("hierarchy", h.layout_version)?;
-            if h.finished == 1 {
-                tracing::info!(seq = h.seq, "the journal is finished");
-                return Ok(true);
-            }
-            let awaited = source.next_message()?.map(|m| m.frame_index).unwrap_or(u64::MAX);
-            if Some(h.epoch) != epoch || h.frames_journaled >= awaited {
-                tracing::info!(epoch = h.epoch, frames = h.frames_journaled, seq = h.seq, "synchronising with the hierarchy");
-                // (a live source has already taken its first frame from the runtime here, for
-                // `awaited`: what tells a restart is a journal with frames or an earlier epoch)
-                if script.is_none() && (h.frames_journaled > 0 || epoch.is_some()) {
-                    anyhow::bail!("a live OpenXR session cannot resume after a restart (its frames cannot be replayed); start a new journal");
+        while let Some(sample) = ports.state.subscriber.receive().context("receiving the state")? {
+            match client.on_state(sample.user_header())? {
+                Reply::Finished => {
+                    tracing::info!(seq = sample.user_header().seq, "the journal is finished");
+                    return Ok(true);
                 }
-                if script.is_some() {
-                    (source, slot) = fresh()?;
-                    source.fast_forward(h.frames_journaled)?;
-                }
-                let local = source.state().hash_hex();
-                if h.state_hash.as_str() != Some(local.as_str()) || source.state().seq != h.seq {
-                    anyhow::bail!("after {} frames the journal's state {:?} differs from the script's {local}", h.frames_journaled, h.state_hash.as_str());
-                }
-                epoch = Some(h.epoch);
-                idle_ticks = 0;
-                if let Some(msg) = source.next_message()? {
-                    send_frame(&frames, msg)?;
-                    publish(&source, &slot);
-                }
+                Reply::Send(msg) => ports.send(*msg, client.source(), &slot)?,
+                Reply::Wait => {}
             }
         }
-        remember_hulls(&source, &mut hull_check);
-        while let Some(sample) = hull_sets.subscriber.receive().context("receiving a hull set")? {
-            let h = *sample.user_header();
-            tandem_ipc_types::runtime::check_layout("the hull process", h.layout_version)?;
-            let theirs = tandem_hull::process::wire_digest(sample.payload())?;
-            let hash = h.state_hash.as_str().unwrap_or_default();
-            let verdict = hull_check.check(h.state_seq, hash, theirs);
-            log_agreement(h.state_seq, &verdict);
-        }
+        remember_hulls(client.source(), &mut hull_check);
+        ports.check_hulls(&mut hull_check)?;
         Ok(false)
     };
     // iceoryx2's signal handler is in place once the wait set has looked for a signal
     let _ = waitset.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, Duration::ZERO);
     tandem_xr::openxr_input::restart_calls_interrupted_by_signals();
     let mut result = tandem_ipc_types::runtime::run_wait_set_until(&waitset, &mut step);
-    if script.is_none() && matches!(result, Ok(Some(_))) {
+    if live && matches!(result, Ok(Some(_))) {
         tracing::info!("stopping: asking the OpenXR runtime to end the session (xrRequestExitSession); the journal is finished after its last frame (signal again to stop at once)");
         end_asked.set(true);
         // the signal is still pending in iceoryx2's handler (the wait set returned on the
@@ -327,7 +315,7 @@ fn main() -> anyhow::Result<()> {
     let polls = lockstep.stats();
     tracing::info!(answered = polls.answered, ran_out = polls.ran_out, skipped = polls.skipped, shared_cpu = polls.shared_cpu, moved = polls.moved, "lockstep polls for acknowledgements");
     result?;
-    if let Some(e) = failure.borrow().failure() {
+    if let Some(e) = failure.failure() {
         anyhow::bail!("{e}; the journal was finished with every frame and edit up to then (tandem journal verify checks it)");
     }
     Ok(())
