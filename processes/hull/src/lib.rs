@@ -2,9 +2,11 @@
 //! incremental cache, and the queries the interaction grammar needs (ray, point inside,
 //! objects inside a hull).
 
+#[cfg(feature = "gpu")]
 pub mod apex;
 pub mod check;
 pub mod error;
+#[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod group;
 pub mod padded;
@@ -15,8 +17,10 @@ pub mod query;
 pub mod quickhull;
 pub mod rule;
 
+#[cfg(feature = "gpu")]
 pub use apex::ApexStats;
 pub use error::{Degeneracy, HullError};
+#[cfg(feature = "gpu")]
 pub use gpu::{try_padded_hull_gpu, GpuContext};
 pub use group::{
     GroupHull, GroupHullInput, GroupPadding, HullCache, HullSet, MemberGeometry,

@@ -865,6 +865,7 @@ pub(crate) fn try_convex_hull_by(
     ))
 }
 
+#[cfg(feature = "gpu")]
 /// The extreme points of `points` (all of them, not a sample) along the 26 prefilter
 /// directions, as ascending input indices without repeats: they span a polytope inside the
 /// hull.

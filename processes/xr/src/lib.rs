@@ -7,6 +7,7 @@ pub mod geometry;
 pub mod grammar;
 pub mod hulls;
 pub mod lockstep;
+#[cfg(feature = "device")]
 pub mod openxr_input;
 pub mod render;
 pub mod openxr_space;

@@ -31,8 +31,7 @@
 
 use openxr as xr;
 use tandem_journal::State;
-use tandem_openxr_test_runtime::profiles::{INDEX_PROFILE, TOUCH_PLUS_PROFILE, TOUCH_PRO_PROFILE};
-use tandem_openxr_test_runtime::session_file::{PoseF32, SIMPLE_PROFILE, TOUCH_PROFILE};
+use tandem_session_file::{PoseF32, INDEX_PROFILE, SIMPLE_PROFILE, TOUCH_PLUS_PROFILE, TOUCH_PROFILE, TOUCH_PRO_PROFILE};
 
 use crate::frame::{Buttons, ControllerFrame, HandFrame, Tracking};
 use crate::openxr_space::{hold_untracked, Calibration, LastTracked};

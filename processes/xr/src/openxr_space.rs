@@ -21,7 +21,7 @@
 
 use glam::{DQuat, DVec3};
 use tandem_journal::Pose;
-use tandem_openxr_test_runtime::session_file::{FrameSample, HandSample, PoseF32};
+use tandem_session_file::{FrameSample, HandSample, PoseF32};
 
 use crate::frame::{ControllerFrame, HandFrame};
 

@@ -12,7 +12,7 @@ use crate::frame::{ControllerFrame, Hand, HandFrame, AIM_FORWARD};
 use crate::geometry::{Ray, SceneGeometry};
 use crate::hulls::XrHulls;
 use crate::openxr_space::{hold_untracked, quantize, Calibration, LastTracked};
-use tandem_openxr_test_runtime::session_file::FrameSample;
+use tandem_session_file::FrameSample;
 use crate::select::{pick_hull, visible_hulls};
 
 /// Frames per second of a scripted session.

@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use tandem_journal::{EditEvent, JournalError, JournalOptions, JournalWriter, Scene, State};
-use tandem_openxr_test_runtime::session_file::{FrameSample, SessionFile, FORMAT, TOUCH_PROFILE};
+use tandem_session_file::{FrameSample, SessionFile, FORMAT, TOUCH_PROFILE};
 
 use crate::frame::{ControllerFrame, FrameRecord, FRAME_RECORD_SCHEMA};
 use crate::geometry::{GeometryPrepError, SceneGeometry};

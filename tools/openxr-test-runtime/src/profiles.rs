@@ -5,12 +5,7 @@
 //! bindings for five of them), and refuse a path a profile does not have with
 //! `XR_ERROR_PATH_UNSUPPORTED`.
 
-/// `/interaction_profiles/valve/index_controller` (the controllers of Monado's remote driver).
-pub const INDEX_PROFILE: &str = "/interaction_profiles/valve/index_controller";
-/// `XR_FB_touch_controller_pro`'s profile (Quest Pro controllers, also on a Quest 3 by WiVRn).
-pub const TOUCH_PRO_PROFILE: &str = "/interaction_profiles/facebook/touch_controller_pro";
-/// `XR_META_touch_controller_plus`'s profile (the Quest 3's Touch Plus controllers).
-pub const TOUCH_PLUS_PROFILE: &str = "/interaction_profiles/meta/touch_controller_plus";
+pub use tandem_session_file::{INDEX_PROFILE, TOUCH_PLUS_PROFILE, TOUCH_PRO_PROFILE};
 /// The extension that defines [`TOUCH_PRO_PROFILE`].
 pub const TOUCH_PRO_EXT: &str = "XR_FB_touch_controller_pro";
 /// The extension that defines [`TOUCH_PLUS_PROFILE`].

@@ -31,7 +31,7 @@ use std::ffi::CStr;
 use ash::vk;
 use ash::vk::Handle as _;
 use openxr as xr;
-use tandem_openxr_test_runtime::session_file::PoseF32;
+use tandem_session_file::PoseF32;
 use wgpu::hal;
 
 use super::gpu::{ScenePipelines, COLOR_FORMAT};

@@ -9,9 +9,13 @@
 //! would select something), and a red marker at a controller that has a refusal to show.
 //! Refusal *text* is not drawn (no text rendering is built); the marker stands for it.
 
+#[cfg(feature = "device")]
 pub mod gpu;
+#[cfg(feature = "device")]
 pub mod headset;
+#[cfg(feature = "device")]
 pub mod live;
+#[cfg(feature = "device")]
 pub mod mirror;
 
 use std::collections::BTreeMap;
@@ -273,7 +277,7 @@ pub fn xr_projection(fov_rad: [f32; 4]) -> Mat4 {
 
 /// The camera of an OpenXR view: its pose in stage space (OpenXR axes: x right, y up, −z
 /// forward) brought into the world by the calibration, and its field of view.
-pub fn eye_view_from_xr(calibration: &crate::openxr_space::Calibration, pose_stage: &tandem_openxr_test_runtime::session_file::PoseF32, fov_rad: [f32; 4]) -> EyeView {
+pub fn eye_view_from_xr(calibration: &crate::openxr_space::Calibration, pose_stage: &tandem_session_file::PoseF32, fov_rad: [f32; 4]) -> EyeView {
     let world = calibration.to_world(pose_stage);
     let t = world.translation;
     let q = world.rotation;
@@ -365,7 +369,7 @@ mod tests {
     #[test]
     fn an_xr_eye_looks_along_its_minus_z() {
         use crate::openxr_space::Calibration;
-        use tandem_openxr_test_runtime::session_file::PoseF32;
+        use tandem_session_file::PoseF32;
         // identity stage pose at 1.2 m height: looking along stage −z, i.e. world +y
         let cal = Calibration::default();
         let pose = PoseF32 { position: [0.0, 1.2, 0.0], orientation: [0.0, 0.0, 0.0, 1.0] };

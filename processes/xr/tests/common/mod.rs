@@ -113,6 +113,7 @@ pub fn runtime_manifest(dir: &Path) -> std::path::PathBuf {
     manifest
 }
 
+#[cfg(feature = "device")]
 /// The gear-train script's session as the test runtime plays it, cut to `frames` frames from
 /// the first at or after `from_ns`, each head pose pitched down by `look_down_rad` about its
 /// own x axis (the scripts' head looks level; a headset's field of view is wide). Returns the
@@ -146,6 +147,7 @@ pub fn gear_train_session_from(
 }
 
 /// The columns `x0..x0 + w` of an image.
+#[cfg(feature = "device")]
 pub fn crop(img: &tandem_xr::render::gpu::Image, x0: u32, w: u32) -> tandem_xr::render::gpu::Image {
     let mut rgba = Vec::with_capacity((w * img.height * 4) as usize);
     for y in 0..img.height {
