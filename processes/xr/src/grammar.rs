@@ -409,7 +409,46 @@ impl Grammar {
             }
         }
 
-        // buttons while gripping (rule 7), menu (rule 9), thumbstick (rule 10)
+        self.buttons(frame, &mut out);
+        self.preview_unpaired_grabs(frame, state, &mut out);
+
+        // outputs for the renderer
+        let mut shown = visible;
+        for (i, hs) in self.hands.iter().enumerate() {
+            out.held[i] = match hs.hold {
+                Hold::None => HeldView::Nothing,
+                Hold::Object { object, .. } => HeldView::Object { name: state.objects()[object as usize].name.clone() },
+                Hold::Hull { group, .. } => {
+                    if let Err(pos) = shown.binary_search(&group) {
+                        shown.insert(pos, group);
+                    }
+                    HeldView::Hull { group }
+                }
+            };
+        }
+        for h in Hand::BOTH {
+            if self.hands[h.index()].hold != Hold::None {
+                continue;
+            }
+            if let Some(ray) = ray_of(frame.hand(h)) {
+                out.hover[h.index()] = Hover {
+                    object: self.geometry.pick_object(state, &ray).map(|(i, _)| state.objects()[i].name.clone()),
+                    hull: pick_hull(self.hulls.current(), &shown, state, &ray).map(|(g, _)| g),
+                };
+            }
+        }
+        out.visible_hulls = shown;
+        out.flagged_objects = flag_ungrouped_inside(self.hulls.current(), state);
+        out.show_all_hulls = self.show_all_hulls;
+        out.hulls = self.hulls.current().clone();
+        let now = frame.time_ns;
+        self.feedback.retain(|f| f.until_ns > now);
+        out.feedback = self.feedback.clone();
+        out
+    }
+
+    /// The buttons while gripping (rule 7), menu (rule 9), thumbstick (rule 10).
+    fn buttons(&mut self, frame: &ControllerFrame, out: &mut FrameOutput) {
         for h in Hand::BOTH {
             let hf = frame.hand(h);
             let i = h.index();
@@ -457,8 +496,11 @@ impl Grammar {
                 hs.stick_armed = true;
             }
         }
+    }
 
-        // previews of unpaired grabs (rule 8: one hand, nothing else held)
+    /// Previews of unpaired grabs (rule 8: one hand, nothing else held); the hulls follow
+    /// what is moved.
+    fn preview_unpaired_grabs(&mut self, frame: &ControllerFrame, state: &State, out: &mut FrameOutput) {
         let both_busy = self.hands.iter().all(|hs| hs.hold != Hold::None);
         for h in Hand::BOTH {
             let i = h.index();
@@ -496,40 +538,6 @@ impl Grammar {
             Some(command) => self.hulls.set_preview(state, &command),
             None => self.hulls.clear_preview(),
         }
-
-        // outputs for the renderer
-        let mut shown = visible;
-        for (i, hs) in self.hands.iter().enumerate() {
-            out.held[i] = match hs.hold {
-                Hold::None => HeldView::Nothing,
-                Hold::Object { object, .. } => HeldView::Object { name: state.objects()[object as usize].name.clone() },
-                Hold::Hull { group, .. } => {
-                    if let Err(pos) = shown.binary_search(&group) {
-                        shown.insert(pos, group);
-                    }
-                    HeldView::Hull { group }
-                }
-            };
-        }
-        for h in Hand::BOTH {
-            if self.hands[h.index()].hold != Hold::None {
-                continue;
-            }
-            if let Some(ray) = ray_of(frame.hand(h)) {
-                out.hover[h.index()] = Hover {
-                    object: self.geometry.pick_object(state, &ray).map(|(i, _)| state.objects()[i].name.clone()),
-                    hull: pick_hull(self.hulls.current(), &shown, state, &ray).map(|(g, _)| g),
-                };
-            }
-        }
-        out.visible_hulls = shown;
-        out.flagged_objects = flag_ungrouped_inside(self.hulls.current(), state);
-        out.show_all_hulls = self.show_all_hulls;
-        out.hulls = self.hulls.current().clone();
-        let now = frame.time_ns;
-        self.feedback.retain(|f| f.until_ns > now);
-        out.feedback = self.feedback.clone();
-        out
     }
 
     fn release(&mut self, h: Hand, frame: &ControllerFrame, state: &State, out: &mut FrameOutput) {
