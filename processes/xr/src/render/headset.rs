@@ -26,20 +26,20 @@
 // unsafe by nature; the unsafe blocks are confined to setup and each states what it relies on.
 #![allow(unsafe_code)]
 
-use std::ffi::CStr;
-
 use ash::vk;
-use ash::vk::Handle as _;
 use openxr as xr;
 use tandem_session_file::PoseF32;
-use wgpu::hal;
 
-use super::gpu::{ScenePipelines, COLOR_FORMAT};
+use super::gpu::ScenePipelines;
 use super::mirror::{Mirror, MirrorGpu, MirrorObserver, MirrorSettings, MirrorStats};
 use super::{eye_view_from_xr, DrawList, EyeView};
 use crate::frame::ControllerFrame;
 use crate::openxr_input::{base_space, create_instance, load_entry, Actions, Input, Lifecycle, OpenXrError};
 use crate::openxr_space::Calibration;
+use vulkan::VulkanSetup;
+
+mod swapchain;
+mod vulkan;
 
 /// What went wrong setting up or running the headset session.
 #[derive(Debug, thiserror::Error)]
@@ -203,15 +203,6 @@ impl Drop for HeadsetRenderer {
     }
 }
 
-/// The instance extensions wgpu-hal wants, as owned names for the create info.
-fn instance_extensions(
-    entry: &ash::Entry,
-    api_version: u32,
-    flags: wgpu::InstanceFlags,
-) -> Result<Vec<&'static CStr>, HeadsetError> {
-    hal::vulkan::Instance::desired_extensions(entry, api_version, flags).map_err(wgpu_err)
-}
-
 impl HeadsetRenderer {
     /// Connects to the runtime the loader finds (`XR_RUNTIME_JSON` or the active runtime),
     /// creates the Vulkan instance and device through it, wgpu over them, a Vulkan-bound
@@ -261,180 +252,8 @@ impl HeadsetRenderer {
             .copied()
             .ok_or_else(|| HeadsetError::Missing("offers no environment blend mode".into()))?;
 
-        // Vulkan through the runtime
-        // SAFETY: loads the system Vulkan loader (libvulkan.so.1).
-        let vk_entry = unsafe { ash::Entry::load() }
-            .map_err(|e| HeadsetError::Missing(format!("no Vulkan loader: {e}")))?;
-        // the instance's API version: what the loader offers, at least 1.1, at most 1.3 and at
-        // most what the runtime accepts (wgpu-hal uses Vulkan 1.2 core functions when the
-        // instance and device are 1.2 or later)
-        // SAFETY: a global query of the loaded entry.
-        let loader_version = unsafe { vk_entry.try_enumerate_instance_version() }
-            .ok()
-            .flatten()
-            .unwrap_or(vk::API_VERSION_1_0);
-        let runtime_max = reqs.max_api_version_supported;
-        let runtime_max = vk::make_api_version(
-            0,
-            u32::from(runtime_max.major()),
-            u32::from(runtime_max.minor()),
-            0,
-        );
-        let api_version = loader_version.min(vk::API_VERSION_1_3).min(runtime_max);
-        let runtime_min = reqs.min_api_version_supported;
-        if api_version < vk::API_VERSION_1_1
-            || api_version
-                < vk::make_api_version(
-                    0,
-                    u32::from(runtime_min.major()),
-                    u32::from(runtime_min.minor()),
-                    0,
-                )
-        {
-            return Err(HeadsetError::Missing(format!(
-                "accepts Vulkan {runtime_min}..{runtime_max_v}, the loader offers {}.{}; this renderer needs Vulkan 1.1 or later",
-                vk::api_version_major(loader_version),
-                vk::api_version_minor(loader_version),
-                runtime_max_v = reqs.max_api_version_supported,
-            )));
-        }
-        let flags = wgpu::InstanceFlags::empty();
-        let extensions = instance_extensions(&vk_entry, api_version, flags)?;
-        let ext_ptrs: Vec<*const std::ffi::c_char> =
-            extensions.iter().map(|e| e.as_ptr()).collect();
-        let app_info = vk::ApplicationInfo::default()
-            .application_name(c"tandem")
-            .engine_name(c"tandem")
-            .api_version(api_version);
-        let create_info = vk::InstanceCreateInfo::default()
-            .application_info(&app_info)
-            .enabled_extension_names(&ext_ptrs);
-        let gipa = vk_entry.static_fn().get_instance_proc_addr;
-        // SAFETY: the two function-pointer types are the same C signature
-        // (PFN_vkGetInstanceProcAddr); `create_info` outlives the call.
-        let raw_instance = unsafe {
-            instance.create_vulkan_instance(
-                system,
-                std::mem::transmute::<
-                    vk::PFN_vkGetInstanceProcAddr,
-                    xr::sys::platform::VkGetInstanceProcAddr,
-                >(gipa),
-                std::ptr::from_ref(&create_info).cast(),
-            )
-        }
-        .ctx("xrCreateVulkanInstanceKHR")?
-        .map_err(|r| HeadsetError::Vulkan {
-            call: "vkCreateInstance",
-            result: vk::Result::from_raw(r),
-        })?;
-        let vk_instance_handle = vk::Instance::from_raw(raw_instance as u64);
-        // SAFETY: the instance was created from `vk_entry` just now.
-        let vk_instance = unsafe { ash::Instance::load(vk_entry.static_fn(), vk_instance_handle) };
-        // SAFETY: `vk_instance` was created from `vk_entry` with `extensions`, `api_version` and
-        // `flags`; wgpu-hal takes ownership and destroys it when the wgpu instance goes.
-        let hal_instance = unsafe {
-            hal::vulkan::Instance::from_raw(
-                vk_entry.clone(),
-                vk_instance.clone(),
-                api_version,
-                0,
-                None,
-                extensions,
-                flags,
-                wgpu::MemoryBudgetThresholds::default(),
-                false,
-                None,
-            )
-        }
-        .map_err(wgpu_err)?;
-        // SAFETY: the runtime's instance handle, live.
-        let raw_phd = unsafe { instance.vulkan_graphics_device(system, raw_instance) }
-            .ctx("xrGetVulkanGraphicsDevice2KHR")?;
-        let phd = vk::PhysicalDevice::from_raw(raw_phd as u64);
-        let exposed = hal_instance.expose_adapter(phd).ok_or_else(|| {
-            HeadsetError::Wgpu("wgpu cannot use the runtime's Vulkan device".into())
-        })?;
-        let features = wgpu::Features::empty();
-        let device_extensions = exposed.adapter.required_device_extensions(features);
-        let mut phd_features = exposed
-            .adapter
-            .physical_device_features(&device_extensions, features);
-        // SAFETY: a live physical device of this instance.
-        let families = unsafe { vk_instance.get_physical_device_queue_family_properties(phd) };
-        let family = families
-            .iter()
-            .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))
-            .ok_or_else(|| HeadsetError::Missing("'s Vulkan device has no graphics queue".into()))?
-            as u32;
-        let priorities = [1.0f32];
-        let queue_infos = [vk::DeviceQueueCreateInfo::default()
-            .queue_family_index(family)
-            .queue_priorities(&priorities)];
-        let dev_ext_ptrs: Vec<*const std::ffi::c_char> =
-            device_extensions.iter().map(|e| e.as_ptr()).collect();
-        let pre_info = vk::DeviceCreateInfo::default()
-            .queue_create_infos(&queue_infos)
-            .enabled_extension_names(&dev_ext_ptrs);
-        let device_info = phd_features.add_to_device_create(pre_info);
-        // SAFETY: as for the instance; `device_info` and what it points to outlive the call.
-        let raw_device = unsafe {
-            instance.create_vulkan_device(
-                system,
-                std::mem::transmute::<
-                    vk::PFN_vkGetInstanceProcAddr,
-                    xr::sys::platform::VkGetInstanceProcAddr,
-                >(gipa),
-                raw_phd,
-                std::ptr::from_ref(&device_info).cast(),
-            )
-        }
-        .ctx("xrCreateVulkanDeviceKHR")?
-        .map_err(|r| HeadsetError::Vulkan {
-            call: "vkCreateDevice",
-            result: vk::Result::from_raw(r),
-        })?;
-        // SAFETY: the device was created on `phd` of `vk_instance`.
-        let vk_device = unsafe {
-            ash::Device::load(
-                vk_instance.fp_v1_0(),
-                vk::Device::from_raw(raw_device as u64),
-            )
-        };
-        let limits = wgpu::Limits::downlevel_defaults()
-            .using_resolution(exposed.capabilities.limits.clone());
-        // SAFETY: created from this adapter with `family`, `device_extensions` and the features
-        // wgpu-hal chose; wgpu-hal takes ownership of the device.
-        let open = unsafe {
-            exposed.adapter.device_from_raw(
-                vk_device,
-                None,
-                &device_extensions,
-                features,
-                &limits,
-                &wgpu::MemoryHints::Performance,
-                family,
-                0,
-            )
-        }
-        .map_err(wgpu_err)?;
-        // SAFETY: the hal instance is valid and wgpu takes it over.
-        let wgpu_instance = unsafe { wgpu::Instance::from_hal::<hal::api::Vulkan>(hal_instance) };
-        // SAFETY: `exposed` comes from this instance.
-        let adapter = unsafe { wgpu_instance.create_adapter_from_hal(exposed) };
-        let adapter_info = adapter.get_info();
-        // SAFETY: `open` was created from this adapter; no feature beyond the hal device's.
-        let (device, queue) = unsafe {
-            adapter.create_device_from_hal(
-                open,
-                &wgpu::DeviceDescriptor {
-                    label: Some("tandem-xr headset"),
-                    required_features: features,
-                    required_limits: limits,
-                    ..Default::default()
-                },
-            )
-        }
-        .map_err(wgpu_err)?;
+        let VulkanSetup { raw_instance, raw_phd, raw_device, family, wgpu_instance, adapter, adapter_info, device, queue } =
+            vulkan::create(&instance, system, &reqs)?;
 
         // the session
         let binding = xr::vulkan::SessionCreateInfo {
@@ -453,97 +272,8 @@ impl HeadsetRenderer {
             .map(|a| Input::attach(a, &instance, &session, settings.calibration))
             .transpose()?;
         let (base, _) = base_space(&session)?;
-        let format = vk::Format::R8G8B8A8_SRGB.as_raw() as u32;
-        let formats = session
-            .enumerate_swapchain_formats()
-            .ctx("xrEnumerateSwapchainFormats")?;
-        if !formats.contains(&format) {
-            return Err(HeadsetError::Missing(format!(
-                "offers no R8G8B8A8_SRGB swapchain (formats {formats:?})"
-            )));
-        }
         let (width, height) = (eye_size[0] * 2, eye_size[1]);
-        // the mirror copies the left eye out of the swapchain image
-        let mirrored = settings.mirror.is_some();
-        let mut usage_flags = xr::SwapchainUsageFlags::COLOR_ATTACHMENT;
-        let mut usage = wgpu::TextureUsages::RENDER_ATTACHMENT;
-        let mut hal_usage = wgpu::TextureUses::COLOR_TARGET;
-        if mirrored {
-            usage_flags |= xr::SwapchainUsageFlags::TRANSFER_SRC;
-            usage |= wgpu::TextureUsages::COPY_SRC;
-            hal_usage |= wgpu::TextureUses::COPY_SRC;
-        }
-        let swapchain = session
-            .create_swapchain(&xr::SwapchainCreateInfo {
-                create_flags: xr::SwapchainCreateFlags::EMPTY,
-                usage_flags,
-                format,
-                sample_count: 1,
-                width,
-                height,
-                face_count: 1,
-                array_size: 1,
-                mip_count: 1,
-            })
-            .ctx("xrCreateSwapchain")?;
-        let images = swapchain
-            .enumerate_images()
-            .ctx("xrEnumerateSwapchainImages")?;
-        let size = wgpu::Extent3d {
-            width,
-            height,
-            depth_or_array_layers: 1,
-        };
-        let desc = wgpu::TextureDescriptor {
-            label: Some("xr swapchain"),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: COLOR_FORMAT,
-            usage,
-            view_formats: &[],
-        };
-        let hal_desc = hal::TextureDescriptor {
-            label: Some("xr swapchain"),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: COLOR_FORMAT,
-            usage: hal_usage,
-            memory_flags: hal::MemoryFlags::empty(),
-            view_formats: Vec::new(),
-        };
-        let mut textures = Vec::with_capacity(images.len());
-        for raw in images {
-            // SAFETY: the swapchain's image was created by the runtime on this device as
-            // `desc` says (2D, one layer, one mip, RGBA8 sRGB, colour attachment); the runtime
-            // owns it and its memory (drop callback, external memory) until the swapchain is
-            // destroyed, which happens after these textures are dropped and the GPU is idle.
-            let hal_texture = {
-                let hal_device = unsafe { device.as_hal::<hal::api::Vulkan>() }
-                    .ok_or_else(|| HeadsetError::Wgpu("not a Vulkan device".into()))?;
-                unsafe {
-                    hal_device.texture_from_raw(
-                        vk::Image::from_raw(raw),
-                        &hal_desc,
-                        Some(Box::new(|| {})),
-                        hal::vulkan::TextureMemory::External,
-                    )
-                }
-            };
-            // UNINITIALIZED: wgpu's first use transitions from UNDEFINED, which is valid
-            // whatever layout the runtime left the image in
-            let texture = unsafe {
-                device.create_texture_from_hal::<hal::api::Vulkan>(
-                    hal_texture,
-                    &desc,
-                    wgpu::TextureUses::UNINITIALIZED,
-                )
-            };
-            textures.push(texture);
-        }
+        let (swapchain, textures) = swapchain::create(&session, &device, eye_size, settings.mirror.is_some())?;
         let (msaa, depth) = ScenePipelines::targets(&device, width, height);
         let pipelines = ScenePipelines::new(&device);
         let (mirror, mirror_error) = match &settings.mirror {
@@ -686,29 +416,7 @@ impl HeadsetRenderer {
         if !flags.contains(valid) {
             return skip(self);
         }
-        let eye = |v: &xr::View| {
-            let pose_stage = PoseF32 {
-                position: [v.pose.position.x, v.pose.position.y, v.pose.position.z],
-                orientation: [
-                    v.pose.orientation.x,
-                    v.pose.orientation.y,
-                    v.pose.orientation.z,
-                    v.pose.orientation.w,
-                ],
-            };
-            let fov_rad = [
-                v.fov.angle_left,
-                v.fov.angle_right,
-                v.fov.angle_up,
-                v.fov.angle_down,
-            ];
-            EyeFrame {
-                pose_stage,
-                fov_rad,
-                view: eye_view_from_xr(&self.calibration, &pose_stage, fov_rad),
-            }
-        };
-        let eyes = [eye(l), eye(r)];
+        let eyes = [eye_frame(&self.calibration, l), eye_frame(&self.calibration, r)];
         let list = draw(display_time_ns, &eyes);
         let index = self
             .swapchain
@@ -759,6 +467,17 @@ impl HeadsetRenderer {
         self.swapchain
             .release_image()
             .ctx("xrReleaseSwapchainImage")?;
+        self.end_frame(t, l, r)?;
+        self.frames += 1;
+        Ok(FrameStep::Rendered {
+            display_time_ns,
+            eyes: Box::new(eyes),
+        })
+    }
+
+    /// Ends a rendered frame: one projection layer, each eye's view naming its half of the
+    /// swapchain image.
+    fn end_frame(&mut self, t: xr::Time, l: &xr::View, r: &xr::View) -> Result<(), HeadsetError> {
         let (ew, eh) = (self.eye_size[0] as i32, self.eye_size[1] as i32);
         let rect = |x: i32| xr::Rect2Di {
             offset: xr::Offset2Di { x, y: 0 },
@@ -793,11 +512,7 @@ impl HeadsetRenderer {
         self.stream
             .end(t, self.blend_mode, &[&layer])
             .ctx("xrEndFrame")?;
-        self.frames += 1;
-        Ok(FrameStep::Rendered {
-            display_time_ns,
-            eyes: Box::new(eyes),
-        })
+        Ok(())
     }
 
     /// Asks the runtime to end the session (it then goes through STOPPING).
@@ -806,5 +521,29 @@ impl HeadsetRenderer {
             self.session.request_exit().ctx("xrRequestExitSession")?;
         }
         Ok(())
+    }
+}
+
+/// An eye as the runtime located it, and the camera derived from it.
+fn eye_frame(calibration: &Calibration, v: &xr::View) -> EyeFrame {
+    let pose_stage = PoseF32 {
+        position: [v.pose.position.x, v.pose.position.y, v.pose.position.z],
+        orientation: [
+            v.pose.orientation.x,
+            v.pose.orientation.y,
+            v.pose.orientation.z,
+            v.pose.orientation.w,
+        ],
+    };
+    let fov_rad = [
+        v.fov.angle_left,
+        v.fov.angle_right,
+        v.fov.angle_up,
+        v.fov.angle_down,
+    ];
+    EyeFrame {
+        pose_stage,
+        fov_rad,
+        view: eye_view_from_xr(calibration, &pose_stage, fov_rad),
     }
 }
