@@ -6,6 +6,8 @@ pub mod frame;
 pub mod geometry;
 pub mod grammar;
 pub mod hulls;
+pub mod lockstep;
+#[cfg(feature = "device")]
 pub mod openxr_input;
 pub mod render;
 pub mod openxr_space;

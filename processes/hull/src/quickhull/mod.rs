@@ -19,7 +19,9 @@ mod polytope;
 mod prefilter;
 
 pub use polytope::{Hull, Plane};
-pub(crate) use prefilter::{extreme_indices, PREFILTER_MIN_POINTS};
+#[cfg(feature = "gpu")]
+pub(crate) use prefilter::extreme_indices;
+pub(crate) use prefilter::PREFILTER_MIN_POINTS;
 use builder::{alive_faces, initial_simplex, non_extreme_vertices, Builder};
 use prefilter::prefilter;
 

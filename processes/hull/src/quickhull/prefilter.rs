@@ -8,6 +8,7 @@ use crate::error::HullError;
 use crate::predicates::PlaneFilter;
 use tandem_journal::Aabb;
 
+#[cfg(feature = "gpu")]
 /// The extreme points of `points` (all of them, not a sample) along the 26 prefilter
 /// directions, as ascending input indices without repeats: they span a polytope inside the
 /// hull.
