@@ -448,6 +448,17 @@ fn main() -> Result<()> {
             r.name.clone()
         })?;
 
+    let mut smoke_failures = Vec::new();
+    report_placement(&args, &ours_p, &mut smoke_failures)?;
+    report_order(&args, &ours_o, &ortools, &mut smoke_failures)?;
+    if !smoke_failures.is_empty() {
+        bail!("--smoke: ours and the peers disagree:\n{}", smoke_failures.join("\n"));
+    }
+    Ok(())
+}
+
+/// The placement table (ours against Drake, chosen as ours is) and its summary.
+fn report_placement(args: &Args, ours_p: &[OursPlacement], smoke_failures: &mut Vec<String>) -> Result<()> {
     let tol = PlacementOptions::default().tolerance_m;
     println!("## Placement: ours (SCP + Clarabel) vs Drake ({})", {
         ours_p
@@ -462,8 +473,7 @@ fn main() -> Result<()> {
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let (mut ratios, mut speedups) = (Vec::new(), Vec::new());
     let (mut both_feasible, mut ours_ok, mut drake_ok) = (0, 0, 0);
-    let mut smoke_failures = Vec::new();
-    for o in &ours_p {
+    for o in ours_p {
         let (oo, ov, iterations) = match &o.result {
             Ok((v, it)) => (o.model.objective(v), o.model.max_violation(v).0, *it),
             Err(_) => (f64::NAN, f64::NAN, 0),
@@ -552,13 +562,18 @@ fn main() -> Result<()> {
         n = ours_p.len(),
     );
 
+    Ok(())
+}
+
+/// The order table (ours against the OR-Tools CP-SAT optimum) and its summary.
+fn report_order(args: &Args, ours_o: &[OursOrder], ortools: &BTreeMap<String, OrToolsResult>, smoke_failures: &mut Vec<String>) -> Result<()> {
     println!("\n## Order: ours vs the OR-Tools CP-SAT optimum");
     println!(
         "| instance | visits | precedence edges | ours (m) | ours method | ours ms | OR-Tools (m) | OR-Tools status | OR-Tools ms | ours − OR-Tools (m) | equal |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
     let (mut eq_small, mut n_small) = (0, 0);
-    for o in &ours_o {
+    for o in ours_o {
         let Some(r) = ortools.get(&o.name) else {
             bail!("OR-Tools wrote no result for {}", o.name);
         };
@@ -595,8 +610,5 @@ fn main() -> Result<()> {
         );
     }
     println!("\nequal to the OR-Tools optimum up to {EXACT_TSP_MAX} visits: {eq_small}/{n_small}");
-    if !smoke_failures.is_empty() {
-        bail!("--smoke: ours and the peers disagree:\n{}", smoke_failures.join("\n"));
-    }
     Ok(())
 }
