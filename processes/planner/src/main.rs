@@ -8,15 +8,13 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Parser;
-use iceoryx2::prelude::*;
-use tandem_ipc_types::port::{json_inlet, json_outlet};
+use tandem_ipc_types::shell::{Shell, Wake};
 use tandem_ipc_types::spec::{decode_spec, PlanPayload, TargetsPayload};
 use tandem_ipc_types::{
-    AssemblySpecHeader, Ipc, PlanHeader, Services, TargetsHeader, Topic, LAYOUT_VERSION,
+    AssemblySpecHeader, PlanHeader, TargetsHeader, Topic, LAYOUT_VERSION,
 };
-use tandem_planner::plan::{try_plan, PlanOptions};
+use tandem_planner::plan::try_plan_ur5;
 use tandem_robot::spec::try_problem;
-use tandem_robot::RobotModel;
 
 /// Command-line arguments.
 #[derive(Debug, Parser)]
@@ -45,56 +43,28 @@ fn plan(bytes: &[u8], targets: &[u8], seed: u64) -> Result<serde_json::Value, St
             problem.try_set_targets(&poses).map_err(|e| format!("the settled targets: {e}"))?;
         }
     }
-    let robot = RobotModel::try_ur5().map_err(|e| format!("the UR5 description: {e}"))?;
-    let plan = try_plan(
-        &problem,
-        &robot,
-        &PlanOptions {
-            seed,
-            ..PlanOptions::default()
-        },
-    )
-    .map_err(|e| format!("planning failed: {e}"))?;
+    let plan = try_plan_ur5(&problem, seed).map_err(|e| format!("planning failed: {e}"))?;
     serde_json::to_value(&plan).map_err(|e| e.to_string())
 }
 
 fn main() -> anyhow::Result<()> {
     tandem_ipc_types::runtime::init_tracing();
     let args = Args::parse();
-    let services = Services::new(&args.prefix)?;
-    let node = tandem_ipc_types::node::create_node()?;
-    let spec_in = json_inlet::<AssemblySpecHeader>(&node, &services, Topic::Spec)?;
-    let targets_in = json_inlet::<TargetsHeader>(&node, &services, Topic::Targets)?;
-    let out = json_outlet::<PlanHeader>(&node, &services, Topic::Plan)?;
-    let waitset = WaitSetBuilder::new()
-        .create::<Ipc>()
-        .context("creating the wait set")?;
-    let spec_guard = waitset
-        .attach_notification(&spec_in.listener)
-        .context("attaching")?;
-    let targets_guard = waitset
-        .attach_notification(&targets_in.listener)
-        .context("attaching")?;
-    let tick = waitset
-        .attach_interval(Duration::from_millis(args.connect_interval_ms))
-        .context("attaching")?;
+    let shell = Shell::open(&args.prefix)?;
+    let spec_in = shell.json_inlet::<AssemblySpecHeader>(Topic::Spec)?;
+    let targets_in = shell.json_inlet::<TargetsHeader>(Topic::Targets)?;
+    let out = shell.json_outlet::<PlanHeader>(Topic::Plan)?;
     tracing::info!(
         "waiting for an export on {} and its settled targets on {}",
-        services.text(Topic::Spec),
-        services.text(Topic::Targets)
+        shell.services().text(Topic::Spec),
+        shell.services().text(Topic::Targets)
     );
     let mut last: Option<(u64, String)> = None;
     let mut spec: Option<(AssemblySpecHeader, Vec<u8>)> = None;
     let mut targets: Option<(TargetsHeader, Vec<u8>)> = None;
-    let step = |id: WaitSetAttachmentId<Ipc>| -> anyhow::Result<()> {
-        if id.has_event_from(&tick) {
+    let step = |wake: Wake| -> anyhow::Result<()> {
+        if wake.tick {
             out.refresh()?;
-        }
-        if id.has_event_from(&spec_guard) {
-            spec_in.drain_wakeups()?;
-        }
-        if id.has_event_from(&targets_guard) {
-            targets_in.drain_wakeups()?;
         }
         while let Some(sample) = spec_in
             .subscriber
@@ -150,6 +120,6 @@ fn main() -> anyhow::Result<()> {
         last = Some(key);
         Ok(())
     };
-    tandem_ipc_types::runtime::run_wait_set(&waitset, step)?;
+    shell.run(&[&spec_in, &targets_in], Duration::from_millis(args.connect_interval_ms), step)?;
     Ok(())
 }

@@ -12,15 +12,13 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
-use iceoryx2::prelude::*;
 use tandem_ipc_types::convert::{command_from_wire, pose_from_wire};
-use tandem_ipc_types::port::{
-    event_inlet, fixed_inlet, fixed_outlet, json_inlet, slice_inlet, Inlet, JsonInlet, SliceInlet,
-};
-use tandem_ipc_types::runtime::{check_layout, init_tracing, run_wait_set};
+use tandem_ipc_types::port::{event_inlet, Inlet, JsonInlet, SliceInlet};
+use tandem_ipc_types::runtime::{check_layout, init_tracing};
+use tandem_ipc_types::shell::{Shell, Wakeable};
 use tandem_ipc_types::spec::PlanPayload;
 use tandem_ipc_types::{
-    EditAckMsg, EventHeader, FrameMsg, HullItem, HullSetHeader, Ipc, ObjectPoseWire, PlanHeader, SceneHeader, Services, SessionHeader,
+    EditAckMsg, EventHeader, FrameMsg, HullItem, HullSetHeader, ObjectPoseWire, PlanHeader, SceneHeader, SessionHeader,
     SessionSpec, SimReportHeader, SimStateHeader, StateHeader, Topic, VizStatusMsg, LAYOUT_VERSION,
 };
 use tandem_journal::{Scene, State};
@@ -65,7 +63,7 @@ struct Inlets {
 }
 
 /// The shell: the inlets, the recording, and (once the scene is known) the live logger.
-struct Shell<'a> {
+struct VizShell<'a> {
     inlets: &'a Inlets,
     rec: re_sdk::RecordingStream,
     live: Option<LiveViz>,
@@ -75,22 +73,7 @@ struct Shell<'a> {
     session_meta: Option<std::collections::BTreeMap<String, String>>,
 }
 
-impl Shell<'_> {
-    fn drain_wakeups(&self) -> anyhow::Result<()> {
-        let i = &self.inlets;
-        i.session.drain_wakeups()?;
-        i.scene.drain_wakeups()?;
-        i.state.drain_wakeups()?;
-        i.events.drain_wakeups()?;
-        i.hulls.drain_wakeups()?;
-        i.frames.drain_wakeups()?;
-        i.acks.drain_wakeups()?;
-        i.plan.drain_wakeups()?;
-        i.sim.drain_wakeups()?;
-        i.report.drain_wakeups()?;
-        Ok(())
-    }
-
+impl VizShell<'_> {
     /// Receives and logs everything pending, topic by topic in the order the data depends on.
     fn drain(&mut self) -> anyhow::Result<()> {
         while let Some(s) = self.inlets.session.subscriber.receive().context("receiving the session")? {
@@ -228,45 +211,31 @@ impl Shell<'_> {
 fn main() -> anyhow::Result<()> {
     init_tracing();
     let args = Args::parse();
-    let services = Services::new(&args.prefix)?;
+    let ipc = Shell::open(&args.prefix)?;
     let rec = match (&args.save, &args.connect) {
         (Some(path), _) => tandem_viz::recording_to_file("tandem", path).with_context(|| format!("creating {}", path.display()))?,
         (None, Some(url)) => tandem_viz::recording_connected("tandem", url.as_deref()).context("connecting to the viewer")?,
         (None, None) => anyhow::bail!("give --save FILE or --connect [URL]"),
     };
-    let node = tandem_ipc_types::node::create_node()?;
     let inlets = Inlets {
-        session: json_inlet(&node, &services, Topic::Session)?,
-        scene: json_inlet(&node, &services, Topic::Scene)?,
-        state: json_inlet(&node, &services, Topic::State)?,
-        events: event_inlet(&node, &services)?,
-        hulls: slice_inlet(&node, &services, Topic::Hulls)?,
-        frames: fixed_inlet(&node, &services, Topic::Frames)?,
-        acks: fixed_inlet(&node, &services, Topic::Acks)?,
-        plan: json_inlet(&node, &services, Topic::Plan)?,
-        sim: slice_inlet(&node, &services, Topic::Sim)?,
-        report: json_inlet(&node, &services, Topic::SimReport)?,
+        session: ipc.json_inlet(Topic::Session)?,
+        scene: ipc.json_inlet(Topic::Scene)?,
+        state: ipc.json_inlet(Topic::State)?,
+        events: event_inlet(ipc.node(), ipc.services())?,
+        hulls: ipc.slice_inlet(Topic::Hulls)?,
+        frames: ipc.fixed_inlet(Topic::Frames)?,
+        acks: ipc.fixed_inlet(Topic::Acks)?,
+        plan: ipc.json_inlet(Topic::Plan)?,
+        sim: ipc.slice_inlet(Topic::Sim)?,
+        report: ipc.json_inlet(Topic::SimReport)?,
     };
-    let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
+    let status = ipc.fixed_outlet::<VizStatusMsg>(Topic::VizStatus)?;
+    tracing::info!(prefix = ipc.services().prefix(), "waiting for the session's scene on {}", ipc.services().text(Topic::Scene));
+    let mut shell = VizShell { inlets: &inlets, rec, live: None, scene_json: None, settings: None, session_meta: None };
     let i = &inlets;
-    let guards = [
-        waitset.attach_notification(&i.session.listener).context("attaching")?,
-        waitset.attach_notification(&i.scene.listener).context("attaching")?,
-        waitset.attach_notification(&i.state.listener).context("attaching")?,
-        waitset.attach_notification(&i.events.listener).context("attaching")?,
-        waitset.attach_notification(&i.hulls.listener).context("attaching")?,
-        waitset.attach_notification(&i.frames.listener).context("attaching")?,
-        waitset.attach_notification(&i.acks.listener).context("attaching")?,
-        waitset.attach_notification(&i.plan.listener).context("attaching")?,
-        waitset.attach_notification(&i.sim.listener).context("attaching")?,
-        waitset.attach_notification(&i.report.listener).context("attaching")?,
-    ];
-    let status = fixed_outlet::<VizStatusMsg>(&node, &services, Topic::VizStatus)?;
-    let tick = waitset.attach_interval(Duration::from_millis(args.status_interval_ms.max(1))).context("attaching")?;
-    tracing::info!(prefix = services.prefix(), "waiting for the session's scene on {}", services.text(Topic::Scene));
-    let mut shell = Shell { inlets: &inlets, rec, live: None, scene_json: None, settings: None, session_meta: None };
-    let result = run_wait_set(&waitset, |id| -> anyhow::Result<()> {
-        if id.has_event_from(&tick) {
+    let woken: [&dyn Wakeable; 10] = [&i.session, &i.scene, &i.state, &i.events, &i.hulls, &i.frames, &i.acks, &i.plan, &i.sim, &i.report];
+    let result = ipc.run(&woken, Duration::from_millis(args.status_interval_ms.max(1)), |wake| -> anyhow::Result<()> {
+        if wake.tick {
             status.refresh()?;
             if let Some(l) = &shell.live {
                 tracing::debug!(counters = ?l.counters(), "status");
@@ -274,11 +243,7 @@ fn main() -> anyhow::Result<()> {
             }
             return Ok(());
         }
-        if guards.iter().any(|g| id.has_event_from(g)) {
-            shell.drain_wakeups()?;
-            shell.drain()?;
-        }
-        Ok(())
+        shell.drain()
     });
     // what arrived before the stop is still logged, then the recording is closed
     let result = result.and_then(|why| shell.drain().map(|()| why));

@@ -306,19 +306,9 @@ impl SceneBuilder {
 
     /// The plan's tool paths for an exported state, one line strip per segment.
     fn tool_paths(&self, state: &State, seed: u64, ns: u64) -> anyhow::Result<Vec<Value>> {
-        use tandem_planner::plan::{try_plan, PlanOptions};
         let problem =
             tandem_robot::spec::try_problem(&self.scene, state).context("the assembly spec")?;
-        let robot = tandem_robot::RobotModel::try_ur5().context("loading the UR5 description")?;
-        let plan = try_plan(
-            &problem,
-            &robot,
-            &PlanOptions {
-                seed,
-                ..PlanOptions::default()
-            },
-        )
-        .context("planning")?;
+        let plan = tandem_planner::plan::try_plan_ur5(&problem, seed).context("planning")?;
         let kin = tandem_robot::Kinematics::try_ur5().context("the UR5 kinematics")?;
         let mut out = Vec::new();
         for (i, s) in plan.segments.iter().enumerate() {

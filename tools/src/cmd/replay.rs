@@ -39,9 +39,7 @@ pub struct Args {
 
 /// The replay's planner: tandem-planner's pipeline for the UR5 with `seed`.
 fn plan_ur5(problem: &tandem_robot::problem::PlanningProblem, seed: u64) -> Result<tandem_robot::plan::Plan, String> {
-    let robot = tandem_robot::RobotModel::try_ur5().map_err(|e| e.to_string())?;
-    let opts = tandem_planner::plan::PlanOptions { seed, ..Default::default() };
-    tandem_planner::plan::try_plan(problem, &robot, &opts).map_err(|e| e.to_string())
+    tandem_planner::plan::try_plan_ur5(problem, seed).map_err(|e| e.to_string())
 }
 
 /// Runs `tandem replay`.

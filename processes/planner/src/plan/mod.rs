@@ -132,6 +132,13 @@ impl From<RobotError> for PlanError {
     }
 }
 
+/// Plans `problem` for the UR5 with the default options and `seed`: what tandem-planner,
+/// `tandem replay` and `tandem journal foxglove` plan.
+pub fn try_plan_ur5(problem: &PlanningProblem, seed: u64) -> Result<Plan, PlanError> {
+    let robot = RobotModel::try_ur5()?;
+    try_plan(problem, &robot, &PlanOptions { seed, ..PlanOptions::default() })
+}
+
 /// Plans `problem` for `robot`.
 pub fn try_plan(
     problem: &PlanningProblem,
