@@ -54,6 +54,28 @@ fn gpu_err(e: impl std::fmt::Display) -> HullError {
     HullError::Gpu(e.to_string())
 }
 
+/// A wgpu adapter of `instance`: a high-performance one, else the fallback (software) adapter;
+/// the error says what was tried and what to install. The one adapter choice of the hull
+/// library's GPU path and of xr's offscreen renderer.
+pub async fn try_request_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter, String> {
+    let mut tried = Vec::new();
+    for fallback in [false, true] {
+        match instance
+            .request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                force_fallback_adapter: fallback,
+                compatible_surface: None,
+                ..Default::default()
+            })
+            .await
+        {
+            Ok(a) => return Ok(a),
+            Err(e) => tried.push(format!("fallback={fallback}: {e}")),
+        }
+    }
+    Err(format!("no GPU adapter (install mesa-vulkan-drivers for lavapipe: bash tools/setup.sh): {}", tried.join("; ")))
+}
+
 impl GpuContext {
     /// Finds an adapter (high-performance first, then a fallback adapter) and builds the
     /// pipelines. Fails with [`HullError::Gpu`] when no adapter or device is available.
@@ -66,31 +88,7 @@ impl GpuContext {
             backends: wgpu::Backends::all(),
             ..wgpu::InstanceDescriptor::new_without_display_handle()
         });
-        let mut tried = Vec::new();
-        let mut adapter = None;
-        for fallback in [false, true] {
-            match instance
-                .request_adapter(&wgpu::RequestAdapterOptions {
-                    power_preference: wgpu::PowerPreference::HighPerformance,
-                    force_fallback_adapter: fallback,
-                    compatible_surface: None,
-                    ..Default::default()
-                })
-                .await
-            {
-                Ok(a) => {
-                    adapter = Some(a);
-                    break;
-                }
-                Err(e) => tried.push(format!("fallback={fallback}: {e}")),
-            }
-        }
-        let adapter = adapter.ok_or_else(|| {
-            HullError::Gpu(format!(
-                "no GPU adapter (install mesa-vulkan-drivers for lavapipe): {}",
-                tried.join("; ")
-            ))
-        })?;
+        let adapter = try_request_adapter(&instance).await.map_err(HullError::Gpu)?;
         let info = adapter.get_info();
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {

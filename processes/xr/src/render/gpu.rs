@@ -128,28 +128,7 @@ impl StereoRenderer {
             backends: wgpu::Backends::all(),
             ..wgpu::InstanceDescriptor::new_without_display_handle()
         });
-        let mut tried = Vec::new();
-        let mut adapter = None;
-        for fallback in [false, true] {
-            match instance
-                .request_adapter(&wgpu::RequestAdapterOptions {
-                    power_preference: wgpu::PowerPreference::HighPerformance,
-                    force_fallback_adapter: fallback,
-                    compatible_surface: None,
-                    ..Default::default()
-                })
-                .await
-            {
-                Ok(a) => {
-                    adapter = Some(a);
-                    break;
-                }
-                Err(e) => tried.push(format!("fallback={fallback}: {e}")),
-            }
-        }
-        let adapter = adapter.ok_or_else(|| {
-            RenderError::Gpu(format!("no GPU adapter (install mesa-vulkan-drivers for lavapipe: bash tools/setup.sh): {}", tried.join("; ")))
-        })?;
+        let adapter = tandem_hull::gpu::try_request_adapter(&instance).await.map_err(RenderError::Gpu)?;
         let info = adapter.get_info();
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
