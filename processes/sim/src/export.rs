@@ -74,3 +74,86 @@ pub fn try_execute_export(
     let robot = RobotModel::try_ur5().map_err(ExportError::Robot)?;
     try_simulate_observed(&sim_scene, &robot, plan, settled, opts, observe).map_err(ExportError::Execute)
 }
+
+/// Where a published simulator state lies in the plan: the clock tandem-sim's states carry and
+/// `tandem replay` logs on `sim_time` (the first state at one state period, as if the plan
+/// started one period before it), the segment it belongs to and its index.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateStamp {
+    /// Seconds since the plan started.
+    pub since_s: f64,
+    /// The plan segment the state belongs to (the last one after the plan's end).
+    pub segment: usize,
+    /// The state's index in the run, from 0.
+    pub index: u64,
+}
+
+/// Stamps the states of one execution ([`try_execute_export`]'s observer sees them).
+#[derive(Debug, Clone)]
+pub struct ExecutionClock {
+    /// Each segment's end in plan time (its trajectory, then the driver's dwell).
+    segment_ends_s: Vec<f64>,
+    state_period_s: f64,
+    start_s: Option<f64>,
+    next_index: u64,
+}
+
+impl ExecutionClock {
+    /// The clock of `plan` executed with `opts` (its state rate and dwell).
+    pub fn new(plan: &Plan, opts: &SimOptions) -> ExecutionClock {
+        Self::from_segment_durations(plan.segments.iter().map(|s| s.trajectory.duration_secs()), opts)
+    }
+
+    /// The clock of a plan whose segments' trajectories last `durations_s`.
+    pub fn from_segment_durations(durations_s: impl IntoIterator<Item = f64>, opts: &SimOptions) -> ExecutionClock {
+        let mut t = 0.0;
+        let segment_ends_s = durations_s
+            .into_iter()
+            .map(|d| {
+                t += d + opts.driver.dwell_s;
+                t
+            })
+            .collect();
+        ExecutionClock { segment_ends_s, state_period_s: 1.0 / opts.driver.state_rate_hz, start_s: None, next_index: 0 }
+    }
+
+    /// The stamp of the next state, simulated at `time_s`.
+    pub fn stamp(&mut self, time_s: f64) -> StateStamp {
+        let start = *self.start_s.get_or_insert(time_s - self.state_period_s);
+        let since_s = (time_s - start).max(0.0);
+        let ends = &self.segment_ends_s;
+        let segment = ends.partition_point(|&e| e < since_s).min(ends.len().saturating_sub(1));
+        let index = self.next_index;
+        self.next_index += 1;
+        StateStamp { since_s, segment, index }
+    }
+
+    /// Seconds of the run stamped so far (states times the state period; 0 before the first).
+    pub fn elapsed_s(&self) -> f64 {
+        self.next_index as f64 * self.state_period_s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn states_are_stamped_from_one_period_before_the_first_with_their_segment() {
+        let mut opts = SimOptions::default();
+        opts.driver.state_rate_hz = 10.0;
+        opts.driver.dwell_s = 0.5;
+        let mut clock = ExecutionClock::from_segment_durations([1.0, 2.0], &opts);
+        // the simulator's clock starts wherever settling left it
+        let a = clock.stamp(7.1);
+        assert!((a.since_s - 0.1).abs() < 1e-9, "{a:?}");
+        assert_eq!((a.segment, a.index), (0, 0));
+        // segment 0 ends at 1.0 + 0.5 s
+        assert_eq!(clock.stamp(8.5).segment, 0);
+        let b = clock.stamp(8.7);
+        assert_eq!((b.segment, b.index), (1, 2));
+        // past the plan's end: the last segment
+        assert_eq!(clock.stamp(20.0).segment, 1);
+        assert!((clock.elapsed_s() - 0.4).abs() < 1e-9);
+    }
+}

@@ -18,6 +18,7 @@ use tandem_ipc_types::{
     LAYOUT_VERSION,
 };
 use tandem_robot::plan::Plan;
+use tandem_sim::export::ExecutionClock;
 use tandem_sim::{try_execute_export, try_settle_export, SettleResult, SimOptions, SimReport};
 
 /// Command-line arguments.
@@ -47,34 +48,24 @@ fn run(spec: &[u8], settled: &SettleResult, plan: &Plan, spec_seq: u64, rate_hz:
     let (scene, state) = decode_spec(spec).map_err(|e| e.to_string())?;
     let mut opts = SimOptions::default();
     opts.driver.state_rate_hz = rate_hz;
-    // segment boundaries in plan time, to say which segment a state belongs to
-    let mut ends = Vec::with_capacity(plan.segments.len());
-    let mut t = 0.0;
-    for s in &plan.segments {
-        t += s.trajectory.duration_secs() + opts.driver.dwell_s;
-        ends.push(t);
-    }
-    let mut t0: Option<f64> = None;
+    let mut clock = ExecutionClock::new(plan, &opts);
     let mut items: Vec<ObjectPoseWire> = Vec::new();
     let mut send_error: Option<String> = None;
     let mut last: Option<SimStateHeader> = None;
-    let mut state_index = 0u64;
     let report = try_execute_export(&scene, &state, Some(settled), plan, &opts, &mut |j, poses| {
-        let start = *t0.get_or_insert(j.time_s - 1.0 / rate_hz);
-        let since_s = (j.time_s - start).max(0.0);
+        let stamp = clock.stamp(j.time_s);
         items.clear();
         items.extend(poses.iter().enumerate().map(|(i, p)| ObjectPoseWire { object: i as u32, reserved: 0, pose: pose_to_wire(p) }));
         let header = SimStateHeader {
             layout_version: LAYOUT_VERSION,
             spec_seq,
-            sim_time_ns: (since_s * 1e9).round() as u64,
+            sim_time_ns: (stamp.since_s * 1e9).round() as u64,
             joint_positions_rad: j.positions_rad,
             joint_velocities_rad_per_s: j.velocities_rad_per_s,
-            segment: ends.partition_point(|&e| e < since_s).min(ends.len().saturating_sub(1)) as u32,
+            segment: stamp.segment as u32,
             done: 0,
-            state_index,
+            state_index: stamp.index,
         };
-        state_index += 1;
         if let Err(e) = out.send_slice(header, &items) {
             send_error.get_or_insert(e.to_string());
         }

@@ -152,13 +152,12 @@ fn simulate_into(
     bar.set_length((plan.total_duration_secs * 1e3).max(1.0) as u64);
     bar.set_position(0);
     let names: Vec<String> = sim_scene.objects.iter().map(|o| o.name.clone()).collect();
-    let mut t0: Option<f64> = None;
+    let mut clock = tandem_sim::export::ExecutionClock::new(plan, &opts);
     let mut logged = 0u64;
     let mut log_error: Option<tandem_viz::VizError> = None;
     let result = tandem_sim::try_execute_export(&journal.scene, state, settled, plan, &opts, &mut |j, poses| {
         // the same clock as tandem-sim's states: seconds since the plan started
-        let start = *t0.get_or_insert(j.time_s - 1.0 / state_rate_hz);
-        let since_s = (j.time_s - start).max(0.0);
+        let since_s = clock.stamp(j.time_s).since_s;
         let named: Vec<(&str, tandem_journal::Pose)> = names.iter().map(String::as_str).zip(poses.iter().copied()).collect();
         if log_error.is_none() {
             match viz.log_sim_state(since_s, &j.positions_rad, &named) {
@@ -171,7 +170,7 @@ fn simulate_into(
     if let Some(e) = log_error {
         return Err(e.into());
     }
-    let end_s = t0.map_or(0.0, |_| logged as f64 / state_rate_hz);
+    let end_s = clock.elapsed_s();
     match result {
         Ok(r) => {
             viz.log_sim_message(end_s, &format!("simulation {}", r.summary()), r.success)?;
