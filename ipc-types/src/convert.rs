@@ -3,7 +3,9 @@
 use glam::{DQuat, DVec3};
 use tandem_journal::{Command, GroupId, Pose};
 
-use crate::wire::{command_kind as k, EditCommandWire, NameText, PoseWire};
+use crate::wire::{
+    command_kind as k, EditAckMsg, EditCommandWire, FrameMsg, NameText, ObjectPoseWire, PoseWire, MAX_COMMANDS_PER_FRAME,
+};
 
 /// Why a value could not be put on or taken off the wire.
 #[derive(Debug, thiserror::Error)]
@@ -20,6 +22,33 @@ pub enum ConvertError {
     /// Text on the wire is not UTF-8.
     #[error("an object name on the wire is not UTF-8")]
     BadText,
+    /// A frame says it carries more commands than the wire holds.
+    #[error("{0} commands in one frame (at most {MAX_COMMANDS_PER_FRAME})")]
+    TooManyCommands(usize),
+}
+
+/// The edit commands a frame message carries, decoded.
+pub fn frame_commands(msg: &FrameMsg) -> Result<Vec<Command>, ConvertError> {
+    let n = msg.command_count as usize;
+    if n > MAX_COMMANDS_PER_FRAME {
+        return Err(ConvertError::TooManyCommands(n));
+    }
+    msg.commands[..n].iter().map(command_from_wire).collect()
+}
+
+/// An acknowledgement's results, one per command of its frame: the accepted command's event
+/// seq, or why it was refused.
+pub fn ack_results(ack: &EditAckMsg) -> Vec<Result<u64, String>> {
+    let n = (ack.result_count as usize).min(MAX_COMMANDS_PER_FRAME);
+    ack.results[..n]
+        .iter()
+        .map(|r| if r.accepted == 1 { Ok(r.seq) } else { Err(r.reason.as_str().unwrap_or("(reason not readable)").to_string()) })
+        .collect()
+}
+
+/// The object poses of a simulator state, by object index.
+pub fn object_poses(items: &[ObjectPoseWire]) -> Vec<(u32, Pose)> {
+    items.iter().map(|o| (o.object, pose_from_wire(&o.pose))).collect()
 }
 
 /// A pose on the wire.
@@ -118,6 +147,25 @@ pub fn command_from_wire(w: &EditCommandWire) -> Result<Command, ConvertError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::wire::{CommandResultWire, ReasonText};
+
+    #[test]
+    fn a_frame_decodes_its_commands_and_refuses_a_count_past_the_wire() {
+        let mut msg = FrameMsg { command_count: 2, ..FrameMsg::default() };
+        msg.commands[0] = command_to_wire(&Command::Undo).expect("to the wire");
+        msg.commands[1] = command_to_wire(&Command::Export).expect("to the wire");
+        assert_eq!(frame_commands(&msg).expect("decodes"), vec![Command::Undo, Command::Export]);
+        msg.command_count = MAX_COMMANDS_PER_FRAME as u32 + 1;
+        assert!(matches!(frame_commands(&msg), Err(ConvertError::TooManyCommands(5))));
+    }
+
+    #[test]
+    fn an_ack_decodes_one_result_per_command() {
+        let mut ack = EditAckMsg { result_count: 2, ..EditAckMsg::default() };
+        ack.results[0] = CommandResultWire { accepted: 1, seq: 7, ..CommandResultWire::default() };
+        ack.results[1] = CommandResultWire { accepted: 0, reason: ReasonText::lossy("no group"), ..CommandResultWire::default() };
+        assert_eq!(ack_results(&ack), vec![Ok(7), Err("no group".to_string())]);
+    }
 
     #[test]
     fn every_command_round_trips() {

@@ -12,9 +12,9 @@
 
 use std::path::{Path, PathBuf};
 
+use tandem_ipc_types::convert::frame_commands;
 use tandem_ipc_types::{
-    command_from_wire, frame_kind, CommandResultWire, EditAckMsg, FrameMsg, HashText, ReasonText, SessionSpec,
-    StateHeader, LAYOUT_VERSION, MAX_COMMANDS_PER_FRAME,
+    frame_kind, CommandResultWire, EditAckMsg, FrameMsg, HashText, ReasonText, SessionSpec, StateHeader, LAYOUT_VERSION,
 };
 use tandem_journal::journal::{resume_backup_path, resume_committed_frames};
 use tandem_journal::journal::Durability;
@@ -217,14 +217,8 @@ impl HierarchyCore {
             ack.finished = 1;
             changed = true;
         } else {
-            let n = msg.command_count as usize;
-            if n > MAX_COMMANDS_PER_FRAME {
-                return Err(bad(format!("{n} commands (at most {MAX_COMMANDS_PER_FRAME})")));
-            }
-            let mut commands = Vec::with_capacity(n);
-            for wire in &msg.commands[..n] {
-                commands.push(command_from_wire(wire).map_err(|e| bad(e.to_string()))?);
-            }
+            let commands = frame_commands(msg).map_err(|e| bad(e.to_string()))?;
+            let n = commands.len();
             // the frame record, written after the frame's events, commits them; on disk before
             // the acknowledgement
             let results = writer.commit_frame(msg.frame.time_ns, msg.record.as_bytes(), &commands)?;

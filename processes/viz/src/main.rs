@@ -12,7 +12,7 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
-use tandem_ipc_types::convert::{command_from_wire, pose_from_wire};
+use tandem_ipc_types::convert::{ack_results, frame_commands, object_poses};
 use tandem_ipc_types::port::{event_inlet, Inlet, JsonInlet, SliceInlet};
 use tandem_ipc_types::runtime::{check_layout, init_tracing};
 use tandem_ipc_types::shell::{Shell, Wakeable};
@@ -148,23 +148,14 @@ impl VizShell<'_> {
                     continue;
                 }
             };
-            let mut commands = Vec::with_capacity(m.command_count as usize);
-            for w in m.commands.iter().take(m.command_count as usize) {
-                commands.push(command_from_wire(w).with_context(|| format!("frame {}: a command does not decode", m.frame_index))?);
-            }
+            let commands = frame_commands(&m).with_context(|| format!("frame {}: the commands do not decode", m.frame_index))?;
             frames.push(FrameIn { frame_index: m.frame_index, state_seq: m.state_seq, frame: record.frame, commands });
         }
         let mut acks = Vec::new();
         while let Some(s) = self.inlets.acks.subscriber.receive().context("receiving an acknowledgement")? {
             let a = *s.payload();
             check_layout("the hierarchy", a.layout_version)?;
-            let results = a
-                .results
-                .iter()
-                .take(a.result_count as usize)
-                .map(|r| if r.accepted == 1 { Ok(r.seq) } else { Err(r.reason.as_str().unwrap_or("(reason not readable)").to_string()) })
-                .collect();
-            acks.push(AckIn { frame_index: a.frame_index, state_seq: a.state_seq, results });
+            acks.push(AckIn { frame_index: a.frame_index, state_seq: a.state_seq, results: ack_results(&a) });
         }
         if !frames.is_empty() || !acks.is_empty() {
             live.on_frames_and_acks(frames, acks)?;
@@ -186,11 +177,7 @@ impl VizShell<'_> {
         while let Some(s) = self.inlets.sim.subscriber.receive().context("receiving a sim state")? {
             let h = *s.user_header();
             check_layout("the simulator", h.layout_version)?;
-            let poses: Vec<(u32, tandem_journal::Pose)> = s
-                .payload()
-                .iter()
-                .map(|o| (o.object, pose_from_wire(&o.pose)))
-                .collect();
+            let poses = object_poses(s.payload());
             live.on_sim_state(h.spec_seq, h.state_index, h.sim_time_ns as f64 * 1e-9, &h.joint_positions_rad, &poses)?;
         }
         while let Some(s) = self.inlets.report.subscriber.receive().context("receiving the sim report")? {
