@@ -266,32 +266,42 @@ fn main() -> anyhow::Result<()> {
         if id.has_event_from(&hulls_guard) {
             ports.hull_sets.drain_wakeups()?;
         }
-        while let Some(sample) = ports.acks.subscriber.receive().context("receiving an acknowledgement")? {
-            let ack = sample.payload();
-            match client.on_ack(ack)? {
-                Reply::Finished => {
-                    tracing::info!(seq = ack.state_seq, frames = ack.frame_index, "session complete: journal finished");
-                    return Ok(true);
+        // The hierarchy sends a frame's acknowledgement before the state that frame made, so an
+        // acknowledgement that arrived after the acks were read but before a state is read first:
+        // the state then reads as the journal's answer to the frame in flight, not as a restart.
+        let mut state: Option<StateHeader> = None;
+        loop {
+            while let Some(sample) = ports.acks.subscriber.receive().context("receiving an acknowledgement")? {
+                let ack = sample.payload();
+                match client.on_ack(ack)? {
+                    Reply::Finished => {
+                        tracing::info!(seq = ack.state_seq, frames = ack.frame_index, "session complete: journal finished");
+                        return Ok(true);
+                    }
+                    Reply::Send(msg) => {
+                        lockstep.set_peer_cpu(ack.sender_cpu);
+                        ports.send(*msg, client.source(), &slot)?;
+                        // the hierarchy answers within microseconds: poll for the acknowledgement
+                        // briefly instead of sleeping until the wake-up (LockstepPoll backs off when
+                        // answers take longer, and returns to the wait set after its step limit)
+                        lockstep.wait(|| ports.acks.subscriber.has_samples())?;
+                    }
+                    Reply::Wait => {}
                 }
-                Reply::Send(msg) => {
-                    lockstep.set_peer_cpu(ack.sender_cpu);
-                    ports.send(*msg, client.source(), &slot)?;
-                    // the hierarchy answers within microseconds: poll for the acknowledgement
-                    // briefly instead of sleeping until the wake-up (LockstepPoll backs off when
-                    // answers take longer, and returns to the wait set after its step limit)
-                    lockstep.wait(|| ports.acks.subscriber.has_samples())?;
-                }
-                Reply::Wait => {}
             }
-        }
-        while let Some(sample) = ports.state.subscriber.receive().context("receiving the state")? {
-            match client.on_state(sample.user_header())? {
-                Reply::Finished => {
-                    tracing::info!(seq = sample.user_header().seq, "the journal is finished");
-                    return Ok(true);
+            if let Some(h) = state.take() {
+                match client.on_state(&h)? {
+                    Reply::Finished => {
+                        tracing::info!(seq = h.seq, "the journal is finished");
+                        return Ok(true);
+                    }
+                    Reply::Send(msg) => ports.send(*msg, client.source(), &slot)?,
+                    Reply::Wait => {}
                 }
-                Reply::Send(msg) => ports.send(*msg, client.source(), &slot)?,
-                Reply::Wait => {}
+            }
+            match ports.state.subscriber.receive().context("receiving the state")? {
+                Some(sample) => state = Some(*sample.user_header()),
+                None => break,
             }
         }
         remember_hulls(client.source(), &mut hull_check);
