@@ -49,6 +49,33 @@ fn multi_process_session_writes_the_one_process_journal() {
     assert_eq!(multi.replay().expect("replay").hash_hex(), report.final_state.hash_hex());
 }
 
+/// Runs `tandem up --script` on the bundled script `name` (with `extra` arguments) until
+/// tandem-xr exits with status 0, then stops the supervisor with SIGINT, which must exit 0.
+fn up_script_until_xr_exits(prefix: &str, session: &Path, name: &str, extra: &[&str]) {
+    let mut up = Command::new(bin_dir().join("tandem"))
+        .args(["up", "--prefix", prefix, "--journal-dir"])
+        .arg(session)
+        .arg("--script")
+        .arg(script(name))
+        .args(extra)
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("tandem up");
+    let up_lines = lines(&mut up);
+    let mut log = Vec::new();
+    loop {
+        let line = up_lines.recv_timeout(TIMEOUT).unwrap_or_else(|_| panic!("tandem up ({name}) said nothing for a long time:\n{}", log.join("\n")));
+        log.push(line.clone());
+        if line.contains("xr exited") {
+            assert!(line.contains("status 0"), "{name}:\n{}", log.join("\n"));
+            break;
+        }
+    }
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(up.id() as i32), nix::sys::signal::Signal::SIGINT).expect("stop tandem up");
+    let status = wait_exit(up);
+    assert!(status.success(), "tandem up ({name}): {status}\n{}", log.join("\n"));
+}
+
 /// One journal-writing path (issue 20): every bundled script's journal from `tandem up` (the
 /// hierarchy writing what tandem-xr sends, under the supervisor) is the one `tandem run` writes
 /// in one process, byte for byte: the same metadata, events, frames and record order.
@@ -75,27 +102,7 @@ fn every_bundled_script_journal_from_tandem_up_equals_tandem_run_byte_for_byte()
         assert!(run.status.success(), "tandem run {name}: {}", String::from_utf8_lossy(&run.stderr));
         let session = dir.path().join(format!("{name}-up"));
         let prefix = format!("tandem-test-bytes-{}-{name}", std::process::id());
-        let mut up = Command::new(bin_dir().join("tandem"))
-            .args(["up", "--prefix", &prefix, "--journal-dir"])
-            .arg(&session)
-            .arg("--script")
-            .arg(script(name))
-            .stdout(Stdio::piped())
-            .spawn()
-            .expect("tandem up");
-        let up_lines = lines(&mut up);
-        let mut log = Vec::new();
-        loop {
-            let line = up_lines.recv_timeout(TIMEOUT).unwrap_or_else(|_| panic!("tandem up ({name}) said nothing for a long time:\n{}", log.join("\n")));
-            log.push(line.clone());
-            if line.contains("xr exited") {
-                assert!(line.contains("status 0"), "{name}:\n{}", log.join("\n"));
-                break;
-            }
-        }
-        nix::sys::signal::kill(nix::unistd::Pid::from_raw(up.id() as i32), nix::sys::signal::Signal::SIGINT).expect("stop tandem up");
-        let status = wait_exit(up);
-        assert!(status.success(), "tandem up ({name}): {status}\n{}", log.join("\n"));
+        up_script_until_xr_exits(&prefix, &session, name, &[]);
         let a = std::fs::read(one.join("journal.mcap")).expect("tandem run's journal");
         let b = std::fs::read(session.join("journal.mcap")).expect("tandem up's journal");
         if a != b {
@@ -211,29 +218,8 @@ fn tandem_up_streams_the_session_to_a_rerun_server() {
     let prefix = format!("tandem-test-connect-{}", std::process::id());
     let journal_dir = dir.path().join("session");
     let url = format!("rerun+http://127.0.0.1:{port}/proxy");
-    let mut up = Command::new(bin_dir().join("tandem"))
-        .args(["up", "--prefix", &prefix, "--journal-dir"])
-        .arg(&journal_dir)
-        .arg("--script")
-        .arg(script("gear-train"))
-        .args(["--rerun", "connect", &url])
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("tandem up");
-    let up_lines = lines(&mut up);
-    let mut log = Vec::new();
-    loop {
-        let line = up_lines.recv_timeout(TIMEOUT).unwrap_or_else(|_| panic!("tandem up said nothing for a long time:\n{}", log.join("\n")));
-        log.push(line.clone());
-        if line.contains("xr exited") {
-            assert!(line.contains("status 0"), "{}", log.join("\n"));
-            break;
-        }
-    }
     // the supervisor stops tandem-viz, which logs what arrived, flushes and closes the stream
-    nix::sys::signal::kill(nix::unistd::Pid::from_raw(up.id() as i32), nix::sys::signal::Signal::SIGINT).expect("stop tandem up");
-    let status = wait_exit(up);
-    assert!(status.success(), "tandem up: {status}\n{}", log.join("\n"));
+    up_script_until_xr_exits(&prefix, &journal_dir, "gear-train", &["--rerun", "connect", &url]);
     let viz_log = std::fs::read_to_string(journal_dir.join("logs/viz.log")).unwrap_or_default();
     assert!(viz_log.contains("recording flushed and closed"), "tandem-viz did not flush its stream:\n{viz_log}");
     // the server writes what it received as it comes, and closes the file on SIGINT
