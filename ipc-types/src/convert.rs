@@ -1,10 +1,12 @@
-//! Conversions between the domain's edit commands and their wire form.
+//! Conversions between the domain's values (edit commands, controller frames, poses) and their
+//! wire form.
 
 use glam::{DQuat, DVec3};
-use tandem_journal::{Command, GroupId, Pose};
+use tandem_journal::{Buttons, Command, ControllerFrame, FrameRecord, GroupId, HandFrame, Pose, Tracking};
 
 use crate::wire::{
-    command_kind as k, EditAckMsg, EditCommandWire, FrameMsg, NameText, ObjectPoseWire, PoseWire, MAX_COMMANDS_PER_FRAME,
+    button as b, command_kind as k, ControllerFrameWire, EditAckMsg, EditCommandWire, FrameMsg, HandWire, NameText, ObjectPoseWire,
+    PoseWire, MAX_COMMANDS_PER_FRAME,
 };
 
 /// Why a value could not be put on or taken off the wire.
@@ -34,6 +36,51 @@ pub fn frame_commands(msg: &FrameMsg) -> Result<Vec<Command>, ConvertError> {
         return Err(ConvertError::TooManyCommands(n));
     }
     msg.commands[..n].iter().map(command_from_wire).collect()
+}
+
+/// The journal record of a frame message: its controller frame and the state seq the grammar
+/// interpreted it against. The frame crosses the wire once, in binary; the hierarchy writes
+/// this record, the same bytes that `tandem run` writes for the frame.
+pub fn frame_record(msg: &FrameMsg) -> FrameRecord {
+    FrameRecord { state_seq: msg.state_seq, frame: frame_from_wire(&msg.frame) }
+}
+
+/// A controller frame on the wire.
+pub fn frame_to_wire(f: &ControllerFrame) -> ControllerFrameWire {
+    ControllerFrameWire { time_ns: f.time_ns, head: pose_to_wire(&f.head), left: hand_to_wire(&f.left), right: hand_to_wire(&f.right) }
+}
+
+/// A controller frame off the wire (button and tracking bits it does not know are ignored).
+pub fn frame_from_wire(w: &ControllerFrameWire) -> ControllerFrame {
+    ControllerFrame { time_ns: w.time_ns, head: pose_from_wire(&w.head), left: hand_from_wire(&w.left), right: hand_from_wire(&w.right) }
+}
+
+fn hand_to_wire(h: &HandFrame) -> HandWire {
+    let bit = |on: bool, bit: u32| u32::from(on) * bit;
+    let buttons = bit(h.buttons.primary, b::PRIMARY)
+        | bit(h.buttons.secondary, b::SECONDARY)
+        | bit(h.buttons.thumbstick_click, b::THUMBSTICK_CLICK)
+        | bit(h.buttons.menu, b::MENU);
+    let tracking = bit(h.tracking.aim, b::TRACK_AIM) | bit(h.tracking.grip, b::TRACK_GRIP);
+    HandWire { aim: pose_to_wire(&h.aim), grip: pose_to_wire(&h.grip), trigger: h.trigger, squeeze: h.squeeze, thumbstick: h.thumbstick, buttons, tracking }
+}
+
+fn hand_from_wire(w: &HandWire) -> HandFrame {
+    let on = |bits: u32, bit: u32| bits & bit != 0;
+    HandFrame {
+        aim: pose_from_wire(&w.aim),
+        grip: pose_from_wire(&w.grip),
+        trigger: w.trigger,
+        squeeze: w.squeeze,
+        buttons: Buttons {
+            primary: on(w.buttons, b::PRIMARY),
+            secondary: on(w.buttons, b::SECONDARY),
+            thumbstick_click: on(w.buttons, b::THUMBSTICK_CLICK),
+            menu: on(w.buttons, b::MENU),
+        },
+        thumbstick: w.thumbstick,
+        tracking: Tracking { aim: on(w.tracking, b::TRACK_AIM), grip: on(w.tracking, b::TRACK_GRIP) },
+    }
 }
 
 /// An acknowledgement's results, one per command of its frame: the accepted command's event
@@ -165,6 +212,28 @@ mod tests {
         ack.results[0] = CommandResultWire { accepted: 1, seq: 7, ..CommandResultWire::default() };
         ack.results[1] = CommandResultWire { accepted: 0, reason: ReasonText::lossy("no group"), ..CommandResultWire::default() };
         assert_eq!(ack_results(&ack), vec![Ok(7), Err("no group".to_string())]);
+    }
+
+    #[test]
+    fn a_frame_crosses_the_wire_exactly_and_records_the_bytes_its_sender_would() {
+        let pose = |x: f64, a: f64| Pose { translation: DVec3::new(x, -0.0, 1.0 / 3.0), rotation: DQuat::from_rotation_y(a) };
+        let mut frame = ControllerFrame { time_ns: 11_111_111_111, head: pose(0.1, 0.3), ..ControllerFrame::default() };
+        frame.left = HandFrame {
+            aim: pose(0.2, -1.1),
+            grip: pose(0.25, 2.0),
+            trigger: 0.75,
+            squeeze: 1.0,
+            buttons: Buttons { primary: true, secondary: false, thumbstick_click: true, menu: false },
+            thumbstick: [-0.5, 1e-17],
+            tracking: Tracking { aim: true, grip: false },
+        };
+        frame.right.buttons = Buttons { primary: false, secondary: true, thumbstick_click: false, menu: true };
+        frame.right.tracking = Tracking { aim: false, grip: true };
+        let msg = FrameMsg { state_seq: 42, frame: frame_to_wire(&frame), ..FrameMsg::default() };
+        let record = frame_record(&msg);
+        assert_eq!(record, FrameRecord { state_seq: 42, frame });
+        let sent = FrameRecord { state_seq: 42, frame }.try_to_json().expect("records");
+        assert_eq!(record.try_to_json().expect("records"), sent);
     }
 
     #[test]

@@ -18,7 +18,7 @@ pub mod shell;
 pub mod spec;
 pub mod wire;
 
-pub use convert::{command_from_wire, command_to_wire, ConvertError};
+pub use convert::{command_from_wire, command_to_wire, frame_from_wire, frame_record, frame_to_wire, ConvertError};
 pub use service::{layout_attributes, layout_verifier, IpcError, Services, Topic, LAYOUT_ATTRIBUTE};
 pub use wire::*;
 pub use port::{Ipc, SessionSpec};

@@ -4,15 +4,13 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The version of every layout in this module; bump it when any of them changes.
-pub const LAYOUT_VERSION: u64 = 6;
+pub const LAYOUT_VERSION: u64 = 7;
 /// The most commands the grammar issues in one frame (two hands, with room to spare).
 pub const MAX_COMMANDS_PER_FRAME: usize = 4;
 /// The longest object name on the wire, in bytes.
 pub const MAX_NAME_BYTES: usize = 64;
 /// The longest refusal reason on the wire, in bytes (longer ones are cut at a char boundary).
 pub const MAX_REASON_BYTES: usize = 248;
-/// The longest journal record of one frame on the wire, in bytes.
-pub const MAX_RECORD_BYTES: usize = 4096;
 
 macro_rules! fixed_text {
     ($(#[$m:meta])* $name:ident, $cap:expr, $tn:literal) => {
@@ -81,10 +79,6 @@ fixed_text!(
 fixed_text!(
     /// A refusal reason in plain words.
     ReasonText, MAX_REASON_BYTES, "tandem.ReasonText.v1"
-);
-fixed_text!(
-    /// One journal record (the frame record JSON exactly as the journal stores it).
-    RecordText, MAX_RECORD_BYTES, "tandem.RecordText.v1"
 );
 fixed_text!(
     /// A state hash in hex (blake3, 64 characters).
@@ -207,8 +201,9 @@ pub mod frame_kind {
     pub const END: u32 = 2;
 }
 
-/// xr → hierarchy: one controller frame, the journal record of it, and the commands the
-/// grammar issued for it (in order). Frames are numbered from 1 within a session.
+/// xr → hierarchy: one controller frame and the commands the grammar issued for it (in order).
+/// Frames are numbered from 1 within a session. The frame crosses once, in binary: the
+/// hierarchy writes its journal record from it ([`crate::convert::frame_record`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("tandem.FrameMsg.v1")]
 #[repr(C)]
@@ -232,8 +227,6 @@ pub struct FrameMsg {
     pub frame: ControllerFrameWire,
     /// The commands.
     pub commands: [EditCommandWire; MAX_COMMANDS_PER_FRAME],
-    /// The frame's journal record (JSON).
-    pub record: RecordText,
 }
 
 /// The outcome of one command.

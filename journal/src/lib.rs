@@ -5,6 +5,7 @@
 
 pub mod event;
 pub mod fault;
+pub mod frame;
 pub mod aabb;
 pub mod geometry;
 pub mod hash;
@@ -18,6 +19,7 @@ pub mod scene;
 
 pub use event::{Command, Edit, EditEvent};
 pub use aabb::Aabb;
+pub use frame::{Buttons, ControllerFrame, FrameError, FrameRecord, Hand, HandFrame, Tracking, FRAME_RECORD_SCHEMA};
 pub use geometry::{Geometry, TriMesh};
 pub use hierarchy::{Group, GroupId, Mode, ObjectState, State};
 pub use view::{GroupView, HierarchyView, ObjectView};

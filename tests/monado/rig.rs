@@ -343,7 +343,7 @@ pub fn journal_markers(j: &Journal) -> Vec<usize> {
     let origin_x = Calibration::default().stage_origin_m.x;
     j.frames()
         .iter()
-        .filter_map(|m| serde_json::from_slice::<tandem_xr::frame::FrameRecord>(j.message_bytes(m)).ok())
+        .filter_map(|m| serde_json::from_slice::<tandem_xr::FrameRecord>(j.message_bytes(m)).ok())
         .filter_map(|r| marker_of(r.frame.head.translation.x - origin_x))
         .collect()
 }

@@ -8,7 +8,7 @@
 
 use tandem_ipc_types::{
     AssemblySpecHeader, CommandResultWire, ControllerFrameWire, EditAckMsg, EditCommandWire, EventHeader, FrameMsg, HandWire,
-    HashText, HullItem, HullSetHeader, NameText, ObjectPoseWire, PlanHeader, PoseWire, ReasonText, RecordText, SceneHeader,
+    HashText, HullItem, HullSetHeader, NameText, ObjectPoseWire, PlanHeader, PoseWire, ReasonText, SceneHeader,
     SessionHeader, SimReportHeader, SimStateHeader, StateHeader, TargetsHeader, VizStatusMsg,
 };
 
@@ -154,7 +154,7 @@ macro_rules! wire_text {
         }
     )*};
 }
-wire_text!(NameText, ReasonText, RecordText, HashText);
+wire_text!(NameText, ReasonText, HashText);
 
 macro_rules! wire_struct {
     ($($t:ident { $($f:ident),* $(,)? })*) => {$(
@@ -174,7 +174,7 @@ wire_struct! {
     HandWire { aim, grip, trigger, squeeze, thumbstick, buttons, tracking }
     ControllerFrameWire { time_ns, head, left, right }
     EditCommandWire { kind, group_a, group_b, object_count, objects, pose }
-    FrameMsg { layout_version, kind, command_count, frame_index, state_seq, sender_cpu, reserved, frame, commands, record }
+    FrameMsg { layout_version, kind, command_count, frame_index, state_seq, sender_cpu, reserved, frame, commands }
     CommandResultWire { accepted, reserved, seq, reason }
     EditAckMsg { layout_version, epoch, frame_index, state_seq, state_hash, result_count, finished, sender_cpu, reserved, results }
     StateHeader { layout_version, epoch, seq, frames_journaled, finished, exported, state_hash }
@@ -255,7 +255,7 @@ mod tests {
             group_a: 7,
             group_b: 9,
             object_count: 2,
-            objects: [NameText::lossy("gear-a"), NameText::lossy("shaft")],
+            objects: [NameText::lossy("gear-ä"), NameText::lossy("shaft")],
             pose: pose(3.0),
         };
         FrameMsg {
@@ -268,7 +268,6 @@ mod tests {
             reserved: 0,
             frame: ControllerFrameWire { time_ns: 123_456_789, head: pose(9.0), left: hand(1.0), right: hand(2.0) },
             commands,
-            record: RecordText::lossy("{\"frame\":42,\"note\":\"ünïcode\"}"),
         }
     }
 
@@ -296,8 +295,8 @@ mod tests {
 
     #[test]
     fn a_frame_costs_its_used_text_not_its_capacity() {
-        // 4 KiB of record capacity, a few dozen bytes used
-        assert!(to_bytes(&frame()).len() < 1500, "{}", to_bytes(&frame()).len());
+        // eight names of 64 bytes' capacity, 12 bytes used: 740 bytes (1240 at capacity)
+        assert!(to_bytes(&frame()).len() < 1000, "{}", to_bytes(&frame()).len());
     }
 
     #[test]

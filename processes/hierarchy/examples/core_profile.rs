@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use glam::DVec3;
 use tandem_hierarchy::HierarchyCore;
-use tandem_ipc_types::{command_to_wire, frame_kind, FrameMsg, RecordText, SessionSpec, LAYOUT_VERSION};
+use tandem_ipc_types::{command_to_wire, frame_kind, FrameMsg, SessionSpec, LAYOUT_VERSION};
 use tandem_journal::{Command, GroupId, Pose};
 
 fn main() -> anyhow::Result<()> {
@@ -28,7 +28,6 @@ fn main() -> anyhow::Result<()> {
         };
         let mut m = FrameMsg { layout_version: LAYOUT_VERSION, kind: frame_kind::FRAME, frame_index: i, command_count: cmds.len() as u32, ..FrameMsg::default() };
         m.frame.time_ns = i * 11_111_111;
-        m.record = RecordText::lossy(&format!("{{\"frame\":{i}}}"));
         for (k, c) in cmds.iter().enumerate() {
             m.commands[k] = command_to_wire(c)?;
         }

@@ -12,7 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
-use tandem_ipc_types::convert::frame_commands;
+use tandem_ipc_types::convert::{frame_commands, frame_record};
 use tandem_ipc_types::{
     frame_kind, CommandResultWire, EditAckMsg, FrameMsg, HashText, ReasonText, SessionSpec, StateHeader, LAYOUT_VERSION,
 };
@@ -219,9 +219,10 @@ impl HierarchyCore {
         } else {
             let commands = frame_commands(msg).map_err(|e| bad(e.to_string()))?;
             let n = commands.len();
+            let record = frame_record(msg).try_to_json().map_err(|e| bad(e.to_string()))?;
             // the frame record, written after the frame's events, commits them; on disk before
             // the acknowledgement
-            let results = writer.commit_frame(msg.frame.time_ns, msg.record.as_bytes(), &commands)?;
+            let results = writer.commit_frame(msg.frame.time_ns, &record, &commands)?;
             for (i, result) in results.into_iter().enumerate() {
                 ack.results[i] = match result {
                     Ok(ev) => {

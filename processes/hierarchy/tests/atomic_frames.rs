@@ -2,7 +2,7 @@
 //! before that frame (never half of it), and the resent frame gives the uncut run's state.
 
 use tandem_hierarchy::HierarchyCore;
-use tandem_ipc_types::{command_to_wire, frame_kind, FrameMsg, RecordText, SessionSpec, LAYOUT_VERSION};
+use tandem_ipc_types::{command_to_wire, frame_kind, FrameMsg, SessionSpec, LAYOUT_VERSION};
 use tandem_journal::journal::Completeness;
 use tandem_journal::{Command, GroupId, Journal};
 
@@ -12,7 +12,6 @@ fn frame(index: u64, commands: &[Command]) -> FrameMsg {
         kind: frame_kind::FRAME,
         frame_index: index,
         command_count: commands.len() as u32,
-        record: RecordText::try_new(&format!("{{\"frame\":{index}}}")).expect("record"),
         ..FrameMsg::default()
     };
     m.frame.time_ns = index * 11_111_111;
@@ -77,4 +76,30 @@ fn a_frame_cut_between_its_commands_is_dropped_whole_and_replayed() {
     assert_eq!(h.ack.result_count, 2);
     assert_eq!(core.state().expect("state").hash_hex(), want.hash_hex());
     core.sync().expect("sync");
+}
+
+/// The hierarchy writes each frame's journal record from the binary frame on the wire; a frame
+/// it could not record (a NaN from a peer) is refused whole, with the number named, and
+/// neither its events nor its record reach the journal.
+#[test]
+fn a_frame_with_a_number_that_is_not_finite_is_refused_whole() {
+    let scene = tandem_journal::scene::load_bundled_scene("gear-train").expect("scene");
+    let spec = SessionSpec { scene_json: scene.to_canonical_json().expect("json"), frame_schema: None, extra_metadata: Default::default() };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("j.mcap");
+    let mut core = HierarchyCore::new(&path, 1);
+    core.start(&spec).expect("start");
+    core.handle(&frame(1, &[])).expect("handle").expect("in sequence");
+    let mut bad = frame(2, &[Command::CreateGroup { objects: vec![scene.objects[0].name.clone()] }]);
+    bad.frame.right.grip.translation_m[1] = f64::NAN;
+    let err = core.handle(&bad).expect_err("refused");
+    assert!(err.to_string().contains("frame 2: right.grip.translation is not a finite number"), "{err}");
+    assert_eq!((core.frames_journaled(), core.state().expect("state").seq), (1, 0));
+    core.sync().expect("sync");
+    drop(core);
+    let j = Journal::open_with(&path, Completeness::AllowTruncated).expect("open");
+    assert_eq!((j.frames().len(), j.events().len()), (1, 0));
+    // and the frame it did record is the wire's frame, as JSON
+    let record: tandem_journal::FrameRecord = serde_json::from_slice(j.message_bytes(&j.frames()[0])).expect("a frame record");
+    assert_eq!(record.frame.time_ns, 11_111_111);
 }

@@ -12,7 +12,7 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
-use tandem_ipc_types::convert::{ack_results, frame_commands, object_poses};
+use tandem_ipc_types::convert::{ack_results, frame_commands, frame_from_wire, object_poses};
 use tandem_ipc_types::port::{event_inlet, Inlet, JsonInlet, SliceInlet};
 use tandem_ipc_types::runtime::{check_layout, init_tracing};
 use tandem_ipc_types::shell::{Shell, Wakeable};
@@ -24,7 +24,7 @@ use tandem_ipc_types::{
 use tandem_journal::{Scene, State};
 use tandem_viz::{AckIn, FrameIn, GroupHullIn, LiveViz};
 use tandem_xr::session::META_GRAMMAR_SETTINGS;
-use tandem_xr::{FrameRecord, GrammarSettings};
+use tandem_xr::GrammarSettings;
 
 /// Command-line arguments.
 #[derive(Debug, Parser)]
@@ -141,15 +141,8 @@ impl VizShell<'_> {
             if m.kind != tandem_ipc_types::frame_kind::FRAME {
                 continue;
             }
-            let record: FrameRecord = match m.record.as_str().map(serde_json::from_str) {
-                Some(Ok(r)) => r,
-                _ => {
-                    tracing::warn!(frame = m.frame_index, "a frame record does not decode; frame not logged");
-                    continue;
-                }
-            };
             let commands = frame_commands(&m).with_context(|| format!("frame {}: the commands do not decode", m.frame_index))?;
-            frames.push(FrameIn { frame_index: m.frame_index, state_seq: m.state_seq, frame: record.frame, commands });
+            frames.push(FrameIn { frame_index: m.frame_index, state_seq: m.state_seq, frame: frame_from_wire(&m.frame), commands });
         }
         let mut acks = Vec::new();
         while let Some(s) = self.inlets.acks.subscriber.receive().context("receiving an acknowledgement")? {

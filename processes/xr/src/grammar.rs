@@ -10,7 +10,7 @@
 use serde::{Deserialize, Serialize};
 use tandem_journal::{Command, GroupId, Pose, Rejection, State};
 
-use crate::frame::{ControllerFrame, Hand, HandFrame};
+use tandem_journal::frame::{ControllerFrame, Hand, HandFrame};
 use crate::geometry::{Ray, SceneGeometry};
 use crate::hulls::{FrameHulls, XrHulls};
 use crate::select::{flag_ungrouped_inside, pick_hull, visible_hulls, FlaggedObject};
@@ -246,7 +246,7 @@ impl Analog {
 struct HandState {
     trigger: Analog,
     squeeze: Analog,
-    prev_buttons: crate::frame::Buttons,
+    prev_buttons: tandem_journal::frame::Buttons,
     stick_armed: bool,
     menu_since_ns: Option<u64>,
     menu_fired: bool,
@@ -260,7 +260,7 @@ impl Default for HandState {
         Self {
             trigger: Analog::default(),
             squeeze: Analog::default(),
-            prev_buttons: crate::frame::Buttons::default(),
+            prev_buttons: tandem_journal::frame::Buttons::default(),
             stick_armed: true,
             menu_since_ns: None,
             menu_fired: false,

@@ -2,7 +2,6 @@
 //! visibility, the bimanual interaction grammar (the paper's section 3.1), scripted sessions
 //! and the replay check of recorded frames. No headset is needed to build or test it.
 
-pub mod frame;
 pub mod geometry;
 pub mod grammar;
 pub mod hulls;
@@ -17,6 +16,7 @@ pub mod select;
 pub mod session;
 pub mod source;
 
-pub use frame::{Buttons, ControllerFrame, FrameRecord, Hand, HandFrame, Tracking, FRAME_RECORD_SCHEMA};
+// the controller frame is the journal's (its frame channel records it); re-exported for the grammar's users
+pub use tandem_journal::frame::{Buttons, ControllerFrame, FrameRecord, Hand, HandFrame, Tracking, AIM_FORWARD, FRAME_RECORD_SCHEMA};
 pub use geometry::{Ray, SceneGeometry};
 pub use grammar::{FrameOutput, Grammar, GrammarSettings, IssuedCommand, Rule};

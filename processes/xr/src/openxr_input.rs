@@ -33,7 +33,7 @@ use openxr as xr;
 use tandem_journal::State;
 use tandem_session_file::{PoseF32, INDEX_PROFILE, SIMPLE_PROFILE, TOUCH_PLUS_PROFILE, TOUCH_PROFILE, TOUCH_PRO_PROFILE};
 
-use crate::frame::{Buttons, ControllerFrame, HandFrame, Tracking};
+use tandem_journal::frame::{Buttons, ControllerFrame, HandFrame, Tracking};
 use crate::openxr_space::{hold_untracked, Calibration, LastTracked};
 use crate::session::{FrameSource, SessionError};
 

@@ -23,7 +23,7 @@ use glam::{DQuat, DVec3};
 use tandem_journal::Pose;
 use tandem_session_file::{FrameSample, HandSample, PoseF32};
 
-use crate::frame::{ControllerFrame, HandFrame};
+use tandem_journal::frame::{ControllerFrame, HandFrame};
 
 /// Where the stage is in the world.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -232,7 +232,7 @@ mod tests {
         assert!(close(m.rotation * DVec3::NEG_Z, DVec3::Y), "OpenXR forward is toward the robot");
         // a controller held level and pointing forward aims at the robot
         let aim = Calibration::default().to_world(&PoseF32::IDENTITY);
-        assert!(close(aim.rotation * crate::frame::AIM_FORWARD, DVec3::Y));
+        assert!(close(aim.rotation * tandem_journal::frame::AIM_FORWARD, DVec3::Y));
         assert!(close(aim.translation, DVec3::from_array(DEFAULT_STAGE_ORIGIN_M)));
     }
 

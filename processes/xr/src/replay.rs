@@ -4,7 +4,7 @@
 
 use tandem_journal::{Edit, Journal, Rejection, State};
 
-use crate::frame::{ControllerFrame, FrameRecord};
+use tandem_journal::frame::{ControllerFrame, FrameRecord};
 use crate::geometry::SceneGeometry;
 use crate::grammar::{Grammar, GrammarSettings, IssuedCommand};
 use crate::session::META_GRAMMAR_SETTINGS;

@@ -7,7 +7,7 @@
 use glam::{DQuat, DVec3};
 use tandem_journal::Scene;
 
-use crate::frame::Hand;
+use tandem_journal::frame::Hand;
 
 mod parse;
 mod play;

@@ -10,7 +10,7 @@ use std::path::Path;
 use tandem_journal::{EditEvent, JournalError, JournalOptions, JournalWriter, Scene, State};
 use tandem_session_file::{FrameSample, SessionFile, FORMAT, TOUCH_PROFILE};
 
-use crate::frame::{ControllerFrame, FrameRecord, FRAME_RECORD_SCHEMA};
+use tandem_journal::frame::{ControllerFrame, FrameError, FrameRecord, FRAME_RECORD_SCHEMA};
 use crate::geometry::{GeometryPrepError, SceneGeometry};
 use crate::grammar::{FrameOutput, Grammar, GrammarSettings, IssuedCommand};
 use crate::script::{Script, ScriptError, ScriptPlayer, FRAME_RATE_HZ};
@@ -34,9 +34,18 @@ pub enum SessionError {
     /// The journal could not be written.
     #[error("journal: {0}")]
     Journal(JournalError),
-    /// A frame could not be encoded.
-    #[error("could not encode a frame: {0}")]
-    Encode(String),
+    /// A frame cannot be recorded (a number that is not finite).
+    #[error("a frame cannot be recorded: {0}")]
+    Frame(#[from] FrameError),
+    /// The session's settings or scene could not be encoded.
+    #[error("could not encode the session's {what}: {source}")]
+    Encode {
+        /// What: `settings` or `scene`.
+        what: &'static str,
+        /// Why.
+        #[source]
+        source: serde_json::Error,
+    },
     /// The frame source failed (e.g. the OpenXR runtime).
     #[error("frame source: {0}")]
     Source(String),
@@ -95,7 +104,7 @@ pub fn journal_options(
     extra.insert(META_SCRIPT.to_string(), script_name.to_string());
     extra.insert(
         META_GRAMMAR_SETTINGS.to_string(),
-        serde_json::to_string(settings).map_err(|e| SessionError::Encode(e.to_string()))?,
+        serde_json::to_string(settings).map_err(|source| SessionError::Encode { what: "settings", source })?,
     );
     extra.insert(META_FRAME_RATE.to_string(), FRAME_RATE_HZ.to_string());
     extra.extend(tandem_hull::padding_metadata(padding));
@@ -188,7 +197,7 @@ pub fn run_session_with_options(
     let mut frames = 0u64;
     while let Some(frame) = player.next_frame(journal.state())? {
         let record = FrameRecord { state_seq: journal.state().seq, frame };
-        let json = serde_json::to_vec(&record).map_err(|e| SessionError::Encode(e.to_string()))?;
+        let json = record.try_to_json()?;
         frames += 1;
         let mut out = grammar.step(&frame, journal.state());
         // the hierarchy's writer path: the frame's events, then its frame record

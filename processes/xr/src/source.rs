@@ -5,13 +5,10 @@
 //! After a restart (its own or the hierarchy's) it replays the script locally up to the frames
 //! the journal already has and goes on from there.
 
-use tandem_ipc_types::{
-    command_to_wire, frame_kind, ControllerFrameWire, EditAckMsg, FrameMsg, HandWire, PoseWire, RecordText,
-    SessionSpec, LAYOUT_VERSION, MAX_COMMANDS_PER_FRAME,
-};
-use tandem_journal::{Pose, Scene, State};
+use tandem_ipc_types::{command_to_wire, frame_kind, frame_to_wire, EditAckMsg, FrameMsg, SessionSpec, LAYOUT_VERSION, MAX_COMMANDS_PER_FRAME};
+use tandem_journal::{Scene, State};
 
-use crate::frame::{ControllerFrame, FrameRecord, HandFrame, FRAME_RECORD_SCHEMA};
+use tandem_journal::frame::{ControllerFrame, FRAME_RECORD_SCHEMA};
 use tandem_hull::GroupPadding;
 
 use crate::geometry::SceneGeometry;
@@ -41,32 +38,6 @@ pub enum SourceError {
         /// How.
         reason: String,
     },
-}
-
-fn pose(p: &Pose) -> PoseWire {
-    tandem_ipc_types::convert::pose_to_wire(p)
-}
-
-fn hand(h: &HandFrame) -> HandWire {
-    use tandem_ipc_types::button as b;
-    let mut buttons = 0;
-    for (on, bit) in [
-        (h.buttons.primary, b::PRIMARY),
-        (h.buttons.secondary, b::SECONDARY),
-        (h.buttons.thumbstick_click, b::THUMBSTICK_CLICK),
-        (h.buttons.menu, b::MENU),
-    ] {
-        if on {
-            buttons |= bit;
-        }
-    }
-    let tracking = (u32::from(h.tracking.aim) * b::TRACK_AIM) | (u32::from(h.tracking.grip) * b::TRACK_GRIP);
-    HandWire { aim: pose(&h.aim), grip: pose(&h.grip), trigger: h.trigger, squeeze: h.squeeze, thumbstick: h.thumbstick, buttons, tracking }
-}
-
-/// A controller frame on the wire.
-pub fn frame_to_wire(f: &ControllerFrame) -> ControllerFrameWire {
-    ControllerFrameWire { time_ns: f.time_ns, head: pose(&f.head), left: hand(&f.left), right: hand(&f.right) }
 }
 
 /// The frame source.
@@ -119,7 +90,7 @@ impl LockstepSource {
     /// The session the hierarchy creates the journal for.
     pub fn session_spec(&self) -> Result<SessionSpec, SourceError> {
         let o = journal_options(&self.name, &self.settings, self.grammar.hulls().padding())?;
-        let scene_json = self.scene.to_canonical_json().map_err(|e| SessionError::Encode(e.to_string()))?;
+        let scene_json = self.scene.to_canonical_json().map_err(|source| SessionError::Encode { what: "scene", source })?;
         Ok(SessionSpec { scene_json, frame_schema: o.frame_schema.or(Some(FRAME_RECORD_SCHEMA.to_string())), extra_metadata: o.extra_metadata })
     }
 
@@ -178,11 +149,11 @@ impl LockstepSource {
             self.pending = Some((msg, FrameOutput::default()));
             return Ok(Some(msg));
         };
-        let record = FrameRecord { state_seq: self.state.seq, frame };
-        let json = serde_json::to_string(&record).map_err(|e| wire_err(e.to_string()))?;
+        // the hierarchy records the frame from the wire (tandem_ipc_types::frame_record): one
+        // it could not record is refused here, before it is sent
+        frame.check_finite().map_err(|e| wire_err(e.to_string()))?;
         msg.kind = frame_kind::FRAME;
         msg.frame = frame_to_wire(&frame);
-        msg.record = RecordText::try_new(&json).ok_or_else(|| wire_err(format!("its record is {} bytes, over {}", json.len(), RecordText::CAPACITY)))?;
         let out = self.grammar.step(&frame, &self.state);
         if out.commands.len() > MAX_COMMANDS_PER_FRAME {
             return Err(wire_err(format!("{} commands in one frame", out.commands.len())));

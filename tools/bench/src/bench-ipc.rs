@@ -36,10 +36,10 @@ use tandem_hull::process::StateHulls;
 use tandem_hull::GroupPadding;
 use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet, slice_inlet};
 use tandem_ipc_types::{
-    command_to_wire, frame_kind, EditAckMsg, FrameMsg, HullItem, HullSetHeader, RecordText, Services, SessionHeader,
+    command_to_wire, frame_kind, frame_to_wire, EditAckMsg, FrameMsg, HullItem, HullSetHeader, Services, SessionHeader,
     SessionSpec, StateHeader, Topic, LAYOUT_VERSION,
 };
-use tandem_journal::{Command, GroupId, Pose, Scene, State};
+use tandem_journal::{Command, ControllerFrame, GroupId, Pose, Scene, State};
 
 const WAIT: Duration = Duration::from_secs(30);
 
@@ -67,7 +67,6 @@ fn commands(scene: &Scene, i: u64, n: u64) -> Vec<Command> {
 fn frame_msg(i: u64, commands: &[Command]) -> Result<FrameMsg> {
     let mut m = FrameMsg { layout_version: LAYOUT_VERSION, kind: frame_kind::FRAME, frame_index: i, command_count: commands.len() as u32, ..FrameMsg::default() };
     m.frame.time_ns = i * 11_111_111;
-    m.record = RecordText::lossy(&format!("{{\"frame\":{i}}}"));
     for (k, c) in commands.iter().enumerate() {
         m.commands[k] = command_to_wire(c)?;
     }
@@ -225,8 +224,8 @@ fn stop(child: &mut Child) {
 #[derive(Debug, Serialize, Deserialize)]
 struct JsonFrame {
     frame_index: u64,
-    time_ns: u64,
-    record: String,
+    /// The controller frame (the hierarchy records it, as it records the binary one).
+    frame: ControllerFrame,
     commands: Vec<Command>,
     /// Where the frame left from (as `FrameMsg::sender_cpu`), for the peer's poll.
     sender_cpu: u32,
@@ -381,8 +380,7 @@ fn role_hierarchy(dir: &Path, poll_us: u64) -> Result<()> {
         let f: JsonFrame = serde_json::from_str(&buf)?;
         reader.set_peer_cpu(f.sender_cpu);
         let mut msg = frame_msg(f.frame_index, &f.commands)?;
-        msg.frame.time_ns = f.time_ns;
-        msg.record = RecordText::lossy(&f.record);
+        msg.frame = frame_to_wire(&f.frame);
         let Some(h) = core.handle(&msg)? else { bail!("frame {} out of sequence", f.frame_index) };
         let ack = JsonAck {
             frame_index: f.frame_index,
@@ -457,7 +455,7 @@ fn bench_uds(dir: &Path, n: u64, poll_us: u64) -> Result<Samples> {
         let mut s = Samples::default();
         for i in 1..=1 + 2 * n {
             let cmds = commands(&scene, i, n);
-            let mut f = JsonFrame { frame_index: i, time_ns: i * 11_111_111, record: format!("{{\"frame\":{i}}}"), commands: cmds, sender_cpu: 0 };
+            let mut f = JsonFrame { frame_index: i, frame: ControllerFrame { time_ns: i * 11_111_111, ..ControllerFrame::default() }, commands: cmds, sender_cpu: 0 };
             let t0 = Instant::now();
             // as the iceoryx2 client: stamped and sent (here: serialised) inside the timing
             f.sender_cpu = tandem_ipc_types::runtime::current_cpu();

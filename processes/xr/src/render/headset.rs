@@ -33,7 +33,7 @@ use tandem_session_file::PoseF32;
 use super::gpu::ScenePipelines;
 use super::mirror::{Mirror, MirrorGpu, MirrorObserver, MirrorSettings, MirrorStats};
 use super::{eye_view_from_xr, DrawList, EyeView};
-use crate::frame::ControllerFrame;
+use tandem_journal::frame::ControllerFrame;
 use crate::openxr_input::{base_space, create_instance, load_entry, Actions, Input, Lifecycle, OpenXrError};
 use crate::openxr_space::Calibration;
 use vulkan::VulkanSetup;

@@ -26,7 +26,7 @@ use tandem_journal::State;
 use super::headset::{FrameStep, HeadsetError, HeadsetRenderer, HeadsetSettings};
 use super::mirror::MirrorObserver;
 use super::{moment_draw_list, DrawList, Moment};
-use crate::frame::ControllerFrame;
+use tandem_journal::frame::ControllerFrame;
 use crate::grammar::FrameOutput;
 use crate::session::{FrameSource, SessionError};
 use crate::SceneGeometry;
@@ -96,7 +96,7 @@ enum Dropped {
 /// Whether the grammar reads the same inputs in both frames (poses and time aside): buttons,
 /// analog values (bit for bit), thumbsticks and tracking of both hands.
 fn same_inputs(a: &ControllerFrame, b: &ControllerFrame) -> bool {
-    let hand = |x: &crate::frame::HandFrame, y: &crate::frame::HandFrame| {
+    let hand = |x: &tandem_journal::frame::HandFrame, y: &tandem_journal::frame::HandFrame| {
         x.buttons == y.buttons
             && x.tracking == y.tracking
             && x.trigger.to_bits() == y.trigger.to_bits()

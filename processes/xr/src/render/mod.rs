@@ -23,7 +23,7 @@ use std::collections::BTreeMap;
 use glam::{DVec3, Mat4, Vec3};
 use tandem_journal::{GroupId, Mode, Pose, State};
 
-use crate::frame::ControllerFrame;
+use tandem_journal::frame::ControllerFrame;
 use crate::geometry::SceneGeometry;
 use crate::grammar::{FrameOutput, HeldView, PreviewTarget};
 use crate::Hand;

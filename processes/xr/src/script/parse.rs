@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use glam::{DQuat, DVec3, EulerRot};
 use tandem_journal::Scene;
 
-use crate::frame::Hand;
+use tandem_journal::frame::Hand;
 
 use super::*;
 

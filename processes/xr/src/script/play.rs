@@ -4,7 +4,7 @@
 use glam::{DQuat, DVec3};
 use tandem_journal::{GroupId, Pose, State};
 
-use crate::frame::{ControllerFrame, Hand, HandFrame, AIM_FORWARD};
+use tandem_journal::frame::{ControllerFrame, Hand, HandFrame, AIM_FORWARD};
 use crate::geometry::{Ray, SceneGeometry};
 use crate::hulls::XrHulls;
 use crate::openxr_space::{hold_untracked, quantize, Calibration, LastTracked};

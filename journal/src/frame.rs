@@ -1,8 +1,11 @@
-//! The controller frame: what both controllers and the head report at one instant. The same
-//! type comes from OpenXR (converted to the z-up world at the boundary) and from scripts.
+//! The controller frame: what both controllers and the head report at one instant, and the
+//! journal's frame record of it. The same type comes from OpenXR (converted to the z-up world
+//! at tandem-xr's boundary) and from scripts; the record is written by the one journal writer
+//! path ([`crate::JournalWriter::commit_frame`]), in `tandem run` and in tandem-hierarchy.
 
 use serde::{Deserialize, Serialize};
-use tandem_journal::Pose;
+
+use crate::Pose;
 
 /// Which hand.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -165,6 +168,60 @@ pub struct FrameRecord {
     pub state_seq: u64,
     /// The frame.
     pub frame: ControllerFrame,
+}
+
+/// A frame that cannot be recorded.
+#[derive(Debug, thiserror::Error)]
+pub enum FrameError {
+    /// The record could not be encoded.
+    #[error("encoding the frame record: {0}")]
+    Encode(#[from] serde_json::Error),
+    /// A number is NaN or infinite (JSON has no such number; the record would not read back).
+    #[error("{field} is not a finite number ({value})")]
+    NonFinite {
+        /// Which number, e.g. `left.aim.translation`.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+impl HandFrame {
+    fn check_finite(&self, side: Hand) -> Result<(), FrameError> {
+        let f = |field_left, field_right| if side == Hand::Left { field_left } else { field_right };
+        check(f("left.aim.translation", "right.aim.translation"), &self.aim.translation.to_array())?;
+        check(f("left.aim.rotation", "right.aim.rotation"), &self.aim.rotation.to_array())?;
+        check(f("left.grip.translation", "right.grip.translation"), &self.grip.translation.to_array())?;
+        check(f("left.grip.rotation", "right.grip.rotation"), &self.grip.rotation.to_array())?;
+        check(f("left.trigger", "right.trigger"), &[self.trigger])?;
+        check(f("left.squeeze", "right.squeeze"), &[self.squeeze])?;
+        check(f("left.thumbstick", "right.thumbstick"), &self.thumbstick)
+    }
+}
+
+fn check(field: &'static str, values: &[f64]) -> Result<(), FrameError> {
+    match values.iter().find(|v| !v.is_finite()) {
+        Some(&value) => Err(FrameError::NonFinite { field, value }),
+        None => Ok(()),
+    }
+}
+
+impl ControllerFrame {
+    /// Every number of the frame is finite (what a record needs).
+    pub fn check_finite(&self) -> Result<(), FrameError> {
+        check("head.translation", &self.head.translation.to_array())?;
+        check("head.rotation", &self.head.rotation.to_array())?;
+        self.left.check_finite(Hand::Left)?;
+        self.right.check_finite(Hand::Right)
+    }
+}
+
+impl FrameRecord {
+    /// The record as the journal's frame channel stores it (JSON), or why it cannot be.
+    pub fn try_to_json(&self) -> Result<Vec<u8>, FrameError> {
+        self.frame.check_finite()?;
+        Ok(serde_json::to_vec(self)?)
+    }
 }
 
 /// JSON schema (draft 2020-12) of a [`FrameRecord`], for the journal's frame channel.
