@@ -88,13 +88,46 @@ pub enum GeometryError {
     #[error("mesh: {0}")]
     BadMesh(String),
     /// A mesh file could not be read or parsed.
-    #[error("could not load mesh {path}: {reason}")]
+    #[error("could not load mesh {path}: {source}")]
     Load {
         /// The file.
         path: String,
         /// What went wrong.
-        reason: String,
+        #[source]
+        source: Box<MeshLoadError>,
     },
+}
+
+/// Why a mesh file did not load (the cause of [`GeometryError::Load`]).
+#[derive(Debug, thiserror::Error)]
+pub enum MeshLoadError {
+    /// The file could not be read, or its STL is malformed.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// The glTF or GLB is malformed.
+    #[error(transparent)]
+    Gltf(#[from] gltf::Error),
+    /// The OBJ is malformed.
+    #[error("{0}")]
+    Obj(#[from] tobj::LoadError),
+    /// More vertices than a 32-bit index reaches.
+    #[error("too many vertices")]
+    TooManyVertices,
+    /// The file's extension names no format we read.
+    #[error("unknown mesh format {0:?}; use .stl, .obj, .gltf or .glb")]
+    UnknownFormat(String),
+    /// The scale factor is zero, negative or not finite.
+    #[error("scale {0} must be positive")]
+    BadScale(f64),
+    /// A bundled scene names a mesh that is not built into the library.
+    #[error("{scene} names a mesh that is not built in (add it to BUNDLED_MESHES in journal/src/scene.rs)")]
+    NotBuiltIn {
+        /// The scene.
+        scene: String,
+    },
+    /// The mesh loaded but is not usable.
+    #[error(transparent)]
+    Invalid(Box<GeometryError>),
 }
 
 fn positive(what: &'static str, value: f64) -> Result<(), GeometryError> {
@@ -222,14 +255,14 @@ impl TriMesh {
     /// Loads a mesh from an STL, OBJ, glTF or GLB file, scaling its coordinates by `scale`
     /// (e.g. 0.001 for files in millimetres).
     pub fn try_load(path: &Path, scale: f64) -> Result<TriMesh, GeometryError> {
-        let err = |reason: String| GeometryError::Load { path: path.display().to_string(), reason };
+        let err = |source: MeshLoadError| GeometryError::Load { path: path.display().to_string(), source: Box::new(source) };
         let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
         if ext.as_deref() == Some("gltf") {
             // a .gltf names its buffers by relative URI: gltf resolves them next to the file
-            let (doc, buffers, _) = gltf::import(path).map_err(|e| err(e.to_string()))?;
+            let (doc, buffers, _) = gltf::import(path).map_err(|e| err(e.into()))?;
             return finish(gltf_mesh(&doc, &buffers).map_err(err)?, scale, &path.display().to_string());
         }
-        let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
+        let bytes = std::fs::read(path).map_err(|e| err(e.into()))?;
         TriMesh::try_from_bytes(&bytes, ext.as_deref().unwrap_or_default(), scale, &path.display().to_string())
     }
 
@@ -237,15 +270,15 @@ impl TriMesh {
     /// would have (`stl`, `obj` or `glb`; a `.gltf` with external buffers needs
     /// [`TriMesh::try_load`]), `origin` names it in errors.
     pub fn try_from_bytes(bytes: &[u8], format: &str, scale: f64, origin: &str) -> Result<TriMesh, GeometryError> {
-        let err = |reason: String| GeometryError::Load { path: origin.to_string(), reason };
+        let err = |source: MeshLoadError| GeometryError::Load { path: origin.to_string(), source: Box::new(source) };
         let mesh = match format.to_ascii_lowercase().as_str() {
             "stl" => {
-                let stl = stl_io::read_stl(&mut std::io::Cursor::new(bytes)).map_err(|e| err(e.to_string()))?;
+                let stl = stl_io::read_stl(&mut std::io::Cursor::new(bytes)).map_err(|e| err(e.into()))?;
                 let vertices = stl.vertices.iter().map(|v| DVec3::new(v[0].into(), v[1].into(), v[2].into())).collect();
                 let mut triangles = Vec::with_capacity(stl.faces.len());
                 for f in &stl.faces {
                     let [a, b, c] = f.vertices;
-                    let idx = |i: usize| u32::try_from(i).map_err(|_| err("too many vertices".into()));
+                    let idx = |i: usize| u32::try_from(i).map_err(|_| err(MeshLoadError::TooManyVertices));
                     triangles.push([idx(a)?, idx(b)?, idx(c)?]);
                 }
                 TriMesh { vertices, triangles }
@@ -254,10 +287,10 @@ impl TriMesh {
                 let opts = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
                 // materials are not used: a missing .mtl is not an error
                 let (models, _) = tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &opts, |_| Err(tobj::LoadError::OpenFileFailed))
-                    .map_err(|e| err(e.to_string()))?;
+                    .map_err(|e| err(e.into()))?;
                 let mut mesh = TriMesh::default();
                 for m in &models {
-                    let base = u32::try_from(mesh.vertices.len()).map_err(|_| err("too many vertices".into()))?;
+                    let base = u32::try_from(mesh.vertices.len()).map_err(|_| err(MeshLoadError::TooManyVertices))?;
                     mesh.vertices.extend(
                         m.mesh.positions.chunks_exact(3).map(|p| DVec3::new(p[0].into(), p[1].into(), p[2].into())),
                     );
@@ -266,17 +299,17 @@ impl TriMesh {
                 mesh
             }
             "glb" | "gltf" => {
-                let (doc, buffers, _) = gltf::import_slice(bytes).map_err(|e| err(e.to_string()))?;
+                let (doc, buffers, _) = gltf::import_slice(bytes).map_err(|e| err(e.into()))?;
                 gltf_mesh(&doc, &buffers).map_err(err)?
             }
-            _ => return Err(err("unknown mesh format; use .stl, .obj, .gltf or .glb".into())),
+            other => return Err(err(MeshLoadError::UnknownFormat(other.to_string()))),
         };
         finish(mesh, scale, origin)
     }
 }
 
 /// The triangles of every mesh primitive of a glTF document.
-fn gltf_mesh(doc: &gltf::Document, buffers: &[gltf::buffer::Data]) -> Result<TriMesh, String> {
+fn gltf_mesh(doc: &gltf::Document, buffers: &[gltf::buffer::Data]) -> Result<TriMesh, MeshLoadError> {
     let mut mesh = TriMesh::default();
     for m in doc.meshes() {
         for prim in m.primitives() {
@@ -285,10 +318,10 @@ fn gltf_mesh(doc: &gltf::Document, buffers: &[gltf::buffer::Data]) -> Result<Tri
             }
             let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
             let Some(positions) = reader.read_positions() else { continue };
-            let base = u32::try_from(mesh.vertices.len()).map_err(|_| "too many vertices".to_string())?;
+            let base = u32::try_from(mesh.vertices.len()).map_err(|_| MeshLoadError::TooManyVertices)?;
             let before = mesh.vertices.len();
             mesh.vertices.extend(positions.map(|p| DVec3::new(p[0].into(), p[1].into(), p[2].into())));
-            let count = u32::try_from(mesh.vertices.len() - before).map_err(|_| "too many vertices".to_string())?;
+            let count = u32::try_from(mesh.vertices.len() - before).map_err(|_| MeshLoadError::TooManyVertices)?;
             let indices: Vec<u32> = match reader.read_indices() {
                 Some(ix) => ix.into_u32().collect(),
                 None => (0..count).collect(),
@@ -301,14 +334,14 @@ fn gltf_mesh(doc: &gltf::Document, buffers: &[gltf::buffer::Data]) -> Result<Tri
 
 /// Scales a loaded mesh and checks it.
 fn finish(mut mesh: TriMesh, scale: f64, origin: &str) -> Result<TriMesh, GeometryError> {
-    let err = |reason: String| GeometryError::Load { path: origin.to_string(), reason };
+    let err = |source: MeshLoadError| GeometryError::Load { path: origin.to_string(), source: Box::new(source) };
     if !(scale.is_finite() && scale > 0.0) {
-        return Err(err(format!("scale {scale} must be positive")));
+        return Err(err(MeshLoadError::BadScale(scale)));
     }
     for v in &mut mesh.vertices {
         *v *= scale;
     }
-    mesh.validate().map_err(|e| err(e.to_string()))?;
+    mesh.validate().map_err(|e| err(MeshLoadError::Invalid(Box::new(e))))?;
     Ok(mesh)
 }
 

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use glam::{DQuat, DVec3, EulerRot};
 use serde::{Deserialize, Serialize};
 
-use crate::geometry::{Geometry, GeometryError, TriMesh};
+use crate::geometry::{Geometry, GeometryError, MeshLoadError, TriMesh};
 use crate::pose::Pose;
 
 /// Default padding (metres) between a member's geometry and its group's hull.
@@ -118,12 +118,13 @@ pub enum SceneError {
         source: std::io::Error,
     },
     /// The TOML does not parse or does not match the scene format.
-    #[error("scene {path} is not a valid scene file: {reason}")]
+    #[error("scene {path} is not a valid scene file: {source}")]
     Parse {
         /// The file.
         path: String,
         /// What the parser said.
-        reason: String,
+        #[source]
+        source: Box<SceneSyntaxError>,
     },
     /// An object's geometry is unusable.
     #[error("object {object}: {source}")]
@@ -147,6 +148,26 @@ pub enum SceneError {
         /// What is wrong.
         reason: String,
     },
+}
+
+/// What does not parse in a scene (the cause of [`SceneError::Parse`]).
+#[derive(Debug, thiserror::Error)]
+pub enum SceneSyntaxError {
+    /// The TOML does not parse or does not match the scene format.
+    #[error("{0}")]
+    Toml(#[source] toml::de::Error),
+    /// An object's geometry table does not match its kind.
+    #[error("object {object}: geometry: {source}")]
+    Geometry {
+        /// The object.
+        object: String,
+        /// What the parser said.
+        #[source]
+        source: toml::de::Error,
+    },
+    /// A journal's scene record is not the canonical JSON.
+    #[error("{0}")]
+    Json(#[source] serde_json::Error),
 }
 
 /// A pose as people write it in a scene file.
@@ -231,7 +252,27 @@ fn one() -> f64 {
     1.0
 }
 
+/// An object of a scene whose geometry does not tessellate.
+#[derive(Debug, thiserror::Error)]
+#[error("object {object:?}: its geometry does not tessellate: {source}")]
+pub struct TessellateError {
+    /// The object.
+    pub object: String,
+    /// Why.
+    #[source]
+    pub source: GeometryError,
+}
+
 impl Scene {
+    /// Every object's closed triangle mesh in its object frame, in scene order (what the hull
+    /// process, xr's selection and the viewers draw and hull).
+    pub fn try_tessellate_objects(&self) -> Result<Vec<TriMesh>, TessellateError> {
+        self.objects
+            .iter()
+            .map(|o| o.geometry.try_tessellate().map_err(|source| TessellateError { object: o.name.clone(), source }))
+            .collect()
+    }
+
     /// Reads and validates a scene file; mesh paths are relative to the file's folder.
     pub fn try_load(path: &Path) -> Result<Scene, SceneError> {
         let text = std::fs::read_to_string(path)
@@ -247,22 +288,22 @@ impl Scene {
 
     /// Parses a scene; `mesh` loads a `mesh_file` geometry (its path as written, its scale).
     fn parse(text: &str, origin: &str, mesh: &dyn Fn(&Path, f64) -> Result<TriMesh, GeometryError>) -> Result<Scene, SceneError> {
-        let parse = |reason: String| SceneError::Parse { path: origin.to_string(), reason };
-        let file: SceneFile = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        let parse = |source: SceneSyntaxError| SceneError::Parse { path: origin.to_string(), source: Box::new(source) };
+        let file: SceneFile = toml::from_str(text).map_err(|e| parse(SceneSyntaxError::Toml(e)))?;
         let invalid = |reason: String| SceneError::Invalid { scene: file.name.clone(), reason };
         let mut objects = Vec::with_capacity(file.objects.len());
         for o in &file.objects {
             let kind = o.geometry.get("kind").and_then(|k| k.as_str()).unwrap_or_default();
             let geometry = if kind == "mesh_file" {
-                let m: MeshFile = o.geometry.clone().try_into().map_err(|e: toml::de::Error| {
-                    parse(format!("object {}: geometry: {e}", o.name))
+                let m: MeshFile = o.geometry.clone().try_into().map_err(|source: toml::de::Error| {
+                    parse(SceneSyntaxError::Geometry { object: o.name.clone(), source })
                 })?;
                 let mesh = mesh(&m.path, m.scale)
                     .map_err(|source| SceneError::Geometry { object: o.name.clone(), source })?;
                 Geometry::Mesh(mesh)
             } else {
-                o.geometry.clone().try_into().map_err(|e: toml::de::Error| {
-                    parse(format!("object {}: geometry: {e}", o.name))
+                o.geometry.clone().try_into().map_err(|source: toml::de::Error| {
+                    parse(SceneSyntaxError::Geometry { object: o.name.clone(), source })
                 })?
             };
             let start_pose =
@@ -358,7 +399,7 @@ impl Scene {
     /// Parses a scene from its canonical JSON and validates it.
     pub fn try_from_json(json: &str) -> Result<Scene, SceneError> {
         let scene: Scene = serde_json::from_str(json)
-            .map_err(|e| SceneError::Parse { path: "journal scene record".into(), reason: e.to_string() })?;
+            .map_err(|e| SceneError::Parse { path: "journal scene record".into(), source: Box::new(SceneSyntaxError::Json(e)) })?;
         scene.validate()?;
         Ok(scene)
     }
@@ -394,7 +435,7 @@ pub fn load_bundled_scene(name: &str) -> Result<Scene, SceneError> {
         let written = path.to_string_lossy();
         let (_, bytes) = BUNDLED_MESHES.iter().find(|(p, _)| *p == written).ok_or_else(|| GeometryError::Load {
             path: written.to_string(),
-            reason: format!("{origin} names a mesh that is not built in (add it to BUNDLED_MESHES in journal/src/scene.rs)"),
+            source: Box::new(MeshLoadError::NotBuiltIn { scene: origin.clone() }),
         })?;
         let format = path.extension().and_then(|e| e.to_str()).unwrap_or_default();
         TriMesh::try_from_bytes(bytes, format, scale, &format!("{written} (built in)"))

@@ -27,9 +27,9 @@ pub enum HierarchyError {
     /// The journal failed.
     #[error(transparent)]
     Journal(#[from] JournalError),
-    /// The session message is unusable.
+    /// The session message's scene is unusable.
     #[error("the session from xr is unusable: {0}")]
-    BadSession(String),
+    BadSession(#[source] tandem_journal::scene::SceneError),
     /// The study labels cannot be recorded, or disagree with the resumed journal's.
     #[error(transparent)]
     Study(#[from] StudyLabelError),
@@ -118,7 +118,7 @@ impl HierarchyCore {
 
     /// Creates the journal for a session.
     pub fn start(&mut self, spec: &SessionSpec) -> Result<(), HierarchyError> {
-        let scene = Scene::try_from_json(&spec.scene_json).map_err(|e| HierarchyError::BadSession(e.to_string()))?;
+        let scene = Scene::try_from_json(&spec.scene_json).map_err(HierarchyError::BadSession)?;
         let options = JournalOptions {
             frame_schema: spec.frame_schema.clone(),
             extra_metadata: {

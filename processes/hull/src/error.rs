@@ -70,6 +70,15 @@ pub enum HullError {
         /// What went wrong.
         message: String,
     },
+    /// A point or mesh file could not be read or written.
+    #[error("{path}: {source}")]
+    FileIo {
+        /// The file.
+        path: String,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
     /// An I/O error.
     #[error("I/O: {0}")]
     Io(#[from] std::io::Error),

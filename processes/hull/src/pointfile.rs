@@ -7,6 +7,10 @@ use glam::DVec3;
 use std::io::Write;
 use std::path::Path;
 
+fn io_err(path: &Path) -> impl Fn(std::io::Error) -> HullError + '_ {
+    move |source| HullError::FileIo { path: path.display().to_string(), source }
+}
+
 fn file_err(path: &Path, message: impl Into<String>) -> HullError {
     HullError::File {
         path: path.display().to_string(),
@@ -16,7 +20,7 @@ fn file_err(path: &Path, message: impl Into<String>) -> HullError {
 
 /// Reads a point file, choosing the format by extension (`.xyz`, `.ply`; case-insensitive).
 pub fn try_read_points(path: &Path) -> Result<Vec<DVec3>, HullError> {
-    let bytes = std::fs::read(path).map_err(|e| file_err(path, e.to_string()))?;
+    let bytes = std::fs::read(path).map_err(io_err(path))?;
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -311,7 +315,7 @@ pub fn try_write_ply(path: &Path, points: &[DVec3]) -> Result<(), HullError> {
             out.extend_from_slice(&c.to_le_bytes());
         }
     }
-    std::fs::write(path, out).map_err(|e| file_err(path, e.to_string()))
+    std::fs::write(path, out).map_err(io_err(path))
 }
 
 /// Writes points as ASCII XYZ with round-trip precision.
@@ -320,7 +324,7 @@ pub fn try_write_xyz(path: &Path, points: &[DVec3]) -> Result<(), HullError> {
     for p in points {
         writeln!(out, "{:?} {:?} {:?}", p.x, p.y, p.z)?;
     }
-    std::fs::write(path, out).map_err(|e| file_err(path, e.to_string()))
+    std::fs::write(path, out).map_err(io_err(path))
 }
 
 /// Writes the hull as a mesh, choosing OBJ or binary STL by extension.
@@ -367,5 +371,5 @@ pub fn try_write_mesh(path: &Path, hull: &Hull) -> Result<(), HullError> {
         }
         _ => return Err(file_err(path, "unknown mesh type (expected .obj or .stl)")),
     }
-    std::fs::write(path, out).map_err(|e| file_err(path, e.to_string()))
+    std::fs::write(path, out).map_err(io_err(path))
 }

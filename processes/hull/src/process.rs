@@ -6,9 +6,9 @@ use std::collections::BTreeSet;
 use std::sync::Arc;
 
 use glam::DVec3;
-use tandem_ipc_types::hullset::{push_group, WireGroupHull};
+use tandem_ipc_types::hullset::{push_group, HullSetError, WireGroupHull};
 use tandem_ipc_types::{HashText, HullItem, HullSetHeader, LAYOUT_VERSION};
-use tandem_journal::{Mode, Scene, State};
+use tandem_journal::{Mode, Scene, State, TessellateError};
 
 use crate::error::HullError;
 use crate::group::{GroupHullInput, GroupPadding, HullCache, HullSet, MemberGeometry};
@@ -18,13 +18,8 @@ use crate::rule::HullDigest;
 #[derive(Debug, thiserror::Error)]
 pub enum HullProcessError {
     /// An object's geometry does not tessellate.
-    #[error("object {name:?}: its geometry does not tessellate: {reason}")]
-    Geometry {
-        /// The object.
-        name: String,
-        /// Why.
-        reason: String,
-    },
+    #[error(transparent)]
+    Geometry(#[from] TessellateError),
     /// The state does not belong to the scene.
     #[error("the state has {state} objects, the scene {scene}: they are from different sessions")]
     SceneMismatch {
@@ -38,7 +33,7 @@ pub enum HullProcessError {
     Hull(#[from] HullError),
     /// A hull set from the wire does not decode.
     #[error("a hull set does not decode: {0}")]
-    Wire(String),
+    Wire(#[from] HullSetError),
 }
 
 /// A hull set ready to publish.
@@ -52,15 +47,7 @@ pub struct WireHullSet {
 
 /// Every object of `scene` tessellated once, in its object frame, by object index.
 pub fn try_tessellate_scene(scene: &Scene) -> Result<Vec<Arc<[DVec3]>>, HullProcessError> {
-    let mut geometry = Vec::with_capacity(scene.objects.len());
-    for o in &scene.objects {
-        let mesh = o
-            .geometry
-            .try_tessellate()
-            .map_err(|e| HullProcessError::Geometry { name: o.name.clone(), reason: e.to_string() })?;
-        geometry.push(Arc::from(mesh.vertices));
-    }
-    Ok(geometry)
+    Ok(scene.try_tessellate_objects()?.into_iter().map(|mesh| Arc::from(mesh.vertices)).collect())
 }
 
 /// The hull inputs of `state`'s groups (in the state's group order): each member's geometry
@@ -87,7 +74,7 @@ pub fn group_inputs(state: &State, geometry: &[Arc<[DVec3]>]) -> Vec<GroupHullIn
 /// The digest of a hull set as it travels on the wire (see [`HullDigest`]): equal to the
 /// digest of the [`HullSet`] it was made from.
 pub fn wire_digest(items: &[HullItem]) -> Result<HullDigest, HullProcessError> {
-    let groups = tandem_ipc_types::hullset::decode(items).map_err(|e| HullProcessError::Wire(e.to_string()))?;
+    let groups = tandem_ipc_types::hullset::decode(items)?;
     Ok(HullDigest::of_groups(groups.iter().map(|g| (g.group, g.vertices_m.iter()))))
 }
 

@@ -3,7 +3,7 @@
 
 use std::collections::BTreeSet;
 
-use tandem_hull::process::{HullProcessError, StateHulls};
+use tandem_hull::process::StateHulls;
 use tandem_hull::{contains_point, GroupPadding, HullSet};
 use tandem_journal::{GroupId, Scene, State};
 
@@ -23,10 +23,7 @@ impl SceneHulls {
     /// Tessellates every object of `scene` once (as tandem-hull does); hulls padded by
     /// `padding` (the session's: `tandem_hull::padding_from_metadata` of its journal or spec).
     pub fn try_new(scene: &Scene, padding: GroupPadding) -> Result<SceneHulls, VizError> {
-        let hulls = StateHulls::try_new(scene, padding).map_err(|e| match e {
-            HullProcessError::Geometry { name, reason } => VizError::Geometry { object: name, reason },
-            other => VizError::Input(other.to_string()),
-        })?;
+        let hulls = StateHulls::try_new(scene, padding)?;
         Ok(SceneHulls { hulls })
     }
 
@@ -37,10 +34,7 @@ impl SceneHulls {
 
     /// The hulls of every group of `state` (unchanged groups keep their hull).
     pub fn try_update(&mut self, state: &State) -> Result<HullSet, VizError> {
-        self.hulls.try_hull_set(state).map_err(|e| match e {
-            HullProcessError::Hull(h) => VizError::from(h),
-            other => VizError::Input(other.to_string()),
-        })
+        Ok(self.hulls.try_hull_set(state)?)
     }
 }
 

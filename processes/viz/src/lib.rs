@@ -83,19 +83,20 @@ pub enum VizError {
     #[error("rerun: flushing the recording failed: {0}")]
     Flush(String),
     /// An object's geometry could not be tessellated.
-    #[error("object {object:?}: its geometry cannot be drawn: {reason}")]
-    Geometry {
-        /// The object.
-        object: String,
-        /// Why.
-        reason: String,
-    },
+    #[error("the scene cannot be drawn: {0}")]
+    Geometry(#[from] tandem_journal::TessellateError),
     /// The hull library rejected the hierarchy.
     #[error("hulls: {0}")]
     Hull(#[from] tandem_hull::HullError),
+    /// The hulls of a state could not be computed (a state of another scene, a bad group).
+    #[error("hulls: {0}")]
+    StateHulls(#[from] tandem_hull::process::HullProcessError),
+    /// The scene's selection geometry (the grammar's replay) could not be prepared.
+    #[error("the scene's selection geometry: {0}")]
+    SceneGeometry(#[from] tandem_xr::geometry::GeometryPrepError),
     /// The robot description could not be loaded.
     #[error("robot: {0}")]
-    Robot(String),
+    Robot(#[from] tandem_robot::RobotError),
     /// The input does not fit (a state of another scene, an unknown object).
     #[error("{0}")]
     Input(String),
@@ -253,21 +254,14 @@ impl VizLogger {
     /// Logs the static scene (z-up world, table, obstacles), the UR5's capsule meshes at its
     /// home pose (`seq` 0) and the blueprint.
     pub fn try_new(rec: RecordingStream, scene: &Scene) -> Result<VizLogger, VizError> {
-        let robot = RobotModel::try_ur5().map_err(|e| VizError::Robot(e.to_string()))?;
+        let robot = RobotModel::try_ur5()?;
         Self::try_with_robot(rec, scene, robot)
     }
 
     /// [`VizLogger::try_new`] with another robot description.
     pub fn try_with_robot(rec: RecordingStream, scene: &Scene, robot: RobotModel) -> Result<VizLogger, VizError> {
-        let kinematics = Kinematics::try_new(&robot).map_err(|e| VizError::Robot(e.to_string()))?;
-        let mut meshes = Vec::with_capacity(scene.objects.len());
-        for o in &scene.objects {
-            meshes.push(
-                o.geometry
-                    .try_tessellate()
-                    .map_err(|e| VizError::Geometry { object: o.name.clone(), reason: e.to_string() })?,
-            );
-        }
+        let kinematics = Kinematics::try_new(&robot)?;
+        let meshes = scene.try_tessellate_objects()?;
         let viz = VizLogger {
             rec,
             scene: scene.clone(),

@@ -135,7 +135,7 @@ impl LiveViz {
     /// Hulls it computes itself are padded by the scene's `hull_padding_m` until
     /// [`LiveViz::set_hull_padding`] gives the session's.
     pub fn try_new(rec: RecordingStream, scene: &Scene) -> Result<LiveViz, VizError> {
-        let geometry = SceneGeometry::try_new(scene).map_err(|e| VizError::Input(e.to_string()))?;
+        let geometry = SceneGeometry::try_new(scene)?;
         let padding = geometry.padding;
         Ok(LiveViz {
             viz: VizLogger::try_new(rec, scene)?,
@@ -177,7 +177,7 @@ impl LiveViz {
         if *self.local_hulls.padding() == padding {
             return Ok(());
         }
-        self.geometry = SceneGeometry::try_with_padding(&self.scene, padding).map_err(|e| VizError::Input(e.to_string()))?;
+        self.geometry = SceneGeometry::try_with_padding(&self.scene, padding)?;
         self.local_hulls = SceneHulls::try_new(&self.scene, padding)?;
         if let Some(g) = &self.grammar {
             self.grammar = Some(Grammar::new(self.geometry.clone(), g.settings().clone()));

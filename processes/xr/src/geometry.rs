@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use glam::DVec3;
 use tandem_hull::{scene_padding, GroupPadding, PaddingOverrides};
-use tandem_journal::{Aabb, Pose, Scene, State};
+use tandem_journal::{Aabb, Pose, Scene, State, TessellateError};
 
 /// A ray: origin and unit direction, in metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -146,13 +146,8 @@ impl TriangleBvh {
 #[derive(Debug, thiserror::Error)]
 pub enum GeometryPrepError {
     /// Tessellation failed.
-    #[error("object {object}: {reason}")]
-    Tessellate {
-        /// The object.
-        object: String,
-        /// What went wrong.
-        reason: String,
-    },
+    #[error(transparent)]
+    Tessellate(#[from] TessellateError),
 }
 
 /// Every object's shape, in scene order, and the session's hull padding.
@@ -174,11 +169,7 @@ impl SceneGeometry {
     /// from `tandem_hull::scene_padding` or a journal's `tandem_hull::padding_from_metadata`).
     pub fn try_with_padding(scene: &Scene, padding: GroupPadding) -> Result<SceneGeometry, GeometryPrepError> {
         let mut shapes = Vec::with_capacity(scene.objects.len());
-        for o in &scene.objects {
-            let mesh = o
-                .geometry
-                .try_tessellate()
-                .map_err(|e| GeometryPrepError::Tessellate { object: o.name.clone(), reason: e.to_string() })?;
+        for (o, mesh) in scene.objects.iter().zip(scene.try_tessellate_objects()?) {
             let Aabb { lo, hi } = Aabb::from_points(&mesh.vertices);
             let hull_points: Arc<[DVec3]> = Arc::from(mesh.vertices.clone());
             let bvh = TriangleBvh::new(&mesh.vertices, &mesh.triangles);

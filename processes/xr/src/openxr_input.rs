@@ -601,11 +601,11 @@ impl OpenXrSource {
 
 impl FrameSource for OpenXrSource {
     fn next_frame(&mut self, _state: &State) -> Result<Option<ControllerFrame>, SessionError> {
-        self.next_xr_frame().map_err(|e| SessionError::Source(e.to_string()))
+        self.next_xr_frame().map_err(|e| SessionError::Source(Box::new(e)))
     }
 
     fn request_exit(&mut self) -> Result<(), SessionError> {
-        OpenXrSource::request_exit(self).map_err(|e| SessionError::Source(e.to_string()))
+        OpenXrSource::request_exit(self).map_err(|e| SessionError::Source(Box::new(e)))
     }
 }
 

@@ -21,7 +21,7 @@ pub enum ReplayError {
         reason: String,
     },
     /// A frame record does not decode.
-    #[error("{path}: frame {index} (byte {offset}) does not decode: {reason}")]
+    #[error("{path}: frame {index} (byte {offset}) does not decode: {source}")]
     Frame {
         /// The journal.
         path: String,
@@ -30,7 +30,8 @@ pub enum ReplayError {
         /// Byte offset.
         offset: u64,
         /// Why.
-        reason: String,
+        #[source]
+        source: serde_json::Error,
     },
     /// A frame names a state version the journal does not have.
     #[error("{path}: frame {index} was interpreted against seq {seq}, which the journal does not reach")]
@@ -71,12 +72,13 @@ pub enum ReplayError {
         recorded: u64,
     },
     /// The scene's geometry is unusable.
-    #[error("{path}: {reason}")]
+    #[error("{path}: {source}")]
     Geometry {
         /// The journal.
         path: String,
         /// Why.
-        reason: String,
+        #[source]
+        source: crate::geometry::GeometryPrepError,
     },
 }
 
@@ -129,18 +131,18 @@ pub fn replay_frames(journal: &Journal, mut visit: impl FnMut(&ReplayedCommand<'
     let padding = tandem_hull::padding_from_metadata(&journal.meta, &journal.scene)
         .map_err(|e| ReplayError::Settings { path: path.clone(), reason: e.to_string() })?;
     let geometry = SceneGeometry::try_with_padding(&journal.scene, padding)
-        .map_err(|e| ReplayError::Geometry { path: path.clone(), reason: e.to_string() })?;
+        .map_err(|source| ReplayError::Geometry { path: path.clone(), source })?;
     let mut grammar = Grammar::new(geometry, settings);
     let recorded = journal.events();
     let mut current: State = journal.initial_state();
     let mut view: State = current.clone();
     let mut refused = 0u64;
     for (index, m) in journal.frames().iter().enumerate() {
-        let record: FrameRecord = serde_json::from_slice(journal.message_bytes(m)).map_err(|e| ReplayError::Frame {
+        let record: FrameRecord = serde_json::from_slice(journal.message_bytes(m)).map_err(|source| ReplayError::Frame {
             path: path.clone(),
             index,
             offset: m.offset,
-            reason: e.to_string(),
+            source,
         })?;
         let seq = record.state_seq;
         if seq > recorded.len() as u64 {

@@ -48,7 +48,7 @@ pub enum SessionError {
     },
     /// The frame source failed (e.g. the OpenXR runtime).
     #[error("frame source: {0}")]
-    Source(String),
+    Source(#[source] Box<dyn std::error::Error + Send + Sync>),
 }
 
 /// Where a session's controller frames come from: a script, or a live OpenXR runtime.

@@ -19,13 +19,31 @@ pub enum RenderError {
     #[error("render: {0}")]
     Gpu(String),
     /// The PNG could not be written or read.
-    #[error("png {path}: {reason}")]
+    #[error("png {path}: {source}")]
     Png {
         /// The file.
         path: String,
         /// Why.
-        reason: String,
+        #[source]
+        source: PngError,
     },
+}
+
+/// Why a PNG could not be written or read (the cause of [`RenderError::Png`]).
+#[derive(Debug, thiserror::Error)]
+pub enum PngError {
+    /// The file could not be opened or created.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// Encoding failed.
+    #[error(transparent)]
+    Encode(#[from] png::EncodingError),
+    /// The file is not a readable PNG.
+    #[error(transparent)]
+    Decode(#[from] png::DecodingError),
+    /// The PNG is not 8-bit RGBA, or too large.
+    #[error("{0}")]
+    Format(String),
 }
 
 fn gpu_err(e: impl std::fmt::Display) -> RenderError {
@@ -46,26 +64,26 @@ pub struct Image {
 impl Image {
     /// Writes the image as PNG.
     pub fn write_png(&self, path: &Path) -> Result<(), RenderError> {
-        let err = |reason: String| RenderError::Png { path: path.display().to_string(), reason };
-        let file = std::fs::File::create(path).map_err(|e| err(e.to_string()))?;
+        let err = |source: PngError| RenderError::Png { path: path.display().to_string(), source };
+        let file = std::fs::File::create(path).map_err(|e| err(e.into()))?;
         let mut enc = png::Encoder::new(std::io::BufWriter::new(file), self.width, self.height);
         enc.set_color(png::ColorType::Rgba);
         enc.set_depth(png::BitDepth::Eight);
-        let mut w = enc.write_header().map_err(|e| err(e.to_string()))?;
-        w.write_image_data(&self.rgba).map_err(|e| err(e.to_string()))?;
-        w.finish().map_err(|e| err(e.to_string()))
+        let mut w = enc.write_header().map_err(|e| err(e.into()))?;
+        w.write_image_data(&self.rgba).map_err(|e| err(e.into()))?;
+        w.finish().map_err(|e| err(e.into()))
     }
 
     /// Reads an RGBA8 PNG.
     pub fn read_png(path: &Path) -> Result<Image, RenderError> {
-        let err = |reason: String| RenderError::Png { path: path.display().to_string(), reason };
-        let file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
-        let mut dec = png::Decoder::new(std::io::BufReader::new(file)).read_info().map_err(|e| err(e.to_string()))?;
-        let size = dec.output_buffer_size().ok_or_else(|| err("image too large".into()))?;
+        let err = |source: PngError| RenderError::Png { path: path.display().to_string(), source };
+        let file = std::fs::File::open(path).map_err(|e| err(e.into()))?;
+        let mut dec = png::Decoder::new(std::io::BufReader::new(file)).read_info().map_err(|e| err(e.into()))?;
+        let size = dec.output_buffer_size().ok_or_else(|| err(PngError::Format("image too large".into())))?;
         let mut buf = vec![0; size];
-        let info = dec.next_frame(&mut buf).map_err(|e| err(e.to_string()))?;
+        let info = dec.next_frame(&mut buf).map_err(|e| err(e.into()))?;
         if info.color_type != png::ColorType::Rgba || info.bit_depth != png::BitDepth::Eight {
-            return Err(err(format!("expected 8-bit RGBA, got {:?} {:?}", info.color_type, info.bit_depth)));
+            return Err(err(PngError::Format(format!("expected 8-bit RGBA, got {:?} {:?}", info.color_type, info.bit_depth))));
         }
         buf.truncate(info.buffer_size());
         Ok(Image { width: info.width, height: info.height, rgba: buf })

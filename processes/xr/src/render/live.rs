@@ -429,7 +429,7 @@ impl RenderingSource {
 impl FrameSource for RenderingSource {
     fn next_frame(&mut self, _state: &State) -> Result<Option<ControllerFrame>, SessionError> {
         self.next_xr_frame()
-            .map_err(|e| SessionError::Source(e.to_string()))
+            .map_err(|e| SessionError::Source(Box::new(e)))
     }
 
     /// The render thread asks the runtime to end the session (`xrRequestExitSession`) and runs
