@@ -19,16 +19,6 @@ use tandem_openxr_test_runtime::vulkan::VIEW_SIZE_ENV;
 
 use support::*;
 
-/// The test runtime's shared library, built with the workspace (a cdylib dependency of tandem-xr).
-fn runtime_library() -> std::path::PathBuf {
-    let bin = bin_dir();
-    let candidates = [bin.join("deps/libtandem_openxr_test_runtime.so"), bin.join("libtandem_openxr_test_runtime.so")];
-    candidates
-        .iter()
-        .find(|p| p.exists())
-        .cloned()
-        .unwrap_or_else(|| panic!("libtandem_openxr_test_runtime.so is not built in {}", bin.display()))
-}
 
 #[test]
 fn tandem_up_with_openxr_gives_the_tandem_run_journal() {
@@ -39,12 +29,7 @@ fn tandem_up_with_openxr_gives_the_tandem_run_journal() {
     let (_, session) = tandem_xr::session::record_openxr_session(&script, &dir.path().join("rec.mcap")).expect("session file");
     let session_file = dir.path().join("session.json");
     session.write(&session_file).expect("write the session file");
-    let manifest = dir.path().join("runtime.json");
-    let json = serde_json::json!({
-        "file_format_version": "1.0.0",
-        "runtime": { "name": "tandem-openxr-test-runtime", "library_path": runtime_library() }
-    });
-    std::fs::write(&manifest, json.to_string()).expect("manifest");
+    let manifest = tandem_openxr_test_runtime::manifest::try_manifest_for_this_program(dir.path()).expect("manifest");
     let prefix = format!("tandem-test-xr-up-{}", std::process::id());
     let journal_dir = dir.path().join("session");
     let mut up = Command::new(bin_dir().join("tandem"))

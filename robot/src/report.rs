@@ -79,6 +79,12 @@ impl SimReport {
         }
     }
 
+    /// The worst placement error over the objects: (position in mm, angle in degrees), each
+    /// the largest of its own kind (0 for no objects).
+    pub fn worst_error(&self) -> (f64, f64) {
+        self.objects.iter().fold((0.0, 0.0), |(mm, deg), e| (f64::max(mm, e.position_error_mm), f64::max(deg, e.angle_error_deg)))
+    }
+
     /// The one summary line of the report, as the recording, `tandem demo` and `tandem replay`
     /// show it: `succeeded: 12.34 s simulated, 0 robot collisions`.
     pub fn summary(&self) -> String {
@@ -100,6 +106,15 @@ mod tests {
             sim_time_s: 12.345,
             real_time_factor: 80.0,
         }
+    }
+
+    #[test]
+    fn the_worst_error_takes_each_kind_from_its_own_worst_object() {
+        let mut r = report(true);
+        assert_eq!(r.worst_error(), (0.0, 0.0));
+        let e = |position_error_mm, angle_error_deg| ObjectError { name: "o".into(), position_error_mm, angle_error_deg };
+        r.objects = vec![e(1.5, 0.2), e(0.3, 4.0), e(0.9, 1.0)];
+        assert_eq!(r.worst_error(), (1.5, 4.0));
     }
 
     #[test]

@@ -10,36 +10,12 @@ use std::process::Command;
 mod common;
 use common::{bin_dir, build_bins, workspace};
 
-/// The OpenXR test runtime's shared library, built by cargo next to the test binary (a
-/// dependency of tandem-xr with crate-type cdylib).
-fn runtime_library() -> std::path::PathBuf {
-    let deps = std::env::current_exe()
-        .expect("test exe")
-        .parent()
-        .expect("deps")
-        .to_path_buf();
-    for dir in [deps.clone(), bin_dir()] {
-        let p = dir.join("libtandem_openxr_test_runtime.so");
-        if p.exists() {
-            return p;
-        }
-    }
-    panic!(
-        "libtandem_openxr_test_runtime.so is not built next to {}",
-        deps.display()
-    );
-}
 
 #[test]
 fn the_missing_session_message_names_a_command_that_writes_a_session_file() {
     build_bins();
     let dir = tempfile::tempdir().expect("dir");
-    let manifest = dir.path().join("runtime.json");
-    let json = serde_json::json!({
-        "file_format_version": "1.0.0",
-        "runtime": { "name": "tandem-openxr-test-runtime", "library_path": runtime_library() }
-    });
-    std::fs::write(&manifest, json.to_string()).expect("manifest");
+    let manifest = tandem_openxr_test_runtime::manifest::try_manifest_for_this_program(dir.path()).expect("manifest");
     let out = Command::new(bin_dir().join("tandem-xr"))
         .args([
             "--xr",

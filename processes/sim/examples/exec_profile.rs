@@ -76,16 +76,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (r, d) = try_simulate_profiled(&scene, &robot, &plan, None, &opts, &mut |_, _| {})?;
     let wall = w.elapsed().as_secs_f64();
     let st = d.stats();
-    let worst_mm = r
-        .objects
-        .iter()
-        .map(|e| e.position_error_mm)
-        .fold(0.0, f64::max);
-    let worst_deg = r
-        .objects
-        .iter()
-        .map(|e| e.angle_error_deg)
-        .fold(0.0, f64::max);
+    let (worst_mm, worst_deg) = r.worst_error();
     println!(
         "success {} collisions {} worst {worst_mm:.3} mm {worst_deg:.3} deg; sim {:.2} s wall {wall:.2} s rtf {:.1}",
         r.success, r.robot_collisions, r.sim_time_s, r.real_time_factor

@@ -11,7 +11,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{bail, Context as _};
+use anyhow::Context as _;
 use tandem_openxr_test_runtime::session_file::SESSION_ENV;
 use tandem_openxr_test_runtime::vulkan::VIEW_SIZE_ENV;
 use tandem_xr::render::headset::{FrameStep, HeadsetRenderer, HeadsetSettings};
@@ -25,21 +25,6 @@ const FROM_NS: u64 = 4_800_000_000;
 const LOOK_DOWN_RAD: f32 = 0.5;
 const FRAMES: usize = 200;
 
-fn runtime_library() -> anyhow::Result<PathBuf> {
-    let exe = std::env::current_exe()?;
-    let examples = exe.parent().context("no parent")?;
-    let profile = examples.parent().context("no parent")?;
-    for dir in [profile.join("deps"), profile.to_path_buf()] {
-        let p = dir.join("libtandem_openxr_test_runtime.so");
-        if p.exists() {
-            return Ok(p);
-        }
-    }
-    bail!(
-        "libtandem_openxr_test_runtime.so not found under {}",
-        profile.display()
-    )
-}
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     let k = ((sorted.len() as f64 - 1.0) * p).round() as usize;
@@ -87,12 +72,7 @@ fn main() -> anyhow::Result<()> {
     }
     let file = dir.path().join("session.json");
     session.write(&file)?;
-    let manifest = dir.path().join("runtime.json");
-    let json = serde_json::json!({
-        "file_format_version": "1.0.0",
-        "runtime": { "name": "tandem-openxr-test-runtime", "library_path": runtime_library()? }
-    });
-    std::fs::write(&manifest, json.to_string())?;
+    let manifest = tandem_openxr_test_runtime::manifest::try_manifest_for_this_program(dir.path()).map_err(anyhow::Error::msg)?;
     std::env::set_var("XR_RUNTIME_JSON", &manifest);
     std::env::set_var(SESSION_ENV, &file);
     println!(

@@ -23,17 +23,6 @@ use tandem_xr::{GrammarSettings, SceneGeometry};
 
 const FROM_NS: u64 = 4_800_000_000;
 
-fn runtime_library() -> anyhow::Result<PathBuf> {
-    let exe = std::env::current_exe()?;
-    let profile = exe.parent().and_then(|p| p.parent()).context("no profile folder")?;
-    for dir in [profile.join("deps"), profile.to_path_buf()] {
-        let p = dir.join("libtandem_openxr_test_runtime.so");
-        if p.exists() {
-            return Ok(p);
-        }
-    }
-    bail!("libtandem_openxr_test_runtime.so not found under {}", profile.display())
-}
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     let k = ((sorted.len() as f64 - 1.0) * p).round() as usize;
@@ -71,12 +60,7 @@ fn main() -> anyhow::Result<()> {
             .collect();
         let file = dir.path().join("session.json");
         session.write(&file)?;
-        let manifest = dir.path().join("runtime.json");
-        let json = serde_json::json!({
-            "file_format_version": "1.0.0",
-            "runtime": { "name": "tandem-openxr-test-runtime", "library_path": runtime_library()? }
-        });
-        std::fs::write(&manifest, json.to_string())?;
+        let manifest = tandem_openxr_test_runtime::manifest::try_manifest_for_this_program(dir.path()).map_err(anyhow::Error::msg)?;
         std::env::set_var("XR_RUNTIME_JSON", &manifest);
         std::env::set_var(SESSION_ENV, &file);
     }

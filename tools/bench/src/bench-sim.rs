@@ -128,16 +128,7 @@ fn main() -> Result<()> {
                     )?;
                     let (wall_s, cpu_s) = (wall.elapsed().as_secs_f64(), thread_cpu_s()? - cpu);
                     let st = d.stats();
-                    let worst_mm = r
-                        .objects
-                        .iter()
-                        .map(|e| e.position_error_mm)
-                        .fold(0.0, f64::max);
-                    let worst_deg = r
-                        .objects
-                        .iter()
-                        .map(|e| e.angle_error_deg)
-                        .fold(0.0, f64::max);
+                    let (worst_mm, worst_deg) = r.worst_error();
                     let timers = d.mujoco_timers();
                     let step_s = timers.stages.first().map_or(0.0, |t| t.1).max(1e-12);
                     let shares: Vec<String> = timers

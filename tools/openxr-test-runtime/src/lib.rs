@@ -24,6 +24,7 @@
 // pointers after null checks.
 #![allow(unsafe_code)]
 
+pub mod manifest;
 pub mod profiles;
 pub mod session_file;
 

@@ -6,7 +6,7 @@
 //! to EXITING when the runtime's session file ends (270 frames: 3 s of display time).
 #![allow(clippy::unwrap_used)]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::mpsc::channel;
 use std::time::Duration;
@@ -20,24 +20,6 @@ use tandem_openxr_test_runtime::vulkan::{read_captured_frames, CAPTURE_ENV, VIEW
 const TIMEOUT: Duration = Duration::from_secs(300);
 const FRAMES: usize = 270;
 
-/// The runtime's shared library, next to this test's binary.
-fn runtime_library() -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let bin = exe.parent().and_then(Path::parent).unwrap().to_path_buf();
-    // deps/ first: `cargo test` rebuilds the library there (it copies it up only on `cargo build`)
-    [
-        bin.join("deps/libtandem_openxr_test_runtime.so"),
-        bin.join("libtandem_openxr_test_runtime.so"),
-    ]
-    .into_iter()
-    .find(|p| p.exists())
-    .unwrap_or_else(|| {
-        panic!(
-            "libtandem_openxr_test_runtime.so is not built in {}",
-            bin.display()
-        )
-    })
-}
 
 fn session() -> SessionFile {
     let pose = |x: f32| PoseF32 {
@@ -88,9 +70,7 @@ fn hello_xr_runs_its_session_to_the_end_against_the_test_runtime() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(dir.join("capture")).unwrap();
     session().write(&dir.join("session.json")).unwrap();
-    let manifest = dir.join("runtime.json");
-    let json = serde_json::json!({ "file_format_version": "1.0.0", "runtime": { "name": "tandem-openxr-test-runtime", "library_path": runtime_library() } });
-    std::fs::write(&manifest, json.to_string()).unwrap();
+    let manifest = tandem_openxr_test_runtime::manifest::try_manifest_for_this_program(&dir).unwrap();
     let validation = dir.join("validation.txt");
     let log_file = std::fs::File::create(dir.join("hello_xr.log")).unwrap();
     let mut child = Command::new(hello)

@@ -81,19 +81,6 @@ pub fn repo_root() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// The OpenXR test runtime's shared library, built by cargo next to the test binary (it is a
-/// dependency with crate-type cdylib).
-pub fn runtime_library() -> std::path::PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let deps = exe.parent().unwrap();
-    for dir in [deps, deps.parent().unwrap()] {
-        let p = dir.join("libtandem_openxr_test_runtime.so");
-        if p.exists() {
-            return p;
-        }
-    }
-    panic!("libtandem_openxr_test_runtime.so is not built next to {}; run `cargo build -p tandem-openxr-test-runtime`", deps.display());
-}
 
 /// Writes a loader manifest for the test runtime into `dir` and returns its path (for
 /// `XR_RUNTIME_JSON`). Also turns the Khronos core validation layer on for the instances created
@@ -104,13 +91,7 @@ pub fn runtime_manifest(dir: &Path) -> std::path::PathBuf {
     std::env::set_var("XR_ENABLE_API_LAYERS", "XR_APILAYER_LUNARG_core_validation");
     std::env::set_var("XR_CORE_VALIDATION_EXPORT_TYPE", "text");
     std::env::set_var("XR_CORE_VALIDATION_FILE_NAME", dir.join("validation.txt"));
-    let manifest = dir.join("runtime.json");
-    let json = serde_json::json!({
-        "file_format_version": "1.0.0",
-        "runtime": { "name": "tandem-openxr-test-runtime", "library_path": runtime_library() }
-    });
-    std::fs::write(&manifest, json.to_string()).unwrap();
-    manifest
+    tandem_openxr_test_runtime::manifest::try_manifest_for_this_program(dir).expect("the test runtime's loader manifest")
 }
 
 #[cfg(feature = "device")]
