@@ -18,8 +18,8 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
-use tandem_ipc_types::port::{fixed_inlet, json_inlet, Inlet, JsonInlet};
-use tandem_ipc_types::{EditAckMsg, Ipc, Services, StateHeader, Topic};
+use tandem_ipc_types::port::{fixed_inlet, slice_inlet, Inlet, SliceInlet};
+use tandem_ipc_types::{EditAckMsg, Ipc, Services, StateHeader, StateItem, Topic};
 use tandem_journal::fault::{Fault, FAULT_ENV};
 use tandem_journal::Journal;
 use tandem_tests::guard::assert_test_fails;
@@ -30,7 +30,7 @@ struct Watch<'a> {
     lines: Receiver<String>,
     pids: BTreeMap<String, u32>,
     acks: &'a Inlet<EditAckMsg, ()>,
-    state: &'a JsonInlet<StateHeader>,
+    state: &'a SliceInlet<StateItem, StateHeader>,
     waitset: &'a WaitSet<Ipc>,
     seen_acks: Vec<EditAckMsg>,
     last: Option<StateHeader>,
@@ -101,7 +101,7 @@ fn killing_each_process_in_turn_loses_no_acknowledged_edit() {
     let services = Services::new(&prefix).expect("prefix");
     let node = tandem_ipc_types::node::create_node().expect("node");
     let acks = fixed_inlet::<EditAckMsg>(&node, &services, Topic::Acks).expect("acks");
-    let state = json_inlet::<StateHeader>(&node, &services, Topic::State).expect("state");
+    let state = slice_inlet::<StateItem, StateHeader>(&node, &services, Topic::State).expect("state");
     let waitset = WaitSetBuilder::new().create::<Ipc>().expect("waitset");
     let _g1 = waitset.attach_notification(&acks.listener).expect("attach");
     let _g2 = waitset.attach_notification(&state.listener).expect("attach");

@@ -16,6 +16,7 @@ pub mod runtime;
 pub mod service;
 pub mod shell;
 pub mod spec;
+pub mod statewire;
 pub mod wire;
 
 pub use convert::{command_from_wire, command_to_wire, frame_from_wire, frame_record, frame_to_wire, ConvertError};

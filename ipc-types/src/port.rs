@@ -48,6 +48,10 @@ const SIM_STATE_SUBSCRIBERS: usize = 4;
 /// The first number of objects reserved in a simulator-state sample (it grows in powers of two).
 const INITIAL_SIM_OBJECTS: usize = 64;
 
+/// The first number of items reserved in a hierarchy-state sample (it grows in powers of two;
+/// the gear train with a full undo history is a few hundred).
+const INITIAL_STATE_ITEMS: usize = 1024;
+
 /// How a slice topic is set up: every per-topic setting in one place.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct SliceSettings {
@@ -65,6 +69,7 @@ struct SliceSettings {
 fn slice_settings(topic: Topic) -> SliceSettings {
     match topic {
         Topic::Sim => SliceSettings { queue: SIM_STATE_QUEUE, subscribers: SIM_STATE_SUBSCRIBERS, initial_len: INITIAL_SIM_OBJECTS },
+        Topic::State => SliceSettings { queue: BUFFER, subscribers: 16, initial_len: INITIAL_STATE_ITEMS },
         _ => SliceSettings { queue: BUFFER, subscribers: 16, initial_len: INITIAL_JSON_BYTES },
     }
 }

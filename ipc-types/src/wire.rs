@@ -272,8 +272,9 @@ pub struct EditAckMsg {
     pub results: [CommandResultWire; MAX_COMMANDS_PER_FRAME],
 }
 
-/// hierarchy → all: the header of the hierarchy state; the payload is the state as JSON
-/// (`tandem_journal::State`). Published after every change, kept as history for late joiners.
+/// hierarchy → all: the header of the hierarchy state; the payload is the state as a slice of
+/// [`StateItem`]s ([`crate::statewire`]). Published after every change, kept as history for
+/// late joiners.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("tandem.StateHeader.v1")]
 #[repr(C)]
@@ -292,6 +293,50 @@ pub struct StateHeader {
     pub exported: u32,
     /// The state hash.
     pub state_hash: HashText,
+}
+
+/// Kinds of [`StateItem::kind`]. A state's payload is, in this order: one `STATE`; one
+/// `OBJECT` per scene object, in scene order; per group, ascending by id, a `GROUP` followed
+/// by its `MEMBER`s and `CHILD`ren; then per undo step, oldest first, an `UNDO` followed by
+/// its patch; then per redo step, the next redo last, a `REDO` followed by its patch. A patch
+/// is `OBJECT`s (the objects it sets, in its order), then `GROUP`s (each with its members and
+/// children) and `GROUP_REMOVED`s in its order.
+pub mod state_item {
+    /// The whole state: `a` = the id the next new group gets, `b` = 1 once exported.
+    pub const STATE: u32 = 1;
+    /// An object: `a` = its index in the scene, `b` = its group's id + 1 (0: ungrouped),
+    /// `pose` = its pose in the world.
+    pub const OBJECT: u32 = 2;
+    /// A group: `a` = its id, `b` = its parent's id + 1 (0: a root), `c` = its mode
+    /// (0 relative, 1 absolute), `pose` = its frame in the world.
+    pub const GROUP: u32 = 3;
+    /// A member of the group before: `a` = the object's index.
+    pub const MEMBER: u32 = 4;
+    /// A child of the group before: `a` = the child group's id.
+    pub const CHILD: u32 = 5;
+    /// An undo step: `a` and `b` as in `STATE`, for the state the step restores.
+    pub const UNDO: u32 = 6;
+    /// A redo step: `a` and `b` as in `STATE`, for the state the step restores.
+    pub const REDO: u32 = 7;
+    /// In a patch: the group `a` is removed.
+    pub const GROUP_REMOVED: u32 = 8;
+}
+
+/// One element of a state's payload (see [`state_item`]): fixed-layout, read in place.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.StateItem.v1")]
+#[repr(C)]
+pub struct StateItem {
+    /// One of [`state_item`].
+    pub kind: u32,
+    /// See [`state_item`].
+    pub a: u32,
+    /// See [`state_item`].
+    pub b: u32,
+    /// See [`state_item`].
+    pub c: u32,
+    /// See [`state_item`].
+    pub pose: PoseWire,
 }
 
 /// hierarchy → all: the header of one journal event (payload: the event's JSON, as in the

@@ -2,8 +2,8 @@
 
 use iceoryx2::prelude::*;
 use iceoryx2::service::attribute::{AttributeKey, AttributeSpecifier, AttributeValue};
-use tandem_ipc_types::port::{fixed_inlet, json_inlet};
-use tandem_ipc_types::{EditAckMsg, IpcError, Services, StateHeader, Topic, LAYOUT_ATTRIBUTE};
+use tandem_ipc_types::port::{fixed_inlet, slice_inlet};
+use tandem_ipc_types::{EditAckMsg, IpcError, Services, StateHeader, StateItem, Topic, LAYOUT_ATTRIBUTE};
 
 #[test]
 fn a_service_of_another_layout_version_is_refused() {
@@ -26,5 +26,5 @@ fn a_service_of_another_layout_version_is_refused() {
     assert!(matches!(err, IpcError::LayoutMismatch { .. }), "{err:?}");
     assert!(err.to_string().contains("another message layout"), "{err}");
     // the same build connects fine
-    json_inlet::<StateHeader>(&node, &services, Topic::State).expect("same layout");
+    slice_inlet::<StateItem, StateHeader>(&node, &services, Topic::State).expect("same layout");
 }

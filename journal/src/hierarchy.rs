@@ -99,6 +99,14 @@ pub struct Patch {
     pub(crate) digest: std::sync::OnceLock<[u8; 32]>,
 }
 
+impl Patch {
+    /// A patch that sets `objects` (by index) and `groups` (by id; `None` removes one), the
+    /// next group id and the export flag.
+    pub fn new(objects: Vec<(u32, ObjectState)>, groups: Vec<(GroupId, Option<Group>)>, next_group: u32, exported: bool) -> Patch {
+        Patch { objects, groups, next_group, exported, digest: std::sync::OnceLock::new() }
+    }
+}
+
 impl PartialEq for Patch {
     fn eq(&self, other: &Self) -> bool {
         self.objects == other.objects
@@ -188,6 +196,42 @@ impl State {
     /// How many edits can be undone and redone now.
     pub fn undo_redo_depth(&self) -> (usize, usize) {
         (self.undo.len(), self.redo.len())
+    }
+
+    /// The patches that undo the last edits, oldest first (at most [`UNDO_DEPTH`]), and those
+    /// that redo undone ones, the next redo last: with the objects, groups, next group id and
+    /// export flag, everything a state is (its wire form, `tandem_ipc_types::statewire`).
+    pub fn history(&self) -> (impl ExactSizeIterator<Item = &Patch>, &[Patch]) {
+        (self.undo.iter(), &self.redo)
+    }
+
+    /// A state from its parts (a state's wire form, decoded): `objects` in scene order, the
+    /// groups, the next group id, whether exported, and the history as [`State::history`]
+    /// gives it. The parts are checked: at most [`UNDO_DEPTH`] undo patches, groups keyed by
+    /// their ids, and every invariant of [`crate::check_invariants`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn try_from_parts(
+        seq: u64,
+        objects: Vec<ObjectState>,
+        groups: Vec<Group>,
+        next_group: u32,
+        exported: bool,
+        undo: Vec<Patch>,
+        redo: Vec<Patch>,
+    ) -> Result<State, crate::invariants::InvariantViolation> {
+        let bad = |s: String| crate::invariants::InvariantViolation(s);
+        if undo.len() > UNDO_DEPTH {
+            return Err(bad(format!("{} undo steps, more than the {UNDO_DEPTH} kept", undo.len())));
+        }
+        let count = groups.len();
+        let groups: BTreeMap<GroupId, Group> = groups.into_iter().map(|g| (g.id, g)).collect();
+        if groups.len() != count {
+            return Err(bad("two groups have the same id".into()));
+        }
+        let mut state = State { seq, objects, groups, next_group, exported, undo: undo.into(), redo, names: BTreeMap::new() };
+        state.rebuild_name_index();
+        crate::check_invariants(&state)?;
+        Ok(state)
     }
 
     /// Groups without a parent, ascending.

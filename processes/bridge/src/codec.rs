@@ -9,7 +9,7 @@
 use tandem_ipc_types::{
     AssemblySpecHeader, CommandResultWire, ControllerFrameWire, EditAckMsg, EditCommandWire, EventHeader, FrameMsg, HandWire,
     HashText, HullItem, HullSetHeader, NameText, ObjectPoseWire, PlanHeader, PoseWire, ReasonText, SceneHeader,
-    SessionHeader, SimReportHeader, SimStateHeader, StateHeader, TargetsHeader, VizStatusMsg,
+    SessionHeader, SimReportHeader, SimStateHeader, StateHeader, StateItem, TargetsHeader, VizStatusMsg,
 };
 
 /// Why bytes from the peer could not be decoded.
@@ -190,6 +190,7 @@ wire_struct! {
     TargetsHeader { layout_version, spec_seq, ok, reserved }
     PlanHeader { layout_version, spec_seq, ok, reserved }
     ObjectPoseWire { object, reserved, pose }
+    StateItem { kind, a, b, c, pose }
     SimStateHeader {
         layout_version, spec_seq, sim_time_ns, joint_positions_rad, joint_velocities_rad_per_s, segment, done, state_index
     }

@@ -13,7 +13,7 @@ use tandem_ipc_types::port::{
 };
 use tandem_ipc_types::{
     AssemblySpecHeader, EditAckMsg, EventHeader, FrameMsg, HullItem, HullSetHeader, Ipc, IpcError, ObjectPoseWire, PlanHeader,
-    SceneHeader, Services, SessionHeader, SimReportHeader, SimStateHeader, StateHeader, TargetsHeader, Topic, VizStatusMsg,
+    SceneHeader, Services, SessionHeader, SimReportHeader, SimStateHeader, StateHeader, StateItem, TargetsHeader, Topic, VizStatusMsg,
 };
 
 use crate::codec::{from_bytes, get_slice, put_slice, to_bytes, CodecError, Reader, Wire};
@@ -172,7 +172,7 @@ pub fn open_reader(node: &Node<Ipc>, s: &Services, topic: Topic) -> Result<Box<d
         Topic::Frames => reader!(fixed FrameMsg, node, s, topic),
         Topic::Acks => reader!(fixed EditAckMsg, node, s, topic),
         Topic::Events => Box::new(SliceReader::<u8, EventHeader> { topic, inlet: event_inlet::<EventHeader>(node, s)? }),
-        Topic::State => reader!(slice u8, StateHeader, node, s, topic),
+        Topic::State => reader!(slice StateItem, StateHeader, node, s, topic),
         Topic::Scene => reader!(slice u8, SceneHeader, node, s, topic),
         Topic::Hulls => reader!(slice HullItem, HullSetHeader, node, s, topic),
         Topic::Spec => reader!(slice u8, AssemblySpecHeader, node, s, topic),
@@ -197,6 +197,8 @@ macro_rules! writer {
 const HULL_ITEM_BYTES: usize = 5 * 4 + 8 + 3 * 8;
 /// The fewest bytes an object pose takes on the link.
 const OBJECT_POSE_BYTES: usize = 2 * 4 + 7 * 8;
+/// The fewest bytes a state item takes on the link (four u32, a pose).
+const STATE_ITEM_BYTES: usize = 4 * 4 + 7 * 8;
 
 /// Opens the writer of a service the bridge receives.
 pub fn open_writer(node: &Node<Ipc>, s: &Services, topic: Topic) -> Result<Box<dyn LocalWriter>, IpcError> {
@@ -207,7 +209,7 @@ pub fn open_writer(node: &Node<Ipc>, s: &Services, topic: Topic) -> Result<Box<d
         Topic::Events => {
             Box::new(SliceWriter::<u8, EventHeader> { topic, outlet: event_outlet::<EventHeader>(node, s)?, min_item_bytes: 1 })
         }
-        Topic::State => writer!(slice u8, StateHeader, 1, node, s, topic),
+        Topic::State => writer!(slice StateItem, StateHeader, STATE_ITEM_BYTES, node, s, topic),
         Topic::Scene => writer!(slice u8, SceneHeader, 1, node, s, topic),
         Topic::Hulls => writer!(slice HullItem, HullSetHeader, HULL_ITEM_BYTES, node, s, topic),
         Topic::Spec => writer!(slice u8, AssemblySpecHeader, 1, node, s, topic),
@@ -227,7 +229,7 @@ pub fn topic_types(topic: Topic) -> String {
         Topic::Frames => fixed_types::<FrameMsg>(),
         Topic::Acks => fixed_types::<EditAckMsg>(),
         Topic::Events => slice_types::<u8, EventHeader>(),
-        Topic::State => slice_types::<u8, StateHeader>(),
+        Topic::State => slice_types::<StateItem, StateHeader>(),
         Topic::Scene => slice_types::<u8, SceneHeader>(),
         Topic::Hulls => slice_types::<HullItem, HullSetHeader>(),
         Topic::Spec => slice_types::<u8, AssemblySpecHeader>(),

@@ -10,11 +10,11 @@ use anyhow::Context;
 use clap::Parser;
 use tandem_hierarchy::HierarchyCore;
 use tandem_ipc_types::runtime::{current_cpu, LockstepPoll};
-use tandem_ipc_types::port::{event_outlet, JsonOutlet, Outlet};
+use tandem_ipc_types::port::{event_outlet, JsonOutlet, Outlet, SliceOutlet};
 use tandem_ipc_types::shell::{Shell, Wake};
 use tandem_ipc_types::{
     AssemblySpecHeader, EditAckMsg, EventHeader, FrameMsg, SceneHeader, SessionHeader, SessionSpec,
-    StateHeader, Topic, LAYOUT_VERSION,
+    StateHeader, StateItem, Topic, LAYOUT_VERSION,
 };
 use tandem_journal::EditEvent;
 
@@ -50,7 +50,7 @@ struct Args {
 struct Outlets {
     acks: Outlet<EditAckMsg, ()>,
     events: JsonOutlet<EventHeader>,
-    state: JsonOutlet<StateHeader>,
+    state: SliceOutlet<StateItem, StateHeader>,
     scene: JsonOutlet<SceneHeader>,
     spec: JsonOutlet<AssemblySpecHeader>,
 }
@@ -65,7 +65,9 @@ fn publish_events(out: &Outlets, epoch: u64, frame_index: u64, events: &[EditEve
 
 fn publish_state(core: &HierarchyCore, out: &Outlets) -> anyhow::Result<()> {
     if let (Some(h), Some(s)) = (core.state_header(), core.state()) {
-        out.state.send_bytes(h, &serde_json::to_vec(s)?)?;
+        let mut items = Vec::new();
+        tandem_ipc_types::statewire::encode(s, &mut items);
+        out.state.send_slice(h, &items)?;
     }
     Ok(())
 }
@@ -95,7 +97,7 @@ fn main() -> anyhow::Result<()> {
     let out = Outlets {
         acks: shell.fixed_outlet::<EditAckMsg>(Topic::Acks)?,
         events: event_outlet::<EventHeader>(shell.node(), shell.services())?,
-        state: shell.json_outlet::<StateHeader>(Topic::State)?,
+        state: shell.slice_outlet::<StateItem, StateHeader>(Topic::State)?,
         scene: shell.json_outlet::<SceneHeader>(Topic::Scene)?,
         spec: shell.json_outlet::<AssemblySpecHeader>(Topic::Spec)?,
     };

@@ -10,8 +10,9 @@ use clap::Parser;
 use tandem_hull::process::StateHulls;
 use tandem_hull::{scene_padding, PaddingOverrides};
 use tandem_ipc_types::shell::{Shell, Wake};
-use tandem_ipc_types::{HullItem, HullSetHeader, SceneHeader, StateHeader, Topic};
-use tandem_journal::{Scene, State};
+use tandem_ipc_types::statewire::try_decode_published;
+use tandem_ipc_types::{HullItem, HullSetHeader, SceneHeader, StateHeader, StateItem, Topic};
+use tandem_journal::Scene;
 
 /// Command-line arguments.
 #[derive(Debug, Parser)]
@@ -41,11 +42,11 @@ fn main() -> anyhow::Result<()> {
     let overrides = PaddingOverrides { member_radius_m: args.member_radius_m, level_step_m: args.level_step_m };
     let shell = Shell::open(&args.prefix)?;
     let scene_in = shell.json_inlet::<SceneHeader>(Topic::Scene)?;
-    let state_in = shell.json_inlet::<StateHeader>(Topic::State)?;
+    let state_in = shell.slice_inlet::<StateItem, StateHeader>(Topic::State)?;
     let out = shell.slice_outlet::<HullItem, HullSetHeader>(Topic::Hulls)?;
     tracing::info!("waiting for the scene and state on {}", shell.services().text(Topic::State));
-    let mut hulls: Option<(String, StateHulls)> = None;
-    let mut pending: Option<(StateHeader, Vec<u8>)> = None;
+    let mut hulls: Option<(String, Scene, StateHulls)> = None;
+    let mut pending: Option<(StateHeader, Vec<StateItem>)> = None;
     let mut last_hash = String::new();
     let step = |wake: Wake| -> anyhow::Result<()> {
         if wake.tick {
@@ -54,7 +55,7 @@ fn main() -> anyhow::Result<()> {
         while let Some(sample) = scene_in.subscriber.receive().context("receiving the scene")? {
             tandem_ipc_types::runtime::check_layout("hierarchy", sample.user_header().layout_version)?;
             let json = std::str::from_utf8(sample.payload()).context("the scene is not UTF-8")?;
-            if hulls.as_ref().is_some_and(|(j, _)| j == json) {
+            if hulls.as_ref().is_some_and(|(j, _, _)| j == json) {
                 continue;
             }
             let scene = Scene::try_from_json(json).context("decoding the scene")?;
@@ -68,7 +69,7 @@ fn main() -> anyhow::Result<()> {
             );
             let mut state_hulls = StateHulls::try_new(&scene, padding)?;
             state_hulls.set_parallel(args.threads > 1);
-            hulls = Some((json.to_string(), state_hulls));
+            hulls = Some((json.to_string(), scene, state_hulls));
             last_hash.clear();
         }
         while let Some(sample) = state_in.subscriber.receive().context("receiving the state")? {
@@ -76,14 +77,19 @@ fn main() -> anyhow::Result<()> {
             tandem_ipc_types::runtime::check_layout("hierarchy", h.layout_version)?;
             pending = Some((h, sample.payload().to_vec()));
         }
-        let Some((_, core)) = hulls.as_mut() else { return Ok(()) };
-        if let Some((h, json)) = pending.take() {
+        let Some((_, scene, core)) = hulls.as_mut() else { return Ok(()) };
+        if let Some((h, items)) = pending.take() {
             let hash = h.state_hash.as_str().unwrap_or_default().to_string();
             if hash == last_hash {
                 return Ok(());
             }
-            let mut state: State = serde_json::from_slice(&json).context("decoding the state")?;
-            state.rebuild_name_index();
+            let state = match try_decode_published(scene, &h, &items) {
+                Ok(state) => state,
+                Err(e) => {
+                    tracing::error!(seq = h.seq, "no hull set for this state: {e}");
+                    return Ok(());
+                }
+            };
             match core.try_update(&state) {
                 Ok(set) => {
                     out.send_slice(set.header, &set.items)?;

@@ -17,11 +17,12 @@ use tandem_ipc_types::port::{event_inlet, Inlet, JsonInlet, SliceInlet};
 use tandem_ipc_types::runtime::{check_layout, init_tracing};
 use tandem_ipc_types::shell::{Shell, Wakeable};
 use tandem_ipc_types::spec::PlanPayload;
+use tandem_ipc_types::statewire::try_decode_published;
 use tandem_ipc_types::{
     EditAckMsg, EventHeader, FrameMsg, HullItem, HullSetHeader, ObjectPoseWire, PlanHeader, SceneHeader, SessionHeader,
-    SessionSpec, SimReportHeader, SimStateHeader, StateHeader, Topic, VizStatusMsg, LAYOUT_VERSION,
+    SessionSpec, SimReportHeader, SimStateHeader, StateHeader, StateItem, Topic, VizStatusMsg, LAYOUT_VERSION,
 };
-use tandem_journal::{Scene, State};
+use tandem_journal::Scene;
 use tandem_viz::{AckIn, FrameIn, GroupHullIn, LiveViz};
 use tandem_xr::session::META_GRAMMAR_SETTINGS;
 use tandem_xr::GrammarSettings;
@@ -52,7 +53,7 @@ struct Args {
 struct Inlets {
     session: JsonInlet<SessionHeader>,
     scene: JsonInlet<SceneHeader>,
-    state: JsonInlet<StateHeader>,
+    state: SliceInlet<StateItem, StateHeader>,
     events: JsonInlet<EventHeader>,
     hulls: SliceInlet<HullItem, HullSetHeader>,
     frames: Inlet<FrameMsg, ()>,
@@ -108,9 +109,10 @@ impl VizShell<'_> {
         }
         while let Some(s) = self.inlets.state.subscriber.receive().context("receiving the state")? {
             check_layout("the hierarchy", s.user_header().layout_version)?;
-            let mut state: State = serde_json::from_slice(s.payload()).context("decoding the state")?;
-            state.rebuild_name_index();
-            live.on_state(state)?;
+            match try_decode_published(live.scene(), s.user_header(), s.payload()) {
+                Ok(state) => live.on_state(state)?,
+                Err(e) => tracing::warn!(seq = s.user_header().seq, "a state from the hierarchy is not logged: {e}"),
+            }
         }
         while let Some(s) = self.inlets.events.subscriber.receive().context("receiving a journal event")? {
             check_layout("the hierarchy", s.user_header().layout_version)?;
@@ -200,7 +202,7 @@ fn main() -> anyhow::Result<()> {
     let inlets = Inlets {
         session: ipc.json_inlet(Topic::Session)?,
         scene: ipc.json_inlet(Topic::Scene)?,
-        state: ipc.json_inlet(Topic::State)?,
+        state: ipc.slice_inlet(Topic::State)?,
         events: event_inlet(ipc.node(), ipc.services())?,
         hulls: ipc.slice_inlet(Topic::Hulls)?,
         frames: ipc.fixed_inlet(Topic::Frames)?,

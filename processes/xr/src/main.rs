@@ -19,9 +19,9 @@ use clap::Parser;
 use iceoryx2::prelude::*;
 use tandem_hull::{scene_padding, PaddingOverrides};
 use tandem_hull::GroupPadding;
-use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet, slice_inlet, Inlet, JsonInlet, JsonOutlet, Outlet, SliceInlet};
+use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_outlet, slice_inlet, Inlet, JsonOutlet, Outlet, SliceInlet};
 use tandem_ipc_types::runtime::{current_cpu, LockstepPoll};
-use tandem_ipc_types::{EditAckMsg, FrameMsg, HullItem, HullSetHeader, Ipc, IpcError, Services, SessionHeader, StateHeader, Topic, LAYOUT_VERSION};
+use tandem_ipc_types::{EditAckMsg, FrameMsg, HullItem, HullSetHeader, Ipc, IpcError, Services, SessionHeader, StateHeader, StateItem, Topic, LAYOUT_VERSION};
 use tandem_journal::Scene;
 use tandem_xr::hulls::{HullAgreement, HullCheck};
 use tandem_xr::lockstep::{LockstepClient, Reply};
@@ -156,7 +156,7 @@ struct Ports {
     session: JsonOutlet<SessionHeader>,
     frames: Outlet<FrameMsg, ()>,
     acks: Inlet<EditAckMsg, ()>,
-    state: JsonInlet<StateHeader>,
+    state: SliceInlet<StateItem, StateHeader>,
     hull_sets: SliceInlet<HullItem, HullSetHeader>,
 }
 
@@ -166,7 +166,7 @@ impl Ports {
             session: json_outlet(node, services, Topic::Session)?,
             frames: fixed_outlet(node, services, Topic::Frames)?,
             acks: fixed_inlet(node, services, Topic::Acks)?,
-            state: json_inlet(node, services, Topic::State)?,
+            state: slice_inlet(node, services, Topic::State)?,
             hull_sets: slice_inlet(node, services, Topic::Hulls)?,
         })
     }

@@ -34,10 +34,10 @@ use serde::{Deserialize, Serialize};
 use tandem_hierarchy::HierarchyCore;
 use tandem_hull::process::StateHulls;
 use tandem_hull::GroupPadding;
-use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_inlet, json_outlet, slice_inlet};
+use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_outlet, slice_inlet};
 use tandem_ipc_types::{
     command_to_wire, frame_kind, frame_to_wire, EditAckMsg, FrameMsg, HullItem, HullSetHeader, Services, SessionHeader,
-    SessionSpec, StateHeader, Topic, LAYOUT_VERSION,
+    SessionSpec, StateHeader, StateItem, Topic, LAYOUT_VERSION,
 };
 use tandem_journal::{Command, ControllerFrame, GroupId, Pose, Scene, State};
 
@@ -113,7 +113,7 @@ fn bench_iceoryx2(bin: &Path, dir: &Path, n: u64, poll_us: u64) -> Result<Sample
         let session = json_outlet::<SessionHeader>(&node, &services, Topic::Session)?;
         let frames = fixed_outlet::<FrameMsg>(&node, &services, Topic::Frames)?;
         let acks = fixed_inlet::<EditAckMsg>(&node, &services, Topic::Acks)?;
-        let state = json_inlet::<StateHeader>(&node, &services, Topic::State)?;
+        let state = slice_inlet::<StateItem, StateHeader>(&node, &services, Topic::State)?;
         let hulls = slice_inlet::<HullItem, HullSetHeader>(&node, &services, Topic::Hulls)?;
         session.send_bytes(SessionHeader { layout_version: LAYOUT_VERSION }, &serde_json::to_vec(&spec(&scene)?)?)?;
         // the hierarchy publishes its state once it has created the journal

@@ -22,7 +22,7 @@ use tandem_ipc_types::port::{Inlet, JsonInlet, SliceInlet};
 use tandem_ipc_types::shell::{Shell, Wake};
 use tandem_ipc_types::spec::PlanPayload;
 use tandem_ipc_types::{
-    HullItem, HullSetHeader, ObjectPoseWire, PlanHeader, SimReportHeader, SimStateHeader, StateHeader, Topic,
+    HullItem, HullSetHeader, ObjectPoseWire, PlanHeader, SimReportHeader, SimStateHeader, StateHeader, StateItem, Topic,
     VizStatusMsg,
 };
 use tandem_journal::Journal;
@@ -172,7 +172,7 @@ struct Watched {
 
 /// The inlets the demo watches.
 struct Inlets {
-    state: JsonInlet<StateHeader>,
+    state: SliceInlet<StateItem, StateHeader>,
     hulls: SliceInlet<HullItem, HullSetHeader>,
     plan: JsonInlet<PlanHeader>,
     sim: SliceInlet<ObjectPoseWire, SimStateHeader>,
@@ -268,7 +268,7 @@ fn watch(args: &Args, p: &Prepared) -> anyhow::Result<Watched> {
     let specs = with_viz(session_specs(&bin, &p.config, &p.journal, xr, &[]), viz_spec(&bin, &p.config, &RerunSink::Save(rrd)));
     let shell = Shell::open(&p.config.session.prefix)?;
     let inlets = Inlets {
-        state: shell.json_inlet::<StateHeader>(Topic::State)?,
+        state: shell.slice_inlet::<StateItem, StateHeader>(Topic::State)?,
         hulls: shell.slice_inlet::<HullItem, HullSetHeader>(Topic::Hulls)?,
         plan: shell.json_inlet::<PlanHeader>(Topic::Plan)?,
         sim: shell.slice_inlet::<ObjectPoseWire, SimStateHeader>(Topic::Sim)?,
