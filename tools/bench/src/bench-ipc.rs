@@ -555,6 +555,38 @@ struct Args {
     /// 200 frames, one run (seconds; the test suite runs it).
     #[arg(long)]
     smoke: bool,
+    /// Only the hierarchy core, no IPC: the same frames straight into `HierarchyCore::handle`,
+    /// p50 / p99 / max per tenth of each phase (a cost that grows with the journal shows).
+    #[arg(long)]
+    core_only: bool,
+}
+
+/// The hierarchy core's own cost per frame (no IPC) for the frames every transport carries:
+/// one grouping edit, then `n` frames without commands, then `n` that move group 1.
+fn bench_core(dir: &Path, n: u64) -> Result<()> {
+    let scene = scene()?;
+    let dir = tempfile::tempdir_in(dir).or_else(|_| tempfile::tempdir())?;
+    let mut core = HierarchyCore::new(&dir.path().join("j.mcap"), 1);
+    core.start(&spec(&scene)?)?;
+    let mut times = Vec::with_capacity(1 + 2 * n as usize);
+    for i in 1..=1 + 2 * n {
+        let m = frame_msg(i, &commands(&scene, i, n))?;
+        let t = Instant::now();
+        let h = core.handle(&m)?;
+        times.push(t.elapsed().as_nanos() as u64);
+        anyhow::ensure!(h.is_some(), "frame {i} not handled");
+    }
+    for (name, range) in [("no edit", 1..1 + n as usize), ("edit", 1 + n as usize..1 + 2 * n as usize)] {
+        println!("{name}: per tenth of the phase, p50 / p99 / max (µs)");
+        let phase = &times[range];
+        for (k, part) in phase.chunks(phase.len().div_ceil(10)).enumerate() {
+            let mut v = part.to_vec();
+            v.sort_unstable();
+            let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize] as f64 / 1e3;
+            println!("  {:>3}%: {:8.1} {:8.1} {:8.1}", (k + 1) * 10, at(0.5), at(0.99), at(1.0));
+        }
+    }
+    Ok(())
 }
 
 fn main() -> Result<()> {
@@ -562,12 +594,16 @@ fn main() -> Result<()> {
     if args.smoke {
         (args.frames, args.runs) = (200, 1);
     }
-    let Args { frames: n, runs, journal_dir: dir, role, poll_us, .. } = args;
+    let Args { frames: n, runs, journal_dir: dir, role, poll_us, core_only, .. } = args;
     match role.as_deref() {
         Some("hierarchy") => return role_hierarchy(&dir, poll_us),
         Some("hull") => return role_hull(&dir),
         Some(r) => bail!("unknown role {r}"),
         None => {}
+    }
+    if core_only {
+        anyhow::ensure!(n > 0, "--frames needs at least 1");
+        return bench_core(&dir, n);
     }
     if runs == 0 || n == 0 || poll_us == 0 {
         bail!("--runs, --frames and --poll-us need at least 1 (the blocking pair runs anyway)");
