@@ -1,11 +1,11 @@
 //! The GPU path (wgpu compute shaders, WGSL): the spatial-hash reduction of padded hulls, and
-//! the device that [`crate::apex`]'s apex search runs on.
+//! the device that the `apex` module's apex search runs on.
 //!
 //! Points are hashed into cells on the CPU (the cell table is a sequential, deterministic
 //! structure); the reduction of every cell to its extreme points along ±x, ±y, ±z, the O(n)
 //! part, runs on the GPU with exact 64-bit keys built from the f64 bits (`reduce.wgsl`), so it
 //! keeps exactly the points the CPU keeps. The offset measurement and the Minkowski padding
-//! run as on the CPU, and the exact hulls with the GPU's apex search ([`crate::apex`]), so
+//! run as on the CPU, and the exact hulls with the GPU's apex search (the `apex` module), so
 //! [`try_padded_hull_gpu`] has the same guarantee as [`crate::try_padded_hull`] and, for the
 //! same input, the same hull vertices and volume (coplanar facets may be triangulated
 //! otherwise).

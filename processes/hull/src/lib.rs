@@ -3,19 +3,19 @@
 //! objects inside a hull).
 
 #[cfg(feature = "gpu")]
-pub mod apex;
+mod apex;
 pub mod check;
-pub mod error;
+mod error;
 #[cfg(feature = "gpu")]
 pub mod gpu;
-pub mod group;
-pub mod padded;
+mod group;
+mod padded;
 pub mod pointfile;
-pub mod predicates;
+mod predicates;
 pub mod process;
 pub mod query;
-pub mod quickhull;
-pub mod rule;
+mod quickhull;
+mod rule;
 
 #[cfg(feature = "gpu")]
 pub use apex::ApexStats;

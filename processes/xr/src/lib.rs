@@ -12,7 +12,7 @@ pub mod render;
 pub mod openxr_space;
 pub mod replay;
 pub mod script;
-pub mod select;
+mod select;
 pub mod session;
 pub mod source;
 
