@@ -85,31 +85,31 @@ pub fn try_problem(scene: &Scene, state: &State) -> Result<PlanningProblem, Spec
             children: g.children.iter().copied().map(gid).collect(),
         })
         .collect();
-    let obstacles = scene
+    Ok(PlanningProblem { objects, groups, table: table_of_scene(scene), obstacles: obstacles_of_scene(scene), robot_base: Pose::IDENTITY })
+}
+
+/// The table of a journal scene, as the planner and the simulator see it (the scene's top,
+/// [`Table::default`]'s thickness below it).
+pub fn table_of_scene(scene: &Scene) -> Table {
+    Table {
+        center_m: DVec2::from_array(scene.table.center_m),
+        half_extents_m: DVec2::from_array(scene.table.size_m) / 2.0,
+        ..Table::default()
+    }
+}
+
+/// The fixed obstacles of a journal scene (each a box), as the planner and the simulator see
+/// them.
+pub fn obstacles_of_scene(scene: &Scene) -> Vec<ObstacleInput> {
+    scene
         .obstacles
         .iter()
         .map(|ob| ObstacleInput {
             name: ob.name.clone(),
-            parts: vec![ShapePart {
-                shape: Shape::Box {
-                    half_extents_m: DVec3::from_array(ob.half_extents_m),
-                },
-                pose: Pose::IDENTITY,
-            }],
+            parts: vec![ShapePart { shape: Shape::Box { half_extents_m: DVec3::from_array(ob.half_extents_m) }, pose: Pose::IDENTITY }],
             pose: ob.pose,
         })
-        .collect();
-    Ok(PlanningProblem {
-        objects,
-        groups,
-        table: Table {
-            center_m: DVec2::from_array(scene.table.center_m),
-            half_extents_m: DVec2::from_array(scene.table.size_m) / 2.0,
-            ..Table::default()
-        },
-        obstacles,
-        robot_base: Pose::IDENTITY,
-    })
+        .collect()
 }
 
 /// Opens a journal, replays it (checking every recorded state hash) and converts its final,

@@ -8,7 +8,8 @@ use serde::{Deserialize, Serialize};
 use tandem_journal::geometry::Geometry;
 use tandem_journal::scene::Scene;
 use tandem_journal::Pose;
-use tandem_robot::problem::PlanningProblem;
+use tandem_robot::problem::{ObstacleInput, PlanningProblem, Table};
+use tandem_robot::spec::{obstacles_of_scene, table_of_scene};
 use tandem_robot::shape::{parts_of_geometry, PartsFor, Shape, ShapePart};
 
 use crate::SimError;
@@ -121,6 +122,20 @@ pub struct SimTable {
     pub friction: f64,
 }
 
+impl SimTable {
+    /// The planner's table, with the top's friction [`DEFAULT_FRICTION`].
+    pub fn of(t: &Table) -> SimTable {
+        SimTable { center_m: t.center_m, half_extents_m: t.half_extents_m, thickness_m: t.thickness_m, friction: DEFAULT_FRICTION }
+    }
+}
+
+impl SimObstacle {
+    /// The planner's obstacle.
+    pub fn of(o: &ObstacleInput) -> SimObstacle {
+        SimObstacle { name: o.name.clone(), parts: o.parts.clone(), pose: o.pose }
+    }
+}
+
 /// Everything the simulator needs besides the robot.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimScene {
@@ -171,22 +186,9 @@ impl SimScene {
             })
             .collect();
         let scene = SimScene {
-            table: SimTable {
-                center_m: problem.table.center_m,
-                half_extents_m: problem.table.half_extents_m,
-                thickness_m: problem.table.thickness_m,
-                friction: DEFAULT_FRICTION,
-            },
+            table: SimTable::of(&problem.table),
             objects,
-            obstacles: problem
-                .obstacles
-                .iter()
-                .map(|o| SimObstacle {
-                    name: o.name.clone(),
-                    parts: parts(&o.parts),
-                    pose: o.pose,
-                })
-                .collect(),
+            obstacles: problem.obstacles.iter().map(SimObstacle::of).collect(),
             robot_base: problem.robot_base,
         };
         scene.try_validate()?;
@@ -238,29 +240,10 @@ impl SimScene {
                 })
             })
             .collect::<Result<Vec<_>, SimError>>()?;
-        let t = &scene.table;
         let out = SimScene {
-            table: SimTable {
-                center_m: DVec2::from_array(t.center_m),
-                half_extents_m: DVec2::from_array(t.size_m) / 2.0,
-                thickness_m: 0.05,
-                friction: DEFAULT_FRICTION,
-            },
+            table: SimTable::of(&table_of_scene(scene)),
             objects,
-            obstacles: scene
-                .obstacles
-                .iter()
-                .map(|o| SimObstacle {
-                    name: o.name.clone(),
-                    parts: vec![ShapePart {
-                        shape: Shape::Box {
-                            half_extents_m: DVec3::from_array(o.half_extents_m),
-                        },
-                        pose: Pose::IDENTITY,
-                    }],
-                    pose: o.pose,
-                })
-                .collect(),
+            obstacles: obstacles_of_scene(scene).iter().map(SimObstacle::of).collect(),
             robot_base: Pose::IDENTITY,
         };
         out.try_validate()?;
