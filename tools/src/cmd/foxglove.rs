@@ -168,15 +168,7 @@ struct SceneBuilder {
 
 impl SceneBuilder {
     fn try_new(scene: &Scene, padding: tandem_hull::GroupPadding) -> anyhow::Result<SceneBuilder> {
-        let meshes = scene
-            .objects
-            .iter()
-            .map(|o| {
-                o.geometry
-                    .try_tessellate()
-                    .with_context(|| format!("the geometry of {}", o.name))
-            })
-            .collect::<anyhow::Result<Vec<_>>>()?;
+        let meshes = scene.try_tessellate_objects()?;
         let hulls = tandem_viz::hulls::SceneHulls::try_new(scene, padding).context("preparing the hulls")?;
         Ok(SceneBuilder {
             scene: scene.clone(),
