@@ -169,6 +169,33 @@ fn the_demo_runs_every_process_and_reports() {
     assert_eq!(events, reference.events);
 }
 
+/// `tandem demo --scene fixture`: the fixture's bundled script (three levels of nesting) through
+/// every process, planned and executed in MuJoCo with every object on target (exit 0).
+#[test]
+fn the_demo_runs_the_fixture_scene_through_every_process() {
+    build_bins();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let prefix = format!("tandem-test-demo-fixture-{}", std::process::id());
+    let out = Command::new(bin_dir().join("tandem"))
+        .args(["demo", "--scene", "fixture", "--prefix", &prefix, "--out"])
+        .arg(dir.path())
+        .output()
+        .expect("tandem demo");
+    let report: Option<serde_json::Value> = std::fs::read(dir.path().join("report.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "tandem demo --scene fixture: {}\n{stdout}\n{}\nreport: {report:?}", out.status, String::from_utf8_lossy(&out.stderr));
+    let report = report.expect("report.json is written and is JSON");
+    assert_eq!(report["journal"]["same_as_one_process_run"], true, "{report}");
+    assert_eq!(report["plan"]["order"].as_array().map(Vec::len), Some(6), "the fixture's six objects: {report}");
+    assert_eq!(report["sim"]["success"], true, "{report}");
+    assert!(stdout.contains("script fixture on scene fixture"), "{stdout}");
+    // an unknown scene is a usage error that lists the bundled ones
+    let bad = Command::new(bin_dir().join("tandem")).args(["demo", "--scene", "kitchen"]).output().expect("tandem demo");
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("gear-train") && err.contains("plates-and-screw"), "{err}");
+}
+
 /// Fault switch `planner-fails` (the planner process's `try_plan` errs): the demo test fails.
 #[test]
 fn the_demo_test_fails_when_the_planner_fails() {

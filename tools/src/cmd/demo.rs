@@ -1,5 +1,5 @@
-//! `tandem demo [--out DIR]`: the main job on the built-in defaults. The bundled gear-train
-//! script runs through every process (xr → hierarchy → hull, planner, sim) under the
+//! `tandem demo [--scene NAME] [--out DIR]`: the main job on the built-in defaults. A bundled
+//! scene's script (the gear train's by default) runs through every process (xr → hierarchy → hull, planner, sim) under the
 //! supervisor, with tandem-viz recording the live session; the demo writes DIR/journal.mcap
 //! (by the hierarchy process), DIR/recording.rrd (by tandem-viz: hierarchy, hulls, frames,
 //! events, the plan, and the UR5 and object motion from the sim states), DIR/report.json
@@ -33,12 +33,20 @@ use super::exit::{self, CHECK_FAILED, PLAN_FAILED};
 use super::progress;
 use super::supervise::{locate_binaries, session_specs, viz_spec, with_viz, RerunSink, Supervisor, PROCESSES, VIZ};
 
-/// The bundled script.
-const GEAR_TRAIN_SCRIPT: &str = include_str!("../../../tests/scripts/gear-train.script");
+/// The scripts the demo plays, by scene: one per bundled scene, each authoring that scene's
+/// hierarchy with both hands and exporting it.
+pub const DEMO_SCRIPTS: [(&str, &str); 3] = [
+    ("gear-train", include_str!("../../../tests/scripts/gear-train.script")),
+    ("fixture", include_str!("../../../tests/scripts/fixture.script")),
+    ("plates-and-screw", include_str!("../../../tests/scripts/plates-and-screw.script")),
+];
 
 /// Arguments of `tandem demo`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// The bundled scene whose script runs.
+    #[arg(long, default_value = "gear-train", value_parser = clap::builder::PossibleValuesParser::new(DEMO_SCRIPTS.map(|(scene, _)| scene)))]
+    pub scene: String,
     /// Output folder (journal.mcap, recording.rrd, report.json, logs/); the default is
     /// git-ignored in a checkout.
     #[arg(long, default_value = "tandem-demo")]
@@ -148,8 +156,12 @@ fn prepare(args: &Args) -> anyhow::Result<Prepared> {
             std::fs::remove_file(&old).with_context(|| format!("removing the previous {}", old.display()))?;
         }
     }
-    let script_path = out.join("gear-train.script");
-    std::fs::write(&script_path, GEAR_TRAIN_SCRIPT).with_context(|| format!("writing {}", script_path.display()))?;
+    let (scene, text) = DEMO_SCRIPTS
+        .iter()
+        .find(|(scene, _)| *scene == args.scene)
+        .with_context(|| format!("no bundled script for the scene {:?}", args.scene))?;
+    let script_path = out.join(format!("{scene}.script"));
+    std::fs::write(&script_path, text).with_context(|| format!("writing {}", script_path.display()))?;
     let script = Script::try_load(&script_path)?;
 
     println!("tandem demo: writing to {}", out.display());
@@ -549,6 +561,22 @@ mod tests {
 
     fn status(logged: u64, missed: u64) -> VizStatusMsg {
         VizStatusMsg { events_logged: logged, events_missed: missed, closed: 1, ..VizStatusMsg::default() }
+    }
+
+    /// Every bundled scene has a demo script, and each script authors the scene it is listed
+    /// for and exports it.
+    #[test]
+    fn every_bundled_scene_has_a_demo_script_that_plays_it_and_exports() {
+        let scenes: Vec<&str> = tandem_journal::scene::bundled_scene_names().collect();
+        assert_eq!(scenes.len(), DEMO_SCRIPTS.len(), "{scenes:?}");
+        for (scene, text) in DEMO_SCRIPTS {
+            assert!(scenes.contains(&scene), "{scene} is not a bundled scene: {scenes:?}");
+            let script = Script::try_parse(text, std::path::Path::new("."), scene, scene).expect("parses");
+            assert_eq!(script.scene.name, scene);
+            let dir = tempfile::tempdir().expect("tempdir");
+            let report = tandem_xr::session::run_script(&script, &dir.path().join("j.mcap")).expect("plays");
+            assert_eq!(report.events.last().map(|e| &e.edit), Some(&tandem_journal::Edit::Export), "{scene} does not export");
+        }
     }
 
     #[test]
