@@ -559,6 +559,62 @@ struct Args {
     /// p50 / p99 / max per tenth of each phase (a cost that grows with the journal shows).
     #[arg(long)]
     core_only: bool,
+    /// Only the state's wire form: the states of `--state-journal` encoded and decoded as JSON
+    /// (the form before 2026-12-21) and as `StateItem`s, alternating, `--runs` times.
+    #[arg(long)]
+    state_codec: bool,
+    /// The journal whose states `--state-codec` measures (default: tests/journals/gear-train.mcap).
+    #[arg(long, value_name = "JOURNAL")]
+    state_journal: Option<PathBuf>,
+}
+
+/// One state through one codec: bytes on the wire and the encode + decode time (ns).
+fn state_round_trip(scene: &Scene, state: &State, binary: bool) -> Result<(usize, u64)> {
+    let t = Instant::now();
+    let (bytes, back) = if binary {
+        let mut items = Vec::new();
+        tandem_ipc_types::statewire::encode(state, &mut items);
+        let back = tandem_ipc_types::statewire::try_decode(scene, state.seq, &items)?;
+        (std::mem::size_of_val(items.as_slice()), back)
+    } else {
+        let json = serde_json::to_vec(state)?;
+        let mut back: State = serde_json::from_slice(&json)?;
+        back.rebuild_name_index();
+        (json.len(), back)
+    };
+    let ns = t.elapsed().as_nanos() as u64;
+    anyhow::ensure!(back == *state, "state {} does not come back", state.seq);
+    Ok((bytes, ns))
+}
+
+/// The state codecs side by side over every state of `journal` (after each event).
+fn bench_state_codec(journal: &Path, runs: usize) -> Result<()> {
+    let j = tandem_journal::Journal::open(journal).with_context(|| format!("opening {}", journal.display()))?;
+    let states: Vec<State> = (0..=j.events().len() as u64).map(|seq| j.state_at(seq)).collect::<Result<_, _>>()?;
+    let (mut json_ns, mut bin_ns, mut json_b, mut bin_b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..runs {
+        for s in &states {
+            let (b, t) = state_round_trip(&j.scene, s, false)?;
+            json_b.push(b as u64);
+            json_ns.push(t);
+            let (b, t) = state_round_trip(&j.scene, s, true)?;
+            bin_b.push(b as u64);
+            bin_ns.push(t);
+        }
+    }
+    let median = |v: &mut Vec<u64>| {
+        v.sort_unstable();
+        v[v.len() / 2]
+    };
+    let (jt, bt, jb, bb) = (median(&mut json_ns), median(&mut bin_ns), median(&mut json_b), median(&mut bin_b));
+    let (jmax, bmax) = (json_b.iter().max().copied().unwrap_or(0), bin_b.iter().max().copied().unwrap_or(0));
+    println!("{}: {} states × {runs} runs, alternating per state", journal.display(), states.len());
+    println!("| codec | median bytes | max bytes | median encode + decode (µs) |");
+    println!("|---|---:|---:|---:|");
+    println!("| JSON (serde_json) | {jb} | {jmax} | {:.2} |", jt as f64 / 1e3);
+    println!("| StateItem slice | {bb} | {bmax} | {:.2} |", bt as f64 / 1e3);
+    println!("JSON / StateItem: bytes {:.2}×, time {:.2}×", jb as f64 / bb as f64, jt as f64 / bt as f64);
+    Ok(())
 }
 
 /// The hierarchy core's own cost per frame (no IPC) for the frames every transport carries:
@@ -594,7 +650,12 @@ fn main() -> Result<()> {
     if args.smoke {
         (args.frames, args.runs) = (200, 1);
     }
-    let Args { frames: n, runs, journal_dir: dir, role, poll_us, core_only, .. } = args;
+    let Args { frames: n, runs, journal_dir: dir, role, poll_us, core_only, state_codec, state_journal, .. } = args;
+    if state_codec {
+        let journal = state_journal.unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/journals/gear-train.mcap"));
+        anyhow::ensure!(runs > 0, "--runs needs at least 1");
+        return bench_state_codec(&journal, runs);
+    }
     match role.as_deref() {
         Some("hierarchy") => return role_hierarchy(&dir, poll_us),
         Some("hull") => return role_hull(&dir),

@@ -32,6 +32,16 @@ fn bench_ipc_smoke() {
     assert!(out.contains("socket + JSON, poll"), "{out}");
 }
 
+/// `bench-ipc --state-codec`: every state of the gear-train journal comes back from both
+/// codecs (the run checks it) and the table has both rows.
+#[test]
+fn bench_ipc_state_codec_smoke() {
+    let out = Command::new(env!("CARGO_BIN_EXE_bench-ipc")).args(["--state-codec", "--runs", "1"]).output().expect("bench-ipc runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("| JSON (serde_json) |") && text.contains("| StateItem slice |") && text.contains("15 states"), "{text}");
+}
+
 #[test]
 fn bench_placement_smoke() {
     let out = smoke(env!("CARGO_BIN_EXE_bench-placement"));
