@@ -53,10 +53,22 @@ pub enum MotionError {
 /// True if the straight joint-space edge a→b is free, checked every `res` radians of L1 joint
 /// motion: with lever arms under 1 m, no point of the robot moves more than `res` metres
 /// between checks, so a collision margin of `res / 2` metres covers the gaps.
+///
+/// The samples are checked coarse to fine ([`edge_samples`]: the end, then the midpoint, then
+/// the quarter points, ...), so an edge through an obstacle fails after a few checks wherever
+/// the obstacle is; a free edge checks every sample, as in order. The answer is the same.
 pub fn edge_free(a: &Joints, b: &Joints, res: f64, free: &dyn Fn(&Joints) -> bool) -> bool {
     let d: f64 = (0..DOF).map(|i| (b[i] - a[i]).abs()).sum();
     let n = (d / res).ceil().max(1.0) as usize;
-    (1..=n).all(|k| free(&lerp(a, b, k as f64 / n as f64)))
+    edge_samples(n).all(|k| free(&lerp(a, b, k as f64 / n as f64)))
+}
+
+/// The sample indices `1..=n` of an edge, each once, coarse to fine: `n` (the end) first, then
+/// the odd multiples of each power of two below `n`, the largest power first.
+pub fn edge_samples(n: usize) -> impl Iterator<Item = usize> {
+    let top = n.next_power_of_two();
+    let strides = std::iter::successors(Some(top / 2), |&s| (s > 1).then_some(s / 2)).filter(|&s| s > 0);
+    std::iter::once(n).chain(strides.flat_map(move |s| (s..n).step_by(2 * s)))
 }
 
 /// Total joint-space length of a path (radians, L2 per edge).
@@ -218,6 +230,18 @@ pub fn shortcut(
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_edge_checks_each_sample_once_coarse_to_fine() {
+        for n in 1..=300 {
+            let mut seen: Vec<usize> = edge_samples(n).collect();
+            assert_eq!(seen.first(), Some(&n), "the end first");
+            seen.sort_unstable();
+            assert_eq!(seen, (1..=n).collect::<Vec<_>>(), "n {n}");
+        }
+        assert_eq!(edge_samples(8).collect::<Vec<_>>(), vec![8, 4, 2, 6, 1, 3, 5, 7]);
+        assert_eq!(edge_samples(6).collect::<Vec<_>>(), vec![6, 4, 2, 1, 3, 5]);
+    }
 
     #[test]
     fn rrt_goes_around_a_wall_and_is_deterministic() {
