@@ -87,6 +87,10 @@ pub struct Plan {
     pub placement_objective: f64,
     /// Largest placement constraint violation (metres).
     pub max_violation_m: f64,
+    /// The cuts placement was given, in order, where the motion planner found an object out of
+    /// reach at its final pose and placement ran again (empty: the first placement planned).
+    #[serde(default)]
+    pub reachability_cuts: Vec<String>,
     /// Group ids in visiting order; a visit shared by an ancestor and a descendant (see the
     /// module documentation) is written with its ids joined by `+`, e.g. `"G1+G2"`.
     pub group_order: Vec<String>,

@@ -11,6 +11,7 @@ pub mod footprint;
 pub mod grasp;
 pub mod motion;
 pub mod order;
+pub mod outline;
 pub mod placement;
 pub mod plan;
 #[cfg(any(test, feature = "bench"))]

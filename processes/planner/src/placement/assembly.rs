@@ -9,6 +9,7 @@ use tandem_robot::problem::{GroupMode, PlanningProblem, ProblemIndex};
 use super::model::{apply_chain, derive, PlacementModel};
 use super::{Placement, PlacementError, PlacementOptions};
 use crate::footprint::{footprint, Footprint};
+use crate::outline::{area_m2, min_width_m};
 
 /// Quick necessary conditions with clear reasons.
 pub(super) fn precheck(
@@ -18,18 +19,20 @@ pub(super) fn precheck(
 ) -> Result<(), PlacementError> {
     let reach_area =
         std::f64::consts::PI * (opts.reach_max_m.powi(2) - opts.base_keepout_m.powi(2));
-    let need: f64 = model
-        .moving
-        .iter()
-        .map(|m| std::f64::consts::PI * m.radius_m.powi(2))
-        .sum();
-    if need > reach_area {
+    let need: f64 = model.moving.iter().map(|m| area_m2(&m.outline_m)).sum();
+    let table = model.table_max_m - model.table_min_m;
+    let table_area = table.x * table.y;
+    if need > reach_area.min(table_area) {
         return Err(PlacementError::Infeasible(format!(
-            "the moving objects' footprints cover {need:.3} m², more than the {reach_area:.3} m² within reach"
+            "the moving objects' footprints cover {need:.3} m², more than the {:.3} m² of table within reach",
+            reach_area.min(table_area)
         )));
     }
     for m in &model.moving {
-        if 2.0 * m.radius_m > (model.table_max_m - model.table_min_m).min_element() {
+        // A convex set inside the table is no wider, in its narrowest direction, than the
+        // table's short side.
+        let (narrow, _) = min_width_m(&m.outline_m);
+        if narrow > table.min_element() {
             return Err(PlacementError::Infeasible(format!(
                 "object {:?} is wider than the table",
                 problem.objects[m.object].name

@@ -3,12 +3,29 @@
 
 use glam::DVec2;
 
-use super::model::{Circle, PlacementModel};
+use super::model::{bounding_circle_of, Body, PlacementModel};
+use crate::outline::signed_distance;
+
+/// The other side of a pair a candidate spot of [`greedy_guess`] must keep apart: a fixed or
+/// already placed outline with its bounding circle, or another member's body (member index,
+/// zone or not) that moves along.
+enum Other {
+    Placed(Vec<DVec2>, (DVec2, f64)),
+    Member(usize, bool),
+}
+
+/// A pair of [`greedy_guess`]: member index, whether its zone (else its outline), the other
+/// side, the gap.
+type Pair = (usize, bool, Other, f64);
+
+/// The members' bodies at one of the four turns: (outline, its bounding circle) and (zone,
+/// its bounding circle) per member.
+type TurnedBodies = Vec<[(Vec<DVec2>, (DVec2, f64)); 2]>;
 
 /// A feasible-first initial guess: outermost moving groups, one after the other in model
 /// order, each translated (and turned by a multiple of π/2) to the spot on a polar grid over
 /// the reachable annulus that violates no separation, reach or table constraint against fixed
-/// circles and the groups already placed, with the least travel of its members. A group with
+/// outlines and the groups already placed, with the least travel of its members. A group with
 /// no such spot keeps its least-violating spot. Deterministic.
 fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
     let mut v = model.initial.clone();
@@ -23,56 +40,69 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
         new
     });
     let mut placed = vec![false; nm];
-    // Separations that involve each moving circle: a candidate spot only checks its members'.
+    // Separations that involve each moving object: a candidate spot only checks its members'.
     let mut seps_of = vec![Vec::new(); nm];
     for (k, s) in model.separations.iter().enumerate() {
-        for c in [&s.a, &s.b] {
-            if let Circle::Moving(i) = *c {
-                seps_of[i].push(k);
+        for b in [&s.a, &s.b] {
+            if let Body::Outline(i) | Body::Zone(i) = *b {
+                if !seps_of[i].contains(&k) {
+                    seps_of[i].push(k);
+                }
             }
         }
     }
     let step_m = 0.02;
-    let r_lo = model
-        .separations
-        .iter()
-        .filter(|s| matches!(s.b, Circle::Fixed(c) if c == model.base_m))
-        .map(|s| s.distance_m)
-        .fold(0.0, f64::max)
-        .min(model.reach_max_m);
+    let r_lo = model.base_keepout_m.min(model.reach_max_m);
     for &outer in &outers {
         let members: Vec<usize> = (0..nm).filter(|&i| outer_of(i) == Some(outer)).collect();
         let local = |i: usize| members.iter().position(|&m| m == i);
         // Translating the outermost group moves every member by the same vector, so each
-        // candidate spot is the members' centres at one of four turns plus a shift. The
-        // constraints a spot must meet are gathered once per group: (member, other circle,
-        // distance), the other circle a fixed or placed centre or another member.
+        // candidate spot is the members' bodies at one of four turns plus a shift. The
+        // constraints a spot must meet are gathered once per group.
+        let motions = model.motions(&v);
         let centers = model.centers(&v);
-        let mut pairs: Vec<(usize, Result<DVec2, usize>, f64)> = Vec::new();
+        let mut pairs: Vec<Pair> = Vec::new();
         for (li, &i) in members.iter().enumerate() {
             for &k in &seps_of[i] {
                 let s = &model.separations[k];
-                let other = if s.a == Circle::Moving(i) { &s.b } else { &s.a };
-                let other = match *other {
-                    Circle::Fixed(p) => Ok(p),
-                    Circle::Moving(j) if placed[j] => Ok(centers[j]),
-                    Circle::Moving(j) => match local(j) {
+                let (mine, other) = match (&s.a, &s.b) {
+                    (Body::Outline(x) | Body::Zone(x), b) if *x == i => (&s.a, b),
+                    (a, _) => (&s.b, a),
+                };
+                let zone = matches!(mine, Body::Zone(_));
+                let other = match other {
+                    Body::Fixed(p) => Other::Placed(p.clone(), bounding_circle_of(p)),
+                    Body::Outline(j) | Body::Zone(j) if placed[*j] => {
+                        let poly = model.body_at(other, &motions);
+                        let bc = model.bounding_circle(other, &centers, &motions);
+                        Other::Placed(poly, bc)
+                    }
+                    Body::Outline(j) | Body::Zone(j) => match local(*j) {
                         // Each pair of members once (from the first of the two).
-                        Some(lj) if lj > li => Err(lj),
+                        Some(lj) if lj > li => Other::Member(lj, matches!(other, Body::Zone(_))),
                         _ => continue,
                     },
                 };
-                pairs.push((li, other, s.distance_m));
+                pairs.push((li, zone, other, s.gap_m));
             }
         }
         let base_v = v.clone();
-        let turned: Vec<(Vec<f64>, Vec<DVec2>, DVec2)> = (0..4)
+        let turned: Vec<(Vec<f64>, Vec<DVec2>, DVec2, TurnedBodies)> = (0..4)
             .map(|turn| {
                 let mut w = base_v.clone();
                 w[outer + 2] += turn as f64 * std::f64::consts::FRAC_PI_2;
                 let cs: Vec<DVec2> = members.iter().map(|&i| model.center(i, &w)).collect();
                 let mean = cs.iter().sum::<DVec2>() / members.len() as f64;
-                (w, cs, mean)
+                let (ms, ws) = (model.motions(&w), model.centers(&w));
+                let bodies = members
+                    .iter()
+                    .map(|&i| {
+                        [Body::Outline(i), Body::Zone(i)].map(|b| {
+                            (model.body_at(&b, &ms), model.bounding_circle(&b, &ws, &ms))
+                        })
+                    })
+                    .collect();
+                (w, cs, mean, bodies)
             })
             .collect();
         // Every candidate spot (polar grid × four turns) in grid order, with its travel.
@@ -83,7 +113,7 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
             for b in 0..count {
                 let bearing = std::f64::consts::TAU * b as f64 / count as f64;
                 let target = model.base_m + r * DVec2::new(bearing.cos(), bearing.sin());
-                for (turn, (_, cs, mean)) in turned.iter().enumerate() {
+                for (turn, (_, cs, mean, _)) in turned.iter().enumerate() {
                     let shift = target - *mean;
                     let travel: f64 = members
                         .iter()
@@ -95,14 +125,10 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
             }
             r += step_m;
         }
-        let mut moved = vec![DVec2::ZERO; members.len()];
-        let mut violation_at = |turn: usize, target: DVec2, limit: f64| {
-            let (_, cs, mean) = &turned[turn];
+        let violation_at = |turn: usize, target: DVec2, limit: f64| {
+            let (_, cs, mean, bodies) = &turned[turn];
             let shift = target - *mean;
-            for (m, c) in moved.iter_mut().zip(cs) {
-                *m = *c + shift;
-            }
-            greedy_violation(model, &members, &moved, &pairs, limit)
+            greedy_violation(model, &members, cs, bodies, shift, &pairs, limit)
         };
         // The feasible spot with the least travel (the first in grid order among equals): the
         // first feasible one in order of (travel, grid index), taken from a min-heap so that
@@ -131,7 +157,7 @@ fn greedy_guess(model: &PlacementModel) -> Vec<f64> {
             }
         }
         if let Some((turn, target)) = best {
-            let (w, _, mean) = &turned[turn];
+            let (w, _, mean, _) = &turned[turn];
             v = w.clone();
             v[outer] += target.x - mean.x;
             v[outer + 1] += target.y - mean.y;
@@ -166,38 +192,54 @@ impl Ord for ByTravel {
     }
 }
 
-/// Largest violation of the separations in `pairs` (member, other circle: a centre or another
-/// member, distance) and of the reach and table constraints of `members` at their centres
-/// `moved`; it returns as soon as the violation exceeds `limit`.
+/// Largest violation of the separations in `pairs` and of the reach and table constraints of
+/// `members` (reference centres `cs`, bodies `bodies`) moved by `shift`; it returns as soon as
+/// the violation exceeds `limit`.
 fn greedy_violation(
     model: &PlacementModel,
     members: &[usize],
-    moved: &[DVec2],
-    pairs: &[(usize, Result<DVec2, usize>, f64)],
+    cs: &[DVec2],
+    bodies: &TurnedBodies,
+    shift: DVec2,
+    pairs: &[Pair],
     limit: f64,
 ) -> f64 {
     let mut worst = 0.0f64;
     for (li, &i) in members.iter().enumerate() {
-        let c = moved[li];
-        let r = model.moving[i].radius_m;
-        worst = worst.max((c - model.base_m).length() - model.reach_max_m);
-        let lo = model.table_min_m + DVec2::splat(r);
-        let hi = model.table_max_m - DVec2::splat(r);
-        worst = worst
-            .max(lo.x - c.x)
-            .max(c.x - hi.x)
-            .max(lo.y - c.y)
-            .max(c.y - hi.y);
+        let c = cs[li] + shift;
+        worst = worst.max((c - model.base_m).length() - model.moving[i].reach_max_m);
+        for p in &bodies[li][0].0 {
+            let q = *p + shift;
+            worst = worst
+                .max(model.table_min_m.x - q.x)
+                .max(q.x - model.table_max_m.x)
+                .max(model.table_min_m.y - q.y)
+                .max(q.y - model.table_max_m.y);
+        }
     }
     if worst > limit {
         return worst;
     }
-    for &(li, other, dist) in pairs {
-        let o = match other {
-            Ok(p) => p,
-            Err(lj) => moved[lj],
+    for (li, zone, other, gap) in pairs {
+        let (poly, (ca, ra)) = &bodies[*li][usize::from(*zone)];
+        let g = match other {
+            // Two members move together: their distance does not depend on the shift.
+            Other::Member(lj, z) => {
+                let (pb, (cb, rb)) = &bodies[*lj][usize::from(*z)];
+                if (*ca - *cb).length() - ra - rb >= *gap {
+                    continue;
+                }
+                gap - signed_distance(poly, pb).distance_m
+            }
+            Other::Placed(pb, (cb, rb)) => {
+                if (*ca + shift - *cb).length() - ra - rb >= *gap {
+                    continue;
+                }
+                let moved: Vec<DVec2> = poly.iter().map(|p| *p + shift).collect();
+                gap - signed_distance(&moved, pb).distance_m
+            }
         };
-        worst = worst.max(dist - (moved[li] - o).length());
+        worst = worst.max(g);
         if worst > limit {
             return worst;
         }

@@ -37,7 +37,8 @@ use tandem_robot::problem::{PlanningProblem, ProblemError};
 use assembly::{assemble, precheck};
 pub use guesses::{start_guess, START_GUESSES};
 pub use model::{
-    apply_chain, try_build_model, Circle, Containment, MovingObject, PlacementModel, Separation,
+    apply_chain, try_build_model, Body, Circle, Containment, MovingObject, PlacementModel, Rigid2,
+    Separation,
 };
 use scp::solve_from;
 pub use scp::{try_solve_model, PLATEAU_STEPS};
@@ -53,11 +54,60 @@ pub const SUPPORT_TOLERANCE_M: f64 = 0.005;
 /// a 0.012 m peg leaves 0.042 − 0.012 = 0.030 m of that beyond its own circle.
 pub const GRIPPER_CLEARANCE_M: f64 = 0.03;
 
+/// How the placement models what each object covers on the table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Footprints {
+    /// The convex outline of its parts seen from above, exact under yaw; outlines of different
+    /// groups keep [`PlacementOptions::part_gap_m`] apart, and the gripper's finger zone of
+    /// each object keeps clear of the others' outlines.
+    #[default]
+    Outlines,
+    /// The first release's model: the horizontal bounding circle, kept
+    /// [`PlacementOptions::clearance_m`] from every other (for comparison).
+    Circles,
+}
+
+/// The gripper's fingers as the placement sees them: discs in the tool frame's xy plane.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fingers {
+    /// Finger centres in the tool (TCP) frame (metres; only x and y count).
+    pub centers_m: Vec<glam::DVec3>,
+    /// Disc radius: the finger's plus the collision margin (metres).
+    pub radius_m: f64,
+}
+
+impl Fingers {
+    /// The fingers of `robot`'s tool (its capsules marked `finger`) with `margin_m` added; none
+    /// if it has no fingers.
+    pub fn of_robot(robot: &tandem_robot::RobotModel, margin_m: f64) -> Option<Self> {
+        let fingers: Vec<_> = robot.tool.capsules.iter().filter(|c| c.finger).collect();
+        let radius_m = fingers.iter().map(|c| c.radius_m).fold(0.0, f64::max) + margin_m;
+        (!fingers.is_empty()).then(|| Fingers {
+            centers_m: fingers
+                .iter()
+                .map(|c| glam::DVec3::new(c.a_m[0], c.a_m[1], 0.0))
+                .collect(),
+            radius_m,
+        })
+    }
+}
+
 /// Tuning and tolerances of the placement.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlacementOptions {
-    /// Clearance added between object circles of different groups, and between a moving
-    /// object and fixed circles (metres). The default is [`GRIPPER_CLEARANCE_M`].
+    /// What an object covers (default: its convex outline).
+    #[serde(default)]
+    pub footprints: Footprints,
+    /// Distance between the outlines of parts of different groups (metres).
+    #[serde(default = "default_part_gap_m")]
+    pub part_gap_m: f64,
+    /// The gripper's fingers, kept clear of other groups' outlines at each object's grasp;
+    /// none: not modelled ([`crate::plan::try_plan`] fills them in from the robot).
+    #[serde(default)]
+    pub fingers: Option<Fingers>,
+    /// The circle model's clearance between object circles of different groups, and between a
+    /// moving object and fixed circles (metres). The default is [`GRIPPER_CLEARANCE_M`].
     pub clearance_m: f64,
     /// Object centres must lie within this distance of the robot base axis (metres).
     pub reach_max_m: f64,
@@ -70,25 +120,54 @@ pub struct PlacementOptions {
     pub comfort_weight: f64,
     /// Avoid the start footprints of all other objects (they may still be waiting there).
     pub avoid_start_footprints: bool,
+    /// Cuts from the motion planner: objects it found out of reach where an earlier placement
+    /// put them (see [`PlacementCut`]).
+    #[serde(default)]
+    pub cuts: Vec<PlacementCut>,
     /// Largest accepted constraint violation (metres).
     pub tolerance_m: f64,
     /// Iteration limit.
     pub max_iterations: usize,
 }
 
+fn default_part_gap_m() -> f64 {
+    DEFAULT_PART_GAP_M
+}
+
+/// The default [`PlacementOptions::part_gap_m`]: 5 mm, what MuJoCo's settling and the
+/// controller's tracking error together stay within.
+pub const DEFAULT_PART_GAP_M: f64 = 0.005;
+
 impl Default for PlacementOptions {
     fn default() -> Self {
         Self {
+            footprints: Footprints::Outlines,
+            part_gap_m: DEFAULT_PART_GAP_M,
+            fingers: None,
             clearance_m: GRIPPER_CLEARANCE_M,
             reach_max_m: 0.7,
             base_keepout_m: 0.25,
             comfort_radius_m: 0.5,
             comfort_weight: 0.1,
             avoid_start_footprints: true,
+            cuts: Vec::new(),
             tolerance_m: 1e-3,
             max_iterations: 200,
         }
     }
+}
+
+/// A cut on one object's region after the motion planner found no inverse-kinematics solution
+/// (or no free approach) at its final pose: its reference centre stays within `reach_max_m` of
+/// the robot base axis, and its outline `base_keepout_m` away from it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlacementCut {
+    /// The object's name.
+    pub object: String,
+    /// Largest distance of its centre from the base axis (metres).
+    pub reach_max_m: f64,
+    /// Smallest distance of its outline from the base axis (metres).
+    pub base_keepout_m: f64,
 }
 
 /// Why placement failed.

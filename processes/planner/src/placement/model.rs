@@ -1,15 +1,18 @@
-//! The placement as a nonlinear program: moving circles that follow chains of planar group
-//! motions, separations, containments, reach and table bounds, and the Procrustes initial
-//! guess.
+//! The placement as a nonlinear program: moving objects whose convex outlines follow chains of
+//! planar group motions, separations between outlines (and the gripper's finger zones),
+//! containments, reach and table bounds, and the Procrustes initial guess.
 
-use glam::DVec2;
+use glam::{DVec2, DVec3};
 use serde::{Deserialize, Serialize};
+use tandem_journal::Pose;
 use tandem_robot::problem::{GroupMode, PlanningProblem, ProblemIndex};
 
-use super::{PlacementError, PlacementOptions, SUPPORT_TOLERANCE_M};
+use super::{Footprints, PlacementError, PlacementOptions, SUPPORT_TOLERANCE_M};
 use crate::footprint::{footprint, Footprint};
+use crate::grasp::default_grasp;
+use crate::outline::{convex_hull, discs_outline, outline, signed_distance, Contact, CIRCLE_SIDES};
 
-/// A circle in a constraint: a moving object (index into the model's moving list) or fixed.
+/// A support of a containment: a moving object's reference centre or a fixed point.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Circle {
     /// Moving object `i`.
@@ -18,15 +21,27 @@ pub enum Circle {
     Fixed(DVec2),
 }
 
-/// A pairwise separation: `|c_a − c_b| ≥ distance_m`.
+/// One side of a separation: a moving object's outline, its finger zone, or a fixed outline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Body {
+    /// The outline of moving object `i`.
+    Outline(usize),
+    /// The finger zone of moving object `i`: where the gripper's fingers are when it holds it.
+    Zone(usize),
+    /// A fixed convex outline in the world (metres; counter-clockwise; a single point is the
+    /// robot base axis).
+    Fixed(Vec<DVec2>),
+}
+
+/// A pairwise separation: the signed distance between the two outlines is at least `gap_m`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Separation {
-    /// First circle.
-    pub a: Circle,
-    /// Second circle (never fixed if `a` is fixed).
-    pub b: Circle,
-    /// Required centre distance (metres).
-    pub distance_m: f64,
+    /// First outline (always a moving object's).
+    pub a: Body,
+    /// Second outline.
+    pub b: Body,
+    /// Required distance between the outlines (metres).
+    pub gap_m: f64,
     /// What the pair is, for messages.
     pub label: String,
 }
@@ -44,19 +59,30 @@ pub struct Containment {
     pub label: String,
 }
 
-/// A moving object: its circle centre follows a chain of planar group motions.
+/// A moving object: its outline follows a chain of planar group motions.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MovingObject {
     /// Object index in the problem.
     pub object: usize,
+    /// Its name, for messages.
+    #[serde(default)]
+    pub name: String,
     /// (variable offset, pivot) of each relative group, innermost first.
     pub chain: Vec<(usize, DVec2)>,
-    /// Authored circle centre (metres).
+    /// Authored reference centre (metres): the centre of the footprint's bounding circle.
     pub authored_m: DVec2,
-    /// Start circle centre (metres).
+    /// Start reference centre (metres).
     pub start_m: DVec2,
-    /// Circle radius (metres).
+    /// Radius of the outline's bounding circle about `authored_m` (metres).
     pub radius_m: f64,
+    /// The convex outline at the authored pose (metres, counter-clockwise).
+    pub outline_m: Vec<DVec2>,
+    /// The finger zone at the authored pose (metres; empty where the fingers stay inside the
+    /// outline or no gripper is modelled).
+    pub zone_m: Vec<DVec2>,
+    /// Reach limit on the reference centre (metres): the model's, or less after a cut (see
+    /// [`PlacementModel::cut_reach`]).
+    pub reach_max_m: f64,
 }
 
 /// The placement as a nonlinear program, independent of the solver (also exported to the
@@ -76,7 +102,9 @@ pub struct PlacementModel {
     pub containments: Vec<Containment>,
     /// Robot base axis position (metres).
     pub base_m: DVec2,
-    /// Reach limit on moving circle centres (metres).
+    /// Distance every outline keeps from the base axis (metres).
+    pub base_keepout_m: f64,
+    /// Reach limit on moving reference centres (metres), before cuts.
     pub reach_max_m: f64,
     /// Table top bounds (min corner, max corner) (metres).
     pub table_min_m: DVec2,
@@ -104,6 +132,22 @@ pub fn apply_chain(chain: &[(usize, DVec2)], v: &[f64], p: DVec2) -> DVec2 {
     p
 }
 
+/// A planar rigid motion `p ↦ R(angle) p + translation`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rigid2 {
+    /// Rotation (radians).
+    pub angle_rad: f64,
+    /// Translation (metres).
+    pub translation_m: DVec2,
+}
+
+impl Rigid2 {
+    /// The image of `p`.
+    pub fn apply(&self, p: DVec2) -> DVec2 {
+        rot(self.angle_rad, p) + self.translation_m
+    }
+}
+
 impl PlacementModel {
     /// Circle centre of moving object `i` at `v`.
     pub fn center(&self, i: usize, v: &[f64]) -> DVec2 {
@@ -111,29 +155,66 @@ impl PlacementModel {
         apply_chain(&m.chain, v, m.authored_m)
     }
 
+    /// The motion of moving object `i` from its authored pose at `v` (its chain composed).
+    pub fn motion(&self, i: usize, v: &[f64]) -> Rigid2 {
+        let chain = &self.moving[i].chain;
+        Rigid2 {
+            angle_rad: chain.iter().map(|&(k, _)| v[k + 2]).sum(),
+            translation_m: apply_chain(chain, v, DVec2::ZERO),
+        }
+    }
+
+    /// The Jacobian of the world point `world` attached to moving object `i` at `v`, sparse
+    /// (column, ∂p/∂column), exact: through each level `p ↦ pivot + t + R(θ)(p − pivot)` of
+    /// the chain, ∂/∂t is the outer levels' rotation and ∂/∂θ that rotation of ⊥(R(θ)(p −
+    /// pivot)).
+    pub fn point_jac(&self, i: usize, world: DVec2, v: &[f64]) -> Vec<(usize, DVec2)> {
+        let chain = &self.moving[i].chain;
+        let total = self.motion(i, v);
+        let mut p = rot(-total.angle_rad, world - total.translation_m);
+        let mut jac = Vec::with_capacity(3 * chain.len());
+        let mut turned = total.angle_rad;
+        for &(k, pivot) in chain {
+            let theta = v[k + 2];
+            let arm = rot(theta, p - pivot);
+            p = pivot + DVec2::new(v[k], v[k + 1]) + arm;
+            // Rotation of the levels outside this one.
+            turned -= theta;
+            jac.push((k, rot(turned, DVec2::X)));
+            jac.push((k + 1, rot(turned, DVec2::Y)));
+            jac.push((k + 2, rot(turned, arm.perp())));
+        }
+        jac
+    }
+
     /// Centre and its Jacobian (2 × num_variables, sparse: (column, d/dcol)).
     pub(super) fn center_jac(&self, i: usize, v: &[f64]) -> (DVec2, Vec<(usize, DVec2)>) {
         let c = self.center(i, v);
-        let mut jac = Vec::new();
-        let h = 1e-6;
-        let mut w = v.to_vec();
-        for &(k, _) in &self.moving[i].chain {
-            for col in k..k + 3 {
-                let x0 = w[col];
-                w[col] = x0 + h;
-                let p = self.center(i, &w);
-                w[col] = x0 - h;
-                let m = self.center(i, &w);
-                w[col] = x0;
-                jac.push((col, (p - m) / (2.0 * h)));
-            }
-        }
-        (c, jac)
+        (c, self.point_jac(i, c, v))
     }
 
     /// Every moving circle centre at `v`.
     pub(super) fn centers(&self, v: &[f64]) -> Vec<DVec2> {
         (0..self.moving.len()).map(|i| self.center(i, v)).collect()
+    }
+
+    /// The outline of `body` in the world at the motions `motions` (one per moving object).
+    pub(super) fn body_at(&self, body: &Body, motions: &[Rigid2]) -> Vec<DVec2> {
+        match body {
+            Body::Outline(i) => self.moving[*i].outline_m.iter().map(|&p| motions[*i].apply(p)).collect(),
+            Body::Zone(i) => self.moving[*i].zone_m.iter().map(|&p| motions[*i].apply(p)).collect(),
+            Body::Fixed(p) => p.clone(),
+        }
+    }
+
+    /// Every moving object's motion at `v`.
+    pub(super) fn motions(&self, v: &[f64]) -> Vec<Rigid2> {
+        (0..self.moving.len()).map(|i| self.motion(i, v)).collect()
+    }
+
+    /// The signed distance of separation `s` at the motions `motions`.
+    pub(super) fn contact(&self, s: &Separation, motions: &[Rigid2]) -> Contact {
+        signed_distance(&self.body_at(&s.a, motions), &self.body_at(&s.b, motions))
     }
 
     /// Objective: travel plus reach comfort (m²).
@@ -155,11 +236,11 @@ impl PlacementModel {
 
     /// Every constraint value `g ≤ 0`, in a fixed order (see [`Self::constraint_label`]).
     fn constraint_values(&self, v: &[f64]) -> Vec<f64> {
-        self.constraint_values_at(&self.centers(v))
+        self.constraint_values_at(&self.centers(v), &self.motions(v))
     }
 
-    /// The constraint values from precomputed centres.
-    fn constraint_values_at(&self, centers: &[DVec2]) -> Vec<f64> {
+    /// The constraint values from precomputed centres and motions.
+    fn constraint_values_at(&self, centers: &[DVec2], motions: &[Rigid2]) -> Vec<f64> {
         let at = |c: &Circle| match *c {
             Circle::Moving(i) => centers[i],
             Circle::Fixed(p) => p,
@@ -168,8 +249,15 @@ impl PlacementModel {
             self.separations.len() + self.containments.len() + 5 * self.moving.len(),
         );
         for s in &self.separations {
-            let d = (at(&s.a) - at(&s.b)).length();
-            out.push(s.distance_m - d);
+            // The bounding circles far enough apart settle it without the exact distance.
+            let (ca, ra) = self.bounding_circle(&s.a, centers, motions);
+            let (cb, rb) = self.bounding_circle(&s.b, centers, motions);
+            let apart = (ca - cb).length() - ra - rb;
+            if apart > s.gap_m + 1e-3 {
+                out.push(s.gap_m - apart);
+                continue;
+            }
+            out.push(s.gap_m - self.contact(s, motions).distance_m);
         }
         for k in &self.containments {
             let d = (centers[k.object] - at(&k.support)).length();
@@ -177,12 +265,33 @@ impl PlacementModel {
         }
         for (i, m) in self.moving.iter().enumerate() {
             let c = centers[i];
-            out.push((c - self.base_m).length() - self.reach_max_m);
-            let lo = self.table_min_m + DVec2::splat(m.radius_m);
-            let hi = self.table_max_m - DVec2::splat(m.radius_m);
-            out.extend([lo.x - c.x, c.x - hi.x, lo.y - c.y, c.y - hi.y]);
+            out.push((c - self.base_m).length() - m.reach_max_m);
+            let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+            for &p in &m.outline_m {
+                let w = motions[i].apply(p);
+                lo = lo.min(w);
+                hi = hi.max(w);
+            }
+            out.extend([
+                self.table_min_m.x - lo.x,
+                hi.x - self.table_max_m.x,
+                self.table_min_m.y - lo.y,
+                hi.y - self.table_max_m.y,
+            ]);
         }
         out
+    }
+
+    /// The bounding circle (centre, radius) of `body` at the given centres and motions.
+    pub(super) fn bounding_circle(&self, body: &Body, centers: &[DVec2], motions: &[Rigid2]) -> (DVec2, f64) {
+        match body {
+            Body::Outline(i) => (centers[*i], self.moving[*i].radius_m),
+            Body::Zone(i) => {
+                let (c, r) = bounding_circle_of(&self.moving[*i].zone_m);
+                (motions[*i].apply(c), r)
+            }
+            Body::Fixed(p) => bounding_circle_of(p),
+        }
     }
 
     /// What constraint `k` of [`Self::constraint_values`] is, for messages.
@@ -195,49 +304,51 @@ impl PlacementModel {
             return self.containments[k - ns].label.clone();
         }
         let (i, which) = ((k - ns - nc) / 5, (k - ns - nc) % 5);
+        let name = self.moving.get(i).map_or(String::new(), |m| m.name.clone());
         match which {
-            0 => format!("reach of moving object {i}"),
-            1 => format!("table edge (x min) for moving object {i}"),
-            2 => format!("table edge (x max) for moving object {i}"),
-            3 => format!("table edge (y min) for moving object {i}"),
-            _ => format!("table edge (y max) for moving object {i}"),
+            0 => format!("the reach of {name:?}"),
+            1 => format!("the table edge (x min) for {name:?}"),
+            2 => format!("the table edge (x max) for {name:?}"),
+            3 => format!("the table edge (y min) for {name:?}"),
+            _ => format!("the table edge (y max) for {name:?}"),
         }
     }
 
     /// Largest constraint violation at `v` (metres) and its label.
     pub fn max_violation(&self, v: &[f64]) -> (f64, String) {
-        let worst =
-            self.constraint_values(v)
-                .into_iter()
-                .enumerate()
-                .fold(
-                    (0.0, None),
-                    |acc, (k, g)| {
-                        if g > acc.0 {
-                            (g, Some(k))
-                        } else {
-                            acc
-                        }
-                    },
-                );
-        (
-            worst.0,
-            worst
-                .1
-                .map(|k| self.constraint_label(k))
-                .unwrap_or_default(),
-        )
+        let worst = self.constraint_values(v).into_iter().enumerate().fold(
+            (0.0, None),
+            |acc, (k, g)| if g > acc.0 { (g, Some(k)) } else { acc },
+        );
+        (worst.0, worst.1.map(|k| self.constraint_label(k)).unwrap_or_default())
     }
 
     pub(super) fn merit(&self, v: &[f64], mu: f64) -> f64 {
         let centers = self.centers(v);
         let pen: f64 = self
-            .constraint_values_at(&centers)
+            .constraint_values_at(&centers, &self.motions(v))
             .iter()
             .map(|g| g.max(0.0))
             .sum();
         self.objective_at(&centers) + mu * pen
     }
+
+    /// Restricts moving object `i`'s reference centre to `reach_m` of the base axis: the cut
+    /// after the motion planner found no inverse-kinematics solution farther out.
+    pub fn cut_reach(&mut self, i: usize, reach_m: f64) {
+        if let Some(m) = self.moving.get_mut(i) {
+            m.reach_max_m = m.reach_max_m.min(reach_m);
+        }
+    }
+}
+
+/// The smallest circle about an outline's vertex mean that holds it: (centre, radius).
+pub(super) fn bounding_circle_of(poly: &[DVec2]) -> (DVec2, f64) {
+    if poly.is_empty() {
+        return (DVec2::ZERO, 0.0);
+    }
+    let c = poly.iter().sum::<DVec2>() / poly.len() as f64;
+    (c, poly.iter().map(|p| (*p - c).length()).fold(0.0, f64::max))
 }
 
 /// Per-object data derived from the problem.
@@ -339,9 +450,144 @@ fn z_overlap(a: (f64, f64), b: (f64, f64)) -> bool {
     a.0 < b.1 - 1e-3 && b.0 < a.1 - 1e-3
 }
 
-/// A fixed circle of the separations: centre, radius, vertical range, what it stands for
-/// (see [`separations`]) and a label.
-type Fixed = (DVec2, f64, (f64, f64), Option<usize>, String);
+/// A fixed outline of the separations: an object at its final (authored) or start pose, an
+/// ungrouped object or an obstacle part.
+struct Fixed {
+    /// Its outline (metres).
+    outline: Vec<DVec2>,
+    /// Its finger zone (empty: none).
+    zone: Vec<DVec2>,
+    /// Its vertical range (metres).
+    z: (f64, f64),
+    /// `usize::MAX − o` for a fixed object `o`, `o` for the start of `o`, `None` otherwise.
+    skip: Option<usize>,
+    /// What it is, for messages.
+    label: String,
+}
+
+/// The outline and the finger zone of an object at `pose` (see [`finger_zone`]); in the
+/// circle model ([`Footprints::Circles`]) its bounding circle and no zone.
+fn outline_and_zone(
+    obj: &tandem_robot::problem::ObjectInput,
+    pose: &Pose,
+    opts: &PlacementOptions,
+    mates: &[&[DVec2]],
+) -> (Vec<DVec2>, Vec<DVec2>) {
+    match opts.footprints {
+        Footprints::Circles => {
+            let f = footprint(&obj.parts, pose);
+            (circle_outline(f.center_m, f.radius_m), Vec::new())
+        }
+        Footprints::Outlines => {
+            let o = outline(&obj.parts, pose);
+            let z = if turned_over(obj) {
+                // Turned over in the hand: grasped across its body and tilted, so the gripper
+                // comes at it from the side; it keeps the circle model's clearance.
+                let f = footprint(&obj.parts, pose);
+                if opts.fingers.is_some() {
+                    circle_outline(f.center_m, f.radius_m + opts.clearance_m)
+                } else {
+                    Vec::new()
+                }
+            } else {
+                finger_zone(obj, pose, &o, opts, mates)
+            };
+            (o, z)
+        }
+    }
+}
+
+/// Whether the object's final pose (its authored pose; placement only turns about the
+/// vertical) has another side up than its start pose (by more than 10°): the planner then
+/// grasps it across its body and turns it over in the hand.
+fn turned_over(obj: &tandem_robot::problem::ObjectInput) -> bool {
+    let up = |p: &Pose| p.rotation.inverse() * DVec3::Z;
+    up(&obj.start_pose).dot(up(&obj.authored_pose)) < 10f64.to_radians().cos()
+}
+
+/// A circumscribed polygon of [`CIRCLE_SIDES`] sides about a circle.
+fn circle_outline(c: DVec2, r: f64) -> Vec<DVec2> {
+    let scale = 1.0 / (std::f64::consts::PI / CIRCLE_SIDES as f64).cos();
+    convex_hull(
+        &(0..CIRCLE_SIDES)
+            .map(|k| {
+                let t = std::f64::consts::TAU * k as f64 / CIRCLE_SIDES as f64;
+                c + DVec2::new(t.cos(), t.sin()) * r * scale
+            })
+            .collect::<Vec<_>>(),
+    )
+}
+
+/// Where the fingers are when the robot holds `obj` at `pose` with its grasp (its own or the
+/// default one, [`default_grasp`]) turned about the tool axis so that they close across the
+/// narrower side of its outline `o`, unless that way they would meet one of `mates` (the
+/// outlines that keep their place beside it whatever the placement does) and the other way
+/// they would not: the outline of the finger discs (with the collision margin,
+/// [`super::Fingers`]); empty where no fingers are modelled or they stay inside `o`.
+fn finger_zone(
+    obj: &tandem_robot::problem::ObjectInput,
+    pose: &Pose,
+    o: &[DVec2],
+    opts: &PlacementOptions,
+    mates: &[&[DVec2]],
+) -> Vec<DVec2> {
+    let Some(fingers) = &opts.fingers else {
+        return Vec::new();
+    };
+    let g0 = obj.grasp.unwrap_or_else(|| default_grasp(&obj.parts));
+    let extent = |dir: DVec2| {
+        let (lo, hi) = o.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(dir.dot(*p)), hi.max(dir.dot(*p)))
+        });
+        hi - lo
+    };
+    let blocked = |zone: &[DVec2]| {
+        mates.iter().any(|m| !m.is_empty() && signed_distance(zone, m).distance_m < ZONE_GAP_M)
+    };
+    let mut best: Option<((bool, f64), Vec<DVec2>)> = None;
+    for k in 0..2 {
+        let g = g0.mul_pose(&Pose::new(
+            DVec3::ZERO,
+            glam::DQuat::from_rotation_z(k as f64 * std::f64::consts::FRAC_PI_2),
+        ));
+        // The fingers close along the tool's y axis.
+        let across = (pose.rotation * g.rotation * DVec3::Y).truncate();
+        let width = if across.length() > 1e-6 { extent(across.normalize()) } else { f64::INFINITY };
+        let zone = discs_outline(&fingers.centers_m, fingers.radius_m, &g, pose);
+        let key = (blocked(&zone), width);
+        let better = best.as_ref().is_none_or(|(b, _)| {
+            (key.0, key.1 + 1e-9) < (b.0, b.1)
+        });
+        if better {
+            best = Some((key, zone));
+        }
+    }
+    let zone = best.map(|b| b.1).unwrap_or_default();
+    if crate::outline::contains_outline(o, &zone) {
+        return Vec::new();
+    }
+    zone
+}
+
+/// The authored outlines of the grouped objects that move rigidly with `o` (the same innermost
+/// relative group, or none: both fixed) at heights that meet its own, which keep their place
+/// beside it (a part it rests on is under the fingers, not beside them).
+fn rigid_mates<'a>(
+    d: &Derived,
+    ix: &ProblemIndex,
+    authored_outlines: &'a [Vec<DVec2>],
+    o: usize,
+) -> Vec<&'a [DVec2]> {
+    (0..authored_outlines.len())
+        .filter(|&k| {
+            k != o
+                && ix.owner[k].is_some()
+                && d.rigid[k] == d.rigid[o]
+                && z_overlap(d.z_range(k), d.z_range(o))
+        })
+        .map(|k| authored_outlines[k].as_slice())
+        .collect()
+}
 
 /// Builds the placement program of a problem.
 pub fn try_build_model(
@@ -354,22 +600,48 @@ pub fn try_build_model(
     let base = p.robot_base.translation.truncate();
     let mut moving = Vec::new();
     let mut moving_of = vec![None; n];
+    let authored_outlines: Vec<Vec<DVec2>> =
+        p.objects.iter().map(|o| outline(&o.parts, &o.authored_pose)).collect();
     for o in 0..n {
         if !d.chain[o].is_empty() {
+            let obj = &p.objects[o];
+            let mates = rigid_mates(&d, &ix, &authored_outlines, o);
+            let (outline_m, zone_m) = outline_and_zone(obj, &obj.authored_pose, opts, &mates);
+            let c = d.authored[o].center_m;
+            let radius_m = outline_m.iter().map(|q| (*q - c).length()).fold(0.0, f64::max);
             moving_of[o] = Some(moving.len());
             moving.push(MovingObject {
                 object: o,
+                name: obj.name.clone(),
                 chain: d.chain[o].clone(),
-                authored_m: d.authored[o].center_m,
+                authored_m: c,
                 start_m: d.start[o].center_m,
-                radius_m: d.authored[o].radius_m,
+                radius_m,
+                outline_m,
+                zone_m,
+                reach_max_m: opts.reach_max_m,
             });
         }
     }
     let (contacts, supports) = ancestor_contacts(&ix, &d, n);
     let containments = containments(p, &d, &moving, &moving_of, &supports);
-    let fixed = fixed_circles(p, &ix, &d, &moving_of, opts);
-    let seps = separations(p, &ix, &d, &moving, &fixed, &contacts, base, opts);
+    let fixed = fixed_outlines(p, &ix, &d, &moving_of, &authored_outlines, opts);
+    let mut seps = separations(p, &ix, &d, &moving, &fixed, &contacts, base, opts);
+    for cut in &opts.cuts {
+        let Some(i) = moving.iter().position(|m| p.objects[m.object].name == cut.object) else {
+            return Err(PlacementError::Infeasible(format!(
+                "object {:?} is out of reach where it must be, and placement cannot move it (its pose is fixed)",
+                cut.object
+            )));
+        };
+        moving[i].reach_max_m = moving[i].reach_max_m.min(cut.reach_max_m);
+        for s in &mut seps {
+            if s.a == Body::Outline(i) && s.b == Body::Fixed(vec![base]) {
+                s.gap_m = s.gap_m.max(cut.base_keepout_m);
+                s.label = format!("{:?} vs the robot base (cut: out of reach nearer)", cut.object);
+            }
+        }
+    }
     let nv = d.group_var.iter().flatten().count() * 3;
     let variable_groups: Vec<usize> = (0..p.groups.len())
         .filter(|&g| d.group_var[g].is_some())
@@ -383,6 +655,7 @@ pub fn try_build_model(
         separations: seps,
         containments,
         base_m: base,
+        base_keepout_m: opts.base_keepout_m,
         reach_max_m: opts.reach_max_m,
         table_min_m: tmin,
         table_max_m: tmax,
@@ -478,73 +751,136 @@ fn containments(
     containments
 }
 
-/// Fixed circles: objects with no relative ancestor (final = authored), ungrouped at start,
-/// obstacles, start footprints of other objects. The fourth entry is `usize::MAX − o` for a
-/// fixed object `o`, `o` for the start footprint of `o`, `None` otherwise.
-fn fixed_circles(
+/// Fixed outlines: objects with no relative ancestor (final = authored), ungrouped at start,
+/// obstacles, start footprints of other objects (see [`Fixed::skip`]).
+fn fixed_outlines(
     p: &PlanningProblem,
     ix: &ProblemIndex,
     d: &Derived,
     moving_of: &[Option<usize>],
+    authored_outlines: &[Vec<DVec2>],
     opts: &PlacementOptions,
 ) -> Vec<Fixed> {
     let name = |o: usize| p.objects[o].name.clone();
     let n = p.objects.len();
+    let start_outlines: Vec<Vec<DVec2>> =
+        p.objects.iter().map(|o| outline(&o.parts, &o.start_pose)).collect();
     let mut fixed: Vec<Fixed> = Vec::new();
     for o in 0..n {
         if moving_of[o].is_some() {
             continue;
         }
+        let obj = &p.objects[o];
         if ix.owner[o].is_some() {
-            fixed.push((
-                d.authored[o].center_m,
-                d.authored[o].radius_m,
-                d.z_range(o),
-                Some(usize::MAX - o),
-                format!("object {:?}", name(o)),
-            ));
+            let mates = rigid_mates(d, ix, authored_outlines, o);
+            let (outline, zone) = outline_and_zone(obj, &obj.authored_pose, opts, &mates);
+            fixed.push(Fixed {
+                outline,
+                zone,
+                z: d.z_range(o),
+                skip: Some(usize::MAX - o),
+                label: format!("object {:?}", name(o)),
+            });
         } else {
             let s = &d.start[o];
-            fixed.push((
-                s.center_m,
-                s.radius_m,
-                (s.z_min_m, s.z_max_m),
-                None,
-                format!("ungrouped object {:?}", name(o)),
-            ));
+            let (outline, _) = outline_and_zone(obj, &obj.start_pose, opts, &[]);
+            fixed.push(Fixed {
+                outline,
+                zone: Vec::new(),
+                z: (s.z_min_m, s.z_max_m),
+                skip: None,
+                label: format!("ungrouped object {:?}", name(o)),
+            });
         }
     }
     for ob in &p.obstacles {
         for part in &ob.parts {
             let f = footprint(std::slice::from_ref(part), &ob.pose);
-            fixed.push((
-                f.center_m,
-                f.radius_m,
-                (f.z_min_m, f.z_max_m),
-                None,
-                format!("obstacle {:?}", ob.name),
-            ));
+            let outline = match opts.footprints {
+                Footprints::Circles => circle_outline(f.center_m, f.radius_m),
+                Footprints::Outlines => outline(std::slice::from_ref(part), &ob.pose),
+            };
+            fixed.push(Fixed {
+                outline,
+                zone: Vec::new(),
+                z: (f.z_min_m, f.z_max_m),
+                skip: None,
+                label: format!("obstacle {:?}", ob.name),
+            });
         }
     }
     if opts.avoid_start_footprints {
         for o in 0..n {
             if ix.owner[o].is_some() {
                 let s = &d.start[o];
-                fixed.push((
-                    s.center_m,
-                    s.radius_m,
-                    (s.z_min_m, s.z_max_m),
-                    Some(o),
-                    format!("start of {:?}", name(o)),
-                ));
+                let obj = &p.objects[o];
+                // At its start it lies among the others' starts.
+                let z = |k: usize| (d.start[k].z_min_m, d.start[k].z_max_m);
+                let mates: Vec<&[DVec2]> = (0..n)
+                    .filter(|&k| k != o && z_overlap(z(k), z(o)))
+                    .map(|k| start_outlines[k].as_slice())
+                    .collect();
+                let (outline, zone) = outline_and_zone(obj, &obj.start_pose, opts, &mates);
+                fixed.push(Fixed {
+                    outline,
+                    zone,
+                    z: (s.z_min_m, s.z_max_m),
+                    skip: Some(o),
+                    label: format!("start of {:?}", name(o)),
+                });
             }
         }
     }
     fixed
 }
 
-/// The separations of each moving circle: from the base keep-out, from the fixed circles and
-/// from the moving circles after it whose vertical ranges meet its own.
+/// The gap between outlines of different groups: [`PlacementOptions::part_gap_m`], or the
+/// circle model's gripper clearance.
+fn outline_gap_m(opts: &PlacementOptions) -> f64 {
+    match opts.footprints {
+        Footprints::Circles => opts.clearance_m,
+        Footprints::Outlines => opts.part_gap_m,
+    }
+}
+
+/// The gap between a finger zone and an outline (metres): the zone holds the collision
+/// margin already; this is the placement's tolerance (1 mm) and 1 mm more, so that a placement
+/// accepted at its tolerance still leaves the fingers clear.
+pub const ZONE_GAP_M: f64 = 0.006;
+
+/// The separations of a moving object `i` from another outline `other` (with its zone
+/// `other_zone`, if any): outline from outline by the gap, its fingers from the other's
+/// outline and the other's fingers from its outline by [`ZONE_GAP_M`].
+fn pair_separations(
+    i: usize,
+    has_zone: bool,
+    other: Body,
+    other_zone: Option<Body>,
+    gap_m: f64,
+    label: &str,
+    seps: &mut Vec<Separation>,
+) {
+    if has_zone {
+        seps.push(Separation {
+            a: Body::Zone(i),
+            b: other.clone(),
+            gap_m: ZONE_GAP_M,
+            label: format!("the fingers at {label}"),
+        });
+    }
+    if let Some(z) = other_zone {
+        seps.push(Separation {
+            a: Body::Outline(i),
+            b: z,
+            gap_m: ZONE_GAP_M,
+            label: format!("{label} (the other's fingers)"),
+        });
+    }
+    seps.push(Separation { a: Body::Outline(i), b: other, gap_m, label: label.to_string() });
+}
+
+/// The separations of each moving object: from the base keep-out, from the fixed outlines and
+/// from the moving objects after it whose vertical ranges meet its own.
 #[allow(clippy::too_many_arguments)]
 fn separations(
     p: &PlanningProblem,
@@ -559,43 +895,42 @@ fn separations(
     let name = |o: usize| p.objects[o].name.clone();
     let n = p.objects.len();
     let zr = |o: usize| d.z_range(o);
+    let gap = outline_gap_m(opts);
     let mut seps = Vec::new();
     for (i, m) in moving.iter().enumerate() {
         let o = m.object;
+        let has_zone = !m.zone_m.is_empty();
         seps.push(Separation {
-            a: Circle::Moving(i),
-            b: Circle::Fixed(base),
-            distance_m: m.radius_m + opts.base_keepout_m,
+            a: Body::Outline(i),
+            b: Body::Fixed(vec![base]),
+            gap_m: opts.base_keepout_m,
             label: format!("{:?} vs the robot base", name(o)),
         });
-        for (c, r, z, skip, label) in fixed {
+        for f in fixed {
             // `skip`: the object whose start footprint this is (`o` itself is skipped), or
             // `usize::MAX − s` for a fixed object `s`; both skipped where `s` is in contact
             // with `o` in the authored arrangement.
             let supported =
-                skip.is_some_and(|k| contacts[o].iter().any(|&s| k == usize::MAX - s || k == s));
+                f.skip.is_some_and(|k| contacts[o].iter().any(|&s| k == usize::MAX - s || k == s));
             // A fixed part of an ancestor group is in the same tree: heights decide (it is
             // handled after `o`, children first), as between moving parts of one tree.
-            let in_tree = skip.is_some_and(|k| {
+            let in_tree = f.skip.is_some_and(|k| {
                 k > n
                     && ix.owner[o].is_some_and(|g| {
                         ix.owner[usize::MAX - k].is_some_and(|gs| ix.chain(g).contains(&gs))
                     })
             });
             let overlap = if in_tree {
-                z_overlap(zr(o), *z)
+                z_overlap(zr(o), f.z)
             } else {
-                z_overlap(gripper_column(zr(o)), gripper_column(*z))
+                z_overlap(gripper_column(zr(o)), gripper_column(f.z))
             };
-            if *skip == Some(o) || supported || !overlap {
+            if f.skip == Some(o) || supported || !overlap {
                 continue;
             }
-            seps.push(Separation {
-                a: Circle::Moving(i),
-                b: Circle::Fixed(*c),
-                distance_m: m.radius_m + r + opts.clearance_m,
-                label: format!("{:?} vs {label}", name(o)),
-            });
+            let other_zone = (!f.zone.is_empty()).then(|| Body::Fixed(f.zone.clone()));
+            let label = format!("{:?} vs {}", name(o), f.label);
+            pair_separations(i, has_zone, Body::Fixed(f.outline.clone()), other_zone, gap, &label, &mut seps);
         }
         for (j, mj) in moving.iter().enumerate().skip(i + 1) {
             let oj = mj.object;
@@ -614,12 +949,9 @@ fn separations(
             {
                 continue;
             }
-            seps.push(Separation {
-                a: Circle::Moving(i),
-                b: Circle::Moving(j),
-                distance_m: m.radius_m + mj.radius_m + opts.clearance_m,
-                label: format!("{:?} vs {:?}", name(o), name(oj)),
-            });
+            let other_zone = (!mj.zone_m.is_empty()).then_some(Body::Zone(j));
+            let label = format!("{:?} vs {:?}", name(o), name(oj));
+            pair_separations(i, has_zone, Body::Outline(j), other_zone, gap, &label, &mut seps);
         }
     }
     seps

@@ -8,7 +8,7 @@ use clarabel::solver::{
 };
 use glam::DVec2;
 
-use super::model::{Circle, PlacementModel};
+use super::model::{Body, Circle, PlacementModel};
 use super::{PlacementError, PlacementOptions};
 
 /// An accepted SCP step that improves the merit by less than this fraction of it is a stall.
@@ -224,19 +224,28 @@ fn solve_subproblem(
         .map(|i| model.center_jac(i, v))
         .collect();
     let quad = objective_model(model, v, &centers);
-    // How far the linearised centre of each moving circle can move within the trust region:
-    // a bound on |J Δ|. A linearised row whose value plus the motions of its circles stays
-    // negative cannot become active in this subproblem and is left out (the merit and the
-    // final check still see every constraint).
+    // How far any point of each moving object's bodies can move within the trust region: a
+    // bound on |J Δ| (the centre's motion plus each turn times the bodies' extent about the
+    // centre). A linearised row whose value plus the motions of its bodies stays negative
+    // cannot become active in this subproblem and is left out (the merit and the final check
+    // still see every constraint).
     let motion_m: Vec<f64> = centers
         .iter()
-        .map(|(_, jac)| {
-            jac.iter()
+        .zip(&model.moving)
+        .map(|((_, jac), m)| {
+            let centre: f64 = jac
+                .iter()
                 .map(|&(col, d)| d.length() * if col % 3 == 2 { tr_yaw } else { tr_xy })
-                .sum()
+                .sum();
+            let extent = m
+                .zone_m
+                .iter()
+                .map(|z| (*z - m.authored_m).length())
+                .fold(m.radius_m, f64::max);
+            centre + extent * tr_yaw * m.chain.len() as f64
         })
         .collect();
-    let rows = linear_rows(model, &centers, &motion_m);
+    let rows = linear_rows(model, v, &centers, &motion_m);
     let disks = near_disks(model, &centers, &motion_m);
     let step = try_solve_convex(
         model.num_variables,
@@ -352,51 +361,62 @@ fn objective_model(model: &PlacementModel, v: &[f64], centers: &Centers) -> Quad
     Quadratic { pd, q, constant }
 }
 
-/// Linearised constraints `g + ∇g·Δ ≤ σ`, only those that are near active: separations and
-/// table bounds.
-fn linear_rows(model: &PlacementModel, centers: &Centers, motion_m: &[f64]) -> Vec<Row> {
+/// Linearised constraints `g + ∇g·Δ ≤ σ`, only those that are near active: separations (the
+/// signed distance between two outlines, linearised at its witness points along its normal:
+/// exact where the witnesses are unique) and each outline vertex's table bounds.
+fn linear_rows(model: &PlacementModel, v: &[f64], centers: &Centers, motion_m: &[f64]) -> Vec<Row> {
+    let motions = model.motions(v);
+    let cs: Vec<DVec2> = centers.iter().map(|c| c.0).collect();
+    let body_motion = |b: &Body| match b {
+        Body::Outline(i) | Body::Zone(i) => motion_m[*i],
+        Body::Fixed(_) => 0.0,
+    };
     let mut rows: Vec<Row> = Vec::new();
     for s in &model.separations {
-        let (ca, cb) = (circle_at(centers, &s.a), circle_at(centers, &s.b));
-        let diff = ca - cb;
-        let dist = diff.length();
-        if dist
-            > s.distance_m
-                + 0.4f64.min(circle_motion(motion_m, &s.a) + circle_motion(motion_m, &s.b))
-        {
+        let (ca, ra) = model.bounding_circle(&s.a, &cs, &motions);
+        let (cb, rb) = model.bounding_circle(&s.b, &cs, &motions);
+        let apart = (ca - cb).length() - ra - rb;
+        if apart > s.gap_m + 0.4f64.min(body_motion(&s.a) + body_motion(&s.b)) {
             continue;
         }
-        let (ja, jb) = (circle_jac(centers, &s.a), circle_jac(centers, &s.b));
-        let nrm = if dist > 1e-9 { diff / dist } else { DVec2::X };
+        let c = model.contact(s, &motions);
         let mut grad: Vec<(usize, f64)> = Vec::new();
-        for &(col, d) in ja {
-            grad.push((col, -nrm.dot(d)));
-        }
-        for &(col, d) in jb {
-            grad.push((col, nrm.dot(d)));
-        }
-        rows.push((grad, s.distance_m - dist));
-    }
-    for (i, (c, jac)) in centers.iter().enumerate() {
-        let r = model.moving[i].radius_m;
-        let lo = model.table_min_m + DVec2::splat(r);
-        let hi = model.table_max_m - DVec2::splat(r);
-        for (sign, axis, bound) in [
-            (-1.0, 0, lo.x),
-            (1.0, 0, hi.x),
-            (-1.0, 1, lo.y),
-            (1.0, 1, hi.y),
-        ] {
-            let cv = if axis == 0 { c.x } else { c.y };
-            let g = sign * (cv - bound);
-            if g < -(0.3f64.min(motion_m[i])) {
-                continue;
+        for (body, point, sign) in [(&s.a, c.point_a, 1.0), (&s.b, c.point_b, -1.0)] {
+            if let Body::Outline(i) | Body::Zone(i) = *body {
+                // g = gap − n·(p_b − p_a): ∂g = n·∂p_a − n·∂p_b.
+                for (col, d) in model.point_jac(i, point, v) {
+                    match grad.iter_mut().find(|e| e.0 == col) {
+                        Some(e) => e.1 += sign * c.normal.dot(d),
+                        None => grad.push((col, sign * c.normal.dot(d))),
+                    }
+                }
             }
-            let grad: Vec<(usize, f64)> = jac
-                .iter()
-                .map(|&(col, d)| (col, sign * if axis == 0 { d.x } else { d.y }))
-                .collect();
-            rows.push((grad, g));
+        }
+        rows.push((grad, s.gap_m - c.distance_m));
+    }
+    for (i, m) in model.moving.iter().enumerate() {
+        let near = -(0.3f64.min(motion_m[i]));
+        for &p in &m.outline_m {
+            let q = motions[i].apply(p);
+            let mut jac: Option<Vec<(usize, DVec2)>> = None;
+            for (sign, axis, bound) in [
+                (-1.0, 0, model.table_min_m.x),
+                (1.0, 0, model.table_max_m.x),
+                (-1.0, 1, model.table_min_m.y),
+                (1.0, 1, model.table_max_m.y),
+            ] {
+                let cv = if axis == 0 { q.x } else { q.y };
+                let g = sign * (cv - bound);
+                if g < near {
+                    continue;
+                }
+                let jac = jac.get_or_insert_with(|| model.point_jac(i, q, v));
+                let grad: Vec<(usize, f64)> = jac
+                    .iter()
+                    .map(|&(col, d)| (col, sign * if axis == 0 { d.x } else { d.y }))
+                    .collect();
+                rows.push((grad, g));
+            }
         }
     }
     rows
@@ -409,10 +429,11 @@ fn near_disks(model: &PlacementModel, centers: &Centers, motion_m: &[f64]) -> Ve
     let mut disks: Vec<Disk> = Vec::new();
     for (i, (c, jac)) in centers.iter().enumerate() {
         let d = *c - model.base_m;
-        if d.length() + motion_m[i] < model.reach_max_m {
+        let reach = model.moving[i].reach_max_m;
+        if d.length() + motion_m[i] < reach {
             continue;
         }
-        disks.push((d, jac.clone(), model.reach_max_m));
+        disks.push((d, jac.clone(), reach));
     }
     for k in &model.containments {
         let (ca, ja) = (centers[k.object].0, &centers[k.object].1);

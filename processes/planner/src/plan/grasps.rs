@@ -33,9 +33,22 @@ impl Grasps {
         for &o in grouped {
             let all = candidates(cx, o, false);
             if all.is_empty() {
+                // Where the start is reachable with some grasp, it is the final pose that is not.
+                let obj = &cx.problem.objects[o];
+                let pick_ok = (0..2).any(|pass| {
+                    grasps_of_pass(cx, o, pass)
+                        .iter()
+                        .any(|g| !reachable(cx, &obj.start_pose.mul_pose(g)).is_empty())
+                });
+                let reason = if pick_ok {
+                    "no collision-free IK solution within the joint limits for any grasp at its final pose"
+                } else {
+                    "no collision-free IK solution within the joint limits for any grasp at its start pose"
+                };
                 return Err(PlanError::Unreachable {
                     object: cx.name(o),
-                    reason: "no collision-free IK solution for both its grasp at the start pose and its release at the final pose".into(),
+                    reason: reason.into(),
+                    at_final_pose: pick_ok,
                 });
             }
             cands[o] = all.iter().map(|(pp, _)| *pp).collect();

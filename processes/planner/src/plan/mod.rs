@@ -33,7 +33,7 @@ use tandem_robot::{Kinematics, RobotError, RobotModel};
 
 use crate::motion::{MotionError, RrtOptions};
 use crate::order::OrderError;
-use crate::placement::{try_place, PlacementError, PlacementOptions};
+use crate::placement::{try_place, Fingers, PlacementCut, PlacementError, PlacementOptions};
 use context::Context;
 use grasps::Grasps;
 
@@ -113,6 +113,8 @@ pub enum PlanError {
         object: String,
         /// Why.
         reason: String,
+        /// Whether it is its final pose that cannot be reached (placement can then move it).
+        at_final_pose: bool,
     },
     /// No path for a segment.
     #[error("object {object:?}, {kind:?} segment: {source}")]
@@ -139,7 +141,19 @@ pub fn try_plan_ur5(problem: &PlanningProblem, seed: u64) -> Result<Plan, PlanEr
     try_plan(problem, &robot, &PlanOptions { seed, ..PlanOptions::default() })
 }
 
-/// Plans `problem` for `robot`.
+/// Placements after the first that [`try_plan`] tries when the motion planner finds an object
+/// out of reach at its final pose.
+pub const REPLACEMENTS_MAX: usize = 6;
+
+/// How far each reachability cut moves an object's allowed region towards (or away from) the
+/// robot base (metres).
+pub const CUT_STEP_M: f64 = 0.03;
+
+/// Plans `problem` for `robot`: placement, then grasps, order and paths. Where an object's
+/// final pose turns out out of reach (no collision-free IK solution within the joint limits
+/// for any grasp, or no free approach), placement runs again with a cut on that object (see
+/// [`reachability_cut`]), up to [`REPLACEMENTS_MAX`] times; then the error names the object and
+/// the cuts tried.
 pub fn try_plan(
     problem: &PlanningProblem,
     robot: &RobotModel,
@@ -148,9 +162,93 @@ pub fn try_plan(
     if Fault::PlannerFails.is_set() {
         return Err(PlanError::FaultInjected(Fault::PlannerFails.name()));
     }
+    let mut placement_opts = opts.placement.clone();
+    if placement_opts.fingers.is_none() {
+        placement_opts.fingers = Fingers::of_robot(robot, opts.collision_margin_m);
+    }
+    let mut cuts: Vec<String> = Vec::new();
+    loop {
+        let placement = try_place(problem, &placement_opts).map_err(|e| match (&e, cuts.is_empty()) {
+            (PlacementError::Infeasible(why), false) => PlacementError::Infeasible(format!(
+                "{why} (after {} reachability cuts: {})",
+                cuts.len(),
+                cuts.join("; ")
+            ))
+            .into(),
+            _ => PlanError::from(e),
+        })?;
+        match try_plan_placed(problem, robot, opts, &placement) {
+            Ok(mut plan) => {
+                plan.reachability_cuts = cuts;
+                return Ok(plan);
+            }
+            Err(PlanError::Unreachable { object, reason, at_final_pose: true })
+                if cuts.len() < REPLACEMENTS_MAX =>
+            {
+                let Some(cut) =
+                    reachability_cut(problem, &placement_opts, &placement.object_poses, &object)
+                else {
+                    return Err(PlanError::Unreachable { object, reason, at_final_pose: true });
+                };
+                cuts.push(format!(
+                    "{:?} ({reason}): centre within {:.3} m of the base axis, outline at least {:.3} m from it",
+                    cut.object, cut.reach_max_m, cut.base_keepout_m
+                ));
+                match placement_opts.cuts.iter_mut().find(|c| c.object == cut.object) {
+                    Some(c) => *c = cut,
+                    None => placement_opts.cuts.push(cut),
+                }
+            }
+            Err(PlanError::Unreachable { object, reason, at_final_pose: true }) => {
+                return Err(PlanError::Unreachable {
+                    object,
+                    reason: format!(
+                        "{reason}, after {} placements (reachability cuts: {})",
+                        cuts.len() + 1,
+                        cuts.join("; ")
+                    ),
+                    at_final_pose: true,
+                })
+            }
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// The cut for `object`, found out of reach at its final pose in `poses`: nearer the base than
+/// the comfort radius, its outline keeps [`CUT_STEP_M`] more from the base axis; farther, its
+/// centre comes [`CUT_STEP_M`] nearer. `None` where placement cannot move the object.
+pub fn reachability_cut(
+    problem: &PlanningProblem,
+    opts: &PlacementOptions,
+    poses: &[tandem_journal::Pose],
+    object: &str,
+) -> Option<PlacementCut> {
+    let o = problem.objects.iter().position(|x| x.name == object)?;
+    let base = problem.robot_base.translation.truncate();
+    let f = crate::footprint::footprint(&problem.objects[o].parts, poses.get(o)?);
+    let centre_m = (f.center_m - base).length();
+    let outline = crate::outline::outline(&problem.objects[o].parts, &poses[o]);
+    let outline_m = crate::outline::signed_distance(&outline, &[base]).distance_m;
+    let old = opts.cuts.iter().find(|c| c.object == object);
+    let (mut reach, mut keepout) = old.map_or((f64::INFINITY, 0.0), |c| (c.reach_max_m, c.base_keepout_m));
+    if centre_m < opts.comfort_radius_m {
+        keepout = keepout.max(outline_m + CUT_STEP_M);
+    } else {
+        reach = reach.min(centre_m - CUT_STEP_M);
+    }
+    Some(PlacementCut { object: object.to_string(), reach_max_m: reach, base_keepout_m: keepout })
+}
+
+/// Grasps, order and paths for `problem` placed as `placement`.
+fn try_plan_placed(
+    problem: &PlanningProblem,
+    robot: &RobotModel,
+    opts: &PlanOptions,
+    placement: &crate::placement::Placement,
+) -> Result<Plan, PlanError> {
     let ix = problem.try_index()?;
     let kin = Kinematics::try_new(robot)?;
-    let placement = try_place(problem, &opts.placement)?;
     let finals = &placement.object_poses;
     let cx = Context::new(problem, robot, kin, opts, finals);
     let grouped = cx.grouped(&ix);
@@ -168,6 +266,7 @@ pub fn try_plan(
         placement_iterations: placement.iterations,
         placement_objective: placement.objective,
         max_violation_m: placement.max_violation_m,
+        reachability_cuts: Vec::new(),
         group_order: seq.group_order(problem),
         order: seq.order.iter().map(|&(o, _)| cx.name(o)).collect(),
         precedence: seq.precedence(&cx),

@@ -83,6 +83,7 @@ impl Motion<'_, '_> {
             return Err(PlanError::Unreachable {
                 object: cx.name(prev),
                 reason: "the retreat from the release collides".into(),
+                at_final_pose: true,
             });
         }
         Ok(())
@@ -117,6 +118,7 @@ impl Motion<'_, '_> {
             return Err(PlanError::Unreachable {
                 object: cx.name(o),
                 reason: "the retreat from the grasp collides".into(),
+                at_final_pose: false,
             });
         }
         let free = |x: &Joints| !cx.coll.in_collision(x, &env_wo, Some(&c.carried));
@@ -164,6 +166,10 @@ impl Motion<'_, '_> {
         let free = |x: &Joints| !cx.coll.in_collision(x, &env, None);
         let free_wo = |x: &Joints| !cx.coll.in_collision(x, &env_wo, None);
         let res = cx.opts.rrt.check_resolution_rad;
+        // How far each grasp got, for the message when none works: [no free configuration
+        // above the grasp, the descent to it blocked, none above the release, the descent to
+        // it blocked].
+        let stuck = std::cell::RefCell::new([0usize; 4]);
         let try_grasp = |pp: PickPlace, g: Pose| {
             let pick = cx.nearest_masked(&pp.pick, from);
             let carried = Carried {
@@ -174,6 +180,7 @@ impl Motion<'_, '_> {
             // the part (transfer).
             let free_pre_pick =
                 |x: &Joints| free(x) && !cx.coll.in_collision(x, &env_wo, Some(&carried));
+            let mut any_pre = false;
             let pre_pick = APPROACH_HEIGHTS.iter().find_map(|&h| {
                 cx.pre_config(
                     &obj.start_pose.mul_pose(&g),
@@ -181,14 +188,25 @@ impl Motion<'_, '_> {
                     &pick,
                     &free_pre_pick,
                 )
+                .inspect(|_| any_pre = true)
                 .filter(|pre| edge_free(pre, &pick, res, &free_wo))
-            })?;
+            });
+            let Some(pre_pick) = pre_pick else {
+                stuck.borrow_mut()[usize::from(any_pre)] += 1;
+                return None;
+            };
             let place = cx.nearest_masked(&pp.place, &pre_pick);
             let free_c = |x: &Joints| !cx.coll.in_collision(x, &env_wo, Some(&carried));
+            let mut any_pre = false;
             let pre_place = APPROACH_HEIGHTS.iter().find_map(|&h| {
                 cx.pre_config(&cx.finals[o].mul_pose(&g), cx.up * h, &place, &free_c)
+                    .inspect(|_| any_pre = true)
                     .filter(|pre| edge_free(pre, &place, res, &free_place))
-            })?;
+            });
+            let Some(pre_place) = pre_place else {
+                stuck.borrow_mut()[2 + usize::from(any_pre)] += 1;
+                return None;
+            };
             Some(Chosen {
                 pick,
                 pre_pick,
@@ -207,10 +225,16 @@ impl Motion<'_, '_> {
                 .into_iter()
                 .find_map(|(pp, g)| try_grasp(pp, g));
         }
+        let [no_pre_pick, pick_blocked, no_pre_place, place_blocked] = *stuck.borrow();
         chosen.ok_or_else(|| PlanError::Unreachable {
             object: cx.name(o),
-            reason: "no grasp has collision-free approaches above both the grasp and the release"
-                .into(),
+            reason: format!(
+                "no grasp has collision-free approaches above both the grasp and the release \
+                 (of the grasps tried: {no_pre_pick} have no free configuration above the grasp, \
+                 {pick_blocked} a blocked descent to it, {no_pre_place} no free configuration \
+                 above the release, {place_blocked} a blocked descent to it)"
+            ),
+            at_final_pose: no_pre_place + place_blocked > 0,
         })
     }
 

@@ -35,6 +35,68 @@ pub fn ancestor(p: &PlanningProblem, a: usize, b: usize) -> bool {
     false
 }
 
+/// Points whose convex hull contains every part of an object at `pose`: a box's corners, a
+/// convex mesh's vertices, circumscribed 64-gons around cylinder caps and around a sphere's (or
+/// a capsule end's) three great circles, relative to `origin` (metres).
+pub fn hull_points(parts: &[ShapePart], pose: &Pose, origin: DVec3) -> Vec<glam::Vec3> {
+    let k = 64;
+    let scale = 1.0 / (std::f64::consts::PI / k as f64).cos();
+    let ring = |c: DVec3, r: f64, u: DVec3, v: DVec3| -> Vec<DVec3> {
+        (0..k)
+            .map(|i| {
+                let t = std::f64::consts::TAU * i as f64 / k as f64;
+                c + (u * t.cos() + v * t.sin()) * r * scale
+            })
+            .collect()
+    };
+    let mut out = Vec::new();
+    for part in parts {
+        let w = pose.mul_pose(&part.pose);
+        let local: Vec<DVec3> = match &part.shape {
+            Shape::Box { half_extents_m: h } => (0..8)
+                .map(|i| *h * DVec3::new([-1.0, 1.0][i & 1], [-1.0, 1.0][(i >> 1) & 1], [-1.0, 1.0][i >> 2]))
+                .collect(),
+            Shape::ConvexMesh { vertices_m, .. } => vertices_m.clone(),
+            Shape::Cylinder { radius_m, half_height_m } => [-1.0, 1.0]
+                .iter()
+                .flat_map(|s| ring(DVec3::Z * *half_height_m * *s, *radius_m, DVec3::X, DVec3::Y))
+                .collect(),
+            Shape::Sphere { radius_m } | Shape::Capsule { radius_m, .. } => {
+                let hh = match &part.shape {
+                    Shape::Capsule { half_height_m, .. } => *half_height_m,
+                    _ => 0.0,
+                };
+                // A sphere lies inside the hull of three circumscribed great-circle polygons
+                // scaled once more (their hull's faces can cut corners by another cos factor).
+                let r = *radius_m * scale;
+                [-hh, hh]
+                    .iter()
+                    .flat_map(|z| {
+                        let c = DVec3::Z * *z;
+                        let mut v = ring(c, r, DVec3::X, DVec3::Y);
+                        v.extend(ring(c, r, DVec3::Y, DVec3::Z));
+                        v.extend(ring(c, r, DVec3::Z, DVec3::X));
+                        v
+                    })
+                    .collect()
+            }
+        };
+        out.extend(local.iter().map(|&l| (w.translation + w.rotation * l - origin).as_vec3()));
+    }
+    out
+}
+
+/// The distance between two objects' parts, each taken as one convex hull (see
+/// [`hull_points`]), by parry3d's GJK (0 where they touch or overlap) (metres).
+pub fn hull_distance_m(a: &[ShapePart], pa: &Pose, b: &[ShapePart], pb: &Pose) -> f64 {
+    use parry3d::shape::ConvexPolyhedron;
+    let origin = pa.translation;
+    let ha = ConvexPolyhedron::from_convex_hull(&hull_points(a, pa, origin)).unwrap();
+    let hb = ConvexPolyhedron::from_convex_hull(&hull_points(b, pb, origin)).unwrap();
+    let id = parry3d::math::Pose::IDENTITY;
+    f64::from(parry3d::query::distance(&id, &ha, &id, &hb).unwrap().distance)
+}
+
 pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &PlanOptions) {
     let n = p.objects.len();
     let fin: Vec<Pose> = plan.object_poses.iter().map(|o| o.pose).collect();
@@ -42,7 +104,9 @@ pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &P
         .map(|o| footprint(&p.objects[o].parts, &fin[o]))
         .collect();
     assert!(plan.max_violation_m <= 1e-3);
-    // No overlap between objects of different groups (circles, where heights overlap).
+    // No overlap between objects of different groups where their heights overlap: their convex
+    // hulls keep the placement's gap (less 1 mm), by parry3d's distance, not by the placement's
+    // own outlines.
     for a in 0..n {
         for b in a + 1..n {
             let (ga, gb) = (
@@ -53,7 +117,6 @@ pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &P
                 continue;
             }
             let z = fp[a].z_min_m < fp[b].z_max_m - 1e-3 && fp[b].z_min_m < fp[a].z_max_m - 1e-3;
-            let d = (fp[a].center_m - fp[b].center_m).length();
             // Both fixed (absolute at the root, or ungrouped) is the spec's business, and so is
             // a pair moved rigidly together (an absolute child and its relative parent).
             let moved = |o: usize| fin[o] != p.objects[o].authored_pose;
@@ -76,11 +139,13 @@ pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &P
                 _ => false,
             };
             if z && !rigid && !(authored_contact && in_tree) && (moved(a) || moved(b)) {
+                let d = hull_distance_m(&p.objects[a].parts, &fin[a], &p.objects[b].parts, &fin[b]);
                 assert!(
-                    d >= fp[a].radius_m + fp[b].radius_m - 1e-3,
-                    "{} and {} overlap",
+                    d >= opts.placement.part_gap_m - 1e-3,
+                    "{} and {} are {:.2} mm apart, less than the gap",
                     p.objects[a].name,
-                    p.objects[b].name
+                    p.objects[b].name,
+                    d * 1e3
                 );
             }
         }
