@@ -286,6 +286,361 @@ pub fn placement_bench_name(relative_groups: usize, seed: u64) -> String {
     format!("place-g{relative_groups}-s{seed}")
 }
 
+/// The part families of the tight placement benchmark ([`tight_problem`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TightKind {
+    /// Flat boxes: 25 × 8 × 1, 20 × 6 × 1 and 15 × 10 × 0.8 cm.
+    Plates,
+    /// Upright cylinders: radius 6–10 mm, length 8–15 cm.
+    Shafts,
+    /// Spur gears as their planning cylinders: module 2 mm, 12–30 teeth (radius = module ·
+    /// (teeth + 2) / 2), face width 1 cm.
+    Gears,
+    /// Each part drawn from the three kinds above.
+    Mixed,
+}
+
+/// Every [`TightKind`], in table order.
+pub const TIGHT_KINDS: [TightKind; 4] = [TightKind::Plates, TightKind::Shafts, TightKind::Gears, TightKind::Mixed];
+
+impl TightKind {
+    /// Lower-case name (`plates`, `shafts`, `gears`, `mixed`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TightKind::Plates => "plates",
+            TightKind::Shafts => "shafts",
+            TightKind::Gears => "gears",
+            TightKind::Mixed => "mixed",
+        }
+    }
+
+    /// The kind named `name` (see [`Self::name`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        TIGHT_KINDS.into_iter().find(|k| k.name() == name)
+    }
+
+    /// The default placement area of the table as a multiple of the parts' footprint area
+    /// (see [`tight_problem`]), tuned so that the first release's circle model cannot place
+    /// the parts while the outline model (with the UR5's fingers) can. Small parts need more:
+    /// the gripper's finger zone (two 17 mm discs 50 mm apart) is larger than an upright
+    /// shaft or a small gear.
+    pub fn table_factor(self) -> f64 {
+        match self {
+            TightKind::Plates => 2.0,
+            TightKind::Shafts => 6.0,
+            TightKind::Gears => 2.6,
+            TightKind::Mixed => 2.4,
+        }
+    }
+
+    fn index(self) -> u64 {
+        match self {
+            TightKind::Plates => 0,
+            TightKind::Shafts => 1,
+            TightKind::Gears => 2,
+            TightKind::Mixed => 3,
+        }
+    }
+}
+
+/// A tight placement instance and how its table was sized.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TightProblem {
+    /// The spec.
+    pub problem: PlanningProblem,
+    /// Sum of the parts' real footprint areas (their convex outlines from above, m²).
+    pub parts_area_m2: f64,
+    /// The table's area for placements within the robot's reach (m²): the placement half's
+    /// and what the staging strip leaves free ([`Self::staging_free_m2`]); about `factor ·
+    /// parts_area_m2`.
+    pub placement_area_m2: f64,
+    /// The staging strip's free area within reach (m²): where a disc as wide as the narrowest
+    /// part (and 5 mm more) fits 5 mm clear of every start outline's bounding box.
+    pub staging_free_m2: f64,
+    /// Sum of the parts' bounding-circle areas with half the first release's 3 cm clearance
+    /// around each (m²): what the circle model needs at least.
+    pub circles_area_m2: f64,
+    /// Rows of the staging strip the parts start in.
+    pub staging_rows: usize,
+}
+
+/// Reach of the start centres (metres): within the placement's 0.7 m.
+const STAGING_REACH_M: f64 = 0.66;
+/// Starts keep this far from the robot base axis (metres): outside the placement's keep-out.
+const STAGING_KEEPOUT_M: f64 = 0.27;
+/// Table half extent along x (metres): the robot's reach on both sides.
+const TIGHT_TABLE_HALF_X_M: f64 = 0.72;
+
+/// One part of a tight instance (upright: a cylinder's axis along z, a plate flat).
+fn tight_part(rng: &mut ChaCha8Rng, kind: TightKind) -> (TightKind, Shape) {
+    let kind = match kind {
+        TightKind::Mixed => [TightKind::Plates, TightKind::Shafts, TightKind::Gears][rng.random_range(0..3)],
+        k => k,
+    };
+    let shape = match kind {
+        TightKind::Plates => {
+            let h = [DVec3::new(0.125, 0.04, 0.005), DVec3::new(0.10, 0.03, 0.005), DVec3::new(0.075, 0.05, 0.004)]
+                [rng.random_range(0..3)];
+            Shape::Box { half_extents_m: h }
+        }
+        TightKind::Shafts => Shape::Cylinder {
+            radius_m: rng.random_range(0.006..=0.010),
+            half_height_m: rng.random_range(0.04..=0.075),
+        },
+        _ => {
+            let teeth = rng.random_range(12..=30) as f64;
+            Shape::Cylinder { radius_m: 0.002 * (teeth + 2.0) / 2.0, half_height_m: 0.005 }
+        }
+    };
+    (kind, shape)
+}
+
+/// The area of `{(x, y): 0 < y ≤ y_hi, |x| ≤ TIGHT_TABLE_HALF_X_M, 0.25 ≤ |(x, y)| ≤ 0.7}`
+/// (m²), by the midpoint rule on 1 mm strips.
+fn placement_half_area_m2(y_hi: f64, keepout_m: f64, reach_m: f64) -> f64 {
+    let steps = (y_hi / 0.001).ceil().max(1.0) as usize;
+    let dy = y_hi / steps as f64;
+    (0..steps)
+        .map(|k| {
+            let y = (k as f64 + 0.5) * dy;
+            let outer = (reach_m * reach_m - y * y).max(0.0).sqrt().min(TIGHT_TABLE_HALF_X_M);
+            let inner = (keepout_m * keepout_m - y * y).max(0.0).sqrt().min(outer);
+            2.0 * (outer - inner) * dy
+        })
+        .sum()
+}
+
+/// What the staging strip leaves free for a part (m²): the area of the staging half
+/// (`y_lo ≤ y < 0`, |x| ≤ TIGHT_TABLE_HALF_X_M) covered by the discs of radius `r_fit_m` that
+/// fit in it (their centres within `reach_m` of the base axis, the discs `keepout_m` from it and
+/// `gap_m` from every start box (centre, half extents)), on a 5 mm grid: the free pieces a part
+/// as narrow as `2 r_fit_m` could use, not the slivers between starts.
+fn staging_free_area_m2(
+    starts: &[(DVec2, DVec2)],
+    y_lo: f64,
+    r_fit_m: f64,
+    gap_m: f64,
+    keepout_m: f64,
+    reach_m: f64,
+) -> f64 {
+    let step = 0.005;
+    let nx = (2.0 * TIGHT_TABLE_HALF_X_M / step) as usize;
+    let ny = (-y_lo / step).ceil().max(0.0) as usize;
+    let at = |i: usize, j: usize| DVec2::new(-TIGHT_TABLE_HALF_X_M + (i as f64 + 0.5) * step, -(j as f64 + 0.5) * step);
+    let mut usable = vec![false; nx * ny];
+    let reach_cells = (r_fit_m / step).ceil() as isize;
+    for i in 0..nx {
+        for j in 0..ny {
+            let c = at(i, j);
+            let r = c.length();
+            let fits = r <= reach_m
+                && r - r_fit_m >= keepout_m
+                && c.x.abs() + r_fit_m <= TIGHT_TABLE_HALF_X_M
+                && c.y - r_fit_m >= y_lo
+                && starts.iter().all(|(p, h)| {
+                    DVec2::new(((c.x - p.x).abs() - h.x).max(0.0), ((c.y - p.y).abs() - h.y).max(0.0)).length()
+                        >= r_fit_m + gap_m
+                });
+            if !fits {
+                continue;
+            }
+            for di in -reach_cells..=reach_cells {
+                for dj in -reach_cells..=reach_cells {
+                    let (ii, jj) = (i as isize + di, j as isize + dj);
+                    if ii < 0 || jj < 0 || ii >= nx as isize || jj >= ny as isize {
+                        continue;
+                    }
+                    if ((di * di + dj * dj) as f64).sqrt() * step <= r_fit_m {
+                        usable[ii as usize * ny + jj as usize] = true;
+                    }
+                }
+            }
+        }
+    }
+    usable.iter().filter(|&&u| u).count() as f64 * step * step
+}
+
+/// A tight placement instance: `relative_groups` root relative groups of 1–3 parts of `kind`
+/// each (side by side 5 mm apart in the group, authored far off the table), no absolute
+/// groups, no obstacles, the UR5 at the origin on the table, its default placement options in
+/// mind (reach 0.7 m, base keep-out 0.25 m).
+///
+/// The table is split at the robot's y = 0 line:
+/// - The **staging strip** (y < 0, the robot's right): every part starts there, upright as
+///   authored, in rows parallel to x filled from the robot outwards, 3 cm between outlines
+///   (room for the fingers), each start centre within 0.66 m of the base axis and each outline
+///   at least 0.27 m from it, rows sorted by part depth. The table ends 5 mm past the last row.
+///   With `avoid_start_footprints` the starts are obstacles, so the strip is (nearly) full:
+///   placements go to the other half.
+/// - The **placement half** (y > 0): its extent `y_hi` is chosen so that the part of it
+///   within the reach annulus (0.25–0.7 m from the base axis, |x| ≤ 0.72 m), together with
+///   what the staging strip leaves free within it, has `factor` times the parts' footprint
+///   area (their convex outlines from above); `factor` None: each part counts with its own
+///   kind's [`TightKind::table_factor`].
+///
+/// An error says why the parts do not fit: the staging strip runs out of reach, or the
+/// placement half would have to be larger than the half annulus (0.67 m²). Deterministic in
+/// (`kind`, `relative_groups`, `seed`).
+pub fn tight_problem(
+    kind: TightKind,
+    relative_groups: usize,
+    seed: u64,
+    factor: Option<f64>,
+) -> Result<TightProblem, String> {
+    let mut rng = ChaCha8Rng::seed_from_u64(0x7167_0000 + 100_000 * kind.index() + 1000 * relative_groups as u64 + seed);
+    let mut objects = Vec::new();
+    let mut groups = Vec::new();
+    let mut parts_area = 0.0;
+    // The placement area asked for: Σ factor · area, by part (each part's kind's factor).
+    let mut target = 0.0;
+    let mut circles_area = 0.0;
+    let clearance = crate::placement::GRIPPER_CLEARANCE_M;
+    for g in 0..relative_groups {
+        let origin = DVec2::new(3.0 + 1.0 * g as f64, 3.0);
+        let count = rng.random_range(1..=3);
+        let mut y = 0.0;
+        let mut names = Vec::new();
+        for k in 0..count {
+            let (part_kind, shape) = tight_part(&mut rng, kind);
+            let hh = shape.local_half_extents_m().z;
+            let part = ShapePart { shape, pose: Pose::IDENTITY };
+            let o = crate::outline::outline(std::slice::from_ref(&part), &Pose::IDENTITY);
+            let ey = o.iter().map(|p| p.y.abs()).fold(0.0, f64::max);
+            let r = o.iter().map(|p| p.length()).fold(0.0, f64::max);
+            let area = crate::outline::area_m2(&o);
+            parts_area += area;
+            target += factor.unwrap_or_else(|| part_kind.table_factor()) * area;
+            circles_area += std::f64::consts::PI * (r + clearance / 2.0).powi(2);
+            y += ey;
+            let authored = Pose::from_translation(DVec3::new(origin.x, origin.y + y, hh));
+            y += ey + 0.005;
+            let name = format!("g{g}o{k}");
+            objects.push(ObjectInput {
+                name: name.clone(),
+                parts: vec![part],
+                start_pose: Pose::IDENTITY,
+                authored_pose: authored,
+                grasp: None,
+            });
+            names.push(name);
+        }
+        groups.push(GroupInput {
+            id: format!("R{g}"),
+            mode: GroupMode::Relative,
+            parent: None,
+            objects: names,
+            children: vec![],
+        });
+    }
+    // Staging: a random order, then stably by depth (deepest first) so rows hold alike parts.
+    let mut order: Vec<usize> = (0..objects.len()).collect();
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.random_range(0..=i));
+    }
+    let half = |o: &ObjectInput| {
+        let poly = crate::outline::outline(&o.parts, &Pose::IDENTITY);
+        let ex = poly.iter().map(|p| p.x.abs()).fold(0.0, f64::max);
+        let ey = poly.iter().map(|p| p.y.abs()).fold(0.0, f64::max);
+        DVec2::new(ex, ey)
+    };
+    let halves: Vec<DVec2> = objects.iter().map(half).collect();
+    order.sort_by(|&a, &b| halves[b].y.total_cmp(&halves[a].y));
+    let mut rows = 0;
+    let mut row_top = -0.015;
+    let mut queue = order.into_iter().peekable();
+    while let Some(&first) = queue.peek() {
+        let depth = halves[first].y;
+        let yc = row_top - depth;
+        if yc.abs() > STAGING_REACH_M - 0.01 {
+            let left = queue.count();
+            return Err(format!("the staging strip is full within reach with {left} of {} parts left over", objects.len()));
+        }
+        rows += 1;
+        // Scan the row from -x: the first spot past the cursor whose centre is in reach and
+        // whose outline box keeps out of the robot's keep-out.
+        let mut cursor = -TIGHT_TABLE_HALF_X_M;
+        while let Some(&o) = queue.peek() {
+            let h = halves[o];
+            let mut x = cursor + h.x;
+            let mut placed = false;
+            while x + h.x <= TIGHT_TABLE_HALF_X_M {
+                let near = DVec2::new((x.abs() - h.x).max(0.0), (yc.abs() - h.y).max(0.0)).length();
+                if DVec2::new(x, yc).length() <= STAGING_REACH_M && near >= STAGING_KEEPOUT_M {
+                    placed = true;
+                    break;
+                }
+                x += 0.002;
+            }
+            if !placed {
+                break;
+            }
+            let hh = objects[o].authored_pose.translation.z;
+            objects[o].start_pose = Pose::from_translation(DVec3::new(x, yc, hh));
+            cursor = x + h.x + clearance;
+            queue.next();
+        }
+        row_top = yc - depth - clearance;
+    }
+    let y_lo = objects
+        .iter()
+        .zip(&halves)
+        .map(|(o, h)| o.start_pose.translation.y - h.y)
+        .fold(0.0, f64::min)
+        - 0.005;
+    // What the staging strip leaves free (the rest of its last row, the ends of the others)
+    // counts towards the placement area.
+    let (keepout, reach) = (0.25, 0.7);
+    let starts: Vec<(DVec2, DVec2)> = objects
+        .iter()
+        .zip(&halves)
+        .map(|(o, h)| (o.start_pose.translation.truncate(), *h))
+        .collect();
+    // The narrowest part's half width, 5 mm more: the discs that measure what is free.
+    let r_fit = halves.iter().map(|h| h.x.min(h.y)).fold(f64::INFINITY, f64::min) + crate::placement::DEFAULT_PART_GAP_M;
+    let free = staging_free_area_m2(&starts, y_lo, r_fit, crate::placement::DEFAULT_PART_GAP_M, keepout, reach);
+    // The placement half: bisection on its extent.
+    let want = (target - free).max(0.0);
+    let most = placement_half_area_m2(reach, keepout, reach);
+    if most < want {
+        return Err(format!("the placement half would need {want:.3} m², the half annulus has {most:.3} m²"));
+    }
+    let (mut lo, mut hi) = (0.0, reach);
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if placement_half_area_m2(mid, keepout, reach) < want {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let y_hi = hi;
+    let table = Table {
+        center_m: DVec2::new(0.0, 0.5 * (y_lo + y_hi)),
+        half_extents_m: DVec2::new(TIGHT_TABLE_HALF_X_M, 0.5 * (y_hi - y_lo)),
+        ..Table::default()
+    };
+    Ok(TightProblem {
+        problem: PlanningProblem {
+            objects,
+            groups,
+            table,
+            obstacles: vec![],
+            robot_base: Pose::IDENTITY,
+        },
+        parts_area_m2: parts_area,
+        placement_area_m2: placement_half_area_m2(y_hi, keepout, reach) + free,
+        staging_free_m2: free,
+        circles_area_m2: circles_area,
+        staging_rows: rows,
+    })
+}
+
+/// The name of a [`tight_problem`] instance in benchmark tables and files
+/// (`tight-{kind}-g{relative_groups}-s{seed}`).
+pub fn tight_name(kind: TightKind, relative_groups: usize, seed: u64) -> String {
+    format!("tight-{}-g{relative_groups}-s{seed}", kind.name())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -63,6 +63,7 @@ pub(super) fn assemble(
     v: Vec<f64>,
     iterations: usize,
     viol: f64,
+    tilts: &[DQuat],
 ) -> Placement {
     // The index and derived data are rebuilt (cheap) to map variables back to poses.
     let Ok(ix) = problem.try_index() else {
@@ -116,7 +117,10 @@ pub(super) fn assemble(
         let zb = if zb.is_finite() { zb } else { 0.0 };
         let xy = apply_chain(&ch, &v, d.pivot[g]);
         let yaw: f64 = ch.iter().map(|&(k, _)| v[k + 2]).sum();
-        world[g] = Pose::from_xyz_yaw(DVec3::new(xy.x, xy.y, zb), yaw);
+        let turned = Pose::from_xyz_yaw(DVec3::new(xy.x, xy.y, zb), yaw);
+        // A group turned onto a resting face carries that turn in its frame.
+        let tilt = tilts.get(g).copied().unwrap_or(DQuat::IDENTITY);
+        world[g] = Pose::new(turned.translation, (turned.rotation * tilt).normalize());
     }
     for g in 0..problem.groups.len() {
         let pose = match ix.parent[g] {

@@ -25,6 +25,7 @@
 mod assembly;
 mod guesses;
 mod model;
+pub mod rest;
 mod scp;
 #[cfg(test)]
 mod tests;
@@ -206,6 +207,10 @@ pub fn try_place(
     problem: &PlanningProblem,
     opts: &PlacementOptions,
 ) -> Result<Placement, PlacementError> {
+    // Gravity first: a root relative group authored tilted is turned onto its nearest stable
+    // resting face (see `rest`); everything after places the turned arrangement.
+    let (rested, tilts) = rest::rest_root_groups(problem, &problem.try_index()?);
+    let problem = &rested;
     let model = try_build_model(problem, opts)?;
     precheck(problem, &model, opts)?;
     // SCP is local: if it stalls infeasible from the Procrustes guess, it restarts from a
@@ -231,5 +236,5 @@ pub fn try_place(
             viol * 1e3
         )));
     }
-    Ok(assemble(problem, &model, v, iterations, viol))
+    Ok(assemble(problem, &model, v, iterations, viol, &tilts))
 }

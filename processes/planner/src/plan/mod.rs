@@ -170,7 +170,8 @@ pub fn try_plan(
     loop {
         let placement = try_place(problem, &placement_opts).map_err(|e| match (&e, cuts.is_empty()) {
             (PlacementError::Infeasible(why), false) => PlacementError::Infeasible(format!(
-                "{why} (after {} reachability cuts: {})",
+                "{why}, after the motion planner found objects out of reach where earlier \
+                 placements put them ({} reachability cuts: {})",
                 cuts.len(),
                 cuts.join("; ")
             ))
@@ -190,10 +191,18 @@ pub fn try_plan(
                 else {
                     return Err(PlanError::Unreachable { object, reason, at_final_pose: true });
                 };
-                cuts.push(format!(
-                    "{:?} ({reason}): centre within {:.3} m of the base axis, outline at least {:.3} m from it",
-                    cut.object, cut.reach_max_m, cut.base_keepout_m
-                ));
+                let bound = if cut.reach_max_m.is_finite() {
+                    format!("its centre within {:.3} m of the base axis", cut.reach_max_m)
+                } else {
+                    String::new()
+                };
+                let keep = if cut.base_keepout_m > 0.0 {
+                    format!("its outline at least {:.3} m from the base axis", cut.base_keepout_m)
+                } else {
+                    String::new()
+                };
+                let both = [bound, keep].into_iter().filter(|x| !x.is_empty()).collect::<Vec<_>>();
+                cuts.push(format!("{:?} ({reason}): {}", cut.object, both.join(" and ")));
                 match placement_opts.cuts.iter_mut().find(|c| c.object == cut.object) {
                     Some(c) => *c = cut,
                     None => placement_opts.cuts.push(cut),
