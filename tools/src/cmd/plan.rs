@@ -73,16 +73,22 @@ pub fn render(plan: &Plan) -> String {
     );
     for g in &plan.placements {
         let t = g.pose.translation;
+        // A group turned onto a resting face: the angle its vertical turned by.
+        let tilt_deg = (g.pose.rotation * glam::DVec3::Z).z.clamp(-1.0, 1.0).acos().to_degrees();
         let _ = writeln!(
             out,
-            "  {:<8} {:<8} x {:+.4} m  y {:+.4} m  z {:+.4} m  yaw {:+.1}°",
+            "  {:<8} {:<8} x {:+.4} m  y {:+.4} m  z {:+.4} m  yaw {:+.1}°{}",
             g.group,
             format!("{:?}", g.mode).to_lowercase(),
             t.x,
             t.y,
             t.z,
-            g.pose.yaw_rad().to_degrees()
+            g.pose.yaw_rad().to_degrees(),
+            if tilt_deg > 0.05 { format!("  tilted {tilt_deg:.1}° onto a resting face") } else { String::new() }
         );
+    }
+    for c in &plan.reachability_cuts {
+        let _ = writeln!(out, "  placed again: {c}");
     }
     let _ = writeln!(out, "group order: {}", plan.group_order.join(" → "));
     let _ = writeln!(out, "object order: {}", plan.order.join(" → "));

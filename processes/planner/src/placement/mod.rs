@@ -1,24 +1,33 @@
 //! Placement of relative groups by sequential convex programming (SCP) with Clarabel.
 //!
 //! Each relative group gets a planar pose (x, y, yaw) in its parent's frame; gravity fixes z and
-//! tilt (a root relative group rests on the table; a nested one keeps its authored height in its
-//! parent). Absolute groups keep their authored pose in relation to their parent. Objects are
-//! bounded by horizontal circles (exact under yaw); pairs whose vertical extents overlap must not
-//! overlap. Each SCP iteration solves a convex QP/SOCP in Clarabel: a Gauss–Newton model of
-//! `Σ |c − start|² + λ Σ (|c − base| − r_comfort)²` (the comfort term majorised by the distance to
-//! the comfort circle; the positive part of each yaw's curvature added), separations and table
-//! bounds linearised (hard where met, with an L1 slack where violated), reach and containment as
+//! tilt: a root relative group rests on the table on a stable face of its hull (`rest`: as
+//! authored where it was built standing on one, else turned onto the nearest face on which it
+//! and each of its parts stand); a nested one keeps its authored height in its parent. Absolute
+//! groups keep their authored pose in relation to their parent. Each object covers its convex
+//! outline seen from above (`crate::outline`, exact under yaw); outlines of different groups
+//! whose vertical extents meet keep [`PlacementOptions::part_gap_m`] apart, and each object's
+//! finger zone (where the gripper's fingers are at its grasp, with the collision margin) keeps
+//! clear of the others' outlines, so the gripper's clearance is kept only on the sides a grasp
+//! needs it; [`Footprints::Circles`] keeps the first release's bounding circles with a 3 cm
+//! clearance all round, for comparison. Each SCP iteration solves a convex QP/SOCP in Clarabel:
+//! a Gauss–Newton model of `Σ |c − start|² + λ Σ (|c − base| − r_comfort)²` (the comfort term
+//! majorised by the distance to the comfort circle; the positive part of each yaw's curvature
+//! added), each separation's signed distance linearised at its witness points along its normal
+//! with the exact Jacobian of the points through the chain of group motions, table bounds per
+//! outline vertex (hard where met, with an L1 slack where violated), reach and containment as
 //! second-order cones on the linearised centres, and a box trust region. A subproblem holds only
-//! the rows and cones that can become active within its trust region (gap below the largest
-//! motion of its circles), and slacks only for those violated where it is linearised; the merit
-//! and the final check see every constraint. Accepted steps on which the model undershoots are
-//! extended along the step while the true merit falls; after a step inside it, the trust region
-//! follows the motion, so it stays near the size of the steps the active constraints allow.
-//! A start that stays hopelessly infeasible is given up early ([`PLATEAU_STEPS`]).
+//! the rows and cones that can become active within its trust region, and slacks only for those
+//! violated where it is linearised; the merit and the final check see every constraint.
+//! Accepted steps on which the model undershoots are extended along the step while the true
+//! merit falls; after a step inside it, the trust region follows the motion. A start that stays
+//! hopelessly infeasible is given up early ([`PLATEAU_STEPS`]). Objects the motion planner
+//! found out of reach where an earlier placement put them come with cuts ([`PlacementCut`]).
 //!
-//! Modules: `model` builds the program from a problem ([`try_build_model`]), `scp` solves it
-//! from a start, `guesses` makes the starts ([`start_guess`]), `assembly` turns the solution
-//! into group and object poses; [`try_place`] runs them in turn.
+//! Modules: `rest` turns tilted groups onto a resting face, `model` builds the program from a
+//! problem ([`try_build_model`]), `scp` solves it from a start, `guesses` makes the starts
+//! ([`start_guess`]), `assembly` turns the solution into group and object poses; [`try_place`]
+//! runs them in turn.
 
 #![allow(clippy::needless_range_loop, clippy::type_complexity)] // index loops over parallel arrays read more clearly here
 
