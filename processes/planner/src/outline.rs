@@ -47,46 +47,43 @@ pub fn convex_hull(points: &[DVec2]) -> Vec<DVec2> {
     hull
 }
 
-/// The points of one part, placed at `pose`, whose xy hull contains the part's shadow from
-/// above: a box's corners, a convex mesh's vertices, and circumscribed polygons around a
-/// cylinder's caps or a sphere's (or capsule's end spheres') horizontal great circles.
-fn part_points(part: &ShapePart, pose: &Pose, out: &mut Vec<DVec2>) {
+/// Points of one part placed at `pose` whose convex hull holds the part, with its shadow on the
+/// table plane held exactly up to the polygons standing for circles: a box's corners, a convex
+/// mesh's vertices, circumscribed [`CIRCLE_SIDES`]-gons around a cylinder's caps, and around a
+/// sphere's (or each capsule end sphere's) horizontal great circle with its top and bottom
+/// points. The outlines of placement and the resting faces of `placement::rest` both use them.
+pub fn hull_points(part: &ShapePart, pose: &Pose, out: &mut Vec<DVec3>) {
     let w = pose.mul_pose(&part.pose);
-    let at = |v: DVec3| (w.translation + w.rotation * v).truncate();
+    let at = |v: DVec3| w.translation + w.rotation * v;
     let scale = 1.0 / (std::f64::consts::PI / CIRCLE_SIDES as f64).cos();
-    // A circle of radius `r` about local point `c` in the plane spanned by the world's x and y
-    // (a sphere's shadow) or by the part's x and y (a cylinder's cap).
-    let circle = |out: &mut Vec<DVec2>, c: DVec3, r: f64, in_part_plane: bool| {
-        for k in 0..CIRCLE_SIDES {
-            let t = std::f64::consts::TAU * k as f64 / CIRCLE_SIDES as f64;
-            let d = DVec3::new(t.cos(), t.sin(), 0.0) * r * scale;
-            if in_part_plane {
-                out.push(at(c + d));
-            } else {
-                out.push(at(c) + d.truncate());
-            }
-        }
+    let ring = |k: usize| {
+        let t = std::f64::consts::TAU * k as f64 / CIRCLE_SIDES as f64;
+        DVec3::new(t.cos(), t.sin(), 0.0) * scale
+    };
+    // A sphere of radius `r` about the part point `c`: its horizontal ring (in the world) and
+    // its poles.
+    let sphere = |out: &mut Vec<DVec3>, c: DVec3, r: f64| {
+        let c = at(c);
+        out.extend((0..CIRCLE_SIDES).map(|k| c + ring(k) * r));
+        out.extend([c + DVec3::Z * r, c - DVec3::Z * r]);
     };
     match &part.shape {
         Shape::Box { half_extents_m: h } => {
-            for sx in [-1.0, 1.0] {
-                for sy in [-1.0, 1.0] {
-                    for sz in [-1.0, 1.0] {
-                        out.push(at(*h * DVec3::new(sx, sy, sz)));
-                    }
-                }
+            for k in 0..8 {
+                let s = |b: usize| if k & b == 0 { -1.0 } else { 1.0 };
+                out.push(at(*h * DVec3::new(s(1), s(2), s(4))));
             }
         }
         Shape::ConvexMesh { vertices_m, .. } => out.extend(vertices_m.iter().map(|&v| at(v))),
-        &Shape::Sphere { radius_m } => circle(out, DVec3::ZERO, radius_m, false),
+        &Shape::Sphere { radius_m } => sphere(out, DVec3::ZERO, radius_m),
         &Shape::Cylinder { radius_m, half_height_m } => {
             for z in [-half_height_m, half_height_m] {
-                circle(out, DVec3::new(0.0, 0.0, z), radius_m, true);
+                out.extend((0..CIRCLE_SIDES).map(|k| at(DVec3::Z * z + ring(k) * radius_m)));
             }
         }
         &Shape::Capsule { radius_m, half_height_m } => {
             for z in [-half_height_m, half_height_m] {
-                circle(out, DVec3::new(0.0, 0.0, z), radius_m, false);
+                sphere(out, DVec3::Z * z, radius_m);
             }
         }
     }
@@ -96,9 +93,9 @@ fn part_points(part: &ShapePart, pose: &Pose, out: &mut Vec<DVec2>) {
 pub fn outline(parts: &[ShapePart], pose: &Pose) -> Vec<DVec2> {
     let mut pts = Vec::new();
     for p in parts {
-        part_points(p, pose, &mut pts);
+        hull_points(p, pose, &mut pts);
     }
-    convex_hull(&pts)
+    convex_hull(&pts.iter().map(|p| p.truncate()).collect::<Vec<_>>())
 }
 
 /// The outline of the discs of radius `radius_m` at `centers_m` (points in the tool frame's

@@ -15,7 +15,7 @@ use tandem_journal::Pose;
 use tandem_robot::problem::{GroupMode, PlanningProblem, ProblemIndex};
 use tandem_robot::shape::{Shape, ShapePart};
 
-use crate::outline::{convex_hull, CIRCLE_SIDES};
+use crate::outline::{convex_hull, hull_points};
 
 /// A group whose lowest hull face is within this angle (5°) of horizontal rests as authored:
 /// what a person can tell from level by eye in XR.
@@ -37,49 +37,18 @@ pub struct RestingPose {
     pub margin_m: f64,
 }
 
-/// Points whose convex hull contains the part (cylinders and spheres through circumscribed
-/// polygons), in the world at `pose`, and the part's volume and centre.
+/// The part's hull points ([`hull_points`]) in the world at `pose` appended to `out`, and the
+/// part's volume and centre.
 fn part_points(part: &ShapePart, pose: &Pose, out: &mut Vec<DVec3>) -> (f64, DVec3) {
     let w = pose.mul_pose(&part.pose);
-    let at = |v: DVec3| w.translation + w.rotation * v;
-    let scale = 1.0 / (std::f64::consts::PI / CIRCLE_SIDES as f64).cos();
-    let ring = |out: &mut Vec<DVec3>, c: DVec3, r: f64, u: DVec3, v: DVec3| {
-        for k in 0..CIRCLE_SIDES {
-            let t = std::f64::consts::TAU * k as f64 / CIRCLE_SIDES as f64;
-            out.push(at(c + (u * t.cos() + v * t.sin()) * r * scale));
-        }
-    };
-    match &part.shape {
-        Shape::Box { half_extents_m: h } => {
-            for k in 0..8 {
-                let s = |b: usize| if k & b == 0 { -1.0 } else { 1.0 };
-                out.push(at(*h * DVec3::new(s(1), s(2), s(4))));
-            }
-        }
-        Shape::ConvexMesh { vertices_m, .. } => out.extend(vertices_m.iter().map(|&v| at(v))),
-        &Shape::Cylinder { radius_m, half_height_m } => {
-            for z in [-half_height_m, half_height_m] {
-                ring(out, DVec3::Z * z, radius_m, DVec3::X, DVec3::Y);
-            }
-        }
-        &Shape::Sphere { radius_m } | &Shape::Capsule { radius_m, .. } => {
-            let hh = match part.shape {
-                Shape::Capsule { half_height_m, .. } => half_height_m,
-                _ => 0.0,
-            };
-            for z in [-hh, hh] {
-                let c = DVec3::Z * z;
-                ring(out, c, radius_m * scale, DVec3::X, DVec3::Y);
-                ring(out, c, radius_m * scale, DVec3::Y, DVec3::Z);
-                ring(out, c, radius_m * scale, DVec3::Z, DVec3::X);
-            }
-        }
-    }
+    let first = out.len();
+    hull_points(part, pose, out);
     let centre = match &part.shape {
-        Shape::ConvexMesh { vertices_m, .. } if !vertices_m.is_empty() => {
-            at(vertices_m.iter().sum::<DVec3>() / vertices_m.len() as f64)
+        // A convex mesh's vertex mean (its frame need not be at its centre).
+        Shape::ConvexMesh { .. } if out.len() > first => {
+            out[first..].iter().sum::<DVec3>() / (out.len() - first) as f64
         }
-        _ => at(DVec3::ZERO),
+        _ => w.translation,
     };
     (part.shape.volume_m3(), centre)
 }

@@ -211,11 +211,15 @@ pub fn try_plan(
             Err(PlanError::Unreachable { object, reason, at_final_pose: true }) => {
                 return Err(PlanError::Unreachable {
                     object,
-                    reason: format!(
-                        "{reason}, after {} placements (reachability cuts: {})",
-                        cuts.len() + 1,
-                        cuts.join("; ")
-                    ),
+                    reason: if cuts.is_empty() {
+                        reason
+                    } else {
+                        format!(
+                            "{reason}, at each of {} placements (reachability cuts: {})",
+                            cuts.len() + 1,
+                            cuts.join("; ")
+                        )
+                    },
                     at_final_pose: true,
                 })
             }
