@@ -320,16 +320,22 @@ impl TightKind {
     }
 
     /// The default placement area of the table as a multiple of the parts' footprint area
-    /// (see [`tight_problem`]), tuned so that the first release's circle model cannot place
-    /// the parts while the outline model (with the UR5's fingers) can. Small parts need more:
-    /// the gripper's finger zone (two 17 mm discs 50 mm apart) is larger than an upright
-    /// shaft or a small gear.
+    /// (see [`tight_problem`]), tuned (bench-placement --ours-only --table-factor, seeds 0–2,
+    /// docs/benchmarks.md) so that ours places most instances while the first release's
+    /// circle model fails on most: plates 2.0, gears 2.2. Shafts have no such window: the
+    /// UR5's finger zone around an upright shaft (two 17 mm discs 50 mm apart: 84 × 34 mm)
+    /// takes about as much room as the circle model's 3 cm clearance (a staggered lattice of
+    /// zones ≈ 16 cm² a shaft, hexagonally packed circles ≈ 18 cm²): at 3.0–5.5 the instances
+    /// ours places are those the circle model places too, but one; at 8.0 ours places most,
+    /// and so does the circle model.
+    /// Mixed parts count each with their own kind's factor (Mixed's 2.2 here is not used).
     pub fn table_factor(self) -> f64 {
         match self {
             TightKind::Plates => 2.0,
-            TightKind::Shafts => 6.0,
-            TightKind::Gears => 2.6,
-            TightKind::Mixed => 2.4,
+            TightKind::Shafts => 8.0,
+            TightKind::Gears => 2.2,
+            // Not used: each mixed part counts with its own kind's factor.
+            TightKind::Mixed => 2.2,
         }
     }
 
@@ -351,8 +357,8 @@ pub struct TightProblem {
     /// Sum of the parts' real footprint areas (their convex outlines from above, m²).
     pub parts_area_m2: f64,
     /// The table's area for placements within the robot's reach (m²): the placement half's
-    /// and what the staging strip leaves free ([`Self::staging_free_m2`]); about `factor ·
-    /// parts_area_m2`.
+    /// (`factor · parts_area_m2`) and what the staging strip leaves free
+    /// ([`Self::staging_free_m2`]).
     pub placement_area_m2: f64,
     /// The staging strip's free area within reach (m²): where a disc as wide as the narrowest
     /// part (and 5 mm more) fits 5 mm clear of every start outline's bounding box.
@@ -365,11 +371,11 @@ pub struct TightProblem {
 }
 
 /// Reach of the start centres (metres): within the placement's 0.7 m.
-const STAGING_REACH_M: f64 = 0.66;
+const STAGING_REACH_M: f64 = 0.69;
 /// Starts keep this far from the robot base axis (metres): outside the placement's keep-out.
 const STAGING_KEEPOUT_M: f64 = 0.27;
-/// Table half extent along x (metres): the robot's reach on both sides.
-const TIGHT_TABLE_HALF_X_M: f64 = 0.72;
+/// Largest table half extent along x (metres): the robot's reach on both sides.
+const TIGHT_TABLE_MAX_HALF_X_M: f64 = 0.72;
 
 /// One part of a tight instance (upright: a cylinder's axis along z, a plate flat).
 fn tight_part(rng: &mut ChaCha8Rng, kind: TightKind) -> (TightKind, Shape) {
@@ -395,15 +401,15 @@ fn tight_part(rng: &mut ChaCha8Rng, kind: TightKind) -> (TightKind, Shape) {
     (kind, shape)
 }
 
-/// The area of `{(x, y): 0 < y ≤ y_hi, |x| ≤ TIGHT_TABLE_HALF_X_M, 0.25 ≤ |(x, y)| ≤ 0.7}`
-/// (m²), by the midpoint rule on 1 mm strips.
-fn placement_half_area_m2(y_hi: f64, keepout_m: f64, reach_m: f64) -> f64 {
+/// The area of `{(x, y): 0 < y ≤ y_hi, |x| ≤ half_x, keepout ≤ |(x, y)| ≤ reach}` (m²), by
+/// the midpoint rule on 1 mm strips.
+fn placement_half_area_m2(y_hi: f64, half_x: f64, keepout_m: f64, reach_m: f64) -> f64 {
     let steps = (y_hi / 0.001).ceil().max(1.0) as usize;
     let dy = y_hi / steps as f64;
     (0..steps)
         .map(|k| {
             let y = (k as f64 + 0.5) * dy;
-            let outer = (reach_m * reach_m - y * y).max(0.0).sqrt().min(TIGHT_TABLE_HALF_X_M);
+            let outer = (reach_m * reach_m - y * y).max(0.0).sqrt().min(half_x);
             let inner = (keepout_m * keepout_m - y * y).max(0.0).sqrt().min(outer);
             2.0 * (outer - inner) * dy
         })
@@ -411,31 +417,32 @@ fn placement_half_area_m2(y_hi: f64, keepout_m: f64, reach_m: f64) -> f64 {
 }
 
 /// What the staging strip leaves free for a part (m²): the area of the staging half
-/// (`y_lo ≤ y < 0`, |x| ≤ TIGHT_TABLE_HALF_X_M) covered by the discs of radius `r_fit_m` that
-/// fit in it (their centres within `reach_m` of the base axis, the discs `keepout_m` from it and
-/// `gap_m` from every start box (centre, half extents)), on a 5 mm grid: the free pieces a part
-/// as narrow as `2 r_fit_m` could use, not the slivers between starts.
+/// (`y_lo ≤ y < 0`, |x| ≤ half_x) covered by the discs of radius `r_fit_m` that fit in it
+/// (their centres within `reach_m` of the base axis, the discs `keepout_m` from it and `gap_m`
+/// from every start box (centre, half extents)), on a 5 mm grid: the free pieces a part as
+/// narrow as `2 r_fit_m` could use, not the slivers between starts.
 fn staging_free_area_m2(
     starts: &[(DVec2, DVec2)],
     y_lo: f64,
+    half_x: f64,
     r_fit_m: f64,
     gap_m: f64,
     keepout_m: f64,
     reach_m: f64,
 ) -> f64 {
     let step = 0.005;
-    let nx = (2.0 * TIGHT_TABLE_HALF_X_M / step) as usize;
+    let nx = (2.0 * half_x / step) as usize;
     let ny = (-y_lo / step).ceil().max(0.0) as usize;
-    let at = |i: usize, j: usize| DVec2::new(-TIGHT_TABLE_HALF_X_M + (i as f64 + 0.5) * step, -(j as f64 + 0.5) * step);
+    let at = |i: usize, j: usize| DVec2::new(-half_x + (i as f64 + 0.5) * step, -(j as f64 + 0.5) * step);
     let mut usable = vec![false; nx * ny];
-    let reach_cells = (r_fit_m / step).ceil() as isize;
+    let cells = (r_fit_m / step).ceil() as isize;
     for i in 0..nx {
         for j in 0..ny {
             let c = at(i, j);
             let r = c.length();
             let fits = r <= reach_m
                 && r - r_fit_m >= keepout_m
-                && c.x.abs() + r_fit_m <= TIGHT_TABLE_HALF_X_M
+                && c.x.abs() + r_fit_m <= half_x
                 && c.y - r_fit_m >= y_lo
                 && starts.iter().all(|(p, h)| {
                     DVec2::new(((c.x - p.x).abs() - h.x).max(0.0), ((c.y - p.y).abs() - h.y).max(0.0)).length()
@@ -444,8 +451,8 @@ fn staging_free_area_m2(
             if !fits {
                 continue;
             }
-            for di in -reach_cells..=reach_cells {
-                for dj in -reach_cells..=reach_cells {
+            for di in -cells..=cells {
+                for dj in -cells..=cells {
                     let (ii, jj) = (i as isize + di, j as isize + dj);
                     if ii < 0 || jj < 0 || ii >= nx as isize || jj >= ny as isize {
                         continue;
@@ -460,26 +467,71 @@ fn staging_free_area_m2(
     usable.iter().filter(|&&u| u).count() as f64 * step * step
 }
 
+/// The staging strip's layout on a table `half_x` wide on each side: the start centre of each
+/// part (half extents `halves`, in the order `order`) in rows parallel to x, from y = −1.5 cm
+/// outwards, `gap_m` between outlines and between rows, each row scanned from −x for the first
+/// spots in reach and out of the keep-out; the number of rows; or how many parts were left over.
+fn staging(halves: &[DVec2], order: &[usize], half_x: f64, gap_m: f64) -> Result<(Vec<DVec2>, usize), usize> {
+    let mut at = vec![DVec2::ZERO; halves.len()];
+    let mut rows = 0;
+    let mut row_top = -0.015;
+    let mut queue = order.iter().copied().peekable();
+    while let Some(&first) = queue.peek() {
+        let depth = halves[first].y;
+        let yc = row_top - depth;
+        if yc.abs() > STAGING_REACH_M - 0.005 {
+            return Err(queue.count());
+        }
+        let mut cursor = -half_x;
+        let mut any = false;
+        while let Some(&o) = queue.peek() {
+            let h = halves[o];
+            let mut x = cursor + h.x;
+            let mut placed = false;
+            while x + h.x <= half_x {
+                let near = DVec2::new((x.abs() - h.x).max(0.0), (yc.abs() - h.y).max(0.0)).length();
+                if DVec2::new(x, yc).length() <= STAGING_REACH_M && near >= STAGING_KEEPOUT_M {
+                    placed = true;
+                    break;
+                }
+                x += 0.002;
+            }
+            if !placed {
+                break;
+            }
+            at[o] = DVec2::new(x, yc);
+            cursor = x + h.x + gap_m;
+            any = true;
+            queue.next();
+        }
+        rows += usize::from(any);
+        row_top = yc - depth - gap_m;
+    }
+    Ok((at, rows))
+}
+
 /// A tight placement instance: `relative_groups` root relative groups of 1–3 parts of `kind`
 /// each (side by side 5 mm apart in the group, authored far off the table), no absolute
-/// groups, no obstacles, the UR5 at the origin on the table, its default placement options in
-/// mind (reach 0.7 m, base keep-out 0.25 m).
+/// groups, no obstacles, the UR5 at the origin in the middle of a table that runs along y, its
+/// default placement options in mind (reach 0.7 m, base keep-out 0.25 m).
 ///
 /// The table is split at the robot's y = 0 line:
 /// - The **staging strip** (y < 0, the robot's right): every part starts there, upright as
 ///   authored, in rows parallel to x filled from the robot outwards, 3 cm between outlines
-///   (room for the fingers), each start centre within 0.66 m of the base axis and each outline
-///   at least 0.27 m from it, rows sorted by part depth. The table ends 5 mm past the last row.
-///   With `avoid_start_footprints` the starts are obstacles, so the strip is (nearly) full:
-///   placements go to the other half.
-/// - The **placement half** (y > 0): its extent `y_hi` is chosen so that the part of it
-///   within the reach annulus (0.25–0.7 m from the base axis, |x| ≤ 0.72 m), together with
-///   what the staging strip leaves free within it, has `factor` times the parts' footprint
-///   area (their convex outlines from above); `factor` None: each part counts with its own
-///   kind's [`TightKind::table_factor`].
+///   and between rows (room for the fingers), each start centre within 0.69 m of the base axis
+///   and each outline at least 0.27 m from it, rows sorted by part depth (a random order
+///   first). The table is as narrow (its half width `half_x` along x, 5 mm steps) as lets every
+///   part start in reach, or wider where the placement half needs it, and ends 5 mm past the
+///   last row. With `avoid_start_footprints` the starts are obstacles, so the strip is (nearly)
+///   full: placements go to the other half.
+/// - The **placement half** (y > 0): its extent `y_hi` is chosen so that its part within the
+///   reach annulus (0.25–0.7 m from the base axis, |x| ≤ `half_x`) has `factor` times the
+///   parts' footprint area (their convex outlines from above); `factor` None: each part counts
+///   with its own kind's [`TightKind::table_factor`]. What the staging strip leaves free comes
+///   on top ([`TightProblem::staging_free_m2`]).
 ///
-/// An error says why the parts do not fit: the staging strip runs out of reach, or the
-/// placement half would have to be larger than the half annulus (0.67 m²). Deterministic in
+/// An error says why the parts do not fit in the robot's reach: the staging strip runs out of
+/// it, or the placement half would have to be larger than its half annulus. Deterministic in
 /// (`kind`, `relative_groups`, `seed`).
 pub fn tight_problem(
     kind: TightKind,
@@ -495,6 +547,7 @@ pub fn tight_problem(
     let mut target = 0.0;
     let mut circles_area = 0.0;
     let clearance = crate::placement::GRIPPER_CLEARANCE_M;
+    let gap = crate::placement::DEFAULT_PART_GAP_M;
     for g in 0..relative_groups {
         let origin = DVec2::new(3.0 + 1.0 * g as f64, 3.0);
         let count = rng.random_range(1..=3);
@@ -513,7 +566,7 @@ pub fn tight_problem(
             circles_area += std::f64::consts::PI * (r + clearance / 2.0).powi(2);
             y += ey;
             let authored = Pose::from_translation(DVec3::new(origin.x, origin.y + y, hh));
-            y += ey + 0.005;
+            y += ey + gap;
             let name = format!("g{g}o{k}");
             objects.push(ObjectInput {
                 name: name.clone(),
@@ -537,77 +590,56 @@ pub fn tight_problem(
     for i in (1..order.len()).rev() {
         order.swap(i, rng.random_range(0..=i));
     }
-    let half = |o: &ObjectInput| {
-        let poly = crate::outline::outline(&o.parts, &Pose::IDENTITY);
-        let ex = poly.iter().map(|p| p.x.abs()).fold(0.0, f64::max);
-        let ey = poly.iter().map(|p| p.y.abs()).fold(0.0, f64::max);
-        DVec2::new(ex, ey)
-    };
-    let halves: Vec<DVec2> = objects.iter().map(half).collect();
-    order.sort_by(|&a, &b| halves[b].y.total_cmp(&halves[a].y));
-    let mut rows = 0;
-    let mut row_top = -0.015;
-    let mut queue = order.into_iter().peekable();
-    while let Some(&first) = queue.peek() {
-        let depth = halves[first].y;
-        let yc = row_top - depth;
-        if yc.abs() > STAGING_REACH_M - 0.01 {
-            let left = queue.count();
-            return Err(format!("the staging strip is full within reach with {left} of {} parts left over", objects.len()));
-        }
-        rows += 1;
-        // Scan the row from -x: the first spot past the cursor whose centre is in reach and
-        // whose outline box keeps out of the robot's keep-out.
-        let mut cursor = -TIGHT_TABLE_HALF_X_M;
-        while let Some(&o) = queue.peek() {
-            let h = halves[o];
-            let mut x = cursor + h.x;
-            let mut placed = false;
-            while x + h.x <= TIGHT_TABLE_HALF_X_M {
-                let near = DVec2::new((x.abs() - h.x).max(0.0), (yc.abs() - h.y).max(0.0)).length();
-                if DVec2::new(x, yc).length() <= STAGING_REACH_M && near >= STAGING_KEEPOUT_M {
-                    placed = true;
-                    break;
-                }
-                x += 0.002;
-            }
-            if !placed {
-                break;
-            }
-            let hh = objects[o].authored_pose.translation.z;
-            objects[o].start_pose = Pose::from_translation(DVec3::new(x, yc, hh));
-            cursor = x + h.x + clearance;
-            queue.next();
-        }
-        row_top = yc - depth - clearance;
-    }
-    let y_lo = objects
+    let halves: Vec<DVec2> = objects
         .iter()
-        .zip(&halves)
-        .map(|(o, h)| o.start_pose.translation.y - h.y)
-        .fold(0.0, f64::min)
-        - 0.005;
-    // What the staging strip leaves free (the rest of its last row, the ends of the others)
-    // counts towards the placement area.
-    let (keepout, reach) = (0.25, 0.7);
-    let starts: Vec<(DVec2, DVec2)> = objects
-        .iter()
-        .zip(&halves)
-        .map(|(o, h)| (o.start_pose.translation.truncate(), *h))
+        .map(|o| {
+            let poly = crate::outline::outline(&o.parts, &Pose::IDENTITY);
+            let ex = poly.iter().map(|p| p.x.abs()).fold(0.0, f64::max);
+            let ey = poly.iter().map(|p| p.y.abs()).fold(0.0, f64::max);
+            DVec2::new(ex, ey)
+        })
         .collect();
-    // The narrowest part's half width, 5 mm more: the discs that measure what is free.
-    let r_fit = halves.iter().map(|h| h.x.min(h.y)).fold(f64::INFINITY, f64::min) + crate::placement::DEFAULT_PART_GAP_M;
-    let free = staging_free_area_m2(&starts, y_lo, r_fit, crate::placement::DEFAULT_PART_GAP_M, keepout, reach);
+    order.sort_by(|&a, &b| halves[b].y.total_cmp(&halves[a].y));
+    let (keepout, reach) = (0.25, 0.7);
+    // The narrowest table the staging fits on, widened where the placement half needs it.
+    let widest = halves.iter().map(|h| h.x).fold(0.0, f64::max);
+    let mut half_x = (((STAGING_KEEPOUT_M + 2.0 * widest) / 0.005).ceil() * 0.005).min(TIGHT_TABLE_MAX_HALF_X_M);
+    let mut left_over = objects.len();
+    while staging(&halves, &order, half_x, clearance).is_err() {
+        if let Err(n) = staging(&halves, &order, half_x, clearance) {
+            left_over = n;
+        }
+        half_x += 0.005;
+        if half_x > TIGHT_TABLE_MAX_HALF_X_M + 1e-9 {
+            return Err(format!("the staging strip is full within reach with {left_over} of {} parts left over", objects.len()));
+        }
+    }
+    while placement_half_area_m2(reach, half_x, keepout, reach) < target && half_x < TIGHT_TABLE_MAX_HALF_X_M {
+        half_x += 0.005;
+    }
+    let (centres, rows) = staging(&halves, &order, half_x, clearance)
+        .map_err(|n| format!("the staging strip is full within reach with {n} of {} parts left over", objects.len()))?;
+    for (o, c) in objects.iter_mut().zip(&centres) {
+        let hh = o.authored_pose.translation.z;
+        o.start_pose = Pose::from_translation(DVec3::new(c.x, c.y, hh));
+    }
+    let y_lo = centres.iter().zip(&halves).map(|(c, h)| c.y - h.y).fold(0.0, f64::min) - 0.005;
+    // What the staging strip leaves free (reported, not counted: subtracting it left the
+    // outline model too little room on most instances): discs as wide as the narrowest part
+    // (5 mm more), 5 mm clear of the starts.
+    let starts: Vec<(DVec2, DVec2)> = centres.iter().copied().zip(halves.iter().copied()).collect();
+    let r_fit = halves.iter().map(|h| h.x.min(h.y)).fold(f64::INFINITY, f64::min) + gap;
+    let free = staging_free_area_m2(&starts, y_lo, half_x, r_fit, gap, keepout, reach);
     // The placement half: bisection on its extent.
-    let want = (target - free).max(0.0);
-    let most = placement_half_area_m2(reach, keepout, reach);
+    let want = target;
+    let most = placement_half_area_m2(reach, half_x, keepout, reach);
     if most < want {
         return Err(format!("the placement half would need {want:.3} m², the half annulus has {most:.3} m²"));
     }
     let (mut lo, mut hi) = (0.0, reach);
     for _ in 0..50 {
         let mid = 0.5 * (lo + hi);
-        if placement_half_area_m2(mid, keepout, reach) < want {
+        if placement_half_area_m2(mid, half_x, keepout, reach) < want {
             lo = mid;
         } else {
             hi = mid;
@@ -616,7 +648,7 @@ pub fn tight_problem(
     let y_hi = hi;
     let table = Table {
         center_m: DVec2::new(0.0, 0.5 * (y_lo + y_hi)),
-        half_extents_m: DVec2::new(TIGHT_TABLE_HALF_X_M, 0.5 * (y_hi - y_lo)),
+        half_extents_m: DVec2::new(half_x, 0.5 * (y_hi - y_lo)),
         ..Table::default()
     };
     Ok(TightProblem {
@@ -628,7 +660,7 @@ pub fn tight_problem(
             robot_base: Pose::IDENTITY,
         },
         parts_area_m2: parts_area,
-        placement_area_m2: placement_half_area_m2(y_hi, keepout, reach) + free,
+        placement_area_m2: placement_half_area_m2(y_hi, half_x, keepout, reach) + free,
         staging_free_m2: free,
         circles_area_m2: circles_area,
         staging_rows: rows,
@@ -642,6 +674,7 @@ pub fn tight_name(kind: TightKind, relative_groups: usize, seed: u64) -> String 
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -663,5 +696,57 @@ mod tests {
         let odd = placement_bench_problem(5, 1);
         assert!(odd.groups.iter().all(|g| g.parent.is_none()));
         assert!(p.groups.iter().any(|g| g.parent.is_some()));
+    }
+
+    #[test]
+    fn tight_problems_are_seeded_and_start_in_reach_in_the_staging_strip() {
+        for kind in TIGHT_KINDS {
+            let t = tight_problem(kind, 5, 1, None).unwrap_or_else(|e| panic!("{kind:?}: {e}"));
+            assert_eq!(Ok(t.clone()), tight_problem(kind, 5, 1, None), "{kind:?}: deterministic");
+            assert_ne!(Ok(t.clone()), tight_problem(kind, 5, 2, None), "{kind:?}: the seed matters");
+            let p = &t.problem;
+            assert!(p.try_index().is_ok(), "{kind:?}: well formed");
+            assert_eq!(p.groups.len(), 5);
+            assert!(p.groups.iter().all(|g| g.mode == GroupMode::Relative && (1..=3).contains(&g.objects.len())));
+            let (lo, hi) = (p.table.center_m - p.table.half_extents_m, p.table.center_m + p.table.half_extents_m);
+            let boxes: Vec<(DVec2, DVec2)> = p
+                .objects
+                .iter()
+                .map(|o| {
+                    let poly = crate::outline::outline(&o.parts, &o.start_pose);
+                    let (a, b) = poly.iter().fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(a, b), q| (a.min(*q), b.max(*q)));
+                    (a, b)
+                })
+                .collect();
+            for (o, (a, b)) in p.objects.iter().zip(&boxes) {
+                let c = o.start_pose.translation.truncate();
+                // on the table, in the staging half, in reach, out of the keep-out, upright
+                assert!(a.cmpge(lo - 1e-9).all() && b.cmple(hi + 1e-9).all(), "{kind:?} {}: off the table", o.name);
+                assert!(b.y < 0.0, "{kind:?} {}: not in the staging strip", o.name);
+                assert!(c.length() <= 0.69 + 1e-9, "{kind:?} {}: out of the placement reach (0.7 m)", o.name);
+                let near = DVec2::new((a.x.max(-b.x)).max(0.0), (a.y.max(-b.y)).max(0.0)).length();
+                assert!(near >= STAGING_KEEPOUT_M - 1e-9, "{kind:?} {}: in the keep-out", o.name);
+                assert_eq!(o.start_pose.rotation, o.authored_pose.rotation);
+                assert!((o.start_pose.translation.z - o.authored_pose.translation.z).abs() < 1e-12);
+            }
+            // 3 cm (the gripper clearance) between the starts' outline boxes
+            for i in 0..boxes.len() {
+                for j in i + 1..boxes.len() {
+                    let (a, b) = (boxes[i], boxes[j]);
+                    let d = DVec2::new((a.0.x - b.1.x).max(b.0.x - a.1.x).max(0.0), (a.0.y - b.1.y).max(b.0.y - a.1.y).max(0.0));
+                    assert!(d.x.max(d.y) >= crate::placement::GRIPPER_CLEARANCE_M - 1e-6, "{kind:?}: starts {i} and {j} {d}");
+                }
+            }
+            // the placement half is the factor times the parts' area; the circles need more
+            assert!(t.placement_area_m2 >= kind.table_factor().min(2.0) * t.parts_area_m2 - 1e-6, "{kind:?}");
+            assert!(hi.y > 0.0 && t.staging_rows >= 1);
+            let fixed = tight_problem(kind, 5, 1, Some(1.5)).unwrap_or_else(|e| panic!("{e}"));
+            assert!((fixed.placement_area_m2 - fixed.staging_free_m2 - 1.5 * fixed.parts_area_m2).abs() < 1e-2 * fixed.parts_area_m2, "{kind:?}");
+        }
+        assert_eq!(tight_name(TightKind::Gears, 10, 2), "tight-gears-g10-s2");
+        assert_eq!(TightKind::from_name("mixed"), Some(TightKind::Mixed));
+        // Thirty groups of plates do not fit in the UR5's reach: said, not generated.
+        let err = tight_problem(TightKind::Plates, 30, 0, None).unwrap_err();
+        assert!(err.contains("staging strip"), "{err}");
     }
 }

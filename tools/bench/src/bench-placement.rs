@@ -1,28 +1,42 @@
 //! Placement against Drake and group order against OR-Tools, side by side on the same instances.
 //!
-//! Placement: the seeded instances of `tandem_planner::synth::placement_bench_problem` with 5,
-//! 10, 15, 20 and 30 root relative groups (plus, on even seeds, the nested plate hierarchy: two
-//! more relative groups), two absolute groups and one obstacle. Each instance's [`PlacementModel`]
-//! (variables, chains, start and authored centres, every separation / containment / reach /
-//! table constraint, comfort radius and weight, initial guess) is written as JSON; ours
-//! (`try_place`, timed end to end) runs here, then `tools/peers/drake_placement.py` poses the
-//! identical nonlinear program in Drake's MathematicalProgram (SNOPT) as a Drake user would for
-//! speed (one numpy cost and one numpy constraint vector, each with its analytic gradient),
-//! from the same initial guesses in the same order, stopping at the first success as ours does,
-//! SNOPT's major iterations capped at ours' SCP iteration cap. The peer is one long-lived
-//! Python process, warmed up on the first instance (untimed); ours and Drake alternate
-//! instance by instance. Both solutions are scored by ONE evaluator, ours
-//! (`PlacementModel::objective` and `max_violation`), on the returned variables; speedups are
-//! taken only over the instances both solve.
+//! Placement, two families (`--families`):
+//! - `random`: the seeded instances of `tandem_planner::synth::placement_bench_problem` with 5,
+//!   10, 15, 20 and 30 root relative groups (plus, on even seeds, the nested plate hierarchy:
+//!   two more relative groups), two absolute groups and one obstacle;
+//! - `tight`: `tandem_planner::synth::tight_problem`, plates / shafts / gears / mixed parts
+//!   (`--kinds`) in 1–3-part groups that start in a staging strip on one half of the table and
+//!   must go to the other half, sized to `--table-factor` (default: each kind's
+//!   `TightKind::table_factor`) times the parts' footprint area: too small for the first
+//!   release's circle model. Each is also placed once with `Footprints::Circles` (not timed),
+//!   reported in the "circle model" column.
+//!
+//! All placements use the default `PlacementOptions` with the UR5's fingers
+//! (`Fingers::of_robot(UR5, 0.01)`), for ours and in the model the peer reads. Each
+//! instance's [`PlacementModel`] (variables, chains, outlines and finger zones, every
+//! separation / containment / reach / table constraint, comfort radius and weight) and the
+//! start guesses `try_place` tries in order are written as JSON; ours (`try_place`, timed end
+//! to end, the median of `--reps`) runs here, then `tools/peers/drake_placement.py` poses the
+//! identical nonlinear program in Drake's MathematicalProgram (SNOPT) as a Drake user would
+//! for speed (numpy evaluators with analytic gradients and declared sparsity, a separating line
+//! per separation), from the same initial guesses in the same order, stopping at the first
+//! success as ours does, SNOPT's major iterations capped at ours' SCP iteration cap. The peer is
+//! one long-lived Python process, warmed up (untimed) on a one-start, three-iteration copy of
+//! the first instance; ours and Drake alternate instance by instance. Both solutions are scored
+//! by ONE evaluator, ours (`PlacementModel::objective` and `max_violation`), on the returned
+//! variables; ratios are taken only over the instances both solve. `--drake-max-groups N`
+//! leaves instances of more than N root relative groups to ours alone (SNOPT takes minutes
+//! there).
 //!
 //! Order: seeded random open-path TSPs over 4–16 group centroids in the robot's reach with a
 //! random precedence DAG; ours (`try_tsp_order`: Held–Karp up to 12, heuristic beyond) against
 //! the CP-SAT optimum (`tools/peers/ortools_order.py`) on the same cost matrix and precedence.
 //!
 //! `cargo run --release -p tandem-bench --bin bench-placement -- [--seeds N] [--sizes 5,10]
+//! [--families random,tight] [--kinds plates,gears] [--table-factor F] [--drake-max-groups N]
 //! [--out DIR] [--ours-only] [--smoke]` (`--ours-only`: time ours and print its table, no
-//! peers; `--smoke`: one 5-group instance and order instances of 4 and 8 visits, with the
-//! peers, failing unless ours is feasible and within 1 % of Drake's objective and our exact
+//! peers; `--smoke`: one 5-group random instance and order instances of 4 and 8 visits, with
+//! the peers, failing unless ours is feasible and within 1 % of Drake's objective and our exact
 //! orders equal the CP-SAT optimum; run by the test suite).
 
 use std::collections::BTreeMap;
@@ -39,9 +53,14 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tandem_planner::order::{path_length_m, respects, try_tsp_order, EXACT_TSP_MAX};
 use tandem_planner::placement::{
-    start_guess, try_build_model, try_place, PlacementModel, PlacementOptions, START_GUESSES,
+    start_guess, try_build_model, try_place, Fingers, Footprints, PlacementModel, PlacementOptions,
+    START_GUESSES,
 };
-use tandem_planner::synth::{placement_bench_name, placement_bench_problem, PLACEMENT_BENCH_SIZES};
+use tandem_planner::synth::{
+    placement_bench_name, placement_bench_problem, tight_name, tight_problem, TightKind,
+    PLACEMENT_BENCH_SIZES, TIGHT_KINDS,
+};
+use tandem_robot::problem::PlanningProblem;
 use tandem_robot::{Kinematics, RobotModel};
 
 #[derive(Parser)]
@@ -68,6 +87,20 @@ struct Args {
     /// Time ours only (placement and order) and print its placement table; run no peer.
     #[arg(long)]
     ours_only: bool,
+    /// Placement families: `random` (synth::placement_bench_problem) and `tight`
+    /// (synth::tight_problem).
+    #[arg(long, value_delimiter = ',', default_values_t = [String::from("random"), String::from("tight")])]
+    families: Vec<String>,
+    /// Part kinds of the tight family: plates, shafts, gears, mixed.
+    #[arg(long, value_delimiter = ',', default_values_t = TIGHT_KINDS.map(|k| k.name().to_string()))]
+    kinds: Vec<String>,
+    /// Placement area of the tight family's table as a multiple of the parts' footprint area
+    /// (default: each part's kind's own, TightKind::table_factor).
+    #[arg(long)]
+    table_factor: Option<f64>,
+    /// Run Drake only on instances of at most this many root relative groups (ours runs on all).
+    #[arg(long)]
+    drake_max_groups: Option<usize>,
     /// Tiny sizes, every check enforced (seconds; the test suite runs it).
     #[arg(long)]
     smoke: bool,
@@ -93,6 +126,12 @@ struct DrakeResult {
     name: String,
     solver: String,
     build_ms: f64,
+    /// Rows of its program (separating-line rows, containments, reach, table) and decision
+    /// variables (placement and lines).
+    #[serde(default)]
+    rows: usize,
+    #[serde(default)]
+    decision_variables: usize,
     /// One per start tried, in order; the peer stops at the first the solver calls a success.
     attempts: Vec<DrakeAttempt>,
 }
@@ -101,6 +140,9 @@ struct DrakeResult {
 struct DrakeAttempt {
     status: String,
     solve_ms: f64,
+    /// Initialising the separating lines at the start (not in `solve_ms`).
+    #[serde(default)]
+    init_ms: f64,
     /// Cost evaluations (and those with gradients) SNOPT asked for.
     evaluations: u64,
     gradient_evaluations: u64,
@@ -204,66 +246,168 @@ fn bar(len: u64, msg: &'static str) -> ProgressBar {
 
 struct OursPlacement {
     name: String,
+    /// Family (`random` or `tight-KIND`).
+    family: String,
     groups: usize,
     model: PlacementModel,
     result: Result<(Vec<f64>, usize), String>,
     ms: f64,
-    /// Drake's answer on the same instance, solved right after ours.
+    /// The tight family: the table (parts' footprint area, placement area, circles' area) and
+    /// what the circle model made of it.
+    tight: Option<TightNote>,
+    /// Drake's answer on the same instance, solved right after ours (none: not asked,
+    /// `--drake-max-groups`).
     drake: Option<DrakeResult>,
 }
 
-fn placement_instances(args: &Args, dir: &Path, mut peer: Option<&mut DrakePeer>) -> Result<Vec<OursPlacement>> {
-    let opts = PlacementOptions::default();
-    let total = args.sizes.len() as u64 * args.seeds;
-    let pb = bar(total, if peer.is_some() { "placement (ours, then Drake)" } else { "placement (ours)" });
+struct TightNote {
+    parts_m2: f64,
+    placement_m2: f64,
+    /// Of `placement_m2`, what the staging strip leaves free.
+    free_m2: f64,
+    circles_m2: f64,
+    /// The circle model's verdict: Ok(violation) when it placed everything, Err(message).
+    circles: Result<f64, String>,
+}
+
+/// One placement instance to run.
+struct Case {
+    name: String,
+    family: String,
+    size: usize,
+    problem: PlanningProblem,
+    tight: Option<(f64, f64, f64, f64)>,
+}
+
+/// The placement options of every run: the defaults with the UR5's fingers (1 cm margin).
+fn placement_options() -> Result<PlacementOptions> {
+    Ok(PlacementOptions {
+        fingers: Fingers::of_robot(&RobotModel::try_ur5()?, 0.01),
+        ..PlacementOptions::default()
+    })
+}
+
+/// The instances of the families asked for; the tight instances that do not fit in the
+/// robot's reach are listed in `skipped`.
+fn placement_cases(args: &Args, skipped: &mut Vec<String>) -> Result<Vec<Case>> {
+    let mut cases = Vec::new();
+    for family in &args.families {
+        match family.as_str() {
+            "random" => {
+                for &groups in &args.sizes {
+                    for seed in 0..args.seeds {
+                        cases.push(Case {
+                            name: placement_bench_name(groups, seed),
+                            family: "random".into(),
+                            size: groups,
+                            problem: placement_bench_problem(groups, seed),
+                            tight: None,
+                        });
+                    }
+                }
+            }
+            "tight" => {
+                for kind in &args.kinds {
+                    let kind = TightKind::from_name(kind)
+                        .with_context(|| format!("--kinds: no kind {kind:?} (plates, shafts, gears, mixed)"))?;
+                    for &groups in &args.sizes {
+                        for seed in 0..args.seeds {
+                            let name = tight_name(kind, groups, seed);
+                            match tight_problem(kind, groups, seed, args.table_factor) {
+                                Ok(t) => cases.push(Case {
+                                    name,
+                                    family: format!("tight-{}", kind.name()),
+                                    size: groups,
+                                    problem: t.problem,
+                                    tight: Some((t.parts_area_m2, t.placement_area_m2, t.circles_area_m2, t.staging_free_m2)),
+                                }),
+                                Err(why) => skipped.push(format!("{name}: does not fit the UR5's reach (0.25–0.7 m): {why}")),
+                            }
+                        }
+                    }
+                }
+            }
+            other => bail!("--families: no family {other:?} (random, tight)"),
+        }
+    }
+    Ok(cases)
+}
+
+fn placement_instances(
+    args: &Args,
+    dir: &Path,
+    mut peer: Option<&mut DrakePeer>,
+    skipped: &mut Vec<String>,
+) -> Result<Vec<OursPlacement>> {
+    let opts = placement_options()?;
+    let circles = PlacementOptions { footprints: Footprints::Circles, ..opts.clone() };
+    let cases = placement_cases(args, skipped)?;
+    let pb = bar(cases.len() as u64, if peer.is_some() { "placement (ours, then Drake)" } else { "placement (ours)" });
     let mut out = Vec::new();
     let mut warmed_up = false;
-    for &groups in &args.sizes {
-        for seed in 0..args.seeds {
-            let problem = placement_bench_problem(groups, seed);
-            let model = try_build_model(&problem, &opts)?;
-            let name = placement_bench_name(groups, seed);
-            let inst = PlacementInstance {
-                name: name.clone(),
-                relative_groups: model.variable_groups.len(),
-                model: &model,
-                starts: (0..START_GUESSES).map(|k| start_guess(&model, k)).collect(),
-                max_iterations: opts.max_iterations,
-            };
-            let path = dir.join(format!("{name}.placement.json"));
-            std::fs::write(&path, serde_json::to_vec(&inst)?)?;
-            if !warmed_up {
-                // one untimed solve each: Python's imports and SNOPT's first call, our caches
-                if let Some(p) = peer.as_deref_mut() {
-                    p.ask(&format!("warmup {}", path.display()))?;
-                }
-                let _ = try_place(&problem, &opts);
-                warmed_up = true;
+    for case in cases {
+        let problem = &case.problem;
+        let model = try_build_model(problem, &opts)?;
+        let name = case.name.clone();
+        let starts: Vec<Vec<f64>> = (0..START_GUESSES).map(|k| start_guess(&model, k)).collect();
+        let path = dir.join(format!("{name}.placement.json"));
+        let inst = PlacementInstance {
+            name: name.clone(),
+            relative_groups: model.variable_groups.len(),
+            model: &model,
+            starts: starts.clone(),
+            max_iterations: opts.max_iterations,
+        };
+        std::fs::write(&path, serde_json::to_vec(&inst)?)?;
+        let ask_drake = args.drake_max_groups.is_none_or(|m| case.size <= m);
+        if !warmed_up {
+            // one untimed solve each: Python's imports and SNOPT's first call (on a one-start,
+            // three-iteration copy of this instance), our caches
+            if let Some(p) = peer.as_deref_mut() {
+                let warm = dir.join("warmup.placement.json");
+                let w = PlacementInstance {
+                    name: "warmup".into(),
+                    relative_groups: inst.relative_groups,
+                    model: &model,
+                    starts: starts[..1].to_vec(),
+                    max_iterations: 3,
+                };
+                std::fs::write(&warm, serde_json::to_vec(&w)?)?;
+                p.ask(&format!("warmup {}", warm.display()))?;
             }
-            let mut times = Vec::new();
-            let mut result = Err(String::new());
-            for _ in 0..args.reps.max(1) {
-                let t = Instant::now();
-                let r = try_place(&problem, &opts);
-                times.push(t.elapsed().as_secs_f64() * 1e3);
-                result = r
-                    .map(|p| (p.variables, p.iterations))
-                    .map_err(|e| e.to_string());
-            }
-            let drake = match peer.as_deref_mut() {
-                Some(p) => Some(p.solve(&path)?),
-                None => None,
-            };
-            out.push(OursPlacement {
-                name,
-                groups: model.variable_groups.len(),
-                model,
-                result,
-                ms: median(times),
-                drake,
-            });
-            pb.inc(1);
+            let _ = try_place(problem, &opts);
+            warmed_up = true;
         }
+        let mut times = Vec::new();
+        let mut result = Err(String::new());
+        for _ in 0..args.reps.max(1) {
+            let t = Instant::now();
+            let r = try_place(problem, &opts);
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+            result = r.map(|p| (p.variables, p.iterations)).map_err(|e| e.to_string());
+        }
+        let drake = match peer.as_deref_mut() {
+            Some(p) if ask_drake => Some(p.solve(&path)?),
+            _ => None,
+        };
+        let tight = case.tight.map(|(parts_m2, placement_m2, circles_m2, free_m2)| TightNote {
+            parts_m2,
+            placement_m2,
+            circles_m2,
+            free_m2,
+            circles: try_place(problem, &circles).map(|p| p.max_violation_m).map_err(|e| e.to_string()),
+        });
+        out.push(OursPlacement {
+            name,
+            family: case.family,
+            groups: model.variable_groups.len(),
+            model,
+            result,
+            ms: median(times),
+            tight,
+            drake,
+        });
+        pb.inc(1);
     }
     pb.finish();
     Ok(out)
@@ -376,12 +520,37 @@ fn read_results<T: for<'de> Deserialize<'de>>(
     Ok(list.into_iter().map(|r| (key(&r), r)).collect())
 }
 
+/// The circle model's verdict on a tight instance, for the tables.
+fn circle_cell(o: &OursPlacement, tol: f64) -> String {
+    match &o.tight {
+        None => "—".into(),
+        Some(t) => {
+            let head = format!(
+                "parts {:.3} m², free {:.3} m² (staging {:.3}), circles {:.3} m²: ",
+                t.parts_m2, t.placement_m2, t.free_m2, t.circles_m2
+            );
+            match &t.circles {
+                Ok(v) if *v <= tol => format!("{head}**placed** (viol {:.3} mm)", v * 1e3),
+                Ok(v) => format!("{head}infeasible ({:.1} mm)", v * 1e3),
+                Err(e) => {
+                    // "... is violated by 12.3 mm" is enough for the table
+                    let short = e.rsplit(" is violated by ").next().filter(|_| e.contains(" is violated by "));
+                    match short {
+                        Some(mm) => format!("{head}fails ({mm})"),
+                        None => format!("{head}fails ({e})"),
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// The placement table without a peer (`--ours-only`), and the order totals.
-fn print_ours_only(ours_p: &[OursPlacement], ours_o: &[OursOrder]) {
+fn print_ours_only(ours_p: &[OursPlacement], ours_o: &[OursOrder], skipped: &[String]) {
     let tol = PlacementOptions::default().tolerance_m;
     println!("## Placement: ours (SCP + Clarabel), no peer");
-    println!("| instance | rel. groups | seps | ours obj (m²) | ours ms | ours viol (mm) | SCP iterations |");
-    println!("|---|---|---|---|---|---|---|");
+    println!("| instance | rel. groups | seps | ours obj (m²) | ours ms | ours viol (mm) | SCP iterations | circle model (tight family) |");
+    println!("|---|---|---|---|---|---|---|---|");
     let mut ok = 0;
     for o in ours_p {
         match &o.result {
@@ -389,37 +558,62 @@ fn print_ours_only(ours_p: &[OursPlacement], ours_o: &[OursOrder]) {
                 let viol = o.model.max_violation(v).0;
                 ok += usize::from(viol <= tol);
                 println!(
-                    "| {} | {} | {} | {:.5} | {:.2} | {:.3} | {iterations} |",
+                    "| {} | {} | {} | {:.5} | {:.2} | {:.3} | {iterations} | {} |",
                     o.name,
                     o.groups,
                     o.model.separations.len(),
                     o.model.objective(v),
                     o.ms,
                     viol * 1e3,
+                    circle_cell(o, tol),
                 );
             }
             Err(e) => println!(
-                "| {} | {} | {} | NaN | {:.2} | NaN | (failed: {e}) |",
+                "| {} | {} | {} | NaN | {:.2} | NaN | (failed: {e}) | {} |",
                 o.name,
                 o.groups,
                 o.model.separations.len(),
-                o.ms
+                o.ms,
+                circle_cell(o, tol),
             ),
         }
     }
-    println!(
-        "\nfeasible (viol ≤ {:.0} mm): {ok}/{}",
-        tol * 1e3,
-        ours_p.len()
-    );
+    println!("\nfeasible (viol ≤ {:.0} mm): {ok}/{}", tol * 1e3, ours_p.len());
+    print_circle_summary(ours_p, tol);
+    for s in skipped {
+        println!("not generated: {s}");
+    }
     let order_ms: f64 = ours_o.iter().map(|o| o.ms).sum();
     println!("order: {} instances in {order_ms:.3} ms", ours_o.len());
+}
+
+/// How many tight instances the circle model fails and the outline model (ours) places.
+fn print_circle_summary(ours_p: &[OursPlacement], tol: f64) {
+    let tight: Vec<&OursPlacement> = ours_p.iter().filter(|o| o.tight.is_some()).collect();
+    if tight.is_empty() {
+        return;
+    }
+    let circles_fail = |o: &OursPlacement| {
+        o.tight.as_ref().is_some_and(|t| !matches!(t.circles, Ok(v) if v <= tol))
+    };
+    let ours_ok = |o: &OursPlacement| matches!(&o.result, Ok((v, _)) if o.model.max_violation(v).0 <= tol);
+    let tight_ok = tight.iter().filter(|o| circles_fail(o) && ours_ok(o)).count();
+    println!(
+        "tight family: the circle model fails on {}/{n}, the outline model (ours) places {}/{n}; both (circles fail, outlines placed): {tight_ok}/{n}",
+        tight.iter().filter(|o| circles_fail(o)).count(),
+        tight.iter().filter(|o| ours_ok(o)).count(),
+        n = tight.len(),
+    );
+    for o in tight.iter().filter(|o| !circles_fail(o)) {
+        println!("  the circle model places {} too", o.name);
+    }
 }
 
 fn main() -> Result<()> {
     let mut args = Args::parse();
     if args.smoke {
         (args.sizes, args.seeds, args.order_seeds, args.reps) = (vec![5], 1, 1, 1);
+        args.families = vec!["random".into()];
     }
     let tmp;
     let dir = match &args.out {
@@ -434,11 +628,12 @@ fn main() -> Result<()> {
     };
     let peers = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../peers");
     let mut drake_peer = if args.ours_only { None } else { Some(DrakePeer::start(&args.python, &peers.join("drake_placement.py"))?) };
-    let ours_p = placement_instances(&args, &dir, drake_peer.as_mut())?;
+    let mut skipped = Vec::new();
+    let ours_p = placement_instances(&args, &dir, drake_peer.as_mut(), &mut skipped)?;
     drop(drake_peer);
     let ours_o = order_instances(&args, &dir)?;
     if args.ours_only {
-        print_ours_only(&ours_p, &ours_o);
+        print_ours_only(&ours_p, &ours_o, &skipped);
         return Ok(());
     }
     eprintln!("running OR-Tools on {} instances ...", ours_o.len());
@@ -449,7 +644,7 @@ fn main() -> Result<()> {
         })?;
 
     let mut smoke_failures = Vec::new();
-    report_placement(&args, &ours_p, &mut smoke_failures)?;
+    report_placement(&args, &ours_p, &skipped, &mut smoke_failures)?;
     report_order(&args, &ours_o, &ortools, &mut smoke_failures)?;
     if !smoke_failures.is_empty() {
         bail!("--smoke: ours and the peers disagree:\n{}", smoke_failures.join("\n"));
@@ -457,8 +652,17 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-/// The placement table (ours against Drake, chosen as ours is) and its summary.
-fn report_placement(args: &Args, ours_p: &[OursPlacement], smoke_failures: &mut Vec<String>) -> Result<()> {
+/// One instance's row of the placement table, scored.
+struct Scored {
+    ours_feasible: bool,
+    drake_feasible: bool,
+    ratio: f64,
+    speed: f64,
+}
+
+/// The placement table (ours against Drake, chosen as ours is) and its summary, per family
+/// and over all.
+fn report_placement(args: &Args, ours_p: &[OursPlacement], skipped: &[String], smoke_failures: &mut Vec<String>) -> Result<()> {
     let tol = PlacementOptions::default().tolerance_m;
     println!("## Placement: ours (SCP + Clarabel) vs Drake ({})", {
         ours_p
@@ -468,41 +672,55 @@ fn report_placement(args: &Args, ours_p: &[OursPlacement], smoke_failures: &mut 
             .unwrap_or_default()
     });
     println!(
-        "| instance | rel. groups | seps | ours obj (m²) | ours ms | ours SCP iterations | ours viol (mm) | Drake obj (m²) | Drake solve ms | Drake evaluations (with gradient) | Drake viol (mm) | Drake status | obj ours/Drake | Drake ms / ours ms |"
+        "| instance | rel. groups | seps | ours obj (m²) | ours ms | ours SCP iterations | ours viol (mm) | Drake rows / variables | Drake obj (m²) | Drake solve ms | Drake evaluations (with gradient) | Drake viol (mm) | Drake status | obj ours/Drake | Drake ms / ours ms | circle model (tight family) |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    let (mut ratios, mut speedups) = (Vec::new(), Vec::new());
-    let (mut both_feasible, mut ours_ok, mut drake_ok) = (0, 0, 0);
-    for o in ours_p {
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut scored: Vec<(usize, Scored)> = Vec::new();
+    for (idx, o) in ours_p.iter().enumerate() {
         let (oo, ov, iterations) = match &o.result {
             Ok((v, it)) => (o.model.objective(v), o.model.max_violation(v).0, *it),
             Err(_) => (f64::NAN, f64::NAN, 0),
         };
-        let Some(d) = o.drake.as_ref().filter(|d| d.name == o.name) else {
-            bail!("Drake wrote no result for {}", o.name);
+        let err = match &o.result {
+            Err(e) => format!(" (ours failed: {e})"),
+            Ok(_) => String::new(),
         };
+        let Some(d) = o.drake.as_ref() else {
+            println!(
+                "| {} | {} | {} | {:.5} | {:.2} | {iterations} | {:.3} | — | — | — | — | — | not run (more than --drake-max-groups {} root groups) | — | —{err} | {} |",
+                o.name,
+                o.groups,
+                o.model.separations.len(),
+                oo,
+                o.ms,
+                ov * 1e3,
+                args.drake_max_groups.unwrap_or(0),
+                circle_cell(o, tol),
+            );
+            continue;
+        };
+        if d.name != o.name {
+            bail!("Drake answered {} for {}", d.name, o.name);
+        }
         // Drake's answer, chosen as ours is: the first start that is feasible, else the least
         // violating one; its time is the sum over all starts it tried.
-        let scored: Vec<(f64, f64)> = d
+        let per_start: Vec<(f64, f64)> = d
             .attempts
             .iter()
             .map(|a| {
                 if a.variables.len() == o.model.num_variables {
-                    (
-                        o.model.objective(&a.variables),
-                        o.model.max_violation(&a.variables).0,
-                    )
+                    (o.model.objective(&a.variables), o.model.max_violation(&a.variables).0)
                 } else {
                     (f64::NAN, f64::INFINITY)
                 }
             })
             .collect();
-        let pick = scored
+        let pick = per_start
             .iter()
             .position(|s| s.1 <= tol)
-            .or_else(|| (0..scored.len()).min_by(|&a, &b| scored[a].1.total_cmp(&scored[b].1)))
+            .or_else(|| (0..per_start.len()).min_by(|&a, &b| per_start[a].1.total_cmp(&per_start[b].1)))
             .unwrap_or(0);
-        let (dob, dv) = scored.get(pick).copied().unwrap_or((f64::NAN, f64::NAN));
+        let (dob, dv) = per_start.get(pick).copied().unwrap_or((f64::NAN, f64::NAN));
         let d_status = d
             .attempts
             .get(pick)
@@ -513,55 +731,90 @@ fn report_placement(args: &Args, ours_p: &[OursPlacement], smoke_failures: &mut 
         let d_grads: u64 = d.attempts.iter().map(|a| a.gradient_evaluations).sum();
         let of = ov <= tol;
         let df = dv <= tol;
-        ours_ok += usize::from(of);
-        drake_ok += usize::from(df);
         let ratio = oo / dob;
         let speed = d_ms / o.ms;
-        if of && df {
-            both_feasible += 1;
-            ratios.push(ratio);
-            speedups.push(speed);
-        }
         if args.smoke && !(of && df && ratio <= 1.01) {
             smoke_failures.push(format!("{}: ours feasible {of}, Drake feasible {df}, objective ours/Drake {ratio:.4}", o.name));
         }
-        let err = match &o.result {
-            Err(e) => format!(" (ours failed: {e})"),
-            Ok(_) => String::new(),
-        };
         println!(
-            "| {} | {} | {} | {:.5} | {:.2} | {iterations} | {:.3} | {:.5} | {:.1} | {d_evals} ({d_grads}) | {:.3} | {} | {:.4} | {:.1}×{} |",
+            "| {} | {} | {} | {:.5} | {:.2} | {iterations} | {:.3} | {} / {} | {:.5} | {:.1} | {d_evals} ({d_grads}) | {:.3} | {} | {:.4} | {:.1}×{} | {} |",
             o.name,
             o.groups,
             o.model.separations.len(),
             oo,
             o.ms,
             ov * 1e3,
+            d.rows,
+            d.decision_variables,
             dob,
             d_ms,
             dv * 1e3,
             d_status,
             ratio,
             speed,
-            err
+            err,
+            circle_cell(o, tol),
+        );
+        scored.push((idx, Scored { ours_feasible: of, drake_feasible: df, ratio, speed }));
+    }
+    let n_ours_feasible = ours_p
+        .iter()
+        .filter(|o| matches!(&o.result, Ok((v, _)) if o.model.max_violation(v).0 <= tol))
+        .count();
+    println!("\nours feasible (viol ≤ {:.0} mm) on {n_ours_feasible}/{} instances (Drake run on {}).", tol * 1e3, ours_p.len(), scored.len());
+    let mut families: Vec<&str> = ours_p.iter().map(|o| o.family.as_str()).collect();
+    families.dedup();
+    families.push("all");
+    for fam in families {
+        let rows: Vec<&(usize, Scored)> =
+            scored.iter().filter(|(i, _)| fam == "all" || ours_p[*i].family == fam).collect();
+        if rows.is_empty() {
+            continue;
+        }
+        let both: Vec<&Scored> = rows.iter().map(|(_, s)| s).filter(|s| s.ours_feasible && s.drake_feasible).collect();
+        let mut ratios: Vec<f64> = both.iter().map(|s| s.ratio).collect();
+        let mut speeds: Vec<f64> = both.iter().map(|s| s.speed).collect();
+        ratios.sort_by(f64::total_cmp);
+        speeds.sort_by(f64::total_cmp);
+        println!(
+            "{fam}: feasible ours {}/{n}, Drake {}/{n}; over the {b} both solved: objective ours/Drake median {:.4}, worst {:.4}, within 1 %: {}/{b}; speed (Drake solve ms / ours ms) median {:.1}×, min {:.1}×.",
+            rows.iter().filter(|(_, s)| s.ours_feasible).count(),
+            rows.iter().filter(|(_, s)| s.drake_feasible).count(),
+            ratios.get(ratios.len() / 2).copied().unwrap_or(f64::NAN),
+            ratios.last().copied().unwrap_or(f64::NAN),
+            ratios.iter().filter(|&&r| r <= 1.01).count(),
+            speeds.get(speeds.len() / 2).copied().unwrap_or(f64::NAN),
+            speeds.first().copied().unwrap_or(f64::NAN),
+            n = rows.len(),
+            b = both.len(),
         );
     }
-    ratios.sort_by(f64::total_cmp);
-    speedups.sort_by(f64::total_cmp);
     println!(
-        "\nfeasible (viol ≤ {:.0} mm): ours {ours_ok}/{n}, Drake {drake_ok}/{n}; over the {both_feasible} instances both solved: \
-         objective ours/Drake median {:.4}, worst {:.4}; within 1 %: {}/{both_feasible}. Speed over the same {both_feasible} (Drake solve ms / ours ms): median {:.1}×, min {:.1}×. \
-         Drake model build (Python, not in the ratio): median {:.1} ms.",
-        tol * 1e3,
-        ratios.get(ratios.len() / 2).copied().unwrap_or(f64::NAN),
-        ratios.last().copied().unwrap_or(f64::NAN),
-        ratios.iter().filter(|&&r| r <= 1.01).count(),
-        speedups.get(speedups.len() / 2).copied().unwrap_or(f64::NAN),
-        speedups.first().copied().unwrap_or(f64::NAN),
+        "Drake model build (Python, not in the ratio): median {:.1} ms; separating-line initialisation (not in the ratio): median {:.1} ms per start.",
         median(ours_p.iter().filter_map(|o| o.drake.as_ref().map(|d| d.build_ms)).collect()),
-        n = ours_p.len(),
+        median(ours_p.iter().filter_map(|o| o.drake.as_ref()).flat_map(|d| d.attempts.iter().map(|a| a.init_ms)).collect()),
     );
-
+    let misses: Vec<String> = scored
+        .iter()
+        .filter(|(_, s)| s.ours_feasible && s.drake_feasible && (s.ratio > 1.01 || s.speed < 10.0))
+        .map(|(i, s)| format!("{} (objective ours/Drake {:.4}, speed {:.1}×)", ours_p[*i].name, s.ratio, s.speed))
+        .collect();
+    println!(
+        "instances both solve where ours is more than 1 % worse or less than 10× faster: {}",
+        if misses.is_empty() { "none".to_string() } else { misses.join("; ") }
+    );
+    let one_sided: Vec<String> = scored
+        .iter()
+        .filter(|(_, s)| s.ours_feasible != s.drake_feasible)
+        .map(|(i, s)| format!("{} ({} only)", ours_p[*i].name, if s.ours_feasible { "ours" } else { "Drake" }))
+        .collect();
+    if !one_sided.is_empty() {
+        println!("solved by one side only: {}", one_sided.join("; "));
+    }
+    print_circle_summary(ours_p, tol);
+    for s in skipped {
+        println!("not generated: {s}");
+    }
     Ok(())
 }
 

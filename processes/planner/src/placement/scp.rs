@@ -29,8 +29,11 @@ const PENALTY_START: f64 = 10.0;
 const PENALTY_MAX: f64 = 1e3;
 
 /// Penalty-stationary points violating a constraint by this much (metres) or more count as
-/// locally infeasible: the penalty is not raised, the next start is tried.
-const HOPELESS_VIOLATION_M: f64 = 0.01;
+/// locally infeasible: the penalty is not raised, the next start is tried. 25 mm: with the
+/// outline model SCP stalls at 11 mm on dense instances (a part against the base keep-out or
+/// a neighbour's gap) from which a raised penalty still finds a placement (bench-placement,
+/// 2026-12-21: place-g20-s0, tight-shafts-g20/-g30, tight-mixed-g20); at 10 mm they failed.
+const HOPELESS_VIOLATION_M: f64 = 0.025;
 
 /// A start is given up when its largest violation is at least [`HOPELESS_VIOLATION_M`] and has
 /// fallen by less than [`PLATEAU_RELATIVE`] of itself over this many accepted steps: it would

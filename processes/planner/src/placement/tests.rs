@@ -45,11 +45,12 @@ fn a_start_is_given_up_when_a_large_violation_stops_falling() {
     // Falling by 1 % or more over the last two accepted steps: go on.
     assert!(!hopeless_plateau(&[0.2, 0.1, 0.06]));
     assert!(!hopeless_plateau(&[0.0600, 0.0595, 0.0590]));
-    // Below 1 % over two steps at ≥ 10 mm: give up.
+    // Below 1 % over two steps at ≥ 25 mm: give up.
     assert!(hopeless_plateau(&[0.2, 0.05955, 0.05955, 0.05955]));
     assert!(hopeless_plateau(&[0.0600, 0.0599, 0.0598]));
     // Small violations are left to the penalty; too few steps say nothing.
     assert!(!hopeless_plateau(&[0.005, 0.005, 0.005]));
+    assert!(!hopeless_plateau(&[0.011, 0.011, 0.011]), "an 11 mm stall is left to the penalty");
     assert!(!hopeless_plateau(&[0.05, 0.05]));
 }
 
@@ -84,21 +85,15 @@ fn parts_moving_rigidly_with_their_support_get_no_containment() {
 }
 
 #[test]
-fn bench_instances_of_five_groups_reach_drakes_objective() {
-    // Drake's (SNOPT's) objective on the same instances from the same starts
-    // (docs/benchmarks.md): ours within 1 %, every constraint within 1 mm.
-    let opts = PlacementOptions::default();
-    for (seed, drake) in [(0, 1.47896), (1, 1.15953), (2, 0.92869)] {
-        let p = try_place(&placement_bench_problem(5, seed), &opts).expect("placed");
-        assert!(
-            p.max_violation_m <= opts.tolerance_m,
-            "{}",
-            p.max_violation_m
-        );
-        assert!(
-            p.objective <= 1.01 * drake,
-            "seed {seed}: {} vs {drake}",
-            p.objective
-        );
+fn bench_instances_reach_drakes_objective() {
+    // Drake's (SNOPT's) objective on the same outline-model instances from the same starts,
+    // with the UR5's finger zones (docs/benchmarks.md, 2026-12-21: outline footprints): ours
+    // within 1 %, every constraint within 1 mm.
+    let robot = tandem_robot::RobotModel::try_ur5().expect("the UR5");
+    let opts = PlacementOptions { fingers: Fingers::of_robot(&robot, 0.01), ..PlacementOptions::default() };
+    for (groups, drake) in [(5, 1.48074), (10, 2.60844)] {
+        let p = try_place(&placement_bench_problem(groups, 0), &opts).expect("placed");
+        assert!(p.max_violation_m <= opts.tolerance_m, "{}", p.max_violation_m);
+        assert!(p.objective <= 1.01 * drake, "{groups} groups: {} vs {drake}", p.objective);
     }
 }
