@@ -226,7 +226,7 @@ fn solve_subproblem(
     let centers: Vec<(DVec2, Vec<(usize, DVec2)>)> = (0..model.moving.len())
         .map(|i| model.center_jac(i, v))
         .collect();
-    let quad = objective_model(model, v, &centers);
+    let quad = objective_model(model, &centers);
     // How far any point of each moving object's bodies can move within the trust region: a
     // bound on |J Δ| (the centre's motion plus each turn times the bodies' extent about the
     // centre). A linearised row whose value plus the motions of its bodies stays negative
@@ -305,7 +305,7 @@ fn circle_motion(motion_m: &[f64], c: &Circle) -> f64 {
 
 /// The Gauss–Newton model of the objective: `Σ w |c + JΔ − target|²` for travel and comfort
 /// targets, plus the positive part of each yaw's curvature and a small regularisation.
-fn objective_model(model: &PlacementModel, v: &[f64], centers: &Centers) -> Quadratic {
+fn objective_model(model: &PlacementModel, centers: &Centers) -> Quadratic {
     let nv = model.num_variables;
     let mut pd = vec![0.0; nv * nv];
     let mut q = vec![0.0; nv];
@@ -335,21 +335,13 @@ fn objective_model(model: &PlacementModel, v: &[f64], centers: &Centers) -> Quad
     {
         // The positive part of the objective's curvature in each yaw that Gauss–Newton leaves
         // out: Σ 2 w e · ∂²c/∂θ² (travel term), so that the model does not overshoot turns.
-        let h = 1e-4;
+        // Exact: through a level p ↦ pivot + t + R(θ)(p − pivot), ∂c/∂θ is the outer levels'
+        // rotation of ⊥(R(θ)(p − pivot)) and ∂²c/∂θ² that of −R(θ)(p − pivot): ⊥ of ∂c/∂θ.
         let mut extra = vec![0.0; nv];
-        let mut w = v.to_vec();
-        for (i, (c, _)) in centers.iter().enumerate() {
+        for (i, (c, jac)) in centers.iter().enumerate() {
             let e = *c - model.moving[i].start_m;
-            for &(k, _) in &model.moving[i].chain {
-                let col = k + 2;
-                let x0 = w[col];
-                w[col] = x0 + h;
-                let p = model.center(i, &w);
-                w[col] = x0 - h;
-                let m = model.center(i, &w);
-                w[col] = x0;
-                let c2 = (p - 2.0 * *c + m) / (h * h);
-                extra[col] += 2.0 * e.dot(c2);
+            for &(col, d) in jac.iter().filter(|(col, _)| col % 3 == 2) {
+                extra[col] += 2.0 * e.dot(d.perp());
             }
         }
         for col in 0..nv {

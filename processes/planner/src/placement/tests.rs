@@ -97,3 +97,32 @@ fn bench_instances_reach_drakes_objective() {
         assert!(p.objective <= 1.01 * drake, "{groups} groups: {} vs {drake}", p.objective);
     }
 }
+
+#[test]
+fn point_jacobians_and_yaw_curvatures_match_finite_differences() {
+    // Even seeds carry a nested plate: chains two levels deep. The exact Jacobian of a point
+    // through the chain, and its yaw curvature (⊥ of the yaw column, used by the SCP's
+    // objective model), against central differences of `apply_chain`.
+    let model = try_build_model(&placement_bench_problem(5, 0), &PlacementOptions::default()).expect("model");
+    assert!(model.moving.iter().any(|m| m.chain.len() >= 2), "no nested chain to check");
+    let v: Vec<f64> = (0..model.num_variables).map(|k| 0.1 * ((k * 7 % 5) as f64 - 2.0)).collect();
+    let h = 1e-6;
+    for (i, m) in model.moving.iter().enumerate() {
+        let authored = m.authored_m + glam::DVec2::new(0.013, -0.021);
+        let world = apply_chain(&m.chain, &v, authored);
+        for (col, d) in model.point_jac(i, world, &v) {
+            let at = |x: f64| {
+                let mut w = v.clone();
+                w[col] += x;
+                apply_chain(&m.chain, &w, authored)
+            };
+            let fd = (at(h) - at(-h)) / (2.0 * h);
+            assert!((fd - d).length() < 1e-8, "object {i} column {col}: {d:?} vs {fd:?}");
+            if col % 3 == 2 {
+                let hh = 1e-4;
+                let fd2 = (at(hh) - 2.0 * world + at(-hh)) / (hh * hh);
+                assert!((fd2 - d.perp()).length() < 1e-5, "object {i} column {col}: {:?} vs {fd2:?}", d.perp());
+            }
+        }
+    }
+}
