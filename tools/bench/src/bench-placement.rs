@@ -662,6 +662,34 @@ struct Scored {
 
 /// The placement table (ours against Drake, chosen as ours is) and its summary, per family
 /// and over all.
+/// Drake's answer, chosen as ours is: the first start that is feasible, else the least
+/// violating one: (objective, violation, status); its time is the sum over all starts tried.
+fn drake_pick(o: &OursPlacement, d: &DrakeResult, tol: f64) -> (f64, f64, String) {
+    let per_start: Vec<(f64, f64)> = d
+        .attempts
+        .iter()
+        .map(|a| {
+            if a.variables.len() == o.model.num_variables {
+                (o.model.objective(&a.variables), o.model.max_violation(&a.variables).0)
+            } else {
+                (f64::NAN, f64::INFINITY)
+            }
+        })
+        .collect();
+    let pick = per_start
+        .iter()
+        .position(|s| s.1 <= tol)
+        .or_else(|| (0..per_start.len()).min_by(|&a, &b| per_start[a].1.total_cmp(&per_start[b].1)))
+        .unwrap_or(0);
+    let (dob, dv) = per_start.get(pick).copied().unwrap_or((f64::NAN, f64::NAN));
+    let status = d
+        .attempts
+        .get(pick)
+        .map(|a| format!("{} (start {pick} of {} tried)", a.status, d.attempts.len()))
+        .unwrap_or_else(|| "no attempt".into());
+    (dob, dv, status)
+}
+
 fn report_placement(args: &Args, ours_p: &[OursPlacement], skipped: &[String], smoke_failures: &mut Vec<String>) -> Result<()> {
     let tol = PlacementOptions::default().tolerance_m;
     println!("## Placement: ours (SCP + Clarabel) vs Drake ({})", {
@@ -685,15 +713,19 @@ fn report_placement(args: &Args, ours_p: &[OursPlacement], skipped: &[String], s
             Err(e) => format!(" (ours failed: {e})"),
             Ok(_) => String::new(),
         };
+        // Ours' columns, the same in both kinds of row.
+        let ours_cells = format!(
+            "{} | {} | {} | {:.5} | {:.2} | {iterations} | {:.3}",
+            o.name,
+            o.groups,
+            o.model.separations.len(),
+            oo,
+            o.ms,
+            ov * 1e3
+        );
         let Some(d) = o.drake.as_ref() else {
             println!(
-                "| {} | {} | {} | {:.5} | {:.2} | {iterations} | {:.3} | — | — | — | — | — | not run (more than --drake-max-groups {} root groups) | — | —{err} | {} |",
-                o.name,
-                o.groups,
-                o.model.separations.len(),
-                oo,
-                o.ms,
-                ov * 1e3,
+                "| {ours_cells} | — | — | — | — | — | not run (more than --drake-max-groups {} root groups) | — | —{err} | {} |",
                 args.drake_max_groups.unwrap_or(0),
                 circle_cell(o, tol),
             );
@@ -702,30 +734,7 @@ fn report_placement(args: &Args, ours_p: &[OursPlacement], skipped: &[String], s
         if d.name != o.name {
             bail!("Drake answered {} for {}", d.name, o.name);
         }
-        // Drake's answer, chosen as ours is: the first start that is feasible, else the least
-        // violating one; its time is the sum over all starts it tried.
-        let per_start: Vec<(f64, f64)> = d
-            .attempts
-            .iter()
-            .map(|a| {
-                if a.variables.len() == o.model.num_variables {
-                    (o.model.objective(&a.variables), o.model.max_violation(&a.variables).0)
-                } else {
-                    (f64::NAN, f64::INFINITY)
-                }
-            })
-            .collect();
-        let pick = per_start
-            .iter()
-            .position(|s| s.1 <= tol)
-            .or_else(|| (0..per_start.len()).min_by(|&a, &b| per_start[a].1.total_cmp(&per_start[b].1)))
-            .unwrap_or(0);
-        let (dob, dv) = per_start.get(pick).copied().unwrap_or((f64::NAN, f64::NAN));
-        let d_status = d
-            .attempts
-            .get(pick)
-            .map(|a| format!("{} (start {pick} of {} tried)", a.status, d.attempts.len()))
-            .unwrap_or_else(|| "no attempt".into());
+        let (dob, dv, d_status) = drake_pick(o, d, tol);
         let d_ms: f64 = d.attempts.iter().map(|a| a.solve_ms).sum();
         let d_evals: u64 = d.attempts.iter().map(|a| a.evaluations).sum();
         let d_grads: u64 = d.attempts.iter().map(|a| a.gradient_evaluations).sum();
@@ -737,13 +746,7 @@ fn report_placement(args: &Args, ours_p: &[OursPlacement], skipped: &[String], s
             smoke_failures.push(format!("{}: ours feasible {of}, Drake feasible {df}, objective ours/Drake {ratio:.4}", o.name));
         }
         println!(
-            "| {} | {} | {} | {:.5} | {:.2} | {iterations} | {:.3} | {} / {} | {:.5} | {:.1} | {d_evals} ({d_grads}) | {:.3} | {} | {:.4} | {:.1}×{} | {} |",
-            o.name,
-            o.groups,
-            o.model.separations.len(),
-            oo,
-            o.ms,
-            ov * 1e3,
+            "| {ours_cells} | {} / {} | {:.5} | {:.1} | {d_evals} ({d_grads}) | {:.3} | {} | {:.4} | {:.1}×{} | {} |",
             d.rows,
             d.decision_variables,
             dob,

@@ -81,7 +81,7 @@ pub struct MovingObject {
     /// outline or no gripper is modelled).
     pub zone_m: Vec<DVec2>,
     /// Reach limit on the reference centre (metres): the model's, or less after a cut (see
-    /// [`PlacementModel::cut_reach`]).
+    /// [`super::PlacementCut`]).
     pub reach_max_m: f64,
 }
 
@@ -331,14 +331,6 @@ impl PlacementModel {
             .map(|g| g.max(0.0))
             .sum();
         self.objective_at(&centers) + mu * pen
-    }
-
-    /// Restricts moving object `i`'s reference centre to `reach_m` of the base axis: the cut
-    /// after the motion planner found no inverse-kinematics solution farther out.
-    pub fn cut_reach(&mut self, i: usize, reach_m: f64) {
-        if let Some(m) = self.moving.get_mut(i) {
-            m.reach_max_m = m.reach_max_m.min(reach_m);
-        }
     }
 }
 

@@ -63,19 +63,10 @@ pub fn resting_poses(objects: &[(&[ShapePart], Pose)]) -> Vec<RestingPose> {
 /// Every face of the set's convex hull as a [`RestingPose`] (its margin negative where the
 /// centre of mass lies outside it), least tilt first.
 fn hull_faces(objects: &[(&[ShapePart], Pose)]) -> Vec<RestingPose> {
-    let mut pts = Vec::new();
-    let (mut mass, mut moment) = (0.0, DVec3::ZERO);
-    for (parts, pose) in objects {
-        for part in *parts {
-            let (v, c) = part_points(part, pose, &mut pts);
-            mass += v;
-            moment += v * c;
-        }
-    }
+    let (pts, com, mass) = points_and_centre(objects);
     if mass <= 0.0 || pts.len() < 4 {
         return Vec::new();
     }
-    let com = moment / mass;
     // Relative to the centre of mass, in f32 for parry's hull (micrometres at these sizes).
     let rel: Vec<Vec3> = pts.iter().map(|p| (*p - com).as_vec3()).collect();
     let Ok((verts, tris)) = parry3d::transformation::try_convex_hull(&rel) else {
@@ -184,15 +175,9 @@ fn turned_points(objects: &[(&[ShapePart], Pose)], rotation: DQuat) -> (Vec<Vec<
     let mut coms = Vec::new();
     for (parts, pose) in objects {
         let turned = Pose::new(rotation * pose.translation, (rotation * pose.rotation).normalize());
-        let mut pts = Vec::new();
-        let (mut m, mut mc) = (0.0, DVec3::ZERO);
-        for part in *parts {
-            let (v, c) = part_points(part, &turned, &mut pts);
-            m += v;
-            mc += v * c;
-        }
+        let (pts, com, _) = points_and_centre(&[(parts, turned)]);
         per.push(pts);
-        coms.push(if m > 0.0 { mc / m } else { DVec3::ZERO });
+        coms.push(com);
     }
     let zmin = per.iter().flatten().map(|p| p.z).fold(f64::INFINITY, f64::min);
     for p in per.iter_mut().flatten() {
@@ -259,22 +244,24 @@ pub fn parts_supported(objects: &[(&[ShapePart], Pose)], rotation: DQuat) -> boo
     })
 }
 
-/// The centre of mass of a set of parts (uniform density).
-fn centre_of_mass(objects: &[(&[ShapePart], Pose)]) -> DVec3 {
-    let (mut mass, mut moment) = (0.0, DVec3::ZERO);
-    let mut scratch = Vec::new();
+/// The hull points of a set of parts, its centre of mass (uniform density; the origin for a set
+/// without volume) and its volume.
+fn points_and_centre(objects: &[(&[ShapePart], Pose)]) -> (Vec<DVec3>, DVec3, f64) {
+    let (mut pts, mut mass, mut moment) = (Vec::new(), 0.0, DVec3::ZERO);
     for (parts, pose) in objects {
         for part in *parts {
-            let (v, c) = part_points(part, pose, &mut scratch);
+            let (v, c) = part_points(part, pose, &mut pts);
             mass += v;
             moment += v * c;
         }
     }
-    if mass > 0.0 {
-        moment / mass
-    } else {
-        DVec3::ZERO
-    }
+    let com = if mass > 0.0 { moment / mass } else { DVec3::ZERO };
+    (pts, com, mass)
+}
+
+/// The centre of mass of a set of parts (uniform density).
+fn centre_of_mass(objects: &[(&[ShapePart], Pose)]) -> DVec3 {
+    points_and_centre(objects).1
 }
 
 #[cfg(test)]
@@ -353,7 +340,10 @@ mod tests {
         assert!((faces[0].tilt_rad - 20f64.to_radians()).abs() < 1e-5, "{:?}", faces[0]);
         assert!(!parts_supported(&set, faces[0].rotation), "the cube would stand on the bar's edge");
         // Flat on the table (70° back) both stand.
-        let back = faces.iter().find(|f| (f.tilt_rad - 70f64.to_radians()).abs() < 1e-5).unwrap();
+        let back = faces
+            .iter()
+            .find(|f| (f.tilt_rad - 70f64.to_radians()).abs() < 1e-5)
+            .expect("the bottom face, 70° back");
         assert!(parts_supported(&set, back.rotation));
         // Two bars alike stack on their sides.
         let set2: Vec<(&[ShapePart], Pose)> =
