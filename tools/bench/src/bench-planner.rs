@@ -1,5 +1,5 @@
 //! RRT-Connect on the three bundled scenes: per-segment planning time (median, p95) and the
-//! success rate of whole plans over seeds.
+//! success rate of whole plans over seeds (median, p95, p99 and max per scene).
 //!
 //! Each journal (`tests/journals/{gear-train,plates-and-screw,fixture}.mcap`) is replayed and
 //! converted with the planner's adapter, then planned with seeds `0..runs` (default 20). A
@@ -64,10 +64,11 @@ fn main() -> Result<()> {
         }
         times.sort_by(f64::total_cmp);
         println!(
-            "{{\"scene\":\"{name}\",\"seeds\":{runs},\"planned\":{ok},\"segments\":{},\"median_ms\":{:.3},\"p95_ms\":{:.3},\"max_ms\":{:.3}}}",
+            "{{\"scene\":\"{name}\",\"seeds\":{runs},\"planned\":{ok},\"segments\":{},\"median_ms\":{:.4},\"p95_ms\":{:.3},\"p99_ms\":{:.3},\"max_ms\":{:.3}}}",
             times.len(),
             percentile(&times, 0.5),
             percentile(&times, 0.95),
+            percentile(&times, 0.99),
             times.last().copied().unwrap_or(f64::NAN)
         );
         all.extend(times);
@@ -76,10 +77,11 @@ fn main() -> Result<()> {
     }
     all.sort_by(f64::total_cmp);
     println!(
-        "{{\"scene\":\"all\",\"plans\":{tried_all},\"planned\":{ok_all},\"segments\":{},\"median_ms\":{:.3},\"p95_ms\":{:.3}}}",
+        "{{\"scene\":\"all\",\"plans\":{tried_all},\"planned\":{ok_all},\"segments\":{},\"median_ms\":{:.4},\"p95_ms\":{:.3},\"p99_ms\":{:.3}}}",
         all.len(),
         percentile(&all, 0.5),
-        percentile(&all, 0.95)
+        percentile(&all, 0.95),
+        percentile(&all, 0.99)
     );
     Ok(())
 }
