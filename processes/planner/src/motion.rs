@@ -14,8 +14,10 @@ use tandem_robot::{Joints, DOF};
 pub struct RrtOptions {
     /// Largest extension per step (radians, L2).
     pub step_rad: f64,
-    /// Resolution of edge checks (radians of L1 joint motion between checks).
-    pub check_resolution_rad: f64,
+    /// Resolution of edge checks: no point of the robot (or of what it carries) moves more
+    /// than this between two checks (metres; see [`ConfigCheck::sweep_m`]).
+    #[serde(alias = "check_resolution_rad")]
+    pub check_resolution_m: f64,
     /// Sampling box around start and goal (radians on each side), clipped to the limits.
     pub sample_margin_rad: f64,
     /// Iteration limit.
@@ -28,7 +30,7 @@ impl Default for RrtOptions {
     fn default() -> Self {
         Self {
             step_rad: 0.3,
-            check_resolution_rad: 0.01,
+            check_resolution_m: 0.01,
             sample_margin_rad: 1.5,
             max_iterations: 20_000,
             shortcut_attempts: 100,
@@ -50,24 +52,67 @@ pub enum MotionError {
     NoPath(usize),
 }
 
-/// True if the straight joint-space edge a→b is free, checked every `res` radians of L1 joint
-/// motion: with lever arms under 1 m, no point of the robot moves more than `res` metres
-/// between checks, so a collision margin of `res / 2` metres covers the gaps.
+/// Whether configurations are collision-free: one at a time, or several at once (the fast
+/// check tests [`crate::collision::fast::LANES`] together). Any `Fn(&Joints) -> bool` is one.
+pub trait ConfigCheck {
+    /// True if `q` is free.
+    fn free(&self, q: &Joints) -> bool;
+
+    /// True if every configuration of `qs` is free; may stop at the first that is not.
+    fn all_free(&self, qs: &[Joints]) -> bool {
+        qs.iter().all(|q| self.free(q))
+    }
+
+    /// A bound on how far any point of the robot moves along the straight edge `a → b`
+    /// (metres). By default every joint moves it by at most one metre per radian (the L1 joint
+    /// distance); the robot's checks bound it joint by joint (`collision::Levers`).
+    fn sweep_m(&self, a: &Joints, b: &Joints) -> f64 {
+        (0..DOF).map(|i| (b[i] - a[i]).abs()).sum()
+    }
+}
+
+impl<T: Fn(&Joints) -> bool> ConfigCheck for T {
+    fn free(&self, q: &Joints) -> bool {
+        self(q)
+    }
+}
+
+/// Samples handed to [`ConfigCheck::all_free`] at once along an edge.
+const EDGE_BATCH: usize = crate::collision::fast::LANES;
+
+/// True if the straight joint-space edge a→b is free, checked at `n` evenly spaced samples such
+/// that no point of the robot moves more than `res_m` metres between two
+/// ([`ConfigCheck::sweep_m`]), so a collision margin of `res_m / 2` covers the gaps.
 ///
 /// The samples are checked coarse to fine ([`edge_samples`]: the end, then the midpoint, then
-/// the quarter points, ...), so an edge through an obstacle fails after a few checks wherever
-/// the obstacle is; a free edge checks every sample, as in order. The answer is the same.
-pub fn edge_free(a: &Joints, b: &Joints, res: f64, free: &dyn Fn(&Joints) -> bool) -> bool {
-    let d: f64 = (0..DOF).map(|i| (b[i] - a[i]).abs()).sum();
-    let n = (d / res).ceil().max(1.0) as usize;
-    edge_samples(n).all(|k| free(&lerp(a, b, k as f64 / n as f64)))
+/// the quarter points, ...), [`EDGE_BATCH`] at a time, so an edge through an obstacle fails
+/// after a few checks wherever the obstacle is; a free edge checks every sample, as in order.
+/// The answer is the same.
+pub fn edge_free(a: &Joints, b: &Joints, res_m: f64, check: &dyn ConfigCheck) -> bool {
+    let n = (check.sweep_m(a, b) / res_m).ceil().max(1.0) as usize;
+    let mut samples = edge_samples(n).map(|k| lerp(a, b, k as f64 / n as f64));
+    let mut batch = [[0.0; DOF]; EDGE_BATCH];
+    loop {
+        let mut len = 0;
+        for (slot, q) in batch.iter_mut().zip(samples.by_ref()) {
+            *slot = q;
+            len += 1;
+        }
+        if len == 0 {
+            return true;
+        }
+        if !check.all_free(&batch[..len]) {
+            return false;
+        }
+    }
 }
 
 /// The sample indices `1..=n` of an edge, each once, coarse to fine: `n` (the end) first, then
 /// the odd multiples of each power of two below `n`, the largest power first.
 pub fn edge_samples(n: usize) -> impl Iterator<Item = usize> {
     let top = n.next_power_of_two();
-    let strides = std::iter::successors(Some(top / 2), |&s| (s > 1).then_some(s / 2)).filter(|&s| s > 0);
+    let strides =
+        std::iter::successors(Some(top / 2), |&s| (s > 1).then_some(s / 2)).filter(|&s| s > 0);
     std::iter::once(n).chain(strides.flat_map(move |s| (s..n).step_by(2 * s)))
 }
 
@@ -108,12 +153,7 @@ enum Extend {
     Reached(usize),
 }
 
-fn extend(
-    tree: &mut Tree,
-    target: &Joints,
-    o: &RrtOptions,
-    free: &dyn Fn(&Joints) -> bool,
-) -> Extend {
+fn extend(tree: &mut Tree, target: &Joints, o: &RrtOptions, free: &dyn ConfigCheck) -> Extend {
     let near = tree.nearest(target);
     let from = tree.nodes[near];
     let d = joint_l2_rad(&from, target);
@@ -122,7 +162,7 @@ fn extend(
     } else {
         (lerp(&from, target, o.step_rad / d), false)
     };
-    if !edge_free(&from, &to, o.check_resolution_rad, free) {
+    if !edge_free(&from, &to, o.check_resolution_m, free) {
         return Extend::Trapped;
     }
     tree.nodes.push(to);
@@ -136,24 +176,24 @@ fn extend(
 }
 
 /// RRT-Connect from `start` to `goal` within `[lo, hi]`, then shortcutting. Deterministic in
-/// `seed`. `free(q)` says whether a configuration is collision-free.
+/// `seed`. `free` says whether configurations are collision-free.
 pub fn try_rrt_connect(
     start: &Joints,
     goal: &Joints,
     lo: &Joints,
     hi: &Joints,
-    free: &dyn Fn(&Joints) -> bool,
+    free: &dyn ConfigCheck,
     o: &RrtOptions,
     seed: u64,
 ) -> Result<(Vec<Joints>, usize), MotionError> {
-    if !free(start) {
+    if !free.free(start) {
         return Err(MotionError::StartInCollision);
     }
-    if !free(goal) {
+    if !free.free(goal) {
         return Err(MotionError::GoalInCollision);
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    if edge_free(start, goal, o.check_resolution_rad, free) {
+    if edge_free(start, goal, o.check_resolution_m, free) {
         return Ok((vec![*start, *goal], 0));
     }
     let bl: Joints =
@@ -210,7 +250,7 @@ pub fn try_rrt_connect(
 pub fn shortcut(
     mut path: Vec<Joints>,
     o: &RrtOptions,
-    free: &dyn Fn(&Joints) -> bool,
+    free: &dyn ConfigCheck,
     rng: &mut ChaCha8Rng,
 ) -> Vec<Joints> {
     for _ in 0..o.shortcut_attempts {
@@ -219,7 +259,7 @@ pub fn shortcut(
         }
         let i = rng.random_range(0..path.len() - 2);
         let j = rng.random_range(i + 2..path.len());
-        if edge_free(&path[i], &path[j], o.check_resolution_rad, free) {
+        if edge_free(&path[i], &path[j], o.check_resolution_m, free) {
             path.drain(i + 1..j);
         }
     }
@@ -239,7 +279,10 @@ mod tests {
             seen.sort_unstable();
             assert_eq!(seen, (1..=n).collect::<Vec<_>>(), "n {n}");
         }
-        assert_eq!(edge_samples(8).collect::<Vec<_>>(), vec![8, 4, 2, 6, 1, 3, 5, 7]);
+        assert_eq!(
+            edge_samples(8).collect::<Vec<_>>(),
+            vec![8, 4, 2, 6, 1, 3, 5, 7]
+        );
         assert_eq!(edge_samples(6).collect::<Vec<_>>(), vec![6, 4, 2, 1, 3, 5]);
     }
 

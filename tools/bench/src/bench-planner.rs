@@ -37,6 +37,10 @@ struct Args {
     /// One seed per scene (the test suite runs it).
     #[arg(long)]
     smoke: bool,
+    /// Also print every segment (scene, seed, object, kind, milliseconds, RRT iterations) to
+    /// stderr.
+    #[arg(long)]
+    segments: bool,
 }
 
 fn main() -> Result<()> {
@@ -59,6 +63,14 @@ fn main() -> Result<()> {
             };
             if let Ok(plan) = try_plan(&problem, &robot, &opts) {
                 ok += 1;
+                if args.segments {
+                    for s in &plan.segments {
+                        eprintln!(
+                            "{name} seed {seed} {} {:?}: {:.3} ms, {} RRT iterations",
+                            s.object, s.kind, s.planning_ms, s.rrt_iterations
+                        );
+                    }
+                }
                 times.extend(plan.segments.iter().map(|s| s.planning_ms));
             }
         }

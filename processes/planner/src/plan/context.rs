@@ -7,9 +7,11 @@ use tandem_robot::problem::{PlanningProblem, ProblemIndex};
 use tandem_robot::shape::{Shape, ShapePart};
 use tandem_robot::{Joints, Kinematics, RobotModel};
 
+use super::precedence::surfaces_of;
 use super::PlanOptions;
 use crate::collision::{Body, Environment, RobotCollision};
 use crate::footprint::{footprint, Footprint};
+use crate::motion::ConfigCheck;
 
 /// The problem at its placement and the robot that handles it.
 pub(super) struct Context<'a> {
@@ -48,6 +50,9 @@ pub(super) struct Context<'a> {
 /// Approach heights tried in turn (multiples of `approach_m`): a carried part must clear taller
 /// neighbours before the straight descent.
 pub(super) const APPROACH_HEIGHTS: [f64; 4] = [1.0, 1.5, 2.0, 3.0];
+
+/// Horizontal directions of the slanted approaches (see [`Context::approach_offsets`]).
+const SLANTED_DIRECTIONS: usize = 8;
 
 impl<'a> Context<'a> {
     /// The context of `problem` placed at `finals` for `robot`.
@@ -132,13 +137,13 @@ impl<'a> Context<'a> {
         tcp: &Pose,
         up: DVec3,
         at: &Joints,
-        free: &dyn Fn(&Joints) -> bool,
+        free: &dyn ConfigCheck,
     ) -> Option<Joints> {
         let pre = Pose::new(tcp.translation + up, tcp.rotation);
         let mut best: Option<(f64, Joints)> = None;
         for s in self.ik_world(&pre) {
             let s = self.nearest_masked(&s, at);
-            if !free(&s) {
+            if !free.free(&s) {
                 continue;
             }
             let d = tandem_robot::kinematics::joint_l2_rad(&s, at);
@@ -149,23 +154,36 @@ impl<'a> Context<'a> {
         best.map(|(_, s)| s)
     }
 
+    /// The offsets (world, metres) from a grasp or release to the configuration above it, in the
+    /// order tried: straight up at each of [`APPROACH_HEIGHTS`], then slanted 45° from the
+    /// vertical towards each of [`SLANTED_DIRECTIONS`] horizontal directions (at the first
+    /// height), for a carried part that a straight descent would drive into a neighbour or an
+    /// overhang.
+    pub fn approach_offsets(&self) -> impl Iterator<Item = DVec3> + '_ {
+        let h = self.up.length();
+        let straight = APPROACH_HEIGHTS.iter().map(move |&k| self.up * k);
+        let slanted = (0..SLANTED_DIRECTIONS).map(move |k| {
+            let phi = std::f64::consts::TAU * k as f64 / SLANTED_DIRECTIONS as f64;
+            let s = std::f64::consts::FRAC_1_SQRT_2;
+            DVec3::new(phi.cos() * s, phi.sin() * s, s) * h
+        });
+        straight.chain(slanted)
+    }
+
     /// The objects that `o` at its final pose rests on or reaches into: their circles overlap,
     /// their centres lie lower and their vertical extents overlap or touch within the contact
     /// tolerance.
     pub fn surfaces_of(&self, o: usize) -> Vec<usize> {
-        let fin_fp = &self.fin_fp;
-        let tol_m = self.opts.contact_tolerance_m;
-        let a = &fin_fp[o];
-        (0..fin_fp.len())
-            .filter(|&s| {
-                let b = &fin_fp[s];
-                s != o
-                    && (a.center_m - b.center_m).length() < a.radius_m + b.radius_m - 1e-3
-                    && b.z_min_m + b.z_max_m < a.z_min_m + a.z_max_m
-                    && b.z_max_m >= a.z_min_m - tol_m
-                    && b.z_min_m <= a.z_max_m + tol_m
-            })
-            .collect()
+        surfaces_of(&self.fin_fp, o, self.opts.contact_tolerance_m)
+    }
+
+    /// [`Self::surfaces_of`] with the objects at `poses` (at their start poses: what `o` lies
+    /// on before it is picked up).
+    pub fn surfaces_at(&self, o: usize, poses: &[Pose]) -> Vec<usize> {
+        let fps: Vec<Footprint> = (0..self.problem.objects.len())
+            .map(|k| footprint(&self.problem.objects[k].parts, &poses[k]))
+            .collect();
+        surfaces_of(&fps, o, self.opts.contact_tolerance_m)
     }
 
     /// Static environment plus each object at a pose (skipping `skip`).

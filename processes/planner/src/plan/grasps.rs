@@ -9,6 +9,7 @@ use tandem_robot::Joints;
 use super::context::Context;
 use super::PlanError;
 use crate::grasp::{default_grasp, grasp_candidates};
+use crate::motion::ConfigCheck;
 use crate::order::{masked_joint_distance_rad, PickPlace};
 
 /// Candidates kept per object.
@@ -126,14 +127,14 @@ fn grasps_of_pass(cx: &Context<'_>, o: usize, pass: usize) -> Vec<Pose> {
 /// the approach offset).
 fn reachable(cx: &Context<'_>, tcp: &Pose) -> Vec<Joints> {
     let pre = Pose::new(tcp.translation + cx.up, tcp.rotation);
+    let bare = cx.coll.check(&cx.bare_env, None);
     cx.ik_world(tcp)
         .into_iter()
-        .filter(|q| !cx.coll.in_collision(q, &cx.bare_env, None))
+        .filter(|q| bare.free(q))
         .filter(|q| {
-            cx.ik_world(&pre).iter().any(|p| {
-                let p = cx.nearest_masked(p, q);
-                !cx.coll.in_collision(&p, &cx.bare_env, None)
-            })
+            cx.ik_world(&pre)
+                .iter()
+                .any(|p| bare.free(&cx.nearest_masked(p, q)))
         })
         .collect()
 }

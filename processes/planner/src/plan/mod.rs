@@ -37,7 +37,7 @@ use crate::placement::{try_place, Fingers, PlacementCut, PlacementError, Placeme
 use context::Context;
 use grasps::Grasps;
 
-pub use precedence::rests_on;
+pub use precedence::{rests_on, surfaces_of};
 
 /// Settings of the whole pipeline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -138,7 +138,14 @@ impl From<RobotError> for PlanError {
 /// `tandem replay` and `tandem journal foxglove` plan.
 pub fn try_plan_ur5(problem: &PlanningProblem, seed: u64) -> Result<Plan, PlanError> {
     let robot = RobotModel::try_ur5()?;
-    try_plan(problem, &robot, &PlanOptions { seed, ..PlanOptions::default() })
+    try_plan(
+        problem,
+        &robot,
+        &PlanOptions {
+            seed,
+            ..PlanOptions::default()
+        },
+    )
 }
 
 /// Placements after the first that [`try_plan`] tries when the motion planner finds an object
@@ -168,47 +175,75 @@ pub fn try_plan(
     }
     let mut cuts: Vec<String> = Vec::new();
     loop {
-        let placement = try_place(problem, &placement_opts).map_err(|e| match (&e, cuts.is_empty()) {
-            (PlacementError::Infeasible(why), false) => PlacementError::Infeasible(format!(
-                "{why}, after the motion planner found objects out of reach where earlier \
+        let placement =
+            try_place(problem, &placement_opts).map_err(|e| match (&e, cuts.is_empty()) {
+                (PlacementError::Infeasible(why), false) => PlacementError::Infeasible(format!(
+                    "{why}, after the motion planner found objects out of reach where earlier \
                  placements put them ({} reachability cuts: {})",
-                cuts.len(),
-                cuts.join("; ")
-            ))
-            .into(),
-            _ => PlanError::from(e),
-        })?;
+                    cuts.len(),
+                    cuts.join("; ")
+                ))
+                .into(),
+                _ => PlanError::from(e),
+            })?;
         match try_plan_placed(problem, robot, opts, &placement) {
             Ok(mut plan) => {
                 plan.reachability_cuts = cuts;
                 return Ok(plan);
             }
-            Err(PlanError::Unreachable { object, reason, at_final_pose: true })
-                if cuts.len() < REPLACEMENTS_MAX =>
-            {
+            Err(PlanError::Unreachable {
+                object,
+                reason,
+                at_final_pose: true,
+            }) if cuts.len() < REPLACEMENTS_MAX => {
                 let Some(cut) =
                     reachability_cut(problem, &placement_opts, &placement.object_poses, &object)
                 else {
-                    return Err(PlanError::Unreachable { object, reason, at_final_pose: true });
+                    return Err(PlanError::Unreachable {
+                        object,
+                        reason,
+                        at_final_pose: true,
+                    });
                 };
                 let bound = if cut.reach_max_m.is_finite() {
-                    format!("its centre within {:.3} m of the base axis", cut.reach_max_m)
+                    format!(
+                        "its centre within {:.3} m of the base axis",
+                        cut.reach_max_m
+                    )
                 } else {
                     String::new()
                 };
                 let keep = if cut.base_keepout_m > 0.0 {
-                    format!("its outline at least {:.3} m from the base axis", cut.base_keepout_m)
+                    format!(
+                        "its outline at least {:.3} m from the base axis",
+                        cut.base_keepout_m
+                    )
                 } else {
                     String::new()
                 };
-                let both = [bound, keep].into_iter().filter(|x| !x.is_empty()).collect::<Vec<_>>();
-                cuts.push(format!("{:?} ({reason}): {}", cut.object, both.join(" and ")));
-                match placement_opts.cuts.iter_mut().find(|c| c.object == cut.object) {
+                let both = [bound, keep]
+                    .into_iter()
+                    .filter(|x| !x.is_empty())
+                    .collect::<Vec<_>>();
+                cuts.push(format!(
+                    "{:?} ({reason}): {}",
+                    cut.object,
+                    both.join(" and ")
+                ));
+                match placement_opts
+                    .cuts
+                    .iter_mut()
+                    .find(|c| c.object == cut.object)
+                {
                     Some(c) => *c = cut,
                     None => placement_opts.cuts.push(cut),
                 }
             }
-            Err(PlanError::Unreachable { object, reason, at_final_pose: true }) => {
+            Err(PlanError::Unreachable {
+                object,
+                reason,
+                at_final_pose: true,
+            }) => {
                 return Err(PlanError::Unreachable {
                     object,
                     reason: if cuts.is_empty() {
@@ -244,13 +279,18 @@ pub fn reachability_cut(
     let outline = crate::outline::outline(&problem.objects[o].parts, &poses[o]);
     let outline_m = crate::outline::signed_distance(&outline, &[base]).distance_m;
     let old = opts.cuts.iter().find(|c| c.object == object);
-    let (mut reach, mut keepout) = old.map_or((f64::INFINITY, 0.0), |c| (c.reach_max_m, c.base_keepout_m));
+    let (mut reach, mut keepout) =
+        old.map_or((f64::INFINITY, 0.0), |c| (c.reach_max_m, c.base_keepout_m));
     if centre_m < opts.comfort_radius_m {
         keepout = keepout.max(outline_m + CUT_STEP_M);
     } else {
         reach = reach.min(centre_m - CUT_STEP_M);
     }
-    Some(PlacementCut { object: object.to_string(), reach_max_m: reach, base_keepout_m: keepout })
+    Some(PlacementCut {
+        object: object.to_string(),
+        reach_max_m: reach,
+        base_keepout_m: keepout,
+    })
 }
 
 /// Grasps, order and paths for `problem` placed as `placement`.

@@ -14,6 +14,7 @@ use super::context::Context;
 use super::grasps::Grasps;
 use super::PlanError;
 use crate::footprint::Footprint;
+use crate::motion::ConfigCheck;
 use crate::order::{try_order_within_group, try_tsp_order, PickPlace};
 
 /// Object `a` rests on object `b` (footprints).
@@ -21,6 +22,24 @@ pub fn rests_on(a: &Footprint, b: &Footprint, tol_m: f64) -> bool {
     (a.z_min_m - b.z_max_m).abs() <= tol_m
         && a.z_min_m > b.z_min_m + tol_m
         && (a.center_m - b.center_m).length() < a.radius_m + b.radius_m - 1e-3
+}
+
+/// The objects that object `o` (footprints `fps`) rests on or reaches into: their circles
+/// overlap, their centres lie lower and their vertical extents overlap or touch within
+/// `tol_m`. The fingers may come as close to them as to the table, and a carried part set down
+/// on them or lifted off them may touch them.
+pub fn surfaces_of(fps: &[Footprint], o: usize, tol_m: f64) -> Vec<usize> {
+    let a = &fps[o];
+    (0..fps.len())
+        .filter(|&s| {
+            let b = &fps[s];
+            s != o
+                && (a.center_m - b.center_m).length() < a.radius_m + b.radius_m - 1e-3
+                && b.z_min_m + b.z_max_m < a.z_min_m + a.z_max_m
+                && b.z_max_m >= a.z_min_m - tol_m
+                && b.z_min_m <= a.z_max_m + tol_m
+        })
+        .collect()
 }
 
 /// True if `to` is reachable from `from` over "a before b" edges among `n` nodes.
@@ -156,10 +175,8 @@ fn merge_visits(
     // Every release of `a` touches `b` at its final pose.
     let hard_clearance = |a: usize, b: usize| -> bool {
         let only_b = cx.only_object(b, &cx.surfaces_of(a));
-        !cands[a].is_empty()
-            && cands[a]
-                .iter()
-                .all(|pp| cx.coll.in_collision(&pp.place, &only_b, None))
+        let only_b = cx.coll.check(&only_b, None);
+        !cands[a].is_empty() && cands[a].iter().all(|pp| !only_b.free(&pp.place))
     };
     let mut visit_id: Vec<usize> = (0..cx.problem.groups.len()).collect();
     let mut merged_edges = Vec::new();
@@ -356,10 +373,10 @@ fn blocked_releases(
             if a == b {
                 continue;
             }
-            let only_b = cx.only_object(b, &cx.surfaces_of(a));
+            let only_b = cx.coll.check(&cx.only_object(b, &cx.surfaces_of(a)), None);
             let blocked = grasps.cands[a]
                 .iter()
-                .filter(|pp| cx.coll.in_collision(&pp.place, &only_b, None))
+                .filter(|pp| !only_b.free(&pp.place))
                 .count();
             if blocked > 0 {
                 blocking.push((blocked, la, lb));

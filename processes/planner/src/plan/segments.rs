@@ -1,7 +1,10 @@
 //! The motion of the plan, segment by segment. Each transit starts at the previous release (or
-//! home), retreats straight up, plans in free space to above the grasp and approaches straight
-//! down; each transfer retreats from the grasp, plans carrying the object, and approaches the
-//! release; the return goes from above the last release to home.
+//! home), retreats straight up, plans in free space to above the grasp and approaches it in a
+//! straight line; each transfer retreats from the grasp, plans carrying the object, and
+//! approaches the release; the return goes from above the last release to home. Approaches and
+//! retreats are straight up, or slanted where a straight descent is blocked
+//! ([`Context::approach_offsets`]); while the part is held they are checked with it, allowed to
+//! touch only what it rests on ([`Carried::resting`]).
 
 use std::time::Instant;
 
@@ -10,11 +13,11 @@ use tandem_robot::plan::{Segment, SegmentKind};
 use tandem_robot::trajectory::Trajectory;
 use tandem_robot::Joints;
 
-use super::context::{Context, APPROACH_HEIGHTS};
+use super::context::Context;
 use super::grasps::{candidates, Grasps};
 use super::PlanError;
 use crate::collision::Carried;
-use crate::motion::{edge_free, path_length_rad, try_rrt_connect};
+use crate::motion::{edge_free, path_length_rad, try_rrt_connect, ConfigCheck};
 use crate::order::PickPlace;
 
 /// The timed segments that handle the objects in `order` ((object, candidate) pairs) and
@@ -77,8 +80,8 @@ impl Motion<'_, '_> {
         if !edge_free(
             &self.q,
             r,
-            cx.opts.rrt.check_resolution_rad,
-            &|x: &Joints| !cx.coll.in_collision(x, &env_prev, None),
+            cx.opts.rrt.check_resolution_m,
+            &cx.coll.check(&env_prev, None),
         ) {
             return Err(PlanError::Unreachable {
                 object: cx.name(prev),
@@ -95,8 +98,9 @@ impl Motion<'_, '_> {
         let from = self.retreat.unwrap_or(self.q);
         let env = cx.environment(&self.poses, &[]);
         let env_wo = cx.environment(&self.poses, &[o]);
-        let free = |x: &Joints| !cx.coll.in_collision(x, &env, None);
-        let free_wo = |x: &Joints| !cx.coll.in_collision(x, &env_wo, None);
+        let env_pick =
+            cx.environment_with_surfaces(&self.poses, &[o], &cx.surfaces_at(o, &self.poses));
+        let free = cx.coll.check(&env, None);
         let c = self.try_choose(grasps, o, c0, &from)?;
         let mut path = Vec::new();
         if self.retreat.is_some() {
@@ -112,8 +116,8 @@ impl Motion<'_, '_> {
         if !edge_free(
             &c.pick,
             &c.pre_pick,
-            cx.opts.rrt.check_resolution_rad,
-            &free_wo,
+            cx.opts.rrt.check_resolution_m,
+            &cx.coll.check(&env_pick, Some(&c.carried.resting())),
         ) {
             return Err(PlanError::Unreachable {
                 object: cx.name(o),
@@ -121,7 +125,7 @@ impl Motion<'_, '_> {
                 at_final_pose: false,
             });
         }
-        let free = |x: &Joints| !cx.coll.in_collision(x, &env_wo, Some(&c.carried));
+        let free = cx.coll.check(&env_wo, Some(&c.carried));
         let (rrt, iters, ms) =
             self.try_path(&c.pre_pick, &c.pre_place, &free, o, SegmentKind::Transfer)?;
         let mut path = vec![c.pick];
@@ -139,7 +143,7 @@ impl Motion<'_, '_> {
     fn try_return(&mut self, o: usize, r: &Joints) -> Result<(), PlanError> {
         let cx = self.cx;
         let env = cx.environment(&self.poses, &[]);
-        let free = |x: &Joints| !cx.coll.in_collision(x, &env, None);
+        let free = cx.coll.check(&env, None);
         let (rrt, iters, ms) = self.try_path(r, &cx.home, &free, o, SegmentKind::Return)?;
         let mut path = vec![self.q];
         path.extend(rrt);
@@ -162,46 +166,39 @@ impl Motion<'_, '_> {
         let env = cx.environment(&self.poses, &[]);
         let env_wo = cx.environment(&self.poses, &[o]);
         let env_place = cx.environment_with_surfaces(&self.poses, &[o], &cx.surfaces_of(o));
-        let free_place = |x: &Joints| !cx.coll.in_collision(x, &env_place, None);
-        let free = |x: &Joints| !cx.coll.in_collision(x, &env, None);
-        let free_wo = |x: &Joints| !cx.coll.in_collision(x, &env_wo, None);
-        let res = cx.opts.rrt.check_resolution_rad;
+        let env_pick =
+            cx.environment_with_surfaces(&self.poses, &[o], &cx.surfaces_at(o, &self.poses));
+        let free = cx.coll.check(&env, None);
+        let res = cx.opts.rrt.check_resolution_m;
         // How far each grasp got, for the message when none works: [no free configuration
         // above the grasp, the descent to it blocked, none above the release, the descent to
         // it blocked].
         let stuck = std::cell::RefCell::new([0usize; 4]);
         let try_grasp = |pp: PickPlace, g: Pose| {
             let pick = cx.nearest_masked(&pp.pick, from);
-            let carried = Carried {
-                parts: obj.parts.clone(),
-                tcp_to_object: g.inverse(),
-            };
+            let carried = Carried::new(obj.parts.clone(), g.inverse());
             // Above the grasp the robot is free with the gripper empty (transit) and holding
-            // the part (transfer).
-            let free_pre_pick =
-                |x: &Joints| free(x) && !cx.coll.in_collision(x, &env_wo, Some(&carried));
+            // the part (transfer); the straight line between is free holding it.
+            let held = cx.coll.check(&env_wo, Some(&carried));
+            let free_pre_pick = |x: &Joints| free.free(x) && held.free(x);
+            let lift = cx.coll.check(&env_pick, Some(&carried.resting()));
             let mut any_pre = false;
-            let pre_pick = APPROACH_HEIGHTS.iter().find_map(|&h| {
-                cx.pre_config(
-                    &obj.start_pose.mul_pose(&g),
-                    cx.up * h,
-                    &pick,
-                    &free_pre_pick,
-                )
-                .inspect(|_| any_pre = true)
-                .filter(|pre| edge_free(pre, &pick, res, &free_wo))
+            let pre_pick = cx.approach_offsets().find_map(|up| {
+                cx.pre_config(&obj.start_pose.mul_pose(&g), up, &pick, &free_pre_pick)
+                    .inspect(|_| any_pre = true)
+                    .filter(|pre| edge_free(pre, &pick, res, &lift))
             });
             let Some(pre_pick) = pre_pick else {
                 stuck.borrow_mut()[usize::from(any_pre)] += 1;
                 return None;
             };
             let place = cx.nearest_masked(&pp.place, &pre_pick);
-            let free_c = |x: &Joints| !cx.coll.in_collision(x, &env_wo, Some(&carried));
+            let set_down = cx.coll.check(&env_place, Some(&carried.resting()));
             let mut any_pre = false;
-            let pre_place = APPROACH_HEIGHTS.iter().find_map(|&h| {
-                cx.pre_config(&cx.finals[o].mul_pose(&g), cx.up * h, &place, &free_c)
+            let pre_place = cx.approach_offsets().find_map(|up| {
+                cx.pre_config(&cx.finals[o].mul_pose(&g), up, &place, &held)
                     .inspect(|_| any_pre = true)
-                    .filter(|pre| edge_free(pre, &place, res, &free_place))
+                    .filter(|pre| edge_free(pre, &place, res, &set_down))
             });
             let Some(pre_place) = pre_place else {
                 stuck.borrow_mut()[2 + usize::from(any_pre)] += 1;
@@ -244,7 +241,7 @@ impl Motion<'_, '_> {
         &mut self,
         a: &Joints,
         b: &Joints,
-        free: &dyn Fn(&Joints) -> bool,
+        free: &dyn ConfigCheck,
         o: usize,
         kind: SegmentKind,
     ) -> Result<(Vec<Joints>, usize, f64), PlanError> {

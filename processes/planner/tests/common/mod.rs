@@ -3,16 +3,16 @@
 #![allow(clippy::unwrap_used, dead_code)]
 
 use glam::DVec3;
+use tandem_journal::Pose;
 use tandem_planner::collision::{Body, Carried, Environment, RobotCollision};
-use tandem_planner::motion::edge_free;
-use tandem_planner::plan::{rests_on, PlanOptions};
-use tandem_robot::plan::{Plan, SegmentKind};
 use tandem_planner::footprint::footprint;
 use tandem_planner::grasp::default_grasp;
+use tandem_planner::motion::edge_free;
+use tandem_planner::plan::{rests_on, surfaces_of, PlanOptions};
+use tandem_robot::plan::{Plan, SegmentKind};
 use tandem_robot::problem::{GroupMode, PlanningProblem};
 use tandem_robot::shape::{Shape, ShapePart};
 use tandem_robot::{Kinematics, RobotModel};
-use tandem_journal::Pose;
 
 pub fn owner_of(p: &PlanningProblem, name: &str) -> Option<usize> {
     p.groups
@@ -54,12 +54,28 @@ pub fn hull_points(parts: &[ShapePart], pose: &Pose, origin: DVec3) -> Vec<glam:
         let w = pose.mul_pose(&part.pose);
         let local: Vec<DVec3> = match &part.shape {
             Shape::Box { half_extents_m: h } => (0..8)
-                .map(|i| *h * DVec3::new([-1.0, 1.0][i & 1], [-1.0, 1.0][(i >> 1) & 1], [-1.0, 1.0][i >> 2]))
+                .map(|i| {
+                    *h * DVec3::new(
+                        [-1.0, 1.0][i & 1],
+                        [-1.0, 1.0][(i >> 1) & 1],
+                        [-1.0, 1.0][i >> 2],
+                    )
+                })
                 .collect(),
             Shape::ConvexMesh { vertices_m, .. } => vertices_m.clone(),
-            Shape::Cylinder { radius_m, half_height_m } => [-1.0, 1.0]
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => [-1.0, 1.0]
                 .iter()
-                .flat_map(|s| ring(DVec3::Z * *half_height_m * *s, *radius_m, DVec3::X, DVec3::Y))
+                .flat_map(|s| {
+                    ring(
+                        DVec3::Z * *half_height_m * *s,
+                        *radius_m,
+                        DVec3::X,
+                        DVec3::Y,
+                    )
+                })
                 .collect(),
             Shape::Sphere { radius_m } | Shape::Capsule { radius_m, .. } => {
                 let hh = match &part.shape {
@@ -81,7 +97,11 @@ pub fn hull_points(parts: &[ShapePart], pose: &Pose, origin: DVec3) -> Vec<glam:
                     .collect()
             }
         };
-        out.extend(local.iter().map(|&l| (w.translation + w.rotation * l - origin).as_vec3()));
+        out.extend(
+            local
+                .iter()
+                .map(|&l| (w.translation + w.rotation * l - origin).as_vec3()),
+        );
     }
     out
 }
@@ -94,7 +114,11 @@ pub fn hull_distance_m(a: &[ShapePart], pa: &Pose, b: &[ShapePart], pb: &Pose) -
     let ha = ConvexPolyhedron::from_convex_hull(&hull_points(a, pa, origin)).unwrap();
     let hb = ConvexPolyhedron::from_convex_hull(&hull_points(b, pb, origin)).unwrap();
     let id = parry3d::math::Pose::IDENTITY;
-    f64::from(parry3d::query::distance(&id, &ha, &id, &hb).unwrap().distance)
+    f64::from(
+        parry3d::query::distance(&id, &ha, &id, &hb)
+            .unwrap()
+            .distance,
+    )
 }
 
 pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &PlanOptions) {
@@ -231,8 +255,10 @@ pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &P
         )
     };
     let mut poses: Vec<Pose> = p.objects.iter().map(|o| o.start_pose).collect();
-    let env_of = |poses: &[Pose], skip: Option<usize>| {
+    // The scene at `poses` without `skip`; the objects in `surfaces` join the table.
+    let env_with = |poses: &[Pose], skip: Option<usize>, surfaces: &[usize]| {
         let mut bodies = Vec::new();
+        let mut tables = vec![table.clone()];
         for ob in &p.obstacles {
             for part in &ob.parts {
                 bodies.push(Body::from_part(part, &ob.pose, 0.0));
@@ -241,24 +267,27 @@ pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &P
         for (o, obj) in p.objects.iter().enumerate() {
             if Some(o) != skip {
                 for part in &obj.parts {
-                    bodies.push(Body::from_part(part, &poses[o], 0.0));
+                    let b = Body::from_part(part, &poses[o], 0.0);
+                    if surfaces.contains(&o) {
+                        tables.push(b);
+                    } else {
+                        bodies.push(b);
+                    }
                 }
             }
         }
         Environment {
-            table: vec![table.clone()],
+            table: tables,
             bodies,
         }
     };
+    let env_of = |poses: &[Pose], skip: Option<usize>| env_with(poses, skip, &[]);
     let mut prev: Option<usize> = None;
     for s in &plan.segments {
         let o = p.objects.iter().position(|x| x.name == s.object).unwrap();
         let w = &s.trajectory.waypoints;
         let (f0, f1) = s.free_space;
-        let carried = Carried {
-            parts: p.objects[o].parts.clone(),
-            tcp_to_object: Pose::IDENTITY,
-        };
+        let carried = Carried::new(p.objects[o].parts.clone(), Pose::IDENTITY);
         let env_full = env_of(
             &poses,
             if s.kind == SegmentKind::Transfer {
@@ -269,6 +298,25 @@ pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &P
         );
         let env_wo = env_of(&poses, Some(o));
         let env_prev = env_of(&poses, prev);
+        // The part held near a rest pose may touch what it rests on there (the start for the
+        // lift, the final pose for the set-down): those count as surfaces.
+        let env_resting = |at: &[Pose]| {
+            let fps: Vec<_> = (0..p.objects.len())
+                .map(|k| footprint(&p.objects[k].parts, &at[k]))
+                .collect();
+            env_with(
+                &poses,
+                Some(o),
+                &surfaces_of(&fps, o, opts.contact_tolerance_m),
+            )
+        };
+        let held = {
+            let tcp = coll.tcp_world(&w[0]);
+            Carried::new(
+                p.objects[o].parts.clone(),
+                tcp.inverse().mul_pose(&p.objects[o].start_pose),
+            )
+        };
         for k in 0..w.len().saturating_sub(1) {
             let inside = k >= f0 && k < f1;
             let ok = if inside {
@@ -279,23 +327,31 @@ pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &P
                         tcp_to_object: tcp.inverse().mul_pose(&p.objects[o].start_pose),
                         ..carried.clone()
                     };
-                    edge_free(&w[k], &w[k + 1], 0.005, &|q| {
-                        !coll.in_collision(q, &env_full, Some(&c))
-                    })
+                    edge_free(&w[k], &w[k + 1], 0.005, &coll.exact(&env_full, Some(&c)))
                 } else {
-                    edge_free(&w[k], &w[k + 1], 0.005, &|q| {
-                        !coll.in_collision(q, &env_full, None)
-                    })
+                    edge_free(&w[k], &w[k + 1], 0.005, &coll.exact(&env_full, None))
                 }
             } else if k == 0 && s.kind == SegmentKind::Transit {
                 // the retreat from the previous release
-                edge_free(&w[k], &w[k + 1], 0.005, &|q| {
-                    !coll.in_collision(q, &env_prev, None)
-                })
+                edge_free(&w[k], &w[k + 1], 0.005, &coll.exact(&env_prev, None))
+            } else if s.kind == SegmentKind::Transfer {
+                // the lift from the grasp and the set-down at the release, holding the part
+                let at: Vec<Pose> = if k == 0 {
+                    poses.clone()
+                } else {
+                    let mut at = poses.clone();
+                    at[o] = fin[o];
+                    at
+                };
+                let env = env_resting(&at);
+                edge_free(
+                    &w[k],
+                    &w[k + 1],
+                    0.005,
+                    &coll.exact(&env, Some(&held.resting())),
+                ) && edge_free(&w[k], &w[k + 1], 0.005, &coll.exact(&env_wo, None))
             } else {
-                edge_free(&w[k], &w[k + 1], 0.005, &|q| {
-                    !coll.in_collision(q, &env_wo, None)
-                })
+                edge_free(&w[k], &w[k + 1], 0.005, &coll.exact(&env_wo, None))
             };
             if !ok {
                 let env = if inside {
