@@ -721,3 +721,192 @@ pub fn z_to(dir: DVec3) -> DMat3 {
     }
     DMat3::from_quat(glam::DQuat::from_rotation_arc(DVec3::Z, n))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use parry3d::query::distance;
+    use parry3d::query::PointQuery;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn random_solid(rng: &mut ChaCha8Rng) -> Solid {
+        let kind = rng.random_range(0..4);
+        let mut len = || rng.random_range(0.005f32..0.2);
+        match kind {
+            0 => Solid::Box {
+                half_m: [len(), len(), len()],
+            },
+            1 => Solid::Cylinder {
+                radius_m: len(),
+                half_height_m: len(),
+            },
+            2 => Solid::Sphere { radius_m: len() },
+            _ => Solid::Capsule {
+                half_height_m: len(),
+                radius_m: len(),
+            },
+        }
+    }
+
+    fn random_pose(rng: &mut ChaCha8Rng) -> DAffine3 {
+        let axis = DVec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        )
+        .normalize_or(DVec3::Z);
+        let t = DVec3::new(
+            rng.random_range(-0.3..0.3),
+            rng.random_range(-0.3..0.3),
+            rng.random_range(-0.3..0.3),
+        );
+        DAffine3::from_rotation_translation(
+            glam::DQuat::from_axis_angle(axis, rng.random_range(0.0..std::f64::consts::TAU)),
+            t,
+        )
+    }
+
+    fn parry_pose(a: &DAffine3) -> PPose {
+        let (_, r, t) = a.to_scale_rotation_translation();
+        PPose::from_parts(t.as_vec3(), r.as_quat().normalize())
+    }
+
+    /// The distance from the segment `a → b` to `solid` at `world` (metres): the least of
+    /// parry3d's point distances (analytic for these shapes) at 4,001 points along it, so at
+    /// most 0.1 mm above the true one for segments up to 0.8 m.
+    fn sampled_distance_m(a: DVec3, b: DVec3, solid: &Solid, world: &DAffine3) -> f32 {
+        let (shape, fix) = solid.to_parry();
+        let pose = parry_pose(world) * fix;
+        (0..=4000)
+            .map(|k| {
+                let x = a.lerp(b, f64::from(k) / 4000.0).as_vec3();
+                shape.as_dyn().distance_to_point(&pose, x, true)
+            })
+            .fold(f32::INFINITY, f32::min)
+    }
+
+    #[test]
+    fn capsules_meet_solids_where_sampled_point_distances_say() {
+        let mut rng = ChaCha8Rng::seed_from_u64(22);
+        let (mut hits, mut misses) = (0, 0);
+        for _ in 0..1_500 {
+            let solid = random_solid(&mut rng);
+            let world = random_pose(&mut rng);
+            let p = Placed::new(solid, &world);
+            // Eight capsules of one radius, one per lane.
+            let r = rng.random_range(0.005f32..0.06);
+            let ends: Vec<(DVec3, DVec3)> = (0..LANES)
+                .map(|_| {
+                    let a = random_pose(&mut rng).translation;
+                    let b = random_pose(&mut rng).translation * 0.5 + a * 0.5;
+                    (a, b)
+                })
+                .collect();
+            let lane =
+                |f: &dyn Fn(usize) -> f32| F::from(std::array::from_fn::<f32, LANES, _>(|k| f(k)));
+            let v3 = |e: &dyn Fn(usize) -> DVec3| V3 {
+                x: lane(&|k| e(k).x as f32),
+                y: lane(&|k| e(k).y as f32),
+                z: lane(&|k| e(k).z as f32),
+            };
+            let a = v3(&|k| ends[k].0);
+            let b = v3(&|k| ends[k].1);
+            let seg = Seg {
+                a,
+                d: b - a,
+                inv_len2: lane(&|k| {
+                    let l2 = ends[k].0.distance_squared(ends[k].1) as f32;
+                    if l2 > 1e-18 {
+                        1.0 / l2
+                    } else {
+                        0.0
+                    }
+                }),
+            };
+            let mask = capsule_meets(&seg, r, &p).to_array();
+            for k in 0..LANES {
+                let (a, b) = ends[k];
+                let fast_hit = mask[k] != 0.0;
+                let d = sampled_distance_m(a, b, &solid, &world);
+                // Within 0.15 mm of contact either answer is right; elsewhere they agree.
+                assert!(
+                    (d - r).abs() < 1.5e-4 || fast_hit == (d <= r),
+                    "{solid:?} at {world:?}, capsule {:?} r {r}: fast {fast_hit}, distance {d}",
+                    ends[k]
+                );
+                if fast_hit {
+                    hits += 1;
+                } else {
+                    misses += 1;
+                }
+            }
+        }
+        assert!(
+            hits > 1_000 && misses > 1_000,
+            "{hits} hits, {misses} misses"
+        );
+    }
+
+    #[test]
+    fn solids_meet_exactly_where_parry_says_they_do() {
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        let (mut hits, mut misses) = (0, 0);
+        for _ in 0..4_000 {
+            let s = random_solid(&mut rng);
+            let q = Placed::new(random_solid(&mut rng), &random_pose(&mut rng));
+            let poses: Vec<DAffine3> = (0..LANES).map(|_| random_pose(&mut rng)).collect();
+            let mut frame = Frame::splat(&poses[0]);
+            for i in 0..3 {
+                for j in 0..3 {
+                    frame.r[i][j] = F::from(std::array::from_fn::<f32, LANES, _>(|k| {
+                        poses[k].matrix3.col(j)[i] as f32
+                    }));
+                }
+            }
+            frame.t = V3 {
+                x: F::from(std::array::from_fn::<f32, LANES, _>(|k| {
+                    poses[k].translation.x as f32
+                })),
+                y: F::from(std::array::from_fn::<f32, LANES, _>(|k| {
+                    poses[k].translation.y as f32
+                })),
+                z: F::from(std::array::from_fn::<f32, LANES, _>(|k| {
+                    poses[k].translation.z as f32
+                })),
+            };
+            let p = Placed {
+                solid: s,
+                frame,
+                bound: F::splat(s.bound_m()),
+            };
+            let mask = solids_meet(&p, &q).to_array();
+            let (qs, qfix) = q.solid.to_parry();
+            let (ps, pfix) = s.to_parry();
+            for k in 0..LANES {
+                let d = distance(
+                    &(parry_pose(&poses[k]) * pfix),
+                    ps.as_dyn(),
+                    &(q.frame.lane_pose(0) * qfix),
+                    qs.as_dyn(),
+                )
+                .map_or(f32::NAN, |d| d.distance);
+                let fast_hit = mask[k] != 0.0;
+                if d > 5e-5 {
+                    assert!(!fast_hit, "{s:?} and {:?} are {d} m apart", q.solid);
+                } else if d == 0.0 {
+                    assert!(fast_hit, "{s:?} and {:?} intersect", q.solid);
+                }
+                if fast_hit {
+                    hits += 1;
+                } else {
+                    misses += 1;
+                }
+            }
+        }
+        assert!(
+            hits > 3_000 && misses > 3_000,
+            "{hits} hits, {misses} misses"
+        );
+    }
+}

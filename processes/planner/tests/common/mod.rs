@@ -14,6 +14,54 @@ use tandem_robot::problem::{GroupMode, PlanningProblem};
 use tandem_robot::shape::{Shape, ShapePart};
 use tandem_robot::{Kinematics, RobotModel};
 
+/// The table, the obstacles and the objects at `poses` (without `skip`) as the exact check's
+/// environment, no margin; the objects in `surfaces` join the table.
+pub fn scene_env(
+    p: &PlanningProblem,
+    poses: &[Pose],
+    skip: Option<usize>,
+    surfaces: &[usize],
+) -> Environment {
+    let t = &p.table;
+    let table = Body::from_part(
+        &ShapePart {
+            shape: Shape::Box {
+                half_extents_m: DVec3::new(
+                    t.half_extents_m.x,
+                    t.half_extents_m.y,
+                    t.thickness_m / 2.0,
+                ),
+            },
+            pose: Pose::IDENTITY,
+        },
+        &Pose::from_translation(DVec3::new(t.center_m.x, t.center_m.y, -t.thickness_m / 2.0)),
+        0.0,
+    );
+    let mut bodies = Vec::new();
+    let mut tables = vec![table];
+    for ob in &p.obstacles {
+        for part in &ob.parts {
+            bodies.push(Body::from_part(part, &ob.pose, 0.0));
+        }
+    }
+    for (o, obj) in p.objects.iter().enumerate() {
+        if Some(o) != skip {
+            for part in &obj.parts {
+                let b = Body::from_part(part, &poses[o], 0.0);
+                if surfaces.contains(&o) {
+                    tables.push(b);
+                } else {
+                    bodies.push(b);
+                }
+            }
+        }
+    }
+    Environment {
+        table: tables,
+        bodies,
+    }
+}
+
 pub fn owner_of(p: &PlanningProblem, name: &str) -> Option<usize> {
     p.groups
         .iter()
@@ -237,49 +285,9 @@ pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &P
     // Paths: fine recheck, margin 0, replaying the object states.
     let kin = Kinematics::try_new(robot).unwrap();
     let coll = RobotCollision::new(robot, kin, &p.robot_base, 0.0);
-    let table = {
-        let t = &p.table;
-        Body::from_part(
-            &ShapePart {
-                shape: Shape::Box {
-                    half_extents_m: DVec3::new(
-                        t.half_extents_m.x,
-                        t.half_extents_m.y,
-                        t.thickness_m / 2.0,
-                    ),
-                },
-                pose: Pose::IDENTITY,
-            },
-            &Pose::from_translation(DVec3::new(t.center_m.x, t.center_m.y, -t.thickness_m / 2.0)),
-            0.0,
-        )
-    };
     let mut poses: Vec<Pose> = p.objects.iter().map(|o| o.start_pose).collect();
-    // The scene at `poses` without `skip`; the objects in `surfaces` join the table.
     let env_with = |poses: &[Pose], skip: Option<usize>, surfaces: &[usize]| {
-        let mut bodies = Vec::new();
-        let mut tables = vec![table.clone()];
-        for ob in &p.obstacles {
-            for part in &ob.parts {
-                bodies.push(Body::from_part(part, &ob.pose, 0.0));
-            }
-        }
-        for (o, obj) in p.objects.iter().enumerate() {
-            if Some(o) != skip {
-                for part in &obj.parts {
-                    let b = Body::from_part(part, &poses[o], 0.0);
-                    if surfaces.contains(&o) {
-                        tables.push(b);
-                    } else {
-                        bodies.push(b);
-                    }
-                }
-            }
-        }
-        Environment {
-            table: tables,
-            bodies,
-        }
+        scene_env(p, poses, skip, surfaces)
     };
     let env_of = |poses: &[Pose], skip: Option<usize>| env_with(poses, skip, &[]);
     let mut prev: Option<usize> = None;
