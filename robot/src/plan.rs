@@ -49,8 +49,10 @@ pub struct Segment {
     /// The timed trajectory.
     pub trajectory: Trajectory,
     /// Waypoint range `[first, last]` planned in free space against the full scene (the carried
-    /// object included); the edges before and after it are the straight vertical retreat and
-    /// approach, which touch the handled object by design and are checked without it.
+    /// object included); the edges before and after it are the straight retreat and approach
+    /// (vertical, or slanted where a vertical one is blocked), which touch the handled object by
+    /// design: the gripper's are checked without it, and while the object is held it is checked
+    /// too, allowed to touch only what it rests on.
     pub free_space: (usize, usize),
 }
 
