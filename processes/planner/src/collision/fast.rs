@@ -726,7 +726,6 @@ pub fn z_to(dir: DVec3) -> DMat3 {
 mod tests {
     use super::*;
     use parry3d::query::distance;
-    use parry3d::query::PointQuery;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -804,7 +803,7 @@ mod tests {
                 })
                 .collect();
             let lane =
-                |f: &dyn Fn(usize) -> f32| F::from(std::array::from_fn::<f32, LANES, _>(|k| f(k)));
+                |f: &dyn Fn(usize) -> f32| F::from(std::array::from_fn::<f32, LANES, _>(f));
             let v3 = |e: &dyn Fn(usize) -> DVec3| V3 {
                 x: lane(&|k| e(k).x as f32),
                 y: lane(&|k| e(k).y as f32),

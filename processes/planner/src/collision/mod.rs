@@ -10,6 +10,7 @@ use parry3d::math::Pose as PPose;
 use parry3d::query::intersection_test;
 
 use tandem_journal::Pose;
+use tandem_robot::problem::PlanningProblem;
 use tandem_robot::shape::{Shape, ShapePart};
 use tandem_robot::{Joints, Kinematics, RobotModel, DOF};
 
@@ -140,6 +141,49 @@ pub struct Environment {
     pub table: Vec<Body>,
     /// Obstacles and objects at their current poses.
     pub bodies: Vec<Body>,
+}
+
+impl Environment {
+    /// The table of `problem` (a box whose top is the plane z = 0), its obstacles and its
+    /// objects at `poses` without those in `skip`, with no margin; the objects in `surfaces`
+    /// join the table (the fingers may come as close to them as to the table, see
+    /// [`RobotCollision::with_finger_table_margin`]).
+    pub fn of_scene(
+        problem: &PlanningProblem,
+        poses: &[Pose],
+        skip: &[usize],
+        surfaces: &[usize],
+    ) -> Self {
+        let t = &problem.table;
+        let top = ShapePart {
+            shape: Shape::Box {
+                half_extents_m: DVec3::new(t.half_extents_m.x, t.half_extents_m.y, t.thickness_m / 2.0),
+            },
+            pose: Pose::IDENTITY,
+        };
+        let centre = DVec3::new(t.center_m.x, t.center_m.y, -t.thickness_m / 2.0);
+        let mut table = vec![Body::from_part(&top, &Pose::from_translation(centre), 0.0)];
+        let mut bodies = Vec::new();
+        for ob in &problem.obstacles {
+            for part in &ob.parts {
+                bodies.push(Body::from_part(part, &ob.pose, 0.0));
+            }
+        }
+        for (o, obj) in problem.objects.iter().enumerate() {
+            if skip.contains(&o) {
+                continue;
+            }
+            for part in &obj.parts {
+                let b = Body::from_part(part, &poses[o], 0.0);
+                if surfaces.contains(&o) {
+                    table.push(b);
+                } else {
+                    bodies.push(b);
+                }
+            }
+        }
+        Environment { table, bodies }
+    }
 }
 
 /// An object rigidly held at the TCP: parts and the TCP-to-object transform.

@@ -4,7 +4,6 @@
 use glam::DVec3;
 use tandem_journal::Pose;
 use tandem_robot::problem::{PlanningProblem, ProblemIndex};
-use tandem_robot::shape::{Shape, ShapePart};
 use tandem_robot::{Joints, Kinematics, RobotModel};
 
 use super::precedence::surfaces_of;
@@ -27,8 +26,6 @@ pub(super) struct Context<'a> {
     pub finals: &'a [Pose],
     /// Footprint per object at its final pose.
     pub fin_fp: Vec<Footprint>,
-    /// The obstacles' bodies.
-    pub static_bodies: Vec<Body>,
     /// The table and the obstacles, without objects.
     pub bare_env: Environment,
     /// Home configuration: the start and end of the plan.
@@ -73,16 +70,9 @@ impl<'a> Context<'a> {
             opts.collision_margin_m,
         )
         .with_finger_table_margin(robot, opts.finger_table_margin_m);
-        let mut static_bodies = Vec::new();
-        for ob in &problem.obstacles {
-            for part in &ob.parts {
-                static_bodies.push(Body::from_part(part, &ob.pose, 0.0));
-            }
-        }
-        let bare_env = Environment {
-            table: vec![table_body(problem)],
-            bodies: static_bodies.clone(),
-        };
+        let all: Vec<usize> = (0..problem.objects.len()).collect();
+        let starts: Vec<Pose> = problem.objects.iter().map(|o| o.start_pose).collect();
+        let bare_env = Environment::of_scene(problem, &starts, &all, &[]);
         Context {
             problem,
             opts,
@@ -90,7 +80,6 @@ impl<'a> Context<'a> {
             coll,
             finals,
             fin_fp,
-            static_bodies,
             bare_env,
             home: robot.home_rad,
             lo: std::array::from_fn(|i| robot.joints[i].min_position_rad),
@@ -201,22 +190,7 @@ impl<'a> Context<'a> {
         skip: &[usize],
         surfaces: &[usize],
     ) -> Environment {
-        let mut bodies = self.static_bodies.to_vec();
-        let mut table = vec![table_body(self.problem)];
-        for (o, obj) in self.problem.objects.iter().enumerate() {
-            if skip.contains(&o) {
-                continue;
-            }
-            for part in &obj.parts {
-                let b = Body::from_part(part, &poses[o], 0.0);
-                if surfaces.contains(&o) {
-                    table.push(b);
-                } else {
-                    bodies.push(b);
-                }
-            }
-        }
-        Environment { table, bodies }
+        Environment::of_scene(self.problem, poses, skip, surfaces)
     }
 
     /// Object `b` alone at its final pose (as a surface for the fingers if it is in `surf`).
@@ -238,20 +212,4 @@ impl<'a> Context<'a> {
             }
         }
     }
-}
-
-/// The table top as a body: a box whose top is the plane z = 0.
-fn table_body(p: &PlanningProblem) -> Body {
-    let t = &p.table;
-    let part = ShapePart {
-        shape: Shape::Box {
-            half_extents_m: DVec3::new(t.half_extents_m.x, t.half_extents_m.y, t.thickness_m / 2.0),
-        },
-        pose: Pose::IDENTITY,
-    };
-    Body::from_part(
-        &part,
-        &Pose::from_translation(DVec3::new(t.center_m.x, t.center_m.y, -t.thickness_m / 2.0)),
-        0.0,
-    )
 }

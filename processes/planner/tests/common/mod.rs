@@ -4,7 +4,7 @@
 
 use glam::DVec3;
 use tandem_journal::Pose;
-use tandem_planner::collision::{Body, Carried, Environment, RobotCollision};
+use tandem_planner::collision::{Carried, Environment, RobotCollision};
 use tandem_planner::footprint::footprint;
 use tandem_planner::grasp::default_grasp;
 use tandem_planner::motion::edge_free;
@@ -14,52 +14,14 @@ use tandem_robot::problem::{GroupMode, PlanningProblem};
 use tandem_robot::shape::{Shape, ShapePart};
 use tandem_robot::{Kinematics, RobotModel};
 
-/// The table, the obstacles and the objects at `poses` (without `skip`) as the exact check's
-/// environment, no margin; the objects in `surfaces` join the table.
+/// The scene at `poses` without `skip` for the exact check ([`Environment::of_scene`]).
 pub fn scene_env(
     p: &PlanningProblem,
     poses: &[Pose],
     skip: Option<usize>,
     surfaces: &[usize],
 ) -> Environment {
-    let t = &p.table;
-    let table = Body::from_part(
-        &ShapePart {
-            shape: Shape::Box {
-                half_extents_m: DVec3::new(
-                    t.half_extents_m.x,
-                    t.half_extents_m.y,
-                    t.thickness_m / 2.0,
-                ),
-            },
-            pose: Pose::IDENTITY,
-        },
-        &Pose::from_translation(DVec3::new(t.center_m.x, t.center_m.y, -t.thickness_m / 2.0)),
-        0.0,
-    );
-    let mut bodies = Vec::new();
-    let mut tables = vec![table];
-    for ob in &p.obstacles {
-        for part in &ob.parts {
-            bodies.push(Body::from_part(part, &ob.pose, 0.0));
-        }
-    }
-    for (o, obj) in p.objects.iter().enumerate() {
-        if Some(o) != skip {
-            for part in &obj.parts {
-                let b = Body::from_part(part, &poses[o], 0.0);
-                if surfaces.contains(&o) {
-                    tables.push(b);
-                } else {
-                    bodies.push(b);
-                }
-            }
-        }
-    }
-    Environment {
-        table: tables,
-        bodies,
-    }
+    Environment::of_scene(p, poses, skip.as_slice(), surfaces)
 }
 
 pub fn owner_of(p: &PlanningProblem, name: &str) -> Option<usize> {
