@@ -122,3 +122,64 @@ fn the_fast_check_answers_as_the_exact_one_on_the_bundled_scenes() {
         "{banded} answers differ near contact"
     );
 }
+
+/// The edge sampling's bound (`ConfigCheck::sweep_m` with the robot's levers) is sound: along
+/// random straight joint-space edges, no capsule end of the robot and no corner of a carried
+/// part travels farther than it says (path lengths from 2,000 steps per edge).
+#[test]
+fn no_point_moves_farther_than_the_sweep_bound() {
+    let robot = RobotModel::try_ur5().unwrap();
+    let kin = Kinematics::try_new(&robot).unwrap();
+    let coll = RobotCollision::new(&robot, kin.clone(), &Pose::IDENTITY, 0.01);
+    let env = tandem_planner::collision::Environment::default();
+    // A 24 cm column held at one end, sideways: the longest lever a part adds here.
+    let column = tandem_robot::shape::ShapePart::at_origin(tandem_robot::shape::Shape::Box {
+        half_extents_m: glam::DVec3::new(0.02, 0.02, 0.12),
+    });
+    let grip = Pose::new(
+        glam::DVec3::new(0.0, 0.0, -0.1),
+        glam::DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2),
+    );
+    let carried = Carried::new(vec![column], grip);
+    let corners: Vec<glam::DVec3> = (0..8)
+        .map(|k| glam::DVec3::new(if k & 1 == 0 { -0.02 } else { 0.02 }, if k & 2 == 0 { -0.02 } else { 0.02 }, if k & 4 == 0 { -0.12 } else { 0.12 }))
+        .collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut tightest: f64 = 0.0;
+    for k in 0..300 {
+        let a: Joints = std::array::from_fn(|_| rng.random_range(-3.0..3.0));
+        // Every joint at once, then one joint at a time (where the bound is tightest).
+        let one = k % 2 == 1;
+        let j = rng.random_range(0..6);
+        let b: Joints = std::array::from_fn(|i| {
+            if one && i != j { a[i] } else { a[i] + rng.random_range(-1.0..1.0) }
+        });
+        let bound_m = coll.check(&env, Some(&carried)).sweep_m(&a, &b);
+        let points = |q: &Joints| -> Vec<glam::DVec3> {
+            let frames = kin.fk_frames(q);
+            let mut out: Vec<glam::DVec3> = robot
+                .all_capsules()
+                .flat_map(|c| [frames[c.frame].transform_point3(c.a()), frames[c.frame].transform_point3(c.b())])
+                .collect();
+            let part = coll.tcp_world(q).mul_pose(&carried.tcp_to_object);
+            out.extend(corners.iter().map(|&c| part.transform_point(c)));
+            out
+        };
+        let steps = 2000;
+        let mut travelled = vec![0.0; points(&a).len()];
+        let mut prev = points(&a);
+        for k in 1..=steps {
+            let q = tandem_robot::trajectory::lerp(&a, &b, f64::from(k) / f64::from(steps));
+            let now = points(&q);
+            for (t, (p, n)) in travelled.iter_mut().zip(prev.iter().zip(&now)) {
+                *t += p.distance(*n);
+            }
+            prev = now;
+        }
+        let most = travelled.iter().copied().fold(0.0, f64::max);
+        assert!(most <= bound_m, "a point travels {most} m along an edge bounded by {bound_m} m");
+        tightest = tightest.max(most / bound_m);
+    }
+    eprintln!("the farthest-travelling point reaches {:.0} % of the bound", tightest * 100.0);
+    assert!(tightest > 0.8, "the bound is loose everywhere ({tightest})");
+}
