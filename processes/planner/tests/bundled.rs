@@ -1,6 +1,7 @@
 //! The three bundled scenes' recorded journals plan end to end (seeded, deterministic), and
 //! every plan passes the same checks as the random specs: no overlaps, within reach, absolute
-//! poses kept, precedence respected, collision-free paths on a fine recheck (the exact check every 5 mm of motion, no margin).
+//! poses kept, precedence respected, collision-free paths on a fine recheck (the exact check
+//! every 5 mm of motion, no margin).
 #![allow(clippy::unwrap_used)]
 
 mod common;
