@@ -36,6 +36,50 @@ pub struct RobotCollision {
     pub depth_mm: f64,
 }
 
+/// How the simulated gripper held the parts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GraspMode {
+    /// A weld constraint ties the part to the tool (the model before issue 22; reports
+    /// without the field were made this way).
+    #[default]
+    Weld,
+    /// Two finger bodies close on the part and hold it by contact friction alone.
+    Fingers,
+}
+
+/// How one part was held (see `docs/sim.md`, Grasp).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraspEntry {
+    /// Object name.
+    pub name: String,
+    /// What held it: `fingers`, or `weld` (the weld model, or a part wider than the gripper
+    /// opens across its planned finger axis).
+    pub held_by: GraspMode,
+    /// The part's width across the fingers at the planned grasp (millimetres).
+    pub width_mm: f64,
+    /// Why a part was welded in the finger model (empty otherwise).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub note: String,
+}
+
+/// A contact of the robot that the plan did not intend: an arm or tool geom other than a
+/// finger touching anything, or a finger touching anything but the handled part and the
+/// surfaces that part touches.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UnintendedContact {
+    /// The robot geom (capsule or finger name).
+    pub robot_part: String,
+    /// What it touched: an object name, `table` or an obstacle name.
+    pub other: String,
+    /// Simulated time of the first step in contact (seconds).
+    pub start_s: f64,
+    /// Simulated time of the last step in contact (seconds).
+    pub end_s: f64,
+    /// Deepest penetration during the contact (millimetres).
+    pub max_depth_mm: f64,
+}
+
 /// The simulator's report.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimReport {
@@ -47,7 +91,19 @@ pub struct SimReport {
     pub robot_collisions: usize,
     /// The first collisions (at most [`MAX_LISTED_COLLISIONS`]).
     pub collisions: Vec<RobotCollision>,
-    /// Every object within the tolerances and no robot collision.
+    /// How the gripper held the parts (reports from before issue 22: the weld).
+    #[serde(default)]
+    pub grasp_mode: GraspMode,
+    /// Per grasped part: what held it and its width across the fingers.
+    #[serde(default)]
+    pub grasps: Vec<GraspEntry>,
+    /// Number of unintended robot contacts (onsets; see [`UnintendedContact`]).
+    #[serde(default)]
+    pub unintended_contacts: usize,
+    /// The first unintended contacts (at most [`MAX_LISTED_COLLISIONS`]).
+    #[serde(default)]
+    pub unintended_contact_list: Vec<UnintendedContact>,
+    /// Every object within the tolerances, no robot collision and no unintended contact.
     pub success: bool,
     /// Simulated seconds of execution.
     pub sim_time_s: f64,
@@ -102,6 +158,10 @@ mod tests {
             objects: Vec::new(),
             robot_collisions: 2,
             collisions: Vec::new(),
+            grasp_mode: GraspMode::Fingers,
+            grasps: Vec::new(),
+            unintended_contacts: 0,
+            unintended_contact_list: Vec::new(),
             success,
             sim_time_s: 12.345,
             real_time_factor: 80.0,

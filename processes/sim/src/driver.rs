@@ -5,7 +5,7 @@
 //! opens and closes the gripper. [`execute_plan`] runs a planner `Plan` through any driver; the
 //! simulator's [`SimDriver`] is one implementation, a UR5 driver (RTDE) can be another.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 
 use glam::{DQuat, DVec3};
 use mujoco_rs::prelude::*;
@@ -14,8 +14,11 @@ use tandem_robot::plan::{Plan, SegmentKind};
 use tandem_robot::{Joints, RobotModel, DOF};
 use tandem_journal::Pose;
 
-use crate::mjcf::{try_to_mjcf, InitialPoses, ModelOptions};
-use tandem_robot::report::{RobotCollision, MAX_LISTED_COLLISIONS};
+use crate::mjcf::{
+    finger_capsules, finger_joint_name, finger_reach_m, fits_fingers, try_to_mjcf, GraspMode,
+    InitialPoses, ModelOptions, FINGER_CLEARANCE_M, GRIPPER_ACTUATOR,
+};
+use tandem_robot::report::{GraspEntry, RobotCollision, UnintendedContact, MAX_LISTED_COLLISIONS};
 use crate::scene::SimScene;
 use crate::SimError;
 
@@ -47,6 +50,11 @@ pub trait RobotDriver {
     fn grasp(&mut self, object: &str) -> Result<(), Self::Error>;
     /// Opens the gripper.
     fn release(&mut self) -> Result<(), Self::Error>;
+    /// Opens the gripper for `object` (wide enough to pass around it) before the transit to
+    /// it. The default does nothing (a gripper that is always open).
+    fn prepare_grasp(&mut self, _object: &str) -> Result<(), Self::Error> {
+        Ok(())
+    }
     /// The objects the next motions may touch by design (the one being approached or left);
     /// a driver may relax its collision monitoring for them. The default ignores the hint.
     fn expect_contact_with(&mut self, _objects: &[&str]) {}
@@ -63,6 +71,9 @@ pub fn execute_plan<D: RobotDriver>(
         let mut handled = vec![seg.object.as_str()];
         handled.extend(previous.filter(|p| *p != seg.object));
         driver.expect_contact_with(&handled);
+        if seg.kind == SegmentKind::Transit {
+            driver.prepare_grasp(&seg.object)?;
+        }
         driver.send_trajectory(&seg.trajectory, on_state)?;
         match seg.kind {
             SegmentKind::Transit => driver.grasp(&seg.object)?,
@@ -87,6 +98,18 @@ pub struct SimDriverOptions {
     pub grasp_reach_m: f64,
     /// Penetration depth above which a robot contact counts as a collision (metres).
     pub collision_depth_m: f64,
+    /// The fingers count as settled (closed on a part, or open) once both are slower than
+    /// this (metres per second)...
+    pub finger_settle_speed_m_per_s: f64,
+    /// ...for this long (seconds).
+    pub finger_settle_s: f64,
+    /// Longest a close or an open may take (seconds) before it is a gripper error.
+    pub finger_settle_max_s: f64,
+    /// Largest drift of a carried part against the tool (metres) before it counts as slipped
+    /// out (a gripper error).
+    pub slip_limit_m: f64,
+    /// Largest turn of a carried part against the tool (radians) before it counts as slipped.
+    pub slip_limit_rad: f64,
 }
 
 impl Default for SimDriverOptions {
@@ -97,6 +120,11 @@ impl Default for SimDriverOptions {
             state_rate_hz: 60.0,
             grasp_reach_m: 0.02,
             collision_depth_m: 1e-4,
+            finger_settle_speed_m_per_s: 1e-3,
+            finger_settle_s: 0.03,
+            finger_settle_max_s: 2.0,
+            slip_limit_m: 0.005,
+            slip_limit_rad: 5f64.to_radians(),
         }
     }
 }
@@ -172,6 +200,39 @@ enum GeomRole {
     Untracked,
 }
 
+/// One robot geom the collision monitor watches.
+#[derive(Debug, Clone)]
+struct RobotGeom {
+    id: usize,
+    name: String,
+    /// Checked against the table (`environment` in the robot description).
+    environment: bool,
+    /// A tool geom (for the grasp's reach check).
+    tool: bool,
+    /// A finger: it may touch the handled part and the surfaces that part touches.
+    finger: bool,
+}
+
+/// The finger joints and actuator of [`GraspMode::Fingers`].
+#[derive(Debug, Clone, Copy)]
+struct FingerIds {
+    qpos: [usize; 2],
+    dof: [usize; 2],
+    geom: [usize; 2],
+    actuator: usize,
+    /// Half the largest opening (metres).
+    half_open_m: f64,
+    /// Half the opening of the planner's fixed finger capsules (inner faces; metres).
+    half_planned_m: f64,
+}
+
+/// An unintended contact in progress.
+#[derive(Debug, Clone, Copy)]
+struct OpenContact {
+    /// Its entry in the listed contacts, if it was listed.
+    listed: Option<usize>,
+}
+
 /// The simulated UR5 and scene (MuJoCo).
 #[derive(Debug)]
 pub struct SimDriver {
@@ -182,13 +243,26 @@ pub struct SimDriver {
     joint_qpos: [usize; DOF],
     joint_dof: [usize; DOF],
     tcp_body: usize,
-    /// Robot geoms: (geom id, capsule name, checked against the table, is a tool geom).
-    robot_geoms: Vec<(usize, String, bool, bool)>,
+    robot_geoms: Vec<RobotGeom>,
     other_geoms: Vec<(usize, Owner)>,
     /// Per MuJoCo geom id: its index in `robot_geoms`, or in `other_geoms`.
     geom_role: Vec<GeomRole>,
     grasped: Option<usize>,
+    symmetry: Vec<crate::scene::Symmetry>,
     has_weld: Vec<bool>,
+    /// Per object: its reach from the tool axis along ±y at its grasp, where the fingers hold it.
+    finger_reach: Vec<Option<(f64, f64)>>,
+    fingers: Option<FingerIds>,
+    /// The fingers' target half opening (metres) and force limit (newtons).
+    finger_target: (f64, f64),
+    /// Per object: the squeeze the fingers hold it with (newtons).
+    grip_force_n: Vec<f64>,
+    /// The carried part and its pose in the TCP frame when the fingers closed.
+    carried: Option<(usize, Pose)>,
+    grasp_entries: Vec<GraspEntry>,
+    open_contacts: BTreeMap<(usize, usize), OpenContact>,
+    unintended_count: usize,
+    unintended: Vec<UnintendedContact>,
     handled: Vec<usize>,
     touching: BTreeSet<(usize, usize)>,
     collision_count: usize,
@@ -211,6 +285,71 @@ fn id_of(model: &MjModel, kind: MjtObjBase, name: &str) -> Result<usize, SimErro
     model
         .name_to_id(kind, name)
         .ok_or_else(|| SimError::Model(format!("the model has no {kind:?} named {name}")))
+}
+
+/// The finger joints, geoms and actuator of the model.
+fn finger_ids(model: &MjModel, robot: &RobotModel) -> Result<FingerIds, SimError> {
+    let (l, r) = finger_capsules(robot)
+        .ok_or_else(|| SimError::Model("the tool has no two finger capsules".into()))?;
+    let mut qpos = [0; 2];
+    let mut dof = [0; 2];
+    let mut geom = [0; 2];
+    for (k, c) in [l, r].iter().enumerate() {
+        let j = id_of(model, MjtObjBase::mjOBJ_JOINT, &finger_joint_name(&c.name))?;
+        qpos[k] = model.jnt_qposadr()[j] as usize;
+        dof[k] = model.jnt_dofadr()[j] as usize;
+        geom[k] = id_of(model, MjtObjBase::mjOBJ_GEOM, &format!("ur5_{}", c.name))?;
+    }
+    Ok(FingerIds {
+        qpos,
+        dof,
+        geom,
+        actuator: id_of(model, MjtObjBase::mjOBJ_ACTUATOR, GRIPPER_ACTUATOR)?,
+        half_open_m: robot.tool.max_opening_m / 2.0,
+        half_planned_m: (l.a().y - l.radius_m).max(0.0),
+    })
+}
+
+/// Per object: its reach from the tool axis along the tool's ±y where the fingers hold it
+/// (`None`: never grasped, the weld model, or too wide), and the report's grasp entries.
+fn grasp_plan(
+    scene: &SimScene,
+    robot: &RobotModel,
+    grasps: &[Option<Pose>],
+    mode: GraspMode,
+) -> (Vec<Option<(f64, f64)>>, Vec<GraspEntry>) {
+    let mut reach = vec![None; scene.objects.len()];
+    let mut entries = Vec::new();
+    for (i, o) in scene.objects.iter().enumerate() {
+        let Some(Some(g)) = grasps.get(i) else {
+            continue;
+        };
+        let (a, b) = finger_reach_m(&o.parts, g);
+        let fits = fits_fingers(&o.parts, g, robot);
+        let held_by = if mode == GraspMode::Fingers && fits {
+            reach[i] = Some((a, b));
+            GraspMode::Fingers
+        } else {
+            GraspMode::Weld
+        };
+        let note = if mode == GraspMode::Fingers && !fits {
+            format!(
+                "{:.1} mm across the planned finger axis (farther side {:.1} mm from the tool axis): the gripper opens {:.1} mm",
+                (a + b) * 1e3,
+                a.max(b) * 1e3,
+                robot.tool.max_opening_m * 1e3
+            )
+        } else {
+            String::new()
+        };
+        entries.push(GraspEntry {
+            name: o.name.clone(),
+            held_by,
+            width_mm: (a + b) * 1e3,
+            note,
+        });
+    }
+    (reach, entries)
 }
 
 impl SimDriver {
@@ -248,9 +387,21 @@ impl SimDriver {
         let mut robot_geoms = Vec::new();
         for c in robot.all_capsules() {
             let g = id_of(&model, MjtObjBase::mjOBJ_GEOM, &format!("ur5_{}", c.name))?;
-            let is_tool = robot.tool.capsules.iter().any(|t| t.name == c.name);
-            robot_geoms.push((g, c.name.clone(), c.environment, is_tool));
+            let tool = robot.tool.capsules.iter().any(|t| t.name == c.name);
+            robot_geoms.push(RobotGeom {
+                id: g,
+                name: c.name.clone(),
+                environment: c.environment,
+                tool,
+                finger: c.finger,
+            });
         }
+        let fingers = if opts.model.grasp == GraspMode::Fingers {
+            Some(finger_ids(&model, robot)?)
+        } else {
+            None
+        };
+        let (finger_reach, grasp_entries) = grasp_plan(scene, robot, grasps, opts.model.grasp);
         let mut other_geoms = vec![(
             id_of(&model, MjtObjBase::mjOBJ_GEOM, "table")?,
             Owner::Table,
@@ -269,7 +420,7 @@ impl SimDriver {
         }
         let mut geom_role = vec![GeomRole::Untracked; model.ffi().ngeom.max(0) as usize];
         for (k, r) in robot_geoms.iter().enumerate() {
-            if let Some(x) = geom_role.get_mut(r.0) {
+            if let Some(x) = geom_role.get_mut(r.id) {
                 *x = GeomRole::Robot(k);
             }
         }
@@ -282,6 +433,11 @@ impl SimDriver {
         let mut data = MjData::new(model);
         for i in 0..DOF {
             data.qpos_mut()[joint_qpos[i]] = q0[i];
+        }
+        if let Some(f) = &fingers {
+            for k in 0..2 {
+                data.qpos_mut()[f.qpos[k]] = f.half_planned_m;
+            }
         }
         data.forward();
         let mut d = SimDriver {
@@ -296,9 +452,30 @@ impl SimDriver {
             other_geoms,
             geom_role,
             grasped: None,
+            symmetry: scene.objects.iter().map(|o| o.symmetry).collect(),
             has_weld: (0..scene.objects.len())
                 .map(|i| grasps.get(i).is_some_and(|g| g.is_some()))
                 .collect(),
+            finger_reach,
+            fingers,
+            finger_target: (
+                fingers.map_or(0.0, |f| f.half_planned_m),
+                opts.model.fingers.grip_force_n,
+            ),
+            grip_force_n: scene
+                .objects
+                .iter()
+                .map(|o| {
+                    let f = &opts.model.fingers;
+                    (f.grip_weight_factor * o.mass_kg * 9.81)
+                        .clamp(f.grip_force_min_n, f.grip_force_n.max(f.grip_force_min_n))
+                })
+                .collect(),
+            carried: None,
+            grasp_entries,
+            open_contacts: BTreeMap::new(),
+            unintended_count: 0,
+            unintended: Vec::new(),
             handled: Vec::new(),
             touching: BTreeSet::new(),
             collision_count: 0,
@@ -329,8 +506,20 @@ impl SimDriver {
         self.data.time()
     }
 
+    /// The finger drive's force: the position loop to the target within the force limit.
+    fn drive_fingers(&mut self) {
+        let Some(f) = self.fingers else {
+            return;
+        };
+        let (target, limit) = self.finger_target;
+        let q = self.data.qpos()[f.qpos[0]];
+        let force = (self.opts.model.fingers.kp_n_per_m * (target - q)).clamp(-limit, limit);
+        self.data.ctrl_mut()[f.actuator] = force;
+    }
+
     /// One physics step, then the collision check.
     fn step(&mut self) -> Result<(), SimError> {
+        self.drive_fingers();
         self.data.step();
         self.steps += 1;
         self.stats.record(&self.data);
@@ -345,6 +534,37 @@ impl SimDriver {
             });
         }
         self.check_collisions();
+        self.check_slip()
+    }
+
+    /// A part carried by the fingers must stay where they closed on it (within the slip
+    /// limits) in the TCP frame while nothing but the fingers touches it; while it touches
+    /// something else (it is being set down, and pressing it onto a surface may push it up in
+    /// the fingers) the reference moves with it.
+    fn check_slip(&mut self) -> Result<(), SimError> {
+        let Some((i, held)) = self.carried else {
+            return Ok(());
+        };
+        let now = self.tcp_pose().inverse().mul_pose(&self.object_pose(i));
+        if self.touches_non_robot(i) {
+            self.carried = Some((i, now));
+            return Ok(());
+        }
+        let drift = (now.translation - held.translation).length();
+        // Under the part's symmetry: a shaft turning about its own axis in the fingers has
+        // not slipped out.
+        let turn = self.symmetry[i].angle_error_rad(&now.rotation, &held.rotation);
+        if drift > self.opts.slip_limit_m || turn > self.opts.slip_limit_rad {
+            return Err(SimError::Gripper(format!(
+                "{:?} slipped in the fingers at t = {:.3} s: {:.1} mm and {:.1} deg from where they closed on it (limits {:.1} mm, {:.1} deg)",
+                self.names[i],
+                self.data.time(),
+                drift * 1e3,
+                turn.to_degrees(),
+                self.opts.slip_limit_m * 1e3,
+                self.opts.slip_limit_rad.to_degrees()
+            )));
+        }
         Ok(())
     }
 
@@ -369,7 +589,7 @@ impl SimDriver {
             if c.dist >= -self.opts.collision_depth_m {
                 continue;
             }
-            let env = self.robot_geoms[ri].2;
+            let env = self.robot_geoms[ri].environment;
             let skip = match self.other_geoms[oi].1 {
                 Owner::Table => !env,
                 Owner::Object(o) => self.grasped == Some(o) || self.handled.contains(&o),
@@ -396,7 +616,7 @@ impl SimDriver {
                     Owner::Object(i) => self.names[i].clone(),
                 };
                 self.collisions.push(RobotCollision {
-                    robot_part: self.robot_geoms[ri].1.clone(),
+                    robot_part: self.robot_geoms[ri].name.clone(),
                     other,
                     time_s: self.data.time(),
                     depth_mm: depth * 1e3,
@@ -404,20 +624,97 @@ impl SimDriver {
             }
         }
         self.touching = now;
+        self.check_unintended();
+    }
+
+    /// Whether object `o` is handled now (carried, or the hint's objects).
+    fn is_handled(&self, o: usize) -> bool {
+        self.grasped == Some(o) || self.handled.contains(&o)
+    }
+
+    /// Unintended contacts from MuJoCo's contact list: an arm or tool geom touching anything
+    /// (but a capsule that sits on the mounting surface by design, against the table), a
+    /// finger touching anything but a handled part and what a handled part touches now (the
+    /// surfaces it is set on). Each pair counts once per onset; its end and deepest
+    /// penetration are kept.
+    fn check_unintended(&mut self) {
+        let owner = |g: i32| -> Option<GeomRole> {
+            usize::try_from(g).ok().and_then(|g| self.geom_role.get(g).copied())
+        };
+        // What the handled parts touch: the surfaces the fingers may touch too.
+        let mut surfaces: BTreeSet<usize> = BTreeSet::new();
+        for c in self.data.contact() {
+            if let (Some(GeomRole::Other(a)), Some(GeomRole::Other(b))) = (owner(c.geom1), owner(c.geom2)) {
+                for (x, y) in [(a, b), (b, a)] {
+                    if let Owner::Object(o) = self.other_geoms[x].1 {
+                        if self.is_handled(o) {
+                            surfaces.insert(y);
+                        }
+                    }
+                }
+            }
+        }
+        let mut now: BTreeMap<(usize, usize), f64> = BTreeMap::new();
+        for c in self.data.contact() {
+            let (ri, oi) = match (owner(c.geom1), owner(c.geom2)) {
+                (Some(GeomRole::Robot(r)), Some(GeomRole::Other(o)))
+                | (Some(GeomRole::Other(o)), Some(GeomRole::Robot(r))) => (r, o),
+                _ => continue,
+            };
+            if c.dist >= 0.0 {
+                continue;
+            }
+            let rg = &self.robot_geoms[ri];
+            let intended = match self.other_geoms[oi].1 {
+                Owner::Table if !rg.environment => true,
+                Owner::Object(o) if rg.finger && self.is_handled(o) => true,
+                _ => rg.finger && surfaces.contains(&oi),
+            };
+            if !intended {
+                let d = now.entry((ri, oi)).or_insert(0.0);
+                *d = d.max(-c.dist);
+            }
+        }
+        let t = self.data.time();
+        self.open_contacts.retain(|k, _| now.contains_key(k));
+        for (&(ri, oi), &depth) in &now {
+            let open = match self.open_contacts.get(&(ri, oi)) {
+                Some(o) => *o,
+                None => {
+                    self.unintended_count += 1;
+                    let listed = (self.unintended.len() < MAX_LISTED_COLLISIONS).then(|| {
+                        self.unintended.push(UnintendedContact {
+                            robot_part: self.robot_geoms[ri].name.clone(),
+                            other: self.owner_name(self.other_geoms[oi].1),
+                            start_s: t,
+                            end_s: t,
+                            max_depth_mm: 0.0,
+                        });
+                        self.unintended.len() - 1
+                    });
+                    let o = OpenContact { listed };
+                    self.open_contacts.insert((ri, oi), o);
+                    o
+                }
+            };
+            if let Some(e) = open.listed.and_then(|k| self.unintended.get_mut(k)) {
+                e.end_s = t;
+                e.max_depth_mm = e.max_depth_mm.max(depth * 1e3);
+            }
+        }
+    }
+
+    fn owner_name(&self, o: Owner) -> String {
+        match o {
+            Owner::Table => "table".to_string(),
+            Owner::Obstacle(i) => self.obstacle_names[i].clone(),
+            Owner::Object(i) => self.names[i].clone(),
+        }
     }
 
     /// Holds the current reference for `duration_s`.
     pub fn hold(&mut self, duration_s: f64) -> Result<(), SimError> {
-        let q = self.joint_state().positions_rad;
-        let q_ref: Joints = std::array::from_fn(|i| {
-            let c = self.data.ctrl()[i];
-            if c.is_finite() {
-                c
-            } else {
-                q[i]
-            }
-        });
-        self.set_reference(&q_ref, &[0.0; DOF]);
+        self.freeze_arm_reference();
         let n = (duration_s / self.opts.model.timestep_s).round() as usize;
         for _ in 0..n {
             self.step()?;
@@ -465,6 +762,32 @@ impl SimDriver {
     /// Collision onsets so far and the first ones.
     pub fn collisions(&self) -> (usize, &[RobotCollision]) {
         (self.collision_count, &self.collisions)
+    }
+
+    /// Unintended contact onsets so far and the first ones.
+    pub fn unintended_contacts(&self) -> (usize, &[UnintendedContact]) {
+        (self.unintended_count, &self.unintended)
+    }
+
+    /// How each grasped part is held (the report's `grasps`).
+    pub fn grasp_entries(&self) -> &[GraspEntry] {
+        &self.grasp_entries
+    }
+
+    /// The gripper model.
+    pub fn grasp_mode(&self) -> GraspMode {
+        if self.fingers.is_some() {
+            GraspMode::Fingers
+        } else {
+            GraspMode::Weld
+        }
+    }
+
+    /// The fingers' opening (distance between the pad faces, metres; `None` with the weld).
+    pub fn finger_opening_m(&self) -> Option<f64> {
+        let f = self.fingers?;
+        let q = self.data.qpos();
+        Some(q[f.qpos[0]] + q[f.qpos[1]])
     }
 
     /// From now on, writes the object poses into the returned tap just before each streamed
@@ -525,6 +848,141 @@ impl SimDriver {
                 *v = FULLY_AWAKE;
             }
         }
+    }
+
+    /// "At contact": some tool geom must be within the grasp reach of object `i`.
+    fn check_reach(&mut self, i: usize) -> Result<(), SimError> {
+        let reach = self.opts.grasp_reach_m;
+        let tool: Vec<usize> = self
+            .robot_geoms
+            .iter()
+            .filter(|r| r.tool)
+            .map(|r| r.id)
+            .collect();
+        let parts = self.geoms_of(i);
+        let mut best = f64::INFINITY;
+        for &tg in &tool {
+            for &og in &parts {
+                best = best.min(self.data.geom_distance(tg, og, reach * 10.0, None));
+            }
+        }
+        if best > reach {
+            return Err(SimError::Gripper(format!(
+                "{:?} is {:.1} mm from the gripper (at most {:.1} mm to grasp)",
+                self.names[i],
+                best * 1e3,
+                reach * 1e3
+            )));
+        }
+        Ok(())
+    }
+
+    /// The MuJoCo geoms of object `i`.
+    fn geoms_of(&self, i: usize) -> Vec<usize> {
+        self.other_geoms
+            .iter()
+            .filter(|(_, o)| *o == Owner::Object(i))
+            .map(|(g, _)| *g)
+            .collect()
+    }
+
+    /// Whether object `i` touches anything but the robot now.
+    fn touches_non_robot(&self, i: usize) -> bool {
+        let role = |g: i32| {
+            usize::try_from(g)
+                .ok()
+                .and_then(|g| self.geom_role.get(g).copied())
+                .unwrap_or(GeomRole::Untracked)
+        };
+        let mine = |r: GeomRole| matches!(r, GeomRole::Other(k) if self.other_geoms[k].1 == Owner::Object(i));
+        self.data.contact().iter().any(|c| {
+            let (a, b) = (role(c.geom1), role(c.geom2));
+            (mine(a) && matches!(b, GeomRole::Other(_))) || (mine(b) && matches!(a, GeomRole::Other(_)))
+        })
+    }
+
+    /// Whether both finger pads touch object `i` now.
+    fn both_pads_touch(&self, f: &FingerIds, i: usize) -> bool {
+        let parts = self.geoms_of(i);
+        let touches = |pad: usize| {
+            self.data.contact().iter().any(|c| {
+                let (a, b) = (c.geom1 as usize, c.geom2 as usize);
+                (a == pad && parts.contains(&b)) || (b == pad && parts.contains(&a))
+            })
+        };
+        touches(f.geom[0]) && touches(f.geom[1])
+    }
+
+    /// Drives the fingers to `target_m` (the half opening, at most `force_n`) with the arm
+    /// holding still, until
+    /// both are slower than `finger_settle_speed_m_per_s` for `finger_settle_s` and, when
+    /// closing on `part`, both pads touch it (or, when opening, the fingers are within 0.5 mm of
+    /// the target). A close that ends on nothing, or either that takes longer than
+    /// `finger_settle_max_s`, is a gripper error.
+    fn settle_fingers(
+        &mut self,
+        target_m: f64,
+        force_n: f64,
+        part: Option<usize>,
+    ) -> Result<(), SimError> {
+        let Some(f) = self.fingers else {
+            return Ok(());
+        };
+        self.freeze_arm_reference();
+        self.finger_target = (target_m, force_n);
+        let dt = self.opts.model.timestep_s;
+        let calm_steps = ((self.opts.finger_settle_s / dt).ceil() as usize).max(1);
+        let max_steps = (self.opts.finger_settle_max_s / dt).ceil() as usize;
+        let mut calm = 0usize;
+        for _ in 0..max_steps {
+            self.step()?;
+            let (q, v) = (self.data.qpos(), self.data.qvel());
+            let slow = f
+                .dof
+                .iter()
+                .all(|&d| v[d].abs() < self.opts.finger_settle_speed_m_per_s);
+            let opening = q[f.qpos[0]];
+            if std::env::var("DBG").is_ok() { eprintln!("t {:.3} q {:.5} {:.5} v {:.4} ncon {} pads {}", self.data.time(), q[f.qpos[0]], q[f.qpos[1]], v[f.dof[0]], self.data.contact().len(), part.map(|i| self.both_pads_touch(&f, i)).unwrap_or(false)); }
+            let done = match part {
+                Some(i) => {
+                    if opening < 1e-4 {
+                        return Err(SimError::Gripper(format!(
+                            "the fingers closed on nothing: {:?} is not between them",
+                            self.names[i]
+                        )));
+                    }
+                    self.both_pads_touch(&f, i)
+                }
+                None => (opening - target_m).abs() < 5e-4,
+            };
+            calm = if slow && done { calm + 1 } else { 0 };
+            if calm >= calm_steps {
+                return Ok(());
+            }
+        }
+        let what = match part {
+            Some(i) => format!("close on {:?}", self.names[i]),
+            None => "open".to_string(),
+        };
+        Err(SimError::Gripper(format!(
+            "the fingers did not {what} within {} s (opening {:.1} mm)",
+            self.opts.finger_settle_max_s,
+            self.finger_opening_m().unwrap_or(0.0) * 1e3
+        )))
+    }
+
+    /// Keeps the arm's current position reference, with no velocity feed-forward.
+    fn freeze_arm_reference(&mut self) {
+        let q = self.joint_state().positions_rad;
+        let q_ref: Joints = std::array::from_fn(|i| {
+            let c = self.data.ctrl()[i];
+            if c.is_finite() {
+                c
+            } else {
+                q[i]
+            }
+        });
+        self.set_reference(&q_ref, &[0.0; DOF]);
     }
 
     fn weld_index(&self, i: usize) -> Result<usize, SimError> {
@@ -605,32 +1063,13 @@ impl RobotDriver for SimDriver {
                 self.names[g]
             )));
         }
-        // "At contact": some tool geom must be within reach of the object.
-        let reach = self.opts.grasp_reach_m;
-        let tool: Vec<usize> = self
-            .robot_geoms
-            .iter()
-            .filter(|r| r.3)
-            .map(|r| r.0)
-            .collect();
-        let parts: Vec<usize> = self
-            .other_geoms
-            .iter()
-            .filter(|(_, o)| *o == Owner::Object(i))
-            .map(|(g, _)| *g)
-            .collect();
-        let mut best = f64::INFINITY;
-        for &tg in &tool {
-            for &og in &parts {
-                best = best.min(self.data.geom_distance(tg, og, reach * 10.0, None));
-            }
-        }
-        if best > reach {
-            return Err(SimError::Gripper(format!(
-                "{object:?} is {:.1} mm from the gripper (at most {:.1} mm to grasp)",
-                best * 1e3,
-                reach * 1e3
-            )));
+        self.check_reach(i)?;
+        if self.fingers.is_some() && self.finger_reach[i].is_some() {
+            self.grasped = Some(i);
+            self.settle_fingers(0.0, self.grip_force_n[i], Some(i))?;
+            let held = self.tcp_pose().inverse().mul_pose(&self.object_pose(i));
+            self.carried = Some((i, held));
+            return Ok(());
         }
         if !self.has_weld[i] {
             return Err(SimError::Gripper(format!(
@@ -644,12 +1083,35 @@ impl RobotDriver for SimDriver {
     }
 
     fn release(&mut self) -> Result<(), SimError> {
-        let Some(i) = self.grasped.take() else {
+        let Some(i) = self.grasped else {
             return Err(SimError::Gripper("release without a grasped object".into()));
         };
-        let eq = self.weld_index(i)?;
-        self.data.eq_active_mut()[eq] = false;
+        if let (Some(f), Some(_)) = (self.fingers, self.carried) {
+            self.carried = None;
+            let q = self.data.qpos()[f.qpos[0]];
+            let force = self.opts.model.fingers.grip_force_n;
+            self.settle_fingers((q + FINGER_CLEARANCE_M).min(f.half_open_m), force, None)?;
+        } else {
+            let eq = self.weld_index(i)?;
+            self.data.eq_active_mut()[eq] = false;
+        }
+        self.grasped = None;
         self.wake_object(i);
+        Ok(())
+    }
+
+    fn prepare_grasp(&mut self, object: &str) -> Result<(), SimError> {
+        let i = self.object_named(object)?;
+        let Some(f) = self.fingers else {
+            return Ok(());
+        };
+        // Wide enough to pass around the part with the clearance on its farther side; a part
+        // welded for its width keeps the planner's finger opening.
+        let half = match self.finger_reach[i] {
+            Some((a, b)) => (a.max(b) + FINGER_CLEARANCE_M).min(f.half_open_m),
+            None => f.half_planned_m,
+        };
+        self.finger_target = (half, self.opts.model.fingers.grip_force_n);
         Ok(())
     }
 

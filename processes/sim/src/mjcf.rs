@@ -66,6 +66,69 @@ pub struct ModelOptions {
     /// ten times below the settling rest speed.
     #[serde(default = "default_sleep_tolerance")]
     pub sleep_tolerance: f64,
+    /// How the gripper holds a part: two finger bodies closing on it (friction only, robot
+    /// contacts pushing for real) or the weld of the model before issue 22 (finger capsules
+    /// fixed in the tool, robot contacts detected but never pushing).
+    #[serde(default)]
+    pub grasp: GraspMode,
+    /// The fingers of [`GraspMode::Fingers`].
+    #[serde(default)]
+    pub fingers: FingerOptions,
+}
+
+pub use tandem_robot::report::GraspMode;
+
+/// The simulated parallel gripper of [`GraspMode::Fingers`] (see `docs/sim.md`, Grasp).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct FingerOptions {
+    /// Largest force of the finger drive (newtons). A Robotiq 2F-85 grips with 20 to 235 N.
+    pub grip_force_n: f64,
+    /// The squeeze on a part: this many times its weight, between [`Self::grip_force_min_n`]
+    /// and [`Self::grip_force_n`]. Two pads at μ 1 then hold 2 × 20 = 40 times the weight
+    /// against slipping (the arm's accelerations stay under 1 g). MuJoCo's contacts are soft
+    /// in proportion to the lighter body's mass, so a fixed 40 N squeezes a 5 g screw right
+    /// through the pads; 20 × its weight (1 N) sinks it 0.1 mm.
+    pub grip_weight_factor: f64,
+    /// Smallest squeeze (newtons).
+    pub grip_force_min_n: f64,
+    /// Position gain of the finger drive (newtons per metre): force = gain × (target − q),
+    /// within the force limit (the squeeze, or [`Self::grip_force_n`] when opening).
+    pub kp_n_per_m: f64,
+    /// Damping of each finger's slide joint (newton-seconds per metre).
+    pub damping_n_s_per_m: f64,
+    /// Mass of each finger (kilograms), taken out of the tool's mass.
+    pub mass_kg: f64,
+    /// Sliding friction of the finger pads (rubber on plastic, about 1); a contact takes the
+    /// pad's parameters (the pads have the higher MuJoCo `priority`).
+    pub friction: f64,
+    /// Torsional friction of the pads (metres: the radius of the contact patch MuJoCo's
+    /// `condim` 4 assumes), which resists a part pivoting about the finger axis.
+    pub torsional_friction_m: f64,
+    /// MuJoCo `solref` time constant of pad contacts (seconds, critically damped): 10 ms,
+    /// stiffer than MuJoCo's 20 ms default so a squeezed part sinks less into the pads, and
+    /// above 2 × the 3 ms step so the contact stays stable.
+    pub solref_time_s: f64,
+    /// MuJoCo `solimp` of pad contacts (d0, dwidth, width in metres): impedance 0.99 rising to
+    /// 0.999 over 1 mm of penetration: a hard pad (a light part is held with less sinking).
+    pub solimp: [f64; 3],
+}
+
+impl Default for FingerOptions {
+    fn default() -> Self {
+        Self {
+            grip_force_n: 40.0,
+            grip_weight_factor: 20.0,
+            grip_force_min_n: 0.5,
+            kp_n_per_m: 4000.0,
+            damping_n_s_per_m: 40.0,
+            mass_kg: 0.05,
+            friction: 1.0,
+            torsional_friction_m: 0.01,
+            solref_time_s: 0.01,
+            solimp: [0.99, 0.999, 0.001],
+        }
+    }
 }
 
 impl Default for ModelOptions {
@@ -81,6 +144,8 @@ impl Default for ModelOptions {
             robot_contact_margin_m: default_robot_contact_margin_m(),
             sleep: true,
             sleep_tolerance: default_sleep_tolerance(),
+            grasp: GraspMode::Fingers,
+            fingers: FingerOptions::default(),
         }
     }
 }
@@ -92,6 +157,7 @@ impl ModelOptions {
             robot_contact_margin_m: 0.0,
             sleep: false,
             solver_tolerance: 1e-12,
+            grasp: GraspMode::Weld,
             ..Self::default()
         }
     }
@@ -203,7 +269,7 @@ fn capsule_geom(
     c: &CapsuleSpec,
     to_body: &DAffine3,
     mass_kg: f64,
-    margin: f64,
+    (margin, gap): (f64, f64),
 ) -> Result<(), SimError> {
     let (a, b) = (
         to_body.transform_point3(c.a()),
@@ -221,7 +287,7 @@ fn capsule_geom(
     };
     writeln!(
         out,
-        r#"      <geom name="ur5_{}" {shape} mass="{mass_kg}" contype="{ROBOT_CONTYPE}" conaffinity="0" margin="{margin}" gap="{ROBOT_CONTACT_GAP_M}" group="1"/>"#,
+        r#"      <geom name="ur5_{}" {shape} mass="{mass_kg}" contype="{ROBOT_CONTYPE}" conaffinity="0" margin="{margin}" gap="{gap}" group="1"/>"#,
         xml_escape(&c.name)
     )
     .map_err(fmt_err)
@@ -244,16 +310,121 @@ fn capsule_volume(c: &CapsuleSpec) -> f64 {
     std::f64::consts::PI * r * r * ((c.b() - c.a()).length() + 4.0 / 3.0 * r)
 }
 
-/// Writes the robot's bodies (nested, into `out`) and returns the actuator section.
+/// Margin and gap of the robot's geoms: with the weld, detected and never pushing (see
+/// [`ROBOT_CONTACT_GAP_M`]); with the fingers, MuJoCo's ordinary contacts (margin and gap 0),
+/// which push.
+fn robot_margin_gap(opts: &ModelOptions) -> (f64, f64) {
+    match opts.grasp {
+        GraspMode::Weld => (opts.robot_contact_margin_m, ROBOT_CONTACT_GAP_M),
+        GraspMode::Fingers => (0.0, 0.0),
+    }
+}
+
+/// Name of finger `side`'s slide joint (and body: `ur5_{capsule name}`).
+pub fn finger_joint_name(capsule: &str) -> String {
+    format!("ur5_{capsule}_slide")
+}
+
+/// Name of the gripper's actuator (the left finger's drive; the right one follows it through
+/// a joint equality).
+pub const GRIPPER_ACTUATOR: &str = "ur5_gripper";
+
+/// The tool's two finger capsules (left, +y; right, −y), if it has them.
+pub fn finger_capsules(robot: &RobotModel) -> Option<(&CapsuleSpec, &CapsuleSpec)> {
+    let mut f = robot.tool.capsules.iter().filter(|c| c.finger);
+    let (a, b) = (f.next()?, f.next()?);
+    if a.a().y > 0.0 {
+        Some((a, b))
+    } else {
+        Some((b, a))
+    }
+}
+
+/// Writes the two finger bodies into the flange body and returns (the actuator, the equality
+/// coupling the right finger to the left). Each finger is a box pad as wide (flange x) and
+/// thick (flange y) as its capsule, from the capsule's upper end to 1 mm short of the TCP,
+/// on a slide joint along flange ±y whose position is the pad's inner face's distance from
+/// the tool axis (0 closed, half the opening at most).
+fn write_fingers(
+    out: &mut String,
+    robot: &RobotModel,
+    opts: &ModelOptions,
+) -> Result<(String, String), SimError> {
+    let Some((left, right)) = finger_capsules(robot) else {
+        return Err(SimError::Model(
+            "the finger grasp needs a tool with two finger capsules".into(),
+        ));
+    };
+    let f = &opts.fingers;
+    let half_open = robot.tool.max_opening_m / 2.0;
+    if !(half_open > 0.0 && half_open.is_finite()) {
+        return Err(SimError::Model(
+            "the finger grasp needs a tool with a positive max_opening_m".into(),
+        ));
+    }
+    let solref = format!("{} 1", f.solref_time_s);
+    let solimp = format!("{} {} {}", f.solimp[0], f.solimp[1], f.solimp[2]);
+    for (c, sign) in [(left, 1.0), (right, -1.0)] {
+        let r = c.radius_m;
+        let z_top = c.a().z.min(c.b().z) - r;
+        let z_bottom = robot.tool.tcp_offset_m + FINGER_TIP_BEYOND_TCP_M;
+        let name = xml_escape(&c.name);
+        writeln!(
+            out,
+            r#"      <body name="ur5_{name}" gravcomp="1">
+        <joint name="{}" type="slide" axis="0 {sign} 0" range="0 {half_open}" damping="{}" armature="0.01"/>
+        <geom name="ur5_{name}" type="box" size="{r} {r} {}" pos="{} {} {}" mass="{}" contype="{ROBOT_CONTYPE}" conaffinity="0" condim="4" priority="1" friction="{} {} 0.0001" solref="{solref}" solimp="{solimp}" group="1"/>
+      </body>"#,
+            finger_joint_name(&c.name),
+            f.damping_n_s_per_m,
+            (z_bottom - z_top) / 2.0,
+            c.a().x,
+            sign * r,
+            (z_top + z_bottom) / 2.0,
+            f.mass_kg,
+            f.friction,
+            f.torsional_friction_m,
+        )
+        .map_err(fmt_err)?;
+    }
+    // A force actuator: the driver closes the position loop with the squeeze as the limit
+    // (the joint's damping, implicit in MuJoCo, keeps it stable).
+    let actuator = format!(
+        r#"    <general name="{GRIPPER_ACTUATOR}" joint="{}" gaintype="fixed" gainprm="1" biastype="none" ctrlrange="{} {}"/>
+"#,
+        finger_joint_name(&left.name),
+        -f.grip_force_n,
+        f.grip_force_n
+    );
+    let equality = format!(
+        r#"    <joint name="ur5_fingers_coupled" joint1="{}" joint2="{}" polycoef="0 1 0 0 0" solref="0.006 1"/>
+"#,
+        finger_joint_name(&right.name),
+        finger_joint_name(&left.name)
+    );
+    Ok((actuator, equality))
+}
+
+/// How far beyond the TCP the finger pads reach (metres, along the tool axis): 2 mm, 5 mm
+/// farther than the planner's finger capsules (which end 3 mm short of the TCP). The planner
+/// puts the TCP half the part's height into a part thinner than 2 cm; pads ending above the
+/// TCP would close on a lying shaft above its widest section and squeeze it out downwards
+/// (it slipped 5 mm when lifted); reaching 2 mm past the TCP they close within 0.5 mm of a
+/// 10 mm shaft's widest section and stay 2 mm above the table under an 8 mm plate.
+pub const FINGER_TIP_BEYOND_TCP_M: f64 = 0.002;
+
+/// Writes the robot's bodies (nested, into `out`) and returns the actuator and equality
+/// sections.
 fn write_robot(
     out: &mut String,
     robot: &RobotModel,
     base: &Pose,
     opts: &ModelOptions,
-) -> Result<String, SimError> {
+) -> Result<(String, String), SimError> {
     robot
         .try_validate()
         .map_err(|e| SimError::Model(format!("robot: {e}")))?;
+    let margin_gap = robot_margin_gap(opts);
     let caps_in = |frame: usize| -> Vec<&CapsuleSpec> {
         robot.all_capsules().filter(|c| c.frame == frame).collect()
     };
@@ -275,7 +446,7 @@ fn write_robot(
             c,
             &DAffine3::IDENTITY,
             1.0,
-            opts.robot_contact_margin_m,
+            margin_gap,
         )?;
     }
     let mut actuators = String::new();
@@ -321,7 +492,7 @@ fn write_robot(
                 .iter()
                 .zip(spread(&link_caps, UR5_LINK_MASSES_KG[i]))
             {
-                capsule_geom(out, c, &fixed, m, opts.robot_contact_margin_m)?;
+                capsule_geom(out, c, &fixed, m, margin_gap)?;
             }
         }
         let kp = opts.kp_nm_per_rad;
@@ -345,11 +516,23 @@ fn write_robot(
         pose_attrs(&flange)
     )
     .map_err(fmt_err)?;
-    let tool_caps: Vec<&CapsuleSpec> = robot.tool.capsules.iter().collect();
+    let fingers = opts.grasp == GraspMode::Fingers;
+    // With the finger grasp the finger capsules become finger bodies (below).
+    let tool_caps: Vec<&CapsuleSpec> = robot
+        .tool
+        .capsules
+        .iter()
+        .filter(|c| !(fingers && c.finger))
+        .collect();
     let tool_mass = if robot.tool.mass_kg > 0.0 {
         robot.tool.mass_kg
     } else {
         0.5
+    };
+    let tool_mass = if fingers {
+        (tool_mass - 2.0 * opts.fingers.mass_kg).max(0.1)
+    } else {
+        tool_mass
     };
     if tool_caps.is_empty() {
         writeln!(
@@ -359,7 +542,13 @@ fn write_robot(
         .map_err(fmt_err)?;
     }
     for (c, m) in tool_caps.iter().zip(spread(&tool_caps, tool_mass)) {
-        capsule_geom(out, c, &DAffine3::IDENTITY, m, opts.robot_contact_margin_m)?;
+        capsule_geom(out, c, &DAffine3::IDENTITY, m, margin_gap)?;
+    }
+    let mut equality = String::new();
+    if fingers {
+        let (act, eq) = write_fingers(out, robot, opts)?;
+        actuators.push_str(&act);
+        equality.push_str(&eq);
     }
     writeln!(
         out,
@@ -374,7 +563,7 @@ fn write_robot(
         writeln!(out, "    </body>").map_err(fmt_err)?;
     }
     writeln!(out, "    </body>").map_err(fmt_err)?; // base
-    Ok(actuators)
+    Ok((actuators, equality))
 }
 
 /// Which poses the objects start at in the generated model.
@@ -447,8 +636,11 @@ pub fn try_to_mjcf(
     }
     let mut actuators = String::new();
     let mut equality = String::new();
+    let mut excludes = String::new();
     if let Some((robot, grasps)) = robot {
-        actuators = write_robot(&mut world, robot, &scene.robot_base, opts)?;
+        let (act, eq) = write_robot(&mut world, robot, &scene.robot_base, opts)?;
+        actuators = act;
+        equality = eq;
         for (i, g) in grasps.iter().enumerate().take(scene.objects.len()) {
             let Some(g) = g else { continue };
             if !g.is_finite() {
@@ -457,6 +649,22 @@ pub fn try_to_mjcf(
                 )));
             }
             let (t, q) = (g.translation, g.rotation.normalize());
+            if opts.grasp == GraspMode::Fingers
+                && !fits_fingers(&scene.objects[i].parts, g, robot)
+            {
+                // Welded because it is wider than the gripper opens: the fingers pass
+                // through it (the planner's fingers stand inside the parts they hold).
+                if let Some((l, r)) = finger_capsules(robot) {
+                    for c in [l, r] {
+                        writeln!(
+                            excludes,
+                            r#"    <exclude body1="ur5_{}" body2="obj{i}"/>"#,
+                            xml_escape(&c.name)
+                        )
+                        .map_err(fmt_err)?;
+                    }
+                }
+            }
             writeln!(
                 equality,
                 r#"    <weld name="grasp{i}" body1="ur5_tcp" body2="obj{i}" relpose="{} {} {} {} {} {} {}" active="false" solref="0.005 1"/>"#,
@@ -490,6 +698,53 @@ pub fn try_to_mjcf(
     if !equality.is_empty() {
         writeln!(xml, "  <equality>\n{equality}  </equality>").map_err(fmt_err)?;
     }
+    if !excludes.is_empty() {
+        writeln!(xml, "  <contact>\n{excludes}  </contact>").map_err(fmt_err)?;
+    }
     writeln!(xml, "</mujoco>").map_err(fmt_err)?;
     Ok(xml)
+}
+
+/// Distance of the part's surface from the tool axis along the tool's +y and −y (metres):
+/// the support of `parts` (object frame) in the directions ±y of a TCP at which the object
+/// sits at `obj_in_tcp`.
+pub fn finger_reach_m(parts: &[ShapePart], obj_in_tcp: &Pose) -> (f64, f64) {
+    let y_obj = obj_in_tcp.rotation.conjugate() * DVec3::Y;
+    // The TCP's origin in the object frame.
+    let tcp_in_obj = obj_in_tcp.inverse().translation;
+    let support = |d: DVec3| -> f64 {
+        parts
+            .iter()
+            .map(|p| d.dot(p.pose.translation - tcp_in_obj) + shape_support(&p.shape, p.pose.rotation.conjugate() * d))
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    (support(y_obj), support(-y_obj))
+}
+
+/// Support function of a shape in its own frame: the largest `d · x` over its points.
+fn shape_support(shape: &Shape, d: DVec3) -> f64 {
+    match shape {
+        Shape::Box { half_extents_m: h } => d.abs().dot(*h),
+        Shape::Cylinder { radius_m, half_height_m } => {
+            radius_m * d.truncate().length() + half_height_m * d.z.abs()
+        }
+        Shape::Sphere { radius_m } => radius_m * d.length(),
+        Shape::Capsule { radius_m, half_height_m } => radius_m * d.length() + half_height_m * d.z.abs(),
+        Shape::ConvexMesh { vertices_m, .. } => vertices_m
+            .iter()
+            .map(|v| d.dot(*v))
+            .fold(f64::NEG_INFINITY, f64::max),
+    }
+}
+
+/// Clearance the fingers open beyond the part on each side before a grasp and when they let
+/// go (metres).
+pub const FINGER_CLEARANCE_M: f64 = 0.005;
+
+/// Whether the gripper opens wide enough for the part at this grasp: the fingers close
+/// symmetrically about the tool axis, so the farther side plus a millimetre must be within
+/// half the opening.
+pub fn fits_fingers(parts: &[ShapePart], obj_in_tcp: &Pose, robot: &RobotModel) -> bool {
+    let (a, b) = finger_reach_m(parts, obj_in_tcp);
+    a.max(b) + 0.001 <= robot.tool.max_opening_m / 2.0
 }

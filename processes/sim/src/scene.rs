@@ -22,8 +22,9 @@ pub enum Symmetry {
     #[default]
     None,
     /// Round about its z axis and the same turned end over end (a cylinder, a capsule, a spur
-    /// gear: its teeth are not modelled, so its turn about the axis is free): the angle
-    /// between the two z axes, up to turning end over end (`min(θ, 180° − θ)`).
+    /// gear: its teeth are not modelled, so its turn about the axis is free; a turned mesh such
+    /// as a screw, see [`Symmetry::of_mesh_vertices`]): the angle between the two z axes, up to
+    /// turning end over end (`min(θ, 180° − θ)`).
     Axial,
     /// A sphere: every orientation is the same (0).
     Spherical,
@@ -53,7 +54,73 @@ impl Symmetry {
                 Symmetry::Axial
             }
             Geometry::Sphere { .. } => Symmetry::Spherical,
-            Geometry::Box { .. } | Geometry::Mesh(_) => Symmetry::None,
+            Geometry::Box { .. } => Symmetry::None,
+            Geometry::Mesh(m) => Symmetry::of_mesh_vertices(&m.vertices),
+        }
+    }
+
+    /// The symmetry of a mesh, from its vertices: [`Symmetry::Axial`] when every vertex off
+    /// the z axis lies on a ring about it (one height, one radius) that is a regular polygon of
+    /// at least [`AXIAL_RING_SIDES_MIN`] sides, and there is such a ring: a turned part (a
+    /// screw: a hexagonal head on a 16-sided shaft), whose turn about its axis the report
+    /// does not count (a hexagon's 60° steps are well above the 5° tolerance, and a screw is
+    /// driven about its axis anyway). Otherwise [`Symmetry::None`]. Tolerances: 1e-4 of the
+    /// mesh's size in radius and height (OBJ files carry about six digits), 1e-3 rad in angle.
+    pub fn of_mesh_vertices(vertices: &[DVec3]) -> Self {
+        let size = vertices.iter().map(|v| v.length()).fold(0.0, f64::max);
+        if !(size.is_finite() && size > 0.0) {
+            return Symmetry::None;
+        }
+        let tol = 1e-4 * size;
+        // (height, radius, angle) of each distinct vertex off the axis.
+        let mut pts: Vec<(f64, f64, f64)> = Vec::new();
+        for v in vertices {
+            let r = v.truncate().length();
+            if r <= tol {
+                continue;
+            }
+            let p = (v.z, r, v.y.atan2(v.x));
+            let same = |q: &(f64, f64, f64)| {
+                (q.0 - p.0).abs() <= tol && (q.1 - p.1).abs() <= tol && {
+                    let d = (q.2 - p.2).rem_euclid(2.0 * PI);
+                    d.min(2.0 * PI - d) * r <= tol
+                }
+            };
+            if !pts.iter().any(same) {
+                pts.push(p);
+            }
+        }
+        if pts.is_empty() {
+            return Symmetry::None;
+        }
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        let mut rings: Vec<Vec<f64>> = Vec::new();
+        let mut last: Option<(f64, f64)> = None;
+        for &(z, r, a) in &pts {
+            match (last, rings.last_mut()) {
+                (Some((lz, lr)), Some(ring)) if (z - lz).abs() <= tol && (r - lr).abs() <= tol => {
+                    ring.push(a)
+                }
+                _ => rings.push(vec![a]),
+            }
+            last = Some((z, r));
+        }
+        let regular = |ring: &mut Vec<f64>| -> bool {
+            let n = ring.len();
+            if n < AXIAL_RING_SIDES_MIN {
+                return false;
+            }
+            ring.sort_by(f64::total_cmp);
+            let step = 2.0 * PI / n as f64;
+            (0..n).all(|k| {
+                let next = if k + 1 < n { ring[k + 1] } else { ring[0] + 2.0 * PI };
+                (next - ring[k] - step).abs() <= 1e-3
+            })
+        };
+        if rings.iter_mut().all(regular) {
+            Symmetry::Axial
+        } else {
+            Symmetry::None
         }
     }
 
@@ -77,6 +144,10 @@ impl Symmetry {
         }
     }
 }
+
+/// Fewest sides of a vertex ring for a mesh to count as round about its axis
+/// ([`Symmetry::of_mesh_vertices`]): a hexagon (a screw's or a nut's head).
+pub const AXIAL_RING_SIDES_MIN: usize = 6;
 
 /// A free body: one part on the table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -241,7 +241,9 @@ pub fn try_simulate_profiled(
         })
         .collect();
     let (robot_collisions, listed) = driver.collisions();
+    let (unintended_contacts, unintended) = driver.unintended_contacts();
     let success = robot_collisions == 0
+        && unintended_contacts == 0
         && objects.iter().all(|e| {
             e.position_error_mm <= opts.position_tolerance_m * 1e3
                 && e.angle_error_deg <= opts.angle_tolerance_rad.to_degrees()
@@ -251,6 +253,10 @@ pub fn try_simulate_profiled(
         objects,
         robot_collisions,
         collisions: listed.to_vec(),
+        grasp_mode: driver.grasp_mode(),
+        grasps: driver.grasp_entries().to_vec(),
+        unintended_contacts,
+        unintended_contact_list: unintended.to_vec(),
         success,
         sim_time_s,
         real_time_factor: if wall_s > 0.0 {
