@@ -213,13 +213,16 @@ struct RobotGeom {
     finger: bool,
 }
 
+/// Stiffness of the pull that keeps the two fingers at the same opening (newtons per metre).
+const FINGER_CENTRING_N_PER_M: f64 = 20_000.0;
+
 /// The finger joints and actuator of [`GraspMode::Fingers`].
 #[derive(Debug, Clone, Copy)]
 struct FingerIds {
     qpos: [usize; 2],
     dof: [usize; 2],
     geom: [usize; 2],
-    actuator: usize,
+    actuator: [usize; 2],
     /// Half the largest opening (metres).
     half_open_m: f64,
     /// Half the opening of the planner's fixed finger capsules (inner faces; metres).
@@ -255,6 +258,8 @@ pub struct SimDriver {
     fingers: Option<FingerIds>,
     /// The fingers' target half opening (metres) and force limit (newtons).
     finger_target: (f64, f64),
+    /// The half opening to take halfway through the current transit.
+    pending_opening: Option<f64>,
     /// Per object: the squeeze the fingers hold it with (newtons).
     grip_force_n: Vec<f64>,
     /// The carried part and its pose in the TCP frame when the fingers closed.
@@ -304,7 +309,10 @@ fn finger_ids(model: &MjModel, robot: &RobotModel) -> Result<FingerIds, SimError
         qpos,
         dof,
         geom,
-        actuator: id_of(model, MjtObjBase::mjOBJ_ACTUATOR, GRIPPER_ACTUATOR)?,
+        actuator: [
+            id_of(model, MjtObjBase::mjOBJ_ACTUATOR, &format!("{GRIPPER_ACTUATOR}_left"))?,
+            id_of(model, MjtObjBase::mjOBJ_ACTUATOR, &format!("{GRIPPER_ACTUATOR}_right"))?,
+        ],
         half_open_m: robot.tool.max_opening_m / 2.0,
         half_planned_m: (l.a().y - l.radius_m).max(0.0),
     })
@@ -462,12 +470,13 @@ impl SimDriver {
                 fingers.map_or(0.0, |f| f.half_planned_m),
                 opts.model.fingers.grip_force_n,
             ),
+            pending_opening: None,
             grip_force_n: scene
                 .objects
                 .iter()
                 .map(|o| {
                     let f = &opts.model.fingers;
-                    (f.grip_weight_factor * o.mass_kg * 9.81)
+                    (std::env::var("GWF").ok().and_then(|v| v.parse().ok()).unwrap_or(f.grip_weight_factor) * o.mass_kg * 9.81)
                         .clamp(f.grip_force_min_n, f.grip_force_n.max(f.grip_force_min_n))
                 })
                 .collect(),
@@ -512,9 +521,15 @@ impl SimDriver {
             return;
         };
         let (target, limit) = self.finger_target;
-        let q = self.data.qpos()[f.qpos[0]];
-        let force = (self.opts.model.fingers.kp_n_per_m * (target - q)).clamp(-limit, limit);
-        self.data.ctrl_mut()[f.actuator] = force;
+        let kp = self.opts.model.fingers.kp_n_per_m;
+        let q = [self.data.qpos()[f.qpos[0]], self.data.qpos()[f.qpos[1]]];
+        for k in 0..2 {
+            // The position loop, and a weak pull towards the other finger's opening that keeps
+            // the pair centred on the tool axis (a parallel gripper's linkage).
+            let centre = FINGER_CENTRING_N_PER_M * (q[1 - k] - q[k]);
+            let force = (kp * (target - q[k]) + centre).clamp(-limit, limit);
+            self.data.ctrl_mut()[f.actuator[k]] = force;
+        }
     }
 
     /// One physics step, then the collision check.
@@ -551,10 +566,28 @@ impl SimDriver {
             return Ok(());
         }
         let drift = (now.translation - held.translation).length();
+        if std::env::var("DBG").is_ok() && self.steps % 10 == 0 {
+            let f = self.fingers.map(|f| (self.data.qpos()[f.qpos[0]], self.data.qvel()[f.dof[0]])).unwrap_or_default();
+            let d = now.translation - held.translation;
+            let m = self.data.model();
+            let names: Vec<String> = self.data.contact().iter().enumerate().map(|(k, c)| format!("{}-{} {:.4} f {:.2?} dim {} mu {:.2?}", m.id_to_name(MjtObjBase::mjOBJ_GEOM, c.geom1 as usize).unwrap_or("?"), m.id_to_name(MjtObjBase::mjOBJ_GEOM, c.geom2 as usize).unwrap_or("?"), c.dist, self.data.contact_force(k), c.dim, c.friction)).collect();
+            eprintln!("  con {names:?} act {:?} qfrc_act {:?}", self.data.ctrl(), self.fingers.map(|f| (self.data.actuator_force()[f.actuator[0]], self.data.actuator_force()[f.actuator[1]])));
+            if let Some(ff) = self.fingers {
+                let g = self.data.geom_xpos()[ff.geom[0]];
+                let tcp = self.tcp_pose();
+                let pl = tcp.inverse().mul_pose(&Pose::from_translation(DVec3::from_array(g))).translation;
+                let gr = tcp.rotation.conjugate() * DVec3::new(0.0, 0.0, -1.0);
+                let o = self.object_pose(i);
+                eprintln!("  world tcp {:.4?} obj {:.4?}", tcp.translation, o.translation);
+                eprintln!("  padL in tcp {:.2} {:.2} {:.2} mm gravity in tcp {:.2} {:.2} {:.2}", pl.x*1e3, pl.y*1e3, pl.z*1e3, gr.x, gr.y, gr.z);
+            }
+            eprintln!("slip t {:.3} d {:.2} {:.2} {:.2} mm q {:.5} v {:.4} pads {}", self.data.time(), d.x*1e3, d.y*1e3, d.z*1e3, f.0, f.1, self.fingers.map(|ff| self.both_pads_touch(&ff, i)).unwrap_or(false));
+        }
         // Under the part's symmetry: a shaft turning about its own axis in the fingers has
         // not slipped out.
         let turn = self.symmetry[i].angle_error_rad(&now.rotation, &held.rotation);
-        if drift > self.opts.slip_limit_m || turn > self.opts.slip_limit_rad {
+        let lim = std::env::var("SLIPLIM").ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(1.0);
+        if drift > self.opts.slip_limit_m * lim || turn > self.opts.slip_limit_rad * lim {
             return Err(SimError::Gripper(format!(
                 "{:?} slipped in the fingers at t = {:.3} s: {:.1} mm and {:.1} deg from where they closed on it (limits {:.1} mm, {:.1} deg)",
                 self.names[i],
@@ -942,6 +975,11 @@ impl SimDriver {
                 .iter()
                 .all(|&d| v[d].abs() < self.opts.finger_settle_speed_m_per_s);
             let opening = q[f.qpos[0]];
+            if std::env::var("DBG").is_ok() {
+                let m = self.data.model();
+                let names: Vec<String> = self.data.contact().iter().filter(|c| f.geom.contains(&(c.geom1 as usize)) || f.geom.contains(&(c.geom2 as usize))).map(|c| format!("{}-{} {:.4}", m.id_to_name(MjtObjBase::mjOBJ_GEOM, c.geom1 as usize).unwrap_or("?"), m.id_to_name(MjtObjBase::mjOBJ_GEOM, c.geom2 as usize).unwrap_or("?"), c.dist)).collect();
+                eprintln!("  pads {names:?}");
+            }
             if std::env::var("DBG").is_ok() { eprintln!("t {:.3} q {:.5} {:.5} v {:.4} ncon {} pads {}", self.data.time(), q[f.qpos[0]], q[f.qpos[1]], v[f.dof[0]], self.data.contact().len(), part.map(|i| self.both_pads_touch(&f, i)).unwrap_or(false)); }
             let done = match part {
                 Some(i) => {
@@ -1020,7 +1058,8 @@ impl RobotDriver for SimDriver {
         on_state: &mut dyn FnMut(&JointState),
     ) -> Result<(), SimError> {
         let dt = self.opts.model.timestep_s;
-        let t_end = trajectory.duration_secs();
+        let scale: f64 = if self.carried.is_some() { std::env::var("TSCALE").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0) } else { 1.0 };
+        let t_end = trajectory.duration_secs() * scale;
         if !t_end.is_finite() || trajectory.waypoints.is_empty() {
             return Err(SimError::InvalidPlan(
                 "a trajectory is empty or has a non-finite duration".into(),
@@ -1030,17 +1069,22 @@ impl RobotDriver for SimDriver {
         let h = 1e-4;
         for k in 1..=n {
             let t = k as f64 * dt;
-            let q = trajectory.sample(t);
+            let q = trajectory.sample(t / scale);
             let qd: Joints = if t < t_end {
                 let (a, b) = (
-                    trajectory.sample((t - h).max(0.0)),
-                    trajectory.sample(t + h),
+                    trajectory.sample((t - h).max(0.0) / scale),
+                    trajectory.sample((t + h) / scale),
                 );
                 std::array::from_fn(|i| (b[i] - a[i]) / (t + h - (t - h).max(0.0)))
             } else {
                 [0.0; DOF]
             };
             self.set_reference(&q, &qd);
+            if t >= 0.5 * t_end {
+                if let Some(h) = self.pending_opening.take() {
+                    self.finger_target.0 = h;
+                }
+            }
             self.step()?;
             if k % self.state_every_steps == 0 {
                 if let Some(tap) = &self.pose_tap {
@@ -1111,7 +1155,11 @@ impl RobotDriver for SimDriver {
             Some((a, b)) => (a.max(b) + FINGER_CLEARANCE_M).min(f.half_open_m),
             None => f.half_planned_m,
         };
-        self.finger_target = (half, self.opts.model.fingers.grip_force_n);
+        // Never narrower than now while the arm may still be beside the part it let go of: the
+        // opening for this part is taken halfway through the transit (see send_trajectory).
+        let now = self.finger_target.0;
+        self.finger_target = (now.max(half), self.opts.model.fingers.grip_force_n);
+        self.pending_opening = Some(half);
         Ok(())
     }
 

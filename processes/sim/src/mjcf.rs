@@ -71,6 +71,12 @@ pub struct ModelOptions {
     /// fixed in the tool, robot contacts detected but never pushing).
     #[serde(default)]
     pub grasp: GraspMode,
+    /// Whether robot contacts push (MuJoCo's ordinary contacts, margin and gap 0): every robot
+    /// geom but the weld model's fixed finger capsules, which stand inside the parts they
+    /// hold and stay detected-only. Off: every robot contact is detected and never pushes
+    /// (the model before issue 22).
+    #[serde(default = "default_robot_contact_forces")]
+    pub robot_contact_forces: bool,
     /// The fingers of [`GraspMode::Fingers`].
     #[serde(default)]
     pub fingers: FingerOptions,
@@ -99,6 +105,11 @@ pub struct FingerOptions {
     pub damping_n_s_per_m: f64,
     /// Mass of each finger (kilograms), taken out of the tool's mass.
     pub mass_kg: f64,
+    /// Reflected inertia of each finger's drive (kilograms, MuJoCo `armature` of the slide
+    /// joint): a geared drive's. MuJoCo's contacts are soft in proportion to the lighter
+    /// body's effective mass; with a bare 50 g finger squeezing a part with 35 N the pads
+    /// chattered by ±3 mm and never settled.
+    pub armature_kg: f64,
     /// Sliding friction of the finger pads (rubber on plastic, about 1); a contact takes the
     /// pad's parameters (the pads have the higher MuJoCo `priority`).
     pub friction: f64,
@@ -123,6 +134,7 @@ impl Default for FingerOptions {
             kp_n_per_m: 4000.0,
             damping_n_s_per_m: 40.0,
             mass_kg: 0.05,
+            armature_kg: 1.0,
             friction: 1.0,
             torsional_friction_m: 0.01,
             solref_time_s: 0.01,
@@ -134,7 +146,7 @@ impl Default for FingerOptions {
 impl Default for ModelOptions {
     fn default() -> Self {
         Self {
-            timestep_s: 0.003,
+            timestep_s: std::env::var("DT").ok().and_then(|v| v.parse().ok()).unwrap_or(0.003),
             kp_nm_per_rad: 20_000.0,
             kv_nm_s_per_rad: 400.0,
             armature_kg_m2: 1.0,
@@ -144,7 +156,8 @@ impl Default for ModelOptions {
             robot_contact_margin_m: default_robot_contact_margin_m(),
             sleep: true,
             sleep_tolerance: default_sleep_tolerance(),
-            grasp: GraspMode::Fingers,
+            grasp: GraspMode::Weld,
+            robot_contact_forces: true,
             fingers: FingerOptions::default(),
         }
     }
@@ -158,6 +171,7 @@ impl ModelOptions {
             sleep: false,
             solver_tolerance: 1e-12,
             grasp: GraspMode::Weld,
+            robot_contact_forces: false,
             ..Self::default()
         }
     }
@@ -165,6 +179,10 @@ impl ModelOptions {
 
 fn default_robot_contact_margin_m() -> f64 {
     -ROBOT_CONTACT_GAP_M
+}
+
+fn default_robot_contact_forces() -> bool {
+    true
 }
 
 fn default_sleep() -> bool {
@@ -310,13 +328,19 @@ fn capsule_volume(c: &CapsuleSpec) -> f64 {
     std::f64::consts::PI * r * r * ((c.b() - c.a()).length() + 4.0 / 3.0 * r)
 }
 
-/// Margin and gap of the robot's geoms: with the weld, detected and never pushing (see
-/// [`ROBOT_CONTACT_GAP_M`]); with the fingers, MuJoCo's ordinary contacts (margin and gap 0),
-/// which push.
-fn robot_margin_gap(opts: &ModelOptions) -> (f64, f64) {
-    match opts.grasp {
-        GraspMode::Weld => (opts.robot_contact_margin_m, ROBOT_CONTACT_GAP_M),
-        GraspMode::Fingers => (0.0, 0.0),
+/// Margin and gap of a robot geom: MuJoCo's ordinary contacts (margin and gap 0), which push,
+/// where [`ModelOptions::robot_contact_forces`] is on (always with the finger grasp), but for
+/// the weld model's finger capsules; otherwise detected and never pushing (see
+/// [`ROBOT_CONTACT_GAP_M`]).
+fn robot_margin_gap(opts: &ModelOptions, finger: bool) -> (f64, f64) {
+    let push = match opts.grasp {
+        GraspMode::Weld => opts.robot_contact_forces && !finger,
+        GraspMode::Fingers => true,
+    };
+    if push {
+        (0.0, 0.0)
+    } else {
+        (opts.robot_contact_margin_m, ROBOT_CONTACT_GAP_M)
     }
 }
 
@@ -325,8 +349,7 @@ pub fn finger_joint_name(capsule: &str) -> String {
     format!("ur5_{capsule}_slide")
 }
 
-/// Name of the gripper's actuator (the left finger's drive; the right one follows it through
-/// a joint equality).
+/// Name stem of the finger drives (`ur5_gripper_left`, `ur5_gripper_right`).
 pub const GRIPPER_ACTUATOR: &str = "ur5_gripper";
 
 /// The tool's two finger capsules (left, +y; right, −y), if it has them.
@@ -363,6 +386,7 @@ fn write_fingers(
         ));
     }
     let solref = format!("{} 1", f.solref_time_s);
+    let pad_margin = std::env::var("PADM").ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
     let solimp = format!("{} {} {}", f.solimp[0], f.solimp[1], f.solimp[2]);
     for (c, sign) in [(left, 1.0), (right, -1.0)] {
         let r = c.radius_m;
@@ -372,32 +396,41 @@ fn write_fingers(
         writeln!(
             out,
             r#"      <body name="ur5_{name}" gravcomp="1">
-        <joint name="{}" type="slide" axis="0 {sign} 0" range="0 {half_open}" damping="{}" armature="0.01"/>
-        <geom name="ur5_{name}" type="box" size="{r} {r} {}" pos="{} {} {}" mass="{}" contype="{ROBOT_CONTYPE}" conaffinity="0" condim="4" priority="1" friction="{} {} 0.0001" solref="{solref}" solimp="{solimp}" group="1"/>
+        <joint name="{}" type="slide" axis="0 {sign} 0" range="0 {half_open}" damping="{}" armature="{}"/>
+        <geom name="ur5_{name}" {} mass="{}" contype="{ROBOT_CONTYPE}" conaffinity="0" condim="4" priority="1" margin="{pad_margin}" friction="{} {} 0.0001" solref="{solref}" solimp="{solimp}" group="1"/>
       </body>"#,
             finger_joint_name(&c.name),
             f.damping_n_s_per_m,
-            (z_bottom - z_top) / 2.0,
-            c.a().x,
-            sign * r,
-            (z_top + z_bottom) / 2.0,
+            std::env::var("FARM").ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(f.armature_kg),
+            if std::env::var("CAPS").is_ok() {
+                format!(r#"type="capsule" size="{r}" fromto="{x} {y} {} {x} {y} {}""#, z_top + r, z_bottom - r, x = c.a().x, y = sign * r)
+            } else {
+                format!(r#"type="box" size="{r} {r} {}" pos="{} {} {}""#, (z_bottom - z_top) / 2.0, c.a().x, sign * r, (z_top + z_bottom) / 2.0)
+            },
             f.mass_kg,
-            f.friction,
+            std::env::var("PADF").ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(f.friction),
             f.torsional_friction_m,
         )
         .map_err(fmt_err)?;
     }
-    // A force actuator: the driver closes the position loop with the squeeze as the limit
-    // (the joint's damping, implicit in MuJoCo, keeps it stable).
-    let actuator = format!(
-        r#"    <general name="{GRIPPER_ACTUATOR}" joint="{}" gaintype="fixed" gainprm="1" biastype="none" ctrlrange="{} {}"/>
-"#,
-        finger_joint_name(&left.name),
-        -f.grip_force_n,
-        f.grip_force_n
-    );
+    // One force actuator per finger: the driver closes the position loop with the squeeze as
+    // the limit (the joints' damping, implicit in MuJoCo, keeps it stable). A joint equality
+    // couples the fingers as a parallel gripper's linkage does: without it, both drives
+    // saturated at the squeeze leave the pair and the part free to float along the finger
+    // axis, and the part walked out of the fingers as the arm moved.
+    let mut actuator = String::new();
+    for (c, side) in [(left, "left"), (right, "right")] {
+        writeln!(
+            actuator,
+            r#"    <general name="{GRIPPER_ACTUATOR}_{side}" joint="{}" gaintype="fixed" gainprm="1" biastype="none" ctrlrange="{} {}"/>"#,
+            finger_joint_name(&c.name),
+            -f.grip_force_n,
+            f.grip_force_n
+        )
+        .map_err(fmt_err)?;
+    }
     let equality = format!(
-        r#"    <joint name="ur5_fingers_coupled" joint1="{}" joint2="{}" polycoef="0 1 0 0 0" solref="0.006 1"/>
+        r#"    <joint name="ur5_fingers_coupled" joint1="{}" joint2="{}" polycoef="0 1 0 0 0" solref="0.01 1"/>
 "#,
         finger_joint_name(&right.name),
         finger_joint_name(&left.name)
@@ -424,7 +457,7 @@ fn write_robot(
     robot
         .try_validate()
         .map_err(|e| SimError::Model(format!("robot: {e}")))?;
-    let margin_gap = robot_margin_gap(opts);
+
     let caps_in = |frame: usize| -> Vec<&CapsuleSpec> {
         robot.all_capsules().filter(|c| c.frame == frame).collect()
     };
@@ -446,7 +479,7 @@ fn write_robot(
             c,
             &DAffine3::IDENTITY,
             1.0,
-            margin_gap,
+            robot_margin_gap(opts, c.finger),
         )?;
     }
     let mut actuators = String::new();
@@ -492,7 +525,7 @@ fn write_robot(
                 .iter()
                 .zip(spread(&link_caps, UR5_LINK_MASSES_KG[i]))
             {
-                capsule_geom(out, c, &fixed, m, margin_gap)?;
+                capsule_geom(out, c, &fixed, m, robot_margin_gap(opts, c.finger))?;
             }
         }
         let kp = opts.kp_nm_per_rad;
@@ -542,7 +575,7 @@ fn write_robot(
         .map_err(fmt_err)?;
     }
     for (c, m) in tool_caps.iter().zip(spread(&tool_caps, tool_mass)) {
-        capsule_geom(out, c, &DAffine3::IDENTITY, m, margin_gap)?;
+        capsule_geom(out, c, &DAffine3::IDENTITY, m, robot_margin_gap(opts, c.finger))?;
     }
     let mut equality = String::new();
     if fingers {
@@ -678,16 +711,19 @@ pub fn try_to_mjcf(
     writeln!(xml, r#"  <compiler angle="radian" autolimits="true"/>"#).map_err(fmt_err)?;
     writeln!(
         xml,
-        r#"  <option timestep="{}" integrator="implicitfast" noslip_iterations="{}" tolerance="{}" iterations="{}" sleep_tolerance="{}" gravity="0 0 -9.81">"#,
+        r#"  <option {} timestep="{}" integrator="{}" noslip_iterations="{}" tolerance="{}" iterations="{}" sleep_tolerance="{}" gravity="0 0 -9.81">"#,
+        std::env::var("OPTX").unwrap_or_default(),
         opts.timestep_s,
-        opts.noslip_iterations,
+        std::env::var("INTEG").unwrap_or("implicitfast".into()),
+        std::env::var("NOSLIP").ok().and_then(|v| v.parse::<u32>().ok()).unwrap_or(opts.noslip_iterations),
         opts.solver_tolerance,
         opts.solver_iterations,
         opts.sleep_tolerance
     )
     .map_err(fmt_err)?;
-    let sleep = if opts.sleep { "enable" } else { "disable" };
-    writeln!(xml, r#"    <flag sleep="{sleep}"/>"#).map_err(fmt_err)?;
+    let sleep = if opts.sleep && std::env::var("NOSLEEP").is_err() { "enable" } else { "disable" };
+    let multiccd = if std::env::var("MULTICCD").is_ok() { "enable" } else { "disable" };
+    writeln!(xml, r#"    <flag sleep="{sleep}" multiccd="{multiccd}"/>"#).map_err(fmt_err)?;
     writeln!(xml, "  </option>").map_err(fmt_err)?;
     writeln!(xml, r#"  <size memory="64M"/>"#).map_err(fmt_err)?;
     writeln!(xml, "  <asset>\n{assets}  </asset>").map_err(fmt_err)?;
