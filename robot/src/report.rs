@@ -21,6 +21,14 @@ pub struct ObjectError {
     pub position_error_mm: f64,
     /// Rotation angle between the final and the target orientation (degrees).
     pub angle_error_deg: f64,
+    /// How far the planned pose moved when the simulator let the planned arrangement come to
+    /// rest, the target the errors above are measured against (millimetres; 0 where the
+    /// targets were not rested).
+    #[serde(default)]
+    pub target_rest_shift_mm: f64,
+    /// The same turn (degrees, under the part's symmetry).
+    #[serde(default)]
+    pub target_rest_shift_deg: f64,
 }
 
 /// One contact of the robot with something other than the object it handles.
@@ -172,7 +180,7 @@ mod tests {
     fn the_worst_error_takes_each_kind_from_its_own_worst_object() {
         let mut r = report(true);
         assert_eq!(r.worst_error(), (0.0, 0.0));
-        let e = |position_error_mm, angle_error_deg| ObjectError { name: "o".into(), position_error_mm, angle_error_deg };
+        let e = |position_error_mm, angle_error_deg| ObjectError { name: "o".into(), position_error_mm, angle_error_deg, target_rest_shift_mm: 0.0, target_rest_shift_deg: 0.0 };
         r.objects = vec![e(1.5, 0.2), e(0.3, 4.0), e(0.9, 1.0)];
         assert_eq!(r.worst_error(), (1.5, 4.0));
     }

@@ -476,7 +476,7 @@ impl SimDriver {
                 .iter()
                 .map(|o| {
                     let f = &opts.model.fingers;
-                    (std::env::var("GWF").ok().and_then(|v| v.parse().ok()).unwrap_or(f.grip_weight_factor) * o.mass_kg * 9.81)
+                    (f.grip_weight_factor * o.mass_kg * 9.81)
                         .clamp(f.grip_force_min_n, f.grip_force_n.max(f.grip_force_min_n))
                 })
                 .collect(),
@@ -566,28 +566,10 @@ impl SimDriver {
             return Ok(());
         }
         let drift = (now.translation - held.translation).length();
-        if std::env::var("DBG").is_ok() && self.steps % 10 == 0 {
-            let f = self.fingers.map(|f| (self.data.qpos()[f.qpos[0]], self.data.qvel()[f.dof[0]])).unwrap_or_default();
-            let d = now.translation - held.translation;
-            let m = self.data.model();
-            let names: Vec<String> = self.data.contact().iter().enumerate().map(|(k, c)| format!("{}-{} {:.4} f {:.2?} dim {} mu {:.2?}", m.id_to_name(MjtObjBase::mjOBJ_GEOM, c.geom1 as usize).unwrap_or("?"), m.id_to_name(MjtObjBase::mjOBJ_GEOM, c.geom2 as usize).unwrap_or("?"), c.dist, self.data.contact_force(k), c.dim, c.friction)).collect();
-            eprintln!("  con {names:?} act {:?} qfrc_act {:?}", self.data.ctrl(), self.fingers.map(|f| (self.data.actuator_force()[f.actuator[0]], self.data.actuator_force()[f.actuator[1]])));
-            if let Some(ff) = self.fingers {
-                let g = self.data.geom_xpos()[ff.geom[0]];
-                let tcp = self.tcp_pose();
-                let pl = tcp.inverse().mul_pose(&Pose::from_translation(DVec3::from_array(g))).translation;
-                let gr = tcp.rotation.conjugate() * DVec3::new(0.0, 0.0, -1.0);
-                let o = self.object_pose(i);
-                eprintln!("  world tcp {:.4?} obj {:.4?}", tcp.translation, o.translation);
-                eprintln!("  padL in tcp {:.2} {:.2} {:.2} mm gravity in tcp {:.2} {:.2} {:.2}", pl.x*1e3, pl.y*1e3, pl.z*1e3, gr.x, gr.y, gr.z);
-            }
-            eprintln!("slip t {:.3} d {:.2} {:.2} {:.2} mm q {:.5} v {:.4} pads {}", self.data.time(), d.x*1e3, d.y*1e3, d.z*1e3, f.0, f.1, self.fingers.map(|ff| self.both_pads_touch(&ff, i)).unwrap_or(false));
-        }
         // Under the part's symmetry: a shaft turning about its own axis in the fingers has
         // not slipped out.
         let turn = self.symmetry[i].angle_error_rad(&now.rotation, &held.rotation);
-        let lim = std::env::var("SLIPLIM").ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(1.0);
-        if drift > self.opts.slip_limit_m * lim || turn > self.opts.slip_limit_rad * lim {
+        if drift > self.opts.slip_limit_m || turn > self.opts.slip_limit_rad {
             return Err(SimError::Gripper(format!(
                 "{:?} slipped in the fingers at t = {:.3} s: {:.1} mm and {:.1} deg from where they closed on it (limits {:.1} mm, {:.1} deg)",
                 self.names[i],
@@ -975,12 +957,6 @@ impl SimDriver {
                 .iter()
                 .all(|&d| v[d].abs() < self.opts.finger_settle_speed_m_per_s);
             let opening = q[f.qpos[0]];
-            if std::env::var("DBG").is_ok() {
-                let m = self.data.model();
-                let names: Vec<String> = self.data.contact().iter().filter(|c| f.geom.contains(&(c.geom1 as usize)) || f.geom.contains(&(c.geom2 as usize))).map(|c| format!("{}-{} {:.4}", m.id_to_name(MjtObjBase::mjOBJ_GEOM, c.geom1 as usize).unwrap_or("?"), m.id_to_name(MjtObjBase::mjOBJ_GEOM, c.geom2 as usize).unwrap_or("?"), c.dist)).collect();
-                eprintln!("  pads {names:?}");
-            }
-            if std::env::var("DBG").is_ok() { eprintln!("t {:.3} q {:.5} {:.5} v {:.4} ncon {} pads {}", self.data.time(), q[f.qpos[0]], q[f.qpos[1]], v[f.dof[0]], self.data.contact().len(), part.map(|i| self.both_pads_touch(&f, i)).unwrap_or(false)); }
             let done = match part {
                 Some(i) => {
                     if opening < 1e-4 {
@@ -1058,8 +1034,7 @@ impl RobotDriver for SimDriver {
         on_state: &mut dyn FnMut(&JointState),
     ) -> Result<(), SimError> {
         let dt = self.opts.model.timestep_s;
-        let scale: f64 = if self.carried.is_some() { std::env::var("TSCALE").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0) } else { 1.0 };
-        let t_end = trajectory.duration_secs() * scale;
+        let t_end = trajectory.duration_secs();
         if !t_end.is_finite() || trajectory.waypoints.is_empty() {
             return Err(SimError::InvalidPlan(
                 "a trajectory is empty or has a non-finite duration".into(),
@@ -1069,11 +1044,11 @@ impl RobotDriver for SimDriver {
         let h = 1e-4;
         for k in 1..=n {
             let t = k as f64 * dt;
-            let q = trajectory.sample(t / scale);
+            let q = trajectory.sample(t);
             let qd: Joints = if t < t_end {
                 let (a, b) = (
-                    trajectory.sample((t - h).max(0.0) / scale),
-                    trajectory.sample((t + h) / scale),
+                    trajectory.sample((t - h).max(0.0)),
+                    trajectory.sample(t + h),
                 );
                 std::array::from_fn(|i| (b[i] - a[i]) / (t + h - (t - h).max(0.0)))
             } else {

@@ -146,7 +146,7 @@ impl Default for FingerOptions {
 impl Default for ModelOptions {
     fn default() -> Self {
         Self {
-            timestep_s: std::env::var("DT").ok().and_then(|v| v.parse().ok()).unwrap_or(0.003),
+            timestep_s: 0.003,
             kp_nm_per_rad: 20_000.0,
             kv_nm_s_per_rad: 400.0,
             armature_kg_m2: 1.0,
@@ -386,7 +386,6 @@ fn write_fingers(
         ));
     }
     let solref = format!("{} 1", f.solref_time_s);
-    let pad_margin = std::env::var("PADM").ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
     let solimp = format!("{} {} {}", f.solimp[0], f.solimp[1], f.solimp[2]);
     for (c, sign) in [(left, 1.0), (right, -1.0)] {
         let r = c.radius_m;
@@ -397,18 +396,20 @@ fn write_fingers(
             out,
             r#"      <body name="ur5_{name}" gravcomp="1">
         <joint name="{}" type="slide" axis="0 {sign} 0" range="0 {half_open}" damping="{}" armature="{}"/>
-        <geom name="ur5_{name}" {} mass="{}" contype="{ROBOT_CONTYPE}" conaffinity="0" condim="4" priority="1" margin="{pad_margin}" friction="{} {} 0.0001" solref="{solref}" solimp="{solimp}" group="1"/>
+        <geom name="ur5_{name}" {} mass="{}" contype="{ROBOT_CONTYPE}" conaffinity="0" condim="4" priority="1" friction="{} {} 0.0001" solref="{solref}" solimp="{solimp}" group="1"/>
       </body>"#,
             finger_joint_name(&c.name),
             f.damping_n_s_per_m,
-            std::env::var("FARM").ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(f.armature_kg),
-            if std::env::var("CAPS").is_ok() {
-                format!(r#"type="capsule" size="{r}" fromto="{x} {y} {} {x} {y} {}""#, z_top + r, z_bottom - r, x = c.a().x, y = sign * r)
-            } else {
-                format!(r#"type="box" size="{r} {r} {}" pos="{} {} {}""#, (z_bottom - z_top) / 2.0, c.a().x, sign * r, (z_top + z_bottom) / 2.0)
-            },
+            f.armature_kg,
+            format_args!(
+                r#"type="box" size="{r} {r} {}" pos="{} {} {}""#,
+                (z_bottom - z_top) / 2.0,
+                c.a().x,
+                sign * r,
+                (z_top + z_bottom) / 2.0
+            ),
             f.mass_kg,
-            std::env::var("PADF").ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(f.friction),
+            f.friction,
             f.torsional_friction_m,
         )
         .map_err(fmt_err)?;
@@ -711,19 +712,16 @@ pub fn try_to_mjcf(
     writeln!(xml, r#"  <compiler angle="radian" autolimits="true"/>"#).map_err(fmt_err)?;
     writeln!(
         xml,
-        r#"  <option {} timestep="{}" integrator="{}" noslip_iterations="{}" tolerance="{}" iterations="{}" sleep_tolerance="{}" gravity="0 0 -9.81">"#,
-        std::env::var("OPTX").unwrap_or_default(),
+        r#"  <option timestep="{}" integrator="implicitfast" noslip_iterations="{}" tolerance="{}" iterations="{}" sleep_tolerance="{}" gravity="0 0 -9.81">"#,
         opts.timestep_s,
-        std::env::var("INTEG").unwrap_or("implicitfast".into()),
-        std::env::var("NOSLIP").ok().and_then(|v| v.parse::<u32>().ok()).unwrap_or(opts.noslip_iterations),
+        opts.noslip_iterations,
         opts.solver_tolerance,
         opts.solver_iterations,
         opts.sleep_tolerance
     )
     .map_err(fmt_err)?;
-    let sleep = if opts.sleep && std::env::var("NOSLEEP").is_err() { "enable" } else { "disable" };
-    let multiccd = if std::env::var("MULTICCD").is_ok() { "enable" } else { "disable" };
-    writeln!(xml, r#"    <flag sleep="{sleep}" multiccd="{multiccd}"/>"#).map_err(fmt_err)?;
+    let sleep = if opts.sleep { "enable" } else { "disable" };
+    writeln!(xml, r#"    <flag sleep="{sleep}"/>"#).map_err(fmt_err)?;
     writeln!(xml, "  </option>").map_err(fmt_err)?;
     writeln!(xml, r#"  <size memory="64M"/>"#).map_err(fmt_err)?;
     writeln!(xml, "  <asset>\n{assets}  </asset>").map_err(fmt_err)?;

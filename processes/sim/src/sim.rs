@@ -32,6 +32,13 @@ pub struct SimOptions {
     pub position_tolerance_m: f64,
     /// Largest accepted angle error (radians).
     pub angle_tolerance_rad: f64,
+    /// Measure execution against the planned arrangement at rest: the plan's final poses,
+    /// settled like an export (no robot), instead of the planned poses themselves. The planner
+    /// rests parts with its own collision shapes (a mesh as its bounding box), which can differ
+    /// from where the part physically comes to rest (a lying screw's convex hull rests on its
+    /// head and tip, 10° from level): a part put down exactly at its planned pose would count as
+    /// off target. The shift of each target is in the report.
+    pub rest_targets: bool,
 }
 
 impl Default for SimOptions {
@@ -45,6 +52,7 @@ impl Default for SimOptions {
             postroll_s: 0.5,
             position_tolerance_m: 0.005,
             angle_tolerance_rad: 5f64.to_radians(),
+            rest_targets: true,
         }
     }
 }
@@ -211,6 +219,12 @@ pub fn try_simulate_profiled(
                 .map_or(o.start_pose, |p| p.pose)
         })
         .collect();
+    let planned = targets.clone();
+    let targets = if opts.rest_targets {
+        rested_targets(scene, &targets, opts)?
+    } else {
+        targets
+    };
     let grasps = planned_grasps(scene, robot, plan)?;
     let mut driver = SimDriver::try_new(scene, robot, &plan.home_rad, &grasps, &opts.driver)?;
     let tap = driver.tap_object_poses();
@@ -230,14 +244,22 @@ pub fn try_simulate_profiled(
     let objects: Vec<ObjectError> = scene
         .objects
         .iter()
-        .zip(finals.iter().zip(&targets))
-        .map(|(o, (f, t))| ObjectError {
-            name: o.name.clone(),
-            position_error_mm: (f.translation - t.translation).length() * 1e3,
-            angle_error_deg: o
-                .symmetry
-                .angle_error_rad(&f.rotation, &t.rotation)
-                .to_degrees(),
+        .enumerate()
+        .map(|(i, o)| {
+            let (f, t, p) = (&finals[i], &targets[i], &planned[i]);
+            ObjectError {
+                name: o.name.clone(),
+                position_error_mm: (f.translation - t.translation).length() * 1e3,
+                angle_error_deg: o
+                    .symmetry
+                    .angle_error_rad(&f.rotation, &t.rotation)
+                    .to_degrees(),
+                target_rest_shift_mm: (t.translation - p.translation).length() * 1e3,
+                target_rest_shift_deg: o
+                    .symmetry
+                    .angle_error_rad(&t.rotation, &p.rotation)
+                    .to_degrees(),
+            }
         })
         .collect();
     let (robot_collisions, listed) = driver.collisions();
@@ -266,6 +288,20 @@ pub fn try_simulate_profiled(
         },
     };
     Ok((report, driver))
+}
+
+/// The planned arrangement at rest: every object at its target (the plan's final pose, or its
+/// start), settled as [`try_settle`] settles authored poses (no robot).
+fn rested_targets(
+    scene: &SimScene,
+    targets: &[Pose],
+    opts: &SimOptions,
+) -> Result<Vec<Pose>, SimError> {
+    let mut at_targets = scene.clone();
+    for (o, t) in at_targets.objects.iter_mut().zip(targets) {
+        o.authored_pose = *t;
+    }
+    Ok(try_settle(&at_targets, opts)?.poses)
 }
 
 /// Pose of each object in the TCP frame while the plan carries it: the TCP at the end of the
