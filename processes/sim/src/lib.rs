@@ -19,7 +19,8 @@ pub use tandem_robot::report::{ObjectError, RobotCollision, SettleEntry, SimRepo
 pub use export::{try_execute_export, try_export_problem, try_settle_export, ExportError};
 pub use scene::{SimScene, Symmetry};
 pub use sim::{
-    angle_between_rad, planned_grasps, rest_speed, try_settle, try_simulate,
+    angle_between_rad, planned_grasps, planned_targets, rest_speed, rested_targets, try_settle,
+    try_simulate,
     try_simulate_observed, try_simulate_profiled,
     SettleResult, SimOptions,
 };

@@ -209,16 +209,7 @@ pub fn try_simulate_profiled(
             )));
         }
     }
-    let targets: Vec<Pose> = scene
-        .objects
-        .iter()
-        .map(|o| {
-            plan.object_poses
-                .iter()
-                .find(|p| p.object == o.name)
-                .map_or(o.start_pose, |p| p.pose)
-        })
-        .collect();
+    let targets = planned_targets(scene, plan);
     let planned = targets.clone();
     let targets = if opts.rest_targets {
         rested_targets(scene, &targets, opts)?
@@ -290,9 +281,25 @@ pub fn try_simulate_profiled(
     Ok((report, driver))
 }
 
-/// The planned arrangement at rest: every object at its target (the plan's final pose, or its
-/// start), settled as [`try_settle`] settles authored poses (no robot).
-fn rested_targets(
+/// Each object's target: the plan's final pose, or its start pose where the plan does not
+/// move it.
+pub fn planned_targets(scene: &SimScene, plan: &Plan) -> Vec<Pose> {
+    scene
+        .objects
+        .iter()
+        .map(|o| {
+            plan.object_poses
+                .iter()
+                .find(|p| p.object == o.name)
+                .map_or(o.start_pose, |p| p.pose)
+        })
+        .collect()
+}
+
+/// The planned arrangement at rest: every object at its target ([`planned_targets`]),
+/// settled as [`try_settle`] settles authored poses (no robot). What execution is measured
+/// against with [`SimOptions::rest_targets`].
+pub fn rested_targets(
     scene: &SimScene,
     targets: &[Pose],
     opts: &SimOptions,

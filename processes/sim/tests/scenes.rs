@@ -1,0 +1,52 @@
+//! The plates-and-screw and fixture journals (the demo scripts' sessions) end to end: replay,
+//! settle, plan (the planner's default seed, as `tandem demo` plans), execute: every object
+//! within 5 mm and 5° of its target at rest, no robot collision and no unintended robot contact.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::PathBuf;
+
+use tandem_journal::Journal;
+use tandem_planner::plan::{try_plan, PlanOptions};
+use tandem_robot::RobotModel;
+use tandem_sim::mjcf::GraspMode;
+use tandem_sim::{try_execute_export, try_export_problem, try_settle_export, SimOptions, SimReport};
+
+fn run(scene: &str) -> SimReport {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join(format!("../../tests/journals/script-{scene}.mcap"));
+    let j = Journal::open(&path).unwrap();
+    let state = j.replay().unwrap();
+    let opts = SimOptions::default();
+    let settled = try_settle_export(&j.scene, &state, &opts).unwrap();
+    let problem = try_export_problem(&j.scene, &state, Some(&settled.poses)).unwrap();
+    let robot = RobotModel::try_ur5().unwrap();
+    let plan = try_plan(&problem, &robot, &PlanOptions::default()).unwrap();
+    try_execute_export(&j.scene, &state, Some(&settled), &plan, &opts, &mut |_, _| {}).unwrap()
+}
+
+fn check(r: &SimReport) {
+    eprintln!("{}", serde_json::to_string_pretty(&r.objects).unwrap());
+    assert_eq!(r.grasp_mode, GraspMode::Weld);
+    assert_eq!(r.robot_collisions, 0, "{:?}", r.collisions);
+    assert_eq!(r.unintended_contacts, 0, "{:?}", r.unintended_contact_list);
+    for e in &r.objects {
+        assert!(e.position_error_mm <= 5.0 && e.angle_error_deg <= 5.0, "{e:?}");
+    }
+    assert!(r.success, "{r:?}");
+}
+
+#[test]
+fn plates_and_screw_executes_within_tolerance_without_unintended_contact() {
+    let r = run("plates-and-screw");
+    check(&r);
+    // The screw counts as round about its shaft (its mesh is turned: a hexagonal head on a
+    // 16-sided shaft), and its planned pose is not where it rests: the planner rests it as its
+    // bounding box, level; its hull rests on head and tip.
+    let screw = r.objects.iter().find(|e| e.name == "screw").unwrap();
+    assert!(screw.target_rest_shift_deg > 5.0, "{screw:?}");
+}
+
+#[test]
+fn the_fixture_executes_within_tolerance_without_unintended_contact() {
+    check(&run("fixture"));
+}
