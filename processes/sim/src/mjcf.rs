@@ -782,3 +782,33 @@ pub fn fits_fingers(parts: &[ShapePart], obj_in_tcp: &Pose, robot: &RobotModel) 
     let (a, b) = finger_reach_m(parts, obj_in_tcp);
     a.max(b) + 0.001 <= robot.tool.max_opening_m / 2.0
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plate(hx: f64, hy: f64) -> Vec<ShapePart> {
+        vec![ShapePart::at_origin(Shape::Box { half_extents_m: DVec3::new(hx, hy, 0.004) })]
+    }
+
+    #[test]
+    fn a_part_fits_the_fingers_across_its_planned_finger_axis_only() {
+        let robot = RobotModel::try_ur5().expect("the UR5 loads");
+        assert!((robot.tool.max_opening_m - 0.085).abs() < 1e-12);
+        // The tool's y (the finger axis) along the plate's y: 80 mm across.
+        let along_y = Pose::IDENTITY;
+        let (a, b) = finger_reach_m(&plate(0.06, 0.04), &along_y);
+        assert!((a - 0.04).abs() < 1e-12 && (b - 0.04).abs() < 1e-12, "{a} {b}");
+        assert!(fits_fingers(&plate(0.06, 0.04), &along_y, &robot));
+        // Turned a quarter about the tool axis: 120 mm across.
+        let along_x = Pose::new(DVec3::ZERO, DQuat::from_rotation_z(std::f64::consts::FRAC_PI_2));
+        let (a, b) = finger_reach_m(&plate(0.06, 0.04), &along_x);
+        assert!((a - 0.06).abs() < 1e-12 && (b - 0.06).abs() < 1e-12, "{a} {b}");
+        assert!(!fits_fingers(&plate(0.06, 0.04), &along_x, &robot));
+        // Held 30 mm off centre: the farther side decides (the fingers close about the axis).
+        let off = Pose::from_translation(DVec3::new(0.0, 0.03, 0.0));
+        let (a, b) = finger_reach_m(&plate(0.06, 0.02), &off);
+        assert!((a - 0.05).abs() < 1e-12 && (b + 0.01).abs() < 1e-12, "{a} {b}");
+        assert!(!fits_fingers(&plate(0.06, 0.02), &off, &robot));
+    }
+}

@@ -392,3 +392,51 @@ impl SimScene {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ring(n: usize, r: f64, z: f64, phase: f64) -> Vec<DVec3> {
+        (0..n)
+            .map(|k| {
+                let a = phase + 2.0 * PI * k as f64 / n as f64;
+                DVec3::new(r * a.cos(), r * a.sin(), z)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_bundled_screw_is_round_about_its_shaft() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/meshes/screw.obj");
+        let mesh = tandem_journal::geometry::TriMesh::try_load(&path, 1.0).expect("the screw loads");
+        assert_eq!(Symmetry::of_mesh_vertices(&mesh.vertices), Symmetry::Axial);
+        assert_eq!(Symmetry::of_geometry(&Geometry::Mesh(mesh)), Symmetry::Axial);
+    }
+
+    #[test]
+    fn a_mesh_is_round_only_if_every_ring_is_a_regular_polygon_of_six_sides_or_more() {
+        // A hexagonal head on a 16-sided shaft, with points on the axis: round.
+        let mut screw = ring(6, 0.006, 0.004, 0.1);
+        screw.extend(ring(6, 0.006, 0.0, 0.1));
+        screw.extend(ring(16, 0.0025, 0.0, 0.0));
+        screw.extend(ring(16, 0.0025, -0.02, 0.0));
+        screw.push(DVec3::new(0.0, 0.0, 0.004));
+        assert_eq!(Symmetry::of_mesh_vertices(&screw), Symmetry::Axial);
+        // A square bar (rings of four): not round.
+        let mut bar = ring(4, 0.01, 0.0, 0.3);
+        bar.extend(ring(4, 0.01, 0.05, 0.3));
+        assert_eq!(Symmetry::of_mesh_vertices(&bar), Symmetry::None);
+        // One vertex of the hexagon pulled out by 1 mm: not round.
+        let mut bent = screw.clone();
+        bent[0] *= 1.0 + 0.001 / 0.006;
+        assert_eq!(Symmetry::of_mesh_vertices(&bent), Symmetry::None);
+        // A hexagon with uneven angles: not round.
+        let mut skew = screw.clone();
+        skew[1] = DVec3::new(0.006 * 1.2f64.cos(), 0.006 * 1.2f64.sin(), 0.004);
+        assert_eq!(Symmetry::of_mesh_vertices(&skew), Symmetry::None);
+        // Off the axis: not round about the object's z axis.
+        let shifted: Vec<DVec3> = screw.iter().map(|v| *v + DVec3::new(0.002, 0.0, 0.0)).collect();
+        assert_eq!(Symmetry::of_mesh_vertices(&shifted), Symmetry::None);
+    }
+}
