@@ -196,6 +196,33 @@ fn the_demo_runs_the_fixture_scene_through_every_process() {
     assert!(err.contains("gear-train") && err.contains("plates-and-screw"), "{err}");
 }
 
+/// `tandem demo --scene plates-and-screw`: its bundled script through every process, planned and
+/// executed in MuJoCo with every object on target (exit 0), the screw counted as round about its
+/// shaft and measured against where its planned pose comes to rest (issue 22).
+#[test]
+fn the_demo_runs_the_plates_and_screw_scene_through_every_process() {
+    build_bins();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let prefix = format!("tandem-test-demo-plates-{}", std::process::id());
+    let out = Command::new(bin_dir().join("tandem"))
+        .args(["demo", "--scene", "plates-and-screw", "--prefix", &prefix, "--out"])
+        .arg(dir.path())
+        .output()
+        .expect("tandem demo");
+    let report: Option<serde_json::Value> = std::fs::read(dir.path().join("report.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "tandem demo --scene plates-and-screw: {}\n{stdout}\n{}\nreport: {report:?}", out.status, String::from_utf8_lossy(&out.stderr));
+    let report = report.expect("report.json is written and is JSON");
+    assert_eq!(report["journal"]["same_as_one_process_run"], true, "{report}");
+    assert_eq!(report["plan"]["order"].as_array().map(Vec::len), Some(3), "two plates and a screw: {report}");
+    assert_eq!(report["sim"]["success"], true, "{report}");
+    assert_eq!(report["sim"]["unintended_contacts"], 0, "{report}");
+    assert_eq!(report["sim"]["grasp_mode"], "weld", "{report}");
+    let objects = report["sim"]["objects"].as_array().expect("sim.objects");
+    assert!(objects.iter().all(|e| e["position_error_mm"].as_f64().is_some_and(|v| v <= 5.0) && e["angle_error_deg"].as_f64().is_some_and(|v| v <= 5.0)), "{report}");
+    assert!(stdout.contains("script plates-and-screw on scene plates-and-screw"), "{stdout}");
+}
+
 /// Fault switch `planner-fails` (the planner process's `try_plan` errs): the demo test fails.
 #[test]
 fn the_demo_test_fails_when_the_planner_fails() {

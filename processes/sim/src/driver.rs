@@ -584,8 +584,9 @@ impl SimDriver {
     }
 
     /// Robot collisions from MuJoCo's own contact list (`mjData.contact`, filled by the step's
-    /// collision detection; robot contacts never push, see `mjcf::ROBOT_CONTACT_GAP_M`): a pair
-    /// (robot capsule, other geom) deeper than `collision_depth_m` counts once per onset.
+    /// collision detection; whether robot contacts push: `ModelOptions::robot_contact_forces`):
+    /// a pair (robot capsule, other geom) deeper than `collision_depth_m` with anything but a
+    /// handled object counts once per onset.
     fn check_collisions(&mut self) {
         let mut now: BTreeSet<(usize, usize)> = BTreeSet::new();
         let mut deepest: Vec<((usize, usize), f64)> = Vec::new();

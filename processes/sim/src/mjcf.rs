@@ -316,11 +316,11 @@ fn capsule_geom(
 /// finds every robot contact and the driver reads them from `mjData.contact`.
 pub const ROBOT_CONTYPE: u32 = 1;
 
-/// Contact gap of the robot's geoms (metres): MuJoCo detects a pair closer than `margin + gap`
-/// and makes it active (pushing) only closer than `margin − gap`; with the margin at minus this
-/// gap ([`ModelOptions::robot_contact_margin_m`]) a robot contact is detected and listed with
-/// its penetration depth exactly when the surfaces interpenetrate, and never pushes anything
-/// (the robot is position-controlled and reports collisions instead).
+/// Contact gap of the robot's detected-only geoms (metres; see `robot_margin_gap`): MuJoCo
+/// detects a pair closer than `margin + gap` and makes it active (pushing) only closer than
+/// `margin − gap`; with the margin at minus this gap ([`ModelOptions::robot_contact_margin_m`])
+/// a robot contact is detected and listed with its penetration depth exactly when the surfaces
+/// interpenetrate, and never pushes anything.
 pub const ROBOT_CONTACT_GAP_M: f64 = 10.0;
 
 fn capsule_volume(c: &CapsuleSpec) -> f64 {
