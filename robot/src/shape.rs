@@ -201,22 +201,27 @@ pub fn parts_of_geometry(g: &Geometry, purpose: PartsFor) -> Option<Vec<ShapePar
             if mesh.vertices.is_empty() {
                 return None;
             }
+            let v = mesh.volume_m3().abs();
+            let ext = hi - lo;
+            let volume_m3 = if v > 0.0 { v } else { ext.x * ext.y * ext.z };
             match purpose {
-                PartsFor::Planning => Some(vec![ShapePart {
-                    shape: Shape::Box {
-                        half_extents_m: ((hi - lo) / 2.0).max(DVec3::splat(1e-4)),
-                    },
-                    pose: Pose::from_translation((hi + lo) / 2.0),
-                }]),
-                PartsFor::Contact => {
-                    let v = mesh.volume_m3().abs();
-                    let ext = hi - lo;
-                    let volume_m3 = if v > 0.0 { v } else { ext.x * ext.y * ext.z };
-                    one(Shape::ConvexMesh {
-                        vertices_m: mesh.vertices.clone(),
-                        volume_m3,
-                    })
+                // The mesh's vertices about the centre of its box: the planner's collision box
+                // (the part's box about its frame) is the mesh's own, and its resting faces,
+                // footprint and outline are the hull's, not the box's.
+                PartsFor::Planning => {
+                    let centre = (hi + lo) / 2.0;
+                    Some(vec![ShapePart {
+                        shape: Shape::ConvexMesh {
+                            vertices_m: mesh.vertices.iter().map(|&v| v - centre).collect(),
+                            volume_m3,
+                        },
+                        pose: Pose::from_translation(centre),
+                    }])
                 }
+                PartsFor::Contact => one(Shape::ConvexMesh {
+                    vertices_m: mesh.vertices.clone(),
+                    volume_m3,
+                }),
             }
         }
     }

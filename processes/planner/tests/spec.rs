@@ -36,7 +36,7 @@ fn bundled_journals_convert() {
 }
 
 #[test]
-fn gears_become_tip_cylinders_and_meshes_boxes() {
+fn gears_become_tip_cylinders_and_meshes_their_centred_vertices() {
     let p = try_problem_from_journal(&journal("gear-train")).unwrap();
     let gear_a = p.objects.iter().find(|o| o.name == "gear_a").unwrap();
     // module 2 mm, 30 teeth: tip radius 2 mm · 32 / 2 = 32 mm; face width 10 mm.
@@ -52,7 +52,15 @@ fn gears_become_tip_cylinders_and_meshes_boxes() {
     }
     let p = try_problem_from_journal(&journal("plates-and-screw")).unwrap();
     let screw = p.objects.iter().find(|o| o.name == "screw").unwrap();
-    assert!(matches!(screw.parts[0].shape, Shape::Box { .. }));
+    // A mesh plans as its own vertices about the centre of its box (its hull rests, not its box).
+    match &screw.parts[0].shape {
+        Shape::ConvexMesh { vertices_m, .. } => {
+            let lo = vertices_m.iter().fold(glam::DVec3::INFINITY, |a, v| a.min(*v));
+            let hi = vertices_m.iter().fold(glam::DVec3::NEG_INFINITY, |a, v| a.max(*v));
+            assert!((lo + hi).length() < 1e-9, "not centred: {lo:?} {hi:?}");
+        }
+        s => panic!("{s:?}"),
+    }
 }
 
 #[test]

@@ -32,12 +32,11 @@ pub struct SimOptions {
     pub position_tolerance_m: f64,
     /// Largest accepted angle error (radians).
     pub angle_tolerance_rad: f64,
-    /// Measure execution against the planned arrangement at rest: the plan's final poses,
-    /// settled like an export (no robot), instead of the planned poses themselves. The planner
-    /// rests parts with its own collision shapes (a mesh as its bounding box), which can differ
-    /// from where the part physically comes to rest (a lying screw's convex hull rests on its
-    /// head and tip, 10° from level): a part put down exactly at its planned pose would count as
-    /// off target. The shift of each target is in the report.
+    /// Measure execution against the planned arrangement at rest (the plan's final poses,
+    /// settled like an export, no robot) instead of the planned poses themselves, and report
+    /// each target's shift. Off by default: the planner rests parts on their own hulls (a mesh
+    /// plans as its vertices), so its arrangement is where they rest; on, it shows a planned
+    /// arrangement that does not stay (a part stacked where it falls).
     pub rest_targets: bool,
 }
 
@@ -52,7 +51,7 @@ impl Default for SimOptions {
             postroll_s: 0.5,
             position_tolerance_m: 0.005,
             angle_tolerance_rad: 5f64.to_radians(),
-            rest_targets: true,
+            rest_targets: false,
         }
     }
 }

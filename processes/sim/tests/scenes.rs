@@ -1,6 +1,6 @@
 //! The plates-and-screw and fixture journals (the demo scripts' sessions) end to end: replay,
 //! settle, plan (the planner's default seed, as `tandem demo` plans), execute: every object
-//! within 5 mm and 5° of its target at rest, no robot collision and no unintended robot contact.
+//! within 5 mm and 5° of its planned pose, no robot collision and no unintended robot contact.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::PathBuf;
@@ -12,16 +12,19 @@ use tandem_sim::mjcf::GraspMode;
 use tandem_sim::{try_execute_export, try_export_problem, try_settle_export, SimOptions, SimReport};
 
 fn run(scene: &str) -> SimReport {
+    run_with(scene, &SimOptions::default())
+}
+
+fn run_with(scene: &str, opts: &SimOptions) -> SimReport {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join(format!("../../tests/journals/script-{scene}.mcap"));
     let j = Journal::open(&path).unwrap();
     let state = j.replay().unwrap();
-    let opts = SimOptions::default();
-    let settled = try_settle_export(&j.scene, &state, &opts).unwrap();
+    let settled = try_settle_export(&j.scene, &state, opts).unwrap();
     let problem = try_export_problem(&j.scene, &state, Some(&settled.poses)).unwrap();
     let robot = RobotModel::try_ur5().unwrap();
     let plan = try_plan(&problem, &robot, &PlanOptions::default()).unwrap();
-    try_execute_export(&j.scene, &state, Some(&settled), &plan, &opts, &mut |_, _| {}).unwrap()
+    try_execute_export(&j.scene, &state, Some(&settled), &plan, opts, &mut |_, _| {}).unwrap()
 }
 
 fn check(r: &SimReport) {
@@ -39,11 +42,26 @@ fn check(r: &SimReport) {
 fn plates_and_screw_executes_within_tolerance_without_unintended_contact() {
     let r = run("plates-and-screw");
     check(&r);
+}
+
+#[test]
+fn the_planned_screw_is_where_its_hull_rests() {
     // The screw counts as round about its shaft (its mesh is turned: a hexagonal head on a
-    // 16-sided shaft), and its planned pose is not where it rests: the planner rests it as its
-    // bounding box, level; its hull rests on head and tip.
+    // 16-sided shaft), and the planner rests it on its hull (head and tip, 9.1° from level),
+    // not on its bounding box: the planned arrangement, settled, stays where it is.
+    let r = run_with(
+        "plates-and-screw",
+        &SimOptions {
+            rest_targets: true,
+            ..SimOptions::default()
+        },
+    );
+    check(&r);
     let screw = r.objects.iter().find(|e| e.name == "screw").unwrap();
-    assert!(screw.target_rest_shift_deg > 5.0, "{screw:?}");
+    assert!(
+        screw.target_rest_shift_mm < 0.5 && screw.target_rest_shift_deg < 0.5,
+        "{screw:?}"
+    );
 }
 
 #[test]
