@@ -198,7 +198,7 @@ fn the_demo_runs_the_fixture_scene_through_every_process() {
 
 /// `tandem demo --scene plates-and-screw`: its bundled script through every process, planned and
 /// executed in MuJoCo with every object on target (exit 0), the screw counted as round about its
-/// shaft and measured against where its planned pose comes to rest (issue 22).
+/// shaft and planned where its hull rests (issue 22).
 #[test]
 fn the_demo_runs_the_plates_and_screw_scene_through_every_process() {
     build_bins();
