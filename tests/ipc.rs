@@ -169,22 +169,28 @@ fn the_demo_runs_every_process_and_reports() {
     assert_eq!(events, reference.events);
 }
 
-/// `tandem demo --scene fixture`: the fixture's bundled script (three levels of nesting) through
-/// every process, planned and executed in MuJoCo with every object on target (exit 0).
-#[test]
-fn the_demo_runs_the_fixture_scene_through_every_process() {
+/// `tandem demo --scene NAME` into a fresh folder: it must exit 0 and write its report; the
+/// report and the demo's stdout.
+fn demo_scene(name: &str) -> (serde_json::Value, String) {
     build_bins();
     let dir = tempfile::tempdir().expect("tempdir");
-    let prefix = format!("tandem-test-demo-fixture-{}", std::process::id());
+    let prefix = format!("tandem-test-demo-{name}-{}", std::process::id());
     let out = Command::new(bin_dir().join("tandem"))
-        .args(["demo", "--scene", "fixture", "--prefix", &prefix, "--out"])
+        .args(["demo", "--scene", name, "--prefix", &prefix, "--out"])
         .arg(dir.path())
         .output()
         .expect("tandem demo");
     let report: Option<serde_json::Value> = std::fs::read(dir.path().join("report.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(0), "tandem demo --scene fixture: {}\n{stdout}\n{}\nreport: {report:?}", out.status, String::from_utf8_lossy(&out.stderr));
-    let report = report.expect("report.json is written and is JSON");
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert_eq!(out.status.code(), Some(0), "tandem demo --scene {name}: {}\n{stdout}\n{}\nreport: {report:?}", out.status, String::from_utf8_lossy(&out.stderr));
+    (report.expect("report.json is written and is JSON"), stdout)
+}
+
+/// `tandem demo --scene fixture`: the fixture's bundled script (three levels of nesting) through
+/// every process, planned and executed in MuJoCo with every object on target (exit 0).
+#[test]
+fn the_demo_runs_the_fixture_scene_through_every_process() {
+    let (report, stdout) = demo_scene("fixture");
     assert_eq!(report["journal"]["same_as_one_process_run"], true, "{report}");
     assert_eq!(report["plan"]["order"].as_array().map(Vec::len), Some(6), "the fixture's six objects: {report}");
     assert_eq!(report["sim"]["success"], true, "{report}");
@@ -201,18 +207,7 @@ fn the_demo_runs_the_fixture_scene_through_every_process() {
 /// shaft and planned where its hull rests (issue 22).
 #[test]
 fn the_demo_runs_the_plates_and_screw_scene_through_every_process() {
-    build_bins();
-    let dir = tempfile::tempdir().expect("tempdir");
-    let prefix = format!("tandem-test-demo-plates-{}", std::process::id());
-    let out = Command::new(bin_dir().join("tandem"))
-        .args(["demo", "--scene", "plates-and-screw", "--prefix", &prefix, "--out"])
-        .arg(dir.path())
-        .output()
-        .expect("tandem demo");
-    let report: Option<serde_json::Value> = std::fs::read(dir.path().join("report.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(0), "tandem demo --scene plates-and-screw: {}\n{stdout}\n{}\nreport: {report:?}", out.status, String::from_utf8_lossy(&out.stderr));
-    let report = report.expect("report.json is written and is JSON");
+    let (report, stdout) = demo_scene("plates-and-screw");
     assert_eq!(report["journal"]["same_as_one_process_run"], true, "{report}");
     assert_eq!(report["plan"]["order"].as_array().map(Vec::len), Some(3), "two plates and a screw: {report}");
     assert_eq!(report["sim"]["success"], true, "{report}");

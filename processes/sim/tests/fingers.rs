@@ -2,8 +2,9 @@
 //! it by friction alone; a part that slips out of them is a gripper error.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use tandem_planner::plan::{try_plan, PlanOptions};
-use tandem_planner::synth::{random_problem, SynthOptions};
 use tandem_robot::plan::Plan;
 use tandem_robot::RobotModel;
 use tandem_sim::mjcf::GraspMode;
@@ -13,15 +14,7 @@ use tandem_sim::{try_simulate_observed, SimError, SimOptions, SimReport, SimScen
 const ONE_PART_SEEDS: [u64; 4] = [6, 12, 18, 24];
 
 fn spec(seed: u64) -> (SimScene, Plan) {
-    let problem = random_problem(
-        seed,
-        &SynthOptions {
-            relative_groups: 1 + (seed % 3) as usize,
-            nested: false,
-            absolute_groups: (seed % 2) as usize,
-            obstacles: ((seed / 2) % 2) as usize,
-        },
-    );
+    let problem = common::spec(seed);
     let robot = RobotModel::try_ur5().unwrap();
     let plan = try_plan(&problem, &robot, &PlanOptions { seed, ..PlanOptions::default() }).unwrap();
     (SimScene::try_from_problem(&problem).unwrap(), plan)
@@ -59,12 +52,9 @@ fn the_fingers_lift_carry_and_set_down_a_part_by_friction() {
         );
         // Carried through the air, with no weld: the plan's approach and retreat lift it.
         assert!(rise > 0.05, "seed {seed}: the part rose only {:.1} mm", rise * 1e3);
-        assert_eq!(r.unintended_contacts, 0, "seed {seed}: {:?}", r.unintended_contact_list);
-        assert_eq!(r.robot_collisions, 0, "seed {seed}: {:?}", r.collisions);
-        for e in &r.objects {
-            assert!(e.position_error_mm <= 5.0 && e.angle_error_deg <= 5.0, "seed {seed}: {e:?}");
+        if let Some(why) = common::off_target(&r) {
+            panic!("seed {seed}: {why}");
         }
-        assert!(r.success, "seed {seed}: {r:?}");
     }
 }
 

@@ -3,6 +3,8 @@
 //! within 5 mm and 5° of its planned pose, no robot collision and no unintended robot contact.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::path::PathBuf;
 
 use tandem_journal::Journal;
@@ -30,12 +32,9 @@ fn run_with(scene: &str, opts: &SimOptions) -> SimReport {
 fn check(r: &SimReport) {
     eprintln!("{}", serde_json::to_string_pretty(&r.objects).unwrap());
     assert_eq!(r.grasp_mode, GraspMode::Weld);
-    assert_eq!(r.robot_collisions, 0, "{:?}", r.collisions);
-    assert_eq!(r.unintended_contacts, 0, "{:?}", r.unintended_contact_list);
-    for e in &r.objects {
-        assert!(e.position_error_mm <= 5.0 && e.angle_error_deg <= 5.0, "{e:?}");
+    if let Some(why) = common::off_target(r) {
+        panic!("{why}");
     }
-    assert!(r.success, "{r:?}");
 }
 
 #[test]

@@ -766,6 +766,20 @@ mod tests {
         )
     }
 
+    /// Eight lanes, lane `k` holding `f(k)`.
+    fn lanes_of(f: impl Fn(usize) -> f32) -> F {
+        F::from(std::array::from_fn::<f32, LANES, _>(f))
+    }
+
+    /// Eight points, lane `k` holding `f(k)`.
+    fn v3_lanes(f: impl Fn(usize) -> DVec3) -> V3 {
+        V3 {
+            x: lanes_of(|k| f(k).x as f32),
+            y: lanes_of(|k| f(k).y as f32),
+            z: lanes_of(|k| f(k).z as f32),
+        }
+    }
+
     fn parry_pose(a: &DAffine3) -> PPose {
         let (_, r, t) = a.to_scale_rotation_translation();
         PPose::from_parts(t.as_vec3(), r.as_quat().normalize())
@@ -802,19 +816,12 @@ mod tests {
                     (a, b)
                 })
                 .collect();
-            let lane =
-                |f: &dyn Fn(usize) -> f32| F::from(std::array::from_fn::<f32, LANES, _>(f));
-            let v3 = |e: &dyn Fn(usize) -> DVec3| V3 {
-                x: lane(&|k| e(k).x as f32),
-                y: lane(&|k| e(k).y as f32),
-                z: lane(&|k| e(k).z as f32),
-            };
-            let a = v3(&|k| ends[k].0);
-            let b = v3(&|k| ends[k].1);
+            let a = v3_lanes(|k| ends[k].0);
+            let b = v3_lanes(|k| ends[k].1);
             let seg = Seg {
                 a,
                 d: b - a,
-                inv_len2: lane(&|k| {
+                inv_len2: lanes_of(|k| {
                     let l2 = ends[k].0.distance_squared(ends[k].1) as f32;
                     if l2 > 1e-18 {
                         1.0 / l2
@@ -855,24 +862,11 @@ mod tests {
             let s = random_solid(&mut rng);
             let q = Placed::new(random_solid(&mut rng), &random_pose(&mut rng));
             let poses: Vec<DAffine3> = (0..LANES).map(|_| random_pose(&mut rng)).collect();
-            let mut frame = Frame::splat(&poses[0]);
-            for i in 0..3 {
-                for j in 0..3 {
-                    frame.r[i][j] = F::from(std::array::from_fn::<f32, LANES, _>(|k| {
-                        poses[k].matrix3.col(j)[i] as f32
-                    }));
-                }
-            }
-            frame.t = V3 {
-                x: F::from(std::array::from_fn::<f32, LANES, _>(|k| {
-                    poses[k].translation.x as f32
-                })),
-                y: F::from(std::array::from_fn::<f32, LANES, _>(|k| {
-                    poses[k].translation.y as f32
-                })),
-                z: F::from(std::array::from_fn::<f32, LANES, _>(|k| {
-                    poses[k].translation.z as f32
-                })),
+            let frame = Frame {
+                r: std::array::from_fn(|i| {
+                    std::array::from_fn(|j| lanes_of(|k| poses[k].matrix3.col(j)[i] as f32))
+                }),
+                t: v3_lanes(|k| poses[k].translation),
             };
             let p = Placed {
                 solid: s,

@@ -98,8 +98,6 @@ impl Motion<'_, '_> {
         let from = self.retreat.unwrap_or(self.q);
         let env = cx.environment(&self.poses, &[]);
         let env_wo = cx.environment(&self.poses, &[o]);
-        let env_pick =
-            cx.environment_with_surfaces(&self.poses, &[o], &cx.surfaces_at(o, &self.poses));
         let free = cx.coll.check(&env, None);
         let c = self.try_choose(grasps, o, c0, &from)?;
         let mut path = Vec::new();
@@ -112,19 +110,7 @@ impl Motion<'_, '_> {
         let fs1 = path.len() - 1;
         path.push(c.pick);
         self.push(o, SegmentKind::Transit, ms, iters, path, (fs0, fs1));
-
-        if !edge_free(
-            &c.pick,
-            &c.pre_pick,
-            cx.opts.rrt.check_resolution_m,
-            &cx.coll.check(&env_pick, Some(&c.carried.resting())),
-        ) {
-            return Err(PlanError::Unreachable {
-                object: cx.name(o),
-                reason: "the retreat from the grasp collides".into(),
-                at_final_pose: false,
-            });
-        }
+        // The lift from the grasp (holding the part) was checked with the grasp (`try_choose`).
         let free = cx.coll.check(&env_wo, Some(&c.carried));
         let (rrt, iters, ms) =
             self.try_path(&c.pre_pick, &c.pre_place, &free, o, SegmentKind::Transfer)?;
