@@ -110,6 +110,8 @@ pub enum Topic {
     SimReport,
     /// viz → supervisor: [`crate::VizStatusMsg`] (what the recording holds so far).
     VizStatus,
+    /// bridge → this host: [`crate::LinkStatusMsg`] (the link to the other host; never crosses).
+    Link,
 }
 
 impl Topic {
@@ -129,6 +131,7 @@ impl Topic {
             Topic::Sim => "sim/state",
             Topic::SimReport => "sim/report",
             Topic::VizStatus => "viz/status",
+            Topic::Link => "bridge/link",
         }
     }
 }

@@ -387,6 +387,41 @@ pub struct VizStatusMsg {
     pub flush_failed: u32,
 }
 
+/// bridge → this host's processes: the link to the other host of a two-host session
+/// (docs/bridge.md), published by tandem-bridge when it starts, on every change and once a
+/// second. It never crosses the link. No publisher: a session on one host.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("tandem.LinkStatusMsg.v1")]
+#[repr(C)]
+pub struct LinkStatusMsg {
+    /// [`LAYOUT_VERSION`].
+    pub layout_version: u64,
+    /// 1 while the other host's bridge is connected.
+    pub up: u32,
+    /// The other host: [`LinkStatusMsg::PEER_XR`] or [`LinkStatusMsg::PEER_ROBOT`].
+    pub peer: u32,
+    /// How many times the link went down so far.
+    pub downs: u64,
+    /// How long the link has been in its present state (milliseconds).
+    pub for_ms: u64,
+}
+
+impl LinkStatusMsg {
+    /// The other host is the xr host.
+    pub const PEER_XR: u32 = 0;
+    /// The other host is the robot host.
+    pub const PEER_ROBOT: u32 = 1;
+
+    /// `xr` or `robot`: the other host.
+    pub fn peer_name(&self) -> &'static str {
+        if self.peer == Self::PEER_ROBOT {
+            "robot"
+        } else {
+            "xr"
+        }
+    }
+}
+
 /// hierarchy → all: the header of the scene (payload: the scene's canonical JSON).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("tandem.SceneHeader.v1")]

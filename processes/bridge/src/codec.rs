@@ -9,7 +9,7 @@
 use tandem_ipc_types::{
     AssemblySpecHeader, CommandResultWire, ControllerFrameWire, EditAckMsg, EditCommandWire, EventHeader, FrameMsg, HandWire,
     HashText, HullItem, HullSetHeader, NameText, ObjectPoseWire, PlanHeader, PoseWire, ReasonText, SceneHeader,
-    SessionHeader, SimReportHeader, SimStateHeader, StateHeader, StateItem, TargetsHeader, VizStatusMsg,
+    SessionHeader, SimReportHeader, SimStateHeader, StateHeader, StateItem, TargetsHeader, VizStatusMsg, LinkStatusMsg,
 };
 
 /// Why bytes from the peer could not be decoded.
@@ -183,6 +183,7 @@ wire_struct! {
         layout_version, states_logged, events_logged, events_missed, rejections_logged, frames_received, frames_logged,
         plans_logged, sim_states_logged, sim_states_missed, closed, flush_failed
     }
+    LinkStatusMsg { layout_version, up, peer, downs, for_ms }
     SceneHeader { layout_version, epoch }
     HullItem { kind, group, a, b, c, reserved, version, position_m }
     HullSetHeader { layout_version, state_seq, group_count, recomputed_count, state_hash }

@@ -15,3 +15,4 @@ pub mod latch;
 pub mod link;
 pub mod local;
 pub mod ros2;
+pub mod status;

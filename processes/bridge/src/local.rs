@@ -14,6 +14,7 @@ use tandem_ipc_types::port::{
 use tandem_ipc_types::{
     AssemblySpecHeader, EditAckMsg, EventHeader, FrameMsg, HullItem, HullSetHeader, Ipc, IpcError, ObjectPoseWire, PlanHeader,
     SceneHeader, Services, SessionHeader, SimReportHeader, SimStateHeader, StateHeader, StateItem, TargetsHeader, Topic, VizStatusMsg,
+    LinkStatusMsg,
 };
 
 use crate::codec::{from_bytes, get_slice, put_slice, to_bytes, CodecError, Reader, Wire};
@@ -181,6 +182,7 @@ pub fn open_reader(node: &Node<Ipc>, s: &Services, topic: Topic) -> Result<Box<d
         Topic::Sim => reader!(slice ObjectPoseWire, SimStateHeader, node, s, topic),
         Topic::SimReport => reader!(slice u8, SimReportHeader, node, s, topic),
         Topic::VizStatus => reader!(fixed VizStatusMsg, node, s, topic),
+        Topic::Link => reader!(fixed LinkStatusMsg, node, s, topic),
     })
 }
 
@@ -218,6 +220,7 @@ pub fn open_writer(node: &Node<Ipc>, s: &Services, topic: Topic) -> Result<Box<d
         Topic::Sim => writer!(slice ObjectPoseWire, SimStateHeader, OBJECT_POSE_BYTES, node, s, topic),
         Topic::SimReport => writer!(slice u8, SimReportHeader, 1, node, s, topic),
         Topic::VizStatus => writer!(fixed VizStatusMsg, node, s, topic),
+        Topic::Link => writer!(fixed LinkStatusMsg, node, s, topic),
     })
 }
 
@@ -238,5 +241,6 @@ pub fn topic_types(topic: Topic) -> String {
         Topic::Sim => slice_types::<ObjectPoseWire, SimStateHeader>(),
         Topic::SimReport => slice_types::<u8, SimReportHeader>(),
         Topic::VizStatus => fixed_types::<VizStatusMsg>(),
+        Topic::Link => fixed_types::<LinkStatusMsg>(),
     }
 }

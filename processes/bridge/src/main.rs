@@ -11,7 +11,7 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -22,7 +22,8 @@ use tandem_bridge::envelope::{open, seal};
 use tandem_bridge::latch::Latches;
 use tandem_bridge::link::{key_topic, liveliness_key, topic_key, topics_key, zenoh_config_json};
 use tandem_bridge::local::{open_reader, open_writer, topic_types, LocalError, LocalWriter};
-use tandem_ipc_types::{Ipc, Services, Topic, LAYOUT_VERSION};
+use tandem_bridge::status::LinkTracker;
+use tandem_ipc_types::{Ipc, LinkStatusMsg, Services, Topic, LAYOUT_VERSION};
 use zenoh::qos::CongestionControl;
 use zenoh::sample::{Locality, SampleKind};
 use zenoh::Wait;
@@ -69,6 +70,10 @@ struct Args {
     /// The ROS 2 topic of the trajectories.
     #[arg(long, default_value = tandem_bridge::ros2::DEFAULT_TOPIC)]
     ros2_topic: String,
+    /// Check the settings and the certificate files, say what the bridge would do, and exit
+    /// (0: they are good; `tandem up --role` runs this before it starts anything).
+    #[arg(long)]
+    check_config: bool,
 }
 
 /// The plan's trajectories on ROS 2: a zenoh session of its own, connected to the ROS side.
@@ -190,24 +195,28 @@ fn open_session(cfg: &BridgeConfig) -> anyhow::Result<zenoh::Session> {
     zenoh::open(config).wait().map_err(|e| anyhow::anyhow!("cannot open the zenoh session {what}: {e}"))
 }
 
-/// Watches the other host's bridge come and go; sets `joined` when it appears.
-fn watch_peer(session: &zenoh::Session, cfg: &BridgeConfig, joined: Arc<AtomicBool>) -> anyhow::Result<()> {
+/// Watches the other host's bridge come and go; sets `joined` when it appears, and tells
+/// `link` each change.
+fn watch_peer(session: &zenoh::Session, cfg: &BridgeConfig, joined: Arc<AtomicBool>, link: Arc<Mutex<LinkTracker>>) -> anyhow::Result<()> {
     let other = cfg.role.other();
     let key = liveliness_key(&cfg.prefix, other);
     session
         .liveliness()
         .declare_subscriber(&key)
         .history(true)
-        .callback(move |sample| match sample.kind() {
-            SampleKind::Put => {
+        .callback(move |sample| {
+            let up = sample.kind() == SampleKind::Put;
+            link.lock().unwrap_or_else(|e| e.into_inner()).set(up, Instant::now());
+            if up {
                 tracing::info!(peer = other.as_str(), "the {} host's bridge is connected", other.as_str());
                 joined.store(true, Ordering::SeqCst);
+            } else {
+                tracing::warn!(
+                    peer = other.as_str(),
+                    "the link to the {} host is down: what it last sent stays published here; waiting for it to come back",
+                    other.as_str()
+                );
             }
-            SampleKind::Delete => tracing::warn!(
-                peer = other.as_str(),
-                "the link to the {} host is down: what it last sent stays published here; waiting for it to come back",
-                other.as_str()
-            ),
         })
         .background()
         .wait()
@@ -293,6 +302,7 @@ fn send_loop(
     session: &zenoh::Session,
     cfg: &BridgeConfig,
     joined: &AtomicBool,
+    link: &Mutex<LinkTracker>,
     receiver: &std::thread::JoinHandle<anyhow::Result<()>>,
     mut ros2: Option<Ros2Out>,
 ) -> anyhow::Result<()> {
@@ -310,6 +320,7 @@ fn send_loop(
             .map_err(|e| anyhow::anyhow!("publishing {}: {e}", t.suffix()))?;
         readers.push((reader, publisher, topic_types(*t)));
     }
+    let link_outlet = tandem_ipc_types::port::fixed_outlet::<LinkStatusMsg>(&node, &services, Topic::Link)?;
     let waitset = WaitSetBuilder::new().create::<Ipc>().context("creating the wait set")?;
     let mut guards = Vec::new();
     for (r, _, _) in &readers {
@@ -340,6 +351,11 @@ fn send_loop(
         if id.has_event_from(&tick) {
             if receiver.is_finished() {
                 anyhow::bail!("the receiving thread stopped");
+            }
+            link_outlet.refresh()?;
+            let status = link.lock().unwrap_or_else(|e| e.into_inner()).due(Instant::now());
+            if let Some(status) = status {
+                link_outlet.send_value(status)?;
             }
             if joined.swap(false, Ordering::SeqCst) && !latches.is_empty() {
                 tracing::info!(messages = latches.len(), "sending the peer the latest of each service again");
@@ -375,6 +391,17 @@ fn main() -> anyhow::Result<()> {
     let cfg = BridgeConfig::check(&raw)?;
     Services::new(&cfg.prefix)?;
     check_files(&cfg)?;
+    if args.ros2_connect.is_some() && !cfg.sends.contains(&Topic::Plan) {
+        anyhow::bail!("--ros2-connect: this host does not send planner/plan, so it has no plans to publish (give it to the robot host's bridge)");
+    }
+    tandem_bridge::ros2::key_expr(args.ros2_domain, &args.ros2_topic)?;
+    if args.check_config {
+        let endpoint = cfg.listen.as_ref().map(|e| format!("listens on {}", e.locator()));
+        let endpoint = endpoint.or(cfg.connect.as_ref().map(|e| format!("connects to {}", e.locator()))).unwrap_or_default();
+        let names = |ts: &[Topic]| ts.iter().map(|t| t.suffix()).collect::<Vec<_>>().join(", ");
+        println!("tandem-bridge: configuration ok: the {} host {endpoint}; sends {}; receives {}", cfg.role.as_str(), names(&cfg.sends), names(&cfg.receives));
+        return Ok(());
+    }
     let session = open_session(&cfg)?;
     let stop = Arc::new(AtomicBool::new(false));
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
@@ -393,17 +420,13 @@ fn main() -> anyhow::Result<()> {
         .wait()
         .map_err(|e| anyhow::anyhow!("declaring this bridge's liveliness: {e}"))?;
     let joined = Arc::new(AtomicBool::new(false));
-    watch_peer(&session, &cfg, joined.clone())?;
+    let link = Arc::new(Mutex::new(LinkTracker::new(cfg.role.other(), Instant::now())));
+    watch_peer(&session, &cfg, joined.clone(), link.clone())?;
     let ros2 = match &args.ros2_connect {
-        Some(endpoint) => {
-            if !cfg.sends.contains(&Topic::Plan) {
-                anyhow::bail!("--ros2-connect: this host does not send planner/plan, so it has no plans to publish (give it to the robot host's bridge)");
-            }
-            Some(Ros2Out::open(endpoint, args.ros2_domain, &args.ros2_topic)?)
-        }
+        Some(endpoint) => Some(Ros2Out::open(endpoint, args.ros2_domain, &args.ros2_topic)?),
         None => None,
     };
-    let result = send_loop(&session, &cfg, &joined, &receiver, ros2);
+    let result = send_loop(&session, &cfg, &joined, &link, &receiver, ros2);
     stop.store(true, Ordering::SeqCst);
     let received = receiver.join().map_err(|_| anyhow::anyhow!("the receiving thread panicked"))?;
     if let Err(e) = session.close().wait() {

@@ -5,6 +5,7 @@
 pub mod geometry;
 pub mod grammar;
 pub mod hulls;
+pub mod link;
 pub mod lockstep;
 #[cfg(feature = "device")]
 pub mod openxr_input;

@@ -21,9 +21,10 @@ use tandem_hull::{scene_padding, PaddingOverrides};
 use tandem_hull::GroupPadding;
 use tandem_ipc_types::port::{fixed_inlet, fixed_outlet, json_outlet, slice_inlet, Inlet, JsonOutlet, Outlet, SliceInlet};
 use tandem_ipc_types::runtime::{current_cpu, LockstepPoll};
-use tandem_ipc_types::{EditAckMsg, FrameMsg, HullItem, HullSetHeader, Ipc, IpcError, Services, SessionHeader, StateHeader, StateItem, Topic, LAYOUT_VERSION};
+use tandem_ipc_types::{EditAckMsg, FrameMsg, HullItem, HullSetHeader, Ipc, IpcError, LinkStatusMsg, Services, SessionHeader, StateHeader, StateItem, Topic, LAYOUT_VERSION};
 use tandem_journal::Scene;
 use tandem_xr::hulls::{HullAgreement, HullCheck};
+use tandem_xr::link::{LinkChange, LinkView};
 use tandem_xr::lockstep::{LockstepClient, Reply};
 use tandem_xr::openxr_input::{runtime_offers, EndOnFailure, FailureSlot, OpenXrSettings, OpenXrSource};
 use tandem_xr::render::headset::HeadsetSettings;
@@ -158,6 +159,8 @@ struct Ports {
     acks: Inlet<EditAckMsg, ()>,
     state: SliceInlet<StateItem, StateHeader>,
     hull_sets: SliceInlet<HullItem, HullSetHeader>,
+    /// The bridge's status of the link to the robot host (two hosts only).
+    link: Inlet<LinkStatusMsg, ()>,
 }
 
 impl Ports {
@@ -168,6 +171,7 @@ impl Ports {
             acks: fixed_inlet(node, services, Topic::Acks)?,
             state: slice_inlet(node, services, Topic::State)?,
             hull_sets: slice_inlet(node, services, Topic::Hulls)?,
+            link: fixed_inlet(node, services, Topic::Link)?,
         })
     }
 
@@ -193,6 +197,27 @@ impl Ports {
         }
         Ok(())
     }
+}
+
+/// Takes the bridge's link statuses: says when the link to the robot host goes down or comes
+/// back, and has the headset mark the last state while it is down.
+fn watch_link(ports: &Ports, view: &mut LinkView, slot: &Option<MomentSlot>) -> anyhow::Result<()> {
+    while let Some(sample) = ports.link.subscriber.receive().context("receiving the link status")? {
+        let status = *sample.payload();
+        tandem_ipc_types::runtime::check_layout("the bridge", status.layout_version)?;
+        match view.update(&status) {
+            Some(LinkChange::Down { peer, downs }) => tracing::warn!(
+                downs,
+                "the link to the {peer} host is down: the headset shows the last state (marked) until it is back; what you do meanwhile is sent when it is"
+            ),
+            Some(LinkChange::Up { peer, downs }) => tracing::info!(downs, "the link to the {peer} host is up"),
+            None => {}
+        }
+        if let Some(slot) = slot {
+            slot.set_link_down(view.is_down());
+        }
+    }
+    Ok(())
 }
 
 /// Remembers the digest of the hulls of the source's current state (for the live check) and
@@ -241,6 +266,8 @@ fn main() -> anyhow::Result<()> {
     let acks_guard = waitset.attach_notification(&ports.acks.listener).context("attaching")?;
     let state_guard = waitset.attach_notification(&ports.state.listener).context("attaching")?;
     let hulls_guard = waitset.attach_notification(&ports.hull_sets.listener).context("attaching")?;
+    let link_guard = waitset.attach_notification(&ports.link.listener).context("attaching")?;
+    let mut link = LinkView::default();
     let tick = waitset.attach_interval(Duration::from_millis(args.tick_ms)).context("attaching")?;
     let mut lockstep = LockstepPoll::new(Duration::from_micros(args.poll_us), LockstepPoll::STEP_LIMIT);
     // set after a first SIGINT/SIGTERM in a live session: end the session, then the journal
@@ -265,6 +292,10 @@ fn main() -> anyhow::Result<()> {
         }
         if id.has_event_from(&hulls_guard) {
             ports.hull_sets.drain_wakeups()?;
+        }
+        if id.has_event_from(&link_guard) {
+            ports.link.drain_wakeups()?;
+            watch_link(&ports, &mut link, &slot)?;
         }
         // The hierarchy sends a frame's acknowledgement before the state that frame made, so an
         // acknowledgement that arrived after the acks were read but before a state is read first:

@@ -97,6 +97,43 @@ pub struct XrConfig {
     pub lossless_input: bool,
 }
 
+/// `[bridge]`: a session on two hosts (`tandem up --role xr|robot --peer ENDPOINT`,
+/// docs/bridge.md). tandem-bridge checks these settings itself (`--check-config`): the tool
+/// only passes them on.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BridgeSection {
+    /// `xr` or `robot`; absent: every process on this host, no bridge.
+    #[serde(default)]
+    pub role: Option<String>,
+    /// The robot host's endpoint, `tls/ADDRESS:PORT`: the robot listens there, xr connects.
+    #[serde(default)]
+    pub peer: Option<String>,
+    /// The folder of tools/dev-certs.sh's files: ca.pem and ROLE.pem, ROLE.key.
+    #[serde(default = "default_certs_dir")]
+    pub certs_dir: PathBuf,
+    /// The services this host sends (absent: the role's, docs/bridge.md).
+    #[serde(default)]
+    pub send: Option<Vec<String>>,
+    /// The services this host receives (absent: what the other role sends).
+    #[serde(default)]
+    pub receive: Option<Vec<String>>,
+    /// The robot host: also publish each plan's trajectories to ROS 2 through this zenoh
+    /// endpoint (docs/ros2.md).
+    #[serde(default)]
+    pub ros2_connect: Option<String>,
+    /// The ROS 2 domain of `ros2_connect`.
+    #[serde(default)]
+    pub ros2_domain: Option<u32>,
+    /// The ROS 2 topic of `ros2_connect`.
+    #[serde(default)]
+    pub ros2_topic: Option<String>,
+}
+
+fn default_certs_dir() -> PathBuf {
+    PathBuf::from("tandem-certs")
+}
+
 /// `[study]`: study labels recorded in the journal (issue 24); each may be left out.
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -130,6 +167,9 @@ pub struct Config {
     /// `[study]`.
     #[serde(default)]
     pub study: StudyConfig,
+    /// `[bridge]`.
+    #[serde(default)]
+    pub bridge: BridgeSection,
 }
 
 fn merge(base: &mut toml::Table, over: toml::Table) {

@@ -6,6 +6,7 @@ pub mod inspect;
 pub mod journal;
 pub mod plan;
 pub mod progress;
+pub mod roles;
 pub mod replay;
 pub mod render;
 pub mod run;

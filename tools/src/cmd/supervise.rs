@@ -98,6 +98,7 @@ pub struct Supervisor {
     max: Duration,
     stable: Duration,
     grace: Duration,
+    follow: bool,
 }
 
 fn describe(status: ExitStatus) -> String {
@@ -128,20 +129,35 @@ impl Supervisor {
             max: Duration::from_millis(s.restart_max_ms.max(s.restart_initial_ms)),
             stable: Duration::from_millis(s.stable_ms),
             grace: Duration::from_millis(s.stop_grace_ms),
+            follow: false,
         })
+    }
+
+    /// Also prints every line a process writes to its log on stdout, prefixed with its name
+    /// (`tandem up --follow`), as it comes.
+    pub fn following(mut self, follow: bool) -> Supervisor {
+        self.follow = follow;
+        self
     }
 
     fn spawn(&self, spec: &ProcessSpec) -> anyhow::Result<Child> {
         let log = self.logs.join(format!("{}.log", spec.name));
         let file = OpenOptions::new().create(true).append(true).open(&log).with_context(|| format!("opening {}", log.display()))?;
-        let err = file.try_clone().context("log file")?;
-        Command::new(&spec.program)
-            .args(&spec.args)
-            .stdin(Stdio::null())
-            .stdout(file)
-            .stderr(err)
-            .spawn()
-            .with_context(|| format!("starting {}", spec.program.display()))
+        let mut cmd = Command::new(&spec.program);
+        cmd.args(&spec.args).stdin(Stdio::null());
+        if !self.follow {
+            let err = file.try_clone().context("log file")?;
+            return cmd.stdout(file).stderr(err).spawn().with_context(|| format!("starting {}", spec.program.display()));
+        }
+        let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().with_context(|| format!("starting {}", spec.program.display()))?;
+        let file = std::sync::Arc::new(std::sync::Mutex::new(file));
+        let pipes: [Option<Box<dyn std::io::Read + Send>>; 2] =
+            [child.stdout.take().map(|p| Box::new(p) as _), child.stderr.take().map(|p| Box::new(p) as _)];
+        for pipe in pipes.into_iter().flatten() {
+            let (file, name) = (file.clone(), spec.name.clone());
+            std::thread::spawn(move || follow_lines(pipe, &file, &name));
+        }
+        Ok(child)
     }
 
     /// Checks every process: notes exits, schedules restarts, starts those that are due.
@@ -257,6 +273,22 @@ impl Supervisor {
             p.run = Run::Done;
         }
         killed
+    }
+}
+
+/// Copies the lines of a process's output to its log file and to stdout (`[NAME] line`) until
+/// the process closes it. A log that cannot be written is said once on stderr.
+fn follow_lines(pipe: Box<dyn std::io::Read + Send>, file: &std::sync::Mutex<std::fs::File>, name: &str) {
+    use std::io::{BufRead, Write};
+    let mut failed = false;
+    for line in std::io::BufReader::new(pipe).split(b'\n').map_while(Result::ok) {
+        let text = String::from_utf8_lossy(&line);
+        let written = file.lock().map_err(|_| std::io::Error::other("poisoned")).and_then(|mut f| writeln!(f, "{text}"));
+        if let (Err(e), false) = (written, failed) {
+            eprintln!("tandem up: cannot write {name}'s log: {e}");
+            failed = true;
+        }
+        println!("[{name}] {text}");
     }
 }
 

@@ -1,11 +1,12 @@
 //! `tandem up [--script FILE | --xr openxr [--headless | --mirror] [--lossless-input]]
-//! [--rerun save FILE | --rerun connect [URL]]`: starts
+//! [--rerun save FILE | --rerun connect [URL]] [--role xr|robot --peer ENDPOINT]`: starts
 //! every process of a session (hierarchy, hull, planner, sim, xr, and tandem-viz when a Rerun
 //! output is asked for: `save FILE` writes an .rrd, `connect [URL]` streams to a running
 //! viewer, by default Rerun's local one), shows their status,
 //! restarts one that crashed (with back-off) and stops all on Ctrl-C (or SIGTERM). The default
 //! session folder, `tandem-session/` in the working folder (session.journal_dir), is
-//! git-ignored in a checkout.
+//! git-ignored in a checkout. With `--role` the session spans two hosts (docs/bridge.md):
+//! each starts its own processes and tandem-bridge ([`super::roles`]).
 
 use std::ffi::OsString;
 use std::path::PathBuf;
@@ -17,6 +18,7 @@ use iceoryx2::prelude::*;
 
 use super::config::{Config, XrConfig};
 use super::progress;
+use super::roles::{host_specs, hosts, Hosts, Role, BRIDGE};
 use super::supervise::{locate_binaries, session_specs, viz_spec, with_viz, RerunSink, Supervisor, PROCESSES, VIZ};
 
 /// Arguments of `tandem up`.
@@ -66,6 +68,22 @@ pub struct Args {
     /// Study labels recorded in the journal.
     #[command(flatten)]
     pub study: super::study::StudyArgs,
+    /// A session on two hosts: this host's role, `robot` (hierarchy, hull, planner, sim, the
+    /// journal) or `xr` (tandem-xr, and tandem-viz with --rerun); or bridge.role.
+    #[arg(long, value_name = "xr|robot")]
+    pub role: Option<String>,
+    /// With --role: the robot host's endpoint, `tls/ADDRESS:PORT` (the robot's bridge listens
+    /// there, the xr host's connects to it); or bridge.peer.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub peer: Option<String>,
+    /// With --role: the folder of tools/dev-certs.sh's certificates (ca.pem, ROLE.pem,
+    /// ROLE.key); or bridge.certs_dir.
+    #[arg(long, value_name = "DIR")]
+    pub certs: Option<PathBuf>,
+    /// Also print every process's log lines on stdout as they come, prefixed with its name
+    /// (they still go to logs/NAME.log).
+    #[arg(long)]
+    pub follow: bool,
 }
 
 /// What names a live session (`--xr`): its scene and journal name.
@@ -132,6 +150,29 @@ pub fn rerun_args(rerun: Option<&Vec<String>>) -> anyhow::Result<Option<RerunSin
     }
 }
 
+/// Runs `tandem-bridge --check-config` with the bridge's arguments: a bad setting or an
+/// unreadable certificate stops `tandem up` before anything starts, in the bridge's words.
+fn check_bridge(bin: &std::path::Path, specs: &[super::supervise::ProcessSpec]) -> anyhow::Result<()> {
+    let bridge = specs.iter().find(|s| s.name == "bridge").context("no bridge among the processes")?;
+    let out = std::process::Command::new(bin.join(BRIDGE))
+        .args(&bridge.args)
+        .arg("--check-config")
+        .output()
+        .with_context(|| format!("running {}", bin.join(BRIDGE).display()))?;
+    let text = |b: &[u8]| String::from_utf8_lossy(b).trim().to_string();
+    anyhow::ensure!(out.status.success(), "the bridge's settings ([bridge] and --role/--peer/--certs): {}", text(&out.stderr));
+    println!("tandem up: {}", text(&out.stdout));
+    Ok(())
+}
+
+/// Says what this host of a two-host session does.
+fn print_hosts(h: &Hosts, journal: &std::path::Path) {
+    match h.role {
+        Role::Robot => println!("tandem up: the robot host of a two-host session (journal {}); the xr host connects to {}", journal.display(), h.peer),
+        Role::Xr => println!("tandem up: the xr host of a two-host session, connecting to the robot host at {} (the journal is kept there)", h.peer),
+    }
+}
+
 /// Runs `tandem up`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut config = Config::load(args.config.as_deref())?;
@@ -144,23 +185,42 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     config.xr.headless |= args.headless;
     config.xr.mirror |= args.mirror;
     config.xr.lossless_input |= args.lossless_input;
+    let two = hosts(&config, args.role.as_deref(), args.peer.as_deref(), args.certs.as_deref())?;
+    let runs = |process: &str| two.as_ref().is_none_or(|h| h.role.runs(process));
     let live = LiveArgs { scene: args.scene.clone(), name: args.name.clone() };
-    let xr = xr_args(args.script.as_ref(), args.xr.as_ref(), &live, &config.xr)?;
+    let xr = if runs("xr") {
+        xr_args(args.script.as_ref(), args.xr.as_ref(), &live, &config.xr)?
+    } else {
+        anyhow::ensure!(
+            args.script.is_none() && args.xr.is_none(),
+            "--role robot runs no controller source: give --script or --xr to the xr host's tandem up"
+        );
+        Vec::new()
+    };
     let sink = rerun_args(args.rerun.as_ref())?;
+    anyhow::ensure!(sink.is_none() || runs("viz"), "--rerun: tandem-viz runs on the xr host (tandem up --role xr --rerun ...)");
     let study = args.study.resolve(&config.study)?;
     let dir = &config.session.journal_dir;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let dir = std::fs::canonicalize(dir)?;
     let journal = dir.join("journal.mcap");
-    if journal.exists() && !args.resume {
+    if journal.exists() && !args.resume && runs("hierarchy") {
         anyhow::bail!("{} exists: pass --resume to continue that session, or choose another --journal-dir", journal.display());
     }
-    let mut names = PROCESSES.to_vec();
+    let mut names: Vec<&str> = PROCESSES.iter().copied().filter(|p| runs(p.trim_start_matches("tandem-"))).collect();
     if sink.is_some() {
         names.push(VIZ);
     }
+    if two.is_some() {
+        names.push(BRIDGE);
+    }
     let bin = locate_binaries(&names)?;
     let mut specs = session_specs(&bin, &config, &journal, xr, &[("hierarchy", super::study::hierarchy_args(&study))]);
+    if let Some(h) = &two {
+        specs = host_specs(&bin, &config, h, specs);
+        check_bridge(&bin, &specs)?;
+        print_hosts(h, &journal);
+    }
     if let Some(sink) = &sink {
         specs = with_viz(specs, viz_spec(&bin, &config, sink));
         match sink {
@@ -168,10 +228,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             RerunSink::Connect(url) => println!("tandem up: streaming to the Rerun viewer at {}", url.as_deref().unwrap_or("rerun+http://127.0.0.1:9876/proxy")),
         }
     }
-    let mut sup = Supervisor::new(specs, &dir.join("logs"), &config)?;
-    println!("tandem up: writing to {} (journal.mcap, logs/)", dir.display());
-    println!("tandem up: prefix {}, journal {}, logs {}", config.session.prefix, journal.display(), dir.join("logs").display());
-    let bar = progress::spinner(format!("session {} running; Ctrl-C stops every process", config.session.prefix));
+    let mut sup = Supervisor::new(specs, &dir.join("logs"), &config)?.following(args.follow);
+    if two.as_ref().is_none_or(|h| h.role.keeps_journal()) {
+        println!("tandem up: writing to {} (journal.mcap, logs/)", dir.display());
+        println!("tandem up: prefix {}, journal {}, logs {}", config.session.prefix, journal.display(), dir.join("logs").display());
+    } else {
+        println!("tandem up: prefix {}, logs {}", config.session.prefix, dir.join("logs").display());
+    }
+    // the followed lines would tear a spinner apart
+    let bar = if args.follow {
+        indicatif::ProgressBar::hidden()
+    } else {
+        progress::spinner(format!("session {} running; Ctrl-C stops every process", config.session.prefix))
+    };
     let waitset = WaitSetBuilder::new().create::<ipc::Service>().context("creating the wait set")?;
     let tick = waitset.attach_interval(Duration::from_millis(config.rates.connect_interval_ms)).context("attaching")?;
     let mut failure: Option<anyhow::Error> = None;

@@ -135,6 +135,14 @@ impl Proc {
         }
     }
 
+    /// Returns at once if a line so far holds `matches` (one that an earlier wait went past),
+    /// else waits for one as [`Proc::wait_for_match`].
+    pub fn seen_or_wait_for(&self, what: &str, matches: impl Fn(&str) -> bool) {
+        if !self.text().lines().any(&matches) {
+            self.wait_for_match(what, matches);
+        }
+    }
+
     /// Every line so far.
     pub fn text(&self) -> String {
         self.log.lock().map(|l| l.join("\n")).unwrap_or_default()

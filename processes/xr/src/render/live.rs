@@ -32,8 +32,10 @@ use crate::session::{FrameSource, SessionError};
 use crate::SceneGeometry;
 
 /// Where the frame source side leaves the moment to draw; the render thread takes the latest.
+/// It also carries whether the link to the robot host is down ([`crate::link::LinkView`]): the
+/// render thread then marks the last state it draws ([`super::push_link_down`]).
 #[derive(Clone, Debug, Default)]
-pub struct MomentSlot(Arc<Mutex<Option<Moment>>>);
+pub struct MomentSlot(Arc<Mutex<Option<Moment>>>, Arc<AtomicBool>);
 
 impl MomentSlot {
     /// Replaces the moment to draw (an older one not yet drawn is dropped).
@@ -44,6 +46,16 @@ impl MomentSlot {
 
     fn take(&self) -> Option<Moment> {
         self.0.lock().unwrap_or_else(|e| e.into_inner()).take()
+    }
+
+    /// Says whether the link to the robot host is down (the drawn state is then marked).
+    pub fn set_link_down(&self, down: bool) {
+        self.1.store(down, Ordering::Release);
+    }
+
+    /// Whether the link to the robot host is down.
+    pub fn link_down(&self) -> bool {
+        self.1.load(Ordering::Acquire)
     }
 }
 
@@ -232,6 +244,8 @@ fn render_loop(
 ) -> Result<(), HeadsetError> {
     let mut list = initial;
     let mut exit_requested = false;
+    // the head of the latest controller frame: the link-down mark moves with it
+    let mut last_head: Option<tandem_journal::Pose> = None;
     loop {
         if exit.load(Ordering::Acquire) && !exit_requested {
             headset.request_exit()?;
@@ -240,7 +254,15 @@ fn render_loop(
         if let Some(m) = slot.take() {
             list = moment_draw_list(geometry, &m);
         }
-        match headset.frame(|_, _| list.clone())? {
+        let link_down = slot.link_down();
+        let step = headset.frame(|_, _| {
+            let mut shown = list.clone();
+            if let (true, Some(head)) = (link_down, &last_head) {
+                super::push_link_down(&mut shown, head);
+            }
+            shown
+        })?;
+        match step {
             FrameStep::Rendered { .. } => stats.rendered += 1,
             FrameStep::Skipped { .. } => stats.skipped += 1,
             // asked to stop and not (or no longer) running: nothing more will come
@@ -249,6 +271,7 @@ fn render_loop(
             FrameStep::Finished => return Ok(()),
         }
         if let Some(f) = headset.take_controller_frame() {
+            last_head = Some(f.head);
             let (dropped, queued) = frames.push(f, policy);
             stats.input_frames += 1;
             stats.max_queued = stats.max_queued.max(queued as u64);

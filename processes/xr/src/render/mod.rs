@@ -249,6 +249,30 @@ pub fn draw_list(geometry: &SceneGeometry, state: &State, out: &FrameOutput, fra
     d
 }
 
+/// The colour of the mark of a state drawn while the link to the robot host is down.
+pub const LINK_DOWN_RGBA: [f32; 4] = [1.0, 0.25, 0.1, 1.0];
+/// How far in front of the head the link-down mark is drawn (metres).
+pub const LINK_DOWN_DISTANCE_M: f64 = 0.8;
+
+/// Marks the drawn state as the last one before the link to the robot host went down: two
+/// nested rectangles (0.5 m × 0.3 m and inset 2 cm) and a cross through a small square at the
+/// top, [`LINK_DOWN_DISTANCE_M`] in front of `head` (its −z, as OpenXR's view space), facing
+/// it: it moves with the head, so the person sees it wherever they look.
+pub fn push_link_down(d: &mut DrawList, head: &tandem_journal::Pose) {
+    let at = |x: f64, y: f64| head.translation + head.rotation * DVec3::new(x, y, -LINK_DOWN_DISTANCE_M);
+    let mut rect = |hx: f64, hy: f64, cx: f64, cy: f64| {
+        let c = [at(cx - hx, cy - hy), at(cx + hx, cy - hy), at(cx + hx, cy + hy), at(cx - hx, cy + hy)];
+        for k in 0..4 {
+            push_line(&mut d.lines, c[k], c[(k + 1) % 4], LINK_DOWN_RGBA);
+        }
+    };
+    rect(0.25, 0.15, 0.0, 0.0);
+    rect(0.23, 0.13, 0.0, 0.0);
+    rect(0.02, 0.02, 0.0, 0.1);
+    push_line(&mut d.lines, at(-0.02, 0.08), at(0.02, 0.12), LINK_DOWN_RGBA);
+    push_line(&mut d.lines, at(-0.02, 0.12), at(0.02, 0.08), LINK_DOWN_RGBA);
+}
+
 /// A camera for one eye.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EyeView {
@@ -354,6 +378,23 @@ pub fn frame_view(geometry: &SceneGeometry, m: &Moment, fov_y_rad: f32, aspect: 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_link_down_mark_is_in_front_of_the_head_wherever_it_looks() {
+        for yaw in [0.0f64, 1.0, -2.5] {
+            let head = tandem_journal::Pose { translation: DVec3::new(0.3, -0.2, 1.4), rotation: glam::DQuat::from_rotation_z(yaw) * glam::DQuat::from_rotation_x(1.2) };
+            let mut d = DrawList::default();
+            push_link_down(&mut d, &head);
+            assert_eq!(d.lines.len(), 2 * (3 * 4 + 2), "three rectangles and a cross");
+            assert!(d.lines.iter().all(|v| v.color == LINK_DOWN_RGBA));
+            let forward = head.rotation * DVec3::NEG_Z;
+            for v in &d.lines {
+                let r = DVec3::new(v.pos[0] as f64, v.pos[1] as f64, v.pos[2] as f64) - head.translation;
+                assert!((r.dot(forward) - LINK_DOWN_DISTANCE_M).abs() < 1e-5, "{r} is not on the plane in front of the head");
+                assert!((r - forward * LINK_DOWN_DISTANCE_M).length() < 0.3, "{r} is outside the mark");
+            }
+        }
+    }
 
     #[test]
     #[allow(deprecated)]
