@@ -146,7 +146,7 @@ fn wait_for_edit(s: &Session, seq: u64) {
 #[test]
 fn either_hosts_bridge_killed_mid_session_is_restarted_and_loses_no_acknowledged_edit() {
     let dir = test_dir("bridge-restart");
-    let mut s = start(3, dir.path(), 0, 0);
+    let mut s = start(4, dir.path(), 0, 0);
     for (seq, host) in [(2, "robot"), (4, "xr")] {
         wait_for_edit(&s, seq);
         let h = if host == "robot" { &s.robot } else { &s.xr };
