@@ -4,8 +4,9 @@
 //! with a Toxiproxy-style proxy (noxious, in tandem-link-proxy) in front of it on the veth
 //! address, shaping the link to 5 ms ± 1 ms each way; the xr host tandem-xr and its bridge. The
 //! gear-train script played on the xr side must give the journal `tandem run` gives (the same
-//! events, frames and final hash), also when the link is cut for 3 s mid-session and when the
-//! xr host's bridge is killed mid-session; the robot pipeline's report reaches the xr host.
+//! events, frames and final hash), also when the link is cut for 3 s mid-session and when
+//! either host's bridge, and the robot's hierarchy, are killed mid-session; the robot
+//! pipeline's report reaches the xr host.
 
 use std::path::Path;
 
@@ -144,18 +145,19 @@ fn wait_for_edit(s: &Session, seq: u64) {
 }
 
 #[test]
-fn either_hosts_bridge_killed_mid_session_is_restarted_and_loses_no_acknowledged_edit() {
+fn either_hosts_processes_killed_mid_session_are_restarted_and_lose_no_acknowledged_edit() {
     let dir = test_dir("bridge-restart");
     let mut s = start(4, dir.path(), 0, 0);
-    for (seq, host) in [(2, "robot"), (4, "xr")] {
+    // the robot host's bridge, then the xr host's, then the robot host's hierarchy (the journal)
+    for (seq, host, process) in [(2, "robot", "bridge"), (4, "xr", "bridge"), (6, "robot", "hierarchy")] {
         wait_for_edit(&s, seq);
         let h = if host == "robot" { &s.robot } else { &s.xr };
-        assert!(!s.xr.text().contains("xr exited"), "the session ended before the {host} host's bridge was killed");
-        let pid = pid_of(h, "bridge");
+        assert!(!s.xr.text().contains("xr exited"), "the session ended before the {host} host's {process} was killed");
+        let pid = pid_of(h, process);
         let killed = std::process::Command::new("kill").args(["-KILL", &pid]).status().expect("kill");
         assert!(killed.success(), "kill -KILL {pid}");
-        h.wait_for("bridge exited (signal SIGKILL)");
-        h.wait_for("bridge restarted");
+        h.wait_for(&format!("{process} exited (signal SIGKILL)"));
+        h.wait_for(&format!("{process} restarted"));
     }
     assert_journal_is_tandem_runs(dir.path(), &mut s);
 }
