@@ -80,6 +80,36 @@ pub struct ModelOptions {
     /// The fingers of [`GraspMode::Fingers`].
     #[serde(default)]
     pub fingers: FingerOptions,
+    /// MuJoCo's integrator (see [`Integrator`]).
+    #[serde(default)]
+    pub integrator: Integrator,
+}
+
+/// MuJoCo's numerical integrator.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// Semi-implicit Euler (the default): the arm's PD damping is integrated explicitly (stable
+    /// here: step × kv / joint inertia ≤ 1.2 < 2), so the velocities that come out of a step
+    /// are the ones the constraint solver solved for.
+    #[default]
+    Euler,
+    /// MuJoCo's `implicitfast` (the model before issue 22): damping and the actuators'
+    /// velocity gains integrated implicitly. MuJoCo solves the constraints with the plain mass
+    /// matrix and then changes the arm's accelerations by the implicit damping term (step × kv,
+    /// 1.2 × the wrist's inertia here), which the part in the fingers does not share: a carried
+    /// part slid through the pads at up to 18 mm/s (docs/sim.md, Grasp models).
+    ImplicitFast,
+}
+
+impl Integrator {
+    /// MuJoCo's name of the integrator.
+    pub fn mujoco_name(self) -> &'static str {
+        match self {
+            Self::Euler => "Euler",
+            Self::ImplicitFast => "implicitfast",
+        }
+    }
 }
 
 pub use tandem_robot::report::GraspMode;
@@ -116,9 +146,13 @@ pub struct FingerOptions {
     /// Torsional friction of the pads (metres: the radius of the contact patch MuJoCo's
     /// `condim` 4 assumes), which resists a part pivoting about the finger axis.
     pub torsional_friction_m: f64,
-    /// MuJoCo `solref` time constant of pad contacts (seconds, critically damped): 10 ms,
-    /// stiffer than MuJoCo's 20 ms default so a squeezed part sinks less into the pads, and
-    /// above 2 × the 3 ms step so the contact stays stable.
+    /// MuJoCo `solref` time constant of pad contacts (seconds, critically damped): 6 ms, the
+    /// smallest MuJoCo allows at the 3 ms step (2 × the step). MuJoCo's friction holds a
+    /// velocity, not a position: its reference acceleration is −b·(slip velocity), with
+    /// b = 2 / time constant, and it leaves out the part of the pads' acceleration that comes
+    /// from the arm's joint speeds (their centripetal and Coriolis terms), so a carried part
+    /// slips at (that acceleration) / b, whatever the friction coefficient, the cone or the
+    /// no-slip pass. 6 ms slips 0.6 × as fast as the 10 ms before (docs/sim.md).
     pub solref_time_s: f64,
     /// MuJoCo `solimp` of pad contacts (d0, dwidth, width in metres): impedance 0.99 rising to
     /// 0.999 over 1 mm of penetration: a hard pad (a light part is held with less sinking).
@@ -137,7 +171,7 @@ impl Default for FingerOptions {
             armature_kg: 1.0,
             friction: 1.0,
             torsional_friction_m: 0.01,
-            solref_time_s: 0.01,
+            solref_time_s: 0.006,
             solimp: [0.99, 0.999, 0.001],
         }
     }
@@ -159,6 +193,7 @@ impl Default for ModelOptions {
             grasp: GraspMode::Weld,
             robot_contact_forces: true,
             fingers: FingerOptions::default(),
+            integrator: Integrator::Euler,
         }
     }
 }
@@ -172,6 +207,7 @@ impl ModelOptions {
             solver_tolerance: 1e-12,
             grasp: GraspMode::Weld,
             robot_contact_forces: false,
+            integrator: Integrator::ImplicitFast,
             ..Self::default()
         }
     }
@@ -712,8 +748,9 @@ pub fn try_to_mjcf(
     writeln!(xml, r#"  <compiler angle="radian" autolimits="true"/>"#).map_err(fmt_err)?;
     writeln!(
         xml,
-        r#"  <option timestep="{}" integrator="implicitfast" noslip_iterations="{}" tolerance="{}" iterations="{}" sleep_tolerance="{}" gravity="0 0 -9.81">"#,
+        r#"  <option timestep="{}" integrator="{}" noslip_iterations="{}" tolerance="{}" iterations="{}" sleep_tolerance="{}" gravity="0 0 -9.81">"#,
         opts.timestep_s,
+        opts.integrator.mujoco_name(),
         opts.noslip_iterations,
         opts.solver_tolerance,
         opts.solver_iterations,
