@@ -57,6 +57,26 @@ pub enum Shape {
 }
 
 impl Shape {
+    /// Support function in the shape's own frame: the largest `d · x` over its points.
+    pub fn support_m(&self, d: DVec3) -> f64 {
+        match self {
+            Shape::Box { half_extents_m: h } => d.abs().dot(*h),
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => radius_m * d.truncate().length() + half_height_m * d.z.abs(),
+            Shape::Sphere { radius_m } => radius_m * d.length(),
+            Shape::Capsule {
+                radius_m,
+                half_height_m,
+            } => radius_m * d.length() + half_height_m * d.z.abs(),
+            Shape::ConvexMesh { vertices_m, .. } => vertices_m
+                .iter()
+                .map(|v| d.dot(*v))
+                .fold(f64::NEG_INFINITY, f64::max),
+        }
+    }
+
     /// Volume (cubic metres).
     pub fn volume_m3(&self) -> f64 {
         match self {
@@ -136,6 +156,25 @@ impl ShapePart {
             pose: Pose::IDENTITY,
         }
     }
+}
+
+/// How far a part reaches from a parallel gripper's axis along the tool's +y and −y (the
+/// finger axis; metres): the support of `parts` (object frame) in the directions ±y of a TCP
+/// at which the object sits at `obj_in_tcp`. A finger closes on the part at that distance.
+pub fn finger_reach_m(parts: &[ShapePart], obj_in_tcp: &Pose) -> (f64, f64) {
+    let y_obj = obj_in_tcp.rotation.conjugate() * DVec3::Y;
+    // The TCP's origin in the object frame.
+    let tcp_in_obj = obj_in_tcp.inverse().translation;
+    let support = |d: DVec3| -> f64 {
+        parts
+            .iter()
+            .map(|p| {
+                d.dot(p.pose.translation - tcp_in_obj)
+                    + p.shape.support_m(p.pose.rotation.conjugate() * d)
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    (support(y_obj), support(-y_obj))
 }
 
 /// What the parts of a geometry are for.

@@ -2,7 +2,8 @@
 
 use glam::DVec3;
 use tandem_journal::Pose;
-use tandem_robot::shape::ShapePart;
+use tandem_robot::shape::{finger_reach_m, ShapePart};
+use tandem_robot::RobotModel;
 
 use crate::footprint::{footprint, local_aabb};
 
@@ -71,4 +72,76 @@ pub fn grasp_candidates(parts: &[ShapePart]) -> Vec<Pose> {
         }
     }
     out
+}
+
+/// How far a finger of the simulated parallel gripper stands beyond the part on each side when
+/// open to let go of it (metres): its 4 mm pad opened by 3 mm (tandem-sim's
+/// `FingerOptions::pad_thickness_m` and `FINGER_CLEARANCE_M`). The tool's finger capsules,
+/// fixed at one opening, stand inside a part wider than they are apart.
+pub const FINGER_SPAN_BEYOND_PART_M: f64 = 0.007;
+
+/// How far the simulated fingers reach past the TCP along the tool axis (metres; tandem-sim's
+/// `FINGER_TIP_BEYOND_TCP_M`).
+pub const FINGER_TIP_BEYOND_TCP_M: f64 = 0.002;
+
+/// The gripper's real fingers at a grasp, for choosing among grasps (see
+/// `FingerPads::clear_of`): where they close on the part, not where the tool's fixed capsules
+/// are.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FingerPads {
+    /// Half the largest opening (metres).
+    pub half_opening_m: f64,
+    /// The pads' extent along the tool axis in the TCP frame (metres, from, to; z points into
+    /// the part).
+    pub z_m: (f64, f64),
+    /// The pads' half width across the finger axis (metres).
+    pub half_width_m: f64,
+}
+
+impl FingerPads {
+    /// The fingers of `robot`'s tool (`None`: no two finger capsules or no opening).
+    pub fn of_robot(robot: &RobotModel) -> Option<Self> {
+        let tool = &robot.tool;
+        let fingers: Vec<_> = tool.capsules.iter().filter(|c| c.finger).collect();
+        let c = fingers.first()?;
+        if fingers.len() != 2 || !(tool.max_opening_m > 0.0) {
+            return None;
+        }
+        let top = c.a().z.min(c.b().z) - c.radius_m - tool.tcp_offset_m;
+        Some(FingerPads {
+            half_opening_m: tool.max_opening_m / 2.0,
+            z_m: (top, FINGER_TIP_BEYOND_TCP_M),
+            half_width_m: c.radius_m,
+        })
+    }
+
+    /// Whether the gripper opens wide enough for the part at grasp `grasp` (TCP in the object
+    /// frame): the fingers close symmetrically about the tool axis, so the farther side plus
+    /// 1 mm must be within half the opening.
+    pub fn fit(&self, parts: &[ShapePart], grasp: &Pose) -> bool {
+        let (a, b) = finger_reach_m(parts, &grasp.inverse());
+        a.max(b) + 0.001 <= self.half_opening_m
+    }
+
+    /// The two open fingers at grasp `grasp` of an object at `object_pose`, as capsules in the
+    /// world (two per finger, across its width): from the part's surface to
+    /// [`FINGER_SPAN_BEYOND_PART_M`] beyond it.
+    pub fn capsules_world(
+        &self,
+        parts: &[ShapePart],
+        grasp: &Pose,
+        object_pose: &Pose,
+    ) -> Vec<(DVec3, DVec3, f64)> {
+        let (a, b) = finger_reach_m(parts, &grasp.inverse());
+        let r = FINGER_SPAN_BEYOND_PART_M / 2.0;
+        let tcp = object_pose.mul_pose(grasp);
+        let mut out = Vec::new();
+        for y in [a + r, -(b + r)] {
+            for x in [-self.half_width_m + r, self.half_width_m - r] {
+                let p = |z: f64| tcp.transform_point(DVec3::new(x, y, z));
+                out.push((p(self.z_m.0 + r), p(self.z_m.1 - r), r));
+            }
+        }
+        out
+    }
 }

@@ -154,6 +154,13 @@ pub struct FingerOptions {
     /// slips at (that acceleration) / b, whatever the friction coefficient, the cone or the
     /// no-slip pass. 6 ms slips 0.6 × as fast as the 10 ms before (docs/sim.md).
     pub solref_time_s: f64,
+    /// Thickness of each pad across the finger axis (metres): 4 mm. The planner models the
+    /// fingers as the tool's fixed capsules, which stand inside a part wider than their
+    /// 36 mm; what keeps the fingers off a neighbouring part is then the carried part's own
+    /// collision margin (10 mm), so the pads' outer faces must stay within it, open by
+    /// [`FINGER_CLEARANCE_M`] included (4 + 3 = 7 mm). The capsules' 14 mm pads, 5 mm open,
+    /// hit parts set 10 mm beside the carried one (3 of 23 random specs).
+    pub pad_thickness_m: f64,
     /// MuJoCo `solimp` of pad contacts (d0, dwidth, width in metres): impedance 0.99 rising to
     /// 0.999 over 1 mm of penetration: a hard pad (a light part is held with less sinking).
     pub solimp: [f64; 3],
@@ -172,6 +179,7 @@ impl Default for FingerOptions {
             friction: 1.0,
             torsional_friction_m: 0.01,
             solref_time_s: 0.006,
+            pad_thickness_m: 0.004,
             solimp: [0.99, 0.999, 0.001],
         }
     }
@@ -400,8 +408,9 @@ pub fn finger_capsules(robot: &RobotModel) -> Option<(&CapsuleSpec, &CapsuleSpec
 }
 
 /// Writes the two finger bodies into the flange body and returns (the actuator, the equality
-/// coupling the right finger to the left). Each finger is a box pad as wide (flange x) and
-/// thick (flange y) as its capsule, from the capsule's upper end to 1 mm short of the TCP,
+/// coupling the right finger to the left). Each finger is a box pad as wide (flange x) as its
+/// capsule and [`FingerOptions::pad_thickness_m`] thick (flange y), from the capsule's upper
+/// end to [`FINGER_TIP_BEYOND_TCP_M`] past the TCP,
 /// on a slide joint along flange ±y whose position is the pad's inner face's distance from
 /// the tool axis (0 closed, half the opening at most).
 fn write_fingers(
@@ -423,6 +432,10 @@ fn write_fingers(
     }
     let solref = format!("{} 1", f.solref_time_s);
     let solimp = format!("{} {} {}", f.solimp[0], f.solimp[1], f.solimp[2]);
+    let half_thick = f.pad_thickness_m / 2.0;
+    if !(half_thick > 0.0 && half_thick.is_finite()) {
+        return Err(SimError::Model("the finger pads need a positive thickness".into()));
+    }
     for (c, sign) in [(left, 1.0), (right, -1.0)] {
         let r = c.radius_m;
         let z_top = c.a().z.min(c.b().z) - r;
@@ -438,10 +451,10 @@ fn write_fingers(
             f.damping_n_s_per_m,
             f.armature_kg,
             format_args!(
-                r#"type="box" size="{r} {r} {}" pos="{} {} {}""#,
+                r#"type="box" size="{r} {half_thick} {}" pos="{} {} {}""#,
                 (z_bottom - z_top) / 2.0,
                 c.a().x,
-                sign * r,
+                sign * half_thick,
                 (z_top + z_bottom) / 2.0
             ),
             f.mass_kg,
@@ -776,41 +789,11 @@ pub fn try_to_mjcf(
     Ok(xml)
 }
 
-/// Distance of the part's surface from the tool axis along the tool's +y and −y (metres):
-/// the support of `parts` (object frame) in the directions ±y of a TCP at which the object
-/// sits at `obj_in_tcp`.
-pub fn finger_reach_m(parts: &[ShapePart], obj_in_tcp: &Pose) -> (f64, f64) {
-    let y_obj = obj_in_tcp.rotation.conjugate() * DVec3::Y;
-    // The TCP's origin in the object frame.
-    let tcp_in_obj = obj_in_tcp.inverse().translation;
-    let support = |d: DVec3| -> f64 {
-        parts
-            .iter()
-            .map(|p| d.dot(p.pose.translation - tcp_in_obj) + shape_support(&p.shape, p.pose.rotation.conjugate() * d))
-            .fold(f64::NEG_INFINITY, f64::max)
-    };
-    (support(y_obj), support(-y_obj))
-}
-
-/// Support function of a shape in its own frame: the largest `d · x` over its points.
-fn shape_support(shape: &Shape, d: DVec3) -> f64 {
-    match shape {
-        Shape::Box { half_extents_m: h } => d.abs().dot(*h),
-        Shape::Cylinder { radius_m, half_height_m } => {
-            radius_m * d.truncate().length() + half_height_m * d.z.abs()
-        }
-        Shape::Sphere { radius_m } => radius_m * d.length(),
-        Shape::Capsule { radius_m, half_height_m } => radius_m * d.length() + half_height_m * d.z.abs(),
-        Shape::ConvexMesh { vertices_m, .. } => vertices_m
-            .iter()
-            .map(|v| d.dot(*v))
-            .fold(f64::NEG_INFINITY, f64::max),
-    }
-}
+pub use tandem_robot::shape::finger_reach_m;
 
 /// Clearance the fingers open beyond the part on each side before a grasp and when they let
 /// go (metres).
-pub const FINGER_CLEARANCE_M: f64 = 0.005;
+pub const FINGER_CLEARANCE_M: f64 = 0.003;
 
 /// Whether the gripper opens wide enough for the part at this grasp: the fingers close
 /// symmetrically about the tool axis, so the farther side plus a millimetre must be within

@@ -10,6 +10,7 @@ use super::precedence::surfaces_of;
 use super::PlanOptions;
 use crate::collision::{Body, Environment, RobotCollision};
 use crate::footprint::{footprint, Footprint};
+use crate::grasp::FingerPads;
 use crate::motion::ConfigCheck;
 
 /// The problem at its placement and the robot that handles it.
@@ -40,6 +41,8 @@ pub(super) struct Context<'a> {
     pub amax: Joints,
     /// The approach and retreat offset along world z (metres).
     pub up: DVec3,
+    /// The gripper's real fingers, for choosing grasps (`None`: no parallel gripper).
+    pub finger_pads: Option<FingerPads>,
     /// The inverse of the robot base pose.
     base_inv: Pose,
 }
@@ -47,6 +50,11 @@ pub(super) struct Context<'a> {
 /// Approach heights tried in turn (multiples of `approach_m`): a carried part must clear taller
 /// neighbours before the straight descent.
 pub(super) const APPROACH_HEIGHTS: [f64; 4] = [1.0, 1.5, 2.0, 3.0];
+
+/// Largest share of a slanted approach's horizontal direction along a parallel gripper's
+/// finger axis (the cosine of its angle from it): the open fingers, 3 mm off the part, rise
+/// about 12 mm along the part's side, so a 45° retreat may drift 3 mm across them.
+pub(super) const SLANT_ACROSS_FINGERS_MAX: f64 = 0.25;
 
 /// Horizontal directions of the slanted approaches (see [`Context::approach_offsets`]).
 const SLANTED_DIRECTIONS: usize = 8;
@@ -87,6 +95,7 @@ impl<'a> Context<'a> {
             vmax: robot.max_velocity_rad_per_s(),
             amax: robot.max_acceleration_rad_per_s2(),
             up: DVec3::new(0.0, 0.0, opts.approach_m),
+            finger_pads: FingerPads::of_robot(robot),
             base_inv: problem.robot_base.inverse(),
         }
     }
@@ -147,16 +156,27 @@ impl<'a> Context<'a> {
     /// order tried: straight up at each of [`APPROACH_HEIGHTS`], then slanted 45° from the
     /// vertical towards each of [`SLANTED_DIRECTIONS`] horizontal directions (at the first
     /// height), for a carried part that a straight descent would drive into a neighbour or an
-    /// overhang.
-    pub fn approach_offsets(&self) -> impl Iterator<Item = DVec3> + '_ {
+    /// overhang. With a parallel gripper at `tcp`, the slanted directions that move the fingers
+    /// along their faces (within [`SLANT_ACROSS_FINGERS_MAX`] of them) come first: the open
+    /// fingers stand 3 mm off the part, and a slanted retreat across them dragged a 75 mm
+    /// cylinder just let go of 28 mm along the table (random spec 20).
+    pub fn approach_offsets(&self, tcp: &Pose) -> impl Iterator<Item = DVec3> + '_ {
         let h = self.up.length();
         let straight = APPROACH_HEIGHTS.iter().map(move |&k| self.up * k);
-        let slanted = (0..SLANTED_DIRECTIONS).map(move |k| {
+        let finger_axis = tcp.rotation * DVec3::Y;
+        let parallel_gripper = self.finger_pads.is_some();
+        let slant = move |k: usize| {
             let phi = std::f64::consts::TAU * k as f64 / SLANTED_DIRECTIONS as f64;
             let s = std::f64::consts::FRAC_1_SQRT_2;
             DVec3::new(phi.cos() * s, phi.sin() * s, s) * h
-        });
-        straight.chain(slanted)
+        };
+        let along = move |d: &DVec3| {
+            let across = DVec3::new(d.x, d.y, 0.0).normalize_or_zero().dot(finger_axis);
+            !parallel_gripper || across.abs() <= SLANT_ACROSS_FINGERS_MAX
+        };
+        let first = (0..SLANTED_DIRECTIONS).map(slant).filter(along);
+        let then = (0..SLANTED_DIRECTIONS).map(slant).filter(move |d| !along(d));
+        straight.chain(first).chain(then)
     }
 
     /// The objects that `o` at its final pose rests on or reaches into: their circles overlap,

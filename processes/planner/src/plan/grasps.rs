@@ -8,7 +8,8 @@ use tandem_robot::Joints;
 
 use super::context::Context;
 use super::PlanError;
-use crate::grasp::{default_grasp, grasp_candidates};
+use crate::collision::Body;
+use crate::grasp::{default_grasp, grasp_candidates, FingerPads};
 use crate::motion::ConfigCheck;
 use crate::order::{masked_joint_distance_rad, PickPlace};
 
@@ -93,8 +94,61 @@ pub(super) fn candidates(cx: &Context<'_>, o: usize, extended: bool) -> Vec<(Pic
         all.retain(|c| c.0);
     }
     all.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let all = all.into_iter().map(|(_, d, pp, g)| ((d, pp), g)).collect();
+    let mut all = prefer_finger_friendly(cx, o, all);
     all.truncate(CANDIDATES_MAX);
-    all.into_iter().map(|(_, _, pp, g)| (pp, g)).collect()
+    all.into_iter().map(|((_, pp), g)| (pp, g)).collect()
+}
+
+/// Of the candidates `all` (grasp last), those the gripper's real fingers take best: those
+/// whose part fits the opening, if any, and of them those whose open fingers clear the other
+/// objects at the start and the final pose, if any.
+fn prefer_finger_friendly<T>(cx: &Context<'_>, o: usize, all: Vec<(T, Pose)>) -> Vec<(T, Pose)> {
+    let Some(pads) = cx.finger_pads else {
+        return all;
+    };
+    let parts = &cx.problem.objects[o].parts;
+    let (fit, wide): (Vec<_>, Vec<_>) = all.into_iter().partition(|c| pads.fit(parts, &c.1));
+    if fit.is_empty() {
+        return wide;
+    }
+    // Many candidates share a grasp (one per pick and place configuration).
+    let mut known: Vec<(Pose, bool)> = Vec::new();
+    let (clear, blocked): (Vec<_>, Vec<_>) = fit.into_iter().partition(|c| {
+        if let Some(k) = known.iter().find(|k| k.0 == c.1) {
+            return k.1;
+        }
+        let ok = fingers_clear(cx, o, &pads, &c.1);
+        known.push((c.1, ok));
+        ok
+    });
+    if clear.is_empty() {
+        blocked
+    } else {
+        clear
+    }
+}
+
+/// Whether the open fingers at grasp `g` of object `o` clear every other object, at its start
+/// pose (the others at theirs) and at its final pose (the others at theirs).
+fn fingers_clear(cx: &Context<'_>, o: usize, pads: &FingerPads, g: &Pose) -> bool {
+    let objects = &cx.problem.objects;
+    let at = |own: &Pose, pose_of: &dyn Fn(usize) -> Pose| {
+        let fingers: Vec<Body> = pads
+            .capsules_world(&objects[o].parts, g, own)
+            .into_iter()
+            .map(|(a, b, r)| Body::capsule(a, b, r))
+            .collect();
+        (0..objects.len()).filter(|&k| k != o).all(|k| {
+            let pose = pose_of(k);
+            objects[k].parts.iter().all(|part| {
+                let body = Body::from_part(part, &pose, 0.0);
+                fingers.iter().all(|f| !f.intersects(&body))
+            })
+        })
+    };
+    at(&objects[o].start_pose, &|k| objects[k].start_pose)
+        && at(&cx.finals[o], &|k| cx.finals[k])
 }
 
 /// The grasps of a pass: 0, the four default ones about the tool axis (fingers along the

@@ -169,7 +169,7 @@ impl Motion<'_, '_> {
             let free_pre_pick = |x: &Joints| free.free(x) && held.free(x);
             let lift = cx.coll.check(&env_pick, Some(&carried.resting()));
             let mut any_pre = false;
-            let pre_pick = cx.approach_offsets().find_map(|up| {
+            let pre_pick = cx.approach_offsets(&obj.start_pose.mul_pose(&g)).find_map(|up| {
                 cx.pre_config(&obj.start_pose.mul_pose(&g), up, &pick, &free_pre_pick)
                     .inspect(|_| any_pre = true)
                     .filter(|pre| edge_free(pre, &pick, res, &lift))
@@ -181,7 +181,7 @@ impl Motion<'_, '_> {
             let place = cx.nearest_masked(&pp.place, &pre_pick);
             let set_down = cx.coll.check(&env_place, Some(&carried.resting()));
             let mut any_pre = false;
-            let pre_place = cx.approach_offsets().find_map(|up| {
+            let pre_place = cx.approach_offsets(&cx.finals[o].mul_pose(&g)).find_map(|up| {
                 cx.pre_config(&cx.finals[o].mul_pose(&g), up, &place, &held)
                     .inspect(|_| any_pre = true)
                     .filter(|pre| edge_free(pre, &place, res, &set_down))
