@@ -36,7 +36,8 @@ const GRASP_APPROACH_STEPS: usize = 8;
 /// the tool approaches in the plane across them at every 45° (8), so besides top and side
 /// grasps there are grasps tilted by 45° — the only way to stand up a part shorter than the
 /// wrist is wide, since the tilt turns into the same tilt at the place; the TCP sits
-/// `min(DEFAULT_GRASP_DEPTH_M, reach / 2)` inside the box along the approach, at the middle or
+/// `min(DEFAULT_GRASP_DEPTH_M, reach)` inside the box along the approach (through the middle of
+/// a part thinner than 2 cm: a lying shaft at its widest, where fingers hold it), at the middle or
 /// at ±50% / ±80% (up to 8 mm short of the end) along the remaining axis, so that a long part
 /// can be held near the end that ends up on top. Deterministic order.
 pub fn grasp_candidates(parts: &[ShapePart]) -> Vec<Pose> {
@@ -53,7 +54,7 @@ pub fn grasp_candidates(parts: &[ShapePart]) -> Vec<Pose> {
                 let a = (u * t.cos() + w * t.sin()).normalize();
                 let x_t = y_t.cross(a);
                 let reach = a.abs().dot(e);
-                let depth = DEFAULT_GRASP_DEPTH_M.min(reach / 2.0);
+                let depth = DEFAULT_GRASP_DEPTH_M.min(reach);
                 let entry = c - a * (reach - depth);
                 let along = x_t.abs().dot(e);
                 let limit = (along - 0.008).max(0.0);
@@ -82,7 +83,7 @@ pub const FINGER_SPAN_BEYOND_PART_M: f64 = 0.007;
 
 /// How far the simulated fingers reach past the TCP along the tool axis (metres; tandem-sim's
 /// `FINGER_TIP_BEYOND_TCP_M`).
-pub const FINGER_TIP_BEYOND_TCP_M: f64 = 0.002;
+pub const FINGER_TIP_BEYOND_TCP_M: f64 = 0.001;
 
 /// The gripper's real fingers at a grasp, for choosing among grasps (see
 /// `FingerPads::clear_of`): where they close on the part, not where the tool's fixed capsules

@@ -488,13 +488,13 @@ fn write_fingers(
     Ok((actuator, equality))
 }
 
-/// How far beyond the TCP the finger pads reach (metres, along the tool axis): 2 mm, 5 mm
+/// How far beyond the TCP the finger pads reach (metres, along the tool axis): 1 mm, 4 mm
 /// farther than the planner's finger capsules (which end 3 mm short of the TCP). The planner
-/// puts the TCP half the part's height into a part thinner than 2 cm; pads ending above the
-/// TCP would close on a lying shaft above its widest section and squeeze it out downwards
-/// (it slipped 5 mm when lifted); reaching 2 mm past the TCP they close within 0.5 mm of a
-/// 10 mm shaft's widest section and stay 2 mm above the table under an 8 mm plate.
-pub const FINGER_TIP_BEYOND_TCP_M: f64 = 0.002;
+/// grasps a lying shaft through its axis (`tandem_planner::grasp::grasp_candidates`), so the
+/// pads close below its widest section; pads ending above it squeezed it out downwards (it
+/// stayed on the table). 2 mm touched the table under the fixture's plate, whose grasp puts
+/// the TCP 2 mm above the table.
+pub const FINGER_TIP_BEYOND_TCP_M: f64 = 0.001;
 
 /// Writes the robot's bodies (nested, into `out`) and returns the actuator and equality
 /// sections.

@@ -30,11 +30,21 @@ fn run_with(scene: &str, opts: &SimOptions) -> SimReport {
 }
 
 fn check(r: &SimReport) {
+    check_mode(r, GraspMode::Weld);
+}
+
+fn check_mode(r: &SimReport, mode: GraspMode) {
     eprintln!("{}", serde_json::to_string_pretty(&r.objects).unwrap());
-    assert_eq!(r.grasp_mode, GraspMode::Weld);
+    assert_eq!(r.grasp_mode, mode);
     if let Some(why) = common::off_target(r) {
         panic!("{why}");
     }
+}
+
+fn fingers() -> SimOptions {
+    let mut opts = SimOptions::default();
+    opts.driver.model.grasp = GraspMode::Fingers;
+    opts
 }
 
 #[test]
@@ -66,4 +76,17 @@ fn the_planned_screw_is_where_its_hull_rests() {
 #[test]
 fn the_fixture_executes_within_tolerance_without_unintended_contact() {
     check(&run("fixture"));
+}
+
+#[test]
+fn the_fixture_executes_with_finger_grasps_within_tolerance_without_unintended_contact() {
+    let r = run_with("fixture", &fingers());
+    check_mode(&r, GraspMode::Fingers);
+    // The shafts and gears are held by the fingers; the 200 mm plate and the 100 mm-wide cover
+    // are wider than the gripper opens on every side and stay welded (and say so).
+    for g in &r.grasps {
+        let wide = g.name == "fixture_plate" || g.name == "cover";
+        let expected = if wide { GraspMode::Weld } else { GraspMode::Fingers };
+        assert_eq!(g.held_by, expected, "{g:?}");
+    }
 }
