@@ -95,7 +95,8 @@ pub struct FingerPads {
     /// The pads' extent along the tool axis in the TCP frame (metres, from, to; z points into
     /// the part).
     pub z_m: (f64, f64),
-    /// The pads' half width across the finger axis (metres).
+    /// The pads' half width along their faces (metres): the finger capsule's radius, 7 mm,
+    /// at least the simulated pad's 5 mm.
     pub half_width_m: f64,
 }
 

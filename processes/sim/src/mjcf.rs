@@ -161,6 +161,11 @@ pub struct FingerOptions {
     /// [`FINGER_CLEARANCE_M`] included (4 + 3 = 7 mm). The capsules' 14 mm pads, 5 mm open,
     /// hit parts set 10 mm beside the carried one (3 of 23 random specs).
     pub pad_thickness_m: f64,
+    /// Width of each pad along the finger faces (flange x; metres): 10 mm. The capsules' 14 mm
+    /// put a pad's lower corner 5.7 mm below the TCP when the tool is tilted 45° about the
+    /// finger axis (the planner's grasp that stands plates-and-screw's screw up), and it stuck
+    /// in the table 5.5 mm below instead of closing.
+    pub pad_width_m: f64,
     /// MuJoCo `solimp` of pad contacts (d0, dwidth, width in metres): impedance 0.99 rising to
     /// 0.999 over 1 mm of penetration: a hard pad (a light part is held with less sinking).
     pub solimp: [f64; 3],
@@ -180,6 +185,7 @@ impl Default for FingerOptions {
             torsional_friction_m: 0.01,
             solref_time_s: 0.006,
             pad_thickness_m: 0.004,
+            pad_width_m: 0.010,
             solimp: [0.99, 0.999, 0.001],
         }
     }
@@ -408,8 +414,9 @@ pub fn finger_capsules(robot: &RobotModel) -> Option<(&CapsuleSpec, &CapsuleSpec
 }
 
 /// Writes the two finger bodies into the flange body and returns (the actuator, the equality
-/// coupling the right finger to the left). Each finger is a box pad as wide (flange x) as its
-/// capsule and [`FingerOptions::pad_thickness_m`] thick (flange y), from the capsule's upper
+/// coupling the right finger to the left). Each finger is a box pad
+/// [`FingerOptions::pad_width_m`] wide (flange x) and [`FingerOptions::pad_thickness_m`]
+/// thick (flange y), from the capsule's upper
 /// end to [`FINGER_TIP_BEYOND_TCP_M`] past the TCP,
 /// on a slide joint along flange ±y whose position is the pad's inner face's distance from
 /// the tool axis (0 closed, half the opening at most).
@@ -433,8 +440,8 @@ fn write_fingers(
     let solref = format!("{} 1", f.solref_time_s);
     let solimp = format!("{} {} {}", f.solimp[0], f.solimp[1], f.solimp[2]);
     let half_thick = f.pad_thickness_m / 2.0;
-    if !(half_thick > 0.0 && half_thick.is_finite()) {
-        return Err(SimError::Model("the finger pads need a positive thickness".into()));
+    if !(half_thick > 0.0 && half_thick.is_finite() && f.pad_width_m > 0.0) {
+        return Err(SimError::Model("the finger pads need a positive thickness and width".into()));
     }
     for (c, sign) in [(left, 1.0), (right, -1.0)] {
         let r = c.radius_m;
@@ -451,7 +458,8 @@ fn write_fingers(
             f.damping_n_s_per_m,
             f.armature_kg,
             format_args!(
-                r#"type="box" size="{r} {half_thick} {}" pos="{} {} {}""#,
+                r#"type="box" size="{} {half_thick} {}" pos="{} {} {}""#,
+                f.pad_width_m / 2.0,
                 (z_bottom - z_top) / 2.0,
                 c.a().x,
                 sign * half_thick,
