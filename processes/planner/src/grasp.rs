@@ -106,7 +106,7 @@ impl FingerPads {
         let tool = &robot.tool;
         let fingers: Vec<_> = tool.capsules.iter().filter(|c| c.finger).collect();
         let c = fingers.first()?;
-        if fingers.len() != 2 || !(tool.max_opening_m > 0.0) {
+        if fingers.len() != 2 || tool.max_opening_m.is_nan() || tool.max_opening_m <= 0.0 {
             return None;
         }
         let top = c.a().z.min(c.b().z) - c.radius_m - tool.tcp_offset_m;
