@@ -80,6 +80,36 @@ pub struct ModelOptions {
     /// The fingers of [`GraspMode::Fingers`].
     #[serde(default)]
     pub fingers: FingerOptions,
+    /// MuJoCo's integrator (see [`Integrator`]).
+    #[serde(default)]
+    pub integrator: Integrator,
+}
+
+/// MuJoCo's numerical integrator.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// Semi-implicit Euler (the default): the arm's PD damping is integrated explicitly (stable
+    /// here: step × kv / joint inertia ≤ 1.2 < 2), so the velocities that come out of a step
+    /// are the ones the constraint solver solved for.
+    #[default]
+    Euler,
+    /// MuJoCo's `implicitfast` (the model before issue 22): damping and the actuators'
+    /// velocity gains integrated implicitly. MuJoCo solves the constraints with the plain mass
+    /// matrix and then changes the arm's accelerations by the implicit damping term (step × kv,
+    /// 1.2 × the wrist's inertia here), which the part in the fingers does not share: a carried
+    /// part slid through the pads at up to 18 mm/s (docs/sim.md, Grasp models).
+    ImplicitFast,
+}
+
+impl Integrator {
+    /// MuJoCo's name of the integrator.
+    pub fn mujoco_name(self) -> &'static str {
+        match self {
+            Self::Euler => "Euler",
+            Self::ImplicitFast => "implicitfast",
+        }
+    }
 }
 
 pub use tandem_robot::report::GraspMode;
@@ -116,10 +146,26 @@ pub struct FingerOptions {
     /// Torsional friction of the pads (metres: the radius of the contact patch MuJoCo's
     /// `condim` 4 assumes), which resists a part pivoting about the finger axis.
     pub torsional_friction_m: f64,
-    /// MuJoCo `solref` time constant of pad contacts (seconds, critically damped): 10 ms,
-    /// stiffer than MuJoCo's 20 ms default so a squeezed part sinks less into the pads, and
-    /// above 2 × the 3 ms step so the contact stays stable.
+    /// MuJoCo `solref` time constant of pad contacts (seconds, critically damped): 6 ms, the
+    /// smallest MuJoCo allows at the 3 ms step (2 × the step). MuJoCo's friction holds a
+    /// velocity, not a position: its reference acceleration is −b·(slip velocity), with
+    /// b = 2 / time constant, and it leaves out the part of the pads' acceleration that comes
+    /// from the arm's joint speeds (their centripetal and Coriolis terms), so a carried part
+    /// slips at (that acceleration) / b, whatever the friction coefficient, the cone or the
+    /// no-slip pass. 6 ms slips 0.6 × as fast as the 10 ms before (docs/sim.md).
     pub solref_time_s: f64,
+    /// Thickness of each pad across the finger axis (metres): 4 mm. The planner models the
+    /// fingers as the tool's fixed capsules, which stand inside a part wider than their
+    /// 36 mm; what keeps the fingers off a neighbouring part is then the carried part's own
+    /// collision margin (10 mm), so the pads' outer faces must stay within it, open by
+    /// [`FINGER_CLEARANCE_M`] included (4 + 3 = 7 mm). The capsules' 14 mm pads, 5 mm open,
+    /// hit parts set 10 mm beside the carried one (3 of 23 random specs).
+    pub pad_thickness_m: f64,
+    /// Width of each pad along the finger faces (flange x; metres): 10 mm. The capsules' 14 mm
+    /// put a pad's lower corner 5.7 mm below the TCP when the tool is tilted 45° about the
+    /// finger axis (the planner's grasp that stands plates-and-screw's screw up), and it stuck
+    /// in the table 5.5 mm below instead of closing.
+    pub pad_width_m: f64,
     /// MuJoCo `solimp` of pad contacts (d0, dwidth, width in metres): impedance 0.99 rising to
     /// 0.999 over 1 mm of penetration: a hard pad (a light part is held with less sinking).
     pub solimp: [f64; 3],
@@ -137,7 +183,9 @@ impl Default for FingerOptions {
             armature_kg: 1.0,
             friction: 1.0,
             torsional_friction_m: 0.01,
-            solref_time_s: 0.01,
+            solref_time_s: 0.006,
+            pad_thickness_m: 0.004,
+            pad_width_m: 0.010,
             solimp: [0.99, 0.999, 0.001],
         }
     }
@@ -159,6 +207,7 @@ impl Default for ModelOptions {
             grasp: GraspMode::Weld,
             robot_contact_forces: true,
             fingers: FingerOptions::default(),
+            integrator: Integrator::Euler,
         }
     }
 }
@@ -172,6 +221,7 @@ impl ModelOptions {
             solver_tolerance: 1e-12,
             grasp: GraspMode::Weld,
             robot_contact_forces: false,
+            integrator: Integrator::ImplicitFast,
             ..Self::default()
         }
     }
@@ -364,8 +414,10 @@ pub fn finger_capsules(robot: &RobotModel) -> Option<(&CapsuleSpec, &CapsuleSpec
 }
 
 /// Writes the two finger bodies into the flange body and returns (the actuator, the equality
-/// coupling the right finger to the left). Each finger is a box pad as wide (flange x) and
-/// thick (flange y) as its capsule, from the capsule's upper end to 1 mm short of the TCP,
+/// coupling the right finger to the left). Each finger is a box pad
+/// [`FingerOptions::pad_width_m`] wide (flange x) and [`FingerOptions::pad_thickness_m`]
+/// thick (flange y), from the capsule's upper
+/// end to [`FINGER_TIP_BEYOND_TCP_M`] past the TCP,
 /// on a slide joint along flange ±y whose position is the pad's inner face's distance from
 /// the tool axis (0 closed, half the opening at most).
 fn write_fingers(
@@ -387,6 +439,10 @@ fn write_fingers(
     }
     let solref = format!("{} 1", f.solref_time_s);
     let solimp = format!("{} {} {}", f.solimp[0], f.solimp[1], f.solimp[2]);
+    let half_thick = f.pad_thickness_m / 2.0;
+    if !(half_thick > 0.0 && half_thick.is_finite() && f.pad_width_m > 0.0) {
+        return Err(SimError::Model("the finger pads need a positive thickness and width".into()));
+    }
     for (c, sign) in [(left, 1.0), (right, -1.0)] {
         let r = c.radius_m;
         let z_top = c.a().z.min(c.b().z) - r;
@@ -402,10 +458,11 @@ fn write_fingers(
             f.damping_n_s_per_m,
             f.armature_kg,
             format_args!(
-                r#"type="box" size="{r} {r} {}" pos="{} {} {}""#,
+                r#"type="box" size="{} {half_thick} {}" pos="{} {} {}""#,
+                f.pad_width_m / 2.0,
                 (z_bottom - z_top) / 2.0,
                 c.a().x,
-                sign * r,
+                sign * half_thick,
                 (z_top + z_bottom) / 2.0
             ),
             f.mass_kg,
@@ -439,13 +496,13 @@ fn write_fingers(
     Ok((actuator, equality))
 }
 
-/// How far beyond the TCP the finger pads reach (metres, along the tool axis): 2 mm, 5 mm
+/// How far beyond the TCP the finger pads reach (metres, along the tool axis): 1 mm, 4 mm
 /// farther than the planner's finger capsules (which end 3 mm short of the TCP). The planner
-/// puts the TCP half the part's height into a part thinner than 2 cm; pads ending above the
-/// TCP would close on a lying shaft above its widest section and squeeze it out downwards
-/// (it slipped 5 mm when lifted); reaching 2 mm past the TCP they close within 0.5 mm of a
-/// 10 mm shaft's widest section and stay 2 mm above the table under an 8 mm plate.
-pub const FINGER_TIP_BEYOND_TCP_M: f64 = 0.002;
+/// grasps a lying shaft through its axis (`tandem_planner::grasp::grasp_candidates`), so the
+/// pads close below its widest section; pads ending above it squeezed it out downwards (it
+/// stayed on the table). 2 mm touched the table under the fixture's plate, whose grasp puts
+/// the TCP 2 mm above the table.
+pub const FINGER_TIP_BEYOND_TCP_M: f64 = 0.001;
 
 /// Writes the robot's bodies (nested, into `out`) and returns the actuator and equality
 /// sections.
@@ -712,8 +769,9 @@ pub fn try_to_mjcf(
     writeln!(xml, r#"  <compiler angle="radian" autolimits="true"/>"#).map_err(fmt_err)?;
     writeln!(
         xml,
-        r#"  <option timestep="{}" integrator="implicitfast" noslip_iterations="{}" tolerance="{}" iterations="{}" sleep_tolerance="{}" gravity="0 0 -9.81">"#,
+        r#"  <option timestep="{}" integrator="{}" noslip_iterations="{}" tolerance="{}" iterations="{}" sleep_tolerance="{}" gravity="0 0 -9.81">"#,
         opts.timestep_s,
+        opts.integrator.mujoco_name(),
         opts.noslip_iterations,
         opts.solver_tolerance,
         opts.solver_iterations,
@@ -739,41 +797,11 @@ pub fn try_to_mjcf(
     Ok(xml)
 }
 
-/// Distance of the part's surface from the tool axis along the tool's +y and −y (metres):
-/// the support of `parts` (object frame) in the directions ±y of a TCP at which the object
-/// sits at `obj_in_tcp`.
-pub fn finger_reach_m(parts: &[ShapePart], obj_in_tcp: &Pose) -> (f64, f64) {
-    let y_obj = obj_in_tcp.rotation.conjugate() * DVec3::Y;
-    // The TCP's origin in the object frame.
-    let tcp_in_obj = obj_in_tcp.inverse().translation;
-    let support = |d: DVec3| -> f64 {
-        parts
-            .iter()
-            .map(|p| d.dot(p.pose.translation - tcp_in_obj) + shape_support(&p.shape, p.pose.rotation.conjugate() * d))
-            .fold(f64::NEG_INFINITY, f64::max)
-    };
-    (support(y_obj), support(-y_obj))
-}
-
-/// Support function of a shape in its own frame: the largest `d · x` over its points.
-fn shape_support(shape: &Shape, d: DVec3) -> f64 {
-    match shape {
-        Shape::Box { half_extents_m: h } => d.abs().dot(*h),
-        Shape::Cylinder { radius_m, half_height_m } => {
-            radius_m * d.truncate().length() + half_height_m * d.z.abs()
-        }
-        Shape::Sphere { radius_m } => radius_m * d.length(),
-        Shape::Capsule { radius_m, half_height_m } => radius_m * d.length() + half_height_m * d.z.abs(),
-        Shape::ConvexMesh { vertices_m, .. } => vertices_m
-            .iter()
-            .map(|v| d.dot(*v))
-            .fold(f64::NEG_INFINITY, f64::max),
-    }
-}
+pub use tandem_robot::shape::finger_reach_m;
 
 /// Clearance the fingers open beyond the part on each side before a grasp and when they let
 /// go (metres).
-pub const FINGER_CLEARANCE_M: f64 = 0.005;
+pub const FINGER_CLEARANCE_M: f64 = 0.003;
 
 /// Whether the gripper opens wide enough for the part at this grasp: the fingers close
 /// symmetrically about the tool axis, so the farther side plus a millimetre must be within
