@@ -157,6 +157,9 @@ fn check_bridge(bin: &std::path::Path, specs: &[super::supervise::ProcessSpec]) 
     let out = std::process::Command::new(bin.join(BRIDGE))
         .args(&bridge.args)
         .arg("--check-config")
+        // its error is the message, not a backtrace of where anyhow made it
+        .env("RUST_BACKTRACE", "0")
+        .env("RUST_LIB_BACKTRACE", "0")
         .output()
         .with_context(|| format!("running {}", bin.join(BRIDGE).display()))?;
     let text = |b: &[u8]| String::from_utf8_lossy(b).trim().to_string();
