@@ -51,7 +51,7 @@ fn xr_digests(name: &str, path: &Path) -> BTreeMap<u64, HullDigest> {
 fn viz_digests(journal: &Journal) -> BTreeMap<u64, HullDigest> {
     let (rec, _storage) = recording_in_memory("hull-digest-test").expect("recording");
     let mut viz = VizLogger::try_new(rec, &journal.scene).expect("viz");
-    let opts = ReplayOptions { until: None, skip_plan: true, plan_seed: 0, targets: None };
+    let opts = ReplayOptions { until: None, skip_plan: true, plan_seed: 0, settled: None };
     replay_journal(journal, &mut viz, &opts, &|_, _| Err("no planning".into()), &mut |_, _| {}).expect("replay");
     viz.hull_digests().clone()
 }

@@ -46,8 +46,9 @@ pub enum PlanPayload {
     Failed(String),
 }
 
-/// The settled targets of an assembly spec (sim → planner): authored poses, then gravity and
-/// contact, then rest; the planner plans to these poses.
+/// The settled poses of an assembly spec (sim → planner): authored poses, then gravity and
+/// contact, then rest, and the same from the start poses; the planner plans from the settled
+/// starts to the settled targets.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TargetsPayload {
@@ -55,6 +56,8 @@ pub enum TargetsPayload {
     Settled {
         /// Each object's settled world pose, in scene order.
         poses: Vec<tandem_journal::Pose>,
+        /// Each object's settled start pose, in scene order.
+        start_poses: Vec<tandem_journal::Pose>,
         /// Each object's distance from its authored position, in millimetres, in scene order.
         displacement_mm: Vec<f64>,
         /// Whether every object came to rest within the settling time.

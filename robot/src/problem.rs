@@ -149,14 +149,27 @@ pub enum ProblemError {
     /// An object has no geometry.
     #[error("object {0:?} has no collision parts")]
     NoGeometry(String),
-    /// Target poses given for another number of objects.
-    #[error("{poses} target poses for {objects} objects")]
-    TargetCount {
+    /// Settled poses given for another number of objects.
+    #[error("{poses} {what} poses for {objects} objects")]
+    PoseCount {
+        /// Which poses: "target" or "start".
+        what: &'static str,
         /// Poses given.
         poses: usize,
         /// Objects in the problem.
         objects: usize,
     },
+}
+
+/// Where the simulator's parts come to rest, one pose per object in problem order: from their
+/// authored starts (`starts`) and from the arrangement the person made (`targets`). The export
+/// pipeline plans from and to these poses (tandem-sim settles, tandem-planner plans).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct SettledPoses {
+    /// Each object's start at rest.
+    pub starts: Vec<Pose>,
+    /// Each object's target at rest.
+    pub targets: Vec<Pose>,
 }
 
 /// Index of a validated problem: names resolved to positions, tree in deterministic order.
@@ -228,11 +241,34 @@ impl PlanningProblem {
     /// plan is made for, in place of the authored poses. The export pipeline plans to where the
     /// parts come to rest, and the simulator checks the execution against the same poses.
     pub fn try_set_targets(&mut self, poses: &[Pose]) -> Result<(), ProblemError> {
+        self.try_set_poses("target", poses, |o| &mut o.authored_pose)
+    }
+
+    /// Makes `poses` (one per object, in order: where the simulator's parts came to rest from
+    /// their authored starts) the start poses the plan picks the parts from. An authored start
+    /// is rarely a rest: plates-and-screw's screw, authored level, lies on its head and tip 9.8°
+    /// from level, and a grasp planned for the authored pose holds it 10° off.
+    pub fn try_set_starts(&mut self, poses: &[Pose]) -> Result<(), ProblemError> {
+        self.try_set_poses("start", poses, |o| &mut o.start_pose)
+    }
+
+    /// Both settled pose sets of `settled` ([`Self::try_set_starts`], [`Self::try_set_targets`]).
+    pub fn try_set_settled(&mut self, settled: &SettledPoses) -> Result<(), ProblemError> {
+        self.try_set_starts(&settled.starts)?;
+        self.try_set_targets(&settled.targets)
+    }
+
+    fn try_set_poses(
+        &mut self,
+        what: &'static str,
+        poses: &[Pose],
+        field: impl Fn(&mut ObjectInput) -> &mut Pose,
+    ) -> Result<(), ProblemError> {
         if poses.len() != self.objects.len() {
-            return Err(ProblemError::TargetCount { poses: poses.len(), objects: self.objects.len() });
+            return Err(ProblemError::PoseCount { what, poses: poses.len(), objects: self.objects.len() });
         }
         for (o, p) in self.objects.iter_mut().zip(poses) {
-            o.authored_pose = *p;
+            *field(o) = *p;
         }
         Ok(())
     }

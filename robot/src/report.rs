@@ -10,6 +10,9 @@ pub struct SettleEntry {
     pub name: String,
     /// Distance between the authored and the settled position (millimetres).
     pub displacement_mm: f64,
+    /// Distance between the start and the settled start position (millimetres).
+    #[serde(default)]
+    pub start_displacement_mm: f64,
 }
 
 /// One object's final error against its target.

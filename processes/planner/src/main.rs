@@ -1,5 +1,5 @@
 //! `tandem-planner`: on export, builds the planning problem from the assembly spec (the scene
-//! and the exported hierarchy) with the targets the simulator settled for it (tandem-sim
+//! and the exported hierarchy) with the starts and targets the simulator settled for it (tandem-sim
 //! publishes them), plans it for the UR5 and publishes the plan, or the reason planning failed
 //! in plain words (kept for late joiners). Blocks on a wait set; stops
 //! cleanly on SIGINT or SIGTERM (a plan under way is finished first).
@@ -14,6 +14,7 @@ use tandem_ipc_types::{
     AssemblySpecHeader, PlanHeader, TargetsHeader, Topic, LAYOUT_VERSION,
 };
 use tandem_planner::plan::try_plan_ur5;
+use tandem_robot::problem::SettledPoses;
 use tandem_robot::spec::try_problem;
 
 /// Command-line arguments.
@@ -39,8 +40,9 @@ fn plan(bytes: &[u8], targets: &[u8], seed: u64) -> Result<serde_json::Value, St
         .map_err(|e| format!("the settled targets do not decode: {e}"))?
     {
         TargetsPayload::Failed(reason) => return Err(format!("no settled targets: {reason}")),
-        TargetsPayload::Settled { poses, .. } => {
-            problem.try_set_targets(&poses).map_err(|e| format!("the settled targets: {e}"))?;
+        TargetsPayload::Settled { poses, start_poses, .. } => {
+            let settled = SettledPoses { starts: start_poses, targets: poses };
+            problem.try_set_settled(&settled).map_err(|e| format!("the settled poses: {e}"))?;
         }
     }
     let plan = try_plan_ur5(&problem, seed).map_err(|e| format!("planning failed: {e}"))?;

@@ -23,7 +23,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let robot = RobotModel::try_ur5()?;
     let scene0 = SimScene::try_from_problem_and_scene(&problem, &j.scene)?;
     let settled0 = try_settle(&scene0, &SimOptions::default())?;
-    problem.try_set_targets(&settled0.poses)?;
+    problem.try_set_settled(&settled0.settled_poses())?;
     let cache = "/tmp/tandem-gear-plan.json";
     let plan: Plan = match std::fs::read_to_string(cache) {
         Ok(s) => serde_json::from_str(&s)?,

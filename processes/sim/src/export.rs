@@ -1,12 +1,13 @@
 //! The simulator's half of the export pipeline, in one place for tandem-sim, `tandem replay`,
 //! the benches and the examples: the exported hierarchy's assembly spec is *settled* (authored
-//! poses, then gravity and contact, then rest); the planner plans to the settled poses
-//! ([`tandem_robot::problem::PlanningProblem::try_set_targets`]); the plan is then *executed*
-//! against the same targets.
+//! poses, then gravity and contact, then rest, and the same from the start poses); the planner
+//! plans from the settled starts to the settled targets
+//! ([`tandem_robot::problem::PlanningProblem::try_set_settled`]); the plan is then *executed*
+//! from the same starts against the same targets.
 
 use tandem_journal::{Pose, Scene, State};
 use tandem_robot::plan::Plan;
-use tandem_robot::problem::{PlanningProblem, ProblemError};
+use tandem_robot::problem::{PlanningProblem, ProblemError, SettledPoses};
 use tandem_robot::spec::SpecError;
 use tandem_robot::report::SimReport;
 use tandem_robot::{RobotError, RobotModel};
@@ -23,7 +24,7 @@ pub enum ExportError {
     #[error("the assembly spec is not a planning problem: {0}")]
     Spec(#[source] SpecError),
     /// The settled poses do not fit the spec.
-    #[error("the settled targets do not fit the assembly spec: {0}")]
+    #[error("the settled poses do not fit the assembly spec: {0}")]
     Targets(#[source] ProblemError),
     /// The simulated scene could not be built from the spec and the scene.
     #[error("the simulated scene: {0}")]
@@ -39,12 +40,12 @@ pub enum ExportError {
     Execute(#[source] SimError),
 }
 
-/// The assembly spec of the exported `state` of `scene`, with `targets` (settled poses) as the
-/// poses the plan is made for when given.
-pub fn try_export_problem(scene: &Scene, state: &State, targets: Option<&[Pose]>) -> Result<PlanningProblem, ExportError> {
+/// The assembly spec of the exported `state` of `scene`, with the settled starts and targets
+/// as the poses the plan is made for when given.
+pub fn try_export_problem(scene: &Scene, state: &State, settled: Option<&SettledPoses>) -> Result<PlanningProblem, ExportError> {
     let mut problem = tandem_robot::spec::try_problem(scene, state).map_err(ExportError::Spec)?;
-    if let Some(poses) = targets {
-        problem.try_set_targets(poses).map_err(ExportError::Targets)?;
+    if let Some(poses) = settled {
+        problem.try_set_settled(poses).map_err(ExportError::Targets)?;
     }
     Ok(problem)
 }
@@ -58,8 +59,8 @@ pub fn try_settle_export(scene: &Scene, state: &State, opts: &SimOptions) -> Res
 }
 
 /// Executes `plan`, made for the settled poses of `settled` (for the authored poses without
-/// it), in the simulated scene of the exported `state` (objects at their start poses, the arm
-/// at the plan's home); `observe` sees every published simulator state. The report checks
+/// it), in the simulated scene of the exported `state` (objects at their settled start poses,
+/// the arm at the plan's home); `observe` sees every published simulator state. The report checks
 /// each object against those targets and lists the settling displacements.
 pub fn try_execute_export(
     scene: &Scene,
@@ -69,7 +70,7 @@ pub fn try_execute_export(
     opts: &SimOptions,
     observe: &mut dyn FnMut(&JointState, &[Pose]),
 ) -> Result<SimReport, ExportError> {
-    let problem = try_export_problem(scene, state, settled.map(|s| s.poses.as_slice()))?;
+    let problem = try_export_problem(scene, state, settled.map(SettleResult::settled_poses).as_ref())?;
     let sim_scene = SimScene::try_from_problem_and_scene(&problem, scene).map_err(ExportError::Scene)?;
     let robot = RobotModel::try_ur5().map_err(ExportError::Robot)?;
     try_simulate_observed(&sim_scene, &robot, plan, settled, opts, observe).map_err(ExportError::Execute)

@@ -1,8 +1,8 @@
 //! `tandem-sim`: settles every assembly spec (authored poses, then gravity and contact, then
-//! rest) and publishes the settled poses as the planner's targets; then executes the planner's
-//! plan in MuJoCo. Publishes the simulation state (joint states and every object's pose) at the
-//! driver's state rate (60 Hz of simulated time) while it runs, then the report (with the
-//! settling displacements, or the reason the plan could not be executed); the latest of each
+//! rest, and the same from the start poses) and publishes the settled poses as the planner's
+//! starts and targets; then executes the planner's plan in MuJoCo. Publishes the simulation
+//! state (joint states and every object's pose) at the driver's state rate (60 Hz of simulated
+//! time) while it runs, then the report (with the settling displacements, or the reason the plan could not be executed); the latest of each
 //! is kept for late joiners. Blocks on a wait set; stops cleanly on SIGINT or SIGTERM (a run
 //! under way is finished first).
 
@@ -124,6 +124,7 @@ fn main() -> anyhow::Result<()> {
                     tracing::info!(seq = sh.seq, rested = r.rested, sim_time_s = r.time_s, max_displacement_mm = max_mm, "settled targets published");
                     (1, TargetsPayload::Settled {
                         poses: r.poses.clone(),
+                        start_poses: r.start_poses.clone(),
                         displacement_mm: r.entries.iter().map(|e| e.displacement_mm).collect(),
                         rested: r.rested,
                     })

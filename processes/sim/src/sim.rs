@@ -4,6 +4,7 @@ use std::time::Instant;
 
 use mujoco_rs::prelude::*;
 use tandem_robot::plan::{Plan, SegmentKind};
+use tandem_robot::problem::SettledPoses;
 use tandem_robot::{Kinematics, RobotModel};
 use tandem_journal::Pose;
 
@@ -59,14 +60,25 @@ impl Default for SimOptions {
 /// What settling produced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SettleResult {
-    /// Settled world pose of each object, in scene order: the planner's new targets.
+    /// Settled world pose of each object from its authored pose, in scene order: the planner's
+    /// new targets.
     pub poses: Vec<Pose>,
+    /// Settled world pose of each object from its start pose, in scene order: where the plan
+    /// picks it up (and where execution starts it).
+    pub start_poses: Vec<Pose>,
     /// Displacement of each object, for the report.
     pub entries: Vec<SettleEntry>,
-    /// Simulated settling time (seconds).
+    /// Simulated settling time, both settles together (seconds).
     pub time_s: f64,
-    /// Whether every object came to rest before `settle_max_s`.
+    /// Whether every object came to rest before `settle_max_s`, in both settles.
     pub rested: bool,
+}
+
+impl SettleResult {
+    /// The settled starts and targets, for [`tandem_robot::problem::PlanningProblem::try_set_settled`].
+    pub fn settled_poses(&self) -> SettledPoses {
+        SettledPoses { starts: self.start_poses.clone(), targets: self.poses.clone() }
+    }
 }
 
 fn body_pose(data: &MjData<&MjModel>, body: usize) -> Pose {
@@ -78,11 +90,42 @@ fn body_pose(data: &MjData<&MjModel>, body: usize) -> Pose {
     )
 }
 
-/// Settles `scene` from its authored poses under gravity and contact (no robot) until every
-/// object is at rest (or `settle_max_s` has passed).
+/// Settles `scene` twice under gravity and contact (no robot), each time until every object is
+/// at rest (or `settle_max_s` has passed): from its authored poses (the planner's targets) and
+/// from its start poses (where the plan picks the parts up).
 pub fn try_settle(scene: &SimScene, opts: &SimOptions) -> Result<SettleResult, SimError> {
+    let targets = settle_from(scene, InitialPoses::Authored, opts)?;
+    let starts = settle_from(scene, InitialPoses::Start, opts)?;
+    let entries = scene
+        .objects
+        .iter()
+        .zip(targets.poses.iter().zip(&starts.poses))
+        .map(|(o, (t, s))| SettleEntry {
+            name: o.name.clone(),
+            displacement_mm: (t.translation - o.authored_pose.translation).length() * 1e3,
+            start_displacement_mm: (s.translation - o.start_pose.translation).length() * 1e3,
+        })
+        .collect();
+    Ok(SettleResult {
+        poses: targets.poses,
+        start_poses: starts.poses,
+        entries,
+        time_s: targets.time_s + starts.time_s,
+        rested: targets.rested && starts.rested,
+    })
+}
+
+/// One settle's outcome.
+struct Settled {
+    poses: Vec<Pose>,
+    time_s: f64,
+    rested: bool,
+}
+
+/// Settles `scene` from `initial` until every object is at rest (or `settle_max_s` has passed).
+fn settle_from(scene: &SimScene, initial: InitialPoses, opts: &SimOptions) -> Result<Settled, SimError> {
     let mopts: &ModelOptions = &opts.driver.model;
-    let xml = try_to_mjcf(scene, None, InitialPoses::Authored, mopts)?;
+    let xml = try_to_mjcf(scene, None, initial, mopts)?;
     let model = MjModel::from_xml_string(&xml).map_err(|e| SimError::Model(e.to_string()))?;
     let mut data = MjData::new(&model);
     data.forward();
@@ -121,19 +164,8 @@ pub fn try_settle(scene: &SimScene, opts: &SimOptions) -> Result<SettleResult, S
             break;
         }
     }
-    let poses: Vec<Pose> = bodies.iter().map(|&b| body_pose(&data, b)).collect();
-    let entries = scene
-        .objects
-        .iter()
-        .zip(&poses)
-        .map(|(o, p)| SettleEntry {
-            name: o.name.clone(),
-            displacement_mm: (p.translation - o.authored_pose.translation).length() * 1e3,
-        })
-        .collect();
-    Ok(SettleResult {
-        poses,
-        entries,
+    Ok(Settled {
+        poses: bodies.iter().map(|&b| body_pose(&data, b)).collect(),
         time_s: data.time(),
         rested,
     })
@@ -307,7 +339,7 @@ pub fn rested_targets(
     for (o, t) in at_targets.objects.iter_mut().zip(targets) {
         o.authored_pose = *t;
     }
-    Ok(try_settle(&at_targets, opts)?.poses)
+    Ok(settle_from(&at_targets, InitialPoses::Authored, opts)?.poses)
 }
 
 /// Pose of each object in the TCP frame while the plan carries it: the TCP at the end of the

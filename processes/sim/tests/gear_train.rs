@@ -22,7 +22,7 @@ fn run() -> SimReport {
     let opts = SimOptions::default();
     let settled = try_settle_export(&j.scene, &state, &opts).unwrap();
     // The settled poses are the planner's targets.
-    let problem = try_export_problem(&j.scene, &state, Some(&settled.poses)).unwrap();
+    let problem = try_export_problem(&j.scene, &state, Some(&settled.settled_poses())).unwrap();
     let robot = RobotModel::try_ur5().unwrap();
     let plan = try_plan(&problem, &robot, &PlanOptions { seed: 7, ..PlanOptions::default() }).unwrap();
     try_execute_export(&j.scene, &state, Some(&settled), &plan, &opts, &mut |_, _| {}).unwrap()

@@ -7,26 +7,44 @@ mod common;
 
 use std::path::PathBuf;
 
-use tandem_journal::Journal;
+use tandem_journal::{Journal, Pose};
 use tandem_planner::plan::{try_plan, PlanOptions};
-use tandem_robot::RobotModel;
+use tandem_robot::plan::{Plan, SegmentKind};
+use tandem_robot::problem::PlanningProblem;
+use tandem_robot::{Kinematics, RobotModel};
+use tandem_sim::driver::JointState;
 use tandem_sim::mjcf::GraspMode;
-use tandem_sim::{try_execute_export, try_export_problem, try_settle_export, SimOptions, SimReport};
+use tandem_sim::{ExportError, try_execute_export, try_export_problem, try_settle_export, SimOptions, SimReport};
 
 fn run(scene: &str) -> SimReport {
     run_with(scene, &SimOptions::default())
 }
 
 fn run_with(scene: &str, opts: &SimOptions) -> SimReport {
+    run_observed(scene, opts, &mut |_, _, _| {}).unwrap()
+}
+
+/// Sees the planning problem, the plan and one simulator state (joints, object poses).
+type Observer<'a> = dyn FnMut(&PlanningProblem, &Plan, (&JointState, &[Pose])) + 'a;
+
+/// Settles, plans and executes `scene`'s journal as `tandem demo` does; `observe` sees the
+/// planning problem (the settled starts and targets), the plan and every simulator state.
+fn run_observed(
+    scene: &str,
+    opts: &SimOptions,
+    observe: &mut Observer,
+) -> Result<SimReport, ExportError> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join(format!("../../tests/journals/script-{scene}.mcap"));
     let j = Journal::open(&path).unwrap();
     let state = j.replay().unwrap();
     let settled = try_settle_export(&j.scene, &state, opts).unwrap();
-    let problem = try_export_problem(&j.scene, &state, Some(&settled.poses)).unwrap();
+    let problem = try_export_problem(&j.scene, &state, Some(&settled.settled_poses())).unwrap();
     let robot = RobotModel::try_ur5().unwrap();
     let plan = try_plan(&problem, &robot, &PlanOptions::default()).unwrap();
-    try_execute_export(&j.scene, &state, Some(&settled), &plan, opts, &mut |_, _| {}).unwrap()
+    try_execute_export(&j.scene, &state, Some(&settled), &plan, opts, &mut |js, poses| {
+        observe(&problem, &plan, (js, poses))
+    })
 }
 
 fn check(r: &SimReport) {
@@ -71,6 +89,42 @@ fn the_planned_screw_is_where_its_hull_rests() {
         screw.target_rest_shift_mm < 0.5 && screw.target_rest_shift_deg < 0.5,
         "{screw:?}"
     );
+}
+
+#[test]
+fn the_fingers_hold_the_screw_as_planned_because_the_plan_picks_it_where_it_lies() {
+    // The screw is authored level; it comes to rest on its head and tip, 9.8° from level. The
+    // plan picks it up where it lies (the settled start), so once lifted it sits in the
+    // fingers as planned: the pose in the tool frame at the planned grasp.
+    let k = Kinematics::try_ur5().unwrap();
+    let mut lifted: Option<(Pose, Pose)> = None;
+    // Only the grasp is this test's claim; the carry may still end in a gripper error.
+    let run = run_observed("plates-and-screw", &fingers(), &mut |problem, plan, (js, poses)| {
+        let i = problem.objects.iter().position(|o| o.name == "screw").unwrap();
+        let start = problem.objects[i].start_pose;
+        if lifted.is_some() || poses[i].translation.z < start.translation.z + 0.02 {
+            return;
+        }
+        let pick = plan
+            .segments
+            .iter()
+            .find(|s| s.kind == SegmentKind::Transit && s.object == "screw")
+            .and_then(|s| s.trajectory.waypoints.last())
+            .unwrap();
+        let planned = k.fk_tcp_pose(pick).inverse().mul_pose(&start);
+        let held = k.fk_tcp_pose(&js.positions_rad).inverse().mul_pose(&poses[i]);
+        lifted = Some((planned, held));
+    });
+    if let Err(e @ (ExportError::Spec(_) | ExportError::Targets(_) | ExportError::Scene(_) | ExportError::Settle(_) | ExportError::Robot(_))) = run {
+        panic!("{e}");
+    }
+    let (planned, held) = lifted.expect("the screw was never lifted 2 cm");
+    let (d_mm, d_deg) = (
+        (planned.translation - held.translation).length() * 1e3,
+        tandem_sim::angle_between_rad(&planned.rotation, &held.rotation).to_degrees(),
+    );
+    eprintln!("held {d_mm:.2} mm and {d_deg:.2} deg from the planned grasp");
+    assert!(d_mm < 2.0 && d_deg < 2.0, "the screw is held {d_mm:.1} mm and {d_deg:.1} deg off the planned grasp");
 }
 
 #[test]

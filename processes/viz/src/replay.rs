@@ -21,10 +21,10 @@ pub struct ReplayOptions {
     pub skip_plan: bool,
     /// Seed of the planner.
     pub plan_seed: u64,
-    /// The poses the plan is made for, in scene order: the simulator's settled poses, as in the
-    /// live pipeline (tandem-sim settles, tandem-planner plans to them). `None`: the authored
-    /// poses.
-    pub targets: Option<Vec<tandem_journal::Pose>>,
+    /// The poses the plan is made from and for, in scene order: the simulator's settled starts
+    /// and targets, as in the live pipeline (tandem-sim settles, tandem-planner plans with
+    /// them). `None`: the authored poses.
+    pub settled: Option<tandem_robot::problem::SettledPoses>,
 }
 
 /// Plans an assembly spec with a seed (the caller's planner: `tandem_planner::plan::try_plan`
@@ -162,8 +162,8 @@ pub fn replay_journal(
         let attempt = tandem_robot::spec::try_problem(&journal.scene, &state)
             .map_err(|e| e.to_string())
             .and_then(|mut problem| {
-                if let Some(targets) = &opts.targets {
-                    problem.try_set_targets(targets).map_err(|e| e.to_string())?;
+                if let Some(settled) = &opts.settled {
+                    problem.try_set_settled(settled).map_err(|e| e.to_string())?;
                 }
                 planner(&problem, opts.plan_seed)
             });

@@ -102,7 +102,7 @@ fn main() -> Result<()> {
         }
     }
     let settled = settled.context("no settling with the default settings")?;
-    problem.try_set_targets(&settled.poses)?;
+    problem.try_set_settled(&settled.settled_poses())?;
     let geoms: usize = scene.objects.iter().map(|o| o.parts.len()).sum();
 
     match try_plan(

@@ -57,13 +57,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     bar.set_message("replaying");
     // As in the live pipeline, the plan is made for the simulator's settled poses.
     let settled = if args.no_plan { None } else { settle_exported(&journal, args.until)? };
-    let targets = settled.as_ref().and_then(|s| s.as_ref().ok()).map(|s| {
-        s.poses.clone()
-    });
+    let poses = settled.as_ref().and_then(|s| s.as_ref().ok()).map(tandem_sim::SettleResult::settled_poses);
     if let Some(Err(reason)) = &settled {
         println!("settling failed, planning for the authored poses: {reason}");
     }
-    let opts = ReplayOptions { until: args.until, skip_plan: args.no_plan, plan_seed: args.seed, targets };
+    let opts = ReplayOptions { until: args.until, skip_plan: args.no_plan, plan_seed: args.seed, settled: poses };
     let report = replay_journal(&journal, &mut viz, &opts, &plan_ur5, &mut |done, total| {
         bar.set_length(total);
         bar.set_position(done);
