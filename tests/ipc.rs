@@ -192,7 +192,13 @@ fn demo_scene(name: &str) -> (serde_json::Value, String) {
 fn the_demo_runs_the_fixture_scene_through_every_process() {
     let (report, stdout) = demo_scene("fixture");
     assert_eq!(report["journal"]["same_as_one_process_run"], true, "{report}");
-    assert_eq!(report["plan"]["order"].as_array().map(Vec::len), Some(6), "the fixture's six objects: {report}");
+    // The shafts and gears are moved; the plate and the cover, absolute and already where they
+    // belong (their settled start is their settled target), are left in place; all six are on
+    // target in MuJoCo.
+    let mut moved: Vec<&str> = report["plan"]["order"].as_array().map(|a| a.iter().filter_map(|v| v.as_str()).collect()).unwrap_or_default();
+    moved.sort_unstable();
+    assert_eq!(moved, ["gear_1", "gear_2", "shaft_1", "shaft_2"], "the fixture's moving parts: {report}");
+    assert_eq!(report["sim"]["objects"].as_array().map(Vec::len), Some(6), "the fixture's six objects: {report}");
     assert_eq!(report["sim"]["success"], true, "{report}");
     assert!(stdout.contains("script fixture on scene fixture"), "{stdout}");
     // an unknown scene is a usage error that lists the bundled ones

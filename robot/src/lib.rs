@@ -4,7 +4,7 @@
 //! - [`robot`]: the UR5 description (DH chain, limits, collision capsules, tool) and
 //!   [`kinematics`] (FK, analytic IK);
 //! - [`shape`]: the collision shapes of planner and simulator, and the one mapping from a
-//!   journal geometry to them;
+//!   journal geometry to them ([`slabs`]: a mesh's convex pieces for the simulator);
 //! - [`problem`]: the assembly spec as data (objects, groups, table, obstacles) and its
 //!   validation; [`spec`] builds it from a journal's scene and exported state;
 //! - [`plan`]: the plan (placements, order, precedence, segments), each segment's
@@ -17,6 +17,7 @@ pub mod problem;
 pub mod report;
 pub mod robot;
 pub mod shape;
+pub mod slabs;
 pub mod spec;
 pub mod trajectory;
 

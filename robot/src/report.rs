@@ -69,6 +69,11 @@ pub struct GraspEntry {
     pub held_by: GraspMode,
     /// The part's width across the fingers at the planned grasp (millimetres).
     pub width_mm: f64,
+    /// The fingers' opening once they closed on it (millimetres; the last grasp of it; none
+    /// when welded): what they hold, where `width_mm` is the whole part's (a screw held by its
+    /// 5 mm shaft under its 10.4 mm head).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub closed_mm: Option<f64>,
     /// Why a part was welded in the finger model (empty otherwise).
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub note: String,

@@ -189,7 +189,9 @@ pub enum PartsFor {
     /// annular sectors between its bore (the inner edges tangent to the bore circle, so a shaft
     /// of the bore's radius fits) and its pitch circle (meshing gears touch at their pitch
     /// circles instead of interpenetrating with their teeth), or one cylinder of the pitch
-    /// radius without a bore; a mesh becomes its convex hull.
+    /// radius without a bore; a mesh becomes its convex slabs along its z
+    /// ([`crate::slabs::convex_slabs`]: a screw's head and shaft), or its convex hull where it
+    /// has no such slabs.
     Contact,
 }
 
@@ -257,9 +259,11 @@ pub fn parts_of_geometry(g: &Geometry, purpose: PartsFor) -> Option<Vec<ShapePar
                         pose: Pose::from_translation(centre),
                     }])
                 }
-                PartsFor::Contact => one(Shape::ConvexMesh {
-                    vertices_m: mesh.vertices.clone(),
-                    volume_m3,
+                PartsFor::Contact => crate::slabs::convex_slabs(mesh).or_else(|| {
+                    one(Shape::ConvexMesh {
+                        vertices_m: mesh.vertices.clone(),
+                        volume_m3,
+                    })
                 }),
             }
         }

@@ -35,10 +35,11 @@ const GRASP_APPROACH_STEPS: usize = 8;
 /// hand. The fingers close along one of the object's box axes (either way round, 6 choices);
 /// the tool approaches in the plane across them at every 45° (8), so besides top and side
 /// grasps there are grasps tilted by 45° — the only way to stand up a part shorter than the
-/// wrist is wide, since the tilt turns into the same tilt at the place; the TCP sits
-/// `min(DEFAULT_GRASP_DEPTH_M, reach)` inside the box along the approach (through the middle of
-/// a part thinner than 2 cm: a lying shaft at its widest, where fingers hold it), at the middle or
-/// at ±50% / ±80% (up to 8 mm short of the end) along the remaining axis, so that a long part
+/// wrist is wide, since the tilt turns into the same tilt at the place; at the middle or at
+/// ±50% / ±80% (up to 8 mm short of the end) along the remaining axis, the TCP sits
+/// `min(DEFAULT_GRASP_DEPTH_M, reach)` inside the box along the approach, `reach` measured
+/// through that point ([`reach_along`]; through the middle of a part thinner than 2 cm there:
+/// a lying shaft at its widest, where fingers hold it), so that a long part
 /// can be held near the end that ends up on top. Deterministic order.
 pub fn grasp_candidates(parts: &[ShapePart]) -> Vec<Pose> {
     let (c, e) = local_aabb(parts);
@@ -53,9 +54,6 @@ pub fn grasp_candidates(parts: &[ShapePart]) -> Vec<Pose> {
                 let t = std::f64::consts::TAU * k as f64 / GRASP_APPROACH_STEPS as f64;
                 let a = (u * t.cos() + w * t.sin()).normalize();
                 let x_t = y_t.cross(a);
-                let reach = a.abs().dot(e);
-                let depth = DEFAULT_GRASP_DEPTH_M.min(reach);
-                let entry = c - a * (reach - depth);
                 let along = x_t.abs().dot(e);
                 let limit = (along - 0.008).max(0.0);
                 let mut offsets: Vec<f64> = Vec::new();
@@ -67,12 +65,27 @@ pub fn grasp_candidates(parts: &[ShapePart]) -> Vec<Pose> {
                 }
                 let rot = glam::DQuat::from_mat3(&glam::DMat3::from_cols(x_t, y_t, a)).normalize();
                 for s in offsets {
-                    out.push(Pose::new(entry + x_t * s, rot));
+                    let middle = c + x_t * s;
+                    let reach = reach_along(a, (x_t * s).abs(), e);
+                    let depth = DEFAULT_GRASP_DEPTH_M.min(reach);
+                    out.push(Pose::new(middle - a * (reach - depth), rot));
                 }
             }
         }
     }
     out
+}
+
+/// How far the box of half extents `e` reaches from a point `offset` (absolute, per axis) from
+/// its centre along the unit direction `a` (metres): where the approach through that point
+/// enters the box. Along an axis it is the box's half extent there; tilted, it is the slice
+/// through the grasp point, not the box's far corner (a 45° approach to a lying screw meets its
+/// 5 mm shaft, not the corner of a box 24 mm long).
+fn reach_along(a: DVec3, offset: DVec3, e: DVec3) -> f64 {
+    (0..3)
+        .filter(|&j| a[j].abs() > 1e-9)
+        .map(|j| ((e[j] - offset[j]).max(0.0)) / a[j].abs())
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// How far a finger of the simulated parallel gripper stands beyond the part on each side when

@@ -354,6 +354,7 @@ fn grasp_plan(
             name: o.name.clone(),
             held_by,
             width_mm: (a + b) * 1e3,
+            closed_mm: None,
             note,
         });
     }
@@ -1087,6 +1088,10 @@ impl RobotDriver for SimDriver {
         if self.fingers.is_some() && self.finger_reach[i].is_some() {
             self.grasped = Some(i);
             self.settle_fingers(0.0, self.grip_force_n[i], Some(i))?;
+            let closed_mm = self.finger_opening_m().map(|m| m * 1e3);
+            if let Some(e) = self.grasp_entries.iter_mut().find(|e| e.name == self.names[i]) {
+                e.closed_mm = closed_mm;
+            }
             let held = self.tcp_pose().inverse().mul_pose(&self.object_pose(i));
             self.carried = Some((i, held));
             return Ok(());
@@ -1108,9 +1113,13 @@ impl RobotDriver for SimDriver {
         };
         if let (Some(f), Some(_)) = (self.fingers, self.carried) {
             self.carried = None;
+            // Open by the clearance, and at least as wide as the fingers came in: a part held
+            // under a wider end (a screw upright, held by its shaft under its head) would
+            // otherwise ride up on the retreating pads.
             let q = self.data.qpos()[f.qpos[0]];
+            let came_in = self.finger_reach[i].map_or(0.0, |(a, b)| a.max(b) + FINGER_CLEARANCE_M);
             let force = self.opts.model.fingers.grip_force_n;
-            self.settle_fingers((q + FINGER_CLEARANCE_M).min(f.half_open_m), force, None)?;
+            self.settle_fingers((q + FINGER_CLEARANCE_M).max(came_in).min(f.half_open_m), force, None)?;
         } else {
             let eq = self.weld_index(i)?;
             self.data.eq_active_mut()[eq] = false;

@@ -92,14 +92,27 @@ fn the_planned_screw_is_where_its_hull_rests() {
 }
 
 #[test]
+fn plates_and_screw_executes_with_finger_grasps_within_tolerance_without_unintended_contact() {
+    let r = run_with("plates-and-screw", &fingers());
+    check_mode(&r, GraspMode::Fingers);
+    // All three in the fingers: the 120 mm plates across their 80 mm width, the screw picked
+    // lying by its shaft and stood on its tip.
+    assert!(r.grasps.iter().all(|g| g.held_by == GraspMode::Fingers), "{:?}", r.grasps);
+    // The fingers hold the screw's 5 mm shaft: MuJoCo collides it as its head and its shaft
+    // (`tandem_robot::slabs`), not as the hull from head to tip (8.5 mm where they hold it).
+    let screw = r.grasps.iter().find(|g| g.name == "screw").unwrap();
+    let closed = screw.closed_mm.unwrap();
+    assert!((closed - 5.0).abs() < 0.5, "the fingers closed to {closed:.2} mm on the screw");
+}
+
+#[test]
 fn the_fingers_hold_the_screw_as_planned_because_the_plan_picks_it_where_it_lies() {
     // The screw is authored level; it comes to rest on its head and tip, 9.8° from level. The
     // plan picks it up where it lies (the settled start), so once lifted it sits in the
     // fingers as planned: the pose in the tool frame at the planned grasp.
     let k = Kinematics::try_ur5().unwrap();
     let mut lifted: Option<(Pose, Pose)> = None;
-    // Only the grasp is this test's claim; the carry may still end in a gripper error.
-    let run = run_observed("plates-and-screw", &fingers(), &mut |problem, plan, (js, poses)| {
+    run_observed("plates-and-screw", &fingers(), &mut |problem, plan, (js, poses)| {
         let i = problem.objects.iter().position(|o| o.name == "screw").unwrap();
         let start = problem.objects[i].start_pose;
         if lifted.is_some() || poses[i].translation.z < start.translation.z + 0.02 {
@@ -114,10 +127,8 @@ fn the_fingers_hold_the_screw_as_planned_because_the_plan_picks_it_where_it_lies
         let planned = k.fk_tcp_pose(pick).inverse().mul_pose(&start);
         let held = k.fk_tcp_pose(&js.positions_rad).inverse().mul_pose(&poses[i]);
         lifted = Some((planned, held));
-    });
-    if let Err(e @ (ExportError::Spec(_) | ExportError::Targets(_) | ExportError::Scene(_) | ExportError::Settle(_) | ExportError::Robot(_))) = run {
-        panic!("{e}");
-    }
+    })
+    .unwrap();
     let (planned, held) = lifted.expect("the screw was never lifted 2 cm");
     let (d_mm, d_deg) = (
         (planned.translation - held.translation).length() * 1e3,

@@ -156,10 +156,12 @@ impl<'a> Context<'a> {
     /// order tried: straight up at each of [`APPROACH_HEIGHTS`], then slanted 45° from the
     /// vertical towards each of [`SLANTED_DIRECTIONS`] horizontal directions (at the first
     /// height), for a carried part that a straight descent would drive into a neighbour or an
-    /// overhang. With a parallel gripper at `tcp`, the slanted directions that move the fingers
-    /// along their faces (within [`SLANT_ACROSS_FINGERS_MAX`] of them) come first: the open
-    /// fingers stand 3 mm off the part, and a slanted retreat across them dragged a 75 mm
-    /// cylinder just let go of 28 mm along the table (random spec 20).
+    /// overhang. With a parallel gripper at `tcp`, only the slanted directions that move the
+    /// fingers along their faces (within [`SLANT_ACROSS_FINGERS_MAX`] of them): each approach
+    /// line is also travelled with the fingers open beside the part (the descent to the pick,
+    /// the retreat from the place), 3 mm off it, and a retreat across them dragged a 75 mm
+    /// cylinder just let go of 28 mm along the table (random spec 20, where they were tried
+    /// after the others).
     pub fn approach_offsets(&self, tcp: &Pose) -> impl Iterator<Item = DVec3> + '_ {
         let h = self.up.length();
         let straight = APPROACH_HEIGHTS.iter().map(move |&k| self.up * k);
@@ -174,9 +176,7 @@ impl<'a> Context<'a> {
             let across = DVec3::new(d.x, d.y, 0.0).normalize_or_zero().dot(finger_axis);
             !parallel_gripper || across.abs() <= SLANT_ACROSS_FINGERS_MAX
         };
-        let first = (0..SLANTED_DIRECTIONS).map(slant).filter(along);
-        let then = (0..SLANTED_DIRECTIONS).map(slant).filter(move |d| !along(d));
-        straight.chain(first).chain(then)
+        straight.chain((0..SLANTED_DIRECTIONS).map(slant).filter(along))
     }
 
     /// The objects that `o` at its final pose rests on or reaches into: their circles overlap,

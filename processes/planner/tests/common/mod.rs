@@ -131,6 +131,35 @@ pub fn hull_distance_m(a: &[ShapePart], pa: &Pose, b: &[ShapePart], pb: &Pose) -
     )
 }
 
+/// No straight approach or retreat travelled with the fingers open beside the part (the descent
+/// to a pick, the retreat from a place) slants across them: its horizontal direction is within
+/// the planner's `SLANT_ACROSS_FINGERS_MAX` (0.25) of the finger faces, or it is vertical.
+fn check_open_finger_slants(plan: &Plan, robot: &RobotModel) {
+    let kin = Kinematics::try_new(robot).unwrap();
+    let check = |at_part: &tandem_robot::Joints, away: &tandem_robot::Joints, what: &str| {
+        let (tcp, off) = (kin.fk_tcp_pose(at_part), kin.fk_tcp_pose(away));
+        let d = off.translation - tcp.translation;
+        let horizontal = DVec3::new(d.x, d.y, 0.0);
+        if horizontal.length() < 1e-6 * d.length() {
+            return; // vertical
+        }
+        let across = horizontal.normalize().dot(tcp.rotation * DVec3::Y);
+        assert!(across.abs() <= 0.25 + 1e-6, "{what} slants across the open fingers (cosine {across:.2}; offset {d:?}, finger axis {:?})", tcp.rotation * DVec3::Y);
+    };
+    let mut after_place = false;
+    for s in &plan.segments {
+        let w = &s.trajectory.waypoints;
+        let (f0, f1) = s.free_space;
+        if after_place && s.kind != SegmentKind::Transfer {
+            check(&w[0], &w[f0], &format!("the retreat after placing {}", s.object));
+        }
+        if s.kind == SegmentKind::Transit {
+            check(&w[w.len() - 1], &w[f1], &format!("the approach to {}", s.object));
+        }
+        after_place = s.kind == SegmentKind::Transfer;
+    }
+}
+
 pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &PlanOptions) {
     let n = p.objects.len();
     let fin: Vec<Pose> = plan.object_poses.iter().map(|o| o.pose).collect();
@@ -244,6 +273,7 @@ pub fn check_plan(p: &PlanningProblem, plan: &Plan, robot: &RobotModel, opts: &P
             }
         }
     }
+    check_open_finger_slants(plan, robot);
     // Paths: fine recheck, margin 0, replaying the object states.
     let kin = Kinematics::try_new(robot).unwrap();
     let coll = RobotCollision::new(robot, kin, &p.robot_base, 0.0);
