@@ -4,7 +4,8 @@
 //! - [`robot`]: the UR5 description (DH chain, limits, collision capsules, tool) and
 //!   [`kinematics`] (FK, analytic IK);
 //! - [`shape`]: the collision shapes of planner and simulator, and the one mapping from a
-//!   journal geometry to them ([`slabs`]: a mesh's convex pieces for the simulator);
+//!   journal geometry to them ([`slabs`]: a mesh's convex pieces for the simulator;
+//!   [`polygon`]: convex polygons in a plane);
 //! - [`problem`]: the assembly spec as data (objects, groups, table, obstacles) and its
 //!   validation; [`spec`] builds it from a journal's scene and exported state;
 //! - [`plan`]: the plan (placements, order, precedence, segments), each segment's
@@ -13,6 +14,7 @@
 
 pub mod kinematics;
 pub mod plan;
+pub mod polygon;
 pub mod problem;
 pub mod report;
 pub mod robot;

@@ -14,6 +14,7 @@
 use glam::{DVec2, DVec3};
 use tandem_journal::geometry::TriMesh;
 
+use crate::polygon::{area_m2, convex_hull};
 use crate::shape::{Shape, ShapePart};
 
 /// Most slabs a mesh is cut into; a mesh with vertices at more heights than this (a rotated
@@ -62,7 +63,7 @@ pub fn convex_slabs(mesh: &TriMesh) -> Option<Vec<ShapePart>> {
 /// section is their Minkowski average).
 fn slab(bottom: Vec<DVec2>, top: Vec<DVec2>, z0: f64, z1: f64) -> Option<ShapePart> {
     let mid: Vec<DVec2> = bottom.iter().flat_map(|&b| top.iter().map(move |&t| (b + t) / 2.0)).collect();
-    let volume_m3 = (z1 - z0) / 6.0 * (area(&bottom) + 4.0 * area(&hull_2d(&mid)?) + area(&top));
+    let volume_m3 = (z1 - z0) / 6.0 * (area_m2(&bottom) + 4.0 * area_m2(&hull_2d(&mid)?) + area_m2(&top));
     let vertices_m = bottom
         .iter()
         .map(|p| p.extend(z0))
@@ -117,34 +118,10 @@ fn clip(poly: &[DVec3], side: impl Fn(DVec3) -> f64) -> Vec<DVec3> {
     out
 }
 
-/// The convex hull of `points`, counter-clockwise (Andrew's monotone chain); `None` when it
-/// has no area.
+/// The convex hull of `points` ([`convex_hull`]); `None` when it has no area.
 fn hull_2d(points: &[DVec2]) -> Option<Vec<DVec2>> {
-    let mut p = points.to_vec();
-    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    p.dedup_by(|a, b| (*a - *b).length() < 1e-12);
-    if p.len() < 3 {
-        return None;
-    }
-    let cross = |o: DVec2, a: DVec2, b: DVec2| (a - o).perp_dot(b - o);
-    let mut hull: Vec<DVec2> = Vec::with_capacity(2 * p.len());
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &DVec2>> = if pass == 0 { Box::new(p.iter()) } else { Box::new(p.iter().rev()) };
-        for &q in iter {
-            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
-                hull.pop();
-            }
-            hull.push(q);
-        }
-        hull.pop();
-    }
-    (hull.len() >= 3 && area(&hull) > 0.0).then_some(hull)
-}
-
-/// Area of a counter-clockwise polygon.
-fn area(poly: &[DVec2]) -> f64 {
-    (0..poly.len()).map(|i| poly[i].perp_dot(poly[(i + 1) % poly.len()])).sum::<f64>() / 2.0
+    let hull = convex_hull(points);
+    (hull.len() >= 3 && area_m2(&hull) > 0.0).then_some(hull)
 }
 
 #[cfg(test)]
