@@ -155,7 +155,7 @@ impl Supervisor {
             [child.stdout.take().map(|p| Box::new(p) as _), child.stderr.take().map(|p| Box::new(p) as _)];
         for pipe in pipes.into_iter().flatten() {
             let (file, name) = (file.clone(), spec.name.clone());
-            std::thread::spawn(move || follow_lines(pipe, &file, &name));
+            std::thread::spawn(move || follow_lines(pipe, &*file, &name, &mut std::io::stdout()));
         }
         Ok(child)
     }
@@ -276,10 +276,11 @@ impl Supervisor {
     }
 }
 
-/// Copies the lines of a process's output to its log file and to stdout (`[NAME] line`) until
-/// the process closes it. A log that cannot be written is said once on stderr.
-fn follow_lines(pipe: Box<dyn std::io::Read + Send>, file: &std::sync::Mutex<std::fs::File>, name: &str) {
-    use std::io::{BufRead, Write};
+/// Copies the lines of a process's output to its log file and to `out` (stdout: `[NAME] line`)
+/// until the process closes it. A log that cannot be written is said once on stderr; the lines
+/// still reach `out`.
+fn follow_lines<W: std::io::Write>(pipe: Box<dyn std::io::Read + Send>, file: &std::sync::Mutex<W>, name: &str, out: &mut dyn std::io::Write) {
+    use std::io::BufRead;
     let mut failed = false;
     for line in std::io::BufReader::new(pipe).split(b'\n').map_while(Result::ok) {
         let text = String::from_utf8_lossy(&line);
@@ -288,7 +289,8 @@ fn follow_lines(pipe: Box<dyn std::io::Read + Send>, file: &std::sync::Mutex<std
             eprintln!("tandem up: cannot write {name}'s log: {e}");
             failed = true;
         }
-        println!("[{name}] {text}");
+        // stdout closed (tandem up piped into a pager that quit): the log keeps the lines
+        let _ = writeln!(out, "[{name}] {text}");
     }
 }
 
@@ -423,6 +425,44 @@ pub fn with_viz(mut specs: Vec<ProcessSpec>, viz: ProcessSpec) -> Vec<ProcessSpe
     let at = specs.iter().position(|s| s.name == "xr").unwrap_or(specs.len());
     specs.insert(at, viz);
     specs
+}
+
+#[cfg(test)]
+mod follow_tests {
+    use super::follow_lines;
+
+    /// A log that refuses every write.
+    struct Full;
+    impl std::io::Write for Full {
+        fn write(&mut self, _: &[u8]) -> std::io::Result<usize> {
+            Err(std::io::Error::other("disk full"))
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn each_line_goes_to_the_log_and_out_with_the_process_name() {
+        let output: &[u8] = b"ready\nnot utf-8: \xff\nlast line without a newline";
+        let log = std::sync::Mutex::new(Vec::<u8>::new());
+        let mut out = Vec::new();
+        follow_lines(Box::new(output), &log, "hull", &mut out);
+        let log = String::from_utf8(log.into_inner().unwrap_or_default()).unwrap_or_default();
+        assert_eq!(log, "ready\nnot utf-8: \u{fffd}\nlast line without a newline\n");
+        assert_eq!(
+            String::from_utf8(out).unwrap_or_default(),
+            "[hull] ready\n[hull] not utf-8: \u{fffd}\n[hull] last line without a newline\n"
+        );
+    }
+
+    #[test]
+    fn a_log_that_cannot_be_written_does_not_stop_the_lines() {
+        let output: &[u8] = b"one\ntwo\n";
+        let mut out = Vec::new();
+        follow_lines(Box::new(output), &std::sync::Mutex::new(Full), "sim", &mut out);
+        assert_eq!(String::from_utf8(out).unwrap_or_default(), "[sim] one\n[sim] two\n");
+    }
 }
 
 #[cfg(test)]
