@@ -25,11 +25,14 @@ pub const MAX_SLABS: usize = 8;
 /// at fewer than three heights (the hull is already one slab) or at more than
 /// [`MAX_SLABS`]` + 1`.
 pub fn convex_slabs(mesh: &TriMesh) -> Option<Vec<ShapePart>> {
-    let levels = heights(&mesh.vertices)?;
-    if levels.len() < 3 || levels.len() > MAX_SLABS + 1 {
+    if mesh.vertices.is_empty() || !mesh.vertices.iter().all(|v| v.is_finite()) {
         return None;
     }
     let eps = tolerance_m(&mesh.vertices);
+    let levels = heights(&mesh.vertices, eps);
+    if levels.len() < 3 || levels.len() > MAX_SLABS + 1 {
+        return None;
+    }
     let mut rims: Vec<(Vec<DVec2>, Vec<DVec2>)> = vec![(Vec::new(), Vec::new()); levels.len() - 1];
     for t in &mesh.triangles {
         let tri = t.map(|i| mesh.vertices.get(i as usize).copied());
@@ -78,13 +81,8 @@ fn tolerance_m(vertices: &[DVec3]) -> f64 {
     ((hi - lo).length() * 1e-6).max(1e-9)
 }
 
-/// The distinct heights of `vertices`, ascending (heights within the tolerance merged); `None`
-/// for no vertices or a non-finite one.
-fn heights(vertices: &[DVec3]) -> Option<Vec<f64>> {
-    if vertices.is_empty() || !vertices.iter().all(|v| v.is_finite()) {
-        return None;
-    }
-    let eps = tolerance_m(vertices);
+/// The distinct heights of `vertices`, ascending (heights within `eps` merged).
+fn heights(vertices: &[DVec3], eps: f64) -> Vec<f64> {
     let mut z: Vec<f64> = vertices.iter().map(|v| v.z).collect();
     z.sort_by(f64::total_cmp);
     let mut levels: Vec<f64> = Vec::new();
@@ -93,7 +91,7 @@ fn heights(vertices: &[DVec3]) -> Option<Vec<f64>> {
             levels.push(v);
         }
     }
-    Some(levels)
+    levels
 }
 
 /// The polygon `poly` clipped to `z0 <= z <= z1` (Sutherland–Hodgman on the two planes).
@@ -125,13 +123,12 @@ fn hull_2d(points: &[DVec2]) -> Option<Vec<DVec2>> {
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
     fn screw() -> TriMesh {
         let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/meshes/screw.obj");
-        TriMesh::try_load(&path, 1.0).unwrap()
+        TriMesh::try_load(&path, 1.0).expect("the bundled screw mesh loads")
     }
 
     fn piece(p: &ShapePart) -> (&[DVec3], f64) {
@@ -144,7 +141,7 @@ mod tests {
     #[test]
     fn the_screw_is_its_shaft_and_its_head() {
         let mesh = screw();
-        let slabs = convex_slabs(&mesh).unwrap();
+        let slabs = convex_slabs(&mesh).expect("the screw is cut into slabs");
         assert_eq!(slabs.len(), 2);
         let radius = |vs: &[DVec3]| vs.iter().map(|v| v.truncate().length()).fold(0.0, f64::max);
         let (shaft, v_shaft) = piece(&slabs[0]);
@@ -180,7 +177,7 @@ mod tests {
         triangles.push([0, 3, 2]);
         triangles.push([8, 9, 10]);
         triangles.push([8, 10, 11]);
-        let slabs = convex_slabs(&TriMesh { vertices, triangles }).unwrap();
+        let slabs = convex_slabs(&TriMesh { vertices, triangles }).expect("the box and frustum are cut into slabs");
         let (_, v_box) = piece(&slabs[0]);
         let (_, v_frustum) = piece(&slabs[1]);
         assert!((v_box - 4.0).abs() < 1e-12, "{v_box}");

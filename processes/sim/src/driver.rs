@@ -987,6 +987,13 @@ impl SimDriver {
         )))
     }
 
+    /// The fingers' half opening for coming in around part `i` (and for letting go of it): its
+    /// farther side across the planned finger axis plus [`FINGER_CLEARANCE_M`]; `None` for a
+    /// part the fingers do not hold.
+    fn approach_half_opening_m(&self, i: usize) -> Option<f64> {
+        self.finger_reach[i].map(|(a, b)| a.max(b) + FINGER_CLEARANCE_M)
+    }
+
     /// Keeps the arm's current position reference, with no velocity feed-forward.
     fn freeze_arm_reference(&mut self) {
         let q = self.joint_state().positions_rad;
@@ -1117,7 +1124,7 @@ impl RobotDriver for SimDriver {
             // under a wider end (a screw upright, held by its shaft under its head) would
             // otherwise ride up on the retreating pads.
             let q = self.data.qpos()[f.qpos[0]];
-            let came_in = self.finger_reach[i].map_or(0.0, |(a, b)| a.max(b) + FINGER_CLEARANCE_M);
+            let came_in = self.approach_half_opening_m(i).unwrap_or(0.0);
             let force = self.opts.model.fingers.grip_force_n;
             self.settle_fingers((q + FINGER_CLEARANCE_M).max(came_in).min(f.half_open_m), force, None)?;
         } else {
@@ -1136,10 +1143,7 @@ impl RobotDriver for SimDriver {
         };
         // Wide enough to pass around the part with the clearance on its farther side; a part
         // welded for its width keeps the planner's finger opening.
-        let half = match self.finger_reach[i] {
-            Some((a, b)) => (a.max(b) + FINGER_CLEARANCE_M).min(f.half_open_m),
-            None => f.half_planned_m,
-        };
+        let half = self.approach_half_opening_m(i).map_or(f.half_planned_m, |h| h.min(f.half_open_m));
         // Never narrower than now while the arm may still be beside the part it let go of: the
         // opening for this part is taken halfway through the transit (see send_trajectory).
         let now = self.finger_target.0;
